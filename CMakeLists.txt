@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.20)
+project(lasernet_cpu VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(LASERNET_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(LASERNET_BUILD_BENCH "Build the Google Benchmark executables" ON)
+set(LASERNET_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
+
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(xsimd 8 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+# Debian's xsimd target drags in an xtl link dependency that is only needed for xtl's complex
+# types; the kernels use xsimd as the header-only library it is.
+add_library(lasernet_xsimd INTERFACE)
+target_include_directories(lasernet_xsimd SYSTEM INTERFACE $<TARGET_PROPERTY:xsimd,INTERFACE_INCLUDE_DIRECTORIES>)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(LASERNET_SANITIZE)
+  add_compile_options(-fsanitize=${LASERNET_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${LASERNET_SANITIZE})
+endif()
+
+# Per-ISA translation units get these flags; nothing else is compiled beyond the x86-64 baseline,
+# so the library runs on any x86-64 CPU and picks its kernels at run time.
+set(LASERNET_AVX2_FLAGS -mavx2 -mfma -mf16c)
+set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma -mf16c)
+
+add_subdirectory(kernels)
+
+if(LASERNET_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(LASERNET_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,12 @@
+add_executable(lasernet_bench_kernels
+  bench_gemm.cpp
+  peak_fma.cpp
+  peak_fma_avx2.cpp
+  peak_fma_avx512.cpp
+  eigen_gemm.cpp
+)
+set_source_files_properties(peak_fma_avx2.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX2_FLAGS}")
+set_source_files_properties(peak_fma_avx512.cpp eigen_gemm.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS}")
+target_link_libraries(lasernet_bench_kernels PRIVATE lasernet_kernels benchmark::benchmark_main lasernet_xsimd Eigen3::Eigen OpenMP::OpenMP_CXX)
+# GCC 12's AVX-512 intrinsic headers trip -Wmaybe-uninitialized inside Eigen's kernels.
+set_source_files_properties(eigen_gemm.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS};-Wno-maybe-uninitialized")

@@ -1,0 +1,100 @@
+// SGEMM, Eigen's GEMM on the same shapes, and the machine's FMA peak, side by side in one run.
+// Every benchmark reports GFLOPS; multi-threaded ones use real time, since their CPU time is summed.
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "eigen_gemm.h"
+#include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/gemm.h"
+#include "lasernet/kernels/isa.h"
+#include "peak_fma.h"
+
+namespace {
+
+using lasernet::kernels::AlignedBuffer;
+
+struct Shape {
+  std::int64_t m, n, k;
+};
+
+// LaserNet's 3x3 convolutions at 64 x 512 as GEMMs (M = out channels, K = 9 x in channels,
+// N = pixels: 64 x 512 at full width, 64 x 128 after two stride-(1,2) stages), and square 1024.
+const std::vector<Shape> kShapes = {
+    {64, 32768, 576}, {64, 32816, 576}, {64, 2048, 576}, {128, 8192, 1152}, {128, 16384, 1152}, {1024, 1024, 1024}};
+const std::vector<int> kThreads = {1, 2};
+
+AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
+  AlignedBuffer buf(n);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
+  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
+  return buf;
+}
+
+void set_gflops(benchmark::State& state, double flops_per_iteration) {
+  state.counters["GFLOPS"] = benchmark::Counter(flops_per_iteration * 1e-9 * static_cast<double>(state.iterations()),
+                                                benchmark::Counter::kIsRate);
+}
+
+void peak_fma(benchmark::State& state, int threads) {
+  constexpr std::int64_t kIterations = 1 << 22;
+  std::int64_t flops = 0;
+  for (auto _ : state) {
+    std::int64_t done = 0;
+#pragma omp parallel num_threads(threads) reduction(+ : done)
+    done += lasernet::bench::peak_fma_flops(kIterations);
+    flops = done;
+  }
+  set_gflops(state, static_cast<double>(flops));
+}
+
+void sgemm(benchmark::State& state, Shape s, int threads) {
+  AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
+  AlignedBuffer ws(lasernet::kernels::sgemm_workspace_floats(s.m, s.n, s.k, threads));
+  lasernet::kernels::GemmArgs g;
+  g.m = s.m, g.n = s.n, g.k = s.k;
+  g.a = a.data(), g.lda = s.k, g.b = b.data(), g.ldb = s.n, g.c = c.data(), g.ldc = s.n;
+  for (auto _ : state) {
+    lasernet::kernels::sgemm(g, ws.data(), ws.size(), threads);
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  set_gflops(state, 2.0 * s.m * s.n * s.k);
+  state.SetLabel(lasernet::kernels::isa_name(lasernet::kernels::active_isa()));
+}
+
+void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
+  AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
+  for (auto _ : state) {
+    lasernet::bench::eigen_gemm(a.data(), b.data(), c.data(), s.m, s.n, s.k, threads);
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  set_gflops(state, 2.0 * s.m * s.n * s.k);
+  state.SetLabel(lasernet::bench::eigen_simd_name());
+}
+
+std::string shape_name(const char* prefix, Shape s, int threads) {
+  return std::string(prefix) + "/" + std::to_string(s.m) + "/" + std::to_string(s.n) + "/" +
+         std::to_string(s.k) + "/threads:" + std::to_string(threads);
+}
+
+const bool kRegistered = [] {
+  for (int t : kThreads) {
+    benchmark::RegisterBenchmark(("PeakFma/threads:" + std::to_string(t)).c_str(), peak_fma, t)->UseRealTime();
+  }
+  for (const Shape& s : kShapes) {
+    for (int t : kThreads) {
+      benchmark::RegisterBenchmark(shape_name("Sgemm", s, t).c_str(), sgemm, s, t)->UseRealTime()->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(shape_name("EigenSgemm", s, t).c_str(), eigen_sgemm, s, t)->UseRealTime()->Unit(benchmark::kMillisecond);
+    }
+  }
+  return true;
+}();
+
+}  // namespace

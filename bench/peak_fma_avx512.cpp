@@ -1,0 +1,10 @@
+#include <cstdint>
+#include <xsimd/xsimd.hpp>
+
+namespace lasernet::bench::avx512 {
+namespace {
+using Arch = xsimd::avx512f;
+#include "peak_fma_loop.inc"
+}  // namespace
+std::int64_t peak_fma_flops(std::int64_t iterations) { return fma_loop(iterations); }
+}  // namespace lasernet::bench::avx512

@@ -1,0 +1,17 @@
+// 16 independent accumulators: enough chains to keep two FMA pipes of latency up to 8 busy.
+// Included in an anonymous namespace of a per-ISA translation unit with `using Arch` defined.
+std::int64_t fma_loop(std::int64_t iterations) {
+  using Batch = xsimd::batch<float, Arch>;
+  constexpr int kChains = 16;
+  Batch acc[kChains];
+  for (int i = 0; i < kChains; ++i) acc[i] = Batch(1.0f + 0.001f * static_cast<float>(i));
+  const Batch mul(0.999999f), add(1e-7f);
+  for (std::int64_t it = 0; it < iterations; ++it) {
+    for (int i = 0; i < kChains; ++i) acc[i] = xsimd::fma(acc[i], mul, add);
+  }
+  Batch sum(0.0f);
+  for (int i = 0; i < kChains; ++i) sum += acc[i];
+  volatile float sink = xsimd::hadd(sum);
+  (void)sink;
+  return iterations * kChains * static_cast<std::int64_t>(Batch::size) * 2;
+}

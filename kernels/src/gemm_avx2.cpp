@@ -1,0 +1,35 @@
+// Compiled with the AVX2 and FMA flags only; reached through gemm.cpp when the CPU has both.
+#include <omp.h>
+
+#include <cstdint>
+#include <cstring>
+#include <utility>
+#include <xsimd/xsimd.hpp>
+
+#include "gemm_isa.h"
+
+namespace lasernet::kernels::detail::avx2 {
+namespace {
+
+using Arch = xsimd::fma3<xsimd::avx2>;
+// 6 x 16: 12 accumulators + 2 B vectors + 1 broadcast of the 16 ymm registers, enough
+// independent FMA chains to cover two pipes of latency 4.
+constexpr int kVecs = 2;
+constexpr int kMr = 6;
+constexpr int kNr = 16;
+#include "gemm_common.inc"
+#include "gemm_micro_kernel_xsimd.inc"
+#include "gemm_driver.inc"
+constexpr Blocking kBlocking{120, 768, 288};
+
+}  // namespace
+
+std::size_t gemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t k, int threads) {
+  return workspace_floats(kBlocking, m, n, k, threads);
+}
+
+void gemm(const GemmArgs& args, float* workspace, int threads) {
+  run_gemm(args, kBlocking, workspace, threads);
+}
+
+}  // namespace lasernet::kernels::detail::avx2

@@ -1,0 +1,35 @@
+// Compiled with the AVX-512 flags only; reached through gemm.cpp when the CPU has AVX-512.
+#include <omp.h>
+
+#include <cstdint>
+#include <cstring>
+#include <utility>
+#include <xsimd/xsimd.hpp>
+
+#include "gemm_isa.h"
+
+namespace lasernet::kernels::detail::avx512 {
+namespace {
+
+using Arch = xsimd::avx512f;
+// 8 x 48: 24 accumulators + 3 B vectors + 1 broadcast of the 32 zmm registers; 8 rows divide
+// LaserNet's 64 and 128 channels, so no M edge tiles on its convolutions.
+constexpr int kVecs = 3;
+constexpr int kMr = 8;
+constexpr int kNr = 48;
+#include "gemm_common.inc"
+#include "gemm_micro_kernel_xsimd.inc"
+#include "gemm_driver.inc"
+constexpr Blocking kBlocking{128, 768, 288};
+
+}  // namespace
+
+std::size_t gemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t k, int threads) {
+  return workspace_floats(kBlocking, m, n, k, threads);
+}
+
+void gemm(const GemmArgs& args, float* workspace, int threads) {
+  run_gemm(args, kBlocking, workspace, threads);
+}
+
+}  // namespace lasernet::kernels::detail::avx512

@@ -1,0 +1,282 @@
+// The BLIS-style loop nest shared by every ISA. Each ISA's translation unit includes
+// gemm_common.inc, its micro-kernel and then this file inside an anonymous namespace, so every
+// function here has internal linkage: the linker can never pick a copy compiled for AVX-512 when
+// an AVX2 CPU calls it.
+//
+// The including file provides <omp.h>, <cstdint>, <utility>, "lasernet/kernels/gemm.h" and:
+//   constexpr int kMr, kNr;                  the register tile
+//   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
+//                                         Index ldc, bool accumulate, const PanelPrefetch& pf);
+// and passes its base Blocking to workspace_floats() and run_gemm().
+
+// Packs rows [i0, i0+mc) x cols [p0, p0+kc) of op(A) into panels of kMr rows: panel-major, then k,
+// then the kMr rows of that k contiguous. Missing rows of the last panel are zero.
+inline void pack_a(const GemmArgs& g, Index i0, Index mc, Index p0, Index kc, float* dst) {
+  for (Index ip = 0; ip < mc; ip += kMr) {
+    const Index rows = min_index(kMr, mc - ip);
+    for (Index p = 0; p < kc; ++p) {
+      for (Index r = 0; r < rows; ++r) {
+        const Index i = i0 + ip + r, kk = p0 + p;
+        dst[r] = g.trans_a ? g.a[kk * g.lda + i] : g.a[i * g.lda + kk];
+      }
+      for (Index r = rows; r < kMr; ++r) dst[r] = 0.0f;
+      dst += kMr;
+    }
+  }
+}
+
+// One kc x nc block of op(B), packed into nc / kNr panels: panel-major, then k, then kNr columns
+// (zero past nc).
+struct BBlock {
+  Index j0 = 0, nc = 0, p0 = 0, kc = 0;
+  Index elements() const { return kc * nc; }
+};
+
+// Packs elements [e0, e1) of block `blk`, numbered row-major (e = p * nc + j). Reading B in its own
+// row order keeps the reads sequential, which matters when its leading dimension is a power of two:
+// a panel's kc rows would then all fall into the same few cache sets.
+inline void pack_b_elements(const GemmArgs& g, const BBlock& blk, Index e0, Index e1, float* dst) {
+  const Index panel_floats = blk.kc * kNr;
+  while (e0 < e1) {
+    const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
+    const Index kk = blk.p0 + p;
+    for (Index j = e0 - p * blk.nc; j < row_end - p * blk.nc;) {
+      const Index panel = j / kNr, in_panel = j - panel * kNr;
+      const Index count = min_index(kNr - in_panel, row_end - p * blk.nc - j);
+      float* out = dst + panel * panel_floats + p * kNr + in_panel;
+      if (!g.trans_b) {
+        const float* src = g.b + kk * g.ldb + blk.j0 + j;
+        if (count == kNr) {
+          std::memcpy(out, src, sizeof(float) * kNr);  // fixed size: a few vector moves
+        } else {
+          for (Index c = 0; c < count; ++c) out[c] = src[c];
+        }
+      } else {
+        for (Index c = 0; c < count; ++c) out[c] = g.b[(blk.j0 + j + c) * g.ldb + kk];
+      }
+      j += count;
+    }
+    if (row_end == (p + 1) * blk.nc && blk.nc % kNr != 0) {
+      float* out = dst + (blk.nc / kNr) * panel_floats + p * kNr;
+      for (Index c = blk.nc % kNr; c < kNr; ++c) out[c] = 0.0f;
+    }
+    e0 = row_end;
+  }
+}
+
+// Appends the cache lines of the C tile at (i0, j0), rows x cols, to `lines`.
+inline Index lines_of_tile(const GemmArgs& g, Index i0, Index rows, Index j0, Index cols,
+                           const char** lines, Index count) {
+  for (Index r = 0; r < rows && count < kMaxPrefetchLines; ++r) {
+    const float* row = g.c + (i0 + r) * g.ldc + j0;
+    const auto first = reinterpret_cast<std::uintptr_t>(row) & ~std::uintptr_t{63};
+    const auto last = reinterpret_cast<std::uintptr_t>(row + cols - 1);
+    for (std::uintptr_t a = first; a <= last && count < kMaxPrefetchLines; a += 64) {
+      lines[count++] = reinterpret_cast<const char*>(a);
+    }
+  }
+  return count;
+}
+
+// Appends the cache lines of B that elements [e0, e1) of `blk` occupy to `lines`.
+inline Index lines_of_elements(const GemmArgs& g, const BBlock& blk, Index e0, Index e1,
+                               const char** lines, Index count) {
+  while (e0 < e1 && count < kMaxPrefetchLines) {
+    const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
+    const float* row = g.b + (blk.p0 + p) * g.ldb + blk.j0 - p * blk.nc;
+    const auto first = reinterpret_cast<std::uintptr_t>(row + e0) & ~std::uintptr_t{63};
+    const auto last = reinterpret_cast<std::uintptr_t>(row + row_end - 1);
+    for (std::uintptr_t a = first; a <= last && count < kMaxPrefetchLines; a += 64) {
+      lines[count++] = reinterpret_cast<const char*>(a);
+    }
+    e0 = row_end;
+  }
+  return count;
+}
+
+using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool,
+                            const LinePrefetch&);
+
+template <int... Rows>
+struct MicroKernelTable {
+  static constexpr MicroKernel kernels[] = {&micro_kernel<Rows + 1>...};
+};
+
+template <int... Is>
+constexpr const MicroKernel* micro_kernels_for(std::integer_sequence<int, Is...>) {
+  return MicroKernelTable<Is...>::kernels;
+}
+
+inline MicroKernel micro_kernel_for_rows(Index rows) {
+  return micro_kernels_for(std::make_integer_sequence<int, kMr>{})[rows - 1];
+}
+
+inline bool has_epilogue(const GemmEpilogue& e) {
+  return e.bias != nullptr || e.residual != nullptr || e.relu;
+}
+
+inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0, Index cols,
+                           float* c, Index ldc) {
+  if (!has_epilogue(e)) return;
+  for (Index r = 0; r < rows; ++r) {
+    float* row = c + r * ldc;
+    const float bias = e.bias != nullptr ? e.bias[i0 + r] : 0.0f;
+    const float* res = e.residual != nullptr ? e.residual + (i0 + r) * e.ldr + j0 : nullptr;
+    for (Index j = 0; j < cols; ++j) {
+      float v = row[j] + bias;
+      if (res != nullptr) v += res[j];
+      if (e.relu && v < 0.0f) v = 0.0f;  // NaN stays NaN, as in PyTorch's relu
+      row[j] = v;
+    }
+  }
+}
+
+// One tile of C: rows x cols at (i0, j0). Full-width tiles go straight to C; narrower ones are
+// computed into `edge` (kMr x kNr) and the valid part is merged, so the micro-kernel never writes
+// past C's columns.
+inline void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0,
+                         Index rows, Index j0, Index cols, bool accumulate, float* edge,
+                         const LinePrefetch& pf) {
+  float* c = g.c + i0 * g.ldc + j0;
+  const MicroKernel kernel = micro_kernel_for_rows(rows);
+  if (cols == kNr) {
+    kernel(kc, ap, bp, c, g.ldc, accumulate, pf);
+    return;
+  }
+  kernel(kc, ap, bp, edge, kNr, false, pf);
+  for (Index r = 0; r < rows; ++r) {
+    for (Index j = 0; j < cols; ++j) {
+      c[r * g.ldc + j] = accumulate ? c[r * g.ldc + j] + edge[r * kNr + j] : edge[r * kNr + j];
+    }
+  }
+}
+
+// The block after `blk` in this thread's order (all k blocks of a column block, then the next
+// column block), or one with kc == 0 when `blk` is the last.
+inline BBlock next_block(const BBlock& blk, Index n1, Index k, const Blocking& bl) {
+  BBlock next = blk;
+  if (blk.p0 + blk.kc < k) {
+    next.p0 = blk.p0 + blk.kc;
+  } else {
+    next.j0 = blk.j0 + blk.nc;
+    next.p0 = 0;
+    if (next.j0 >= n1) return BBlock{};
+  }
+  next.kc = min_index(bl.kc, k - next.p0);
+  next.nc = min_index(bl.nc, n1 - next.j0);
+  return next;
+}
+
+struct ThreadBuffers {
+  float* a_pack;
+  float* b_pack[2];
+  float* edge;
+  const char** lines;
+};
+
+// The part of C at rows [m0, m1) x cols [n0, n1), computed by one thread with its own buffers.
+// While one block of B is multiplied, the next is packed one slice after every micro-kernel call,
+// each slice prefetched during the call before it: the memory reads overlap the FMAs instead of
+// forming a serial packing phase.
+inline void gemm_block(const GemmArgs& g, Index m0, Index m1, Index n0, Index n1, const Blocking& bl,
+                       const ThreadBuffers& buf) {
+  BBlock blk{n0, min_index(bl.nc, n1 - n0), 0, min_index(bl.kc, g.k)};
+  pack_b_elements(g, blk, 0, blk.elements(), buf.b_pack[0]);
+  const bool prefetch = !g.trans_b;
+  const bool single_row_block = m1 - m0 <= bl.mc;
+  for (int current = 0; blk.kc > 0; current ^= 1) {
+    const BBlock next = next_block(blk, n1, g.k, bl);
+    const float* b_pack = buf.b_pack[current];
+    float* next_pack = buf.b_pack[current ^ 1];
+    const Index calls = ceil_div(blk.nc, kNr) * ceil_div(m1 - m0, kMr);
+    const bool accumulate = blk.p0 > 0, last_k = blk.p0 + blk.kc >= g.k;
+    Index call = 0, packed = 0;
+    for (Index i0 = m0; i0 < m1; i0 += bl.mc) {
+      const Index mc = min_index(bl.mc, m1 - i0);
+      float* a_pack = buf.a_pack;
+      if (single_row_block) {
+        a_pack += (blk.p0 / bl.kc) * bl.mc * bl.kc;
+        if (blk.j0 == n0) pack_a(g, i0, mc, blk.p0, blk.kc, a_pack);
+      } else {
+        pack_a(g, i0, mc, blk.p0, blk.kc, a_pack);
+      }
+      for (Index jr = 0; jr < blk.nc; jr += kNr) {
+        const Index cols = min_index(kNr, blk.nc - jr);
+        for (Index ir = 0; ir < mc; ir += kMr, ++call) {
+          // Slices end on panel boundaries so the packer copies whole panels rows.
+          const Index slice_end = call + 1 == calls
+                                      ? next.elements()
+                                      : next.elements() * (call + 1) / calls / kNr * kNr;
+          // The next call's C tile (its rows are ldc apart and may alias in the cache), then the
+          // slice of B packed after this call.
+          const bool next_in_panel = ir + kMr < mc;
+          const Index next_i = next_in_panel ? i0 + ir + kMr : i0, next_j = next_in_panel ? jr : jr + kNr;
+          Index count = 0;
+          if (next_j < blk.nc) {
+            count = lines_of_tile(g, next_i, min_index(kMr, i0 + mc - next_i), blk.j0 + next_j,
+                                  min_index(kNr, blk.nc - next_j), buf.lines, count);
+          }
+          if (prefetch) count = lines_of_elements(g, next, packed, slice_end, buf.lines, count);
+          const LinePrefetch pf{buf.lines, count};
+          compute_tile(g, blk.kc, a_pack + ir * blk.kc, b_pack + jr * blk.kc, i0 + ir,
+                       min_index(kMr, mc - ir), blk.j0 + jr, cols, accumulate, buf.edge, pf);
+          pack_b_elements(g, next, packed, slice_end, next_pack);
+          packed = slice_end;
+        }
+        if (last_k) {
+          apply_epilogue(g.epilogue, i0, mc, blk.j0 + jr, cols, g.c + i0 * g.ldc + blk.j0 + jr,
+                         g.ldc);
+        }
+      }
+    }
+    blk = next;
+  }
+}
+
+inline void zero_k_gemm(const GemmArgs& g, Index m0, Index m1, Index n0, Index n1) {
+  for (Index i = m0; i < m1; ++i) {
+    for (Index j = n0; j < n1; ++j) g.c[i * g.ldc + j] = 0.0f;
+  }
+  apply_epilogue(g.epilogue, m0, m1 - m0, n0, n1 - n0, g.c + m0 * g.ldc + n0, g.ldc);
+}
+
+inline std::size_t workspace_floats(const Blocking& base, Index m, Index n, Index k,
+                                    int num_threads) {
+  const Blocking bl = blocking_for(base, m, n, k, kMr, kNr);
+  return static_cast<std::size_t>(per_thread_workspace_floats(bl, k, kMr, kNr)) *
+         static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
+}
+
+inline void run_gemm(const GemmArgs& g, const Blocking& base, float* workspace, int num_threads) {
+  const Blocking bl = blocking_for(base, g.m, g.n, g.k, kMr, kNr);
+  const Index per_thread = per_thread_workspace_floats(bl, g.k, kMr, kNr);
+  const Index n_tiles = ceil_div(g.n, kNr), m_tiles = ceil_div(g.m, kMr);
+  // Threads take contiguous ranges of whole tiles along the longer dimension; each output element
+  // is computed by exactly one thread in a fixed order, so the thread count does not change bits.
+  const bool split_n = n_tiles >= m_tiles;
+  const Index tiles = split_n ? n_tiles : m_tiles;
+  const int threads = static_cast<int>(min_index(num_threads, tiles));
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+    const Index tile0 = tiles * t / nt, tile1 = tiles * (t + 1) / nt;
+    const Index unit = split_n ? kNr : kMr, extent = split_n ? g.n : g.m;
+    const Index lo = min_index(tile0 * unit, extent), hi = min_index(tile1 * unit, extent);
+    const Index m0 = split_n ? 0 : lo, m1 = split_n ? g.m : hi;
+    const Index n0 = split_n ? lo : 0, n1 = split_n ? hi : g.n;
+    float* mine = workspace + per_thread * t;
+    ThreadBuffers buf;
+    buf.a_pack = mine;
+    buf.b_pack[0] = buf.a_pack + a_pack_floats(bl, g.k);
+    buf.b_pack[1] = buf.b_pack[0] + b_pack_floats(bl);
+    buf.edge = buf.b_pack[1] + b_pack_floats(bl);
+    buf.lines = reinterpret_cast<const char**>(buf.edge + edge_floats(kMr, kNr));
+    if (lo < hi) {
+      if (g.k == 0) {
+        zero_k_gemm(g, m0, m1, n0, n1);
+      } else {
+        gemm_block(g, m0, m1, n0, n1, bl, buf);
+      }
+    }
+  }
+}

@@ -1,0 +1,19 @@
+#pragma once
+// Entry points of the per-ISA GEMM translation units; gemm.cpp dispatches among them.
+
+#include <cstddef>
+#include <cstdint>
+
+#include "lasernet/kernels/gemm.h"
+
+#define LASERNET_DECLARE_GEMM_ISA(isa)                                                       \
+  namespace lasernet::kernels::detail::isa {                                                 \
+  std::size_t gemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t k, int threads); \
+  void gemm(const GemmArgs& args, float* workspace, int threads);                            \
+  }
+
+LASERNET_DECLARE_GEMM_ISA(scalar)
+LASERNET_DECLARE_GEMM_ISA(avx2)
+LASERNET_DECLARE_GEMM_ISA(avx512)
+
+#undef LASERNET_DECLARE_GEMM_ISA
