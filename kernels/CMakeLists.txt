@@ -6,7 +6,12 @@ add_library(lasernet_kernels STATIC
   src/gemm_scalar.cpp
   src/gemm_avx2.cpp
   src/gemm_avx512.cpp
+  src/conv2d.cpp
+  src/conv_transpose2d.cpp
+  src/batch_norm.cpp
+  src/elementwise.cpp
   src/reference/gemm_reference.cpp
+  src/reference/conv_reference.cpp
 )
 set_source_files_properties(src/gemm_avx2.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX2_FLAGS}")
 set_source_files_properties(src/gemm_avx512.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS}")

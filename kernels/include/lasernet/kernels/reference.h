@@ -1,11 +1,32 @@
 #pragma once
-// Plain, obviously-correct twins of the optimized kernels: straight loops, double accumulation,
-// no blocking, no SIMD, no threads. Tests compare every optimized variant against these.
+// Plain, obviously-correct twins of the optimized kernels: straight loops over the definitions,
+// double accumulation, no blocking, no SIMD, no threads. Tests compare every optimized variant
+// against these.
 
+#include <cstdint>
+
+#include "lasernet/kernels/batch_norm.h"
+#include "lasernet/kernels/conv2d.h"
+#include "lasernet/kernels/conv_transpose2d.h"
 #include "lasernet/kernels/gemm.h"
 
 namespace lasernet::kernels::reference {
 
 void sgemm(const GemmArgs& args);
+
+// Dense NCHW output (batch stride out_c * out_h * out_w) of the direct convolution sum.
+void conv2d(const Conv2dShape& shape, const float* input, const float* weight, const ConvEpilogue& epilogue,
+            float* output);
+
+// Dense NCHW output of the transposed convolution by its definition: every input pixel scatters
+// weight[ci, co] * x into out[oy * ... ] at oy = iy * stride - pad + ky.
+void conv_transpose2d(const ConvTranspose2dShape& shape, const float* input, const float* weight,
+                      const ConvEpilogue& epilogue, float* output);
+
+void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
+                          std::int64_t plane);
+
+void relu(const float* in, float* out, std::int64_t count);
+void add(const float* a, const float* b, float* out, std::int64_t count, bool relu_after);
 
 }  // namespace lasernet::kernels::reference

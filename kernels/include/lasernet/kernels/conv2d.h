@@ -1,0 +1,48 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace lasernet::kernels {
+
+// A 2-D convolution (dilation 1, groups 1) over NCHW tensors, PyTorch's Conv2d semantics.
+struct Conv2dShape {
+  std::int64_t batch = 1;
+  std::int64_t in_channels = 0, in_h = 0, in_w = 0;
+  std::int64_t out_channels = 0;
+  std::int64_t kernel_h = 1, kernel_w = 1;
+  std::int64_t stride_h = 1, stride_w = 1;
+  std::int64_t pad_h = 0, pad_w = 0;
+
+  std::int64_t out_h() const { return (in_h + 2 * pad_h - kernel_h) / stride_h + 1; }
+  std::int64_t out_w() const { return (in_w + 2 * pad_w - kernel_w) / stride_w + 1; }
+  // Columns of the im2col matrix: in_channels * kernel_h * kernel_w.
+  std::int64_t patch_size() const { return in_channels * kernel_h * kernel_w; }
+};
+
+// Where a producer writes and what it fuses. Each sample's channels are contiguous planes, but the
+// samples may sit `batch_stride` floats apart, so a convolution can write straight into its channel
+// slice of a concatenation.
+struct ConvOutput {
+  float* data = nullptr;
+  std::int64_t batch_stride = 0;  // 0: out_channels * out_h * out_w
+};
+
+struct ConvEpilogue {
+  const float* bias = nullptr;      // out_channels values, or null
+  const float* residual = nullptr;  // same shape as the output, or null
+  std::int64_t residual_batch_stride = 0;  // 0: out_channels * out_h * out_w
+  bool relu = false;
+};
+
+// Throws std::invalid_argument naming the first field that makes the shape impossible.
+void validate_conv2d_shape(const Conv2dShape& shape);
+
+std::size_t conv2d_workspace_floats(const Conv2dShape& shape, int num_threads);
+
+// output = relu?(conv(input, weight) + bias + residual). weight is [out_c, in_c, kh, kw]. Uses
+// im2col + sgemm; 1x1 stride-1 unpadded convolutions go straight to sgemm. Allocates nothing.
+void conv2d(const Conv2dShape& shape, const float* input, const float* weight, const ConvEpilogue& epilogue,
+            const ConvOutput& output, float* workspace, std::size_t workspace_floats, int num_threads);
+
+}  // namespace lasernet::kernels

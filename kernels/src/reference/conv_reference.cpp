@@ -1,0 +1,104 @@
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "lasernet/kernels/reference.h"
+
+namespace lasernet::kernels::reference {
+namespace {
+
+float finish(double v, const ConvEpilogue& e, std::int64_t c, const float* residual) {
+  if (e.bias != nullptr) v += e.bias[c];
+  if (residual != nullptr) v += *residual;
+  if (e.relu && v < 0.0) v = 0.0;
+  return static_cast<float>(v);
+}
+
+}  // namespace
+
+void conv2d(const Conv2dShape& s, const float* input, const float* weight, const ConvEpilogue& e, float* output) {
+  validate_conv2d_shape(s);
+  const std::int64_t oh = s.out_h(), ow = s.out_w();
+  const std::int64_t res_stride = e.residual_batch_stride != 0 ? e.residual_batch_stride : s.out_channels * oh * ow;
+  for (std::int64_t n = 0; n < s.batch; ++n) {
+    for (std::int64_t co = 0; co < s.out_channels; ++co) {
+      for (std::int64_t oy = 0; oy < oh; ++oy) {
+        for (std::int64_t ox = 0; ox < ow; ++ox) {
+          double sum = 0.0;
+          for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
+            for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
+              for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
+                const std::int64_t iy = oy * s.stride_h - s.pad_h + ky, ix = ox * s.stride_w - s.pad_w + kx;
+                if (iy < 0 || iy >= s.in_h || ix < 0 || ix >= s.in_w) continue;
+                sum += static_cast<double>(input[((n * s.in_channels + ci) * s.in_h + iy) * s.in_w + ix]) *
+                       weight[((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx];
+              }
+            }
+          }
+          const std::int64_t at = (co * oh + oy) * ow + ox;
+          const float* res = e.residual != nullptr ? e.residual + n * res_stride + at : nullptr;
+          output[n * s.out_channels * oh * ow + at] = finish(sum, e, co, res);
+        }
+      }
+    }
+  }
+}
+
+void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const float* weight,
+                      const ConvEpilogue& e, float* output) {
+  validate_conv_transpose2d_shape(s);
+  const std::int64_t oh = s.out_h(), ow = s.out_w();
+  std::vector<double> acc(static_cast<std::size_t>(s.out_channels * oh * ow));
+  for (std::int64_t n = 0; n < s.batch; ++n) {
+    std::fill(acc.begin(), acc.end(), 0.0);
+    for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
+      for (std::int64_t iy = 0; iy < s.in_h; ++iy) {
+        for (std::int64_t ix = 0; ix < s.in_w; ++ix) {
+          const double x = input[((n * s.in_channels + ci) * s.in_h + iy) * s.in_w + ix];
+          for (std::int64_t co = 0; co < s.out_channels; ++co) {
+            for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
+              for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
+                const std::int64_t oy = iy * s.stride_h - s.pad_h + ky, ox = ix * s.stride_w - s.pad_w + kx;
+                if (oy < 0 || oy >= oh || ox < 0 || ox >= ow) continue;
+                acc[(co * oh + oy) * ow + ox] +=
+                    x * weight[((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx];
+              }
+            }
+          }
+        }
+      }
+    }
+    for (std::int64_t co = 0; co < s.out_channels; ++co) {
+      for (std::int64_t p = 0; p < oh * ow; ++p) {
+        output[(n * s.out_channels + co) * oh * ow + p] = finish(acc[co * oh * ow + p], e, co, nullptr);
+      }
+    }
+  }
+}
+
+void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
+                          std::int64_t plane) {
+  for (std::int64_t n = 0; n < batch; ++n) {
+    for (std::int64_t c = 0; c < bn.channels; ++c) {
+      const double inv_std = 1.0 / std::sqrt(static_cast<double>(bn.running_var[c]) + bn.eps);
+      for (std::int64_t p = 0; p < plane; ++p) {
+        const std::int64_t i = (n * bn.channels + c) * plane + p;
+        output[i] = static_cast<float>((input[i] - static_cast<double>(bn.running_mean[c])) * inv_std * bn.gamma[c] +
+                                       bn.beta[c]);
+      }
+    }
+  }
+}
+
+void relu(const float* in, float* out, std::int64_t count) {
+  for (std::int64_t i = 0; i < count; ++i) out[i] = std::isnan(in[i]) ? in[i] : std::fmax(in[i], 0.0f);
+}
+
+void add(const float* a, const float* b, float* out, std::int64_t count, bool relu_after) {
+  for (std::int64_t i = 0; i < count; ++i) {
+    const float v = a[i] + b[i];
+    out[i] = relu_after && v < 0.0f ? 0.0f : v;
+  }
+}
+
+}  // namespace lasernet::kernels::reference
