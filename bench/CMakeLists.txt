@@ -1,5 +1,6 @@
 add_executable(lasernet_bench_kernels
   bench_gemm.cpp
+  bench_conv.cpp
   peak_fma.cpp
   peak_fma_avx2.cpp
   peak_fma_avx512.cpp

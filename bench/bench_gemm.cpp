@@ -25,7 +25,7 @@ struct Shape {
 // LaserNet's 3x3 convolutions at 64 x 512 as GEMMs (M = out channels, K = 9 x in channels,
 // N = pixels: 64 x 512 at full width, 64 x 128 after two stride-(1,2) stages), and square 1024.
 const std::vector<Shape> kShapes = {
-    {64, 32768, 576}, {64, 32816, 576}, {64, 2048, 576}, {128, 8192, 1152}, {128, 16384, 1152}, {1024, 1024, 1024}};
+    {64, 32768, 576}, {64, 16384, 576}, {128, 8192, 1152}, {1024, 1024, 1024}};
 const std::vector<int> kThreads = {1, 2};
 
 AlignedBuffer random_buffer(std::size_t n, unsigned seed) {

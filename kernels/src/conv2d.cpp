@@ -14,6 +14,9 @@ namespace {
 // making a 75 MB round trip through memory at 64 x 512.
 constexpr std::int64_t kPixelStrip = 3072;
 
+// ceil(a / b) for b > 0, with negative a giving 0 (no column can start before the first).
+std::int64_t ceil_div_nonneg(std::int64_t a, std::int64_t b) { return a <= 0 ? 0 : (a + b - 1) / b; }
+
 bool is_direct_gemm(const Conv2dShape& s) {
   return s.kernel_h == 1 && s.kernel_w == 1 && s.stride_h == 1 && s.stride_w == 1 && s.pad_h == 0 && s.pad_w == 0;
 }
@@ -38,11 +41,18 @@ void im2col_strip(const Conv2dShape& s, const float* input, std::int64_t q0, std
       if (iy < 0 || iy >= s.in_h) {
         std::fill(out, out + run, 0.0f);
       } else {
+        // Columns ox whose source ix = ox * stride - pad + kx lies inside the row: [lo, hi).
+        const std::int64_t shift = kx - s.pad_w;
+        const std::int64_t lo = std::clamp<std::int64_t>(ceil_div_nonneg(-shift, s.stride_w), ox0, ox0 + run);
+        const std::int64_t hi = std::clamp<std::int64_t>(ceil_div_nonneg(s.in_w - shift, s.stride_w), lo, ox0 + run);
         const float* row = plane + iy * s.in_w;
-        for (std::int64_t t = 0; t < run; ++t) {
-          const std::int64_t ix = (ox0 + t) * s.stride_w - s.pad_w + kx;
-          out[t] = (ix >= 0 && ix < s.in_w) ? row[ix] : 0.0f;
+        std::fill(out, out + (lo - ox0), 0.0f);
+        if (s.stride_w == 1) {
+          std::copy(row + lo + shift, row + hi + shift, out + (lo - ox0));
+        } else {
+          for (std::int64_t ox = lo; ox < hi; ++ox) out[ox - ox0] = row[ox * s.stride_w + shift];
         }
+        std::fill(out + (hi - ox0), out + run, 0.0f);
       }
       q += run;
     }

@@ -1,0 +1,53 @@
+// LaserNet's most common layer: a 64 -> 64 channel 3x3 convolution, padding 1, on a 64 x 512 image,
+// with its fused bias + residual + ReLU epilogue, as conv2d (im2col strips + SGEMM) runs it.
+#include <benchmark/benchmark.h>
+
+#include <random>
+#include <string>
+
+#include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/conv2d.h"
+#include "lasernet/kernels/isa.h"
+
+namespace {
+
+using lasernet::kernels::AlignedBuffer;
+
+AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
+  AlignedBuffer buf(n);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
+  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
+  return buf;
+}
+
+void conv3x3(benchmark::State& state, int channels, int height, int width, int threads) {
+  lasernet::kernels::Conv2dShape s;
+  s.in_channels = s.out_channels = channels, s.in_h = height, s.in_w = width;
+  s.kernel_h = s.kernel_w = 3, s.pad_h = s.pad_w = 1;
+  const std::size_t pixels = static_cast<std::size_t>(height) * width;
+  AlignedBuffer x = random_buffer(channels * pixels, 1), w = random_buffer(channels * s.patch_size(), 2);
+  AlignedBuffer bias = random_buffer(channels, 3), residual = random_buffer(channels * pixels, 4), y(channels * pixels);
+  AlignedBuffer ws(lasernet::kernels::conv2d_workspace_floats(s, threads));
+  const lasernet::kernels::ConvEpilogue e{bias.data(), residual.data(), 0, true};
+  for (auto _ : state) {
+    lasernet::kernels::conv2d(s, x.data(), w.data(), e, {y.data(), 0}, ws.data(), ws.size(), threads);
+    benchmark::DoNotOptimize(y.data());
+    benchmark::ClobberMemory();
+  }
+  const double flops = 2.0 * channels * s.patch_size() * static_cast<double>(pixels);
+  state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9 * static_cast<double>(state.iterations()),
+                                                benchmark::Counter::kIsRate);
+  state.SetLabel(lasernet::kernels::isa_name(lasernet::kernels::active_isa()));
+}
+
+const bool kRegistered = [] {
+  for (int t : {1, 2}) {
+    benchmark::RegisterBenchmark(("Conv3x3/64/64x512/threads:" + std::to_string(t)).c_str(), conv3x3, 64, 64, 512, t)
+        ->UseRealTime()
+        ->Unit(benchmark::kMillisecond);
+  }
+  return true;
+}();
+
+}  // namespace

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds lasernet-cpu (Release) and runs the whole test suite, then the
+# same suite built with AddressSanitizer + UndefinedBehaviorSanitizer. Run from anywhere.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+jobs="$(nproc)"
+
+bash "$root/tools/scripts/install-deps.sh"
+
+cmake -S "$root" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake --build "$root/build" -j "$jobs"
+ctest --test-dir "$root/build" --output-on-failure -j "$jobs"
+
+# Sanitizers: no benchmarks (they are not tests), no optimisation beyond -O1 so reports are exact.
+cmake -S "$root" -B "$root/build-asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DLASERNET_SANITIZE=address,undefined -DLASERNET_BUILD_BENCH=OFF
+cmake --build "$root/build-asan" -j "$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir "$root/build-asan" --output-on-failure -j "$jobs"
