@@ -2,9 +2,9 @@
 // with its fused bias + residual + ReLU epilogue, as conv2d (im2col strips + SGEMM) runs it.
 #include <benchmark/benchmark.h>
 
-#include <random>
 #include <string>
 
+#include "bench_support.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/conv2d.h"
 #include "lasernet/kernels/isa.h"
@@ -13,13 +13,7 @@ namespace {
 
 using lasernet::kernels::AlignedBuffer;
 
-AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
-  AlignedBuffer buf(n);
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
-  return buf;
-}
+using lasernet::bench::random_buffer;
 
 void conv3x3(benchmark::State& state, int channels, int height, int width, int threads) {
   lasernet::kernels::Conv2dShape s;

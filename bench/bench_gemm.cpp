@@ -4,11 +4,11 @@
 #include <omp.h>
 
 #include <cstdint>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "eigen_gemm.h"
+#include "bench_support.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
 #include "lasernet/kernels/isa.h"
@@ -28,13 +28,7 @@ const std::vector<Shape> kShapes = {
     {64, 32768, 576}, {64, 16384, 576}, {128, 8192, 1152}, {1024, 1024, 1024}};
 const std::vector<int> kThreads = {1, 2};
 
-AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
-  AlignedBuffer buf(n);
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
-  return buf;
-}
+using lasernet::bench::random_buffer;
 
 void set_gflops(benchmark::State& state, double flops_per_iteration) {
   state.counters["GFLOPS"] = benchmark::Counter(flops_per_iteration * 1e-9 * static_cast<double>(state.iterations()),
@@ -69,6 +63,10 @@ void sgemm(benchmark::State& state, Shape s, int threads) {
 }
 
 void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
+  if (lasernet::kernels::detected_isa() != lasernet::kernels::Isa::kAvx512) {
+    state.SkipWithError("EigenSgemm is compiled for AVX-512, which this CPU lacks");
+    return;
+  }
   AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
   for (auto _ : state) {
     lasernet::bench::eigen_gemm(a.data(), b.data(), c.data(), s.m, s.n, s.k, threads);

@@ -20,16 +20,10 @@ constexpr int kNr = 48;
 #include "gemm_common.inc"
 #include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
-constexpr Blocking kBlocking{128, 768, 288};
+constexpr Blocking kBlocking{128, 768, 192};
 
 }  // namespace
 
-std::size_t gemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t k, int threads) {
-  return workspace_floats(kBlocking, m, n, k, threads);
-}
-
-void gemm(const GemmArgs& args, float* workspace, int threads) {
-  run_gemm(args, kBlocking, workspace, threads);
-}
+#include "gemm_entry_points.inc"
 
 }  // namespace lasernet::kernels::detail::avx512
