@@ -39,26 +39,36 @@ inline void pack_b_elements(const GemmArgs& g, const BBlock& blk, Index e0, Inde
   const Index panel_floats = blk.kc * kNr;
   while (e0 < e1) {
     const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
-    const Index kk = blk.p0 + p;
-    for (Index j = e0 - p * blk.nc; j < row_end - p * blk.nc;) {
-      const Index panel = j / kNr, in_panel = j - panel * kNr;
-      const Index count = min_index(kNr - in_panel, row_end - p * blk.nc - j);
-      float* out = dst + panel * panel_floats + p * kNr + in_panel;
-      if (!g.trans_b) {
-        const float* src = g.b + kk * g.ldb + blk.j0 + j;
-        if (count == kNr) {
-          std::memcpy(out, src, sizeof(float) * kNr);  // fixed size: a few vector moves
-        } else {
-          for (Index c = 0; c < count; ++c) out[c] = src[c];
-        }
-      } else {
-        for (Index c = 0; c < count; ++c) out[c] = g.b[(blk.j0 + j + c) * g.ldb + kk];
+    const Index kk = blk.p0 + p, j_end = row_end - p * blk.nc;
+    Index j = e0 - p * blk.nc;
+    // Walk the row panel by panel with running pointers: this loop runs once per 48 floats on
+    // every micro-kernel call, so it must not divide.
+    Index in_panel = j % kNr;
+    float* out = dst + (j / kNr) * panel_floats + p * kNr + in_panel;
+    if (!g.trans_b) {
+      const float* src = g.b + kk * g.ldb + blk.j0 + j;
+      for (; in_panel == 0 && j + kNr <= j_end; j += kNr, src += kNr, out += panel_floats) {
+        std::memcpy(out, src, sizeof(float) * kNr);  // fixed size: a few vector moves
       }
-      j += count;
+      while (j < j_end) {
+        const Index count = min_index(kNr - in_panel, j_end - j);
+        for (Index c = 0; c < count; ++c) out[c] = src[c];
+        j += count, src += count;
+        out += panel_floats - in_panel;
+        in_panel = 0;
+      }
+    } else {
+      while (j < j_end) {
+        const Index count = min_index(kNr - in_panel, j_end - j);
+        for (Index c = 0; c < count; ++c) out[c] = g.b[(blk.j0 + j + c) * g.ldb + kk];
+        j += count;
+        out += panel_floats - in_panel;
+        in_panel = 0;
+      }
     }
     if (row_end == (p + 1) * blk.nc && blk.nc % kNr != 0) {
-      float* out = dst + (blk.nc / kNr) * panel_floats + p * kNr;
-      for (Index c = blk.nc % kNr; c < kNr; ++c) out[c] = 0.0f;
+      float* pad = dst + (blk.nc / kNr) * panel_floats + p * kNr;
+      for (Index c = blk.nc % kNr; c < kNr; ++c) pad[c] = 0.0f;
     }
     e0 = row_end;
   }
