@@ -15,8 +15,8 @@ struct LinePrefetch {
   Index count = 0;
 };
 
-// Cache blocking of the GEMM loop nest: an mc x kc block of A stays in L2 while kc x kr panels of B
-// are streamed from a kc x nc block (L3), each kc x NR micro-panel staying in L1.
+// Cache blocking of the GEMM loop nest: an mc x kc block of A stays in L2 while the kc x NR panels
+// of a packed kc x nc block of B are multiplied, each panel staying in L1 across the mc rows.
 struct Blocking {
   Index mc = 0, nc = 0, kc = 0;
 };

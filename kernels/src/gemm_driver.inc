@@ -3,10 +3,10 @@
 // function here has internal linkage: the linker can never pick a copy compiled for AVX-512 when
 // an AVX2 CPU calls it.
 //
-// The including file provides <omp.h>, <cstdint>, <utility>, "lasernet/kernels/gemm.h" and:
+// The including file provides <omp.h>, <cstdint>, <cstring>, <utility>, "lasernet/kernels/gemm.h" and:
 //   constexpr int kMr, kNr;                  the register tile
 //   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
-//                                         Index ldc, bool accumulate, const PanelPrefetch& pf);
+//                                         Index ldc, bool accumulate, const LinePrefetch& pf);
 // and passes its base Blocking to workspace_floats() and run_gemm().
 
 // Packs rows [i0, i0+mc) x cols [p0, p0+kc) of op(A) into panels of kMr rows: panel-major, then k,
