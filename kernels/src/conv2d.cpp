@@ -65,12 +65,19 @@ void require(bool ok, const std::string& what) {
 
 }  // namespace
 
+void validate_conv_window(const ConvWindow& s, const char* kernel) {
+  const auto check = [kernel](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string(kernel) + ": " + what);
+  };
+  check(s.batch >= 0 && s.in_channels >= 0 && s.out_channels >= 0 && s.in_h >= 0 && s.in_w >= 0,
+        "negative batch, channel or input size");
+  check(s.kernel_h >= 1 && s.kernel_w >= 1, "kernel size must be at least 1");
+  check(s.stride_h >= 1 && s.stride_w >= 1, "stride must be at least 1");
+  check(s.pad_h >= 0 && s.pad_w >= 0, "padding must not be negative");
+}
+
 void validate_conv2d_shape(const Conv2dShape& s) {
-  require(s.batch >= 0 && s.in_channels >= 0 && s.out_channels >= 0 && s.in_h >= 0 && s.in_w >= 0,
-          "negative batch, channel or input size");
-  require(s.kernel_h >= 1 && s.kernel_w >= 1, "kernel size must be at least 1");
-  require(s.stride_h >= 1 && s.stride_w >= 1, "stride must be at least 1");
-  require(s.pad_h >= 0 && s.pad_w >= 0, "padding must not be negative");
+  validate_conv_window(s, "conv2d");
   require(s.in_h + 2 * s.pad_h >= s.kernel_h && s.in_w + 2 * s.pad_w >= s.kernel_w,
           "kernel " + std::to_string(s.kernel_h) + "x" + std::to_string(s.kernel_w) + " larger than padded input " +
               std::to_string(s.in_h + 2 * s.pad_h) + "x" + std::to_string(s.in_w + 2 * s.pad_w));

@@ -55,11 +55,7 @@ void col2im(const ConvTranspose2dShape& s, const float* cols, const ConvEpilogue
 }  // namespace
 
 void validate_conv_transpose2d_shape(const ConvTranspose2dShape& s) {
-  require(s.batch >= 0 && s.in_channels >= 0 && s.out_channels >= 0 && s.in_h >= 0 && s.in_w >= 0,
-          "negative batch, channel or input size");
-  require(s.kernel_h >= 1 && s.kernel_w >= 1, "kernel size must be at least 1");
-  require(s.stride_h >= 1 && s.stride_w >= 1, "stride must be at least 1");
-  require(s.pad_h >= 0 && s.pad_w >= 0, "padding must not be negative");
+  validate_conv_window(s, "conv_transpose2d");
   require(s.output_pad_h >= 0 && s.output_pad_h < s.stride_h && s.output_pad_w >= 0 && s.output_pad_w < s.stride_w,
           "output_padding must be smaller than the stride (got " + std::to_string(s.output_pad_h) + "," +
               std::to_string(s.output_pad_w) + " for stride " + std::to_string(s.stride_h) + "," +

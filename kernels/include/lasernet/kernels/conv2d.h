@@ -5,15 +5,23 @@
 
 namespace lasernet::kernels {
 
-// A 2-D convolution (dilation 1, groups 1) over NCHW tensors, PyTorch's Conv2d semantics.
-struct Conv2dShape {
+// What a convolution and a transposed convolution (dilation 1, groups 1) over NCHW tensors share:
+// the input, the output channels and the sliding window.
+struct ConvWindow {
   std::int64_t batch = 1;
   std::int64_t in_channels = 0, in_h = 0, in_w = 0;
   std::int64_t out_channels = 0;
   std::int64_t kernel_h = 1, kernel_w = 1;
   std::int64_t stride_h = 1, stride_w = 1;
   std::int64_t pad_h = 0, pad_w = 0;
+};
 
+// Throws std::invalid_argument, prefixed with `kernel`, naming the first field of the window that
+// is impossible (negative size, kernel or stride below 1, negative padding).
+void validate_conv_window(const ConvWindow& window, const char* kernel);
+
+// A 2-D convolution with PyTorch's Conv2d semantics.
+struct Conv2dShape : ConvWindow {
   std::int64_t out_h() const { return (in_h + 2 * pad_h - kernel_h) / stride_h + 1; }
   std::int64_t out_w() const { return (in_w + 2 * pad_w - kernel_w) / stride_w + 1; }
   // Columns of the im2col matrix: in_channels * kernel_h * kernel_w.

@@ -9,13 +9,7 @@ namespace lasernet::kernels {
 
 // A 2-D transposed convolution (dilation 1, groups 1) with PyTorch's ConvTranspose2d semantics:
 // out = (in - 1) * stride - 2 * pad + kernel + output_pad, weight [in_c, out_c, kh, kw].
-struct ConvTranspose2dShape {
-  std::int64_t batch = 1;
-  std::int64_t in_channels = 0, in_h = 0, in_w = 0;
-  std::int64_t out_channels = 0;
-  std::int64_t kernel_h = 1, kernel_w = 1;
-  std::int64_t stride_h = 1, stride_w = 1;
-  std::int64_t pad_h = 0, pad_w = 0;
+struct ConvTranspose2dShape : ConvWindow {
   std::int64_t output_pad_h = 0, output_pad_w = 0;
 
   std::int64_t out_h() const { return (in_h - 1) * stride_h - 2 * pad_h + kernel_h + output_pad_h; }
