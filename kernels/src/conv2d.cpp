@@ -23,6 +23,13 @@ bool is_direct_gemm(const Conv2dShape& s) {
 
 std::int64_t strip_width(const Conv2dShape& s) { return std::min(kPixelStrip, s.out_h() * s.out_w()); }
 
+// Floats of the im2col strip at the front of the workspace, padded so the GEMM's part stays
+// 64-byte aligned; none for layers that skip im2col.
+std::size_t im2col_floats(const Conv2dShape& s) {
+  if (is_direct_gemm(s)) return 0;
+  return static_cast<std::size_t>((s.patch_size() * strip_width(s) + 15) / 16 * 16);
+}
+
 // Rows [0, patch_size) x pixels [q0, q0 + width) of the im2col matrix of one sample, row-major.
 void im2col_strip(const Conv2dShape& s, const float* input, std::int64_t q0, std::int64_t width, float* cols,
                   int num_threads) {
@@ -87,9 +94,7 @@ std::size_t conv2d_workspace_floats(const Conv2dShape& s, int num_threads) {
   validate_conv2d_shape(s);
   const std::int64_t pixels = s.out_h() * s.out_w();
   if (is_direct_gemm(s)) return sgemm_workspace_floats(s.out_channels, pixels, s.in_channels, num_threads);
-  const std::int64_t width = strip_width(s);
-  const std::size_t cols = static_cast<std::size_t>((s.patch_size() * width + 15) / 16 * 16);
-  return cols + sgemm_workspace_floats(s.out_channels, width, s.patch_size(), num_threads);
+  return im2col_floats(s) + sgemm_workspace_floats(s.out_channels, strip_width(s), s.patch_size(), num_threads);
 }
 
 void conv2d(const Conv2dShape& s, const float* input, const float* weight, const ConvEpilogue& epilogue,
@@ -105,7 +110,7 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
       epilogue.residual_batch_stride != 0 ? epilogue.residual_batch_stride : s.out_channels * pixels;
   const bool direct = is_direct_gemm(s);
   const std::int64_t width = direct ? pixels : strip_width(s);
-  const std::size_t cols_floats = direct ? 0 : static_cast<std::size_t>((s.patch_size() * width + 15) / 16 * 16);
+  const std::size_t cols_floats = im2col_floats(s);
   float* cols = workspace;
   float* gemm_ws = workspace + cols_floats;
   const std::size_t gemm_ws_floats = workspace_floats - cols_floats;
