@@ -1,0 +1,131 @@
+"""The PyTorch reference LaserNet: the network of ../../../shared/docs/lasernet.md, driven by the
+JSON model configuration that the engine reads too (see docs/model-config.md). Its state_dict names
+are the canonical parameter names of the weight file."""
+
+import json
+
+import torch
+from torch import nn
+
+EXTRACTION_MODULES = ("1a", "2a", "3a")
+# (module, fine input, coarse input): each aggregation up-samples the coarse input to the fine one.
+AGGREGATION_MODULES = (("1b", "1a", "2a"), ("2b", "2a", "3a"), ("1c", "1b", "2b"))
+VALUES_PER_COMPONENT = 8  # dx, dy, cos, sin, l, w, log-scale, mixture-weight logit
+
+
+def load_config(path):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def head_channels(config):
+    head = config["head"]
+    return len(head["classes"]) + 1 + VALUES_PER_COMPONENT * sum(head["components"])
+
+
+def upsample_padding(kernel, stride):
+    """Padding and output padding that make a transposed convolution multiply the size by stride:
+    (n - 1) * s - 2 p + k + op = s * n. The engine derives them with the same rule."""
+    excess = kernel - stride
+    pad = (excess + 1) // 2
+    return pad, 2 * pad - excess
+
+
+class ResidualBlock(nn.Module):
+    def __init__(self, in_channels, out_channels, stride, eps):
+        super().__init__()
+        self.conv1 = nn.Conv2d(in_channels, out_channels, 3, stride=stride, padding=1, bias=False)
+        self.bn1 = nn.BatchNorm2d(out_channels, eps=eps)
+        self.conv2 = nn.Conv2d(out_channels, out_channels, 3, padding=1, bias=False)
+        self.bn2 = nn.BatchNorm2d(out_channels, eps=eps)
+        self.has_projection = tuple(stride) != (1, 1) or in_channels != out_channels
+        if self.has_projection:
+            self.skip_conv = nn.Conv2d(in_channels, out_channels, 1, stride=stride, bias=False)
+            self.skip_bn = nn.BatchNorm2d(out_channels, eps=eps)
+
+    def forward(self, x):
+        y = torch.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        skip = self.skip_bn(self.skip_conv(x)) if self.has_projection else x
+        return torch.relu(y + skip)
+
+
+def residual_stack(in_channels, width, blocks, first_stride, eps):
+    layers = []
+    for i in range(blocks):
+        layers.append(ResidualBlock(in_channels if i == 0 else width, width, first_stride if i == 0 else (1, 1), eps))
+    return nn.Sequential(*layers)
+
+
+class ExtractionModule(nn.Module):
+    def __init__(self, in_channels, width, blocks, stride, eps):
+        super().__init__()
+        self.blocks = residual_stack(in_channels, width, blocks, stride, eps)
+
+    def forward(self, x):
+        return self.blocks(x)
+
+
+class AggregationModule(nn.Module):
+    def __init__(self, fine_channels, coarse_channels, width, blocks, stride, kernel, eps):
+        super().__init__()
+        pad_h, out_pad_h = upsample_padding(kernel[0], stride[0])
+        pad_w, out_pad_w = upsample_padding(kernel[1], stride[1])
+        self.up = nn.ConvTranspose2d(coarse_channels, width, tuple(kernel), stride=tuple(stride),
+                                     padding=(pad_h, pad_w), output_padding=(out_pad_h, out_pad_w), bias=False)
+        self.up_bn = nn.BatchNorm2d(width, eps=eps)
+        self.blocks = residual_stack(fine_channels + width, width, blocks, (1, 1), eps)
+
+    def forward(self, fine, coarse):
+        up = torch.relu(self.up_bn(self.up(coarse)))
+        # An odd fine size has no exact multiple: the up-sampled map is cropped to the fine one.
+        up = up[:, :, : fine.shape[2], : fine.shape[3]]
+        return self.blocks(torch.cat([fine, up], dim=1))
+
+
+class LaserNet(nn.Module):
+    def __init__(self, config):
+        super().__init__()
+        self.config = config
+        modules = config["modules"]
+        stride = tuple(config["downsample_stride"])
+        kernel = tuple(config["upsample_kernel"])
+        eps = float(config.get("batch_norm_eps", 1e-5))
+        in_channels = config["input"]["channels"]
+        self.extract_1a = ExtractionModule(in_channels, modules["1a"]["width"], modules["1a"]["blocks"], (1, 1), eps)
+        self.extract_2a = ExtractionModule(modules["1a"]["width"], modules["2a"]["width"], modules["2a"]["blocks"], stride, eps)
+        self.extract_3a = ExtractionModule(modules["2a"]["width"], modules["3a"]["width"], modules["3a"]["blocks"], stride, eps)
+        for name, fine, coarse in AGGREGATION_MODULES:
+            setattr(self, "aggregate_" + name,
+                    AggregationModule(modules[fine]["width"], modules[coarse]["width"], modules[name]["width"],
+                                      modules[name]["blocks"], stride, kernel, eps))
+        self.head = nn.Conv2d(modules["1c"]["width"], head_channels(config), 1)
+
+    def forward(self, x):
+        f1a = self.extract_1a(x)
+        f2a = self.extract_2a(f1a)
+        f3a = self.extract_3a(f2a)
+        f1b = self.aggregate_1b(f1a, f2a)
+        f2b = self.aggregate_2b(f2a, f3a)
+        f1c = self.aggregate_1c(f1b, f2b)
+        return self.head(f1c)
+
+
+def randomize(model, seed):
+    """Random weights and non-trivial batch-norm statistics, so that folding is really exercised."""
+    generator = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for module in model.modules():
+            if isinstance(module, (nn.Conv2d, nn.ConvTranspose2d)):
+                fan_in = module.weight[0].numel() if isinstance(module, nn.Conv2d) else module.weight.shape[0] * module.weight[0, 0].numel()
+                module.weight.copy_(torch.randn(module.weight.shape, generator=generator) * (1.0 / fan_in) ** 0.5)
+                if module.bias is not None:
+                    module.bias.copy_(torch.randn(module.bias.shape, generator=generator) * 0.1)
+            elif isinstance(module, nn.BatchNorm2d):
+                n = module.num_features
+                module.weight.copy_(0.5 + torch.rand(n, generator=generator))
+                module.bias.copy_(torch.randn(n, generator=generator) * 0.2)
+                module.running_mean.copy_(torch.randn(n, generator=generator) * 0.5)
+                module.running_var.copy_(0.5 + 1.5 * torch.rand(n, generator=generator))
+                module.num_batches_tracked.fill_(int(torch.randint(1, 1000, (1,), generator=generator)))
+    return model
