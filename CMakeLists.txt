@@ -35,6 +35,7 @@ set(LASERNET_AVX2_FLAGS -mavx2 -mfma -mf16c)
 set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma -mf16c)
 
 add_subdirectory(kernels)
+add_subdirectory(model_io)
 
 if(LASERNET_BUILD_TESTS)
   enable_testing()

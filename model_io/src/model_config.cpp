@@ -1,0 +1,152 @@
+#include "lasernet/model_io/model_config.h"
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "lasernet/model_io/format_error.h"
+
+namespace lasernet::model_io {
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kModuleNames[6] = {"1a", "2a", "3a", "1b", "2b", "1c"};
+// Far above any real LaserNet; keeps shape arithmetic far from overflow on hostile input.
+constexpr std::int64_t kMaxChannels = 1 << 16;
+constexpr std::int64_t kMaxBlocks = 1024;
+constexpr std::int64_t kMaxKernel = 16;
+
+class Reader {
+ public:
+  explicit Reader(std::string source) : source_(std::move(source)) {}
+
+  [[noreturn]] void fail(const std::string& field, const std::string& problem) const {
+    throw FormatError(source_ + ": model config field '" + field + "' " + problem);
+  }
+
+  const json& member(const json& object, const std::string& path, const char* key) const {
+    const std::string field = path.empty() ? key : path + "." + key;
+    if (!object.is_object()) fail(path, "must be an object, found " + std::string(object.type_name()));
+    const auto it = object.find(key);
+    if (it == object.end()) fail(field, "is missing");
+    return *it;
+  }
+
+  std::int64_t integer(const json& value, const std::string& field, std::int64_t low, std::int64_t high) const {
+    if (!value.is_number_integer()) fail(field, "must be an integer, found " + value.dump());
+    const std::int64_t v = value.get<std::int64_t>();
+    if (v < low || v > high)
+      fail(field, "must be in [" + std::to_string(low) + ", " + std::to_string(high) + "], found " + std::to_string(v));
+    return v;
+  }
+
+  std::array<std::int64_t, 2> pair(const json& value, const std::string& field, std::int64_t low,
+                                   std::int64_t high) const {
+    if (!value.is_array() || value.size() != 2) fail(field, "must be an array of 2 integers, found " + value.dump());
+    return {integer(value[0], field + "[0]", low, high), integer(value[1], field + "[1]", low, high)};
+  }
+
+ private:
+  std::string source_;
+};
+
+// A transposed convolution multiplies the size by the stride only if kernel >= stride and the
+// output padding the rule needs stays below the stride (PyTorch's own constraint).
+void check_upsample(const Reader& reader, std::int64_t kernel, std::int64_t stride, const std::string& field) {
+  const std::int64_t excess = kernel - stride;
+  if (excess < 0) reader.fail(field, "is smaller than the down-sampling stride " + std::to_string(stride));
+  const std::int64_t output_pad = 2 * ((excess + 1) / 2) - excess;
+  if (output_pad >= stride && output_pad > 0)
+    reader.fail(field, "= " + std::to_string(kernel) + " cannot up-sample by stride " + std::to_string(stride) +
+                           " exactly (kernel - stride must be even when the stride is 1)");
+}
+
+}  // namespace
+
+const ModuleConfig& ModelConfig::module(const std::string& name) const {
+  for (const ModuleConfig& m : modules)
+    if (m.name == name) return m;
+  throw std::out_of_range("no module named " + name);
+}
+
+std::int64_t ModelConfig::head_channels() const {
+  std::int64_t total = static_cast<std::int64_t>(classes.size()) + 1;
+  for (std::int64_t k : components) total += kValuesPerComponent * k;
+  return total;
+}
+
+ModelConfig parse_model_config(const std::string& json_text, const std::string& source) {
+  Reader reader(source);
+  json root;
+  try {
+    root = json::parse(json_text);
+  } catch (const json::parse_error& e) {
+    throw FormatError(source + ": model config is not valid JSON: " + e.what());
+  }
+  ModelConfig config;
+  config.json = json_text;
+  if (!root.is_object()) reader.fail("", "(the document) must be an object, found " + std::string(root.type_name()));
+  if (root.contains("format") && root["format"] != "lasernet-config")
+    reader.fail("format", "must be \"lasernet-config\", found " + root["format"].dump());
+  if (root.contains("version")) reader.integer(root["version"], "version", 1, 1);
+
+  const json& input = reader.member(root, "", "input");
+  config.input_channels = reader.integer(reader.member(input, "input", "channels"), "input.channels", 1, kMaxChannels);
+  config.input_height = reader.integer(reader.member(input, "input", "height"), "input.height", 1, 1 << 20);
+  config.input_width = reader.integer(reader.member(input, "input", "width"), "input.width", 1, 1 << 20);
+
+  const json& modules = reader.member(root, "", "modules");
+  for (int i = 0; i < 6; ++i) {
+    const std::string path = std::string("modules.") + kModuleNames[i];
+    const json& m = reader.member(modules, "modules", kModuleNames[i]);
+    config.modules[i].name = kModuleNames[i];
+    config.modules[i].width = reader.integer(reader.member(m, path, "width"), path + ".width", 1, kMaxChannels);
+    config.modules[i].blocks = reader.integer(reader.member(m, path, "blocks"), path + ".blocks", 1, kMaxBlocks);
+  }
+  for (const auto& [key, value] : modules.items()) {
+    bool known = false;
+    for (const char* name : kModuleNames) known = known || key == name;
+    if (!known) reader.fail("modules." + key, "is not a LaserNet module (expected 1a, 2a, 3a, 1b, 2b, 1c)");
+  }
+
+  config.downsample_stride = reader.pair(reader.member(root, "", "downsample_stride"), "downsample_stride", 1, 4);
+  config.upsample_kernel = reader.pair(reader.member(root, "", "upsample_kernel"), "upsample_kernel", 1, kMaxKernel);
+  check_upsample(reader, config.upsample_kernel[0], config.downsample_stride[0], "upsample_kernel[0]");
+  check_upsample(reader, config.upsample_kernel[1], config.downsample_stride[1], "upsample_kernel[1]");
+  if (root.contains("batch_norm_eps")) {
+    const json& eps = root["batch_norm_eps"];
+    if (!eps.is_number() || !(eps.get<double>() > 0.0) || !(eps.get<double>() < 1.0))
+      reader.fail("batch_norm_eps", "must be a number in (0, 1), found " + eps.dump());
+    config.batch_norm_eps = eps.get<double>();
+  }
+
+  const json& head = reader.member(root, "", "head");
+  const json& classes = reader.member(head, "head", "classes");
+  const json& components = reader.member(head, "head", "components");
+  if (!classes.is_array() || classes.empty() || classes.size() > 256)
+    reader.fail("head.classes", "must be a non-empty array of at most 256 class names, found " + classes.dump());
+  for (std::size_t i = 0; i < classes.size(); ++i) {
+    if (!classes[i].is_string() || classes[i].get<std::string>().empty())
+      reader.fail("head.classes[" + std::to_string(i) + "]", "must be a non-empty string, found " + classes[i].dump());
+    for (const std::string& earlier : config.classes)
+      if (earlier == classes[i].get<std::string>()) reader.fail("head.classes", "names " + earlier + " twice");
+    config.classes.push_back(classes[i].get<std::string>());
+  }
+  if (!components.is_array() || components.size() != classes.size())
+    reader.fail("head.components", "must be an array with one count per class (" + std::to_string(classes.size()) +
+                                       "), found " + components.dump());
+  for (std::size_t i = 0; i < components.size(); ++i)
+    config.components.push_back(reader.integer(components[i], "head.components[" + std::to_string(i) + "]", 1, 64));
+  return config;
+}
+
+ModelConfig load_model_config(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FormatError(path + ": cannot open the model config");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_model_config(text.str(), path);
+}
+
+}  // namespace lasernet::model_io

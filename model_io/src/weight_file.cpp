@@ -1,0 +1,340 @@
+#include "lasernet/model_io/weight_file.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <set>
+
+#include "lasernet/model_io/crc32.h"
+#include "lasernet/model_io/format_error.h"
+#include "lasernet/model_io/network_spec.h"
+
+namespace lasernet::model_io {
+namespace {
+
+// Header field offsets (docs/weight-format.md).
+constexpr std::size_t kVersionAt = 8, kEndianAt = 12, kFileLengthAt = 16, kConfigOffsetAt = 24,
+                      kConfigBytesAt = 32, kTableOffsetAt = 40, kTensorCountAt = 48, kMetadataCrcAt = 56,
+                      kHeaderBytesAt = 60;
+// Table entry field offsets.
+constexpr std::size_t kNameLengthAt = 0, kDtypeAt = 4, kRankAt = 8, kDataCrcAt = 12, kDimsAt = 16,
+                      kDataOffsetAt = 48, kByteLengthAt = 56, kNameOffsetAt = 64;
+constexpr std::uint64_t kMaxNameLength = 4096;
+
+std::uint64_t align_up(std::uint64_t v, std::uint64_t a) { return (v + a - 1) / a * a; }
+
+template <typename T>
+T load(const std::uint8_t* p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+
+template <typename T>
+void store(std::vector<std::uint8_t>& bytes, std::size_t at, T v) {
+  std::memcpy(bytes.data() + at, &v, sizeof(T));
+}
+
+// Overflow-safe a + b <= limit.
+bool fits(std::uint64_t a, std::uint64_t b, std::uint64_t limit) { return a <= limit && b <= limit - a; }
+
+std::uint32_t metadata_crc(const std::uint8_t* bytes, std::uint64_t names_end) {
+  const std::uint32_t crc = crc32(bytes, kMetadataCrcAt);
+  return crc32(bytes + kHeaderBytes, names_end - kHeaderBytes, crc);
+}
+
+// Checks a tensor list against the parameters the configuration implies; shared by writer and reader.
+void check_against_config(const std::string& source, const ModelConfig& config,
+                          const std::vector<std::pair<std::string, std::vector<std::int64_t>>>& tensors) {
+  std::set<std::string> seen;
+  for (const auto& [name, shape] : tensors)
+    if (!seen.insert(name).second) throw FormatError(source + ": tensor '" + name + "' appears twice");
+  const std::vector<ParameterSpec> expected = expected_parameters(network_spec(config));
+  std::set<std::string> expected_names;
+  for (const ParameterSpec& p : expected) expected_names.insert(p.name);
+  for (const auto& [name, shape] : tensors)
+    if (!expected_names.count(name))
+      throw FormatError(source + ": tensor '" + name + "' is not a parameter of the model configuration");
+  for (const ParameterSpec& p : expected) {
+    const auto it = std::find_if(tensors.begin(), tensors.end(), [&](const auto& t) { return t.first == p.name; });
+    if (it == tensors.end()) throw FormatError(source + ": tensor '" + p.name + "' is missing");
+    if (it->second != p.shape)
+      throw FormatError(source + ": tensor '" + p.name + "' has shape " + shape_to_string(it->second) +
+                        ", the model configuration implies " + shape_to_string(p.shape));
+  }
+}
+
+}  // namespace
+
+std::int64_t TensorView::numel() const {
+  std::int64_t n = 1;
+  for (std::int64_t d : shape) n *= d;
+  return n;
+}
+
+// Owns the file's bytes: a read-only private mapping, or an aligned heap copy.
+class WeightFile::Storage {
+ public:
+  static std::shared_ptr<const Storage> map(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw FormatError(path + ": cannot open: " + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+      ::close(fd);
+      throw FormatError(path + ": not a regular file");
+    }
+    auto storage = std::shared_ptr<Storage>(new Storage());
+    storage->size_ = static_cast<std::size_t>(st.st_size);
+    if (storage->size_ > 0) {
+      void* p = ::mmap(nullptr, storage->size_, PROT_READ, MAP_PRIVATE, fd, 0);
+      if (p == MAP_FAILED) {
+        ::close(fd);
+        throw FormatError(path + ": cannot memory-map: " + std::strerror(errno));
+      }
+      storage->data_ = static_cast<const std::uint8_t*>(p);
+      storage->mapped_ = true;
+    }
+    ::close(fd);
+    return storage;
+  }
+
+  static std::shared_ptr<const Storage> copy(const std::uint8_t* bytes, std::size_t size) {
+    auto storage = std::shared_ptr<Storage>(new Storage());
+    storage->size_ = size;
+    if (size > 0) {
+      void* p = std::aligned_alloc(kTensorAlignment, align_up(size, kTensorAlignment));
+      if (p == nullptr) throw std::bad_alloc();
+      std::memcpy(p, bytes, size);
+      storage->data_ = static_cast<const std::uint8_t*>(p);
+    }
+    return storage;
+  }
+
+  ~Storage() {
+    if (data_ == nullptr) return;
+    if (mapped_)
+      ::munmap(const_cast<std::uint8_t*>(data_), size_);
+    else
+      std::free(const_cast<std::uint8_t*>(data_));
+  }
+  Storage(const Storage&) = delete;
+  Storage& operator=(const Storage&) = delete;
+
+  const std::uint8_t* data() const { return data_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  Storage() = default;
+  const std::uint8_t* data_ = nullptr;
+  std::size_t size_ = 0;
+  bool mapped_ = false;
+};
+
+std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors) {
+  const ModelConfig config = parse_model_config(config_json, "weight file to write");
+  std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
+  for (const TensorToWrite& t : tensors) {
+    if (t.shape.size() > kMaxRank)
+      throw FormatError("weight file to write: tensor '" + t.name + "' has rank " + std::to_string(t.shape.size()) +
+                        ", at most 4 is supported");
+    if (t.name.empty() || t.name.size() > kMaxNameLength)
+      throw FormatError("weight file to write: a tensor name must have 1 to 4096 bytes");
+    listing.emplace_back(t.name, t.shape);
+  }
+  check_against_config("weight file to write", config, listing);
+
+  const std::uint64_t table_offset = align_up(kHeaderBytes + config_json.size(), 8);
+  std::uint64_t names_end = table_offset + kTableEntryBytes * tensors.size();
+  for (const TensorToWrite& t : tensors) names_end += t.name.size();
+  std::uint64_t end = names_end;
+  std::vector<std::uint64_t> data_offsets;
+  for (const TensorToWrite& t : tensors) {
+    end = align_up(end, kTensorAlignment);
+    data_offsets.push_back(end);
+    std::uint64_t numel = 1;
+    for (std::int64_t d : t.shape) numel *= static_cast<std::uint64_t>(d);
+    end += numel * sizeof(float);
+  }
+
+  std::vector<std::uint8_t> bytes(end, 0);
+  std::memcpy(bytes.data(), kWeightMagic, sizeof(kWeightMagic));
+  store<std::uint32_t>(bytes, kVersionAt, kWeightFormatVersion);
+  store<std::uint32_t>(bytes, kEndianAt, kEndianMarker);
+  store<std::uint64_t>(bytes, kFileLengthAt, end);
+  store<std::uint64_t>(bytes, kConfigOffsetAt, kHeaderBytes);
+  store<std::uint64_t>(bytes, kConfigBytesAt, config_json.size());
+  store<std::uint64_t>(bytes, kTableOffsetAt, table_offset);
+  store<std::uint64_t>(bytes, kTensorCountAt, tensors.size());
+  store<std::uint32_t>(bytes, kHeaderBytesAt, static_cast<std::uint32_t>(kHeaderBytes));
+  std::memcpy(bytes.data() + kHeaderBytes, config_json.data(), config_json.size());
+
+  std::uint64_t name_at = table_offset + kTableEntryBytes * tensors.size();
+  for (std::size_t i = 0; i < tensors.size(); ++i) {
+    const TensorToWrite& t = tensors[i];
+    const std::size_t entry = table_offset + kTableEntryBytes * i;
+    std::uint64_t numel = 1;
+    for (std::int64_t d : t.shape) numel *= static_cast<std::uint64_t>(d);
+    const std::uint64_t byte_length = numel * sizeof(float);
+    if (byte_length > 0) std::memcpy(bytes.data() + data_offsets[i], t.data, byte_length);
+    store<std::uint32_t>(bytes, entry + kNameLengthAt, static_cast<std::uint32_t>(t.name.size()));
+    store<std::uint32_t>(bytes, entry + kDtypeAt, kDtypeFloat32);
+    store<std::uint32_t>(bytes, entry + kRankAt, static_cast<std::uint32_t>(t.shape.size()));
+    store<std::uint32_t>(bytes, entry + kDataCrcAt, crc32(bytes.data() + data_offsets[i], byte_length));
+    for (std::size_t d = 0; d < t.shape.size(); ++d)
+      store<std::uint64_t>(bytes, entry + kDimsAt + 8 * d, static_cast<std::uint64_t>(t.shape[d]));
+    store<std::uint64_t>(bytes, entry + kDataOffsetAt, data_offsets[i]);
+    store<std::uint64_t>(bytes, entry + kByteLengthAt, byte_length);
+    store<std::uint64_t>(bytes, entry + kNameOffsetAt, name_at);
+    std::memcpy(bytes.data() + name_at, t.name.data(), t.name.size());
+    name_at += t.name.size();
+  }
+  store<std::uint32_t>(bytes, kMetadataCrcAt, metadata_crc(bytes.data(), names_end));
+  return bytes;
+}
+
+void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors) {
+  const std::vector<std::uint8_t> bytes = serialize_weight_file(config_json, tensors);
+  const std::string temporary = path + ".partial";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) throw FormatError(temporary + ": cannot create");
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) throw FormatError(temporary + ": write failed");
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    std::remove(temporary.c_str());
+    throw FormatError(path + ": cannot rename " + temporary + " to it: " + std::strerror(errno));
+  }
+}
+
+WeightFile WeightFile::open(const std::string& path) { return WeightFile(Storage::map(path), path); }
+
+WeightFile WeightFile::from_bytes(const std::uint8_t* bytes, std::size_t size, const std::string& source) {
+  return WeightFile(Storage::copy(bytes, size), source);
+}
+
+const TensorView& WeightFile::tensor(const std::string& name) const {
+  const auto it = index_.find(name);
+  if (it == index_.end()) throw FormatError(source_ + ": tensor '" + name + "' is missing");
+  return tensors_[it->second];
+}
+
+WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string& source)
+    : storage_(std::move(storage)), source_(source), size_(storage_->size()) {
+  const std::uint8_t* b = storage_->data();
+  const std::uint64_t size = size_;
+  auto fail = [&](const std::string& what) -> void { throw FormatError(source_ + ": " + what); };
+  auto field = [](const char* name, std::uint64_t found, const std::string& expected) {
+    return std::string("header field ") + name + " is " + std::to_string(found) + ", expected " + expected;
+  };
+
+  if (size < kHeaderBytes)
+    fail("file is " + std::to_string(size) + " bytes, shorter than the 64-byte header (truncated?)");
+  if (std::memcmp(b, kWeightMagic, sizeof(kWeightMagic)) != 0)
+    fail("not a lasernet weight file (magic at offset 0 is not \"LNWEIGHT\")");
+  const auto version = load<std::uint32_t>(b + kVersionAt);
+  if (version != kWeightFormatVersion)
+    fail(field("version", version, std::to_string(kWeightFormatVersion) + " (this reader's format version)"));
+  const auto endian = load<std::uint32_t>(b + kEndianAt);
+  if (endian != kEndianMarker)
+    fail(endian == __builtin_bswap32(kEndianMarker) ? "file was written with the other byte order"
+                                                    : field("endian_marker", endian, "0x0A0B0C0D"));
+  if (load<std::uint32_t>(b + kHeaderBytesAt) != kHeaderBytes)
+    fail(field("header_bytes", load<std::uint32_t>(b + kHeaderBytesAt), "64"));
+  const auto file_length = load<std::uint64_t>(b + kFileLengthAt);
+  if (file_length != size)
+    fail("header says the file has " + std::to_string(file_length) + " bytes but it has " + std::to_string(size) +
+         (size < file_length ? " (truncated)" : " (trailing bytes)"));
+  const auto config_offset = load<std::uint64_t>(b + kConfigOffsetAt);
+  const auto config_bytes = load<std::uint64_t>(b + kConfigBytesAt);
+  if (config_offset != kHeaderBytes) fail(field("config_offset", config_offset, "64"));
+  if (!fits(config_offset, config_bytes, size))
+    fail(field("config_bytes", config_bytes, "at most " + std::to_string(size - config_offset) + " (the file's end)"));
+  const auto table_offset = load<std::uint64_t>(b + kTableOffsetAt);
+  if (table_offset != align_up(config_offset + config_bytes, 8))
+    fail(field("table_offset", table_offset, std::to_string(align_up(config_offset + config_bytes, 8))));
+  const auto count = load<std::uint64_t>(b + kTensorCountAt);
+  if (table_offset > size || count > (size - table_offset) / kTableEntryBytes)
+    fail(field("tensor_count", count, "a table that fits in the file"));
+  const std::uint64_t table_end = table_offset + count * kTableEntryBytes;
+
+  std::uint64_t names_end = table_end;
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const std::uint8_t* e = b + table_offset + i * kTableEntryBytes;
+    const auto name_length = load<std::uint32_t>(e + kNameLengthAt);
+    const auto name_offset = load<std::uint64_t>(e + kNameOffsetAt);
+    const std::string which = "tensor table entry " + std::to_string(i) + " (at offset " +
+                              std::to_string(table_offset + i * kTableEntryBytes) + ")";
+    if (name_length == 0 || name_length > kMaxNameLength)
+      fail(which + ": name_length is " + std::to_string(name_length) + ", expected 1 to 4096");
+    if (name_offset != names_end)
+      fail(which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(names_end));
+    if (!fits(name_offset, name_length, size)) fail(which + ": name runs past the end of the file (truncated?)");
+    names_end += name_length;
+  }
+  const auto stored_crc = load<std::uint32_t>(b + kMetadataCrcAt);
+  const std::uint32_t computed_crc = metadata_crc(b, names_end);
+  if (stored_crc != computed_crc)
+    fail("metadata checksum mismatch (header, config or tensor table is corrupt): stored " +
+         std::to_string(stored_crc) + ", computed " + std::to_string(computed_crc));
+
+  config_ = parse_model_config(std::string(reinterpret_cast<const char*>(b + config_offset), config_bytes),
+                               source_ + " (embedded config)");
+
+  std::uint64_t data_floor = names_end;
+  std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const std::uint8_t* e = b + table_offset + i * kTableEntryBytes;
+    TensorView view;
+    view.name.assign(reinterpret_cast<const char*>(b + load<std::uint64_t>(e + kNameOffsetAt)),
+                     load<std::uint32_t>(e + kNameLengthAt));
+    const std::string which = "tensor '" + view.name + "'";
+    const auto dtype = load<std::uint32_t>(e + kDtypeAt);
+    if (dtype != kDtypeFloat32) fail(which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)");
+    const auto rank = load<std::uint32_t>(e + kRankAt);
+    if (rank > kMaxRank) fail(which + ": rank " + std::to_string(rank) + ", at most 4 is supported");
+    std::uint64_t numel = 1;
+    for (std::uint32_t d = 0; d < rank; ++d) {
+      const auto dim = load<std::uint64_t>(e + kDimsAt + 8 * d);
+      if (dim > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()) ||
+          (dim != 0 && numel > size / dim))
+        fail(which + ": dimension " + std::to_string(d) + " is " + std::to_string(dim) +
+             ", more data than the file holds");
+      numel *= dim;
+      view.shape.push_back(static_cast<std::int64_t>(dim));
+    }
+    const auto data_offset = load<std::uint64_t>(e + kDataOffsetAt);
+    const auto byte_length = load<std::uint64_t>(e + kByteLengthAt);
+    if (byte_length != numel * sizeof(float))
+      fail(which + ": byte_length is " + std::to_string(byte_length) + ", its shape " +
+           shape_to_string(view.shape) + " needs " + std::to_string(numel * sizeof(float)));
+    if (data_offset % kTensorAlignment != 0)
+      fail(which + ": data_offset " + std::to_string(data_offset) + " is not 64-byte aligned");
+    if (data_offset < data_floor)
+      fail(which + ": data_offset " + std::to_string(data_offset) + " overlaps what precedes it (expected >= " +
+           std::to_string(data_floor) + ")");
+    if (!fits(data_offset, byte_length, size))
+      fail(which + ": data [" + std::to_string(data_offset) + ", +" + std::to_string(byte_length) +
+           ") runs past the end of the file at " + std::to_string(size));
+    const auto data_crc = load<std::uint32_t>(e + kDataCrcAt);
+    if (crc32(b + data_offset, byte_length) != data_crc) fail(which + ": data checksum mismatch (corrupt data)");
+    data_floor = data_offset + byte_length;
+    view.data = reinterpret_cast<const float*>(b + data_offset);
+    listing.emplace_back(view.name, view.shape);
+    index_.emplace(view.name, tensors_.size());
+    tensors_.push_back(std::move(view));
+  }
+  check_against_config(source_, config_, listing);
+}
+
+}  // namespace lasernet::model_io
