@@ -1,0 +1,2 @@
+# Command-line tools, each with its code in a folder of its own.
+add_subdirectory(convert)

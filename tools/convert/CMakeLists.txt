@@ -1,0 +1,16 @@
+# lasernet-convert: PyTorch checkpoints to .lnw without Python. The pickle is run by a restricted
+# reader of our own (no code from the file is ever executed).
+add_library(lasernet_convert STATIC
+  src/zip_archive.cpp
+  src/pickle_reader.cpp
+  src/tensor_decode.cpp
+  src/checkpoint.cpp
+  src/converter.cpp
+)
+target_include_directories(lasernet_convert PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(lasernet_convert PUBLIC lasernet_model_io PRIVATE nlohmann_json::nlohmann_json)
+
+add_executable(lasernet-convert lasernet_convert_main.cpp)
+target_link_libraries(lasernet-convert PRIVATE lasernet_convert)

@@ -1,0 +1,33 @@
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "lasernet/convert/checkpoint.h"
+
+namespace lasernet::convert {
+
+struct ConvertOptions {
+  std::optional<std::string> config_json;  // overrides a configuration stored in the checkpoint
+  std::string config_source = "--config";
+  // Removed from the front of parameter names (e.g. "model." from a Lightning module). A "module."
+  // prefix that every name carries (DataParallel) is removed without asking.
+  std::vector<std::string> strip_prefixes;
+  bool strict = false;  // unused checkpoint entries become an error
+};
+
+struct ConversionReport {
+  std::size_t tensors_written = 0;
+  std::string config_origin;                // "--config" or "checkpoint"
+  std::vector<std::string> unused;          // checkpoint entries the network does not read
+  std::vector<std::string> training_only;   // skipped bookkeeping buffers (num_batches_tracked)
+};
+
+// Maps the checkpoint's names onto the canonical ones, checks every shape against the
+// configuration and writes the .lnw file. Missing parameters, misshapen or non-floating ones, a
+// missing configuration, and (with strict) unused entries throw FormatError naming them all.
+ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertOptions& options,
+                                    const std::string& output_path);
+
+}  // namespace lasernet::convert

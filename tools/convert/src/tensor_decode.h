@@ -1,0 +1,18 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace lasernet::convert {
+
+// Bytes per element of a dtype name, 0 when unknown.
+std::size_t dtype_bytes(const std::string& dtype);
+bool dtype_is_floating(const std::string& dtype);
+// Converts `count` little-endian elements of a floating dtype to float32, gathering element i of
+// a strided view from `data[offset + sum(index_d * stride_d)]`.
+void decode_strided(const std::uint8_t* data, const std::string& dtype, std::int64_t offset,
+                    const std::vector<std::int64_t>& shape, const std::vector<std::int64_t>& stride,
+                    std::vector<float>& out);
+
+}  // namespace lasernet::convert
