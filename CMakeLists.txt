@@ -36,6 +36,7 @@ set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfm
 
 add_subdirectory(kernels)
 add_subdirectory(model_io)
+add_subdirectory(engine)
 add_subdirectory(tools)
 
 if(LASERNET_BUILD_TESTS)

@@ -1,2 +1,3 @@
 # Command-line tools, each with its code in a folder of its own.
 add_subdirectory(convert)
+add_subdirectory(infer)

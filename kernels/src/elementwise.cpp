@@ -38,4 +38,20 @@ void copy_into_channels(const float* src, std::int64_t batch, std::int64_t chann
   }
 }
 
+void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, std::int64_t src_w, float* dst,
+                 std::int64_t dst_h, std::int64_t dst_w, int num_threads) {
+  if (channels < 0 || dst_h < 0 || dst_w < 0 || dst_h > src_h || dst_w > src_w) {
+    throw std::invalid_argument("copy_window: a " + std::to_string(dst_h) + "x" + std::to_string(dst_w) +
+                                " window does not fit in a " + std::to_string(src_h) + "x" + std::to_string(src_w) +
+                                " plane (or channels < 0)");
+  }
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (std::int64_t c = 0; c < channels; ++c) {
+    for (std::int64_t y = 0; y < dst_h; ++y) {
+      std::memcpy(dst + (c * dst_h + y) * dst_w, src + (c * src_h + y) * src_w,
+                  sizeof(float) * static_cast<std::size_t>(dst_w));
+    }
+  }
+}
+
 }  // namespace lasernet::kernels

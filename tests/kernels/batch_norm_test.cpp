@@ -127,5 +127,14 @@ TEST(Elementwise, CopyIntoChannelsPlacesTheSliceAndRejectsOverflow) {
   EXPECT_THROW(kernels::copy_into_channels(src.data(), 2, 2, 2, dst.data(), 3, 2, 1), std::invalid_argument);
 }
 
+TEST(Elementwise, CopyWindowTakesTheTopLeftWindowOfEachPlane) {
+  // 2 channels of 2x3, cropped to 1x2: by hand, each plane's first row, first two values.
+  const std::vector<float> src = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
+  std::vector<float> dst(4, 0.0f);
+  kernels::copy_window(src.data(), 2, 2, 3, dst.data(), 1, 2, 2);
+  EXPECT_EQ(dst, (std::vector<float>{1, 2, 7, 8}));
+  EXPECT_THROW(kernels::copy_window(src.data(), 2, 2, 3, dst.data(), 1, 4, 1), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace lasernet

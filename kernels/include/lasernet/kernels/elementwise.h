@@ -16,4 +16,9 @@ void add(const float* a, const float* b, float* out, std::int64_t count, bool re
 void copy_into_channels(const float* src, std::int64_t batch, std::int64_t channels, std::int64_t plane,
                         float* dst, std::int64_t total_channels, std::int64_t channel_offset, int num_threads);
 
+// Copies the top-left dst_h x dst_w window of each of `channels` src_h x src_w planes into
+// contiguous dst_h x dst_w planes: cropping an up-sampled map to the size of the map it joins.
+void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, std::int64_t src_w, float* dst,
+                 std::int64_t dst_h, std::int64_t dst_w, int num_threads);
+
 }  // namespace lasernet::kernels

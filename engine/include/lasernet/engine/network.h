@@ -1,0 +1,67 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lasernet/model_io/model_config.h"
+#include "lasernet/model_io/weight_file.h"
+
+namespace lasernet::engine {
+
+// Which load-time rewrites to apply. All on is the production setting; turning them off runs the
+// graph node by node, which tests use to check the rewrites change nothing but speed and memory.
+struct GraphOptions {
+  bool fold_batch_norm = true;
+  bool fuse_epilogue = true;    // residual add and ReLU into the convolution
+  bool concat_in_place = true;  // producers write straight into their concatenation slice
+};
+
+struct MemoryReport {
+  std::size_t arena_bytes = 0;              // peak activation memory: one arena, offsets by liveness
+  std::size_t sum_intermediate_bytes = 0;   // every intermediate tensor in a buffer of its own
+  std::size_t workspace_bytes = 0;          // im2col / GEMM packing scratch, shared by all layers
+  std::size_t weight_bytes = 0;             // the mapped file plus folded copies
+};
+
+// A LaserNet network loaded from a .lnw file. load() validates and rewrites the graph; prepare()
+// plans and allocates everything for one input size; run() then computes one sample with no heap
+// allocation. Not thread-safe: one Network per concurrent caller.
+class Network {
+ public:
+  static Network load(const std::string& path, const GraphOptions& options = {});
+  static Network from_weights(model_io::WeightFile weights, const GraphOptions& options = {});
+  Network(Network&&) noexcept;
+  Network& operator=(Network&&) noexcept;
+  ~Network();
+
+  // Plans the arena and workspace for [input_channels, height, width] inputs and up to
+  // `max_threads` threads, and starts that many OpenMP threads. Throws std::invalid_argument when a
+  // layer cannot take the size.
+  void prepare(std::int64_t height, std::int64_t width, int max_threads);
+
+  // input: [input_channels, height, width]; output: [output_channels, height, width], both C order.
+  // Deterministic for a given thread count. Throws std::logic_error before prepare() and
+  // std::invalid_argument for threads outside [1, max_threads].
+  void run(const float* input, float* output, int threads);
+
+  const model_io::ModelConfig& config() const;
+  std::int64_t input_channels() const;
+  std::int64_t output_channels() const;
+  std::int64_t height() const;
+  std::int64_t width() const;
+  MemoryReport memory() const;
+  // One line per executed step ("conv extract_1a.blocks.0.conv1+bn1+relu  64x64x512"), for --verbose.
+  std::vector<std::string> describe_steps() const;
+  // Multiply-accumulates of one run at the prepared size.
+  std::int64_t macs() const;
+
+ private:
+  struct Impl;
+  explicit Network(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace lasernet::engine

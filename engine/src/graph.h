@@ -1,0 +1,69 @@
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/conv_transpose2d.h"
+
+namespace lasernet::engine {
+
+// The network as a graph of primitive nodes, in topological order. Every node produces one value;
+// a value's id is its node's index. Load-time passes rewrite it (fold, fuse) before execution.
+enum class NodeKind { kInput, kConv, kConvTranspose, kBatchNorm, kRelu, kAdd, kConcat, kCrop };
+
+const char* node_kind_name(NodeKind kind);
+
+struct Node {
+  NodeKind kind = NodeKind::kInput;
+  std::string name;
+  std::vector<int> inputs;  // kCrop: {source, value whose height and width it crops to}
+  bool removed = false;
+
+  // kConv, kConvTranspose: window of a 1-sample input; in_h, in_w are filled in per input size.
+  kernels::ConvTranspose2dShape window;
+  const float* weight = nullptr;
+  const float* bias = nullptr;  // null: no bias
+  int residual = -1;            // fused: a value added before the ReLU
+  bool relu = false;            // fused ReLU
+
+  // kBatchNorm
+  const float* gamma = nullptr;
+  const float* beta = nullptr;
+  const float* mean = nullptr;
+  const float* var = nullptr;
+  float eps = 1e-5f;
+};
+
+struct Graph {
+  std::vector<Node> nodes;
+  int input = -1;
+  int output = -1;
+  std::int64_t input_channels = 0;
+  // Weights that passes rewrote (folded) live here; the rest are used in place in the weight file.
+  std::vector<std::unique_ptr<kernels::AlignedBuffer>> owned;
+
+  int add(Node node) {
+    nodes.push_back(std::move(node));
+    return static_cast<int>(nodes.size()) - 1;
+  }
+  // For each value, the live nodes that read it (as input or residual).
+  std::vector<std::vector<int>> users() const;
+  // Points every reader of `from` (and the output) at `to`.
+  void replace_uses(int from, int to);
+  // Live nodes ordered so each comes after everything it reads, keeping the build order otherwise.
+  std::vector<int> execution_order() const;
+};
+
+struct Shape {
+  std::int64_t channels = 0, height = 0, width = 0;
+  std::int64_t floats() const { return channels * height * width; }
+};
+
+// Shapes of every live value for one input size. Throws std::invalid_argument when a layer cannot
+// take the size (for example a crop to a larger map, or a convolution with no output).
+std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::int64_t width);
+
+}  // namespace lasernet::engine

@@ -1,0 +1,309 @@
+#include "lasernet/engine/network.h"
+
+#include <omp.h>
+
+#include <stdexcept>
+
+#include "graph.h"
+#include "graph_builder.h"
+#include "lasernet/kernels/batch_norm.h"
+#include "lasernet/kernels/conv2d.h"
+#include "lasernet/kernels/conv_transpose2d.h"
+#include "lasernet/kernels/elementwise.h"
+#include "lasernet/model_io/network_spec.h"
+#include "memory_planner.h"
+#include "passes.h"
+
+namespace lasernet::engine {
+namespace {
+
+constexpr std::size_t kAlignmentFloats = 16;  // 64 bytes: GEMM panels and AVX-512 loads
+
+// One executed kernel call. A concat copy writes `in0` into channels from `channel_offset` of `out`.
+struct Step {
+  NodeKind kind = NodeKind::kInput;
+  int node = -1;
+  int out = -1, in0 = -1, in1 = -1, residual = -1;
+  std::int64_t channel_offset = 0;
+  kernels::Conv2dShape conv;
+  kernels::ConvTranspose2dShape deconv;
+};
+
+}  // namespace
+
+struct Network::Impl {
+  model_io::WeightFile weights;
+  GraphOptions options;
+  Graph graph;
+
+  std::int64_t height = 0, width = 0;
+  int max_threads = 0;
+  std::vector<Shape> shapes;
+  std::vector<int> root;                    // storage owner of each value
+  std::vector<std::size_t> offset_in_root;  // floats from the owner's start
+  std::vector<std::size_t> root_offset;     // arena offset of each owner
+  std::vector<Step> steps;
+  kernels::AlignedBuffer arena, workspace;
+  MemoryReport report;
+  std::int64_t macs = 0;
+
+  Impl(model_io::WeightFile w, const GraphOptions& o) : weights(std::move(w)), options(o) {
+    graph = build_graph(model_io::network_spec(weights.config()), weights);
+    if (options.fold_batch_norm) fold_batch_norms(graph);
+    if (options.fuse_epilogue) fuse_epilogues(graph);
+    std::size_t owned = 0;
+    for (const auto& buffer : graph.owned) owned += buffer->size() * sizeof(float);
+    report.weight_bytes = weights.size_bytes() + owned;
+  }
+
+  bool external(int v) const { return v == graph.input || v == graph.output; }
+
+  void place(int child, int parent, std::size_t offset) {
+    root[child] = parent;
+    offset_in_root[child] = offset;
+  }
+
+  // Decides which values live inside another's storage: an identity crop's source inside the crop,
+  // and a concatenation's inputs inside their channel slices. Returns, per concat, which inputs
+  // still need copying.
+  std::vector<std::vector<bool>> place_values(const std::vector<int>& order) {
+    const std::size_t n = graph.nodes.size();
+    root.assign(n, -1);
+    offset_in_root.assign(n, 0);
+    std::vector<std::vector<bool>> copy_needed(n);
+    const std::vector<std::vector<int>> users = graph.users();
+    for (int id : order) {
+      const Node& node = graph.nodes[id];
+      if (node.kind == NodeKind::kCrop) {
+        const int src = node.inputs[0];
+        const bool identity = shapes[src].height == shapes[id].height && shapes[src].width == shapes[id].width;
+        if (options.concat_in_place && identity && !external(src) && root[src] < 0 && users[src].size() == 1)
+          place(src, id, 0);
+      } else if (node.kind == NodeKind::kConcat) {
+        copy_needed[id].assign(node.inputs.size(), true);
+        std::size_t channel = 0;
+        for (std::size_t k = 0; k < node.inputs.size(); ++k) {
+          const int v = node.inputs[k];
+          bool repeated = false;
+          for (std::size_t j = 0; j < k; ++j) repeated = repeated || node.inputs[j] == v;
+          const std::size_t plane = static_cast<std::size_t>(shapes[id].height * shapes[id].width);
+          if (options.concat_in_place && !external(v) && root[v] < 0 && !repeated) {
+            place(v, id, channel * plane);
+            copy_needed[id][k] = false;
+          }
+          channel += static_cast<std::size_t>(shapes[v].channels);
+        }
+      }
+    }
+    return copy_needed;
+  }
+
+  int owner(int v) const {
+    while (root[v] >= 0) v = root[v];
+    return v;
+  }
+  std::size_t offset_to_owner(int v) const {
+    std::size_t offset = 0;
+    for (; root[v] >= 0; v = root[v]) offset += offset_in_root[v];
+    return offset;
+  }
+
+  void prepare(std::int64_t h, std::int64_t w, int threads) {
+    if (threads < 1) throw std::invalid_argument("prepare: max_threads must be at least 1, got " + std::to_string(threads));
+    if (h < 1 || w < 1)
+      throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) + " is empty");
+    shapes = infer_shapes(graph, h, w);
+    const std::vector<int> order = graph.execution_order();
+    const std::vector<std::vector<bool>> copy_needed = place_values(order);
+
+    steps.clear();
+    macs = 0;
+    std::size_t workspace_floats = 0;
+    for (int id : order) {
+      const Node& node = graph.nodes[id];
+      Step s;
+      s.kind = node.kind;
+      s.node = id;
+      s.out = id;
+      if (!node.inputs.empty()) s.in0 = node.inputs[0];
+      switch (node.kind) {
+        case NodeKind::kInput:
+          continue;
+        case NodeKind::kConv: {
+          static_cast<kernels::ConvWindow&>(s.conv) = node.window;
+          s.conv.in_h = shapes[s.in0].height;
+          s.conv.in_w = shapes[s.in0].width;
+          s.residual = node.residual;
+          workspace_floats = std::max(workspace_floats, kernels::conv2d_workspace_floats(s.conv, threads));
+          macs += shapes[id].floats() * s.conv.patch_size();
+          break;
+        }
+        case NodeKind::kConvTranspose:
+          s.deconv = node.window;
+          s.deconv.in_h = shapes[s.in0].height;
+          s.deconv.in_w = shapes[s.in0].width;
+          workspace_floats = std::max(workspace_floats, kernels::conv_transpose2d_workspace_floats(s.deconv, threads));
+          macs += shapes[s.in0].floats() * s.deconv.out_channels * s.deconv.kernel_h * s.deconv.kernel_w;
+          break;
+        case NodeKind::kAdd:
+          s.in1 = node.inputs[1];
+          break;
+        case NodeKind::kCrop:
+          if (owner(s.in0) == owner(id)) continue;  // identity crop: the source already is the crop
+          break;
+        case NodeKind::kConcat: {
+          std::int64_t channel = 0;
+          for (std::size_t k = 0; k < node.inputs.size(); ++k) {
+            if (copy_needed[id][k]) {
+              Step copy = s;
+              copy.in0 = node.inputs[k];
+              copy.channel_offset = channel;
+              steps.push_back(copy);
+            }
+            channel += shapes[node.inputs[k]].channels;
+          }
+          continue;
+        }
+        case NodeKind::kBatchNorm:
+        case NodeKind::kRelu:
+          break;
+      }
+      steps.push_back(s);
+    }
+
+    // Lifetimes of storage owners over the steps that write or read any value they hold.
+    std::vector<int> first(graph.nodes.size(), -1), last(graph.nodes.size(), -1);
+    auto touch = [&](int v, int step) {
+      if (v < 0) return;
+      const int o = owner(v);
+      if (first[o] < 0 || step < first[o]) first[o] = step;
+      last[o] = std::max(last[o], step);
+    };
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      const int step = static_cast<int>(i);
+      for (int v : {steps[i].out, steps[i].in0, steps[i].in1, steps[i].residual}) touch(v, step);
+    }
+    std::vector<int> owners;
+    std::vector<Lifetime> lifetimes;
+    std::size_t sum_intermediate = 0;
+    for (std::size_t v = 0; v < graph.nodes.size(); ++v) {
+      if (graph.nodes[v].removed || external(static_cast<int>(v))) continue;
+      sum_intermediate += static_cast<std::size_t>(shapes[v].floats());
+      if (root[v] >= 0 || first[v] < 0) continue;
+      owners.push_back(static_cast<int>(v));
+      lifetimes.push_back({static_cast<std::size_t>(shapes[v].floats()), first[v], last[v]});
+    }
+    const ArenaPlan plan = plan_arena(lifetimes, kAlignmentFloats);
+    root_offset.assign(graph.nodes.size(), 0);
+    for (std::size_t i = 0; i < owners.size(); ++i) root_offset[owners[i]] = plan.offsets[i];
+
+    arena = kernels::AlignedBuffer(plan.arena_floats);
+    workspace = kernels::AlignedBuffer(workspace_floats);
+    report.arena_bytes = plan.arena_floats * sizeof(float);
+    report.sum_intermediate_bytes = sum_intermediate * sizeof(float);
+    report.workspace_bytes = workspace_floats * sizeof(float);
+    height = h;
+    width = w;
+    max_threads = threads;
+    // Starts the OpenMP team now, so run() never pays (or allocates for) thread creation.
+#pragma omp parallel num_threads(threads)
+    { (void)omp_get_thread_num(); }
+  }
+
+  float* pointer(int v, const float* input, float* output) {
+    const int o = owner(v);
+    float* base = o == graph.input ? const_cast<float*>(input) : o == graph.output ? output : arena.data() + root_offset[o];
+    return base + offset_to_owner(v);
+  }
+
+  void run(const float* input, float* output, int threads) {
+    if (max_threads == 0) throw std::logic_error("run: call prepare() first");
+    if (threads < 1 || threads > max_threads)
+      throw std::invalid_argument("run: " + std::to_string(threads) + " threads requested, prepare() planned for 1 to " +
+                                  std::to_string(max_threads));
+    if (input == nullptr || output == nullptr) throw std::invalid_argument("run: input and output must not be null");
+    for (const Step& s : steps) {
+      const Node& node = graph.nodes[s.node];
+      float* out = pointer(s.out, input, output);
+      const float* in = pointer(s.in0, input, output);
+      const Shape& shape = shapes[s.out];
+      switch (s.kind) {
+        case NodeKind::kConv: {
+          kernels::ConvEpilogue epilogue;
+          epilogue.bias = node.bias;
+          epilogue.relu = node.relu;
+          if (s.residual >= 0) epilogue.residual = pointer(s.residual, input, output);
+          kernels::conv2d(s.conv, in, node.weight, epilogue, {out, 0}, workspace.data(), workspace.size(), threads);
+          break;
+        }
+        case NodeKind::kConvTranspose: {
+          kernels::ConvEpilogue epilogue;
+          epilogue.bias = node.bias;
+          epilogue.relu = node.relu;
+          kernels::conv_transpose2d(s.deconv, in, node.weight, epilogue, {out, 0}, workspace.data(), workspace.size(),
+                                    threads);
+          break;
+        }
+        case NodeKind::kBatchNorm: {
+          const kernels::BatchNormParams bn{node.gamma, node.beta, node.mean, node.var, shape.channels, node.eps};
+          kernels::batch_norm_inference(bn, in, out, 1, shape.height * shape.width, threads);
+          break;
+        }
+        case NodeKind::kRelu:
+          kernels::relu(in, out, shape.floats(), threads);
+          break;
+        case NodeKind::kAdd:
+          kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
+          break;
+        case NodeKind::kCrop: {
+          const Shape& src = shapes[s.in0];
+          kernels::copy_window(in, src.channels, src.height, src.width, out, shape.height, shape.width, threads);
+          break;
+        }
+        case NodeKind::kConcat: {
+          const Shape& src = shapes[s.in0];
+          kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * shape.height * shape.width,
+                               shape.height, shape.width, threads);
+          break;
+        }
+        case NodeKind::kInput:
+          break;
+      }
+    }
+  }
+};
+
+Network Network::load(const std::string& path, const GraphOptions& options) {
+  return from_weights(model_io::WeightFile::open(path), options);
+}
+
+Network Network::from_weights(model_io::WeightFile weights, const GraphOptions& options) {
+  return Network(std::make_unique<Impl>(std::move(weights), options));
+}
+
+Network::Network(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Network::Network(Network&&) noexcept = default;
+Network& Network::operator=(Network&&) noexcept = default;
+Network::~Network() = default;
+
+void Network::prepare(std::int64_t height, std::int64_t width, int max_threads) { impl_->prepare(height, width, max_threads); }
+void Network::run(const float* input, float* output, int threads) { impl_->run(input, output, threads); }
+const model_io::ModelConfig& Network::config() const { return impl_->weights.config(); }
+std::int64_t Network::input_channels() const { return impl_->graph.input_channels; }
+std::int64_t Network::output_channels() const { return impl_->weights.config().head_channels(); }
+std::int64_t Network::height() const { return impl_->height; }
+std::int64_t Network::width() const { return impl_->width; }
+MemoryReport Network::memory() const { return impl_->report; }
+std::int64_t Network::macs() const { return impl_->macs; }
+
+std::vector<std::string> Network::describe_steps() const {
+  std::vector<std::string> lines;
+  for (const Step& s : impl_->steps) {
+    const Shape& shape = impl_->shapes[s.out];
+    lines.push_back(std::string(node_kind_name(s.kind)) + " " + impl_->graph.nodes[s.node].name + "  " +
+                    std::to_string(shape.channels) + "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width));
+  }
+  return lines;
+}
+
+}  // namespace lasernet::engine

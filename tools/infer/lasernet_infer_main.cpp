@@ -1,0 +1,113 @@
+// lasernet-infer: runs the raw network on a .npy tensor and writes the raw head output as .npy.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lasernet/engine/network.h"
+#include "lasernet/model_io/npy.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: lasernet-infer --model M.lnw --input X.npy --output Y.npy [--threads N] [--repeat R] [--verbose]\n"
+    "  X: float32 or float64, [C, H, W] or [N, C, H, W]; Y: float32 head output of the same rank\n"
+    "  --threads  OpenMP threads for every layer (default 1)\n"
+    "  --repeat   run each sample R times and report the median latency (default 1)\n"
+    "  --verbose  print the memory plan and the executed steps\n";
+
+int usage_error(const std::string& message) {
+  std::fprintf(stderr, "lasernet-infer: %s\n%s", message.c_str(), kUsage);
+  return 2;
+}
+
+bool parse_positive(const char* text, int& out) {
+  try {
+    std::size_t used = 0;
+    const int v = std::stoi(text, &used);
+    if (used != std::string(text).size() || v < 1) return false;
+    out = v;
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string model_path, input_path, output_path;
+  int threads = 1, repeat = 1;
+  bool verbose = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (arg == "--model" && has_value) {
+      model_path = argv[++i];
+    } else if (arg == "--input" && has_value) {
+      input_path = argv[++i];
+    } else if (arg == "--output" && has_value) {
+      output_path = argv[++i];
+    } else if (arg == "--threads" && has_value) {
+      if (!parse_positive(argv[++i], threads)) return usage_error("--threads needs a positive integer");
+    } else if (arg == "--repeat" && has_value) {
+      if (!parse_positive(argv[++i], repeat)) return usage_error("--repeat needs a positive integer");
+    } else if (arg == "--verbose") {
+      verbose = true;
+    } else {
+      return usage_error("unknown or incomplete argument '" + arg + "'");
+    }
+  }
+  if (model_path.empty() || input_path.empty() || output_path.empty())
+    return usage_error("--model, --input and --output are required");
+  try {
+    lasernet::engine::Network network = lasernet::engine::Network::load(model_path);
+    const lasernet::model_io::NpyArray input = lasernet::model_io::read_npy(input_path);
+    const std::size_t rank = input.shape.size();
+    if (rank != 3 && rank != 4)
+      throw std::runtime_error(input_path + ": expected a [C, H, W] or [N, C, H, W] array, found rank " +
+                               std::to_string(rank));
+    const std::int64_t batch = rank == 4 ? input.shape[0] : 1;
+    const std::int64_t channels = input.shape[rank - 3], height = input.shape[rank - 2], width = input.shape[rank - 1];
+    if (channels != network.input_channels())
+      throw std::runtime_error(input_path + ": has " + std::to_string(channels) + " channels, the model takes " +
+                               std::to_string(network.input_channels()));
+    network.prepare(height, width, threads);
+    const std::int64_t out_channels = network.output_channels();
+    std::vector<float> output(static_cast<std::size_t>(batch * out_channels * height * width));
+    std::vector<double> latencies;
+    for (std::int64_t n = 0; n < batch; ++n) {
+      const float* x = input.data.data() + n * channels * height * width;
+      float* y = output.data() + n * out_channels * height * width;
+      for (int r = 0; r < repeat; ++r) {
+        const auto start = std::chrono::steady_clock::now();
+        network.run(x, y, threads);
+        latencies.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+      }
+    }
+    std::vector<std::int64_t> out_shape = {out_channels, height, width};
+    if (rank == 4) out_shape.insert(out_shape.begin(), batch);
+    lasernet::model_io::write_npy(output_path, out_shape, output.data());
+    std::sort(latencies.begin(), latencies.end());
+    const lasernet::engine::MemoryReport m = network.memory();
+    std::printf("%lld sample(s) %lldx%lld, %d thread(s): median %.2f ms per sample (%.1f GMAC)\n",
+                static_cast<long long>(batch), static_cast<long long>(height), static_cast<long long>(width), threads,
+                latencies[latencies.size() / 2], network.macs() / 1e9);
+    if (verbose) {
+      std::printf("activation arena %.1f MiB (sum of intermediate tensors %.1f MiB), workspace %.1f MiB, weights %.1f MiB\n",
+                  m.arena_bytes / 1048576.0, m.sum_intermediate_bytes / 1048576.0, m.workspace_bytes / 1048576.0,
+                  m.weight_bytes / 1048576.0);
+      for (const std::string& line : network.describe_steps()) std::printf("  %s\n", line.c_str());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-infer: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
