@@ -18,3 +18,22 @@ add_executable(lasernet_model_io_tests
 target_link_libraries(lasernet_model_io_tests PRIVATE lasernet_model_io nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_model_io_tests PRIVATE LASERNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(lasernet_model_io_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(lasernet_engine_tests
+  engine/network_test.cpp
+  engine/memory_planner_test.cpp
+)
+target_link_libraries(lasernet_engine_tests PRIVATE lasernet_engine GTest::gmock GTest::gtest_main)
+gtest_discover_tests(lasernet_engine_tests DISCOVERY_TIMEOUT 60)
+
+# Replaces the global allocation functions, so it is an executable of its own.
+add_executable(lasernet_run_allocation_test engine/run_allocation_test.cpp)
+target_link_libraries(lasernet_run_allocation_test PRIVATE lasernet_engine GTest::gtest_main)
+gtest_discover_tests(lasernet_run_allocation_test DISCOVERY_TIMEOUT 60)
+
+# PyTorch parity and refusal of malicious checkpoints, end to end through the two CLIs.
+add_test(NAME parity.pytorch_reference
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/parity_test.py
+    --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
+    --work ${CMAKE_CURRENT_BINARY_DIR}/parity)
+set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)

@@ -4,13 +4,15 @@
 #include <stdexcept>
 #include <vector>
 
+#include "parallel.h"
+
 namespace lasernet::kernels {
 namespace {
 
 void validate(const BatchNormParams& bn) {
   if (bn.channels < 0) throw std::invalid_argument("batch_norm: negative channel count");
-  if (bn.channels > 0 && (bn.gamma == nullptr || bn.beta == nullptr || bn.running_mean == nullptr ||
-                          bn.running_var == nullptr)) {
+  if (bn.channels > 0 &&
+      (bn.gamma == nullptr || bn.beta == nullptr || bn.running_mean == nullptr || bn.running_var == nullptr)) {
     throw std::invalid_argument("batch_norm: gamma, beta, running_mean and running_var are all required");
   }
   if (!(bn.eps >= 0.0f)) throw std::invalid_argument("batch_norm: eps must be a non-negative number");
@@ -27,8 +29,7 @@ void batch_norm_inference(const BatchNormParams& bn, const float* input, float* 
   validate(bn);
   if (batch < 0 || plane < 0) throw std::invalid_argument("batch_norm: negative batch or plane size");
   const std::int64_t planes = batch * bn.channels;
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t i = 0; i < planes; ++i) {
+  detail::parallel_for(num_threads, planes, [&](std::int64_t i) {
     const std::int64_t c = i % bn.channels;
     const double s = scale_of(bn, c);
     const float scale = static_cast<float>(s);
@@ -36,7 +37,7 @@ void batch_norm_inference(const BatchNormParams& bn, const float* input, float* 
     const float* in = input + i * plane;
     float* out = output + i * plane;
     for (std::int64_t p = 0; p < plane; ++p) out[p] = in[p] * scale + shift;
-  }
+  });
 }
 
 void fold_batch_norm(const BatchNormParams& bn, float* weight, std::int64_t outer, std::int64_t inner, float* bias) {

@@ -5,6 +5,8 @@
 #include <string>
 
 #include "lasernet/kernels/gemm.h"
+#include "parallel.h"
+#include "require.h"
 
 namespace lasernet::kernels {
 namespace {
@@ -34,8 +36,7 @@ std::size_t im2col_floats(const Conv2dShape& s) {
 void im2col_strip(const Conv2dShape& s, const float* input, std::int64_t q0, std::int64_t width, float* cols,
                   int num_threads) {
   const std::int64_t ow = s.out_w(), rows = s.patch_size();
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t r = 0; r < rows; ++r) {
+  detail::parallel_for(num_threads, rows, [&](std::int64_t r) {
     const std::int64_t c = r / (s.kernel_h * s.kernel_w), ky = (r / s.kernel_w) % s.kernel_h, kx = r % s.kernel_w;
     const float* plane = input + c * s.in_h * s.in_w;
     float* dst = cols + r * width;
@@ -63,11 +64,7 @@ void im2col_strip(const Conv2dShape& s, const float* input, std::int64_t q0, std
       }
       q += run;
     }
-  }
-}
-
-void require(bool ok, const std::string& what) {
-  if (!ok) throw std::invalid_argument("conv2d: " + what);
+  });
 }
 
 }  // namespace
@@ -85,9 +82,10 @@ void validate_conv_window(const ConvWindow& s, const char* kernel) {
 
 void validate_conv2d_shape(const Conv2dShape& s) {
   validate_conv_window(s, "conv2d");
-  require(s.in_h + 2 * s.pad_h >= s.kernel_h && s.in_w + 2 * s.pad_w >= s.kernel_w,
-          "kernel " + std::to_string(s.kernel_h) + "x" + std::to_string(s.kernel_w) + " larger than padded input " +
-              std::to_string(s.in_h + 2 * s.pad_h) + "x" + std::to_string(s.in_w + 2 * s.pad_w));
+  detail::require(s.in_h + 2 * s.pad_h >= s.kernel_h && s.in_w + 2 * s.pad_w >= s.kernel_w, "conv2d", [&] {
+    return "kernel " + std::to_string(s.kernel_h) + "x" + std::to_string(s.kernel_w) + " larger than padded input " +
+           std::to_string(s.in_h + 2 * s.pad_h) + "x" + std::to_string(s.in_w + 2 * s.pad_w);
+  });
 }
 
 std::size_t conv2d_workspace_floats(const Conv2dShape& s, int num_threads) {
@@ -103,8 +101,9 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
   const std::int64_t pixels = s.out_h() * s.out_w();
   if (s.batch == 0 || s.out_channels == 0 || pixels == 0) return;
   const std::size_t needed = conv2d_workspace_floats(s, num_threads);
-  require(workspace != nullptr && workspace_floats >= needed,
-          "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed));
+  detail::require(workspace != nullptr && workspace_floats >= needed, "conv2d", [&] {
+    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
+  });
   const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * pixels;
   const std::int64_t res_stride =
       epilogue.residual_batch_stride != 0 ? epilogue.residual_batch_stride : s.out_channels * pixels;

@@ -1,19 +1,15 @@
 #include "lasernet/kernels/conv_transpose2d.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <stdexcept>
 #include <string>
 
 #include "lasernet/kernels/gemm.h"
+#include "parallel.h"
+#include "require.h"
 
 namespace lasernet::kernels {
 namespace {
-
-void require(bool ok, const std::string& what) {
-  if (!ok) throw std::invalid_argument("conv_transpose2d: " + what);
-}
 
 std::int64_t col_rows(const ConvTranspose2dShape& s) { return s.out_channels * s.kernel_h * s.kernel_w; }
 
@@ -56,13 +52,17 @@ void col2im(const ConvTranspose2dShape& s, const float* cols, const ConvEpilogue
 
 void validate_conv_transpose2d_shape(const ConvTranspose2dShape& s) {
   validate_conv_window(s, "conv_transpose2d");
-  require(s.output_pad_h >= 0 && s.output_pad_h < s.stride_h && s.output_pad_w >= 0 && s.output_pad_w < s.stride_w,
-          "output_padding must be smaller than the stride (got " + std::to_string(s.output_pad_h) + "," +
-              std::to_string(s.output_pad_w) + " for stride " + std::to_string(s.stride_h) + "," +
-              std::to_string(s.stride_w) + ")");
+  detail::require(
+      s.output_pad_h >= 0 && s.output_pad_h < s.stride_h && s.output_pad_w >= 0 && s.output_pad_w < s.stride_w,
+      "conv_transpose2d", [&] {
+        return "output_padding must be smaller than the stride (got " + std::to_string(s.output_pad_h) + "," +
+               std::to_string(s.output_pad_w) + " for stride " + std::to_string(s.stride_h) + "," +
+               std::to_string(s.stride_w) + ")";
+      });
   if (s.in_h > 0 && s.in_w > 0) {
-    require(s.out_h() > 0 && s.out_w() > 0, "output size " + std::to_string(s.out_h()) + "x" +
-                                                std::to_string(s.out_w()) + " is not positive");
+    detail::require(s.out_h() > 0 && s.out_w() > 0, "conv_transpose2d", [&] {
+      return "output size " + std::to_string(s.out_h()) + "x" + std::to_string(s.out_w()) + " is not positive";
+    });
   }
 }
 
@@ -75,12 +75,13 @@ void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const f
                       const ConvEpilogue& epilogue, const ConvOutput& output, float* workspace,
                       std::size_t workspace_floats, int num_threads) {
   validate_conv_transpose2d_shape(s);
-  require(epilogue.residual == nullptr, "a residual add is not supported");
+  detail::require(epilogue.residual == nullptr, "conv_transpose2d", "a residual add is not supported");
   const std::int64_t pixels = s.in_h * s.in_w, out_pixels = s.out_h() * s.out_w();
   if (s.batch == 0 || s.out_channels == 0 || pixels == 0) return;
   const std::size_t needed = conv_transpose2d_workspace_floats(s, num_threads);
-  require(workspace != nullptr && workspace_floats >= needed,
-          "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed));
+  detail::require(workspace != nullptr && workspace_floats >= needed, "conv_transpose2d", [&] {
+    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
+  });
   const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * out_pixels;
   float* cols = workspace;
   float* gemm_ws = workspace + col_floats(s);
@@ -92,11 +93,9 @@ void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const f
     g.c = cols, g.ldc = pixels;
     sgemm(g, gemm_ws, workspace_floats - col_floats(s), num_threads);
     float* out = output.data + n * out_stride;
-#pragma omp parallel num_threads(num_threads)
-    {
-      const std::int64_t t = omp_get_thread_num(), nt = omp_get_num_threads();
+    detail::parallel_region(num_threads, [&](const int t, const int nt) {
       col2im(s, cols, epilogue, out, s.out_channels * t / nt, s.out_channels * (t + 1) / nt);
-    }
+    });
   }
 }
 

@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "parallel.h"
+
 namespace lasernet::kernels {
 
 // These are memory-bound: the compiler's baseline vectorization already runs at memory speed, so
@@ -11,31 +13,28 @@ namespace lasernet::kernels {
 
 void relu(const float* in, float* out, std::int64_t count, int num_threads) {
   if (count < 0) throw std::invalid_argument("relu: negative count");
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t i = 0; i < count; ++i) out[i] = in[i] < 0.0f ? 0.0f : in[i];
+  detail::parallel_for(num_threads, count, [&](std::int64_t i) { out[i] = in[i] < 0.0f ? 0.0f : in[i]; });
 }
 
 void add(const float* a, const float* b, float* out, std::int64_t count, bool relu_after, int num_threads) {
   if (count < 0) throw std::invalid_argument("add: negative count");
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t i = 0; i < count; ++i) {
+  detail::parallel_for(num_threads, count, [&](std::int64_t i) {
     const float v = a[i] + b[i];
     out[i] = relu_after && v < 0.0f ? 0.0f : v;
-  }
+  });
 }
 
-void copy_into_channels(const float* src, std::int64_t batch, std::int64_t channels, std::int64_t plane,
-                        float* dst, std::int64_t total_channels, std::int64_t channel_offset, int num_threads) {
+void copy_into_channels(const float* src, std::int64_t batch, std::int64_t channels, std::int64_t plane, float* dst,
+                        std::int64_t total_channels, std::int64_t channel_offset, int num_threads) {
   if (batch < 0 || channels < 0 || plane < 0 || channel_offset < 0 || channel_offset + channels > total_channels) {
     throw std::invalid_argument("copy_into_channels: channels [" + std::to_string(channel_offset) + ", " +
                                 std::to_string(channel_offset + channels) + ") do not fit in " +
                                 std::to_string(total_channels));
   }
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t n = 0; n < batch; ++n) {
+  detail::parallel_for(num_threads, batch, [&](std::int64_t n) {
     std::memcpy(dst + (n * total_channels + channel_offset) * plane, src + n * channels * plane,
                 sizeof(float) * static_cast<std::size_t>(channels * plane));
-  }
+  });
 }
 
 void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, std::int64_t src_w, float* dst,
@@ -45,13 +44,12 @@ void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, st
                                 " window does not fit in a " + std::to_string(src_h) + "x" + std::to_string(src_w) +
                                 " plane (or channels < 0)");
   }
-#pragma omp parallel for num_threads(num_threads) schedule(static)
-  for (std::int64_t c = 0; c < channels; ++c) {
+  detail::parallel_for(num_threads, channels, [&](std::int64_t c) {
     for (std::int64_t y = 0; y < dst_h; ++y) {
       std::memcpy(dst + (c * dst_h + y) * dst_w, src + (c * src_h + y) * src_w,
                   sizeof(float) * static_cast<std::size_t>(dst_w));
     }
-  }
+  });
 }
 
 }  // namespace lasernet::kernels

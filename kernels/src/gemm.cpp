@@ -7,33 +7,32 @@
 
 #include "gemm_isa.h"
 #include "lasernet/kernels/isa.h"
+#include "require.h"
 
 namespace lasernet::kernels {
 namespace {
-
-void require(bool ok, const std::string& what) {
-  if (!ok) throw std::invalid_argument("sgemm: " + what);
-}
 
 std::string dims(std::int64_t a, std::int64_t b) { return std::to_string(a) + " < " + std::to_string(b); }
 
 }  // namespace
 
 void validate_gemm_args(const GemmArgs& g) {
-  require(g.m >= 0 && g.n >= 0 && g.k >= 0,
-          "negative size m=" + std::to_string(g.m) + " n=" + std::to_string(g.n) + " k=" + std::to_string(g.k));
+  detail::require(g.m >= 0 && g.n >= 0 && g.k >= 0, "sgemm", [&] {
+    return "negative size m=" + std::to_string(g.m) + " n=" + std::to_string(g.n) + " k=" + std::to_string(g.k);
+  });
   if (g.m == 0 || g.n == 0) return;
-  require(g.c != nullptr, "C is null");
-  require(g.ldc >= g.n, "ldc " + dims(g.ldc, g.n) + " (n)");
+  detail::require(g.c != nullptr, "sgemm", "C is null");
+  detail::require(g.ldc >= g.n, "sgemm", [&] { return "ldc " + dims(g.ldc, g.n) + " (n)"; });
   if (g.k > 0) {
-    require(g.a != nullptr, "A is null");
-    require(g.b != nullptr, "B is null");
+    detail::require(g.a != nullptr, "sgemm", "A is null");
+    detail::require(g.b != nullptr, "sgemm", "B is null");
     const std::int64_t a_cols = g.trans_a ? g.m : g.k, b_cols = g.trans_b ? g.k : g.n;
-    require(g.lda >= a_cols, "lda " + dims(g.lda, a_cols));
-    require(g.ldb >= b_cols, "ldb " + dims(g.ldb, b_cols));
+    detail::require(g.lda >= a_cols, "sgemm", [&] { return "lda " + dims(g.lda, a_cols); });
+    detail::require(g.ldb >= b_cols, "sgemm", [&] { return "ldb " + dims(g.ldb, b_cols); });
   }
   if (g.epilogue.residual != nullptr) {
-    require(g.epilogue.ldr >= g.n, "residual ldr " + dims(g.epilogue.ldr, g.n) + " (n)");
+    detail::require(g.epilogue.ldr >= g.n, "sgemm",
+                    [&] { return "residual ldr " + dims(g.epilogue.ldr, g.n) + " (n)"; });
   }
 }
 
@@ -46,16 +45,23 @@ std::size_t sgemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t 
 
 void sgemm(const GemmArgs& args, float* workspace, std::size_t workspace_floats, int num_threads) {
   validate_gemm_args(args);
-  require(num_threads >= 1, "num_threads " + std::to_string(num_threads) + " < 1");
+  detail::require(num_threads >= 1, "sgemm", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
   if (args.m == 0 || args.n == 0) return;
   const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
-  require(workspace != nullptr && workspace_floats >= needed,
-          "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed));
-  require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, "workspace is not 64-byte aligned");
+  detail::require(workspace != nullptr && workspace_floats >= needed, "sgemm", [&] {
+    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
+  });
+  detail::require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, "sgemm", "workspace is not 64-byte aligned");
   switch (active_isa()) {
-    case Isa::kAvx512: detail::avx512::gemm(args, workspace, num_threads); break;
-    case Isa::kAvx2: detail::avx2::gemm(args, workspace, num_threads); break;
-    case Isa::kScalar: detail::scalar::gemm(args, workspace, num_threads); break;
+    case Isa::kAvx512:
+      detail::avx512::gemm(args, workspace, num_threads);
+      break;
+    case Isa::kAvx2:
+      detail::avx2::gemm(args, workspace, num_threads);
+      break;
+    case Isa::kScalar:
+      detail::scalar::gemm(args, workspace, num_threads);
+      break;
   }
 }
 

@@ -1,5 +1,4 @@
 // Compiled with the AVX2 and FMA flags only; reached through gemm.cpp when the CPU has both.
-#include <omp.h>
 
 #include <cstdint>
 #include <cstring>
@@ -7,6 +6,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "gemm_isa.h"
+#include "parallel.h"
 
 namespace lasernet::kernels::detail::avx2 {
 namespace {

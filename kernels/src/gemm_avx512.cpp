@@ -1,5 +1,4 @@
 // Compiled with the AVX-512 flags only; reached through gemm.cpp when the CPU has AVX-512.
-#include <omp.h>
 
 #include <cstdint>
 #include <cstring>
@@ -7,6 +6,7 @@
 #include <xsimd/xsimd.hpp>
 
 #include "gemm_isa.h"
+#include "parallel.h"
 
 namespace lasernet::kernels::detail::avx512 {
 namespace {

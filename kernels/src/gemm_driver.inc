@@ -3,7 +3,7 @@
 // function here has internal linkage: the linker can never pick a copy compiled for AVX-512 when
 // an AVX2 CPU calls it.
 //
-// The including file provides <omp.h>, <cstdint>, <cstring>, <utility>, "lasernet/kernels/gemm.h" and:
+// The including file provides "parallel.h", <cstdint>, <cstring>, <utility>, "lasernet/kernels/gemm.h" and:
 //   constexpr int kMr, kNr;                  the register tile
 //   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
 //                                         Index ldc, bool accumulate, const LinePrefetch& pf);
@@ -266,9 +266,7 @@ inline void run_gemm(const GemmArgs& g, const Blocking& base, float* workspace, 
   const bool split_n = n_tiles >= m_tiles;
   const Index tiles = split_n ? n_tiles : m_tiles;
   const int threads = static_cast<int>(min_index(num_threads, tiles));
-#pragma omp parallel num_threads(threads)
-  {
-    const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+  detail::parallel_region(threads, [&](const int t, const int nt) {
     const Index tile0 = tiles * t / nt, tile1 = tiles * (t + 1) / nt;
     const Index unit = split_n ? kNr : kMr, extent = split_n ? g.n : g.m;
     const Index lo = min_index(tile0 * unit, extent), hi = min_index(tile1 * unit, extent);
@@ -288,5 +286,5 @@ inline void run_gemm(const GemmArgs& g, const Blocking& base, float* workspace, 
         gemm_block(g, m0, m1, n0, n1, bl, buf);
       }
     }
-  }
+  });
 }

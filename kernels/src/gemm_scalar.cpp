@@ -1,11 +1,11 @@
 // Portable C++ micro-kernel for CPUs without AVX2+FMA; compiled for the x86-64 baseline.
-#include <omp.h>
 
 #include <cstdint>
 #include <cstring>
 #include <utility>
 
 #include "gemm_isa.h"
+#include "parallel.h"
 
 namespace lasernet::kernels::detail::scalar {
 namespace {

@@ -15,8 +15,9 @@ def save_safetensors(tensors, path, metadata=None):
     blobs = []
     offset = 0
     for name, tensor in tensors.items():
-        tensor = tensor.detach().contiguous()
-        raw = tensor.view(torch.uint8).numpy().tobytes() if tensor.numel() else b""
+        flat = tensor.detach().contiguous().reshape(-1)
+        # NumPy has no bfloat16; its bits travel as int16.
+        raw = (flat.view(torch.int16) if flat.dtype == torch.bfloat16 else flat).numpy().tobytes()
         header[name] = {"dtype": DTYPE_NAMES[tensor.dtype], "shape": list(tensor.shape),
                         "data_offsets": [offset, offset + len(raw)]}
         blobs.append(raw)

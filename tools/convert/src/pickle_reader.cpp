@@ -252,11 +252,9 @@ class Machine {
     const std::string full = module + "." + name;
     const bool allowed = full == kOrderedDict || full == kRebuildTensor || full == kRebuildParameter ||
                          storage_types().count(full);
-    if (!allowed) {
-      std::string hint;
-      if (module.rfind("torch.nn.modules", 0) == 0) hint = " (the file pickles a whole nn.Module; save its state_dict())";
-      fail("global '" + full + "' is not allowed: a checkpoint may only name tensor-rebuilding functions" + hint);
-    }
+    if (!allowed)
+      fail("global '" + full + "' is not allowed: a checkpoint may only name tensor-rebuilding functions "
+           "(a pickled model object is refused too: save model.state_dict())");
     PicklePtr g = make(Kind::kGlobal);
     g->text = full;
     push(g);

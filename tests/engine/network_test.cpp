@@ -1,0 +1,136 @@
+#include "lasernet/engine/network.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "engine_test_support.h"
+#include "lasernet/kernels/isa.h"
+
+namespace lasernet::engine {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::vector<float> run_once(Network& net, const std::vector<float>& input, int threads) {
+  std::vector<float> out(static_cast<std::size_t>(net.output_channels() * net.height() * net.width()));
+  net.run(input.data(), out.data(), threads);
+  return out;
+}
+
+float max_abs(const std::vector<float>& v) {
+  float m = 0.0f;
+  for (float x : v) m = std::max(m, std::fabs(x));
+  return m;
+}
+
+struct Case {
+  std::string stride, kernel;
+  std::int64_t height, width;
+};
+
+class RewritesTest : public ::testing::TestWithParam<Case> {};
+
+// The unrewritten graph runs every batch norm, ReLU, add, crop and concat as its own kernel; the
+// rewritten one folds, fuses and writes in place. Same numbers up to rounding: folding changes
+// the weights by one rounding (~6e-8 relative) and each layer sums in the same order, so 1e-5
+// of the output's magnitude is a 100x margin over the ~1e-7 seen, while a wrong fusion is O(1).
+TEST_P(RewritesTest, ChangeNothingButStepsAndMemory) {
+  const Case c = GetParam();
+  const std::string config = testing::small_config_json(c.stride, c.kernel);
+  GraphOptions none;
+  none.fold_batch_norm = none.fuse_epilogue = none.concat_in_place = false;
+  Network plain = Network::from_weights(testing::random_weights(config), none);
+  Network rewritten = Network::from_weights(testing::random_weights(config));
+  plain.prepare(c.height, c.width, 2);
+  rewritten.prepare(c.height, c.width, 2);
+  const auto input = testing::random_input(static_cast<std::size_t>(5 * c.height * c.width));
+  const auto expected = run_once(plain, input, 2);
+  const auto got = run_once(rewritten, input, 2);
+  ASSERT_EQ(got.size(), expected.size());
+  const float tolerance = 1e-5f * max_abs(expected);
+  for (std::size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], expected[i], tolerance) << i;
+
+  // Rewritten: only convolutions (and a crop where the width is odd) remain.
+  for (const std::string& step : rewritten.describe_steps()) {
+    const std::string kind = step.substr(0, step.find(' '));
+    EXPECT_TRUE(kind == "conv" || kind == "conv_transpose" || kind == "crop") << step;
+  }
+  EXPECT_LT(rewritten.describe_steps().size(), plain.describe_steps().size() / 2);
+  EXPECT_EQ(rewritten.macs(), plain.macs());
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, RewritesTest,
+                         ::testing::Values(Case{"[1, 2]", "[1, 4]", 16, 64}, Case{"[1, 2]", "[1, 4]", 16, 37},
+                                           Case{"[2, 2]", "[3, 3]", 15, 41}, Case{"[1, 2]", "[3, 2]", 8, 20}));
+
+TEST(Network, RepeatedRunsAreBitIdenticalForEveryThreadCount) {
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
+  net.prepare(16, 64, 2);
+  const auto input = testing::random_input(5 * 16 * 64);
+  for (int threads : {1, 2}) {
+    const auto first = run_once(net, input, threads);
+    for (int repeat = 0; repeat < 3; ++repeat) EXPECT_EQ(run_once(net, input, threads), first) << threads;
+  }
+}
+
+TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
+  net.prepare(16, 40, 2);
+  const auto input = testing::random_input(5 * 16 * 40);
+  kernels::set_isa_limit(kernels::Isa::kScalar);
+  const auto scalar = run_once(net, input, 2);
+  kernels::set_isa_limit(kernels::detected_isa());
+  const auto best = run_once(net, input, 2);
+  // Different micro-kernels sum K in different blocks: relative 1e-5 as in the rewrite test.
+  const float tolerance = 1e-5f * max_abs(scalar);
+  for (std::size_t i = 0; i < best.size(); ++i) ASSERT_NEAR(best[i], scalar[i], tolerance) << i;
+}
+
+TEST(Network, ArenaIsFarBelowTheSumOfIntermediates) {
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
+  net.prepare(64, 512, 1);
+  const MemoryReport m = net.memory();
+  // ~40 intermediates of which at most ~4 are alive together.
+  EXPECT_LT(m.arena_bytes * 4, m.sum_intermediate_bytes);
+  // At least the largest pair that must coexist: a block's input and its conv1 output (8x64x512 each).
+  EXPECT_GE(m.arena_bytes, 2u * 8 * 64 * 512 * sizeof(float));
+}
+
+TEST(Network, CanBePreparedAgainForAnotherSize) {
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
+  net.prepare(16, 64, 1);
+  const auto a = run_once(net, testing::random_input(5 * 16 * 64), 1);
+  net.prepare(16, 33, 2);
+  EXPECT_EQ(net.width(), 33);
+  const auto b = run_once(net, testing::random_input(5 * 16 * 33), 2);
+  EXPECT_EQ(b.size(), static_cast<std::size_t>(44 * 16 * 33));
+  for (float v : b) ASSERT_TRUE(std::isfinite(v));
+}
+
+template <typename F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(Network, MisuseIsReportedNotCrashed) {
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
+  std::vector<float> buffer(44 * 16 * 64);
+  EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 1); }), HasSubstr("call prepare() first"));
+  EXPECT_THAT(error_of([&] { net.prepare(0, 64, 1); }), HasSubstr("input size 0x64 is empty"));
+  EXPECT_THAT(error_of([&] { net.prepare(16, 64, 0); }), HasSubstr("max_threads must be at least 1"));
+  net.prepare(16, 64, 1);
+  EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 2); }), HasSubstr("2 threads requested"));
+  EXPECT_THAT(error_of([&] { net.run(nullptr, buffer.data(), 1); }), HasSubstr("must not be null"));
+  EXPECT_THAT(error_of([] { Network::load("/nonexistent/model.lnw"); }), HasSubstr("/nonexistent/model.lnw: cannot open"));
+}
+
+}  // namespace
+}  // namespace lasernet::engine
