@@ -48,3 +48,18 @@ if(LASERNET_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+# The one archive an embedding application links: every library module in one liblasernet.a.
+add_library(lasernet STATIC
+  $<TARGET_OBJECTS:lasernet_kernels>
+  $<TARGET_OBJECTS:lasernet_model_io>
+  $<TARGET_OBJECTS:lasernet_engine>
+)
+target_include_directories(lasernet PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/kernels/include>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/model_io/include>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/engine/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(lasernet PUBLIC OpenMP::OpenMP_CXX)
+
+add_subdirectory(examples)

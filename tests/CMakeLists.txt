@@ -37,3 +37,10 @@ add_test(NAME parity.pytorch_reference
     --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
     --work ${CMAKE_CURRENT_BINARY_DIR}/parity)
 set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
+
+add_executable(lasernet_convert_tests
+  tools/pickle_reader_test.cpp
+  tools/checkpoint_test.cpp
+)
+target_link_libraries(lasernet_convert_tests PRIVATE lasernet_convert nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
+gtest_discover_tests(lasernet_convert_tests DISCOVERY_TIMEOUT 60)

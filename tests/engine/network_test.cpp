@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <stdexcept>
 
@@ -64,7 +65,15 @@ TEST_P(RewritesTest, ChangeNothingButStepsAndMemory) {
 
 INSTANTIATE_TEST_SUITE_P(Shapes, RewritesTest,
                          ::testing::Values(Case{"[1, 2]", "[1, 4]", 16, 64}, Case{"[1, 2]", "[1, 4]", 16, 37},
-                                           Case{"[2, 2]", "[3, 3]", 15, 41}, Case{"[1, 2]", "[3, 2]", 8, 20}));
+                                           Case{"[2, 2]", "[3, 3]", 15, 41}, Case{"[1, 2]", "[3, 2]", 8, 20}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                           std::string name = info.param.stride + "k" + info.param.kernel + "_" +
+                                              std::to_string(info.param.height) + "x" + std::to_string(info.param.width);
+                           std::string clean;
+                           for (char ch : name)
+                             if (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_') clean += ch;
+                           return "stride" + clean;
+                         });
 
 TEST(Network, RepeatedRunsAreBitIdenticalForEveryThreadCount) {
   Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));

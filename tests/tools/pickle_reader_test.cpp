@@ -1,0 +1,113 @@
+#include "lasernet/convert/pickle_reader.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "checkpoint_test_support.h"
+#include "lasernet/model_io/format_error.h"
+
+namespace lasernet::convert {
+namespace {
+
+using ::testing::HasSubstr;
+using Kind = PickleValue::Kind;
+using testing::PickleWriter;
+
+std::vector<std::uint8_t> state_dict_program() {
+  PickleWriter w;
+  w.proto(2).global("collections", "OrderedDict").op(')').op('R').op('q').byte(0);
+  w.mark().str("head.weight").tensor("FloatStorage", "0", 6, 0, {2, 3}, {3, 1});
+  w.str("bn.num_batches_tracked").tensor("LongStorage", "1", 1, 0, {}, {});
+  w.op('u');
+  // state_dict()'s _metadata attribute arrives as BUILD state.
+  w.op('}').op('b').stop();
+  return w.bytes;
+}
+
+std::string error_of(const std::vector<std::uint8_t>& program) {
+  return testing::format_error_of([&] { read_pickle(program.data(), program.size(), "ckpt"); });
+}
+
+TEST(PickleReader, ReadsATorchStateDict) {
+  const auto program = state_dict_program();
+  const PicklePtr root = read_pickle(program.data(), program.size(), "ckpt");
+  ASSERT_EQ(root->kind, Kind::kDict);
+  ASSERT_EQ(root->entries.size(), 2u);
+  EXPECT_EQ(root->entries[0].first->text, "head.weight");
+  const TensorRecord& t = root->entries[0].second->tensor;
+  EXPECT_EQ(root->entries[0].second->kind, Kind::kTensor);
+  EXPECT_EQ(t.storage_key, "0");
+  EXPECT_EQ(t.storage_dtype, "float32");
+  EXPECT_EQ(t.storage_numel, 6);
+  EXPECT_EQ(t.shape, (std::vector<std::int64_t>{2, 3}));
+  EXPECT_EQ(t.stride, (std::vector<std::int64_t>{3, 1}));
+  EXPECT_EQ(root->entries[1].second->tensor.storage_dtype, "int64");
+}
+
+TEST(PickleReader, RefusesGlobalsThatCouldRunCode) {
+  PickleWriter w;
+  w.proto(2).global("posix", "system").str("touch /tmp/pwned").op(0x85).op('R').stop();
+  EXPECT_THAT(error_of(w.bytes), HasSubstr("ckpt: pickle offset 2: global 'posix.system' is not allowed"));
+
+  PickleWriter stack_global;
+  stack_global.proto(4).op(0x8c).byte(8);
+  for (char c : std::string("builtins")) stack_global.byte(c);
+  stack_global.op(0x8c).byte(4);
+  for (char c : std::string("eval")) stack_global.byte(c);
+  stack_global.op(0x93).stop();
+  EXPECT_THAT(error_of(stack_global.bytes), HasSubstr("global 'builtins.eval' is not allowed"));
+
+  PickleWriter call_storage;
+  call_storage.proto(2).global("torch", "FloatStorage").op(')').op('R').stop();
+  EXPECT_THAT(error_of(call_storage.bytes), HasSubstr("'torch.FloatStorage' cannot be called"));
+}
+
+TEST(PickleReader, RefusesOpcodesATensorCheckpointNeverHas) {
+  PickleWriter inst;
+  inst.proto(2).mark().op('i');
+  for (char c : std::string("os\nsystem\n")) inst.byte(c);
+  EXPECT_THAT(error_of(inst.bytes), HasSubstr("opcode 0x69 (INST) is not allowed"));
+  PickleWriter newobj;
+  newobj.proto(2).global("collections", "OrderedDict").op(')').op(0x81).stop();
+  EXPECT_THAT(error_of(newobj.bytes), HasSubstr("(NEWOBJ) is not allowed"));
+  PickleWriter persid;
+  persid.proto(2).op('P').stop();
+  EXPECT_THAT(error_of(persid.bytes), HasSubstr("(PERSID) is not allowed"));
+  PickleWriter bad_memo;
+  bad_memo.proto(2).op('h').byte(7).stop();
+  EXPECT_THAT(error_of(bad_memo.bytes), HasSubstr("memo index 7 was never stored"));
+  PickleWriter bad_pid;
+  bad_pid.proto(2).str("not a tuple").op('Q').stop();
+  EXPECT_THAT(error_of(bad_pid.bytes), HasSubstr("persistent id is not ('storage'"));
+  EXPECT_THAT(error_of({0x80, 0x02, '0', '.'}), HasSubstr("pops an empty stack"));
+}
+
+TEST(PickleReader, EveryTruncationIsAnError) {
+  const auto program = state_dict_program();
+  for (std::size_t len = 0; len < program.size(); ++len)
+    EXPECT_NE(error_of({program.begin(), program.begin() + static_cast<std::ptrdiff_t>(len)}), "no error") << len;
+}
+
+// Random corruption must end in a result or a FormatError, never a crash or a hang (run under the
+// sanitizers in CI).
+TEST(PickleReader, SurvivesRandomCorruption) {
+  const auto program = state_dict_program();
+  std::mt19937 rng(11);
+  int refused = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    std::vector<std::uint8_t> bad = program;
+    const int flips = 1 + static_cast<int>(rng() % 4);
+    for (int f = 0; f < flips; ++f) bad[rng() % bad.size()] = static_cast<std::uint8_t>(rng());
+    try {
+      read_pickle(bad.data(), bad.size(), "fuzz");
+    } catch (const model_io::FormatError&) {
+      ++refused;
+    }
+  }
+  EXPECT_GT(refused, 1000);
+}
+
+}  // namespace
+}  // namespace lasernet::convert
