@@ -37,6 +37,7 @@ set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfm
 add_subdirectory(kernels)
 add_subdirectory(model_io)
 add_subdirectory(engine)
+add_subdirectory(detector)
 add_subdirectory(tools)
 
 if(LASERNET_BUILD_TESTS)
@@ -54,11 +55,13 @@ add_library(lasernet STATIC
   $<TARGET_OBJECTS:lasernet_kernels>
   $<TARGET_OBJECTS:lasernet_model_io>
   $<TARGET_OBJECTS:lasernet_engine>
+  $<TARGET_OBJECTS:lasernet_detector>
 )
 target_include_directories(lasernet PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/kernels/include>
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/model_io/include>
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/engine/include>
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/detector/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(lasernet PUBLIC OpenMP::OpenMP_CXX)
 

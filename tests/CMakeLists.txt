@@ -44,3 +44,12 @@ add_executable(lasernet_convert_tests
 )
 target_link_libraries(lasernet_convert_tests PRIVATE lasernet_convert nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 gtest_discover_tests(lasernet_convert_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(lasernet_detector_tests
+  detector/box_test.cpp
+  detector/range_image_test.cpp
+  detector/postprocess_test.cpp
+)
+target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
+target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${PROJECT_SOURCE_DIR}/../shared/data/velodyne")
+gtest_discover_tests(lasernet_detector_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,15 @@
+# From a sweep to objects: range-image projection, the network (through the engine), decoding,
+# mean-shift clustering, variance-weighted fusion and adaptive NMS.
+add_library(lasernet_detector STATIC
+  src/box.cpp
+  src/detector_config.cpp
+  src/range_image.cpp
+  src/head_decoder.cpp
+  src/mean_shift.cpp
+  src/postprocess.cpp
+  src/detector.cpp
+)
+target_include_directories(lasernet_detector PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(lasernet_detector PUBLIC lasernet_engine PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,61 @@
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lasernet/detector/detector_config.h"
+#include "lasernet/detector/postprocess.h"
+#include "lasernet/detector/range_image.h"
+
+namespace lasernet::detector {
+
+struct DetectorOptions {
+  int threads = 1;  // OpenMP threads of the network; the caller's choice
+};
+
+// Milliseconds of each stage of the last detect().
+struct StageTimes {
+  double projection = 0, network = 0, decoding = 0, clustering = 0, nms = 0;
+  double total() const { return projection + network + decoding + clustering + nms; }
+};
+
+// What went wrong, for callers that must not see exceptions (the vehicle's host process).
+struct Status {
+  bool ok = true;
+  std::string message;
+};
+
+// A LaserNet detector: one sweep of points in, objects with Laplace-distributed corners out.
+// Everything is allocated by load(); detect() allocates nothing once the detections vector has
+// reached capacity (reserved for max_detections at load). Not thread-safe: one per caller thread.
+class Detector {
+ public:
+  // Throws model_io::FormatError or std::invalid_argument on a bad file or configuration.
+  static Detector load(const std::string& model_path, const DetectorOptions& options = {});
+  // The same without exceptions.
+  static Status open(const std::string& model_path, const DetectorOptions& options, std::unique_ptr<Detector>& out);
+
+  Detector(Detector&&) noexcept;
+  Detector& operator=(Detector&&) noexcept;
+  ~Detector();
+
+  // Points in the sensor frame (x forward, y left, z up, metres). NaN or infinite points and points
+  // outside the configured field of view or range are dropped and counted in stats(); an empty
+  // sweep gives no detections. Never throws.
+  Status detect(const Point* points, std::size_t count);
+
+  const std::vector<Detection>& detections() const;
+  const ProjectionStats& stats() const;
+  const StageTimes& times() const;
+  const DetectorConfig& config() const;
+  const std::string& class_name(std::int32_t cls) const;
+
+ private:
+  struct Impl;
+  explicit Detector(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace lasernet::detector

@@ -1,0 +1,58 @@
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace lasernet::detector {
+
+// How a sweep becomes the range image ("projection" section of the model configuration,
+// docs/detector-config.md). Angles are in radians here, degrees in the file.
+struct ProjectionConfig {
+  std::int64_t rows = 64, columns = 512;
+  // Row r takes the points closest in elevation to laser_elevations[r] (descending: row 0 is the
+  // top laser). Empty means uniform rows over [elevation_max, elevation_min].
+  std::vector<double> laser_elevations;
+  double elevation_max = 0.0, elevation_min = 0.0;
+  // Column 0 starts at azimuth_left; azimuth falls to the right, as seen from the sensor.
+  double azimuth_left = 0.0, azimuth_right = 0.0;
+  double min_range = 0.0, max_range = 0.0;
+  // Each channel c is stored as (value - offset[c]) / scale[c]: range, height, azimuth, intensity, occupancy.
+  std::array<float, 5> offset{0, 0, 0, 0, 0};
+  std::array<float, 5> scale{1, 1, 1, 1, 1};
+};
+
+struct MeanShiftConfig {
+  double bin_size = 0.5;     // metres, square bins in bird's-eye view
+  double bandwidth = 0.5;    // K_ij = exp(-|m_i - m_j|^2 / (2 bandwidth^2)): dx = dy = bandwidth
+  int iterations = 3;
+  double merge_distance = 0.25;  // bins whose means end closer than this are one cluster
+};
+
+struct NmsConfig {
+  double iou_threshold = 0.1;  // the least overlap that suppresses
+  bool adaptive = true;        // raise it by what two adjacent boxes reach when off by sigma_1 + sigma_2
+};
+
+struct PostprocessConfig {
+  double score_threshold = 0.1;  // a pixel proposes its best class only if that class is this likely
+  double min_detection_score = 0.0;
+  std::int64_t max_detections = 200;
+  MeanShiftConfig mean_shift;
+  NmsConfig nms;
+};
+
+struct DetectorConfig {
+  ProjectionConfig projection;
+  PostprocessConfig postprocess;
+  std::vector<std::string> classes;
+  std::vector<std::int64_t> components;
+};
+
+// Reads the detector's sections of a model configuration; absent sections and fields take the
+// documented defaults (uniform HDL-64E field of view +2 to -24.9 deg, front 90 deg, 64 x 512).
+// Errors name the field. Throws model_io::FormatError.
+DetectorConfig parse_detector_config(const std::string& json_text, const std::string& source);
+
+}  // namespace lasernet::detector

@@ -1,0 +1,53 @@
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "lasernet/detector/box.h"
+#include "lasernet/detector/range_image.h"
+
+namespace lasernet::detector {
+
+// The head's channel layout (docs/model-config.md): class logits (background first), then for each
+// class and each of its components dx, dy, cos, sin, l, w, log_scale, weight_logit.
+class HeadLayout {
+ public:
+  explicit HeadLayout(const std::vector<std::int64_t>& components);
+  std::int64_t classes() const { return static_cast<std::int64_t>(components_.size()); }
+  std::int64_t components(std::int64_t cls) const { return components_[static_cast<std::size_t>(cls)]; }
+  std::int64_t channels() const { return channels_; }
+  std::int64_t logit(std::int64_t cls_or_background) const { return cls_or_background; }  // 0 = background
+  // First of the 8 channels of component k of class c (c counts from 0, without background).
+  std::int64_t component(std::int64_t cls, std::int64_t k) const { return first_[static_cast<std::size_t>(cls)] + 8 * k; }
+
+ private:
+  std::vector<std::int64_t> components_, first_;
+  std::int64_t channels_ = 0;
+};
+
+// One mixture component at one point, decoded: centre = (x, y) + R(theta) (dx, dy), heading =
+// theta + atan2(sin, cos), theta the point's azimuth; length |l|, width |w| (the sign of a size
+// carries no information: the corners of (-l, w) are those of (l, w)); sigma = exp(log_scale)
+// is the Laplace scale of each of the 8 corner coordinates.
+struct DecodedBox {
+  Box box;
+  float sigma = 0;
+};
+DecodedBox decode_component(float x, float y, const float* values);
+
+struct Proposal {
+  std::int32_t cls = 0;
+  std::int32_t cell = 0;
+  float score = 0;
+  DecodedBox decoded;
+  Corners corners{};
+};
+
+// A pixel holding a point proposes a box if its most likely object class has at least
+// `score_threshold` probability (softmax over background and classes): that class's component
+// with the largest mixture weight. Writes at most rows * columns proposals into `out`, which must
+// have that capacity; returns how many.
+std::size_t decode_proposals(const HeadLayout& layout, const float* head, const RangeImage& image, const Point* points,
+                             float score_threshold, Proposal* out);
+
+}  // namespace lasernet::detector

@@ -1,0 +1,138 @@
+#include "lasernet/detector/detector_config.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <nlohmann/json.hpp>
+
+#include "lasernet/model_io/format_error.h"
+#include "lasernet/model_io/model_config.h"
+
+namespace lasernet::detector {
+namespace {
+
+using nlohmann::json;
+using model_io::FormatError;
+
+constexpr double kDegree = M_PI / 180.0;
+
+class Fields {
+ public:
+  Fields(const json& object, std::string path, const std::string& source)
+      : object_(object), path_(std::move(path)), source_(source) {
+    if (!object_.is_object()) fail("", "must be an object");
+  }
+
+  [[noreturn]] void fail(const std::string& key, const std::string& problem) const {
+    const std::string field = path_.empty() ? key : key.empty() ? path_ : path_ + "." + key;
+    throw FormatError(source_ + ": model config field '" + field + "' " + problem);
+  }
+
+  bool has(const char* key) const { return object_.contains(key); }
+
+  double number(const char* key, double fallback, double low, double high) const {
+    if (!has(key)) return fallback;
+    const json& v = object_[key];
+    if (!v.is_number()) fail(key, "must be a number, found " + v.dump());
+    const double d = v.get<double>();
+    if (!(d >= low && d <= high))
+      fail(key, "must be in [" + std::to_string(low) + ", " + std::to_string(high) + "], found " + v.dump());
+    return d;
+  }
+
+  std::array<double, 2> pair(const char* key, std::array<double, 2> fallback) const {
+    if (!has(key)) return fallback;
+    const json& v = object_[key];
+    if (!v.is_array() || v.size() != 2 || !v[0].is_number() || !v[1].is_number())
+      fail(key, "must be an array of two numbers, found " + v.dump());
+    return {v[0].get<double>(), v[1].get<double>()};
+  }
+
+  Fields child(const char* key) const {
+    static const json empty = json::object();
+    return Fields(has(key) ? object_[key] : empty, path_.empty() ? std::string(key) : path_ + "." + key, source_);
+  }
+
+  const json& raw(const char* key) const { return object_[key]; }
+
+ private:
+  const json& object_;
+  std::string path_;
+  const std::string& source_;
+};
+
+void parse_projection(const Fields& f, const model_io::ModelConfig& model, ProjectionConfig& p) {
+  p.rows = model.input_height;
+  p.columns = model.input_width;
+  const Fields elevation = f.child("elevation");
+  if (elevation.has("table_deg") || elevation.has("table_rad")) {
+    const bool degrees = elevation.has("table_deg");
+    const json& table = elevation.raw(degrees ? "table_deg" : "table_rad");
+    if (!table.is_array() || static_cast<std::int64_t>(table.size()) != p.rows)
+      elevation.fail(degrees ? "table_deg" : "table_rad",
+                     "must list one elevation per image row (" + std::to_string(p.rows) + "), found " +
+                         std::to_string(table.is_array() ? table.size() : 0));
+    for (const json& v : table) {
+      if (!v.is_number()) elevation.fail(degrees ? "table_deg" : "table_rad", "holds a non-number " + v.dump());
+      p.laser_elevations.push_back(v.get<double>() * (degrees ? kDegree : 1.0));
+    }
+    std::sort(p.laser_elevations.begin(), p.laser_elevations.end(), std::greater<double>());
+    for (std::size_t i = 1; i < p.laser_elevations.size(); ++i)
+      if (p.laser_elevations[i] == p.laser_elevations[i - 1])
+        elevation.fail("table", "has two lasers at the same elevation");
+  } else {
+    const auto fov = elevation.pair("uniform_deg", {2.0, -24.9});
+    if (!(fov[0] > fov[1])) elevation.fail("uniform_deg", "must be [top, bottom] with top > bottom");
+    p.elevation_max = fov[0] * kDegree;
+    p.elevation_min = fov[1] * kDegree;
+  }
+  const auto azimuth = f.pair("azimuth_deg", {45.0, -45.0});
+  if (!(azimuth[0] > azimuth[1]) || azimuth[0] - azimuth[1] > 360.0)
+    f.fail("azimuth_deg", "must be [left, right] with left > right, at most 360 degrees apart");
+  p.azimuth_left = azimuth[0] * kDegree;
+  p.azimuth_right = azimuth[1] * kDegree;
+  p.min_range = f.number("min_range", 0.5, 0.0, 1e4);
+  p.max_range = f.number("max_range", 120.0, p.min_range, 1e4);
+  const Fields norm = f.child("normalization");
+  const char* channels[5] = {"range", "height", "azimuth", "intensity", "occupancy"};
+  for (int c = 0; c < 5; ++c) {
+    const auto v = norm.pair(channels[c], {0.0, 1.0});
+    if (!(std::fabs(v[1]) > 0.0) || !std::isfinite(v[0]) || !std::isfinite(v[1]))
+      norm.fail(channels[c], "must be [offset, scale] with a finite, non-zero scale");
+    p.offset[c] = static_cast<float>(v[0]);
+    p.scale[c] = static_cast<float>(v[1]);
+  }
+}
+
+void parse_postprocess(const Fields& f, PostprocessConfig& p) {
+  p.score_threshold = f.number("score_threshold", p.score_threshold, 0.0, 1.0);
+  p.min_detection_score = f.number("min_detection_score", p.min_detection_score, 0.0, 1.0);
+  p.max_detections = static_cast<std::int64_t>(f.number("max_detections", 200, 1, 100000));
+  const Fields ms = f.child("mean_shift");
+  p.mean_shift.bin_size = ms.number("bin_size", 0.5, 0.01, 100.0);
+  p.mean_shift.bandwidth = ms.number("bandwidth", p.mean_shift.bin_size, 0.01, 100.0);
+  p.mean_shift.iterations = static_cast<int>(ms.number("iterations", 3, 0, 100));
+  p.mean_shift.merge_distance = ms.number("merge_distance", 0.5 * p.mean_shift.bin_size, 0.0, 100.0);
+  const Fields nms = f.child("nms");
+  p.nms.iou_threshold = nms.number("iou_threshold", 0.1, 0.0, 1.0);
+  if (nms.has("adaptive")) {
+    if (!nms.raw("adaptive").is_boolean()) nms.fail("adaptive", "must be true or false");
+    p.nms.adaptive = nms.raw("adaptive").get<bool>();
+  }
+}
+
+}  // namespace
+
+DetectorConfig parse_detector_config(const std::string& json_text, const std::string& source) {
+  const model_io::ModelConfig model = model_io::parse_model_config(json_text, source);
+  const json root = json::parse(json_text);
+  DetectorConfig config;
+  config.classes = model.classes;
+  config.components = model.components;
+  const Fields top(root, "", source);
+  parse_projection(top.child("projection"), model, config.projection);
+  parse_postprocess(top.child("postprocess"), config.postprocess);
+  return config;
+}
+
+}  // namespace lasernet::detector

@@ -1,0 +1,134 @@
+#include "lasernet/detector/postprocess.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "lasernet/detector/head_decoder.h"
+#include "lasernet/detector/mean_shift.h"
+
+namespace lasernet::detector {
+namespace {
+
+Proposal proposal(Box box, float sigma, float score, std::int32_t cls = 0) {
+  Proposal p;
+  p.cls = cls;
+  p.score = score;
+  p.decoded.box = box;
+  p.decoded.sigma = sigma;
+  p.corners = box_corners(box);
+  return p;
+}
+
+TEST(Decode, MatchesAHandComputation) {
+  // A point at (10, 10): theta = 45 deg. dx = 2, dy = 0 moves the centre 2 m along theta;
+  // (cos, sin) = (0, 1) turns the heading 90 deg further; log-scale ln 0.5 gives sigma 0.5.
+  const float values[8] = {2, 0, 0, 1, -4, 2, std::log(0.5f), 0};
+  const DecodedBox d = decode_component(10, 10, values);
+  EXPECT_NEAR(d.box.center_x, 10 + std::sqrt(2.0f), 1e-5f);
+  EXPECT_NEAR(d.box.center_y, 10 + std::sqrt(2.0f), 1e-5f);
+  EXPECT_NEAR(d.box.heading, 3 * M_PI / 4, 1e-6);
+  EXPECT_EQ(d.box.length, 4.0f);
+  EXPECT_EQ(d.box.width, 2.0f);
+  EXPECT_NEAR(d.sigma, 0.5f, 1e-6f);
+}
+
+TEST(Fusion, WeightsByInverseVarianceAndCombinesSigmas) {
+  const Proposal a = proposal({0, 0, 0, 4, 2}, 1.0f, 0.9f), b = proposal({1, 0.5f, 0, 4, 2}, 2.0f, 0.5f);
+  const Proposal list[2] = {a, b};
+  const std::int32_t members[2] = {0, 1};
+  const Detection d = fuse_cluster(list, members, 2);
+  // w = 1 and 1/4: every coordinate (a + b / 4) / 1.25; sigma^2 = 1 / 1.25.
+  for (int i = 0; i < 8; ++i) EXPECT_NEAR(d.corners[i], (a.corners[i] + 0.25f * b.corners[i]) / 1.25f, 1e-5f) << i;
+  EXPECT_NEAR(d.corner_scales[3], std::sqrt(1.0f / 1.25f), 1e-6f);
+  EXPECT_NEAR(d.box.center_x, 0.25f / 1.25f, 1e-5f);
+  EXPECT_NEAR(d.score, 0.7f, 1e-6f);
+  EXPECT_EQ(d.points, 2);
+}
+
+TEST(Fusion, OppositeHeadingsDescribeTheSameBox) {
+  const Proposal a = proposal({5, 5, 0.2f, 4, 2}, 0.5f, 0.9f), b = proposal({5, 5, 0.2f + static_cast<float>(M_PI), 4, 2}, 0.5f, 0.4f);
+  const Proposal list[2] = {a, b};
+  const std::int32_t members[2] = {0, 1};
+  const Detection d = fuse_cluster(list, members, 2);
+  EXPECT_NEAR(d.box.length, 4.0f, 1e-4f);
+  EXPECT_NEAR(d.box.width, 2.0f, 1e-4f);
+  EXPECT_NEAR(d.box.heading, 0.2f, 1e-4f);
+}
+
+Detection detection(Box box, float sigma, float score, std::int32_t cls = 0) {
+  Detection d;
+  d.cls = cls;
+  d.box = box;
+  d.corners = box_corners(box);
+  d.corner_scales.fill(sigma);
+  d.score = score;
+  return d;
+}
+
+std::vector<std::int32_t> survivors(const NmsConfig& config, const std::vector<Detection>& dets) {
+  std::vector<std::int32_t> order(dets.size()), kept(dets.size());
+  kept.resize(adaptive_nms(config, dets.data(), dets.size(), 100, order.data(), kept.data()));
+  return kept;
+}
+
+TEST(AdaptiveNms, KnownAnswers) {
+  NmsConfig fixed{0.05, false}, adaptive{0.05, true};
+  // Disjoint: both stay, best first.
+  EXPECT_EQ(survivors(fixed, {detection({0, 0, 0, 4, 2}, 0.1f, 0.5f), detection({10, 0, 0, 4, 2}, 0.1f, 0.9f)}),
+            (std::vector<std::int32_t>{1, 0}));
+  // Nested: a 1 x 1 inside a 4 x 2 has IoU 1/8 > 0.05 and goes.
+  EXPECT_EQ(survivors(adaptive, {detection({0, 0, 0, 4, 2}, 0.1f, 0.9f), detection({0.5f, 0, 0, 1, 1}, 0.01f, 0.8f)}),
+            (std::vector<std::int32_t>{0}));
+  // Side by side, overlapping by 0.3 m: IoU 4 * 0.3 / (8 + 8 - 1.2) = 0.081.
+  const Box left{0, 0, 0, 4, 2}, right{0, 1.7f, 0, 4, 2};
+  EXPECT_NEAR(box_iou(box_corners(left), box_corners(right)), 1.2f / 14.8f, 1e-5f);
+  EXPECT_EQ(survivors(fixed, {detection(left, 0.2f, 0.9f), detection(right, 0.2f, 0.8f)}).size(), 1u);
+  // Sigmas 0.2 + 0.2: adjacent boxes may overlap 0.4 m, IoU 1.6 / 14.4 = 0.111 > 0.081: both stay.
+  EXPECT_NEAR(adaptive_nms_threshold(adaptive, detection(left, 0.2f, 0.9f), detection(right, 0.2f, 0.8f)), 1.6f / 14.4f, 1e-6f);
+  EXPECT_EQ(survivors(adaptive, {detection(left, 0.2f, 0.9f), detection(right, 0.2f, 0.8f)}).size(), 2u);
+  // Sigmas 0.05 + 0.05: 0.4 / 15.6 = 0.026, below the base 0.05, which 0.081 exceeds: one goes.
+  EXPECT_EQ(survivors(adaptive, {detection(left, 0.05f, 0.9f), detection(right, 0.05f, 0.8f)}).size(), 1u);
+  // Different classes never suppress each other.
+  EXPECT_EQ(survivors(adaptive, {detection(left, 0.05f, 0.9f, 0), detection(left, 0.05f, 0.8f, 1)}).size(), 2u);
+}
+
+TEST(MeanShift, MatchesTheBruteForceDefinition) {
+  MeanShiftConfig config;
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 30; ++trial) {
+    // A few objects, each a blob of centres of 0.2 to 1 m spread, plus scattered noise.
+    std::vector<float> x, y;
+    std::normal_distribution<float> noise(0.0f, 0.2f + 0.05f * static_cast<float>(trial % 16));
+    std::uniform_real_distribution<float> where(-30.0f, 30.0f);
+    for (int object = 0; object < 1 + trial % 6; ++object) {
+      const float cx = where(rng), cy = where(rng);
+      for (int i = 0; i < 5 + static_cast<int>(rng() % 60); ++i) {
+        x.push_back(cx + noise(rng));
+        y.push_back(cy + noise(rng));
+      }
+    }
+    for (int i = 0; i < 20; ++i) {
+      x.push_back(where(rng));
+      y.push_back(where(rng));
+    }
+    MeanShift fast(config, x.size());
+    std::vector<std::int32_t> got(x.size()), expected(x.size());
+    const std::size_t clusters = fast.cluster(x.data(), y.data(), x.size(), got.data());
+    EXPECT_EQ(clusters, mean_shift_reference(config, x.data(), y.data(), x.size(), expected.data())) << trial;
+    EXPECT_EQ(got, expected) << trial;
+  }
+}
+
+TEST(MeanShift, OneTightBlobIsOneClusterAndFarBlobsStayApart) {
+  MeanShiftConfig config;
+  const std::vector<float> x = {1.0f, 1.3f, 1.6f, 1.2f, 20.0f, 20.2f}, y = {1.0f, 1.2f, 0.8f, 1.4f, 5.0f, 5.1f};
+  MeanShift ms(config, x.size());
+  std::vector<std::int32_t> ids(x.size());
+  EXPECT_EQ(ms.cluster(x.data(), y.data(), x.size(), ids.data()), 2u);
+  EXPECT_EQ(ids, (std::vector<std::int32_t>{0, 0, 0, 0, 1, 1}));
+}
+
+}  // namespace
+}  // namespace lasernet::detector
