@@ -8,6 +8,7 @@ add_library(lasernet_detector STATIC
   src/mean_shift.cpp
   src/postprocess.cpp
   src/detector.cpp
+  src/point_cloud_io.cpp
 )
 target_include_directories(lasernet_detector PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -53,3 +53,9 @@ add_executable(lasernet_detector_tests
 target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${PROJECT_SOURCE_DIR}/../shared/data/velodyne")
 gtest_discover_tests(lasernet_detector_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(decode_dump detector/decode_dump.cpp)
+target_link_libraries(decode_dump PRIVATE lasernet_detector)
+add_test(NAME parity.decoding
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/decode_parity_test.py
+    --dump $<TARGET_FILE:decode_dump> --work ${CMAKE_CURRENT_BINARY_DIR}/decode-parity)

@@ -1,3 +1,4 @@
 # Command-line tools, each with its code in a folder of its own.
 add_subdirectory(convert)
 add_subdirectory(infer)
+add_subdirectory(detect)

@@ -27,35 +27,51 @@ DecodedBox decode_component(float x, float y, const float* v) {
   return d;
 }
 
+namespace {
+
+void softmax(const float* head, std::int64_t cells, std::int64_t cell, std::int64_t first, std::int64_t stride,
+             std::int64_t count, float* out) {
+  // Stable: exponentials of the differences to the largest logit.
+  float top = head[first * cells + cell];
+  for (std::int64_t i = 1; i < count; ++i) top = std::max(top, head[(first + i * stride) * cells + cell]);
+  float total = 0.0f;
+  for (std::int64_t i = 0; i < count; ++i) total += out[i] = std::exp(head[(first + i * stride) * cells + cell] - top);
+  for (std::int64_t i = 0; i < count; ++i) out[i] /= total;
+}
+
+}  // namespace
+
+void class_probabilities(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, float* out) {
+  softmax(head, cells, cell, 0, 1, layout.classes() + 1, out);
+}
+
+void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, std::int64_t cls,
+                     float* out) {
+  softmax(head, cells, cell, layout.component(cls, 0) + 7, 8, layout.components(cls), out);
+}
+
 std::size_t decode_proposals(const HeadLayout& layout, const float* head, const RangeImage& image, const Point* points,
                              float score_threshold, Proposal* out) {
   const std::int64_t cells = image.config().rows * image.config().columns;
   const std::int32_t* cell_points = image.cell_points();
+  float probabilities[257];
   std::size_t n = 0;
   for (std::int64_t cell = 0; cell < cells; ++cell) {
     const std::int32_t index = cell_points[cell];
     if (index < 0) continue;
-    auto at = [&](std::int64_t channel) { return head[channel * cells + cell]; };
-    // Softmax over background and classes, computed stably from the largest logit.
-    float top = at(0);
-    for (std::int64_t c = 1; c <= layout.classes(); ++c) top = std::max(top, at(c));
-    float total = 0.0f, best = -1.0f;
+    class_probabilities(layout, head, cells, cell, probabilities);
     std::int64_t best_class = 0;
-    for (std::int64_t c = 0; c <= layout.classes(); ++c) {
-      const float e = std::exp(at(c) - top);
-      total += e;
-      if (c > 0 && e > best) {
-        best = e;
-        best_class = c - 1;
-      }
-    }
-    const float score = best / total;
+    for (std::int64_t c = 1; c < layout.classes(); ++c)
+      if (probabilities[c + 1] > probabilities[best_class + 1]) best_class = c;
+    const float score = probabilities[best_class + 1];
     if (!(score >= score_threshold)) continue;
+    // The heaviest component has the largest weight logit; no softmax needed to find it.
+    const std::int64_t first = layout.component(best_class, 0);
     std::int64_t best_k = 0;
     for (std::int64_t k = 1; k < layout.components(best_class); ++k)
-      if (at(layout.component(best_class, k) + 7) > at(layout.component(best_class, best_k) + 7)) best_k = k;
+      if (head[(first + 8 * k + 7) * cells + cell] > head[(first + 8 * best_k + 7) * cells + cell]) best_k = k;
     float values[8];
-    for (int v = 0; v < 8; ++v) values[v] = at(layout.component(best_class, best_k) + v);
+    for (int v = 0; v < 8; ++v) values[v] = head[(first + 8 * best_k + v) * cells + cell];
     const Point& p = points[index];
     Proposal& prop = out[n++];
     prop.cls = static_cast<std::int32_t>(best_class);

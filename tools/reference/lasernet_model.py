@@ -129,3 +129,28 @@ def randomize(model, seed):
                 module.running_var.copy_(0.5 + 1.5 * torch.rand(n, generator=generator))
                 module.num_batches_tracked.fill_(int(torch.randint(1, 1000, (1,), generator=generator)))
     return model
+
+
+def decode(head, xy, config):
+    """The detector's decoding of raw head values, written with torch ops as the independent twin
+    of detector/src/head_decoder.cpp. head: [head_channels, N] for N pixels, xy: [N, 2] the points
+    they hold. Returns class probabilities [N, classes + 1] (softmax, background first) and, for
+    every class and component in head order, [N, components, 7]: centre x, centre y, heading,
+    length, width, sigma and mixture weight (softmax over the class's components)."""
+    classes = len(config["head"]["classes"])
+    probabilities = torch.softmax(head[: classes + 1].T, dim=1)
+    theta = torch.atan2(xy[:, 1], xy[:, 0])
+    cos_t, sin_t = torch.cos(theta), torch.sin(theta)
+    decoded = []
+    channel = classes + 1
+    for k in config["head"]["components"]:
+        values = head[channel: channel + VALUES_PER_COMPONENT * k].reshape(k, VALUES_PER_COMPONENT, -1)
+        dx, dy, wx, wy, length, width, log_scale, weight = values.unbind(1)
+        centre_x = xy[:, 0] + cos_t * dx - sin_t * dy
+        centre_y = xy[:, 1] + sin_t * dx + cos_t * dy
+        heading = theta + torch.atan2(wy, wx)
+        mixture = torch.softmax(weight, dim=0)
+        decoded.append(torch.stack([centre_x, centre_y, heading, length.abs(), width.abs(), torch.exp(log_scale), mixture], -1)
+                       .permute(1, 0, 2))
+        channel += VALUES_PER_COMPONENT * k
+    return probabilities, torch.cat(decoded, dim=1)

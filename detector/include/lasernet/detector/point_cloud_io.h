@@ -1,0 +1,22 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "lasernet/detector/range_image.h"
+
+namespace lasernet::detector {
+
+// KITTI velodyne .bin: little-endian float32 records (x, y, z, reflectance). A size that is not a
+// multiple of 16 bytes is an error naming the file, its size and the stray bytes.
+std::vector<Point> read_kitti_bin(const std::string& path);
+
+// PCD v0.7 (and 0.6 without VIEWPOINT), DATA ascii or binary, with fields x, y, z and intensity
+// (other fields are skipped) of type F (4 or 8 bytes), U or I (1, 2 or 4 bytes). binary_compressed
+// (LZF) is refused with a message saying so; so are missing fields and short data.
+std::vector<Point> read_pcd(const std::string& path);
+
+// By extension: .bin is KITTI, .pcd is PCD. Throws model_io::FormatError.
+std::vector<Point> read_point_cloud(const std::string& path);
+
+}  // namespace lasernet::detector

@@ -1,0 +1,2 @@
+add_executable(lasernet-detect lasernet_detect_main.cpp)
+target_link_libraries(lasernet-detect PRIVATE lasernet_detector nlohmann_json::nlohmann_json)
