@@ -28,7 +28,7 @@ gtest_discover_tests(lasernet_engine_tests DISCOVERY_TIMEOUT 60)
 
 # Replaces the global allocation functions, so it is an executable of its own.
 add_executable(lasernet_run_allocation_test engine/run_allocation_test.cpp)
-target_link_libraries(lasernet_run_allocation_test PRIVATE lasernet_engine GTest::gtest_main)
+target_link_libraries(lasernet_run_allocation_test PRIVATE lasernet_detector GTest::gtest_main)
 gtest_discover_tests(lasernet_run_allocation_test DISCOVERY_TIMEOUT 60)
 
 # PyTorch parity and refusal of malicious checkpoints, end to end through the two CLIs.
@@ -49,6 +49,7 @@ add_executable(lasernet_detector_tests
   detector/box_test.cpp
   detector/range_image_test.cpp
   detector/postprocess_test.cpp
+  detector/detector_test.cpp
 )
 target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${PROJECT_SOURCE_DIR}/../shared/data/velodyne")

@@ -8,7 +8,9 @@
 #include <new>
 
 #include "engine_test_support.h"
+#include "lasernet/detector/detector.h"
 #include "lasernet/engine/network.h"
+#include "../detector/synthetic_sweep.h"
 
 // The replacements pair malloc with free on purpose; GCC cannot see that both sides are ours.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -101,6 +103,30 @@ TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
   allocations = 0;
   counting = true;
   for (int threads : {1, 2, 1, 2}) net.run(input.data(), output.data(), threads);
+  counting = false;
+  EXPECT_EQ(allocations.load(), 0);
+}
+
+TEST(RunAllocation, DetectAllocatesNothingInSteadyState) {
+  const std::string config = R"({"input": {"channels": 5, "height": 32, "width": 128},
+    "modules": {"1a": {"width": 8, "blocks": 1}, "2a": {"width": 8, "blocks": 1}, "3a": {"width": 8, "blocks": 1},
+                "1b": {"width": 8, "blocks": 1}, "2b": {"width": 8, "blocks": 1}, "1c": {"width": 8, "blocks": 1}},
+    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
+    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
+    "postprocess": {"score_threshold": 0.2}})";
+  const model_io::WeightFile weights = testing::random_weights(config);
+  std::vector<model_io::TensorToWrite> tensors;
+  for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
+  const std::string path = ::testing::TempDir() + "/allocation.lnw";
+  model_io::write_weight_file(path, config, tensors);
+  detector::Detector det = detector::Detector::load(path, {2});
+  const auto sweep = detector::testing::synthetic_sweep(800);
+  ASSERT_TRUE(det.detect(sweep.data(), sweep.size()).ok);
+  ASSERT_GT(det.detections().size(), 0u);
+  allocations = 0;
+  counting = true;
+  for (int i = 0; i < 3; ++i) det.detect(sweep.data(), sweep.size());
+  det.detect(sweep.data(), 0);
   counting = false;
   EXPECT_EQ(allocations.load(), 0);
 }
