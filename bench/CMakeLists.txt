@@ -11,3 +11,8 @@ set_source_files_properties(peak_fma_avx512.cpp eigen_gemm.cpp PROPERTIES COMPIL
 target_link_libraries(lasernet_bench_kernels PRIVATE lasernet_kernels benchmark::benchmark_main lasernet_xsimd Eigen3::Eigen OpenMP::OpenMP_CXX)
 # GCC 12's AVX-512 intrinsic headers trip -Wmaybe-uninitialized inside Eigen's kernels.
 set_source_files_properties(eigen_gemm.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS};-Wno-maybe-uninitialized")
+
+add_executable(lasernet_bench_sweep bench_sweep.cpp)
+target_include_directories(lasernet_bench_sweep PRIVATE ${PROJECT_SOURCE_DIR}/tests/detector)
+target_compile_definitions(lasernet_bench_sweep PRIVATE LASERNET_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
+target_link_libraries(lasernet_bench_sweep PRIVATE lasernet_detector benchmark::benchmark_main)

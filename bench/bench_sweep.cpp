@@ -1,0 +1,78 @@
+// lasernet_bench_sweep: latency per sweep of the whole detector (projection, network, decoding,
+// clustering, NMS) with the full-size LaserNet of models/, random weights, on a ray-cast synthetic
+// HDL-64E sweep. Per-stage milliseconds are reported as counters, averaged over the iterations.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "lasernet/detector/detector.h"
+#include "lasernet/model_io/network_spec.h"
+#include "lasernet/model_io/weight_file.h"
+#include "synthetic_sweep.h"
+
+namespace {
+
+// Writes (once per configuration) a weight file with He-scaled random weights and batch-norm
+// statistics near identity, so activations stay in a realistic range through the 40 layers.
+std::string random_model(const std::string& config_name) {
+  const std::string path = "/tmp/lasernet_bench_" + config_name + ".lnw";
+  std::ifstream in(std::string(LASERNET_MODELS_DIR) + "/" + config_name + ".json");
+  std::stringstream text;
+  text << in.rdbuf();
+  const auto config = lasernet::model_io::parse_model_config(text.str(), config_name);
+  const auto params = lasernet::model_io::expected_parameters(lasernet::model_io::network_spec(config));
+  std::mt19937 rng(1);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  std::vector<std::vector<float>> storage;
+  std::vector<lasernet::model_io::TensorToWrite> tensors;
+  storage.reserve(params.size());
+  for (const auto& p : params) {
+    std::int64_t n = 1;
+    for (std::int64_t d : p.shape) n *= d;
+    storage.emplace_back(static_cast<std::size_t>(n));
+    const bool is_var = p.name.size() > 11 && p.name.compare(p.name.size() - 11, 11, "running_var") == 0;
+    const bool is_gamma = p.shape.size() == 1 && p.name.find("bn") != std::string::npos &&
+                          p.name.compare(p.name.size() - 7, 7, ".weight") == 0;
+    const float scale = p.shape.size() == 4 ? 1.0f / std::sqrt(static_cast<float>(n / p.shape[0])) : 0.1f;
+    for (float& v : storage.back()) v = is_var || is_gamma ? 1.0f : scale * normal(rng);
+    tensors.push_back({p.name, p.shape, storage.back().data()});
+  }
+  lasernet::model_io::write_weight_file(path, text.str(), tensors);
+  return path;
+}
+
+void Sweep(benchmark::State& state, const std::string& config_name) {
+  const int threads = static_cast<int>(state.range(0));
+  static std::map<std::string, std::string> models;
+  if (!models.count(config_name)) models[config_name] = random_model(config_name);
+  lasernet::detector::Detector detector = lasernet::detector::Detector::load(models[config_name], {threads});
+  const auto sweep = lasernet::detector::testing::synthetic_sweep(4000);
+  lasernet::detector::StageTimes sum;
+  for (auto _ : state) {
+    const auto status = detector.detect(sweep.data(), sweep.size());
+    if (!status.ok) state.SkipWithError(status.message.c_str());
+    const auto& t = detector.times();
+    sum.projection += t.projection, sum.network += t.network, sum.decoding += t.decoding;
+    sum.clustering += t.clustering, sum.nms += t.nms;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["projection_ms"] = sum.projection / n;
+  state.counters["network_ms"] = sum.network / n;
+  state.counters["decoding_ms"] = sum.decoding / n;
+  state.counters["clustering_ms"] = sum.clustering / n;
+  state.counters["nms_ms"] = sum.nms / n;
+  state.counters["detections"] = static_cast<double>(detector.detections().size());
+  state.counters["points"] = static_cast<double>(sweep.size());
+}
+
+BENCHMARK_CAPTURE(Sweep, 64x512, std::string("lasernet-64x512"))
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048, std::string("lasernet-64x2048"))
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+
+}  // namespace
