@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.20)
-project(lasernet_cpu VERSION 0.1.0 LANGUAGES CXX)
+project(lasernet_cpu VERSION 0.2.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -62,7 +63,34 @@ target_include_directories(lasernet PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/model_io/include>
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/engine/include>
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/detector/include>
-  $<INSTALL_INTERFACE:include>)
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/detector/c_api/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(lasernet PUBLIC OpenMP::OpenMP_CXX)
+add_library(LaserNet::lasernet ALIAS lasernet)
+
+# cmake --install: the archive, the public headers only (no kernel, graph or converter internals),
+# a CMake package (find_package(LaserNet)) and a pkg-config file.
+include(CMakePackageConfigHelpers)
+install(TARGETS lasernet EXPORT LaserNetTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES detector/c_api/include/lasernet/lasernet.h ${PROJECT_BINARY_DIR}/generated/lasernet/version.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet)
+install(FILES
+  detector/include/lasernet/detector/detector.h detector/include/lasernet/detector/detector_config.h
+  detector/include/lasernet/detector/postprocess.h detector/include/lasernet/detector/head_decoder.h
+  detector/include/lasernet/detector/box.h detector/include/lasernet/detector/range_image.h
+  detector/include/lasernet/detector/point_cloud_io.h
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet/detector)
+install(FILES engine/include/lasernet/engine/network.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet/engine)
+install(FILES model_io/include/lasernet/model_io/model_config.h model_io/include/lasernet/model_io/weight_file.h
+        model_io/include/lasernet/model_io/format_error.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet/model_io)
+install(EXPORT LaserNetTargets NAMESPACE LaserNet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/LaserNet)
+configure_package_config_file(cmake/LaserNetConfig.cmake.in ${PROJECT_BINARY_DIR}/LaserNetConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/LaserNet)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/LaserNetConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/LaserNetConfig.cmake ${PROJECT_BINARY_DIR}/LaserNetConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/LaserNet)
+configure_file(cmake/lasernet.pc.in ${PROJECT_BINARY_DIR}/lasernet.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/lasernet.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 
 add_subdirectory(examples)

@@ -9,8 +9,12 @@ add_library(lasernet_detector STATIC
   src/postprocess.cpp
   src/detector.cpp
   src/point_cloud_io.cpp
+  c_api/c_api.cpp
 )
+configure_file(c_api/version.h.in ${PROJECT_BINARY_DIR}/generated/lasernet/version.h @ONLY)
 target_include_directories(lasernet_detector PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/c_api/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(lasernet_detector PUBLIC lasernet_engine PRIVATE nlohmann_json::nlohmann_json)

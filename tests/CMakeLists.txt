@@ -60,3 +60,16 @@ target_link_libraries(decode_dump PRIVATE lasernet_detector)
 add_test(NAME parity.decoding
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/decode_parity_test.py
     --dump $<TARGET_FILE:decode_dump> --work ${CMAKE_CURRENT_BINARY_DIR}/decode-parity)
+
+add_executable(lasernet_c_api_tests c_api/c_api_test.cpp)
+target_link_libraries(lasernet_c_api_tests PRIVATE lasernet_detector GTest::gmock GTest::gtest_main)
+gtest_discover_tests(lasernet_c_api_tests DISCOVERY_TIMEOUT 60)
+
+# The installed package, consumed the way an application would (not meaningful under sanitizers,
+# whose runtime the consumer would have to link too).
+if(NOT LASERNET_SANITIZE)
+  add_test(NAME package.install_and_embed
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/embed_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+      ${CMAKE_CURRENT_BINARY_DIR}/package $<TARGET_FILE:lasernet-convert>)
+  set_tests_properties(package.install_and_embed PROPERTIES TIMEOUT 600)
+endif()

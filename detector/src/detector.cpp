@@ -113,8 +113,12 @@ struct Detector::Impl {
 };
 
 Detector Detector::load(const std::string& model_path, const DetectorOptions& options) {
+  return from_weights(model_io::WeightFile::open(model_path), options);
+}
+
+Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOptions& options) {
   if (options.threads < 1) throw std::invalid_argument("detector: threads must be at least 1");
-  return Detector(std::make_unique<Impl>(engine::Network::load(model_path), options));
+  return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights)), options));
 }
 
 Status Detector::open(const std::string& model_path, const DetectorOptions& options, std::unique_ptr<Detector>& out) {
@@ -133,6 +137,11 @@ Detector::~Detector() = default;
 
 Status Detector::detect(const Point* points, std::size_t count) {
   if (points == nullptr && count > 0) return {false, "detect: points is null but count is " + std::to_string(count)};
+  if (count > impl_->options.max_points) {
+    impl_->detections.clear();
+    return {false, "detect: the sweep has " + std::to_string(count) + " points, more than the configured maximum of " +
+                       std::to_string(impl_->options.max_points)};
+  }
   try {
     impl_->detect(points, count);
     return {};

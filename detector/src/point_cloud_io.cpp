@@ -4,6 +4,7 @@
 #include <fstream>
 #include <iterator>
 #include <sstream>
+#include <string_view>
 
 #include "lasernet/model_io/format_error.h"
 
@@ -67,6 +68,11 @@ double scalar(const char* p, const PcdField& f) {
 
 std::vector<Point> read_kitti_bin(const std::string& path) {
   const std::vector<char> bytes = read_all(path);
+  return parse_kitti_bin(bytes.data(), bytes.size(), path);
+}
+
+std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std::string& path) {
+  const std::string_view bytes(data, size);
   if (bytes.size() % 16 != 0)
     throw FormatError(path + ": KITTI .bin size " + std::to_string(bytes.size()) +
                       " bytes is not a multiple of 16 (x, y, z, reflectance as float32): " +
@@ -78,6 +84,11 @@ std::vector<Point> read_kitti_bin(const std::string& path) {
 
 std::vector<Point> read_pcd(const std::string& path) {
   const std::vector<char> bytes = read_all(path);
+  return parse_pcd(bytes.data(), bytes.size(), path);
+}
+
+std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::string& path) {
+  const std::string_view bytes(raw, size);
   std::vector<PcdField> fields;
   std::size_t points = 0, width = 0, height = 1, pos = 0, line_number = 0;
   bool have_points = false;

@@ -8,11 +8,14 @@
 #include "lasernet/detector/detector_config.h"
 #include "lasernet/detector/postprocess.h"
 #include "lasernet/detector/range_image.h"
+#include "lasernet/model_io/weight_file.h"
 
 namespace lasernet::detector {
 
 struct DetectorOptions {
   int threads = 1;  // OpenMP threads of the network; the caller's choice
+  // Larger sweeps are refused with a status naming both counts (an HDL-64E gives about 130k).
+  std::size_t max_points = 4000000;
 };
 
 // Milliseconds of each stage of the last detect().
@@ -34,6 +37,7 @@ class Detector {
  public:
   // Throws model_io::FormatError or std::invalid_argument on a bad file or configuration.
   static Detector load(const std::string& model_path, const DetectorOptions& options = {});
+  static Detector from_weights(model_io::WeightFile weights, const DetectorOptions& options = {});
   // The same without exceptions.
   static Status open(const std::string& model_path, const DetectorOptions& options, std::unique_ptr<Detector>& out);
 

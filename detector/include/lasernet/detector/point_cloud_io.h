@@ -16,6 +16,10 @@ std::vector<Point> read_kitti_bin(const std::string& path);
 // (LZF) is refused with a message saying so; so are missing fields and short data.
 std::vector<Point> read_pcd(const std::string& path);
 
+// The same parsers on bytes in memory; `source` names them in errors.
+std::vector<Point> parse_kitti_bin(const char* bytes, std::size_t size, const std::string& source);
+std::vector<Point> parse_pcd(const char* bytes, std::size_t size, const std::string& source);
+
 // By extension: .bin is KITTI, .pcd is PCD. Throws model_io::FormatError.
 std::vector<Point> read_point_cloud(const std::string& path);
 

@@ -1,0 +1,183 @@
+#include <algorithm>
+#include <cstring>
+#include <exception>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "lasernet/detector/detector.h"
+#include "lasernet/lasernet.h"
+#include "lasernet/model_io/format_error.h"
+
+struct lasernet_detector {
+  lasernet::detector::Detector detector;
+  std::vector<lasernet::detector::Point> points;
+  std::vector<lasernet_detection> results;
+  std::string error;
+};
+
+namespace {
+
+thread_local std::string create_error;
+
+lasernet_status fail(std::string& slot, lasernet_status status, const std::string& message) {
+  slot = message;
+  return status;
+}
+
+// Runs `body`, turning every exception into a status and a message.
+template <typename Body>
+lasernet_status guarded(std::string& slot, Body&& body) {
+  try {
+    return body();
+  } catch (const lasernet::model_io::FormatError& e) {
+    return fail(slot, LASERNET_ERROR_FORMAT, e.what());
+  } catch (const std::invalid_argument& e) {
+    return fail(slot, LASERNET_ERROR_INVALID_ARGUMENT, e.what());
+  } catch (const std::bad_alloc&) {
+    return fail(slot, LASERNET_ERROR_OUT_OF_MEMORY, "out of memory");
+  } catch (const std::exception& e) {
+    return fail(slot, LASERNET_ERROR_INTERNAL, e.what());
+  } catch (...) {
+    return fail(slot, LASERNET_ERROR_INTERNAL, "unknown error");
+  }
+}
+
+lasernet::detector::DetectorOptions to_options(const lasernet_options* options) {
+  lasernet_options o;
+  lasernet_default_options(&o);
+  if (options != nullptr) o = *options;
+  if (o.threads < 1) throw std::invalid_argument("lasernet_options.threads must be at least 1, got " + std::to_string(o.threads));
+  if (o.max_points == 0) throw std::invalid_argument("lasernet_options.max_points must be at least 1");
+  lasernet::detector::DetectorOptions d;
+  d.threads = o.threads;
+  d.max_points = o.max_points;
+  return d;
+}
+
+lasernet_status finish_create(lasernet::detector::Detector detector, std::size_t max_points, lasernet_detector** out) {
+  auto* handle = new lasernet_detector{std::move(detector), {}, {}, {}};
+  handle->points.resize(max_points);
+  handle->results.reserve(static_cast<std::size_t>(handle->detector.config().postprocess.max_detections));
+  *out = handle;
+  return LASERNET_OK;
+}
+
+}  // namespace
+
+extern "C" {
+
+int lasernet_version(void) { return LASERNET_VERSION_NUMBER; }
+const char* lasernet_version_string(void) { return LASERNET_VERSION_STRING; }
+
+void lasernet_default_options(lasernet_options* options) {
+  if (options == nullptr) return;
+  options->threads = 1;
+  options->max_points = 300000;
+}
+
+lasernet_status lasernet_detector_create(const char* path, const lasernet_options* options, lasernet_detector** out) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(create_error, [&] {
+    if (path == nullptr || out == nullptr)
+      return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_detector_create: path and out must not be null");
+    const auto o = to_options(options);
+    return finish_create(lasernet::detector::Detector::load(path, o), o.max_points, out);
+  });
+}
+
+lasernet_status lasernet_detector_create_from_memory(const void* data, size_t size, const lasernet_options* options,
+                                                     lasernet_detector** out) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(create_error, [&] {
+    if ((data == nullptr && size > 0) || out == nullptr)
+      return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT,
+                  "lasernet_detector_create_from_memory: data and out must not be null");
+    const auto o = to_options(options);
+    auto weights = lasernet::model_io::WeightFile::from_bytes(static_cast<const std::uint8_t*>(data), size, "weight buffer");
+    return finish_create(lasernet::detector::Detector::from_weights(std::move(weights), o), o.max_points, out);
+  });
+}
+
+void lasernet_detector_destroy(lasernet_detector* detector) { delete detector; }
+
+const char* lasernet_last_create_error(void) { return create_error.c_str(); }
+
+const char* lasernet_last_error(const lasernet_detector* detector) {
+  return detector == nullptr ? "null detector" : detector->error.c_str();
+}
+
+lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud* cloud) {
+  if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  d->results.clear();
+  return guarded(d->error, [&] {
+    if (cloud == nullptr) return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_detect: points is null");
+    if (cloud->count > d->points.size())
+      return fail(d->error, LASERNET_ERROR_TOO_MANY_POINTS,
+                  "lasernet_detect: the sweep has " + std::to_string(cloud->count) +
+                      " points, more than max_points = " + std::to_string(d->points.size()));
+    if (cloud->count > 0) {
+      const std::size_t last = std::max({cloud->x_offset, cloud->y_offset, cloud->z_offset, cloud->intensity_offset});
+      if (cloud->data == nullptr || cloud->stride < last + sizeof(float))
+        return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT,
+                    "lasernet_detect: data is null or stride " + std::to_string(cloud->stride) +
+                        " does not hold a float at offset " + std::to_string(last));
+    }
+    const auto* base = static_cast<const unsigned char*>(cloud->data);
+    for (std::size_t i = 0; i < cloud->count; ++i) {
+      const unsigned char* record = base + i * cloud->stride;
+      lasernet::detector::Point& p = d->points[i];
+      std::memcpy(&p.x, record + cloud->x_offset, sizeof(float));
+      std::memcpy(&p.y, record + cloud->y_offset, sizeof(float));
+      std::memcpy(&p.z, record + cloud->z_offset, sizeof(float));
+      std::memcpy(&p.intensity, record + cloud->intensity_offset, sizeof(float));
+    }
+    const lasernet::detector::Status status = d->detector.detect(d->points.data(), cloud->count);
+    if (!status.ok) return fail(d->error, LASERNET_ERROR_INTERNAL, status.message);
+    for (const auto& det : d->detector.detections()) {
+      lasernet_detection out;
+      out.class_index = det.cls;
+      out.score = det.score;
+      out.center_x = det.box.center_x;
+      out.center_y = det.box.center_y;
+      out.heading = det.box.heading;
+      out.length = det.box.length;
+      out.width = det.box.width;
+      std::memcpy(out.corners, det.corners.data(), sizeof(out.corners));
+      std::memcpy(out.corner_scales, det.corner_scales.data(), sizeof(out.corner_scales));
+      out.pixels = det.points;
+      d->results.push_back(out);
+    }
+    d->error.clear();
+    return LASERNET_OK;
+  });
+}
+
+const lasernet_detection* lasernet_detections(const lasernet_detector* d, size_t* count) {
+  if (count != nullptr) *count = d == nullptr ? 0 : d->results.size();
+  return d == nullptr || d->results.empty() ? nullptr : d->results.data();
+}
+
+lasernet_status lasernet_copy_detections(const lasernet_detector* d, lasernet_detection* out, size_t capacity, size_t* count) {
+  if (d == nullptr || count == nullptr || (out == nullptr && capacity > 0)) return LASERNET_ERROR_INVALID_ARGUMENT;
+  *count = d->results.size();
+  const std::size_t n = std::min(capacity, d->results.size());
+  if (n > 0) std::memcpy(out, d->results.data(), n * sizeof(lasernet_detection));
+  return LASERNET_OK;
+}
+
+size_t lasernet_class_count(const lasernet_detector* d) { return d == nullptr ? 0 : d->detector.config().classes.size(); }
+
+const char* lasernet_class_name(const lasernet_detector* d, int32_t cls) {
+  if (d == nullptr || cls < 0 || static_cast<std::size_t>(cls) >= d->detector.config().classes.size()) return nullptr;
+  return d->detector.class_name(cls).c_str();
+}
+
+lasernet_status lasernet_stage_times_of(const lasernet_detector* d, lasernet_stage_times* times) {
+  if (d == nullptr || times == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  const auto& t = d->detector.times();
+  *times = {t.projection, t.network, t.decoding, t.clustering, t.nms};
+  return LASERNET_OK;
+}
+
+}  // extern "C"

@@ -1,0 +1,92 @@
+#ifndef LASERNET_H
+#define LASERNET_H
+
+/* The C interface of lasernet-cpu: a LaserNet detector behind an opaque handle.
+ *
+ * Errors: every call returns a lasernet_status; the message of the last failed call on a handle
+ * is lasernet_last_error(handle), and of a failed create, lasernet_last_create_error() (per
+ * thread). No C++ exception ever crosses this interface.
+ *
+ * Threads: a detector is not thread-safe; use one per thread (they share nothing). Calls on
+ * different detectors may run concurrently. The network's OpenMP thread count is an option.
+ *
+ * Memory: everything a detector needs is allocated by create; lasernet_detect allocates nothing.
+ * lasernet_detections() returns library-owned results valid until the next lasernet_detect or
+ * lasernet_detector_destroy on that handle; lasernet_copy_detections copies into caller memory. */
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "lasernet/version.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum lasernet_status {
+  LASERNET_OK = 0,
+  LASERNET_ERROR_INVALID_ARGUMENT = 1, /* a null pointer, a bad stride or offset, threads < 1 */
+  LASERNET_ERROR_FORMAT = 2,           /* the weight file or configuration is unreadable or corrupt */
+  LASERNET_ERROR_TOO_MANY_POINTS = 3,  /* the sweep exceeds the detector's max_points */
+  LASERNET_ERROR_OUT_OF_MEMORY = 4,
+  LASERNET_ERROR_INTERNAL = 5
+} lasernet_status;
+
+typedef struct lasernet_detector lasernet_detector;
+
+typedef struct lasernet_options {
+  int threads;       /* OpenMP threads for the network, >= 1 (default 1) */
+  size_t max_points; /* largest sweep accepted; the point buffer is sized for it (default 300000) */
+} lasernet_options;
+
+/* A caller-owned point array: `count` records `stride` bytes apart, each holding float32 x, y, z and
+ * intensity at the given byte offsets. A ROS sensor_msgs/PointCloud2 buffer is passed as it is
+ * (point_step as stride, the fields' offsets). */
+typedef struct lasernet_point_cloud {
+  const void* data;
+  size_t count;
+  size_t stride;
+  size_t x_offset, y_offset, z_offset, intensity_offset;
+} lasernet_point_cloud;
+
+typedef struct lasernet_detection {
+  int32_t class_index; /* into lasernet_class_name() */
+  float score;
+  float center_x, center_y, heading, length, width; /* sensor frame, metres and radians */
+  float corners[8];       /* x0 y0 .. x3 y3: front-left, front-right, rear-right, rear-left */
+  float corner_scales[8]; /* Laplace scale of each corner coordinate */
+  int32_t pixels;         /* range-image pixels fused into it */
+} lasernet_detection;
+
+typedef struct lasernet_stage_times {
+  double projection_ms, network_ms, decoding_ms, clustering_ms, nms_ms;
+} lasernet_stage_times;
+
+/* LASERNET_VERSION_NUMBER of the library actually linked, and its version string. */
+int lasernet_version(void);
+const char* lasernet_version_string(void);
+
+void lasernet_default_options(lasernet_options* options);
+lasernet_status lasernet_detector_create(const char* weight_file_path, const lasernet_options* options,
+                                         lasernet_detector** out);
+/* The weight file's bytes are copied; the buffer may be freed after the call. */
+lasernet_status lasernet_detector_create_from_memory(const void* weight_file, size_t size, const lasernet_options* options,
+                                                     lasernet_detector** out);
+void lasernet_detector_destroy(lasernet_detector* detector); /* null is allowed */
+const char* lasernet_last_create_error(void);
+const char* lasernet_last_error(const lasernet_detector* detector);
+
+lasernet_status lasernet_detect(lasernet_detector* detector, const lasernet_point_cloud* points);
+const lasernet_detection* lasernet_detections(const lasernet_detector* detector, size_t* count);
+/* Copies up to `capacity` detections; *count receives how many there are in all. */
+lasernet_status lasernet_copy_detections(const lasernet_detector* detector, lasernet_detection* out, size_t capacity,
+                                         size_t* count);
+size_t lasernet_class_count(const lasernet_detector* detector);
+const char* lasernet_class_name(const lasernet_detector* detector, int32_t class_index); /* null if out of range */
+lasernet_status lasernet_stage_times_of(const lasernet_detector* detector, lasernet_stage_times* times);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

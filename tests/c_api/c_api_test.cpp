@@ -1,0 +1,119 @@
+#include "lasernet/lasernet.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <vector>
+
+#include "../detector/synthetic_sweep.h"
+#include "../engine/engine_test_support.h"
+
+namespace {
+
+using ::testing::HasSubstr;
+
+std::vector<std::uint8_t> model_bytes() {
+  const std::string config = R"({"input": {"channels": 5, "height": 32, "width": 128},
+    "modules": {"1a": {"width": 8, "blocks": 1}, "2a": {"width": 8, "blocks": 1}, "3a": {"width": 8, "blocks": 1},
+                "1b": {"width": 8, "blocks": 1}, "2b": {"width": 8, "blocks": 1}, "1c": {"width": 8, "blocks": 1}},
+    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
+    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
+    "postprocess": {"score_threshold": 0.2}})";
+  const auto weights = lasernet::engine::testing::random_weights(config);
+  std::vector<lasernet::model_io::TensorToWrite> tensors;
+  for (const auto& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
+  return lasernet::model_io::serialize_weight_file(config, tensors);
+}
+
+struct Handle {
+  lasernet_detector* d = nullptr;
+  ~Handle() { lasernet_detector_destroy(d); }
+};
+
+TEST(CApi, VersionMatchesTheHeaders) {
+  EXPECT_EQ(lasernet_version(), LASERNET_VERSION_NUMBER);
+  EXPECT_STREQ(lasernet_version_string(), LASERNET_VERSION_STRING);
+}
+
+TEST(CApi, StridedRecordsGiveTheSameDetectionsAsPackedOnes) {
+  const auto bytes = model_bytes();
+  lasernet_options options;
+  lasernet_default_options(&options);
+  options.threads = 2;
+  Handle h;
+  ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_OK)
+      << lasernet_last_create_error();
+  const auto sweep = lasernet::detector::testing::synthetic_sweep(800);
+  const lasernet_point_cloud packed = {sweep.data(), sweep.size(), 16, 0, 4, 8, 12};
+  ASSERT_EQ(lasernet_detect(h.d, &packed), LASERNET_OK) << lasernet_last_error(h.d);
+  size_t n = 0;
+  const lasernet_detection* first = lasernet_detections(h.d, &n);
+  ASSERT_GT(n, 0u);
+  const std::vector<lasernet_detection> expected(first, first + n);
+  // A PointCloud2-like layout: 32-byte records, intensity first, then a ring field, then x y z.
+  std::vector<unsigned char> cloud(sweep.size() * 32, 0);
+  for (std::size_t i = 0; i < sweep.size(); ++i) {
+    std::memcpy(&cloud[32 * i + 0], &sweep[i].intensity, 4);
+    std::memcpy(&cloud[32 * i + 16], &sweep[i].x, 4);
+    std::memcpy(&cloud[32 * i + 20], &sweep[i].y, 4);
+    std::memcpy(&cloud[32 * i + 24], &sweep[i].z, 4);
+  }
+  const lasernet_point_cloud strided = {cloud.data(), sweep.size(), 32, 16, 20, 24, 0};
+  ASSERT_EQ(lasernet_detect(h.d, &strided), LASERNET_OK);
+  std::vector<lasernet_detection> copy(n + 5);
+  size_t total = 0;
+  ASSERT_EQ(lasernet_copy_detections(h.d, copy.data(), 2, &total), LASERNET_OK);
+  EXPECT_EQ(total, n);
+  EXPECT_EQ(std::memcmp(copy.data(), expected.data(), 2 * sizeof(lasernet_detection)), 0);
+  ASSERT_EQ(lasernet_copy_detections(h.d, copy.data(), copy.size(), &total), LASERNET_OK);
+  EXPECT_EQ(std::memcmp(copy.data(), expected.data(), n * sizeof(lasernet_detection)), 0);
+  const char* names[3] = {"vehicle", "bike", "pedestrian"};
+  EXPECT_STREQ(lasernet_class_name(h.d, expected[0].class_index), names[expected[0].class_index]);
+  EXPECT_EQ(lasernet_class_name(h.d, 3), nullptr);
+  EXPECT_EQ(lasernet_class_count(h.d), 3u);
+  lasernet_stage_times times;
+  ASSERT_EQ(lasernet_stage_times_of(h.d, &times), LASERNET_OK);
+  EXPECT_GT(times.network_ms, 0.0);
+}
+
+TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
+  Handle h;
+  EXPECT_EQ(lasernet_detector_create("/nonexistent.lnw", nullptr, &h.d), LASERNET_ERROR_FORMAT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("/nonexistent.lnw: cannot open"));
+  EXPECT_EQ(h.d, nullptr);
+  EXPECT_EQ(lasernet_detector_create(nullptr, nullptr, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  const unsigned char junk[100] = {1, 2, 3};
+  EXPECT_EQ(lasernet_detector_create_from_memory(junk, sizeof(junk), nullptr, &h.d), LASERNET_ERROR_FORMAT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("not a lasernet weight file"));
+  const auto bytes = model_bytes();
+  lasernet_options options;
+  lasernet_default_options(&options);
+  options.threads = 0;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("threads must be at least 1"));
+  options.threads = 1;
+  options.max_points = 100;
+  ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_OK);
+  std::vector<float> points(4 * 101, 1.0f);
+  lasernet_point_cloud cloud = {points.data(), 101, 16, 0, 4, 8, 12};
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_TOO_MANY_POINTS);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("101 points, more than max_points = 100"));
+  cloud.count = 100;
+  cloud.stride = 12;
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("stride 12 does not hold a float at offset 12"));
+  EXPECT_EQ(lasernet_detect(h.d, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lasernet_detect(nullptr, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
+  cloud.count = 0;
+  cloud.data = nullptr;
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_OK);
+  size_t n = 7;
+  EXPECT_EQ(lasernet_detections(h.d, &n), nullptr);
+  EXPECT_EQ(n, 0u);
+  EXPECT_EQ(lasernet_copy_detections(h.d, nullptr, 0, &n), LASERNET_OK);
+  EXPECT_EQ(lasernet_copy_detections(h.d, nullptr, 1, &n), LASERNET_ERROR_INVALID_ARGUMENT);
+  lasernet_detector_destroy(nullptr);
+}
+
+}  // namespace
