@@ -99,6 +99,7 @@ NpyArray parse_npy(const std::uint8_t* bytes, std::size_t size, const std::strin
     throw FormatError(source + ": .npy data is " + std::to_string(size - data_at) + " bytes, its shape needs " +
                       std::to_string(count * element) + (count * element > size - data_at ? " (truncated)" : ""));
   array.data.resize(count);
+  if (count == 0) return array;
   if (element == 4) {
     std::memcpy(array.data.data(), bytes + data_at, count * 4);
   } else {

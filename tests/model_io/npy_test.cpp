@@ -61,6 +61,14 @@ TEST(Npy, ReadsFloat64AsFloat32) {
   EXPECT_EQ(a.data, (std::vector<float>{0.5f, -4.0f}));
 }
 
+// Found by fuzz_npy: an empty array used to memcpy from a null destination (undefined behaviour).
+TEST(Npy, ReadsAnEmptyArray) {
+  const auto b = npy_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (0, 4), }", 0);
+  const NpyArray a = parse_npy(b.data(), b.size(), "x.npy");
+  EXPECT_EQ(a.shape, (std::vector<std::int64_t>{0, 4}));
+  EXPECT_TRUE(a.data.empty());
+}
+
 TEST(Npy, RejectsWhatItCannotRead) {
   EXPECT_THAT(error_of({1, 2, 3}), HasSubstr("not a .npy file"));
   EXPECT_THAT(error_of(npy_bytes("{'descr': '<i4', 'fortran_order': False, 'shape': (2,), }", 8)),

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds lasernet-cpu (Release) and runs the whole test suite, then the
-# same suite built with AddressSanitizer + UndefinedBehaviorSanitizer. Run from anywhere.
+# same suite built with AddressSanitizer + UndefinedBehaviorSanitizer, then the fuzz targets for a
+# bounded time (FUZZ_SECONDS each, default 20). Run from anywhere.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 jobs="$(nproc)"
@@ -17,3 +18,6 @@ cmake -S "$root" -B "$root/build-asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInf
 cmake --build "$root/build-asan" -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir "$root/build-asan" --output-on-failure -j "$jobs"
+
+# Fuzzing: every parser of untrusted bytes, under ASan + UBSan, from the committed seed corpus.
+FUZZ_SECONDS="${FUZZ_SECONDS:-20}" bash "$root/tools/scripts/run-fuzzers.sh"

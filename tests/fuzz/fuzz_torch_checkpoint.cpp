@@ -1,0 +1,11 @@
+// torch.save zip archives (zip reader, restricted pickle, tensor gathering) on arbitrary bytes.
+#include "lasernet/convert/checkpoint.h"
+#include "lasernet/model_io/format_error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const unsigned char* data, unsigned long size) {
+  try {
+    lasernet::convert::read_torch_checkpoint(data, size, "fuzz");
+  } catch (const lasernet::model_io::FormatError&) {
+  }
+  return 0;
+}

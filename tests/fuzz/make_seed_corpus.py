@@ -1,0 +1,81 @@
+#!/usr/bin/python3
+"""Writes the committed seed corpus of the fuzz targets (tests/fuzz/corpus/<target>/): small valid
+inputs of each format, so the fuzzers start from files that reach deep into each parser.
+
+usage: make_seed_corpus.py --convert PATH/lasernet-convert
+"""
+
+import argparse
+import io
+import json
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+import zipfile
+
+import numpy as np
+import torch
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
+from lasernet_model import LaserNet, randomize  # noqa: E402
+from safetensors_io import save_safetensors  # noqa: E402
+
+
+def write(target, name, data):
+    os.makedirs(os.path.join(HERE, "corpus", target), exist_ok=True)
+    with open(os.path.join(HERE, "corpus", target, name), "wb") as f:
+        f.write(data)
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--convert", required=True)
+    args = parser.parse_args()
+    tmp = tempfile.mkdtemp()
+    config = json.load(open(os.path.join(ROOT, "models", "lasernet-64x512.json")))
+    for name in config["modules"]:
+        config["modules"][name] = {"width": 2, "blocks": 1}
+    config["head"] = {"classes": ["vehicle"], "components": [1]}
+    state = randomize(LaserNet(config), 0).state_dict()
+    torch.save({"state_dict": state, "config": json.dumps(config)}, os.path.join(tmp, "tiny.pt"))
+    subprocess.run([args.convert, "--checkpoint", os.path.join(tmp, "tiny.pt"), "--output", os.path.join(tmp, "tiny.lnw")],
+                   check=True, capture_output=True)
+    write("weight_file", "tiny.lnw", open(os.path.join(tmp, "tiny.lnw"), "rb").read())
+
+    small = {"w": torch.randn(2, 3), "h": torch.randn(4).half(), "t": torch.randn(3, 2).t(), "n": torch.tensor(5)}
+    buffer = io.BytesIO()
+    torch.save(small, buffer)
+    write("torch_checkpoint", "small.pt", buffer.getvalue())
+    buffer = io.BytesIO()
+    torch.save({"model": {"a.weight": torch.nn.Parameter(torch.ones(2, 2))}, "epoch": 1, "config": "{}"}, buffer)
+    write("torch_checkpoint", "nested.pt", buffer.getvalue())
+    with zipfile.ZipFile(io.BytesIO(buffer.getvalue())) as z:
+        pickle_name = [n for n in z.namelist() if n.endswith("data.pkl")][0]
+        write("pickle", "nested.pkl", z.read(pickle_name))
+    with zipfile.ZipFile(os.path.join(tmp, "tiny.pt")) as z:
+        write("pickle", "state_dict.pkl", z.read([n for n in z.namelist() if n.endswith("data.pkl")][0]))
+
+    save_safetensors({"w": torch.randn(2, 3), "b": torch.randn(3).bfloat16()}, os.path.join(tmp, "s.safetensors"),
+                     {"lasernet_config": "{}"})
+    write("safetensors", "small.safetensors", open(os.path.join(tmp, "s.safetensors"), "rb").read())
+
+    for name, array in (("f4.npy", np.arange(12, dtype=np.float32).reshape(3, 4)), ("f8.npy", np.ones((2, 1, 2)))):
+        buffer = io.BytesIO()
+        np.save(buffer, array)
+        write("npy", name, buffer.getvalue())
+
+    header = ("VERSION 0.7\nFIELDS x y z intensity ring\nSIZE 4 4 4 4 2\nTYPE F F F F U\nCOUNT 1 1 1 1 1\n"
+              "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\n")
+    write("pcd", "ascii.pcd", (header + "DATA ascii\n1 2 3 4 5\n-1 0.5 2 0 1\n10 -3 -1.5 0.2 63\n").encode())
+    records = b"".join(struct.pack("<ffffH", *p) for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63)))
+    write("pcd", "binary.pcd", (header + "DATA binary\n").encode() + records)
+    points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
+    write("kitti_bin", "four.bin", points.tobytes())
+
+
+if __name__ == "__main__":
+    main()
