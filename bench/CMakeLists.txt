@@ -16,3 +16,7 @@ add_executable(lasernet_bench_sweep bench_sweep.cpp)
 target_include_directories(lasernet_bench_sweep PRIVATE ${PROJECT_SOURCE_DIR}/tests/detector)
 target_compile_definitions(lasernet_bench_sweep PRIVATE LASERNET_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 target_link_libraries(lasernet_bench_sweep PRIVATE lasernet_detector benchmark::benchmark_main)
+
+add_executable(lasernet_soak soak_detector.cpp)
+target_include_directories(lasernet_soak PRIVATE ${PROJECT_SOURCE_DIR}/tests/detector)
+target_link_libraries(lasernet_soak PRIVATE lasernet_detector)

@@ -73,3 +73,11 @@ if(NOT LASERNET_SANITIZE)
       ${CMAKE_CURRENT_BINARY_DIR}/package $<TARGET_FILE:lasernet-convert>)
   set_tests_properties(package.install_and_embed PROPERTIES TIMEOUT 600)
 endif()
+
+find_program(VALGRIND valgrind)
+if(VALGRIND AND NOT LASERNET_SANITIZE)
+  add_test(NAME valgrind.detect_memcheck
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/valgrind/detect_memcheck.sh ${PROJECT_SOURCE_DIR}
+      ${CMAKE_CURRENT_BINARY_DIR}/valgrind $<TARGET_FILE:lasernet-convert> $<TARGET_FILE:lasernet-detect>)
+  set_tests_properties(valgrind.detect_memcheck PROPERTIES TIMEOUT 900)
+endif()

@@ -75,6 +75,34 @@ TEST(Detector, EmptyAndPoisonedSweepsGiveNoDetectionsAndNoCrash) {
   EXPECT_THAT(status.message, HasSubstr("points is null but count is 5"));
 }
 
+TEST(Detector, DegenerateSweepsAreHandled) {
+  DetectorOptions options;
+  options.max_points = 100000;
+  Detector detector = Detector::load(write_model("det-degenerate"), options);
+  // Every point the same: one cell, one proposal at most.
+  const std::vector<Point> duplicates(50000, Point{10, 1, -1, 0.5f});
+  ASSERT_TRUE(detector.detect(duplicates.data(), duplicates.size()).ok);
+  EXPECT_EQ(detector.stats().cells_filled, 1u);
+  EXPECT_LE(detector.detections().size(), 1u);
+  // Many distinct points in one cell: the closest wins.
+  std::vector<Point> one_cell;
+  for (int i = 0; i < 1000; ++i) one_cell.push_back({20.0f - 0.001f * static_cast<float>(i), 0.001f, -0.5f, 0.1f});
+  ASSERT_TRUE(detector.detect(one_cell.data(), one_cell.size()).ok);
+  EXPECT_EQ(detector.stats().cells_filled, 1u);
+  // Everything behind the sensor is outside the front view.
+  std::vector<Point> behind = testing::synthetic_sweep(300);
+  for (Point& p : behind) p.x = -std::fabs(p.x) - 1.0f;
+  ASSERT_TRUE(detector.detect(behind.data(), behind.size()).ok);
+  EXPECT_EQ(detector.stats().cells_filled, 0u);
+  EXPECT_TRUE(detector.detections().empty());
+  // Beyond the configured maximum: a clear status, and no stale detections.
+  const std::vector<Point> too_many(100001, Point{10, 0, 0, 0});
+  const Status status = detector.detect(too_many.data(), too_many.size());
+  EXPECT_FALSE(status.ok);
+  EXPECT_THAT(status.message, HasSubstr("100001 points, more than the configured maximum of 100000"));
+  EXPECT_TRUE(detector.detections().empty());
+}
+
 TEST(Detector, OpenReportsABadModelInsteadOfThrowing) {
   std::unique_ptr<Detector> detector;
   const Status status = Detector::open("/nonexistent.lnw", {}, detector);
