@@ -18,3 +18,5 @@ target_include_directories(lasernet_detector PUBLIC
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(lasernet_detector PUBLIC lasernet_engine PRIVATE nlohmann_json::nlohmann_json)
+
+add_subdirectory(training)

@@ -81,3 +81,12 @@ if(VALGRIND AND NOT LASERNET_SANITIZE)
       ${CMAKE_CURRENT_BINARY_DIR}/valgrind $<TARGET_FILE:lasernet-convert> $<TARGET_FILE:lasernet-detect>)
   set_tests_properties(valgrind.detect_memcheck PROPERTIES TIMEOUT 900)
 endif()
+
+add_executable(lasernet_training_tests training/loss_test.cpp)
+target_link_libraries(lasernet_training_tests PRIVATE lasernet_training GTest::gtest_main)
+gtest_discover_tests(lasernet_training_tests DISCOVERY_TIMEOUT 60)
+add_executable(loss_dump training/loss_dump.cpp)
+target_link_libraries(loss_dump PRIVATE lasernet_training lasernet_model_io)
+add_test(NAME parity.losses
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/loss_parity_test.py
+    --dump $<TARGET_FILE:loss_dump> --work ${CMAKE_CURRENT_BINARY_DIR}/loss-parity)

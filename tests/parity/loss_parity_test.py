@@ -1,0 +1,84 @@
+#!/usr/bin/python3
+"""The C++ losses and their analytic gradients against PyTorch autograd of the same formulas
+(paper eqs. 4 and 11; focal loss), on a grid of errors, label scales and predicted scales.
+
+usage: loss_parity_test.py --dump PATH [--work DIR]
+
+Values travel as float32 (.npy), so the comparison allows 2e-6 relative plus 1e-6 absolute:
+a few float32 ulps of each value; a wrong term or sign is off by far more.
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import torch
+
+
+def nll(y, y_hat, b_hat):
+    return torch.log(2 * b_hat) + (y - y_hat).abs() / b_hat
+
+
+def kl(y, y_hat, b, b_hat):
+    error = (y - y_hat).abs()
+    return torch.log(b_hat / b) + (b * torch.exp(-error / b) + error) / b_hat - 1
+
+
+def focal(logits, target, gamma):
+    log_p = torch.log_softmax(logits, dim=1)
+    log_pt = log_p.gather(1, target[:, None])[:, 0]
+    return -((1 - log_pt.exp()) ** gamma) * log_pt
+
+
+def close(name, ours, expected):
+    error = np.abs(ours - expected)
+    bound = 2e-6 * np.abs(expected) + 1e-6
+    ok = bool(np.all(error <= bound))
+    print(f"{'ok  ' if ok else 'FAIL'}  {name}: max |diff| {error.max():.2e}, worst ratio to bound {(error / bound).max():.2f}")
+    return ok
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--dump", required=True)
+    parser.add_argument("--work")
+    args = parser.parse_args()
+    work = args.work or tempfile.mkdtemp(prefix="lasernet-loss-")
+    os.makedirs(work, exist_ok=True)
+    grid = np.array([(0.3, 0.3 - e, b, bh) for e in (-3, -0.7, -0.05, 0.02, 0.4, 2.5) for b in (0.01, 0.1, 0.5, 2.0)
+                     for bh in (0.02, 0.2, 1.0, 3.0)], dtype=np.float32)
+    np.save(os.path.join(work, "laplace-in.npy"), grid)
+    subprocess.run([args.dump, "laplace", os.path.join(work, "laplace-in.npy"), os.path.join(work, "laplace-out.npy")], check=True)
+    ours = np.load(os.path.join(work, "laplace-out.npy")).astype(np.float64)
+    t = torch.tensor(grid, dtype=torch.float64)
+    y, y_hat, b, b_hat = t[:, 0], t[:, 1].clone().requires_grad_(), t[:, 2], t[:, 3].clone().requires_grad_()
+    results = []
+    for offset, value in ((0, nll(y, y_hat, b_hat)), (3, kl(y, y_hat, b, b_hat))):
+        d_mean, d_scale = torch.autograd.grad(value.sum(), (y_hat, b_hat))
+        label = "NLL" if offset == 0 else "KL"
+        results.append(close(f"{label} value", ours[:, offset], value.detach().numpy()))
+        results.append(close(f"{label} d/dy_hat", ours[:, offset + 1], d_mean.numpy()))
+        results.append(close(f"{label} d/db_hat", ours[:, offset + 2], d_scale.numpy()))
+
+    rng = np.random.default_rng(3)
+    logits = (rng.standard_normal((200, 4)) * 3).astype(np.float32)
+    target = rng.integers(0, 4, 200)
+    rows = np.concatenate([logits, target[:, None].astype(np.float32)], 1)
+    np.save(os.path.join(work, "focal-in.npy"), rows)
+    for gamma in (0.0, 2.0):
+        out_path = os.path.join(work, f"focal-out-{gamma}.npy")
+        subprocess.run([args.dump, "focal", os.path.join(work, "focal-in.npy"), out_path, str(gamma)], check=True)
+        ours = np.load(out_path).astype(np.float64)
+        z = torch.tensor(logits, dtype=torch.float64, requires_grad=True)
+        value = focal(z, torch.tensor(target), gamma)
+        (grad,) = torch.autograd.grad(value.sum(), (z,))
+        results.append(close(f"focal gamma={gamma} value", ours[:, 0], value.detach().numpy()))
+        results.append(close(f"focal gamma={gamma} d/dlogits", ours[:, 1:], grad.numpy()))
+    return 0 if all(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
