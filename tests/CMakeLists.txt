@@ -52,7 +52,7 @@ add_executable(lasernet_detector_tests
   detector/detector_test.cpp
 )
 target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
-target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${PROJECT_SOURCE_DIR}/../shared/data/velodyne")
+target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/velodyne")
 gtest_discover_tests(lasernet_detector_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(decode_dump detector/decode_dump.cpp)
