@@ -20,3 +20,4 @@ target_include_directories(lasernet_detector PUBLIC
 target_link_libraries(lasernet_detector PUBLIC lasernet_engine PRIVATE nlohmann_json::nlohmann_json)
 
 add_subdirectory(training)
+add_subdirectory(label_uncertainty)

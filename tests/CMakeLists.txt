@@ -90,3 +90,7 @@ target_link_libraries(loss_dump PRIVATE lasernet_training lasernet_model_io)
 add_test(NAME parity.losses
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/loss_parity_test.py
     --dump $<TARGET_FILE:loss_dump> --work ${CMAKE_CURRENT_BINARY_DIR}/loss-parity)
+
+add_executable(lasernet_label_uncertainty_tests label_uncertainty/label_uncertainty_test.cpp)
+target_link_libraries(lasernet_label_uncertainty_tests PRIVATE lasernet_label_uncertainty GTest::gmock GTest::gtest_main)
+gtest_discover_tests(lasernet_label_uncertainty_tests DISCOVERY_TIMEOUT 60)
