@@ -21,3 +21,4 @@ target_link_libraries(lasernet_detector PUBLIC lasernet_engine PRIVATE nlohmann_
 
 add_subdirectory(training)
 add_subdirectory(label_uncertainty)
+add_subdirectory(evaluation)

@@ -94,3 +94,7 @@ add_test(NAME parity.losses
 add_executable(lasernet_label_uncertainty_tests label_uncertainty/label_uncertainty_test.cpp)
 target_link_libraries(lasernet_label_uncertainty_tests PRIVATE lasernet_label_uncertainty GTest::gmock GTest::gtest_main)
 gtest_discover_tests(lasernet_label_uncertainty_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(lasernet_evaluation_tests evaluation/evaluation_test.cpp)
+target_link_libraries(lasernet_evaluation_tests PRIVATE lasernet_evaluation GTest::gtest_main)
+gtest_discover_tests(lasernet_evaluation_tests DISCOVERY_TIMEOUT 60)

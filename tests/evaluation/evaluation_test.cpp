@@ -1,0 +1,137 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "lasernet/evaluation/average_precision.h"
+#include "lasernet/evaluation/calibration.h"
+#include "lasernet/evaluation/svg_plot.h"
+
+namespace lasernet::evaluation {
+namespace {
+
+ScoredBox box(std::int64_t frame, float x, float y, float score = 1.0f, std::int32_t cls = 0, float heading = 0) {
+  ScoredBox b;
+  b.frame = frame;
+  b.cls = cls;
+  b.score = score;
+  b.box = {x, y, heading, 4.0f, 2.0f};
+  return b;
+}
+
+const EvaluationRegion kRegion;
+
+TEST(AveragePrecision, KnownAnswers) {
+  const std::vector<ScoredBox> truth = {box(0, 10, 0), box(0, 20, 3), box(1, 15, -2)};
+  // Perfect: every truth found, nothing else.
+  EXPECT_DOUBLE_EQ(average_precision(truth, truth, 0, 0.7, kRegion).average_precision, 1.0);
+  // All missed.
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 40, 10)}, truth, 0, 0.7, kRegion).average_precision, 0.0);
+  EXPECT_DOUBLE_EQ(average_precision({}, truth, 0, 0.7, kRegion).average_precision, 0.0);
+  // Duplicates after the truth is found are false positives but do not lower the interpolated AP.
+  std::vector<ScoredBox> dup = truth;
+  for (ScoredBox b : truth) {
+    b.score = 0.5f;
+    dup.push_back(b);
+  }
+  const PrecisionRecall d = average_precision(dup, truth, 0, 0.7, kRegion);
+  EXPECT_EQ(d.true_positives, 3u);
+  EXPECT_EQ(d.false_positives, 3u);
+  EXPECT_DOUBLE_EQ(d.average_precision, 1.0);
+  // Half right, by hand: 2 truths; the best-scored detection finds one, the next is wrong: recall
+  // reaches 1/2 at precision 1, so 20 of the 40 recall points score 1: AP 0.5.
+  const std::vector<ScoredBox> two = {box(0, 10, 0), box(0, 30, 0)};
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.5);
+  // The wrong one first: recall 1/2 at precision 1/2: AP 0.25.
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.7f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
+  // A box shifted by 0.5 m along its length has IoU 3.5 / 4.5 = 0.78: a match at 0.7, not at 0.8.
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 10.5f, 0)}, {box(0, 10, 0)}, 0, 0.7, kRegion).average_precision, 1.0);
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 10.5f, 0)}, {box(0, 10, 0)}, 0, 0.8, kRegion).average_precision, 0.0);
+  // Other frames, classes and boxes outside the region do not count.
+  EXPECT_DOUBLE_EQ(average_precision({box(1, 10, 0)}, {box(0, 10, 0)}, 0, 0.7, kRegion).average_precision, 0.0);
+  EXPECT_EQ(average_precision({box(0, 10, 0, 1, 1)}, {box(0, 10, 0), box(0, 80, 0), box(0, -10, 0)}, 0, 0.7, kRegion).ground_truths, 1u);
+  // VOC's 11-point rule on the half-right case: recalls 0, 0.1 .. 0.5 score 1 of 11 points.
+  EXPECT_NEAR(average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion, 11, true).average_precision,
+              6.0 / 11.0, 1e-12);
+}
+
+TEST(RotatedIou, AgreesWithAnIndependentGridCount) {
+  // The polygon clipper against counting cells of a fine grid inside both rectangles.
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> pos(-1.5f, 1.5f), angle(-3.1f, 3.1f), size(0.5f, 4.0f);
+  for (int trial = 0; trial < 20; ++trial) {
+    const detector::Box a{pos(rng), pos(rng), angle(rng), size(rng), size(rng)};
+    const detector::Box b{pos(rng), pos(rng), angle(rng), size(rng), size(rng)};
+    auto in = [](const detector::Box& r, double x, double y) {
+      const double c = std::cos(r.heading), s = std::sin(r.heading), dx = x - r.center_x, dy = y - r.center_y;
+      return std::fabs(c * dx + s * dy) <= r.length / 2 && std::fabs(-s * dx + c * dy) <= r.width / 2;
+    };
+    const double step = 0.01;
+    double inter = 0, uni = 0;
+    for (double x = -5; x < 5; x += step)
+      for (double y = -5; y < 5; y += step) {
+        const bool ia = in(a, x, y), ib = in(b, x, y);
+        inter += ia && ib;
+        uni += ia || ib;
+      }
+    // The grid's error is about the perimeter times the cell size over the area: below 0.01 here.
+    EXPECT_NEAR(detector::box_iou(detector::box_corners(a), detector::box_corners(b)), inter / uni, 0.01) << trial;
+  }
+}
+
+TEST(Calibration, LaplaceSamplesAreCalibratedAndMisScaledOnesAreNot) {
+  std::mt19937 rng(8);
+  std::exponential_distribution<double> exponential(1.0);
+  std::bernoulli_distribution coin(0.5);
+  std::vector<double> right, overconfident, underconfident;
+  for (int i = 0; i < 20000; ++i) {
+    const double z = (coin(rng) ? 1 : -1) * exponential(rng);  // standard Laplace
+    right.push_back(z);
+    overconfident.push_back(3.0 * z);  // predicted scale a third of the true one
+    underconfident.push_back(z / 3.0);
+  }
+  // 20000 samples: the empirical CDF is within ~1/sqrt(20000) = 0.007 of the true one.
+  EXPECT_LT(calibration(right).gap, 0.01);
+  EXPECT_GT(calibration(overconfident).gap, 0.1);
+  EXPECT_GT(calibration(underconfident).gap, 0.1);
+  EXPECT_NEAR(laplace_cdf(laplace_quantile(0.3)), 0.3, 1e-12);
+  EXPECT_NEAR(laplace_cdf(0), 0.5, 1e-15);
+}
+
+TEST(Calibration, CornerScoresUseTheCloserCornerOrder) {
+  const detector::Box truth{10, 0, 0, 4, 2};
+  detector::Corners mean = detector::box_corners({10.2f, 0, static_cast<float>(M_PI), 4, 2});  // turned round
+  const float scales[8] = {0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
+  std::vector<double> scores;
+  corner_standard_scores(truth, mean, scales, scores);
+  ASSERT_EQ(scores.size(), 8u);
+  // Truth corners are 0.2 m behind the mean along x: each x score -2, each y score 0.
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_NEAR(scores[2 * c], -2.0, 1e-4);
+    EXPECT_NEAR(scores[2 * c + 1], 0.0, 1e-4);
+  }
+}
+
+TEST(SvgPlot, WritesWellFormedFiles) {
+  const std::string dir = ::testing::TempDir();
+  write_line_plot(dir + "/line.svg", "calibration", "expected", "observed", {{"a <b>", {0, 1}, {0, 1}, false}}, 0, 1, 0, 1);
+  write_histogram(dir + "/hist.svg", "IoU", "IoU", {0.1, 0.5, 0.55, 0.9}, 10, 0, 1);
+  write_bev(dir + "/bev.svg", "sweep", {{{10, 1}}}, {{detector::box_corners({10, 0, 0, 4, 2}), {}, true, "car"}}, 40);
+  for (const char* name : {"/line.svg", "/hist.svg", "/bev.svg"}) {
+    std::ifstream in(dir + name);
+    std::stringstream text;
+    text << in.rdbuf();
+    EXPECT_EQ(text.str().rfind("<svg", 0), 0u) << name;
+    EXPECT_NE(text.str().find("</svg>"), std::string::npos) << name;
+  }
+  std::ifstream in(dir + "/line.svg");
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_NE(text.str().find("a &lt;b&gt;"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace lasernet::evaluation
