@@ -82,7 +82,7 @@ if(VALGRIND AND NOT LASERNET_SANITIZE)
   set_tests_properties(valgrind.detect_memcheck PROPERTIES TIMEOUT 900)
 endif()
 
-add_executable(lasernet_training_tests training/loss_test.cpp)
+add_executable(lasernet_training_tests training/loss_test.cpp training/noisy_regression_test.cpp)
 target_link_libraries(lasernet_training_tests PRIVATE lasernet_training GTest::gtest_main)
 gtest_discover_tests(lasernet_training_tests DISCOVERY_TIMEOUT 60)
 add_executable(loss_dump training/loss_dump.cpp)

@@ -3,6 +3,7 @@
 add_library(lasernet_training STATIC
   src/laplace_loss.cpp
   src/classification_loss.cpp
+  src/noisy_regression.cpp
 )
 target_include_directories(lasernet_training PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
