@@ -98,3 +98,7 @@ gtest_discover_tests(lasernet_label_uncertainty_tests DISCOVERY_TIMEOUT 60)
 add_executable(lasernet_evaluation_tests evaluation/evaluation_test.cpp)
 target_link_libraries(lasernet_evaluation_tests PRIVATE lasernet_evaluation GTest::gtest_main)
 gtest_discover_tests(lasernet_evaluation_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(lasernet_sim_tests sim/sim_test.cpp)
+target_link_libraries(lasernet_sim_tests PRIVATE lasernet_sim GTest::gtest_main)
+gtest_discover_tests(lasernet_sim_tests DISCOVERY_TIMEOUT 60)

@@ -2,3 +2,4 @@
 add_subdirectory(convert)
 add_subdirectory(infer)
 add_subdirectory(detect)
+add_subdirectory(sim)

@@ -1,0 +1,134 @@
+// lasernet-sim: synthetic LiDAR sequences with tracks, ego motion, true and annotated labels.
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+
+#include "lidar.h"
+#include "scene.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: lasernet-sim --out DIR [--sweeps N] [--seed S] [--azimuth-steps A] [--elevation-table FILE.json]\n"
+    "                    [--vehicles N] [--bikes N] [--pedestrians N] [--annotation-noise BASE,SCALE]\n"
+    "Writes DIR/sweeps/NNNNNN.bin (KITTI float32 x y z intensity, sensor frame), DIR/labels/NNNNNN.json\n"
+    "(per object: track, class, points, the annotated label and the true box in the sensor and the\n"
+    "global frame) and DIR/poses.txt (sweep x y yaw of the sensor, global frame), at 10 Hz.\n"
+    "Annotation noise: Laplace with scale BASE + SCALE / sqrt(points) on the centre (per axis), a\n"
+    "quarter of that on length and width, and (BASE + SCALE / sqrt(points)) / 2 rad on heading\n"
+    "(defaults 0.03,0.6): objects seen by few points are labelled worse, as the paper assumes.\n";
+
+nlohmann::json box_json(double x, double y, double yaw, double length, double width) {
+  return {{"center", {x, y}}, {"heading", std::atan2(std::sin(yaw), std::cos(yaw))}, {"length", length}, {"width", width}};
+}
+
+double laplace(std::mt19937_64& rng, double scale) {
+  std::exponential_distribution<double> e(1.0);
+  return (std::uniform_real_distribution<double>(0, 1)(rng) < 0.5 ? -1 : 1) * scale * e(rng);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string out, table;
+  int sweeps = 20;
+  std::uint64_t seed = 1;
+  double noise_base = 0.03, noise_scale = 0.6;
+  lasernet::sim::SceneConfig scene_config;
+  lasernet::sim::LidarConfig lidar;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string arg = argv[i];
+      if (arg == "--help" || arg == "-h") {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
+      const std::string v = argv[++i];
+      if (arg == "--out") out = v;
+      else if (arg == "--sweeps") sweeps = std::stoi(v);
+      else if (arg == "--seed") seed = std::stoull(v);
+      else if (arg == "--azimuth-steps") lidar.azimuth_steps = std::stoi(v);
+      else if (arg == "--elevation-table") table = v;
+      else if (arg == "--vehicles") scene_config.vehicles = std::stoi(v);
+      else if (arg == "--bikes") scene_config.bikes = std::stoi(v);
+      else if (arg == "--pedestrians") scene_config.pedestrians = std::stoi(v);
+      else if (arg == "--annotation-noise") {
+        const auto comma = v.find(',');
+        if (comma == std::string::npos) throw std::invalid_argument("--annotation-noise is BASE,SCALE");
+        noise_base = std::stod(v.substr(0, comma));
+        noise_scale = std::stod(v.substr(comma + 1));
+      } else throw std::invalid_argument("unknown argument '" + arg + "'");
+    }
+    if (out.empty()) throw std::invalid_argument("--out is required");
+    if (sweeps < 1 || lidar.azimuth_steps < 16) throw std::invalid_argument("--sweeps >= 1 and --azimuth-steps >= 16");
+    if (!table.empty()) {
+      std::ifstream in(table);
+      if (!in) throw std::runtime_error(table + ": cannot open");
+      for (const auto& laser : nlohmann::json::parse(in).at("lasers")) lidar.elevations.push_back(laser.at("vert_correction").get<double>());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-sim: %s\n%s", e.what(), kUsage);
+    return 2;
+  }
+  try {
+    std::filesystem::create_directories(out + "/sweeps");
+    std::filesystem::create_directories(out + "/labels");
+    lasernet::sim::Scene scene(scene_config, seed);
+    std::mt19937_64 lidar_rng(seed * 7919 + 1), annotation_rng(seed * 104729 + 2);
+    std::ofstream poses(out + "/poses.txt");
+    std::vector<lasernet::detector::Point> points;
+    std::vector<std::int32_t> hit;
+    std::size_t labels_written = 0;
+    for (int s = 0; s < sweeps; ++s) {
+      lasernet::sim::scan(lidar, scene, lidar_rng, points, hit);
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06d", s);
+      std::ofstream bin(out + "/sweeps/" + name + ".bin", std::ios::binary);
+      bin.write(reinterpret_cast<const char*>(points.data()), static_cast<std::streamsize>(points.size() * 16));
+      const lasernet::sim::Pose& ego = scene.ego();
+      poses << s << " " << ego.x << " " << ego.y << " " << ego.yaw << "\n";
+      std::vector<int> seen(scene.actors().size(), 0);
+      for (std::int32_t a : hit)
+        if (a >= 0) ++seen[static_cast<std::size_t>(a)];
+      nlohmann::json labels = {{"sweep", s}, {"time", 0.1 * s}, {"pose", {{"x", ego.x}, {"y", ego.y}, {"yaw", ego.yaw}}}};
+      labels["objects"] = nlohmann::json::array();
+      const double c = std::cos(ego.yaw), sn = std::sin(ego.yaw);
+      auto to_sensor = [&](double x, double y, double yaw, double l, double w) {
+        const double dx = x - ego.x, dy = y - ego.y;
+        return box_json(c * dx + sn * dy, -sn * dx + c * dy, yaw - ego.yaw, l, w);
+      };
+      for (std::size_t a = 0; a < scene.actors().size(); ++a) {
+        if (seen[a] == 0) continue;
+        const auto& actor = scene.actors()[a];
+        const auto& b = actor.body;
+        const double sigma = noise_base + noise_scale / std::sqrt(static_cast<double>(seen[a]));
+        const double ax = b.x + laplace(annotation_rng, sigma), ay = b.y + laplace(annotation_rng, sigma);
+        const double ayaw = b.yaw + laplace(annotation_rng, sigma / 2);
+        const double al = std::max(0.2, b.length + laplace(annotation_rng, sigma / 4));
+        const double aw = std::max(0.2, b.width + laplace(annotation_rng, sigma / 4));
+        labels["objects"].push_back({{"track", actor.track},
+                                     {"class", actor.cls},
+                                     {"points", seen[a]},
+                                     {"annotation_noise", sigma},
+                                     {"label_sensor", to_sensor(ax, ay, ayaw, al, aw)},
+                                     {"label_global", box_json(ax, ay, ayaw, al, aw)},
+                                     {"true_sensor", to_sensor(b.x, b.y, b.yaw, b.length, b.width)},
+                                     {"true_global", box_json(b.x, b.y, b.yaw, b.length, b.width)}});
+        ++labels_written;
+      }
+      std::ofstream(out + "/labels/" + name + ".json") << labels.dump(1) << "\n";
+      scene.step(0.1);
+    }
+    std::printf("wrote %d sweeps and %zu labels of %zu tracks to %s\n", sweeps, labels_written, scene.actors().size(), out.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-sim: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
