@@ -102,3 +102,8 @@ gtest_discover_tests(lasernet_evaluation_tests DISCOVERY_TIMEOUT 60)
 add_executable(lasernet_sim_tests sim/sim_test.cpp)
 target_link_libraries(lasernet_sim_tests PRIVATE lasernet_sim GTest::gtest_main)
 gtest_discover_tests(lasernet_sim_tests DISCOVERY_TIMEOUT 60)
+
+add_test(NAME method.label_uncertainty_on_sim
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/label_uncertainty_on_sim_test.py
+    --sim $<TARGET_FILE:lasernet-sim> --tool $<TARGET_FILE:lasernet-label-uncertainty>
+    --work ${CMAKE_CURRENT_BINARY_DIR}/label-uncertainty)

@@ -1,0 +1,2 @@
+add_executable(lasernet-label-uncertainty lasernet_label_uncertainty_main.cpp)
+target_link_libraries(lasernet-label-uncertainty PRIVATE lasernet_label_uncertainty lasernet_evaluation nlohmann_json::nlohmann_json)
