@@ -107,3 +107,6 @@ add_test(NAME method.label_uncertainty_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/label_uncertainty_on_sim_test.py
     --sim $<TARGET_FILE:lasernet-sim> --tool $<TARGET_FILE:lasernet-label-uncertainty>
     --work ${CMAKE_CURRENT_BINARY_DIR}/label-uncertainty)
+add_test(NAME method.eval_on_sim
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py
+    --sim $<TARGET_FILE:lasernet-sim> --eval $<TARGET_FILE:lasernet-eval> --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)

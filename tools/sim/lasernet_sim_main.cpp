@@ -70,7 +70,9 @@ int main(int argc, char** argv) {
     if (!table.empty()) {
       std::ifstream in(table);
       if (!in) throw std::runtime_error(table + ": cannot open");
-      for (const auto& laser : nlohmann::json::parse(in).at("lasers")) lidar.elevations.push_back(laser.at("vert_correction").get<double>());
+      // Named, not a temporary: the range-for would otherwise iterate a destroyed document.
+      const nlohmann::json calibration = nlohmann::json::parse(in);
+      for (const auto& laser : calibration.at("lasers")) lidar.elevations.push_back(laser.at("vert_correction").get<double>());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-sim: %s\n%s", e.what(), kUsage);

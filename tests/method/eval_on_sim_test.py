@@ -1,0 +1,81 @@
+#!/usr/bin/python3
+"""lasernet-eval on a seeded lasernet-sim sequence with detections made from the simulator's own
+boxes, where the answers are known: the true boxes as detections score AP 1 against the true
+boxes; against the noisy annotations, detections whose scale is the annotation noise are far
+better calibrated than the same detections claiming a tenth of it.
+
+usage: eval_on_sim_test.py --sim PATH --eval PATH --work DIR
+"""
+
+import argparse
+import glob
+import json
+import math
+import os
+import subprocess
+import sys
+
+
+def corners(box):
+    (x, y), h, l, w = box["center"], box["heading"], box["length"], box["width"]
+    c, s = math.cos(h), math.sin(h)
+    return [[x + c * a - s * b, y + s * a + c * b] for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))]
+
+
+def write_detections(sequence, out, scale_factor):
+    os.makedirs(out, exist_ok=True)
+    for path in glob.glob(os.path.join(sequence, "labels", "*.json")):
+        labels = json.load(open(path))
+        detections = []
+        for o in labels["objects"]:
+            box = o["true_sensor"]
+            sigma = o["annotation_noise"] * scale_factor
+            detections.append({"class": o["class"], "score": 0.5 + 0.5 / (1 + o["track"]), "center": box["center"],
+                               "heading": box["heading"], "length": box["length"], "width": box["width"],
+                               "corners": corners(box), "corner_scales": [[sigma, sigma]] * 4})
+        json.dump({"detections": detections}, open(os.path.join(out, os.path.basename(path)), "w"))
+
+
+def evaluate(args, detections, truth, name, plots=None):
+    summary = os.path.join(args.work, name + ".json")
+    command = [args.eval, "--labels", os.path.join(args.work, "sequence"), "--detections", detections, "--truth", truth,
+               "--json", summary]
+    if plots:
+        command += ["--plots", plots]
+    print(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+    return json.load(open(summary))
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--sim", required=True)
+    parser.add_argument("--eval", required=True)
+    parser.add_argument("--work", required=True)
+    args = parser.parse_args()
+    sequence = os.path.join(args.work, "sequence")
+    subprocess.run([args.sim, "--out", sequence, "--sweeps", "6", "--seed", "2", "--azimuth-steps", "1000"], check=True,
+                   capture_output=True)
+    write_detections(sequence, os.path.join(args.work, "honest"), 1.0)
+    write_detections(sequence, os.path.join(args.work, "overconfident"), 0.1)
+    failures = []
+    perfect = evaluate(args, os.path.join(args.work, "honest"), "true", "perfect", os.path.join(args.work, "plots"))
+    for cls, r in perfect["classes"].items():
+        if r["ground_truths"] and abs(r["average_precision"] - 1.0) > 1e-12:
+            failures.append(f"{cls}: AP {r['average_precision']} for the true boxes themselves")
+    honest = evaluate(args, os.path.join(args.work, "honest"), "label", "honest")
+    overconfident = evaluate(args, os.path.join(args.work, "overconfident"), "label", "overconfident")
+    gap_honest = honest["classes"]["vehicle"]["calibration_gap"]
+    gap_over = overconfident["classes"]["vehicle"]["calibration_gap"]
+    print(f"vehicle calibration gap: scale = annotation noise {gap_honest:.3f}, a tenth of it {gap_over:.3f}")
+    if not gap_over > gap_honest + 0.1:
+        failures.append("over-confident scales are not clearly worse calibrated")
+    for name in ("calibration.svg", "precision_recall.svg", "bev_000000.svg"):
+        if not open(os.path.join(args.work, "plots", name)).read().startswith("<svg"):
+            failures.append(f"{name} is not an SVG")
+    for f in failures:
+        print("FAIL", f)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

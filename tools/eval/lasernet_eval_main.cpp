@@ -1,0 +1,173 @@
+// lasernet-eval: average precision and calibration of detections against a sequence's labels,
+// with the plots a user looks at.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "lasernet/detector/point_cloud_io.h"
+#include "lasernet/evaluation/average_precision.h"
+#include "lasernet/evaluation/calibration.h"
+#include "lasernet/evaluation/svg_plot.h"
+
+namespace {
+
+namespace ev = lasernet::evaluation;
+
+constexpr const char* kUsage =
+    "usage: lasernet-eval --labels SEQUENCE_DIR --detections DIR [--truth label|true] [--plots DIR] [--json FILE]\n"
+    "                     [--iou CLASS=T]... [--max-range M] [--fov-deg D] [--recall-points N]\n"
+    "  SEQUENCE_DIR/labels/NNNNNN.json as lasernet-sim writes them; DIR/NNNNNN.json as lasernet-detect\n"
+    "  writes them (a missing file is a sweep without detections). --truth picks the annotated labels\n"
+    "  (default, as a data set gives them) or the simulator's true boxes.\n"
+    "  AP: bird's-eye-view rotated IoU >= 0.7 (vehicle) or 0.5 (others), front FOV-DEG (90) within\n"
+    "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: standard scores of the truth's corner\n"
+    "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
+    "  is the mean |observed - expected| over 99 probability levels.\n";
+
+lasernet::detector::Box read_box(const nlohmann::json& j) {
+  return {j.at("center")[0].get<float>(), j.at("center")[1].get<float>(), j.at("heading").get<float>(),
+          j.at("length").get<float>(), j.at("width").get<float>()};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string labels_dir, detections_dir, truth = "label", plots, json_out;
+  std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
+  ev::EvaluationRegion region;
+  int recall_points = 40;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string arg = argv[i];
+      if (arg == "--help" || arg == "-h") {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
+      const std::string v = argv[++i];
+      if (arg == "--labels") labels_dir = v;
+      else if (arg == "--detections") detections_dir = v;
+      else if (arg == "--truth") truth = v;
+      else if (arg == "--plots") plots = v;
+      else if (arg == "--json") json_out = v;
+      else if (arg == "--max-range") region.max_range = std::stod(v);
+      else if (arg == "--fov-deg") region.azimuth_left = -(region.azimuth_right = -std::stod(v) / 2 * M_PI / 180);
+      else if (arg == "--recall-points") recall_points = std::stoi(v);
+      else if (arg == "--iou") {
+        const auto eq = v.find('=');
+        if (eq == std::string::npos) throw std::invalid_argument("--iou is CLASS=T");
+        thresholds[v.substr(0, eq)] = std::stod(v.substr(eq + 1));
+      } else throw std::invalid_argument("unknown argument '" + arg + "'");
+    }
+    if (labels_dir.empty() || detections_dir.empty()) throw std::invalid_argument("--labels and --detections are required");
+    if (truth != "label" && truth != "true") throw std::invalid_argument("--truth is label or true");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-eval: %s\n%s", e.what(), kUsage);
+    return 2;
+  }
+  try {
+    std::vector<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator(labels_dir + "/labels"))
+      if (entry.path().extension() == ".json") names.push_back(entry.path().stem().string());
+    std::sort(names.begin(), names.end());
+    if (names.empty()) throw std::runtime_error(labels_dir + "/labels: no label files");
+    std::vector<std::string> classes;
+    auto class_index = [&](const std::string& name) {
+      const auto it = std::find(classes.begin(), classes.end(), name);
+      if (it != classes.end()) return static_cast<std::int32_t>(it - classes.begin());
+      classes.push_back(name);
+      return static_cast<std::int32_t>(classes.size() - 1);
+    };
+    for (const char* c : {"vehicle", "bike", "pedestrian"}) class_index(c);
+    std::vector<ev::ScoredBox> gt, dets;
+    std::vector<std::array<float, 8>> det_scales;
+    std::vector<lasernet::detector::Corners> det_corners;
+    for (std::size_t f = 0; f < names.size(); ++f) {
+      std::ifstream in(labels_dir + "/labels/" + names[f] + ".json");
+      const nlohmann::json labels = nlohmann::json::parse(in);
+      for (const auto& o : labels.at("objects"))
+        gt.push_back({static_cast<std::int64_t>(f), class_index(o.at("class").get<std::string>()), 1.0f,
+                      read_box(o.at(truth == "label" ? "label_sensor" : "true_sensor")), gt.size()});
+      const std::string det_path = detections_dir + "/" + names[f] + ".json";
+      if (!std::filesystem::exists(det_path)) continue;
+      std::ifstream din(det_path);
+      const nlohmann::json detections = nlohmann::json::parse(din);
+      for (const auto& d : detections.at("detections")) {
+        ev::ScoredBox b{static_cast<std::int64_t>(f), class_index(d.at("class").get<std::string>()), d.at("score").get<float>(),
+                        {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
+                         d.at("length").get<float>(), d.at("width").get<float>()},
+                        dets.size()};
+        std::array<float, 8> scales{};
+        lasernet::detector::Corners corners{};
+        for (int c = 0; c < 4; ++c)
+          for (int k = 0; k < 2; ++k) {
+            scales[2 * c + k] = d.at("corner_scales")[c][k].get<float>();
+            corners[2 * c + k] = d.at("corners")[c][k].get<float>();
+          }
+        dets.push_back(b);
+        det_scales.push_back(scales);
+        det_corners.push_back(corners);
+      }
+    }
+    nlohmann::json summary = {{"sweeps", names.size()}, {"truth", truth}, {"classes", nlohmann::json::object()}};
+    std::vector<ev::Series> calibration_curves, pr_curves;
+    std::printf("| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+    double ap_sum = 0;
+    int ap_count = 0;
+    for (std::size_t c = 0; c < classes.size(); ++c) {
+      const double threshold = thresholds.count(classes[c]) ? thresholds[classes[c]] : 0.5;
+      const ev::PrecisionRecall pr = ev::average_precision(dets, gt, static_cast<std::int32_t>(c), threshold, region, recall_points);
+      if (pr.ground_truths == 0 && pr.precision.empty()) continue;
+      std::vector<double> scores;
+      for (const auto& [g, d] : pr.matches) ev::corner_standard_scores(gt[g].box, det_corners[d], det_scales[d].data(), scores);
+      const ev::Calibration cal = ev::calibration(scores);
+      std::printf("| %s | %.2f | %zu | %zu | %.2f | %.4f | %zu |\n", classes[c].c_str(), threshold, pr.ground_truths,
+                  pr.true_positives + pr.false_positives, 100 * pr.average_precision, cal.gap, cal.samples);
+      summary["classes"][classes[c]] = {{"iou_threshold", threshold}, {"ground_truths", pr.ground_truths},
+                                        {"true_positives", pr.true_positives}, {"false_positives", pr.false_positives},
+                                        {"average_precision", pr.average_precision}, {"calibration_gap", cal.gap},
+                                        {"calibration_samples", cal.samples}};
+      if (pr.ground_truths > 0) {
+        ap_sum += pr.average_precision;
+        ++ap_count;
+      }
+      if (cal.samples > 0) calibration_curves.push_back({classes[c], cal.expected, cal.observed, false});
+      pr_curves.push_back({classes[c], pr.recall, pr.precision, false});
+    }
+    const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
+    summary["mean_average_precision"] = mean_ap;
+    std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, names.size(), truth.c_str());
+    if (!json_out.empty()) std::ofstream(json_out) << summary.dump(2) << "\n";
+    if (!plots.empty()) {
+      std::filesystem::create_directories(plots);
+      calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
+      ev::write_line_plot(plots + "/calibration.svg", "Calibration of corner distributions", "expected CDF",
+                          "observed CDF", calibration_curves, 0, 1, 0, 1);
+      ev::write_line_plot(plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", pr_curves, 0, 1, 0, 1);
+      // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
+      std::vector<std::array<float, 2>> points;
+      const std::string sweep_path = labels_dir + "/sweeps/" + names[0] + ".bin";
+      if (std::filesystem::exists(sweep_path))
+        for (const auto& p : lasernet::detector::read_kitti_bin(sweep_path))
+          if (p.z > -1.5f) points.push_back({p.x, p.y});
+      std::vector<ev::BevBox> boxes;
+      for (const auto& g : gt)
+        if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, classes[g.cls]});
+      for (std::size_t d = 0; d < dets.size(); ++d)
+        if (dets[d].frame == 0 && dets[d].score >= 0.3f) boxes.push_back({det_corners[d], det_scales[d], false, ""});
+      ev::write_bev(plots + "/bev_" + names[0] + ".svg", "Sweep " + names[0] + ": truth (green), detections (red)", points,
+                    boxes, region.max_range);
+      std::printf("plots in %s: calibration.svg, precision_recall.svg, bev_%s.svg\n", plots.c_str(), names[0].c_str());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-eval: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
