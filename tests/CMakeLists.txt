@@ -110,3 +110,7 @@ add_test(NAME method.label_uncertainty_on_sim
 add_test(NAME method.eval_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py
     --sim $<TARGET_FILE:lasernet-sim> --eval $<TARGET_FILE:lasernet-eval> --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)
+add_test(NAME method.training_on_sim
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/training_on_sim_test.py
+    --sim $<TARGET_FILE:lasernet-sim> --uncertainty $<TARGET_FILE:lasernet-label-uncertainty>
+    --train $<TARGET_FILE:lasernet-train-regression> --work ${CMAKE_CURRENT_BINARY_DIR}/training-on-sim)

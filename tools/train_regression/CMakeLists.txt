@@ -1,0 +1,2 @@
+add_executable(lasernet-train-regression lasernet_train_regression_main.cpp)
+target_link_libraries(lasernet-train-regression PRIVATE lasernet_training lasernet_detector nlohmann_json::nlohmann_json)
