@@ -163,7 +163,18 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
       if (f.name == wanted[w]) use[w] = &f;
     if (use[w] == nullptr) throw FormatError(path + ": PCD has no field '" + wanted[w] + "' (it needs x y z intensity)");
   }
-  std::vector<Point> out(points);
+  // The header's count is checked against the data before anything is allocated for it: a forged
+  // count must not make a few bytes of file cost gigabytes (found by fuzz_pcd).
+  const std::size_t available = pos > bytes.size() ? 0 : bytes.size() - pos;
+  std::size_t values_per_point = 0;
+  for (const PcdField& f : fields) values_per_point += f.count;
+  if (data == "ascii" && points > available / (2 * values_per_point))
+    throw FormatError(path + ": PCD header says " + std::to_string(points) + " points, but " + std::to_string(available) +
+                      " bytes of ascii data cannot hold that many (truncated?)");
+  if (data == "binary" && available / record < points)
+    throw FormatError(path + ": PCD binary data holds " + std::to_string(available / record) + " points, the header says " +
+                      std::to_string(points) + " (truncated)");
+  std::vector<Point> out(data == "ascii" || data == "binary" ? points : 0);
   if (data == "ascii") {
     std::istringstream body(std::string(bytes.begin() + static_cast<std::ptrdiff_t>(std::min(pos, bytes.size())), bytes.end()));
     std::size_t columns = 0;
@@ -184,9 +195,6 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
       }
     }
   } else if (data == "binary") {
-    if (pos > bytes.size() || (bytes.size() - pos) / record < points)
-      throw FormatError(path + ": PCD binary data holds " + std::to_string(pos > bytes.size() ? 0 : (bytes.size() - pos) / record) +
-                        " points, the header says " + std::to_string(points) + " (truncated)");
     for (std::size_t i = 0; i < points; ++i) {
       const char* base = bytes.data() + pos + i * record;
       float* dst = &out[i].x;

@@ -162,6 +162,9 @@ TEST(PointCloudIo, ReadsAsciiAndBinaryPcdWithExtraFields) {
   EXPECT_THAT(error_of(write_file("lzf.pcd", header + "DATA binary_compressed\n")), HasSubstr("binary_compressed (LZF) is not supported"));
   EXPECT_THAT(error_of(write_file("badsize.pcd", "FIELDS x y z intensity\nSIZE 4 4 4\n")), HasSubstr("3 entries for 4 fields"));
   EXPECT_THAT(error_of(write_file("noend.pcd", header)), HasSubstr("header ends before its DATA line"));
+  // Found by fuzz_pcd: a forged point count used to be allocated before the data was looked at.
+  EXPECT_THAT(error_of(write_file("huge.pcd", "FIELDS x y z intensity\nPOINTS 300000000\nDATA ascii\n1 2 3 4\n")),
+              HasSubstr("300000000 points, but 8 bytes of ascii data cannot hold that many"));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #!/usr/bin/python3
-"""The C++ losses and their analytic gradients against PyTorch autograd of the same formulas
-(paper eqs. 4 and 11; focal loss), on a grid of errors, label scales and predicted scales.
+"""The C++ losses and their analytic gradients against PyTorch autograd of the trainer's torch
+losses (tools/reference/lasernet_losses.py: paper eqs. 4 and 11; focal loss), on a grid of
+errors, label scales and predicted scales.
 
 usage: loss_parity_test.py --dump PATH [--work DIR]
 
@@ -17,20 +18,10 @@ import tempfile
 import numpy as np
 import torch
 
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 
-def nll(y, y_hat, b_hat):
-    return torch.log(2 * b_hat) + (y - y_hat).abs() / b_hat
-
-
-def kl(y, y_hat, b, b_hat):
-    error = (y - y_hat).abs()
-    return torch.log(b_hat / b) + (b * torch.exp(-error / b) + error) / b_hat - 1
-
-
-def focal(logits, target, gamma):
-    log_p = torch.log_softmax(logits, dim=1)
-    log_pt = log_p.gather(1, target[:, None])[:, 0]
-    return -((1 - log_pt.exp()) ** gamma) * log_pt
+from lasernet_losses import focal_loss as focal, laplace_kl as kl, laplace_nll as nll  # noqa: E402
 
 
 def close(name, ours, expected):

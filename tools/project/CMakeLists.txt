@@ -1,0 +1,2 @@
+add_executable(lasernet-project lasernet_project_main.cpp)
+target_link_libraries(lasernet-project PRIVATE lasernet_detector)

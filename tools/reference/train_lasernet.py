@@ -1,0 +1,232 @@
+#!/usr/bin/python3
+"""Trains the reference LaserNet on lasernet-sim sequences (CPU, Debian's python3-torch).
+
+  train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
+  train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
+                            [--label-scale B] [--minutes M] [--resume]
+
+prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
+scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
+train: focal loss (gamma 2) on the classes of occupied pixels; for pixels inside a label, the box
+loss of the component closest to the label (NLL, KL with a constant --label-scale, or KL with
+the heuristic's per-label scale) on the 8 corner coordinates, and the mixture-weight
+cross-entropy towards that component. Adam; checkpoints (torch.save, with the config) every
+epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes.
+"""
+
+import argparse
+import glob
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
+from lasernet_model import VALUES_PER_COMPONENT, LaserNet, randomize  # noqa: E402
+
+
+def seeds_of(text):
+    lo, _, hi = text.partition("-")
+    return list(range(int(lo), int(hi or lo) + 1))
+
+
+def command_prepare(args):
+    for seed in seeds_of(args.seeds):
+        sequence = os.path.join(args.data, f"seq{seed:03d}")
+        if os.path.exists(os.path.join(sequence, "images")):
+            continue
+        subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
+                        "--seed", str(seed)], check=True)
+        subprocess.run([os.path.join(args.bin, "label_uncertainty", "lasernet-label-uncertainty"), "--sequence", sequence],
+                       check=True, capture_output=True)
+        subprocess.run([os.path.join(args.bin, "project", "lasernet-project"), "--config", args.config, "--sweeps",
+                        os.path.join(sequence, "sweeps"), "--out", os.path.join(sequence, "images")], check=True)
+
+
+def pixel_targets(points, labels, scales, classes):
+    """Class index per pixel (0 background) and, for pixels inside an annotated label, that label's
+    box (cx, cy, heading, l, w) and heuristic scale."""
+    h, w = points.shape[1:]
+    x, y = points[0].reshape(-1), points[1].reshape(-1)
+    occupied = (x != 0) | (y != 0)
+    cls = np.zeros(h * w, dtype=np.int64)
+    box = np.zeros((h * w, 5), dtype=np.float32)
+    scale = np.zeros(h * w, dtype=np.float32)
+    for o in labels["objects"]:
+        if o["class"] not in classes:
+            continue
+        b = o["label_sensor"]
+        c, s = math.cos(b["heading"]), math.sin(b["heading"])
+        dx, dy = x - b["center"][0], y - b["center"][1]
+        inside = occupied & (np.abs(c * dx + s * dy) <= b["length"] / 2) & (np.abs(-s * dx + c * dy) <= b["width"] / 2)
+        cls[inside] = classes.index(o["class"]) + 1
+        box[inside] = [b["center"][0], b["center"][1], b["heading"], b["length"], b["width"]]
+        scale[inside] = scales.get((labels["sweep"], o["track"]), 0.0)
+    return occupied.reshape(h, w), cls.reshape(h, w), box.reshape(h, w, 5), scale.reshape(h, w)
+
+
+def load_split(data, config):
+    classes = config["head"]["classes"]
+    samples = []
+    for sequence in sorted(glob.glob(os.path.join(data, "seq*"))):
+        scales = {(r["sweep"], r["track"]): r["label_scale"]
+                  for r in json.load(open(os.path.join(sequence, "label_uncertainty.json")))}
+        for image_path in sorted(glob.glob(os.path.join(sequence, "images", "*.image.npy"))):
+            name = os.path.basename(image_path).split(".")[0]
+            points = np.load(os.path.join(sequence, "images", name + ".points.npy"))
+            labels = json.load(open(os.path.join(sequence, "labels", name + ".json")))
+            occupied, cls, box, scale = pixel_targets(points, labels, scales, classes)
+            samples.append({"image": np.load(image_path), "xy": points[:2], "occupied": occupied, "cls": cls, "box": box,
+                            "scale": scale})
+    return samples
+
+
+def corners(cx, cy, heading, length, width):
+    c, s = torch.cos(heading), torch.sin(heading)
+    out = []
+    for a, b in ((0.5, 0.5), (0.5, -0.5), (-0.5, -0.5), (-0.5, 0.5)):
+        out += [cx + c * a * length - s * b * width, cy + s * a * length + c * b * width]
+    return torch.stack(out, -1)
+
+
+def losses(model_out, batch, config, box_loss, label_scale):
+    classes = len(config["head"]["classes"])
+    occupied = batch["occupied"]
+    logits = model_out[:, : classes + 1].permute(0, 2, 3, 1)[occupied]
+    cls = batch["cls"][occupied]
+    focal = focal_loss(logits, cls, 2.0).mean()
+    positive = occupied & (batch["cls"] > 0)
+    if not bool(positive.any()):
+        return focal, focal * 0, focal * 0
+    xy = batch["xy"].permute(0, 2, 3, 1)[positive]
+    theta = torch.atan2(xy[:, 1], xy[:, 0])
+    cos_t, sin_t = torch.cos(theta), torch.sin(theta)
+    target = batch["box"][positive]
+    target_corners = corners(target[:, 0], target[:, 1], target[:, 2], target[:, 3], target[:, 4])
+    pixel_class = batch["cls"][positive] - 1
+    box_terms, mixture_terms = [], []
+    channel = classes + 1
+    for c, k in enumerate(config["head"]["components"]):
+        values = model_out[:, channel: channel + VALUES_PER_COMPONENT * k].permute(0, 2, 3, 1)[positive]
+        values = values.reshape(-1, k, VALUES_PER_COMPONENT)
+        mine = pixel_class == c
+        channel += VALUES_PER_COMPONENT * k
+        if not bool(mine.any()):
+            continue
+        v, ct, st, p = values[mine], cos_t[mine, None], sin_t[mine, None], xy[mine]
+        cx = p[:, 0:1] + ct * v[..., 0] - st * v[..., 1]
+        cy = p[:, 1:2] + st * v[..., 0] + ct * v[..., 1]
+        heading = theta[mine, None] + torch.atan2(v[..., 3], v[..., 2])
+        predicted = corners(cx, cy, heading, v[..., 4].abs(), v[..., 5].abs())  # [n, k, 8]
+        sigma = torch.exp(v[..., 6].clamp(-6, 4))
+        distance = (predicted - target_corners[mine, None]).abs().sum(-1)
+        best = distance.argmin(1)
+        chosen = predicted[torch.arange(len(best)), best]
+        chosen_sigma = sigma[torch.arange(len(best)), best][:, None].expand_as(chosen)
+        y = target_corners[mine]
+        if box_loss == "nll":
+            term = laplace_nll(y, chosen, chosen_sigma)
+        else:
+            b = (batch["scale"][positive][mine] if box_loss == "kl-heuristic" else torch.full_like(y[:, 0], label_scale))
+            term = laplace_kl(y, chosen, b[:, None].expand_as(y), chosen_sigma)
+        box_terms.append(term.sum(-1))
+        if k > 1:
+            mixture_terms.append(torch.nn.functional.cross_entropy(v[..., 7], best, reduction="none"))
+    box = torch.cat(box_terms).mean() if box_terms else focal * 0
+    mixture = torch.cat(mixture_terms).mean() if mixture_terms else focal * 0
+    return focal, box, mixture
+
+
+def to_batch(samples):
+    return {key: torch.from_numpy(np.stack([s[key] for s in samples])) for key in samples[0]}
+
+
+def command_train(args):
+    config = json.load(open(args.config))
+    torch.manual_seed(0)
+    torch.set_num_threads(args.threads)
+    samples = load_split(args.data, config)
+    model = randomize(LaserNet(config), 0)
+    optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
+    os.makedirs(args.out, exist_ok=True)
+    checkpoint_path = os.path.join(args.out, "checkpoint.pt")
+    epoch, step = 0, 0
+    if args.resume and os.path.exists(checkpoint_path):
+        state = torch.load(checkpoint_path)
+        model.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        epoch, step = state["epoch"], state["step"]
+        print(f"resumed at epoch {epoch}, step {step}")
+    rng = np.random.default_rng(epoch)
+    start = time.time()
+    deadline = start + 60 * args.minutes
+    log = open(os.path.join(args.out, "log.txt"), "a")
+    while time.time() < deadline:
+        model.train()
+        order = rng.permutation(len(samples))
+        totals, seen = np.zeros(3), 0
+        for i in range(0, len(order), args.batch):
+            batch = to_batch([samples[j] for j in order[i: i + args.batch]])
+            out = model(batch["image"])
+            focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale)
+            loss = focal * args.focal_weight + box * args.box_weight + mixture
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            optimizer.step()
+            step += 1
+            totals += [float(focal), float(box), float(mixture)]
+            seen += 1
+            rate = step / max(1e-9, time.time() - start)
+            sys.stdout.write(f"\repoch {epoch + 1} [{i + len(batch['image'])}/{len(order)}] focal {totals[0] / seen:.4f} "
+                             f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} steps/s   ")
+            sys.stdout.flush()
+            if time.time() > deadline:
+                break
+        epoch += 1
+        print()
+        log.write(f"epoch {epoch} step {step} focal {totals[0] / seen:.5f} box {totals[1] / seen:.4f} "
+                  f"mix {totals[2] / seen:.4f} elapsed {time.time() - start:.0f}s\n")
+        log.flush()
+        torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch, "step": step,
+                    "config": json.dumps(config)}, checkpoint_path)
+    torch.save({"state_dict": model.state_dict(), "config": json.dumps(config)}, os.path.join(args.out, "model.pt"))
+    print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("prepare")
+    p.add_argument("--bin", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--config", required=True)
+    p.add_argument("--seeds", required=True)
+    p.add_argument("--sweeps", type=int, default=30)
+    p.set_defaults(run=command_prepare)
+    p = sub.add_parser("train")
+    p.add_argument("--data", required=True)
+    p.add_argument("--config", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--box-loss", choices=["nll", "kl", "kl-heuristic"], default="kl-heuristic")
+    p.add_argument("--label-scale", type=float, default=0.1)
+    p.add_argument("--minutes", type=float, default=30)
+    p.add_argument("--batch", type=int, default=2)
+    p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--focal-weight", type=float, default=10.0)
+    p.add_argument("--box-weight", type=float, default=0.1)
+    p.add_argument("--resume", action="store_true")
+    p.set_defaults(run=command_train)
+    args = parser.parse_args()
+    args.run(args)
+
+
+if __name__ == "__main__":
+    main()
