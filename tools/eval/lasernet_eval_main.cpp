@@ -127,11 +127,13 @@ int main(int argc, char** argv) {
       std::vector<double> scores;
       for (const auto& [g, d] : pr.matches) ev::corner_standard_scores(gt[g].box, det_corners[d], det_scales[d].data(), scores);
       const ev::Calibration cal = ev::calibration(scores);
-      std::printf("| %s | %.2f | %zu | %zu | %.2f | %.4f | %zu |\n", classes[c].c_str(), threshold, pr.ground_truths,
-                  pr.true_positives + pr.false_positives, 100 * pr.average_precision, cal.gap, cal.samples);
+      const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
+      std::printf("| %s | %.2f | %zu | %zu | %.2f | %s | %zu |\n", classes[c].c_str(), threshold, pr.ground_truths,
+                  pr.true_positives + pr.false_positives, 100 * pr.average_precision, gap.c_str(), cal.samples);
       summary["classes"][classes[c]] = {{"iou_threshold", threshold}, {"ground_truths", pr.ground_truths},
                                         {"true_positives", pr.true_positives}, {"false_positives", pr.false_positives},
-                                        {"average_precision", pr.average_precision}, {"calibration_gap", cal.gap},
+                                        {"average_precision", pr.average_precision},
+                                        {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
                                         {"calibration_samples", cal.samples}};
       if (pr.ground_truths > 0) {
         ap_sum += pr.average_precision;

@@ -3,7 +3,7 @@
 
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
-                            [--label-scale B] [--minutes M] [--resume]
+                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--threads T] [--resume]
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -71,12 +71,12 @@ def pixel_targets(points, labels, scales, classes):
     return occupied.reshape(h, w), cls.reshape(h, w), box.reshape(h, w, 5), scale.reshape(h, w)
 
 
-def load_split(data, config):
+def load_split(data, config, uncertainty_file="label_uncertainty.json"):
     classes = config["head"]["classes"]
     samples = []
     for sequence in sorted(glob.glob(os.path.join(data, "seq*"))):
         scales = {(r["sweep"], r["track"]): r["label_scale"]
-                  for r in json.load(open(os.path.join(sequence, "label_uncertainty.json")))}
+                  for r in json.load(open(os.path.join(sequence, uncertainty_file)))}
         for image_path in sorted(glob.glob(os.path.join(sequence, "images", "*.image.npy"))):
             name = os.path.basename(image_path).split(".")[0]
             points = np.load(os.path.join(sequence, "images", name + ".points.npy"))
@@ -151,7 +151,7 @@ def command_train(args):
     config = json.load(open(args.config))
     torch.manual_seed(0)
     torch.set_num_threads(args.threads)
-    samples = load_split(args.data, config)
+    samples = load_split(args.data, config, args.uncertainty_file)
     model = randomize(LaserNet(config), 0)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
     os.makedirs(args.out, exist_ok=True)
@@ -216,6 +216,8 @@ def main():
     p.add_argument("--out", required=True)
     p.add_argument("--box-loss", choices=["nll", "kl", "kl-heuristic"], default="kl-heuristic")
     p.add_argument("--label-scale", type=float, default=0.1)
+    p.add_argument("--uncertainty-file", default="label_uncertainty.json",
+                   help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)")
     p.add_argument("--minutes", type=float, default=30)
     p.add_argument("--batch", type=int, default=2)
     p.add_argument("--lr", type=float, default=2e-3)

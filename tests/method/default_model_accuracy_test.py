@@ -1,0 +1,40 @@
+#!/usr/bin/python3
+"""The shipped model still reaches at least 90% of its documented held-out AP (docs/results.md,
+models/lasernet-small-accuracy.json) through the C++ pipeline: lasernet-sim regenerates the fixed
+held-out sequences (deterministic seeds), lasernet-detect runs the model, lasernet-eval scores it.
+A regression anywhere in projection, engine, decoding or post-processing shows up here.
+
+usage: default_model_accuracy_test.py --bin BUILD/tools --work DIR
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--bin", required=True)
+    parser.add_argument("--work", required=True)
+    args = parser.parse_args()
+    reference = json.load(open(os.path.join(ROOT, "models", "lasernet-small-accuracy.json")))
+    summary = os.path.join(args.work, "summary.json")
+    subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
+                    os.path.join(ROOT, "models", "lasernet-small.lnw"), "--bin", args.bin, "--work", args.work, "--seeds",
+                    reference["seeds"], "--sweeps", str(reference["sweeps"]), "--json", summary], check=True)
+    got = json.load(open(summary))["classes"]
+    failures = []
+    for cls, expected in reference["average_precision"].items():
+        ap = got[cls]["average_precision"]
+        ok = ap >= 0.9 * expected
+        print(f"{'ok  ' if ok else 'FAIL'}  {cls}: AP {100 * ap:.2f} % (documented {100 * expected:.2f} %, floor 90% of it)")
+        failures += [] if ok else [cls]
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

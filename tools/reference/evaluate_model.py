@@ -1,0 +1,62 @@
+#!/usr/bin/python3
+"""Held-out accuracy of a model through the C++ pipeline: lasernet-detect on every sweep of the
+held-out simulator sequences, then lasernet-eval (AP per class, calibration) over all of them.
+
+usage: evaluate_model.py --model M.lnw --bin BUILD/tools --work DIR [--seeds 101-103] [--sweeps 20]
+                         [--data DIR] [--plots DIR] [--json FILE]
+
+Without --data the held-out sequences are simulated here (lasernet-sim is deterministic for a
+seed, so the set is fixed).
+"""
+
+import argparse
+import glob
+import json
+import os
+import subprocess
+import sys
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--model", required=True)
+    parser.add_argument("--bin", required=True)
+    parser.add_argument("--work", required=True)
+    parser.add_argument("--data")
+    parser.add_argument("--seeds", default="101-103")
+    parser.add_argument("--sweeps", type=int, default=20)
+    parser.add_argument("--plots")
+    parser.add_argument("--json")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    lo, _, hi = args.seeds.partition("-")
+    data = args.data or os.path.join(args.work, "heldout")
+    merged = os.path.join(args.work, "merged")
+    for sub in ("labels", "sweeps", "detections"):
+        os.makedirs(os.path.join(merged, sub), exist_ok=True)
+    for seed in range(int(lo), int(hi or lo) + 1):
+        sequence = os.path.join(data, f"seq{seed:03d}")
+        if not os.path.exists(os.path.join(sequence, "labels")):
+            subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
+                            "--seed", str(seed)], check=True, capture_output=True)
+        for label in sorted(glob.glob(os.path.join(sequence, "labels", "*.json"))):
+            name = f"s{seed:03d}_{os.path.basename(label)[:-5]}"
+            sweep = os.path.join(sequence, "sweeps", os.path.basename(label)[:-5] + ".bin")
+            for src, dst in ((label, os.path.join(merged, "labels", name + ".json")),
+                             (sweep, os.path.join(merged, "sweeps", name + ".bin"))):
+                if not os.path.exists(dst):
+                    os.symlink(os.path.abspath(src), dst)
+            with open(os.path.join(merged, "detections", name + ".json"), "w") as out:
+                subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", args.model, "--input", sweep,
+                                "--threads", str(args.threads)], check=True, stdout=out)
+    command = [os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
+               os.path.join(merged, "detections")]
+    if args.plots:
+        command += ["--plots", args.plots]
+    if args.json:
+        command += ["--json", args.json]
+    print(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
