@@ -3,46 +3,23 @@
 // HDL-64E sweep. Per-stage milliseconds are reported as counters, averaged over the iterations.
 #include <benchmark/benchmark.h>
 
-#include <cmath>
 #include <fstream>
 #include <map>
-#include <random>
 #include <sstream>
 #include <string>
 
 #include "lasernet/detector/detector.h"
-#include "lasernet/model_io/network_spec.h"
-#include "lasernet/model_io/weight_file.h"
+#include "random_model.h"
 #include "synthetic_sweep.h"
 
 namespace {
 
-// Writes (once per configuration) a weight file with He-scaled random weights and batch-norm
-// statistics near identity, so activations stay in a realistic range through the 40 layers.
 std::string random_model(const std::string& config_name) {
   const std::string path = "/tmp/lasernet_bench_" + config_name + ".lnw";
   std::ifstream in(std::string(LASERNET_MODELS_DIR) + "/" + config_name + ".json");
   std::stringstream text;
   text << in.rdbuf();
-  const auto config = lasernet::model_io::parse_model_config(text.str(), config_name);
-  const auto params = lasernet::model_io::expected_parameters(lasernet::model_io::network_spec(config));
-  std::mt19937 rng(1);
-  std::normal_distribution<float> normal(0.0f, 1.0f);
-  std::vector<std::vector<float>> storage;
-  std::vector<lasernet::model_io::TensorToWrite> tensors;
-  storage.reserve(params.size());
-  for (const auto& p : params) {
-    std::int64_t n = 1;
-    for (std::int64_t d : p.shape) n *= d;
-    storage.emplace_back(static_cast<std::size_t>(n));
-    const bool is_var = p.name.size() > 11 && p.name.compare(p.name.size() - 11, 11, "running_var") == 0;
-    const bool is_gamma = p.shape.size() == 1 && p.name.find("bn") != std::string::npos &&
-                          p.name.compare(p.name.size() - 7, 7, ".weight") == 0;
-    const float scale = p.shape.size() == 4 ? 1.0f / std::sqrt(static_cast<float>(n / p.shape[0])) : 0.1f;
-    for (float& v : storage.back()) v = is_var || is_gamma ? 1.0f : scale * normal(rng);
-    tensors.push_back({p.name, p.shape, storage.back().data()});
-  }
-  lasernet::model_io::write_weight_file(path, text.str(), tensors);
+  lasernet::bench::write_random_model(text.str(), path, 1);
   return path;
 }
 

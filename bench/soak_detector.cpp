@@ -14,8 +14,7 @@
 #include <vector>
 
 #include "lasernet/detector/detector.h"
-#include "lasernet/model_io/network_spec.h"
-#include "lasernet/model_io/weight_file.h"
+#include "random_model.h"
 #include "synthetic_sweep.h"
 
 namespace {
@@ -35,23 +34,8 @@ std::string small_model() {
     "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
     "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
     "postprocess": {"score_threshold": 0.2}})";
-  const auto params = lasernet::model_io::expected_parameters(
-      lasernet::model_io::network_spec(lasernet::model_io::parse_model_config(config, "soak")));
-  std::mt19937 rng(5);
-  std::normal_distribution<float> normal(0.0f, 1.0f);
-  std::vector<std::vector<float>> storage;
-  std::vector<lasernet::model_io::TensorToWrite> tensors;
-  storage.reserve(params.size());
-  for (const auto& p : params) {
-    std::int64_t n = 1;
-    for (std::int64_t d : p.shape) n *= d;
-    storage.emplace_back(static_cast<std::size_t>(n));
-    const bool positive = p.name.find("running_var") != std::string::npos;
-    for (float& v : storage.back()) v = positive ? 1.0f : 0.3f * normal(rng);
-    tensors.push_back({p.name, p.shape, storage.back().data()});
-  }
   const std::string path = "/tmp/lasernet_soak_small.lnw";
-  lasernet::model_io::write_weight_file(path, config, tensors);
+  lasernet::bench::write_random_model(config, path, 5);
   return path;
 }
 

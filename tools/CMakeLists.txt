@@ -1,4 +1,5 @@
-# Command-line tools, each with its code in a folder of its own.
+# Command-line tools, each with its code in a folder of its own; common/ holds what several share.
+include_directories(common)
 add_subdirectory(convert)
 add_subdirectory(infer)
 add_subdirectory(detect)

@@ -14,6 +14,7 @@
 #include "lasernet/evaluation/average_precision.h"
 #include "lasernet/evaluation/calibration.h"
 #include "lasernet/evaluation/svg_plot.h"
+#include "sequence_json.h"
 
 namespace {
 
@@ -29,11 +30,6 @@ constexpr const char* kUsage =
     "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: standard scores of the truth's corner\n"
     "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
     "  is the mean |observed - expected| over 99 probability levels.\n";
-
-lasernet::detector::Box read_box(const nlohmann::json& j) {
-  return {j.at("center")[0].get<float>(), j.at("center")[1].get<float>(), j.at("heading").get<float>(),
-          j.at("length").get<float>(), j.at("width").get<float>()};
-}
 
 }  // namespace
 
@@ -51,21 +47,31 @@ int main(int argc, char** argv) {
       }
       if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
       const std::string v = argv[++i];
-      if (arg == "--labels") labels_dir = v;
-      else if (arg == "--detections") detections_dir = v;
-      else if (arg == "--truth") truth = v;
-      else if (arg == "--plots") plots = v;
-      else if (arg == "--json") json_out = v;
-      else if (arg == "--max-range") region.max_range = std::stod(v);
-      else if (arg == "--fov-deg") region.azimuth_left = -(region.azimuth_right = -std::stod(v) / 2 * M_PI / 180);
-      else if (arg == "--recall-points") recall_points = std::stoi(v);
+      if (arg == "--labels")
+        labels_dir = v;
+      else if (arg == "--detections")
+        detections_dir = v;
+      else if (arg == "--truth")
+        truth = v;
+      else if (arg == "--plots")
+        plots = v;
+      else if (arg == "--json")
+        json_out = v;
+      else if (arg == "--max-range")
+        region.max_range = std::stod(v);
+      else if (arg == "--fov-deg")
+        region.azimuth_left = -(region.azimuth_right = -std::stod(v) / 2 * M_PI / 180);
+      else if (arg == "--recall-points")
+        recall_points = std::stoi(v);
       else if (arg == "--iou") {
         const auto eq = v.find('=');
         if (eq == std::string::npos) throw std::invalid_argument("--iou is CLASS=T");
         thresholds[v.substr(0, eq)] = std::stod(v.substr(eq + 1));
-      } else throw std::invalid_argument("unknown argument '" + arg + "'");
+      } else
+        throw std::invalid_argument("unknown argument '" + arg + "'");
     }
-    if (labels_dir.empty() || detections_dir.empty()) throw std::invalid_argument("--labels and --detections are required");
+    if (labels_dir.empty() || detections_dir.empty())
+      throw std::invalid_argument("--labels and --detections are required");
     if (truth != "label" && truth != "true") throw std::invalid_argument("--truth is label or true");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-eval: %s\n%s", e.what(), kUsage);
@@ -93,13 +99,16 @@ int main(int argc, char** argv) {
       const nlohmann::json labels = nlohmann::json::parse(in);
       for (const auto& o : labels.at("objects"))
         gt.push_back({static_cast<std::int64_t>(f), class_index(o.at("class").get<std::string>()), 1.0f,
-                      read_box(o.at(truth == "label" ? "label_sensor" : "true_sensor")), gt.size()});
+                      lasernet::tools::box_from_json(o.at(truth == "label" ? "label_sensor" : "true_sensor")),
+                      gt.size()});
       const std::string det_path = detections_dir + "/" + names[f] + ".json";
       if (!std::filesystem::exists(det_path)) continue;
       std::ifstream din(det_path);
       const nlohmann::json detections = nlohmann::json::parse(din);
       for (const auto& d : detections.at("detections")) {
-        ev::ScoredBox b{static_cast<std::int64_t>(f), class_index(d.at("class").get<std::string>()), d.at("score").get<float>(),
+        ev::ScoredBox b{static_cast<std::int64_t>(f),
+                        class_index(d.at("class").get<std::string>()),
+                        d.at("score").get<float>(),
                         {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
                          d.at("length").get<float>(), d.at("width").get<float>()},
                         dets.size()};
@@ -117,21 +126,27 @@ int main(int argc, char** argv) {
     }
     nlohmann::json summary = {{"sweeps", names.size()}, {"truth", truth}, {"classes", nlohmann::json::object()}};
     std::vector<ev::Series> calibration_curves, pr_curves;
-    std::printf("| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+    std::printf(
+        "| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n| --- | --- | --- "
+        "| --- | --- | --- | --- |\n");
     double ap_sum = 0;
     int ap_count = 0;
     for (std::size_t c = 0; c < classes.size(); ++c) {
       const double threshold = thresholds.count(classes[c]) ? thresholds[classes[c]] : 0.5;
-      const ev::PrecisionRecall pr = ev::average_precision(dets, gt, static_cast<std::int32_t>(c), threshold, region, recall_points);
+      const ev::PrecisionRecall pr =
+          ev::average_precision(dets, gt, static_cast<std::int32_t>(c), threshold, region, recall_points);
       if (pr.ground_truths == 0 && pr.precision.empty()) continue;
       std::vector<double> scores;
-      for (const auto& [g, d] : pr.matches) ev::corner_standard_scores(gt[g].box, det_corners[d], det_scales[d].data(), scores);
+      for (const auto& [g, d] : pr.matches)
+        ev::corner_standard_scores(gt[g].box, det_corners[d], det_scales[d].data(), scores);
       const ev::Calibration cal = ev::calibration(scores);
       const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
       std::printf("| %s | %.2f | %zu | %zu | %.2f | %s | %zu |\n", classes[c].c_str(), threshold, pr.ground_truths,
                   pr.true_positives + pr.false_positives, 100 * pr.average_precision, gap.c_str(), cal.samples);
-      summary["classes"][classes[c]] = {{"iou_threshold", threshold}, {"ground_truths", pr.ground_truths},
-                                        {"true_positives", pr.true_positives}, {"false_positives", pr.false_positives},
+      summary["classes"][classes[c]] = {{"iou_threshold", threshold},
+                                        {"ground_truths", pr.ground_truths},
+                                        {"true_positives", pr.true_positives},
+                                        {"false_positives", pr.false_positives},
                                         {"average_precision", pr.average_precision},
                                         {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
                                         {"calibration_samples", cal.samples}};
@@ -144,14 +159,16 @@ int main(int argc, char** argv) {
     }
     const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
     summary["mean_average_precision"] = mean_ap;
-    std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, names.size(), truth.c_str());
+    std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, names.size(),
+                truth.c_str());
     if (!json_out.empty()) std::ofstream(json_out) << summary.dump(2) << "\n";
     if (!plots.empty()) {
       std::filesystem::create_directories(plots);
       calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
       ev::write_line_plot(plots + "/calibration.svg", "Calibration of corner distributions", "expected CDF",
                           "observed CDF", calibration_curves, 0, 1, 0, 1);
-      ev::write_line_plot(plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", pr_curves, 0, 1, 0, 1);
+      ev::write_line_plot(plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", pr_curves,
+                          0, 1, 0, 1);
       // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
       std::vector<std::array<float, 2>> points;
       const std::string sweep_path = labels_dir + "/sweeps/" + names[0] + ".bin";
@@ -163,8 +180,8 @@ int main(int argc, char** argv) {
         if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, classes[g.cls]});
       for (std::size_t d = 0; d < dets.size(); ++d)
         if (dets[d].frame == 0 && dets[d].score >= 0.3f) boxes.push_back({det_corners[d], det_scales[d], false, ""});
-      ev::write_bev(plots + "/bev_" + names[0] + ".svg", "Sweep " + names[0] + ": truth (green), detections (red)", points,
-                    boxes, region.max_range);
+      ev::write_bev(plots + "/bev_" + names[0] + ".svg", "Sweep " + names[0] + ": truth (green), detections (red)",
+                    points, boxes, region.max_range);
       std::printf("plots in %s: calibration.svg, precision_recall.svg, bev_%s.svg\n", plots.c_str(), names[0].c_str());
     }
   } catch (const std::exception& e) {

@@ -13,6 +13,7 @@
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/evaluation/svg_plot.h"
 #include "lasernet/label_uncertainty/label_uncertainty.h"
+#include "sequence_json.h"
 
 namespace {
 
@@ -27,11 +28,6 @@ constexpr const char* kUsage =
     "  Points count for a label when inside its rectangle and higher than GROUND-CLEARANCE (0.2 m) above\n"
     "  the ground at -SENSOR-HEIGHT (1.73 m), so ground returns do not fill the hull.\n"
     "  Writes per label: sweep, track, class, points, iou, label_scale (default DIR/label_uncertainty.json).\n";
-
-lasernet::detector::Box read_box(const nlohmann::json& j) {
-  return {j.at("center")[0].get<float>(), j.at("center")[1].get<float>(), j.at("heading").get<float>(),
-          j.at("length").get<float>(), j.at("width").get<float>()};
-}
 
 }  // namespace
 
@@ -90,7 +86,7 @@ int main(int argc, char** argv) {
       const auto points = lasernet::detector::read_kitti_bin(sequence + "/sweeps/" + name + ".bin");
       for (const auto& object : labels.at("objects")) {
         lu::TrackObservation o;
-        o.label = read_box(object.at("label_sensor"));
+        o.label = lasernet::tools::box_from_json(object.at("label_sensor"));
         for (const auto& p : points)
           if (p.z > -sensor_height + clearance && lu::inside(o.label, {p.x, p.y})) o.points.push_back({p.x, p.y});
         const std::int64_t track = object.at("track").get<std::int64_t>();

@@ -14,6 +14,7 @@
 
 #include "lasernet/detector/box.h"
 #include "lasernet/training/noisy_regression.h"
+#include "sequence_json.h"
 
 namespace {
 
@@ -21,11 +22,6 @@ constexpr const char* kUsage =
     "usage: lasernet-train-regression --sequence DIR --loss nll|kl [--oracle] [--epochs N] [--learning-rate R]\n"
     "  DIR as lasernet-sim writes it, with DIR/label_uncertainty.json from lasernet-label-uncertainty\n"
     "  (unless --oracle, which gives the KL loss the simulator's annotation noise instead).\n";
-
-lasernet::detector::Box read_box(const nlohmann::json& j) {
-  return {j.at("center")[0].get<float>(), j.at("center")[1].get<float>(), j.at("heading").get<float>(),
-          j.at("length").get<float>(), j.at("width").get<float>()};
-}
 
 }  // namespace
 
@@ -48,13 +44,19 @@ int main(int argc, char** argv) {
       }
       if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
       const std::string v = argv[++i];
-      if (arg == "--sequence") sequence = v;
-      else if (arg == "--loss") loss = v;
-      else if (arg == "--epochs") options.epochs = std::stoi(v);
-      else if (arg == "--learning-rate") options.learning_rate = std::stod(v);
-      else throw std::invalid_argument("unknown argument '" + arg + "'");
+      if (arg == "--sequence")
+        sequence = v;
+      else if (arg == "--loss")
+        loss = v;
+      else if (arg == "--epochs")
+        options.epochs = std::stoi(v);
+      else if (arg == "--learning-rate")
+        options.learning_rate = std::stod(v);
+      else
+        throw std::invalid_argument("unknown argument '" + arg + "'");
     }
-    if (sequence.empty() || (loss != "nll" && loss != "kl")) throw std::invalid_argument("--sequence and --loss nll|kl are required");
+    if (sequence.empty() || (loss != "nll" && loss != "kl"))
+      throw std::invalid_argument("--sequence and --loss nll|kl are required");
     options.loss = loss == "nll" ? lasernet::training::BoxLoss::kNll : lasernet::training::BoxLoss::kKl;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-train-regression: %s\n%s", e.what(), kUsage);
@@ -64,16 +66,20 @@ int main(int argc, char** argv) {
     std::map<std::pair<int, std::int64_t>, double> heuristic;
     if (!oracle) {
       std::ifstream in(sequence + "/label_uncertainty.json");
-      if (!in) throw std::runtime_error(sequence + "/label_uncertainty.json: missing (run lasernet-label-uncertainty, or pass --oracle)");
+      if (!in)
+        throw std::runtime_error(sequence +
+                                 "/label_uncertainty.json: missing (run lasernet-label-uncertainty, or pass --oracle)");
       const nlohmann::json rows = nlohmann::json::parse(in);
-      for (const auto& r : rows) heuristic[{r.at("sweep").get<int>(), r.at("track").get<std::int64_t>()}] = r.at("label_scale").get<double>();
+      for (const auto& r : rows)
+        heuristic[{r.at("sweep").get<int>(), r.at("track").get<std::int64_t>()}] = r.at("label_scale").get<double>();
     }
     std::vector<double> truth, labels, scales;
     for (const auto& entry : std::filesystem::directory_iterator(sequence + "/labels")) {
       std::ifstream in(entry.path());
       const nlohmann::json sweep = nlohmann::json::parse(in);
       for (const auto& o : sweep.at("objects")) {
-        const lasernet::detector::Box t = read_box(o.at("true_sensor")), a = read_box(o.at("label_sensor"));
+        const lasernet::detector::Box t = lasernet::tools::box_from_json(o.at("true_sensor")),
+                                      a = lasernet::tools::box_from_json(o.at("label_sensor"));
         const auto tc = lasernet::detector::box_corners(t), ac = lasernet::detector::box_corners(a);
         const double b = oracle ? o.at("annotation_noise").get<double>()
                                 : heuristic.at({sweep.at("sweep").get<int>(), o.at("track").get<std::int64_t>()});
@@ -87,11 +93,12 @@ int main(int argc, char** argv) {
     }
     const lasernet::training::RegressionProblem problem{truth, labels, scales};
     const auto history = lasernet::training::train(problem, options);
-    std::printf("%zu corner coordinates, loss %s, %d epochs, learning rate %g\n", truth.size(), loss.c_str(), options.epochs,
-                options.learning_rate);
+    std::printf("%zu corner coordinates, loss %s, %d epochs, learning rate %g\n", truth.size(), loss.c_str(),
+                options.epochs, options.learning_rate);
     std::printf("epoch  mean_b_hat  mean|dL/dmu|  mean|dL/ds|  |mu-label|  |mu-truth|  |b_hat-b|/b\n");
     for (std::size_t e = 0; e < history.size(); ++e) {
-      if (e != 0 && e + 1 != history.size() && (e + 1) % (history.size() / 10 == 0 ? 1 : history.size() / 10) != 0) continue;
+      if (e != 0 && e + 1 != history.size() && (e + 1) % (history.size() / 10 == 0 ? 1 : history.size() / 10) != 0)
+        continue;
       const auto& s = history[e];
       std::printf("%5zu  %10.4f  %12.4f  %11.4f  %10.4f  %10.4f  %11.4f\n", e + 1, s.mean_scale, s.mean_abs_grad_mean,
                   s.mean_abs_grad_log_scale, s.mean_error_to_label, s.mean_error_to_truth, s.scale_vs_label_scale);
