@@ -34,5 +34,8 @@ run kl-heuristic-paper --box-loss kl-heuristic & wait
 for name in nll kl-0.50 kl-0.10 kl-0.01 kl-heuristic-uniform kl-heuristic-paper; do
   $py "$root/tools/reference/evaluate_model.py" --model "$runs/$name/model.lnw" --bin "$tools" --work "$runs/$name/eval" \
     --data "$data/val" --json "$runs/$name/eval.json" --plots "$runs/$name/plots" > /dev/null
+  # Short runs localise coarsely: also score them at relaxed IoU thresholds.
+  "$tools/eval/lasernet-eval" --labels "$runs/$name/eval/merged" --detections "$runs/$name/eval/merged/detections" \
+    --iou vehicle=0.5 --iou bike=0.3 --iou pedestrian=0.3 --json "$runs/$name/eval_relaxed.json" > /dev/null
 done
 $py "$root/tools/reference/ablation_table.py" "$runs"

@@ -13,8 +13,9 @@ ROWS = [("nll", "NLL", "0 / 0 / 0"), ("kl-0.50", "KL", "0.50 / 0.50 / 0.50"), ("
 
 def main():
     runs = sys.argv[1]
-    print("| loss | label scale (vehicle / bike / pedestrian) | AP vehicle | AP bike | AP pedestrian | mean AP | vehicle calibration gap |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| loss | label scale (vehicle / bike / pedestrian) | AP vehicle | AP bike | AP pedestrian | mean AP | "
+          "mean AP, relaxed IoU 0.5 / 0.3 / 0.3 | vehicle calibration gap |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, loss, scale in ROWS:
         path = os.path.join(runs, name, "eval.json")
         if not os.path.exists(path):
@@ -22,7 +23,12 @@ def main():
         r = json.load(open(path))
         ap = [100 * r["classes"][c]["average_precision"] for c in ("vehicle", "bike", "pedestrian")]
         gap = r["classes"]["vehicle"]["calibration_gap"]
-        print(f"| {loss} | {scale} | {ap[0]:.2f} | {ap[1]:.2f} | {ap[2]:.2f} | {sum(ap) / 3:.2f} | "
+        relaxed_path = os.path.join(runs, name, "eval_relaxed.json")
+        relaxed = "n/a"
+        if os.path.exists(relaxed_path):
+            rr = json.load(open(relaxed_path))
+            relaxed = f"{sum(100 * rr['classes'][c]['average_precision'] for c in ('vehicle', 'bike', 'pedestrian')) / 3:.2f}"
+        print(f"| {loss} | {scale} | {ap[0]:.2f} | {ap[1]:.2f} | {ap[2]:.2f} | {sum(ap) / 3:.2f} | {relaxed} | "
               f"{'n/a' if gap is None else f'{gap:.3f}'} |")
 
 
