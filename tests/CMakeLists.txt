@@ -114,3 +114,11 @@ add_test(NAME method.training_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/training_on_sim_test.py
     --sim $<TARGET_FILE:lasernet-sim> --uncertainty $<TARGET_FILE:lasernet-label-uncertainty>
     --train $<TARGET_FILE:lasernet-train-regression> --work ${CMAKE_CURRENT_BINARY_DIR}/training-on-sim)
+
+# The shipped model through the C++ pipeline on the fixed held-out set (docs/results.md).
+if(NOT LASERNET_SANITIZE)
+  add_test(NAME method.default_model_accuracy
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py
+      --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy)
+  set_tests_properties(method.default_model_accuracy PROPERTIES TIMEOUT 900)
+endif()

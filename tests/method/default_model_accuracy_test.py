@@ -22,17 +22,22 @@ def main():
     parser.add_argument("--work", required=True)
     args = parser.parse_args()
     reference = json.load(open(os.path.join(ROOT, "models", "lasernet-small-accuracy.json")))
-    summary = os.path.join(args.work, "summary.json")
     subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
                     os.path.join(ROOT, "models", "lasernet-small.lnw"), "--bin", args.bin, "--work", args.work, "--seeds",
-                    reference["seeds"], "--sweeps", str(reference["sweeps"]), "--json", summary], check=True)
-    got = json.load(open(summary))["classes"]
+                    reference["seeds"], "--sweeps", str(reference["sweeps"])], check=True, capture_output=True)
+    merged = os.path.join(args.work, "merged")
     failures = []
-    for cls, expected in reference["average_precision"].items():
-        ap = got[cls]["average_precision"]
+    for key, expected in reference["average_precision"].items():
+        cls, threshold = key.split("@")
+        summary = os.path.join(args.work, f"{cls}-{threshold}.json")
+        subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
+                        os.path.join(merged, "detections"), "--iou", f"{cls}={threshold}", "--json", summary],
+                       check=True, capture_output=True)
+        ap = json.load(open(summary))["classes"][cls]["average_precision"]
         ok = ap >= 0.9 * expected
-        print(f"{'ok  ' if ok else 'FAIL'}  {cls}: AP {100 * ap:.2f} % (documented {100 * expected:.2f} %, floor 90% of it)")
-        failures += [] if ok else [cls]
+        print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold}: AP {100 * ap:.2f} % "
+              f"(documented {100 * expected:.2f} %, floor 90% of it)")
+        failures += [] if ok else [key]
     return 1 if failures else 0
 
 

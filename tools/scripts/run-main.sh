@@ -1,13 +1,20 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds lasernet-cpu (Release) and runs its main job: the full LaserNet
-# (models/lasernet-64x512.json, random weights from the PyTorch reference) converted with
-# lasernet-convert and run by the engine, timed side by side with PyTorch on the same input, with
-# the engine's memory plan. Arguments go to bench/network_vs_pytorch.py (e.g. --width 2048).
-# The kernel benchmarks are ./build/bench/lasernet_bench_kernels.
+# Installs what is missing, builds lasernet-cpu (Release) and runs its main job: the shipped model
+# (models/lasernet-small.lnw, trained on lasernet-sim data) on the shipped sample sweep
+# (models/sample/000000.bin, with its labels next to it), printing the detections as JSON and the
+# time of each stage. Arguments replace the defaults: run-main.sh [SWEEP.bin|SWEEP.pcd [MODEL.lnw]].
+# run-main.sh --benchmark [args] instead times the full LaserNet against PyTorch side by side
+# (bench/network_vs_pytorch.py).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 bash "$root/tools/scripts/install-deps.sh"
-cmake -S "$root" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake -S "$root" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$root/build" -j "$(nproc)"
-/usr/bin/python3 "$root/bench/network_vs_pytorch.py" --convert "$root/build/tools/convert/lasernet-convert" \
-  --infer "$root/build/tools/infer/lasernet-infer" --work "$root/build/main-job" "$@"
+if [[ "${1:-}" == "--benchmark" ]]; then
+  shift
+  exec /usr/bin/python3 "$root/bench/network_vs_pytorch.py" --convert "$root/build/tools/convert/lasernet-convert" \
+    --infer "$root/build/tools/infer/lasernet-infer" --work "$root/build/main-job" "$@"
+fi
+sweep="${1:-$root/models/sample/000000.bin}"
+model="${2:-$root/models/lasernet-small.lnw}"
+exec "$root/build/tools/detect/lasernet-detect" --model "$model" --input "$sweep" --threads "$(nproc)" --profile
