@@ -164,7 +164,7 @@ def command_train(args):
         epoch, step = state["epoch"], state["step"]
         print(f"resumed at epoch {epoch}, step {step}")
     rng = np.random.default_rng(epoch)
-    start = time.time()
+    start, first_step = time.time(), step
     deadline = start + 60 * args.minutes
     log = open(os.path.join(args.out, "log.txt"), "a")
     while time.time() < deadline:
@@ -183,7 +183,7 @@ def command_train(args):
             step += 1
             totals += [float(focal), float(box), float(mixture)]
             seen += 1
-            rate = step / max(1e-9, time.time() - start)
+            rate = (step - first_step) / max(1e-9, time.time() - start)
             sys.stdout.write(f"\repoch {epoch + 1} [{i + len(batch['image'])}/{len(order)}] focal {totals[0] / seen:.4f} "
                              f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} steps/s   ")
             sys.stdout.flush()
