@@ -42,6 +42,10 @@ struct Network::Impl {
   std::vector<int> root;                    // storage owner of each value
   std::vector<std::size_t> offset_in_root;  // floats from the owner's start
   std::vector<std::size_t> root_offset;     // arena offset of each owner
+  // Each value's owner and its offset in it, resolved once by prepare() so run() does not walk the
+  // alias chains on every step.
+  std::vector<int> resolved_owner;
+  std::vector<std::size_t> resolved_offset;
   std::vector<Step> steps;
   kernels::AlignedBuffer arena, workspace;
   MemoryReport report;
@@ -196,6 +200,12 @@ struct Network::Impl {
     const ArenaPlan plan = plan_arena(lifetimes, kAlignmentFloats);
     root_offset.assign(graph.nodes.size(), 0);
     for (std::size_t i = 0; i < owners.size(); ++i) root_offset[owners[i]] = plan.offsets[i];
+    resolved_owner.assign(graph.nodes.size(), -1);
+    resolved_offset.assign(graph.nodes.size(), 0);
+    for (std::size_t v = 0; v < graph.nodes.size(); ++v) {
+      resolved_owner[v] = owner(static_cast<int>(v));
+      resolved_offset[v] = offset_to_owner(static_cast<int>(v));
+    }
 
     arena = kernels::AlignedBuffer(plan.arena_floats);
     workspace = kernels::AlignedBuffer(workspace_floats);
@@ -211,9 +221,9 @@ struct Network::Impl {
   }
 
   float* pointer(int v, const float* input, float* output) {
-    const int o = owner(v);
+    const int o = resolved_owner[v];
     float* base = o == graph.input ? const_cast<float*>(input) : o == graph.output ? output : arena.data() + root_offset[o];
-    return base + offset_to_owner(v);
+    return base + resolved_offset[v];
   }
 
   void run(const float* input, float* output, int threads) {
