@@ -2,16 +2,19 @@
 # Reproduces the ablation of docs/results.md (the paper's Table II on simulator data) from
 # scratch: simulate train (seeds 1-10, 30 sweeps) and held-out (seeds 101-103, 20 sweeps) data,
 # train the small LaserNet six times (NLL; KL with constant label scales 0.5, 0.1, 0.01; KL with
-# the heuristic at 1.00->0.05->0.01 for every class and at the paper's last row), MINUTES each
-# (default 8) with one thread, two at a time, then evaluate each through the C++ pipeline.
-# On this 2-core machine: about 3 x MINUTES + 5 minutes (30 minutes at the default).
+# the heuristic at 1.00->0.05->0.01 for every class and at the paper's last row), STEPS optimizer
+# steps each (default 800, capped at MINUTES, default 120) with one thread, two at a time, then
+# evaluate each through the C++ pipeline. A step budget rather than a time budget keeps the runs
+# comparable when the machine is shared. On this 2-core machine: about 30 minutes per pair of
+# runs at 800 steps, 95 minutes in all with simulation and evaluation.
 # Needs a Release build in build/ (bash tools/scripts/run-main.sh builds it).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 tools="$root/build/tools"
 data="${DATA:-$root/build/ablation-data}"
 runs="${RUNS:-$root/build/ablation-runs}"
-minutes="${MINUTES:-8}"
+steps="${STEPS:-800}"
+minutes="${MINUTES:-120}"
 config="$root/models/lasernet-small-64x512.json"
 py=/usr/bin/python3
 $py "$root/tools/reference/train_lasernet.py" prepare --bin "$tools" --data "$data/train" --config "$config" --seeds 1-10 --sweeps 30
@@ -23,7 +26,7 @@ done
 run() {
   local name="$1"; shift
   $py "$root/tools/reference/train_lasernet.py" train --data "$data/train" --config "$config" --out "$runs/$name" \
-    --minutes "$minutes" --threads 1 "$@" > "$runs/$name.log" 2>&1
+    --steps "$steps" --minutes "$minutes" --threads 1 "$@" > "$runs/$name.log" 2>&1
   "$tools/convert/lasernet-convert" --checkpoint "$runs/$name/model.pt" --output "$runs/$name/model.lnw" > /dev/null
 }
 mkdir -p "$runs"

@@ -3,7 +3,7 @@
 
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
-                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--threads T] [--resume]
+                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N] [--threads T] [--resume]
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -11,7 +11,9 @@ train: focal loss (gamma 2) on the classes of occupied pixels; for pixels inside
 loss of the component closest to the label (NLL, KL with a constant --label-scale, or KL with
 the heuristic's per-label scale) on the 8 corner coordinates, and the mixture-weight
 cross-entropy towards that component. Adam; checkpoints (torch.save, with the config) every
-epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes.
+epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes or once the run has taken
+--steps optimizer steps in all, whichever comes first (a step budget makes runs that share a
+machine comparable).
 """
 
 import argparse
@@ -166,8 +168,13 @@ def command_train(args):
     rng = np.random.default_rng(epoch)
     start, first_step = time.time(), step
     deadline = start + 60 * args.minutes
+    max_steps = args.steps if args.steps is not None else math.inf
+
+    def out_of_budget():
+        return time.time() > deadline or step >= max_steps
+
     log = open(os.path.join(args.out, "log.txt"), "a")
-    while time.time() < deadline:
+    while not out_of_budget():
         model.train()
         order = rng.permutation(len(samples))
         totals, seen = np.zeros(3), 0
@@ -187,7 +194,7 @@ def command_train(args):
             sys.stdout.write(f"\repoch {epoch + 1} [{i + len(batch['image'])}/{len(order)}] focal {totals[0] / seen:.4f} "
                              f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} steps/s   ")
             sys.stdout.flush()
-            if time.time() > deadline:
+            if out_of_budget():
                 break
         epoch += 1
         print()
@@ -219,6 +226,7 @@ def main():
     p.add_argument("--uncertainty-file", default="label_uncertainty.json",
                    help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)")
     p.add_argument("--minutes", type=float, default=30)
+    p.add_argument("--steps", type=int, help="total optimizer steps of the run, counting those before --resume")
     p.add_argument("--batch", type=int, default=2)
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--threads", type=int, default=2)
