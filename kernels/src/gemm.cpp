@@ -43,26 +43,59 @@ std::size_t sgemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t 
                    detail::avx512::gemm_workspace_floats(m, n, k, num_threads)});
 }
 
-void sgemm(const GemmArgs& args, float* workspace, std::size_t workspace_floats, int num_threads) {
-  validate_gemm_args(args);
+namespace {
+
+// Checks what every GEMM entry point shares: the thread count and the workspace. False when there
+// is nothing to compute.
+bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads) {
   detail::require(num_threads >= 1, "sgemm", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
-  if (args.m == 0 || args.n == 0) return;
+  if (args.m == 0 || args.n == 0) return false;
   const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
   detail::require(workspace != nullptr && workspace_floats >= needed, "sgemm", [&] {
     return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
   });
   detail::require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, "sgemm", "workspace is not 64-byte aligned");
+  return true;
+}
+
+struct IsaEntryPoints {
+  void (*gemm)(const GemmArgs&, float*, int);
+  void (*im2col_gemm)(const GemmArgs&, const detail::Im2colSource&, float*, int);
+};
+
+IsaEntryPoints active_entry_points() {
   switch (active_isa()) {
     case Isa::kAvx512:
-      detail::avx512::gemm(args, workspace, num_threads);
-      break;
+      return {detail::avx512::gemm, detail::avx512::im2col_gemm};
     case Isa::kAvx2:
-      detail::avx2::gemm(args, workspace, num_threads);
-      break;
+      return {detail::avx2::gemm, detail::avx2::im2col_gemm};
     case Isa::kScalar:
-      detail::scalar::gemm(args, workspace, num_threads);
       break;
   }
+  return {detail::scalar::gemm, detail::scalar::im2col_gemm};
+}
+
+}  // namespace
+
+void sgemm(const GemmArgs& args, float* workspace, std::size_t workspace_floats, int num_threads) {
+  validate_gemm_args(args);
+  if (!check_run(args, workspace, workspace_floats, num_threads)) return;
+  active_entry_points().gemm(args, workspace, num_threads);
+}
+
+void detail::sgemm_im2col(const GemmArgs& args, const Im2colSource& b, float* workspace, std::size_t workspace_floats,
+                          int num_threads) {
+  const Conv2dShape& s = b.shape;
+  detail::require(!args.trans_b && args.k == s.patch_size() && args.n == s.out_h() * s.out_w(), "sgemm_im2col", [&] {
+    return "k " + std::to_string(args.k) + " and n " + std::to_string(args.n) + " do not match the im2col matrix " +
+           std::to_string(s.patch_size()) + " x " + std::to_string(s.out_h() * s.out_w());
+  });
+  // A dense B of the same size stands in for the im2col matrix, so the rest is checked as sgemm checks it.
+  GemmArgs dense = args;
+  dense.b = b.input, dense.ldb = args.n;
+  validate_gemm_args(dense);
+  if (!check_run(args, workspace, workspace_floats, num_threads)) return;
+  active_entry_points().im2col_gemm(args, b, workspace, num_threads);
 }
 
 }  // namespace lasernet::kernels

@@ -3,7 +3,7 @@
 // function here has internal linkage: the linker can never pick a copy compiled for AVX-512 when
 // an AVX2 CPU calls it.
 //
-// The including file provides "parallel.h", <cstdint>, <cstring>, <utility>, "lasernet/kernels/gemm.h" and:
+// The including file provides "parallel.h", <cstdint>, <cstring>, <utility>, "gemm_isa.h" and:
 //   constexpr int kMr, kNr;                  the register tile
 //   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
 //                                         Index ldc, bool accumulate, const LinePrefetch& pf);
@@ -32,10 +32,23 @@ struct BBlock {
   Index elements() const { return kc * nc; }
 };
 
+// Zeroes the columns past nc of row p of the last panel.
+inline void zero_panel_tail(const BBlock& blk, Index p, float* dst) {
+  if (blk.nc % kNr == 0) return;
+  float* pad = dst + (blk.nc / kNr) * blk.kc * kNr + p * kNr;
+  for (Index c = blk.nc % kNr; c < kNr; ++c) pad[c] = 0.0f;
+}
+
+// op(B) stored in memory, as GemmArgs describes it.
+struct DenseB {
+  const GemmArgs& g;
+};
+
 // Packs elements [e0, e1) of block `blk`, numbered row-major (e = p * nc + j). Reading B in its own
 // row order keeps the reads sequential, which matters when its leading dimension is a power of two:
 // a panel's kc rows would then all fall into the same few cache sets.
-inline void pack_b_elements(const GemmArgs& g, const BBlock& blk, Index e0, Index e1, float* dst) {
+inline void pack_b_elements(const DenseB& source, const BBlock& blk, Index e0, Index e1, float* dst) {
+  const GemmArgs& g = source.g;
   const Index panel_floats = blk.kc * kNr;
   while (e0 < e1) {
     const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
@@ -66,10 +79,65 @@ inline void pack_b_elements(const GemmArgs& g, const BBlock& blk, Index e0, Inde
         in_panel = 0;
       }
     }
-    if (row_end == (p + 1) * blk.nc && blk.nc % kNr != 0) {
-      float* pad = dst + (blk.nc / kNr) * panel_floats + p * kNr;
-      for (Index c = blk.nc % kNr; c < kNr; ++c) pad[c] = 0.0f;
+    if (row_end == (p + 1) * blk.nc) zero_panel_tail(blk, p, dst);
+    e0 = row_end;
+  }
+}
+
+// The im2col matrix of one convolution sample, read from the image as it is packed: row
+// kk = (channel, ky, kx), column q = output pixel (oy, ox).
+struct Im2colB {
+  const Im2colSource& source;
+};
+
+// Writes `count` consecutive output pixels of one output row, from column ox on, for window
+// offset (ky, kx) of `plane`: the taps that fall outside the padded input are zero.
+inline void im2col_segment(const Conv2dShape& s, const float* plane, Index ky, Index kx, Index oy, Index ox,
+                           Index count, float* out) {
+  const Index iy = oy * s.stride_h - s.pad_h + ky, end = ox + count;
+  if (iy < 0 || iy >= s.in_h) {
+    std::memset(out, 0, sizeof(float) * static_cast<std::size_t>(count));
+    return;
+  }
+  const float* row = plane + iy * s.in_w;
+  // Columns x whose source ix = x * stride - pad + kx lies inside the row: [lo, hi).
+  const Index shift = kx - s.pad_w;
+  const Index first_inside = shift >= 0 ? 0 : (-shift + s.stride_w - 1) / s.stride_w;
+  const Index past_inside = s.in_w - shift <= 0 ? 0 : (s.in_w - shift + s.stride_w - 1) / s.stride_w;
+  const Index lo = first_inside < ox ? ox : (first_inside > end ? end : first_inside);
+  const Index hi = past_inside < lo ? lo : (past_inside > end ? end : past_inside);
+  for (Index x = ox; x < lo; ++x) out[x - ox] = 0.0f;
+  if (s.stride_w == 1) {
+    std::memcpy(out + (lo - ox), row + lo + shift, sizeof(float) * static_cast<std::size_t>(hi - lo));
+  } else {
+    for (Index x = lo; x < hi; ++x) out[x - ox] = row[x * s.stride_w + shift];
+  }
+  for (Index x = hi; x < end; ++x) out[x - ox] = 0.0f;
+}
+
+// Packs elements [e0, e1) of block `blk` straight from the image, so the im2col matrix (nine
+// times the input for a 3x3 layer) is never written out and read back.
+inline void pack_b_elements(const Im2colB& im2col, const BBlock& blk, Index e0, Index e1, float* dst) {
+  const Conv2dShape& s = im2col.source.shape;
+  const Index ow = s.out_w(), window = s.kernel_h * s.kernel_w, panel_floats = blk.kc * kNr;
+  while (e0 < e1) {
+    const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
+    const Index kk = blk.p0 + p, j_end = row_end - p * blk.nc;
+    const Index ky = (kk % window) / s.kernel_w, kx = kk % s.kernel_w;
+    const float* plane = im2col.source.input + (kk / window) * s.in_h * s.in_w;
+    Index j = e0 - p * blk.nc;
+    Index in_panel = j % kNr;
+    float* panel = dst + (j / kNr) * panel_floats + p * kNr;
+    // One division per row of the block; the walk below advances (oy, ox) and the panel pointer.
+    Index oy = (blk.j0 + j) / ow, ox = (blk.j0 + j) - oy * ow;
+    while (j < j_end) {
+      const Index count = min_index(min_index(kNr - in_panel, ow - ox), j_end - j);
+      im2col_segment(s, plane, ky, kx, oy, ox, count, panel + in_panel);
+      j += count, ox += count, in_panel += count;
+      if (ox == ow) ox = 0, ++oy;
+      if (in_panel == kNr) panel += panel_floats, in_panel = 0;
     }
+    if (row_end == (p + 1) * blk.nc) zero_panel_tail(blk, p, dst);
     e0 = row_end;
   }
 }
@@ -88,9 +156,12 @@ inline Index lines_of_tile(const GemmArgs& g, Index i0, Index rows, Index j0, In
   return count;
 }
 
-// Appends the cache lines of B that elements [e0, e1) of `blk` occupy to `lines`.
-inline Index lines_of_elements(const GemmArgs& g, const BBlock& blk, Index e0, Index e1,
+// Appends the cache lines of B that elements [e0, e1) of `blk` occupy to `lines`. A transposed B is
+// left to the hardware prefetcher: its packing reads columns, not lines.
+inline Index lines_of_elements(const DenseB& source, const BBlock& blk, Index e0, Index e1,
                                const char** lines, Index count) {
+  const GemmArgs& g = source.g;
+  if (g.trans_b) return count;
   while (e0 < e1 && count < kMaxPrefetchLines) {
     const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
     const float* row = g.b + (blk.p0 + p) * g.ldb + blk.j0 - p * blk.nc;
@@ -101,6 +172,12 @@ inline Index lines_of_elements(const GemmArgs& g, const BBlock& blk, Index e0, I
     }
     e0 = row_end;
   }
+  return count;
+}
+
+// The image under an im2col block is a small fraction of the block (each input value feeds
+// kernel_h x kernel_w elements) and is re-read by neighbouring rows, so it stays in cache.
+inline Index lines_of_elements(const Im2colB&, const BBlock&, Index, Index, const char**, Index count) {
   return count;
 }
 
@@ -188,11 +265,11 @@ struct ThreadBuffers {
 // While one block of B is multiplied, the next is packed one slice after every micro-kernel call,
 // each slice prefetched during the call before it: the memory reads overlap the FMAs instead of
 // forming a serial packing phase.
-inline void gemm_block(const GemmArgs& g, Index m0, Index m1, Index n0, Index n1, const Blocking& bl,
-                       const ThreadBuffers& buf) {
+template <typename BSource>
+void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, Index n0, Index n1,
+                const Blocking& bl, const ThreadBuffers& buf) {
   BBlock blk{n0, min_index(bl.nc, n1 - n0), 0, min_index(bl.kc, g.k)};
-  pack_b_elements(g, blk, 0, blk.elements(), buf.b_pack[0]);
-  const bool prefetch = !g.trans_b;
+  pack_b_elements(source, blk, 0, blk.elements(), buf.b_pack[0]);
   const bool single_row_block = m1 - m0 <= bl.mc;
   for (int current = 0; blk.kc > 0; current ^= 1) {
     const BBlock next = next_block(blk, n1, g.k, bl);
@@ -226,11 +303,11 @@ inline void gemm_block(const GemmArgs& g, Index m0, Index m1, Index n0, Index n1
             count = lines_of_tile(g, next_i, min_index(kMr, i0 + mc - next_i), blk.j0 + next_j,
                                   min_index(kNr, blk.nc - next_j), buf.lines, count);
           }
-          if (prefetch) count = lines_of_elements(g, next, packed, slice_end, buf.lines, count);
+          count = lines_of_elements(source, next, packed, slice_end, buf.lines, count);
           const LinePrefetch pf{buf.lines, count};
           compute_tile(g, blk.kc, a_pack + ir * blk.kc, b_pack + jr * blk.kc, i0 + ir,
                        min_index(kMr, mc - ir), blk.j0 + jr, cols, accumulate, buf.edge, pf);
-          pack_b_elements(g, next, packed, slice_end, next_pack);
+          pack_b_elements(source, next, packed, slice_end, next_pack);
           packed = slice_end;
         }
         if (last_k) {
@@ -257,7 +334,8 @@ inline std::size_t workspace_floats(const Blocking& base, Index m, Index n, Inde
          static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
 }
 
-inline void run_gemm(const GemmArgs& g, const Blocking& base, float* workspace, int num_threads) {
+template <typename BSource>
+void run_gemm(const GemmArgs& g, const BSource& source, const Blocking& base, float* workspace, int num_threads) {
   const Blocking bl = blocking_for(base, g.m, g.n, g.k, kMr, kNr);
   const Index per_thread = per_thread_workspace_floats(bl, g.k, kMr, kNr);
   const Index n_tiles = ceil_div(g.n, kNr), m_tiles = ceil_div(g.m, kMr);
@@ -283,7 +361,7 @@ inline void run_gemm(const GemmArgs& g, const Blocking& base, float* workspace, 
       if (g.k == 0) {
         zero_k_gemm(g, m0, m1, n0, n1);
       } else {
-        gemm_block(g, m0, m1, n0, n1, bl, buf);
+        gemm_block(g, source, m0, m1, n0, n1, bl, buf);
       }
     }
   });

@@ -4,12 +4,14 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "im2col_gemm.h"
 #include "lasernet/kernels/gemm.h"
 
 #define LASERNET_DECLARE_GEMM_ISA(isa)                                                       \
   namespace lasernet::kernels::detail::isa {                                                 \
   std::size_t gemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t k, int threads); \
   void gemm(const GemmArgs& args, float* workspace, int threads);                            \
+  void im2col_gemm(const GemmArgs& args, const Im2colSource& b, float* workspace, int threads); \
   }
 
 LASERNET_DECLARE_GEMM_ISA(scalar)

@@ -50,21 +50,35 @@ std::string describe(const Conv2dShape& s) {
 std::vector<ConvCase> conv_cases(std::mt19937& rng) {
   const std::int64_t cin[] = {1, 3, 16, 33}, cout[] = {1, 7, 8, 17}, hs[] = {1, 3, 8}, ws[] = {1, 5, 16, 33};
   const std::int64_t strides[][2] = {{1, 1}, {1, 2}, {2, 2}};
+  const std::int64_t kernels_h[] = {1, 2, 3, 5}, kernels_w[] = {1, 3, 4};
   std::uniform_int_distribution<int> four(0, 3), three(0, 2), coin(0, 1);
   std::vector<ConvCase> cases;
-  for (int i = 0; i < 40; ++i) {
+  for (int i = 0; i < 60; ++i) {
     Conv2dShape s;
     s.batch = 1 + coin(rng);
     s.in_channels = cin[four(rng)], s.out_channels = cout[four(rng)];
     s.in_h = hs[three(rng)], s.in_w = ws[four(rng)];
-    s.kernel_h = s.kernel_w = coin(rng) ? 3 : 1;
+    // The first cases are LaserNet's square, symmetric windows; the rest vary every edge the
+    // im2col packer handles: rectangular kernels, unequal padding, padding wider than the kernel.
+    if (i < 30) {
+      s.kernel_h = s.kernel_w = coin(rng) ? 3 : 1;
+      s.pad_h = s.pad_w = s.kernel_h == 3 ? coin(rng) : 0;
+    } else {
+      s.kernel_h = kernels_h[four(rng)], s.kernel_w = kernels_w[three(rng)];
+      s.pad_h = three(rng), s.pad_w = three(rng);
+    }
     const auto& st = strides[three(rng)];
     s.stride_h = st[0], s.stride_w = st[1];
-    s.pad_h = s.pad_w = s.kernel_h == 3 ? coin(rng) : 0;
-    if (s.in_h + 2 * s.pad_h < s.kernel_h || s.in_w + 2 * s.pad_w < s.kernel_w) s.pad_h = s.pad_w = 1;
+    if (s.in_h + 2 * s.pad_h < s.kernel_h) s.pad_h = (s.kernel_h - s.in_h + 1) / 2;
+    if (s.in_w + 2 * s.pad_w < s.kernel_w) s.pad_w = (s.kernel_w - s.in_w + 1) / 2;
     cases.push_back({s, coin(rng) == 1, coin(rng) == 1, coin(rng) == 1});
   }
-  // More pixels than one im2col strip (3072), and LaserNet's down-sampling projection.
+  // Several k blocks of the GEMM (630 rows of im2col) across channel boundaries, with stride (1, 2).
+  Conv2dShape deep;
+  deep.in_channels = 70, deep.out_channels = 9, deep.in_h = 6, deep.in_w = 61, deep.kernel_h = deep.kernel_w = 3;
+  deep.pad_h = deep.pad_w = 1, deep.stride_w = 2;
+  cases.push_back({deep, true, true, true});
+  // More pixels than one column block of the GEMM, and LaserNet's down-sampling projection.
   Conv2dShape wide;
   wide.in_channels = 8, wide.out_channels = 16, wide.in_h = 8, wide.in_w = 500, wide.kernel_h = wide.kernel_w = 3;
   wide.pad_h = wide.pad_w = 1;
