@@ -2,6 +2,7 @@
 # mean-shift clustering, variance-weighted fusion and adaptive NMS.
 add_library(lasernet_detector STATIC
   src/box.cpp
+  src/polygon.cpp
   src/detector_config.cpp
   src/range_image.cpp
   src/head_decoder.cpp

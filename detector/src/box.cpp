@@ -2,25 +2,14 @@
 
 #include <cmath>
 
+#include "lasernet/detector/polygon.h"
+
 namespace lasernet::detector {
 namespace {
 
-struct Vec {
-  double x, y;
-};
-
-double cross(Vec o, Vec a, Vec b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); }
-
 // Corners as a counter-clockwise polygon (box_corners runs clockwise).
-int ccw_polygon(const Corners& c, Vec* out) {
+void ccw_polygon(const Corners& c, Point2* out) {
   for (int i = 0; i < 4; ++i) out[i] = {c[2 * (3 - i)], c[2 * (3 - i) + 1]};
-  return 4;
-}
-
-double polygon_area(const Vec* p, int n) {
-  double a = 0;
-  for (int i = 0; i < n; ++i) a += p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y;
-  return 0.5 * a;
 }
 
 }  // namespace
@@ -50,31 +39,16 @@ Box box_from_corners(const Corners& k) {
 }
 
 float intersection_area(const Corners& a, const Corners& b) {
-  // Sutherland-Hodgman: clip polygon a by each edge of b; both convex and counter-clockwise.
-  Vec subject[16], clipped[16], clip[4];
-  int n = ccw_polygon(a, subject);
-  ccw_polygon(b, clip);
-  if (polygon_area(clip, 4) <= 0 || polygon_area(subject, 4) <= 0) return 0.0f;
-  for (int e = 0; e < 4 && n > 0; ++e) {
-    const Vec p = clip[e], q = clip[(e + 1) % 4];
-    int m = 0;
-    for (int i = 0; i < n; ++i) {
-      const Vec cur = subject[i], next = subject[(i + 1) % n];
-      const double dc = cross(p, q, cur), dn = cross(p, q, next);
-      if (dc >= 0) clipped[m++] = cur;
-      if ((dc >= 0) != (dn >= 0)) {
-        const double t = dc / (dc - dn);
-        clipped[m++] = {cur.x + t * (next.x - cur.x), cur.y + t * (next.y - cur.y)};
-      }
-    }
-    n = m;
-    for (int i = 0; i < n; ++i) subject[i] = clipped[i];
-  }
-  return n >= 3 ? static_cast<float>(polygon_area(subject, n)) : 0.0f;
+  Point2 pa[4], pb[4], scratch[clip_scratch_points(4, 4)];
+  ccw_polygon(a, pa);
+  ccw_polygon(b, pb);
+  // A degenerate or inside-out box (negative extent) overlaps nothing.
+  if (polygon_area(pa, 4) <= 0 || polygon_area(pb, 4) <= 0) return 0.0f;
+  return static_cast<float>(convex_intersection_area(pa, 4, pb, 4, scratch));
 }
 
 float box_iou(const Corners& a, const Corners& b) {
-  Vec pa[4], pb[4];
+  Point2 pa[4], pb[4];
   ccw_polygon(a, pa);
   ccw_polygon(b, pb);
   const double area_a = polygon_area(pa, 4), area_b = polygon_area(pb, 4);

@@ -30,34 +30,11 @@ std::vector<Point2> convex_hull(std::vector<Point2> p) {
   return hull;
 }
 
-double polygon_area(const std::vector<Point2>& poly) {
-  double a = 0;
-  for (std::size_t i = 0; i < poly.size(); ++i) {
-    const Point2& p = poly[i];
-    const Point2& q = poly[(i + 1) % poly.size()];
-    a += p.x * q.y - q.x * p.y;
-  }
-  return 0.5 * a;
-}
+double polygon_area(const std::vector<Point2>& poly) { return detector::polygon_area(poly.data(), poly.size()); }
 
 double convex_intersection_area(const std::vector<Point2>& a, const std::vector<Point2>& b) {
-  if (a.size() < 3 || b.size() < 3) return 0.0;
-  std::vector<Point2> subject = a, clipped;
-  for (std::size_t e = 0; e < b.size() && !subject.empty(); ++e) {
-    const Point2 p = b[e], q = b[(e + 1) % b.size()];
-    clipped.clear();
-    for (std::size_t i = 0; i < subject.size(); ++i) {
-      const Point2 cur = subject[i], next = subject[(i + 1) % subject.size()];
-      const double dc = cross(p, q, cur), dn = cross(p, q, next);
-      if (dc >= 0) clipped.push_back(cur);
-      if ((dc >= 0) != (dn >= 0)) {
-        const double t = dc / (dc - dn);
-        clipped.push_back({cur.x + t * (next.x - cur.x), cur.y + t * (next.y - cur.y)});
-      }
-    }
-    subject.swap(clipped);
-  }
-  return subject.size() >= 3 ? std::fabs(polygon_area(subject)) : 0.0;
+  std::vector<Point2> scratch(detector::clip_scratch_points(a.size(), b.size()));
+  return detector::convex_intersection_area(a.data(), a.size(), b.data(), b.size(), scratch.data());
 }
 
 std::vector<Point2> box_polygon(const detector::Box& box) {

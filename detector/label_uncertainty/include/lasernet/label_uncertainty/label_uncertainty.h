@@ -4,12 +4,11 @@
 #include <vector>
 
 #include "lasernet/detector/box.h"
+#include "lasernet/detector/polygon.h"
 
 namespace lasernet::label_uncertainty {
 
-struct Point2 {
-  double x, y;
-};
+using detector::Point2;
 
 // Andrew's monotone chain: the convex hull of `points`, counter-clockwise, without collinear
 // points; fewer than 3 distinct points give a degenerate hull (area 0).
