@@ -45,6 +45,11 @@ add_executable(lasernet_convert_tests
 target_link_libraries(lasernet_convert_tests PRIVATE lasernet_convert nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 gtest_discover_tests(lasernet_convert_tests DISCOVERY_TIMEOUT 60)
 
+add_executable(lasernet_tool_common_tests tools/argument_reader_test.cpp)
+target_include_directories(lasernet_tool_common_tests PRIVATE ${PROJECT_SOURCE_DIR}/tools/common)
+target_link_libraries(lasernet_tool_common_tests PRIVATE GTest::gtest_main)
+gtest_discover_tests(lasernet_tool_common_tests DISCOVERY_TIMEOUT 60)
+
 add_executable(lasernet_detector_tests
   detector/box_test.cpp
   detector/polygon_test.cpp

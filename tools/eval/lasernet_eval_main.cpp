@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "argument_reader.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/evaluation/average_precision.h"
 #include "lasernet/evaluation/calibration.h"
@@ -39,36 +40,36 @@ int main(int argc, char** argv) {
   ev::EvaluationRegion region;
   int recall_points = 40;
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--help" || arg == "-h") {
+    for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+      if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
-      const std::string v = argv[++i];
-      if (arg == "--labels")
+      const std::string& v = arg.value();
+      if (arg.is("--labels"))
         labels_dir = v;
-      else if (arg == "--detections")
+      else if (arg.is("--detections"))
         detections_dir = v;
-      else if (arg == "--truth")
+      else if (arg.is("--truth"))
         truth = v;
-      else if (arg == "--plots")
+      else if (arg.is("--plots"))
         plots = v;
-      else if (arg == "--json")
+      else if (arg.is("--json"))
         json_out = v;
-      else if (arg == "--max-range")
-        region.max_range = std::stod(v);
-      else if (arg == "--fov-deg")
-        region.azimuth_left = -(region.azimuth_right = -std::stod(v) / 2 * M_PI / 180);
-      else if (arg == "--recall-points")
-        recall_points = std::stoi(v);
-      else if (arg == "--iou") {
+      else if (arg.is("--max-range"))
+        region.max_range = arg.as_double();
+      else if (arg.is("--fov-deg"))
+        region.azimuth_left = -(region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
+      else if (arg.is("--recall-points"))
+        recall_points = arg.as_int();
+      else if (arg.is("--iou")) {
         const auto eq = v.find('=');
-        if (eq == std::string::npos) throw std::invalid_argument("--iou is CLASS=T");
-        thresholds[v.substr(0, eq)] = std::stod(v.substr(eq + 1));
+        double t = 0;
+        if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
+          throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
+        thresholds[v.substr(0, eq)] = t;
       } else
-        throw std::invalid_argument("unknown argument '" + arg + "'");
+        arg.reject();
     }
     if (labels_dir.empty() || detections_dir.empty())
       throw std::invalid_argument("--labels and --detections are required");

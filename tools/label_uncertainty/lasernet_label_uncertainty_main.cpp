@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "argument_reader.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/evaluation/svg_plot.h"
 #include "lasernet/label_uncertainty/label_uncertainty.h"
@@ -38,26 +39,24 @@ int main(int argc, char** argv) {
   std::map<std::string, std::array<double, 3>> anchors = {
       {"vehicle", {2.0, 0.05, 0.01}}, {"bike", {1.0, 0.05, 0.01}}, {"pedestrian", {0.5, 0.05, 0.01}}};
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--help" || arg == "-h") {
+    for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+      if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
-      const std::string v = argv[++i];
-      if (arg == "--sequence") sequence = v;
-      else if (arg == "--out") out = v;
-      else if (arg == "--histogram") histogram = v;
-      else if (arg == "--ground-clearance") clearance = std::stod(v);
-      else if (arg == "--sensor-height") sensor_height = std::stod(v);
-      else if (arg == "--anchors") {
+      const std::string& v = arg.value();
+      if (arg.is("--sequence")) sequence = v;
+      else if (arg.is("--out")) out = v;
+      else if (arg.is("--histogram")) histogram = v;
+      else if (arg.is("--ground-clearance")) clearance = arg.as_double();
+      else if (arg.is("--sensor-height")) sensor_height = arg.as_double();
+      else if (arg.is("--anchors")) {
         const auto eq = v.find('=');
         double b[3];
         if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf,%lf,%lf", &b[0], &b[1], &b[2]) != 3)
           throw std::invalid_argument("--anchors is CLASS=B0,BHALF,B1, got '" + v + "'");
         anchors[v.substr(0, eq)] = {b[0], b[1], b[2]};
-      } else throw std::invalid_argument("unknown argument '" + arg + "'");
+      } else arg.reject();
     }
     if (sequence.empty()) throw std::invalid_argument("--sequence is required");
     for (const auto& [cls, a] : anchors) mappings[cls] = lu::scale_mapping_from_anchors(a[0], a[1], a[2]);

@@ -8,6 +8,7 @@
 #include <random>
 #include <string>
 
+#include "argument_reader.h"
 #include "lidar.h"
 #include "scene.h"
 
@@ -42,28 +43,25 @@ int main(int argc, char** argv) {
   lasernet::sim::SceneConfig scene_config;
   lasernet::sim::LidarConfig lidar;
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--help" || arg == "-h") {
+    for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+      if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
-      const std::string v = argv[++i];
-      if (arg == "--out") out = v;
-      else if (arg == "--sweeps") sweeps = std::stoi(v);
-      else if (arg == "--seed") seed = std::stoull(v);
-      else if (arg == "--azimuth-steps") lidar.azimuth_steps = std::stoi(v);
-      else if (arg == "--elevation-table") table = v;
-      else if (arg == "--vehicles") scene_config.vehicles = std::stoi(v);
-      else if (arg == "--bikes") scene_config.bikes = std::stoi(v);
-      else if (arg == "--pedestrians") scene_config.pedestrians = std::stoi(v);
-      else if (arg == "--annotation-noise") {
+      const std::string& v = arg.value();
+      if (arg.is("--out")) out = v;
+      else if (arg.is("--sweeps")) sweeps = arg.as_int();
+      else if (arg.is("--seed")) seed = arg.as_u64();
+      else if (arg.is("--azimuth-steps")) lidar.azimuth_steps = arg.as_int();
+      else if (arg.is("--elevation-table")) table = v;
+      else if (arg.is("--vehicles")) scene_config.vehicles = arg.as_int();
+      else if (arg.is("--bikes")) scene_config.bikes = arg.as_int();
+      else if (arg.is("--pedestrians")) scene_config.pedestrians = arg.as_int();
+      else if (arg.is("--annotation-noise")) {
         const auto comma = v.find(',');
-        if (comma == std::string::npos) throw std::invalid_argument("--annotation-noise is BASE,SCALE");
-        noise_base = std::stod(v.substr(0, comma));
-        noise_scale = std::stod(v.substr(comma + 1));
-      } else throw std::invalid_argument("unknown argument '" + arg + "'");
+        if (comma == std::string::npos || std::sscanf(v.c_str(), "%lf,%lf", &noise_base, &noise_scale) != 2)
+          throw std::invalid_argument("--annotation-noise is BASE,SCALE, got '" + v + "'");
+      } else arg.reject();
     }
     if (out.empty()) throw std::invalid_argument("--out is required");
     if (sweeps < 1 || lidar.azimuth_steps < 16) throw std::invalid_argument("--sweeps >= 1 and --azimuth-steps >= 16");

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "argument_reader.h"
 #include "lasernet/detector/box.h"
 #include "lasernet/training/noisy_regression.h"
 #include "sequence_json.h"
@@ -32,28 +33,23 @@ int main(int argc, char** argv) {
   options.epochs = 2000;
   options.learning_rate = 0.01;
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--help" || arg == "-h") {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--oracle"}); arg.next();) {
+      if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (arg == "--oracle") {
+      if (arg.is("--oracle"))
         oracle = true;
-        continue;
-      }
-      if (i + 1 >= argc) throw std::invalid_argument("'" + arg + "' needs a value");
-      const std::string v = argv[++i];
-      if (arg == "--sequence")
-        sequence = v;
-      else if (arg == "--loss")
-        loss = v;
-      else if (arg == "--epochs")
-        options.epochs = std::stoi(v);
-      else if (arg == "--learning-rate")
-        options.learning_rate = std::stod(v);
+      else if (arg.is("--sequence"))
+        sequence = arg.value();
+      else if (arg.is("--loss"))
+        loss = arg.value();
+      else if (arg.is("--epochs"))
+        options.epochs = arg.as_int();
+      else if (arg.is("--learning-rate"))
+        options.learning_rate = arg.as_double();
       else
-        throw std::invalid_argument("unknown argument '" + arg + "'");
+        arg.reject();
     }
     if (sequence.empty() || (loss != "nll" && loss != "kl"))
       throw std::invalid_argument("--sequence and --loss nll|kl are required");
