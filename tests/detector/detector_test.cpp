@@ -20,14 +20,10 @@ using ::testing::HasSubstr;
 
 // A narrow network with a 32 x 256 image over the front 90 degrees.
 std::string detector_config_json() {
-  return R"({"input": {"channels": 5, "height": 32, "width": 256},
-    "modules": {"1a": {"width": 8, "blocks": 1}, "2a": {"width": 8, "blocks": 1}, "3a": {"width": 16, "blocks": 1},
-                "1b": {"width": 8, "blocks": 1}, "2b": {"width": 16, "blocks": 1}, "1c": {"width": 16, "blocks": 1}},
-    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
-    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
+  return engine::testing::one_block_config_json(32, 256, 8, 16, R"(
     "projection": {"elevation": {"uniform_deg": [2.0, -24.9]}, "azimuth_deg": [45, -45],
                    "normalization": {"range": [20, 20], "height": [-1, 1]}},
-    "postprocess": {"score_threshold": 0.2, "max_detections": 50}})";
+    "postprocess": {"score_threshold": 0.2, "max_detections": 50})");
 }
 
 std::string write_model(const std::string& name) {

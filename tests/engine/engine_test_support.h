@@ -20,6 +20,22 @@ inline std::string small_config_json(const std::string& stride = "[1, 2]", const
     "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]}})";
 }
 
+// A detector-sized network for the tests that run whole sweeps: one residual block per module,
+// `narrow` channels in 1a, 2a and 1b and `wide` in 3a, 2b and 1c, over a height x width image;
+// `extra` adds top-level fields such as "projection" or "postprocess".
+inline std::string one_block_config_json(int height, int width, int narrow, int wide, const std::string& extra) {
+  const std::string n = std::to_string(narrow), w = std::to_string(wide);
+  const auto module = [](const std::string& name, const std::string& channels) {
+    return "\"" + name + "\": {\"width\": " + channels + ", \"blocks\": 1}";
+  };
+  return R"({"input": {"channels": 5, "height": )" + std::to_string(height) + R"(, "width": )" +
+         std::to_string(width) + R"(},
+    "modules": {)" + module("1a", n) + ", " + module("2a", n) + ", " + module("3a", w) + ", " + module("1b", n) + ", " +
+         module("2b", w) + ", " + module("1c", w) + R"(},
+    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
+    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]}, )" + extra + "}";
+}
+
 // A weight file with He-scaled random weights and batch-norm statistics far from identity, so
 // folding errors show.
 inline model_io::WeightFile random_weights(const std::string& config_json, unsigned seed = 7) {

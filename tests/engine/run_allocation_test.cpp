@@ -108,12 +108,7 @@ TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
 }
 
 TEST(RunAllocation, DetectAllocatesNothingInSteadyState) {
-  const std::string config = R"({"input": {"channels": 5, "height": 32, "width": 128},
-    "modules": {"1a": {"width": 8, "blocks": 1}, "2a": {"width": 8, "blocks": 1}, "3a": {"width": 8, "blocks": 1},
-                "1b": {"width": 8, "blocks": 1}, "2b": {"width": 8, "blocks": 1}, "1c": {"width": 8, "blocks": 1}},
-    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
-    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
-    "postprocess": {"score_threshold": 0.2}})";
+  const std::string config = testing::one_block_config_json(32, 128, 8, 8, R"("postprocess": {"score_threshold": 0.2})");
   const model_io::WeightFile weights = testing::random_weights(config);
   std::vector<model_io::TensorToWrite> tensors;
   for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});

@@ -11,21 +11,8 @@ cmake --build "$work/embed" > "$work/build.log"
 PKG_CONFIG_PATH="$work/install/lib/pkgconfig" cc "$source/examples/embed/main.c" \
   $(PKG_CONFIG_PATH="$work/install/lib/pkgconfig" pkg-config --cflags --libs lasernet) -o "$work/embed_pkgconfig"
 
-/usr/bin/python3 - "$work" "$source" <<'PY'
-import json, sys
-import numpy as np
-work, source = sys.argv[1], sys.argv[2]
-config = json.load(open(f"{source}/models/lasernet-64x512.json"))
-config["input"].update(height=32, width=128)
-for name in config["modules"]:
-    config["modules"][name] = {"width": 8, "blocks": 1}
-json.dump(config, open(f"{work}/small.json", "w"))
-rng = np.random.default_rng(0)
-n = 20000
-r, az, el = rng.uniform(3, 60, n), rng.uniform(-0.8, 0.8, n), rng.uniform(-0.4, 0.03, n)
-points = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el), rng.uniform(0, 1, n)], 1)
-points.astype(np.float32).tofile(f"{work}/sweep.bin")
-PY
+/usr/bin/python3 "$source/tests/support/small_detector_fixture.py" --source "$source" --out "$work" \
+  --height 32 --columns 128 --width 8 --points 20000 --seed 0
 /usr/bin/python3 "$source/tools/reference/lasernet_reference.py" checkpoint --config "$work/small.json" \
   --out "$work/small.pt" --layout state_dict --embed-config
 "$convert" --checkpoint "$work/small.pt" --output "$work/small.lnw" > /dev/null
