@@ -50,6 +50,10 @@ target_include_directories(lasernet_tool_common_tests PRIVATE ${PROJECT_SOURCE_D
 target_link_libraries(lasernet_tool_common_tests PRIVATE GTest::gtest_main)
 gtest_discover_tests(lasernet_tool_common_tests DISCOVERY_TIMEOUT 60)
 
+add_executable(lasernet_kitti_labels_tests tools/kitti_labels_test.cpp)
+target_link_libraries(lasernet_kitti_labels_tests PRIVATE lasernet_kitti_labels GTest::gmock GTest::gtest_main)
+gtest_discover_tests(lasernet_kitti_labels_tests DISCOVERY_TIMEOUT 60)
+
 add_executable(lasernet_detector_tests
   detector/box_test.cpp
   detector/polygon_test.cpp

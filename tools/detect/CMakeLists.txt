@@ -1,2 +1,5 @@
+add_library(lasernet_kitti_labels STATIC kitti_labels.cpp)
+target_include_directories(lasernet_kitti_labels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(lasernet_kitti_labels PUBLIC lasernet_detector)
 add_executable(lasernet-detect lasernet_detect_main.cpp)
-target_link_libraries(lasernet-detect PRIVATE lasernet_detector nlohmann_json::nlohmann_json)
+target_link_libraries(lasernet-detect PRIVATE lasernet_kitti_labels lasernet_detector nlohmann_json::nlohmann_json)

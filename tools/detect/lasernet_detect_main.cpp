@@ -1,10 +1,11 @@
 // lasernet-detect: one sweep in, objects with Laplace-distributed corners out (JSON or KITTI labels).
-#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "argument_reader.h"
+#include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
 
@@ -12,35 +13,19 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--format json|kitti] [--threads N]\n"
-    "                       [--profile] [--sensor-height H]\n"
+    "                       [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
-    "  kitti  one KITTI label line per detection, in camera axes obtained by the fixed LiDAR-to-camera\n"
-    "         axis permutation (no calibration file): the box bottom at -H m (default 1.73, KITTI's\n"
-    "         sensor height) and a nominal object height per class; 2D boxes are -1\n"
+    "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
+    "         default 1.73, KITTI's) and of a nominal height per class (LaserNet estimates none).\n"
+    "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
+    "         is placed in rectified camera 2 coordinates and its 2-D box is the projection of its\n"
+    "         corners; without it, KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1\n"
     "  --profile  print the milliseconds of each stage to stderr\n";
 
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "lasernet-detect: %s\n%s", message.c_str(), kUsage);
   return 2;
-}
-
-// KITTI's class names and typical heights (metres) for the classes LaserNet is trained on.
-const char* kitti_name(const std::string& cls, double& height) {
-  if (cls == "vehicle" || cls == "car") {
-    height = 1.53;
-    return "Car";
-  }
-  if (cls == "bike" || cls == "cyclist") {
-    height = 1.74;
-    return "Cyclist";
-  }
-  if (cls == "pedestrian") {
-    height = 1.76;
-    return "Pedestrian";
-  }
-  height = 1.5;
-  return cls.c_str();
 }
 
 void print_json(const lasernet::detector::Detector& detector) {
@@ -73,19 +58,12 @@ void print_json(const lasernet::detector::Detector& detector) {
   std::printf("%s\n", out.dump(2).c_str());
 }
 
-void print_kitti(const lasernet::detector::Detector& detector, double sensor_height) {
+void print_kitti(const lasernet::detector::Detector& detector, double sensor_height,
+                 const lasernet::tools::KittiCalibration* calibration) {
   for (const auto& d : detector.detections()) {
-    double height = 0;
-    const char* name = kitti_name(detector.class_name(d.cls), height);
-    // LiDAR (x fwd, y left, z up) to camera (x right, y down, z fwd); KITTI's location is the
-    // bottom centre and rotation_y turns about the camera's y axis.
-    const double x = -d.box.center_y, y = sensor_height, z = d.box.center_x;
-    double ry = -d.box.heading - M_PI / 2;
-    ry = std::atan2(std::sin(ry), std::cos(ry));
-    double alpha = ry - std::atan2(x, z);
-    alpha = std::atan2(std::sin(alpha), std::cos(alpha));
-    std::printf("%s 0.00 0 %.2f -1 -1 -1 -1 %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.4f\n", name, alpha, height, d.box.width,
-                d.box.length, x, y, z, ry, d.score);
+    std::printf("%s\n",
+                lasernet::tools::kitti_label_line(detector.class_name(d.cls), d.score, d.box, sensor_height, calibration)
+                    .c_str());
   }
 }
 
@@ -96,35 +74,47 @@ int main(int argc, char** argv) {
   int threads = 1;
   bool profile = false;
   double sensor_height = 1.73;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    const bool has_value = i + 1 < argc;
-    try {
-      if (arg == "--help" || arg == "-h") {
+  std::string calibration_path;
+  try {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile"}); arg.next();) {
+      if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
-      } else if (arg == "--model" && has_value) {
-        model = argv[++i];
-      } else if (arg == "--input" && has_value) {
-        input = argv[++i];
-      } else if (arg == "--format" && has_value) {
-        format = argv[++i];
+      }
+      if (arg.is("--model")) {
+        model = arg.value();
+      } else if (arg.is("--input")) {
+        input = arg.value();
+      } else if (arg.is("--format")) {
+        format = arg.value();
         if (format != "json" && format != "kitti") return usage_error("--format is json or kitti, not " + format);
-      } else if (arg == "--threads" && has_value) {
-        threads = std::stoi(argv[++i]);
+      } else if (arg.is("--threads")) {
+        threads = arg.as_int();
         if (threads < 1) return usage_error("--threads needs a positive integer");
-      } else if (arg == "--sensor-height" && has_value) {
-        sensor_height = std::stod(argv[++i]);
-      } else if (arg == "--profile") {
+      } else if (arg.is("--sensor-height")) {
+        sensor_height = arg.as_double();
+      } else if (arg.is("--calib")) {
+        calibration_path = arg.value();
+      } else if (arg.is("--profile")) {
         profile = true;
       } else {
-        return usage_error("unknown or incomplete argument '" + arg + "'");
+        arg.reject();
       }
-    } catch (const std::exception&) {
-      return usage_error("bad value for " + arg);
     }
+  } catch (const std::exception& e) {
+    return usage_error(e.what());
   }
   if (model.empty() || input.empty()) return usage_error("--model and --input are required");
+  if (!calibration_path.empty() && format != "kitti") return usage_error("--calib needs --format kitti");
+  lasernet::tools::KittiCalibration calibration;
+  if (!calibration_path.empty()) {
+    try {
+      calibration = lasernet::tools::read_kitti_calibration(calibration_path);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
+      return 1;
+    }
+  }
   std::unique_ptr<lasernet::detector::Detector> detector;
   lasernet::detector::Status status = lasernet::detector::Detector::open(model, {threads}, detector);
   if (!status.ok) {
@@ -146,7 +136,7 @@ int main(int argc, char** argv) {
   if (format == "json")
     print_json(*detector);
   else
-    print_kitti(*detector, sensor_height);
+    print_kitti(*detector, sensor_height, calibration_path.empty() ? nullptr : &calibration);
   if (profile) {
     const auto& t = detector->times();
     std::fprintf(stderr,
