@@ -3,7 +3,8 @@
 
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
-                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N] [--threads T] [--resume]
+                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
+                            [--schedule constant|cosine] [--threads T] [--resume]
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -156,6 +157,8 @@ def command_train(args):
     samples = load_split(args.data, config, args.uncertainty_file)
     model = randomize(LaserNet(config), 0)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
+    if args.schedule == "cosine" and args.steps is None:
+        sys.exit("train_lasernet.py: --schedule cosine needs --steps, the length of the schedule")
     os.makedirs(args.out, exist_ok=True)
     checkpoint_path = os.path.join(args.out, "checkpoint.pt")
     epoch, step = 0, 0
@@ -183,6 +186,9 @@ def command_train(args):
             out = model(batch["image"])
             focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale)
             loss = focal * args.focal_weight + box * args.box_weight + mixture
+            if args.schedule == "cosine":
+                for group in optimizer.param_groups:
+                    group["lr"] = 0.5 * args.lr * (1 + math.cos(math.pi * min(step, args.steps) / args.steps))
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
@@ -229,6 +235,8 @@ def main():
     p.add_argument("--steps", type=int, help="total optimizer steps of the run, counting those before --resume")
     p.add_argument("--batch", type=int, default=2)
     p.add_argument("--lr", type=float, default=2e-3)
+    p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
+                   help="learning rate: constant, or cosine decay from --lr to 0 over --steps")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--focal-weight", type=float, default=10.0)
     p.add_argument("--box-weight", type=float, default=0.1)
