@@ -10,6 +10,7 @@ add_library(lasernet_detector STATIC
   src/postprocess.cpp
   src/detector.cpp
   src/point_cloud_io.cpp
+  src/lzf.cpp
   c_api/c_api.cpp
 )
 configure_file(c_api/version.h.in ${PROJECT_BINARY_DIR}/generated/lasernet/version.h @ONLY)

@@ -57,6 +57,7 @@ gtest_discover_tests(lasernet_kitti_labels_tests DISCOVERY_TIMEOUT 60)
 add_executable(lasernet_detector_tests
   detector/box_test.cpp
   detector/polygon_test.cpp
+  detector/lzf_test.cpp
   detector/range_image_test.cpp
   detector/postprocess_test.cpp
   detector/detector_test.cpp

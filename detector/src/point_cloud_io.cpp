@@ -6,12 +6,16 @@
 #include <sstream>
 #include <string_view>
 
+#include "lasernet/detector/lzf.h"
 #include "lasernet/model_io/format_error.h"
 
 namespace lasernet::detector {
 namespace {
 
 using model_io::FormatError;
+
+// binary_compressed data starts with its compressed and unpacked sizes, two uint32.
+constexpr std::size_t kCompressedSizesBytes = 8;
 
 std::vector<char> read_all(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -174,7 +178,33 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
   if (data == "binary" && available / record < points)
     throw FormatError(path + ": PCD binary data holds " + std::to_string(available / record) + " points, the header says " +
                       std::to_string(points) + " (truncated)");
-  std::vector<Point> out(data == "ascii" || data == "binary" ? points : 0);
+  std::size_t compressed = 0, unpacked = 0;
+  if (data == "binary_compressed") {
+    // Two little-endian uint32 sizes, then LZF data that unpacks field by field: every point's
+    // first field, then every point's second, and so on.
+    std::uint32_t sizes[2];
+    static_assert(sizeof(sizes) == kCompressedSizesBytes);
+    if (available < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
+    std::memcpy(sizes, bytes.data() + pos, sizeof(sizes));
+    compressed = sizes[0], unpacked = sizes[1];
+    if (compressed > available - sizeof(sizes)) {
+      throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(compressed) + " compressed bytes, " +
+                        std::to_string(available - sizeof(sizes)) + " follow (truncated)");
+    }
+    // Checked before allocating: the header's point count, not the stream, sets the size.
+    if (unpacked != points * record) {
+      throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(unpacked) + " bytes, but " +
+                        std::to_string(points) + " points of " + std::to_string(record) + " bytes need " +
+                        std::to_string(points * record));
+    }
+    // An LZF back-reference of 3 bytes yields at most 264, so no stream unpacks more than 88 times
+    // its size: a forged count must not cost gigabytes.
+    if (unpacked / 88 > compressed) {
+      throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(compressed) +
+                        " bytes cannot unpack to " + std::to_string(unpacked));
+    }
+  }
+  std::vector<Point> out(data == "ascii" || data == "binary" || data == "binary_compressed" ? points : 0);
   if (data == "ascii") {
     std::istringstream body(std::string(bytes.begin() + static_cast<std::ptrdiff_t>(std::min(pos, bytes.size())), bytes.end()));
     std::size_t columns = 0;
@@ -201,7 +231,15 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
       for (int w = 0; w < 4; ++w) dst[w] = static_cast<float>(scalar(base + use[w]->offset, *use[w]));
     }
   } else if (data == "binary_compressed") {
-    throw FormatError(path + ": PCD DATA binary_compressed (LZF) is not supported; save it as binary or ascii");
+    std::vector<std::uint8_t> fields_data(unpacked);
+    lzf_decompress(reinterpret_cast<const std::uint8_t*>(bytes.data() + pos + kCompressedSizesBytes), compressed,
+                   fields_data.data(), unpacked, path);
+    for (int w = 0; w < 4; ++w) {
+      const PcdField& f = *use[w];
+      // Field f's block starts at points * (its offset within a record).
+      const char* column = reinterpret_cast<const char*>(fields_data.data()) + points * f.offset;
+      for (std::size_t i = 0; i < points; ++i) (&out[i].x)[w] = static_cast<float>(scalar(column + i * f.size * f.count, f));
+    }
   } else {
     throw FormatError(path + ": PCD DATA '" + data + "' is not ascii, binary or binary_compressed");
   }

@@ -73,6 +73,14 @@ def main():
     write("pcd", "ascii.pcd", (header + "DATA ascii\n1 2 3 4 5\n-1 0.5 2 0 1\n10 -3 -1.5 0.2 63\n").encode())
     records = b"".join(struct.pack("<ffffH", *p) for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63)))
     write("pcd", "binary.pcd", (header + "DATA binary\n").encode() + records)
+    # binary_compressed: every point's x, then every y, z, intensity and ring, as LZF literal runs of
+    # up to 32 bytes (the fuzzer's mutations make the back-references).
+    columns = [np.array([p[f] for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63))],
+                        dtype=np.uint16 if f == 4 else np.float32).tobytes() for f in range(5)]
+    unpacked = b"".join(columns)
+    stream = b"".join(bytes([len(unpacked[i:i + 32]) - 1]) + unpacked[i:i + 32] for i in range(0, len(unpacked), 32))
+    write("pcd", "binary_compressed.pcd", (header + "DATA binary_compressed\n").encode() +
+          struct.pack("<II", len(stream), len(unpacked)) + stream)
     points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
     write("kitti_bin", "four.bin", points.tobytes())
 

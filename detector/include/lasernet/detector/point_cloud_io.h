@@ -11,9 +11,9 @@ namespace lasernet::detector {
 // multiple of 16 bytes is an error naming the file, its size and the stray bytes.
 std::vector<Point> read_kitti_bin(const std::string& path);
 
-// PCD v0.7 (and 0.6 without VIEWPOINT), DATA ascii or binary, with fields x, y, z and intensity
-// (other fields are skipped) of type F (4 or 8 bytes), U or I (1, 2 or 4 bytes). binary_compressed
-// (LZF) is refused with a message saying so; so are missing fields and short data.
+// PCD v0.7 (and 0.6 without VIEWPOINT), DATA ascii, binary or binary_compressed (LZF, as PCL writes
+// it), with fields x, y, z and intensity (other fields are skipped) of type F (4 or 8 bytes), U or I
+// (1, 2 or 4 bytes). Missing fields, short data and corrupt LZF streams are errors naming the file.
 std::vector<Point> read_pcd(const std::string& path);
 
 // The same parsers on bytes in memory; `source` names them in errors.
