@@ -1,5 +1,6 @@
 // LaserNet's most common layer: a 64 -> 64 channel 3x3 convolution, padding 1, on a 64 x 512 image,
-// with its fused bias + residual + ReLU epilogue, as conv2d (im2col strips + SGEMM) runs it.
+// with its fused bias + residual + ReLU epilogue, as conv2d runs it (SGEMM packing its B panels
+// straight from the image).
 #include <benchmark/benchmark.h>
 
 #include <string>
