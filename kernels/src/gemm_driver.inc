@@ -107,7 +107,9 @@ inline void im2col_segment(const Conv2dShape& s, const float* plane, Index ky, I
   const Index lo = first_inside < ox ? ox : (first_inside > end ? end : first_inside);
   const Index hi = past_inside < lo ? lo : (past_inside > end ? end : past_inside);
   for (Index x = ox; x < lo; ++x) out[x - ox] = 0.0f;
-  if (s.stride_w == 1) {
+  // Only a non-empty run forms a pointer into the row: with every tap in the padding, row + lo +
+  // shift may lie outside it.
+  if (s.stride_w == 1 && hi > lo) {
     std::memcpy(out + (lo - ox), row + lo + shift, sizeof(float) * static_cast<std::size_t>(hi - lo));
   } else {
     for (Index x = lo; x < hi; ++x) out[x - ox] = row[x * s.stride_w + shift];
