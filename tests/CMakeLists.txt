@@ -14,6 +14,7 @@ add_executable(lasernet_model_io_tests
   model_io/model_config_test.cpp
   model_io/weight_file_test.cpp
   model_io/npy_test.cpp
+  model_io/file_bytes_test.cpp
 )
 target_link_libraries(lasernet_model_io_tests PRIVATE lasernet_model_io nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_model_io_tests PRIVATE LASERNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,12 +1,11 @@
 #include "lasernet/detector/point_cloud_io.h"
 
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <sstream>
 #include <string_view>
 
 #include "lasernet/detector/lzf.h"
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
 namespace lasernet::detector {
@@ -16,12 +15,6 @@ using model_io::FormatError;
 
 // binary_compressed data starts with its compressed and unpacked sizes, two uint32.
 constexpr std::size_t kCompressedSizesBytes = 8;
-
-std::vector<char> read_all(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path + ": cannot open");
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
 
 struct PcdField {
   std::string name;
@@ -71,8 +64,8 @@ double scalar(const char* p, const PcdField& f) {
 }  // namespace
 
 std::vector<Point> read_kitti_bin(const std::string& path) {
-  const std::vector<char> bytes = read_all(path);
-  return parse_kitti_bin(bytes.data(), bytes.size(), path);
+  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
+  return parse_kitti_bin(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path);
 }
 
 std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std::string& path) {
@@ -87,8 +80,8 @@ std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std
 }
 
 std::vector<Point> read_pcd(const std::string& path) {
-  const std::vector<char> bytes = read_all(path);
-  return parse_pcd(bytes.data(), bytes.size(), path);
+  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
+  return parse_pcd(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path);
 }
 
 std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::string& path) {

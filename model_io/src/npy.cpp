@@ -2,9 +2,9 @@
 
 #include <cstring>
 #include <fstream>
-#include <iterator>
 #include <limits>
 
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
 namespace lasernet::model_io {
@@ -113,9 +113,7 @@ NpyArray parse_npy(const std::uint8_t* bytes, std::size_t size, const std::strin
 }
 
 NpyArray read_npy(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path + ": cannot open");
-  const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::vector<std::uint8_t> bytes = read_file_bytes(path);
   return parse_npy(bytes.data(), bytes.size(), path);
 }
 

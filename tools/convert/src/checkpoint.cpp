@@ -1,13 +1,12 @@
 #include "lasernet/convert/checkpoint.h"
 
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 
 #include "lasernet/convert/pickle_reader.h"
 #include "lasernet/convert/zip_archive.h"
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 #include "tensor_decode.h"
 
@@ -188,9 +187,7 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
 }
 
 Checkpoint read_checkpoint(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path + ": cannot open");
-  const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
   if (bytes.size() >= 4 && std::memcmp(bytes.data(), "PK\x03\x04", 4) == 0)
     return read_torch_checkpoint(bytes.data(), bytes.size(), path);
   if (!bytes.empty() && bytes[0] == 0x80)
