@@ -84,6 +84,20 @@ TEST(PickleReader, RefusesOpcodesATensorCheckpointNeverHas) {
   EXPECT_THAT(error_of({0x80, 0x02, '0', '.'}), HasSubstr("pops an empty stack"));
 }
 
+// Found by fuzz_pickle: a container that held itself was a shared_ptr cycle, leaked.
+TEST(PickleReader, RefusesContainersThatWouldHoldThemselves) {
+  EXPECT_THAT(error_of({0x80, 0x02, ']', '2', 'a', '.'}), HasSubstr("APPEND would make a list contain itself"));
+  EXPECT_THAT(error_of({0x80, 0x02, ']', '2', '(', 'K', 1, 'h', 0, 'e', '.'}), HasSubstr("memo index 0 was never stored"));
+  EXPECT_THAT(error_of({0x80, 0x02, ']', 'q', 0, '(', 'K', 1, 'h', 0, 'e', '.'}),
+              HasSubstr("APPENDS would make a list contain itself"));
+  EXPECT_THAT(error_of({0x80, 0x02, '}', 'q', 0, 'K', 1, 'h', 0, 's', '.'}), HasSubstr("SETITEM would make a dict contain itself"));
+  // Through another container: d = {}; l = [d]; d[1] = l.
+  EXPECT_THAT(error_of({0x80, 0x02, '}', 'q', 0, '(', 'K', 1, ']', 'h', 0, 'a', 'u', '.'}),
+              HasSubstr("SETITEMS would make a dict contain itself"));
+  // Sharing without a cycle stays allowed: l = []; m = [l, l].
+  EXPECT_EQ(error_of({0x80, 0x02, ']', 'q', 0, '0', ']', 'h', 0, 'a', 'h', 0, 'a', '.'}), "no error");
+}
+
 TEST(PickleReader, EveryTruncationIsAnError) {
   const auto program = state_dict_program();
   for (std::size_t len = 0; len < program.size(); ++len)

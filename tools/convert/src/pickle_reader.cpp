@@ -3,6 +3,7 @@
 #include <cstring>
 #include <map>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "lasernet/model_io/format_error.h"
 
@@ -95,24 +96,30 @@ class Machine {
         case 'b': build(); break;
         case 's': {
           const PicklePtr value = pop(), key = pop();
-          dict_on_top("SETITEM")->entries.emplace_back(key, value);
+          const PicklePtr dict = dict_on_top("SETITEM");
+          refuse_cycle(dict, {key, value}, "SETITEM");
+          dict->entries.emplace_back(key, value);
           break;
         }
         case 'u': {
           const std::vector<PicklePtr> items = pop_to_mark();
           if (items.size() % 2) fail("SETITEMS with an odd number of values");
           PicklePtr dict = dict_on_top("SETITEMS");
+          refuse_cycle(dict, items, "SETITEMS");
           for (std::size_t i = 0; i < items.size(); i += 2) dict->entries.emplace_back(items[i], items[i + 1]);
           break;
         }
         case 'a': {
           const PicklePtr value = pop();
-          list_on_top("APPEND")->items.push_back(value);
+          const PicklePtr list = list_on_top("APPEND");
+          refuse_cycle(list, {value}, "APPEND");
+          list->items.push_back(value);
           break;
         }
         case 'e': {
           const std::vector<PicklePtr> items = pop_to_mark();
           PicklePtr list = list_on_top("APPENDS");
+          refuse_cycle(list, items, "APPENDS");
           list->items.insert(list->items.end(), items.begin(), items.end());
           break;
         }
@@ -192,6 +199,24 @@ class Machine {
     v->items = std::move(items);
     return v;
   }
+  // A container that came to hold itself would never be freed (shared_ptr cycles; found by
+  // fuzz_pickle), and no state dict needs one. Each search is bounded, so forged sharing that would
+  // make the searches quadratic stops with an error instead of a hang.
+  void refuse_cycle(const PicklePtr& container, const std::vector<PicklePtr>& added, const char* op) {
+    std::vector<const PickleValue*> pending;
+    std::unordered_set<const PickleValue*> seen;
+    for (const PicklePtr& v : added) pending.push_back(v.get());
+    while (!pending.empty()) {
+      const PickleValue* v = pending.back();
+      pending.pop_back();
+      if (v == container.get()) fail(std::string(op) + " would make a " + kind_name(container->kind) + " contain itself");
+      if (!seen.insert(v).second) continue;
+      if (++cycle_search_steps_ > kMaxCycleSearchSteps) fail("the pickle's containers share too much to check for cycles");
+      for (const PicklePtr& item : v->items) pending.push_back(item.get());
+      for (const auto& [key, value] : v->entries) pending.push_back(key.get()), pending.push_back(value.get());
+    }
+  }
+
   PicklePtr dict_on_top(const char* op) {
     PicklePtr d = top();
     if (d->kind != Kind::kDict) fail(std::string(op) + " on a " + kind_name(d->kind) + ", expected a dict");
@@ -327,6 +352,9 @@ class Machine {
   std::size_t pos_ = 0, op_at_ = 0;
   std::vector<PicklePtr> stack_;
   std::unordered_map<std::size_t, PicklePtr> memo_;
+  // Far above a state dict's few values per insertion, far below a hang.
+  static constexpr std::size_t kMaxCycleSearchSteps = 50'000'000;
+  std::size_t cycle_search_steps_ = 0;
 };
 
 }  // namespace
