@@ -13,9 +13,6 @@ namespace {
 
 using model_io::FormatError;
 
-// binary_compressed data starts with its compressed and unpacked sizes, two uint32.
-constexpr std::size_t kCompressedSizesBytes = 8;
-
 struct PcdField {
   std::string name;
   std::size_t size = 4;
@@ -172,14 +169,15 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
     throw FormatError(path + ": PCD binary data holds " + std::to_string(available / record) + " points, the header says " +
                       std::to_string(points) + " (truncated)");
   std::size_t compressed = 0, unpacked = 0;
+  const char* lzf_stream = nullptr;
   if (data == "binary_compressed") {
     // Two little-endian uint32 sizes, then LZF data that unpacks field by field: every point's
     // first field, then every point's second, and so on.
     std::uint32_t sizes[2];
-    static_assert(sizeof(sizes) == kCompressedSizesBytes);
     if (available < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
     std::memcpy(sizes, bytes.data() + pos, sizeof(sizes));
     compressed = sizes[0], unpacked = sizes[1];
+    lzf_stream = bytes.data() + pos + sizeof(sizes);
     if (compressed > available - sizeof(sizes)) {
       throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(compressed) + " compressed bytes, " +
                         std::to_string(available - sizeof(sizes)) + " follow (truncated)");
@@ -225,8 +223,7 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
     }
   } else if (data == "binary_compressed") {
     std::vector<std::uint8_t> fields_data(unpacked);
-    lzf_decompress(reinterpret_cast<const std::uint8_t*>(bytes.data() + pos + kCompressedSizesBytes), compressed,
-                   fields_data.data(), unpacked, path);
+    lzf_decompress(reinterpret_cast<const std::uint8_t*>(lzf_stream), compressed, fields_data.data(), unpacked, path);
     for (int w = 0; w < 4; ++w) {
       const PcdField& f = *use[w];
       // Field f's block starts at points * (its offset within a record).
