@@ -10,9 +10,11 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "argument_reader.h"
 #include "lasernet/detector/detector_config.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/detector/range_image.h"
@@ -20,15 +22,23 @@
 #include "lasernet/model_io/weight_file.h"
 
 int main(int argc, char** argv) {
+  constexpr const char* kUsage = "usage: lasernet-project --config MODEL.json|MODEL.lnw --sweeps DIR --out DIR\n";
   std::string config_path, sweeps, out;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string arg = argv[i];
-    if (arg == "--config") config_path = argv[i + 1];
-    else if (arg == "--sweeps") sweeps = argv[i + 1];
-    else if (arg == "--out") out = argv[i + 1];
-  }
-  if (config_path.empty() || sweeps.empty() || out.empty()) {
-    std::fprintf(stderr, "usage: lasernet-project --config MODEL.json|MODEL.lnw --sweeps DIR --out DIR\n");
+  try {
+    for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+      if (arg.help()) {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      if (arg.is("--config")) config_path = arg.value();
+      else if (arg.is("--sweeps")) sweeps = arg.value();
+      else if (arg.is("--out")) out = arg.value();
+      else arg.reject();
+    }
+    if (config_path.empty() || sweeps.empty() || out.empty())
+      throw std::invalid_argument("--config, --sweeps and --out are required");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-project: %s\n%s", e.what(), kUsage);
     return 2;
   }
   try {
