@@ -24,7 +24,8 @@ def main():
     reference = json.load(open(os.path.join(ROOT, "models", "lasernet-small-accuracy.json")))
     subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
                     os.path.join(ROOT, "models", "lasernet-small.lnw"), "--bin", args.bin, "--work", args.work, "--seeds",
-                    reference["seeds"], "--sweeps", str(reference["sweeps"])], check=True, capture_output=True)
+                    reference["seeds"], "--sweeps", str(reference["sweeps"]), "--detect-only"],
+                   check=True, capture_output=True)
     merged = os.path.join(args.work, "merged")
     failures = []
     for key, expected in reference["average_precision"].items():

@@ -50,6 +50,7 @@ TEST(ArgumentReader, ReadsOptionsFlagsAndHelpInOrder) {
 
 TEST(ArgumentReader, ErrorsNameTheOptionAndWhatWasFound) {
   const auto as_int = [](ArgumentReader& r) { r.as_int(); };
+  const auto as_positive_int = [](ArgumentReader& r) { r.as_positive_int(); };
   const auto as_u64 = [](ArgumentReader& r) { r.as_u64(); };
   const auto as_double = [](ArgumentReader& r) { r.as_double(); };
   const auto reject = [](ArgumentReader& r) { r.reject(); };
@@ -57,6 +58,8 @@ TEST(ArgumentReader, ErrorsNameTheOptionAndWhatWasFound) {
   EXPECT_EQ(error_of({"tool", "--sweeps", "12x"}, as_int), "--sweeps: expected an integer, found '12x'");
   EXPECT_EQ(error_of({"tool", "--sweeps", "99999999999"}, as_int),
             "--sweeps: expected an integer, found '99999999999'");
+  EXPECT_EQ(error_of({"tool", "--threads", "0"}, as_positive_int), "--threads: expected a positive integer, found '0'");
+  EXPECT_EQ(error_of({"tool", "--threads", "1"}, as_positive_int), "");
   EXPECT_EQ(error_of({"tool", "--seed", "-3"}, as_u64), "--seed: expected a non-negative integer, found '-3'");
   EXPECT_EQ(error_of({"tool", "--rate", ""}, as_double), "--rate: expected a number, found ''");
   EXPECT_EQ(error_of({"tool", "--rate", "0.5"}, as_double), "");

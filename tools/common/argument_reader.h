@@ -33,6 +33,11 @@ class ArgumentReader {
   const std::string& value() const { return value_; }
 
   int as_int() const { return parse<int>("an integer", [](const std::string& s, std::size_t* end) { return std::stoi(s, end); }); }
+  int as_positive_int() const {
+    const int v = as_int();
+    if (v < 1) throw malformed("a positive integer");
+    return v;
+  }
   std::uint64_t as_u64() const {
     if (!value_.empty() && value_[0] == '-') throw malformed("a non-negative integer");
     return parse<std::uint64_t>("a non-negative integer",

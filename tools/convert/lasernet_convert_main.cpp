@@ -1,13 +1,14 @@
 // lasernet-convert: a PyTorch checkpoint (torch.save zip or safetensors) to a .lnw weight file.
 #include <cstdio>
-#include <cstring>
 #include <exception>
-#include <fstream>
-#include <sstream>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
+#include "argument_reader.h"
 #include "lasernet/convert/checkpoint.h"
 #include "lasernet/convert/converter.h"
+#include "lasernet/model_io/file_bytes.h"
 
 namespace {
 
@@ -18,50 +19,34 @@ constexpr const char* kUsage =
     "  --strip-prefix  remove PREFIX from the front of parameter names (repeatable)\n"
     "  --strict        fail when the checkpoint has entries the network does not use\n";
 
-int usage_error(const std::string& message) {
-  std::fprintf(stderr, "lasernet-convert: %s\n%s", message.c_str(), kUsage);
-  return 2;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string checkpoint_path, output_path, config_path;
   lasernet::convert::ConvertOptions options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&](std::string& out) {
-      if (i + 1 >= argc) return false;
-      out = argv[++i];
-      return true;
-    };
-    std::string prefix;
-    if (arg == "--help" || arg == "-h") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (arg == "--checkpoint") {
-      if (!value(checkpoint_path)) return usage_error("--checkpoint needs a file");
-    } else if (arg == "--output") {
-      if (!value(output_path)) return usage_error("--output needs a file");
-    } else if (arg == "--config") {
-      if (!value(config_path)) return usage_error("--config needs a file");
-    } else if (arg == "--strip-prefix") {
-      if (!value(prefix)) return usage_error("--strip-prefix needs a prefix");
-      options.strip_prefixes.push_back(prefix);
-    } else if (arg == "--strict") {
-      options.strict = true;
-    } else {
-      return usage_error("unknown argument '" + arg + "'");
+  try {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--strict"}); arg.next();) {
+      if (arg.help()) {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      if (arg.is("--checkpoint")) checkpoint_path = arg.value();
+      else if (arg.is("--output")) output_path = arg.value();
+      else if (arg.is("--config")) config_path = arg.value();
+      else if (arg.is("--strip-prefix")) options.strip_prefixes.push_back(arg.value());
+      else if (arg.is("--strict")) options.strict = true;
+      else arg.reject();
     }
+    if (checkpoint_path.empty() || output_path.empty())
+      throw std::invalid_argument("--checkpoint and --output are required");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-convert: %s\n%s", e.what(), kUsage);
+    return 2;
   }
-  if (checkpoint_path.empty() || output_path.empty()) return usage_error("--checkpoint and --output are required");
   try {
     if (!config_path.empty()) {
-      std::ifstream in(config_path, std::ios::binary);
-      if (!in) throw std::runtime_error(config_path + ": cannot open");
-      std::ostringstream text;
-      text << in.rdbuf();
-      options.config_json = text.str();
+      const std::vector<std::uint8_t> bytes = lasernet::model_io::read_file_bytes(config_path);
+      options.config_json = std::string(bytes.begin(), bytes.end());
       options.config_source = config_path;
     }
     const lasernet::convert::Checkpoint checkpoint = lasernet::convert::read_checkpoint(checkpoint_path);

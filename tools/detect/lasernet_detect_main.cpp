@@ -89,8 +89,7 @@ int main(int argc, char** argv) {
         format = arg.value();
         if (format != "json" && format != "kitti") return usage_error("--format is json or kitti, not " + format);
       } else if (arg.is("--threads")) {
-        threads = arg.as_int();
-        if (threads < 1) return usage_error("--threads needs a positive integer");
+        threads = arg.as_positive_int();
       } else if (arg.is("--sensor-height")) {
         sensor_height = arg.as_double();
       } else if (arg.is("--calib")) {

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "argument_reader.h"
 #include "lasernet/engine/network.h"
 #include "lasernet/model_io/npy.h"
 
@@ -19,53 +20,32 @@ constexpr const char* kUsage =
     "  --repeat   run each sample R times and report the median latency (default 1)\n"
     "  --verbose  print the memory plan and the executed steps\n";
 
-int usage_error(const std::string& message) {
-  std::fprintf(stderr, "lasernet-infer: %s\n%s", message.c_str(), kUsage);
-  return 2;
-}
-
-bool parse_positive(const char* text, int& out) {
-  try {
-    std::size_t used = 0;
-    const int v = std::stoi(text, &used);
-    if (used != std::string(text).size() || v < 1) return false;
-    out = v;
-    return true;
-  } catch (const std::exception&) {
-    return false;
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string model_path, input_path, output_path;
   int threads = 1, repeat = 1;
   bool verbose = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    const bool has_value = i + 1 < argc;
-    if (arg == "--help" || arg == "-h") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (arg == "--model" && has_value) {
-      model_path = argv[++i];
-    } else if (arg == "--input" && has_value) {
-      input_path = argv[++i];
-    } else if (arg == "--output" && has_value) {
-      output_path = argv[++i];
-    } else if (arg == "--threads" && has_value) {
-      if (!parse_positive(argv[++i], threads)) return usage_error("--threads needs a positive integer");
-    } else if (arg == "--repeat" && has_value) {
-      if (!parse_positive(argv[++i], repeat)) return usage_error("--repeat needs a positive integer");
-    } else if (arg == "--verbose") {
-      verbose = true;
-    } else {
-      return usage_error("unknown or incomplete argument '" + arg + "'");
+  try {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--verbose"}); arg.next();) {
+      if (arg.help()) {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      if (arg.is("--model")) model_path = arg.value();
+      else if (arg.is("--input")) input_path = arg.value();
+      else if (arg.is("--output")) output_path = arg.value();
+      else if (arg.is("--threads")) threads = arg.as_positive_int();
+      else if (arg.is("--repeat")) repeat = arg.as_positive_int();
+      else if (arg.is("--verbose")) verbose = true;
+      else arg.reject();
     }
+    if (model_path.empty() || input_path.empty() || output_path.empty())
+      throw std::invalid_argument("--model, --input and --output are required");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-infer: %s\n%s", e.what(), kUsage);
+    return 2;
   }
-  if (model_path.empty() || input_path.empty() || output_path.empty())
-    return usage_error("--model, --input and --output are required");
   try {
     lasernet::engine::Network network = lasernet::engine::Network::load(model_path);
     const lasernet::model_io::NpyArray input = lasernet::model_io::read_npy(input_path);

@@ -8,8 +8,6 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -18,6 +16,7 @@
 #include "lasernet/detector/detector_config.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/detector/range_image.h"
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/npy.h"
 #include "lasernet/model_io/weight_file.h"
 
@@ -46,11 +45,8 @@ int main(int argc, char** argv) {
     if (config_path.size() > 4 && config_path.compare(config_path.size() - 4, 4, ".lnw") == 0) {
       json = lasernet::model_io::WeightFile::open(config_path).config().json;
     } else {
-      std::ifstream in(config_path);
-      if (!in) throw std::runtime_error(config_path + ": cannot open");
-      std::stringstream text;
-      text << in.rdbuf();
-      json = text.str();
+      const std::vector<std::uint8_t> bytes = lasernet::model_io::read_file_bytes(config_path);
+      json.assign(bytes.begin(), bytes.end());
     }
     const auto config = lasernet::detector::parse_detector_config(json, config_path);
     lasernet::detector::RangeImage image(config.projection);

@@ -4,7 +4,8 @@
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
-                            [--schedule constant|cosine] [--threads T] [--resume]
+                            [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
+                            [--threads T] [--resume]
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -98,12 +99,18 @@ def corners(cx, cy, heading, length, width):
     return torch.stack(out, -1)
 
 
-def losses(model_out, batch, config, box_loss, label_scale):
+def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels"):
+    """class_weights: the focal loss's weight per true class (background first), None for 1 each.
+    box_average "classes" gives each class present in the batch an equal share of the box and
+    mixture losses, so the rare classes' few pixels are not swamped by the vehicles'."""
     classes = len(config["head"]["classes"])
     occupied = batch["occupied"]
     logits = model_out[:, : classes + 1].permute(0, 2, 3, 1)[occupied]
     cls = batch["cls"][occupied]
-    focal = focal_loss(logits, cls, 2.0).mean()
+    per_pixel = focal_loss(logits, cls, 2.0)
+    if class_weights is not None:
+        per_pixel = per_pixel * torch.as_tensor(class_weights, dtype=per_pixel.dtype)[cls]
+    focal = per_pixel.mean()
     positive = occupied & (batch["cls"] > 0)
     if not bool(positive.any()):
         return focal, focal * 0, focal * 0
@@ -141,8 +148,12 @@ def losses(model_out, batch, config, box_loss, label_scale):
         box_terms.append(term.sum(-1))
         if k > 1:
             mixture_terms.append(torch.nn.functional.cross_entropy(v[..., 7], best, reduction="none"))
-    box = torch.cat(box_terms).mean() if box_terms else focal * 0
-    mixture = torch.cat(mixture_terms).mean() if mixture_terms else focal * 0
+    if box_average == "classes":
+        box = torch.stack([t.mean() for t in box_terms]).mean() if box_terms else focal * 0
+        mixture = torch.stack([t.mean() for t in mixture_terms]).mean() if mixture_terms else focal * 0
+    else:
+        box = torch.cat(box_terms).mean() if box_terms else focal * 0
+        mixture = torch.cat(mixture_terms).mean() if mixture_terms else focal * 0
     return focal, box, mixture
 
 
@@ -155,6 +166,13 @@ def command_train(args):
     torch.manual_seed(0)
     torch.set_num_threads(args.threads)
     samples = load_split(args.data, config, args.uncertainty_file)
+    class_weights = None
+    if args.class_weights:
+        class_weights = [float(w) for w in args.class_weights.split(",")]
+        expected = 1 + len(config["head"]["classes"])
+        if len(class_weights) != expected or min(class_weights) <= 0:
+            sys.exit(f"train_lasernet.py: --class-weights needs {expected} positive weights (background, "
+                     f"{', '.join(config['head']['classes'])}), got '{args.class_weights}'")
     model = randomize(LaserNet(config), 0)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
     if args.schedule == "cosine" and args.steps is None:
@@ -184,7 +202,8 @@ def command_train(args):
         for i in range(0, len(order), args.batch):
             batch = to_batch([samples[j] for j in order[i: i + args.batch]])
             out = model(batch["image"])
-            focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale)
+            focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
+                                         args.box_average)
             loss = focal * args.focal_weight + box * args.box_weight + mixture
             if args.schedule == "cosine":
                 for group in optimizer.param_groups:
@@ -240,6 +259,9 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--focal-weight", type=float, default=10.0)
     p.add_argument("--box-weight", type=float, default=0.1)
+    p.add_argument("--class-weights", help="focal-loss weight per true class, background first, e.g. 1,2,8,8")
+    p.add_argument("--box-average", choices=["pixels", "classes"], default="pixels",
+                   help="box and mixture losses: mean over all labelled pixels, or mean of per-class means")
     p.add_argument("--resume", action="store_true")
     p.set_defaults(run=command_train)
     args = parser.parse_args()
