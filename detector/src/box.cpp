@@ -38,6 +38,38 @@ Box box_from_corners(const Corners& k) {
   return b;
 }
 
+int closest_corner_rotation(const Corners& reference, const Corners& other) {
+  int best = 0;
+  double best_distance = 0;
+  for (int rotation = 0; rotation < 4; ++rotation) {
+    double distance = 0;
+    for (int c = 0; c < 4; ++c) {
+      const int o = (c + rotation) % 4;
+      distance += std::hypot(static_cast<double>(other[2 * o]) - reference[2 * c],
+                             static_cast<double>(other[2 * o + 1]) - reference[2 * c + 1]);
+    }
+    if (rotation == 0 || distance < best_distance) {
+      best = rotation;
+      best_distance = distance;
+    }
+  }
+  return best;
+}
+
+Corners rotate_corner_list(const Corners& corners, int rotation) {
+  Corners out;
+  for (int c = 0; c < 4; ++c) {
+    out[2 * c] = corners[2 * ((c + rotation) % 4)];
+    out[2 * c + 1] = corners[2 * ((c + rotation) % 4) + 1];
+  }
+  return out;
+}
+
+Corners long_side_first(const Corners& corners) {
+  const Box b = box_from_corners(corners);
+  return b.width > b.length ? rotate_corner_list(corners, 1) : corners;
+}
+
 float intersection_area(const Corners& a, const Corners& b) {
   Point2 pa[4], pb[4], scratch[clip_scratch_points(4, 4)];
   ccw_polygon(a, pa);

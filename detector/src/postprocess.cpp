@@ -10,19 +10,15 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
   std::size_t best = 0;
   for (std::size_t m = 1; m < count; ++m)
     if (proposals[members[m]].score > proposals[members[best]].score) best = m;
-  const float reference_heading = proposals[members[best]].decoded.box.heading;
+  const Corners reference = long_side_first(proposals[members[best]].corners);
   double corner_sum[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   double weight_sum = 0, score_sum = 0;
   for (std::size_t m = 0; m < count; ++m) {
     const Proposal& p = proposals[members[m]];
     const double sigma = p.decoded.sigma;
     const double w = 1.0 / (sigma * sigma);
-    const int shift = std::cos(p.decoded.box.heading - reference_heading) < 0 ? 2 : 0;
-    for (int corner = 0; corner < 4; ++corner) {
-      const int source = (corner + shift) % 4;
-      corner_sum[2 * corner] += w * p.corners[2 * source];
-      corner_sum[2 * corner + 1] += w * p.corners[2 * source + 1];
-    }
+    const Corners aligned = rotate_corner_list(p.corners, closest_corner_rotation(reference, p.corners));
+    for (int i = 0; i < 8; ++i) corner_sum[i] += w * aligned[i];
     weight_sum += w;
     score_sum += p.score;
   }

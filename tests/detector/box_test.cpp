@@ -38,5 +38,28 @@ TEST(Box, IouOfKnownConfigurations) {
   EXPECT_EQ(box_iou(a, box_corners({0, 0, 0, 0, 0})), 0.0f);
 }
 
+TEST(Box, CornerListsOfOneRectangleFromEachStartingCorner) {
+  // Hand-placed: centre (1, 2), facing +y, 4 x 2 lists (0, 4), (2, 4), (2, 0), (0, 0). Turned
+  // -90 deg with length and width swapped (facing +x, 2 x 4) it is the same rectangle listed from
+  // front-right: (2, 4), (2, 0), (0, 0), (0, 4).
+  const Corners a = box_corners({1.0f, 2.0f, static_cast<float>(M_PI / 2), 4.0f, 2.0f});
+  const Corners quarter = box_corners({1.0f, 2.0f, 0.0f, 2.0f, 4.0f});
+  const float expected_quarter[8] = {2, 4, 2, 0, 0, 0, 0, 4};
+  for (int i = 0; i < 8; ++i) EXPECT_NEAR(quarter[i], expected_quarter[i], 1e-6f) << i;
+  const Corners rotated = rotate_corner_list(a, 1);
+  for (int i = 0; i < 8; ++i) EXPECT_NEAR(rotated[i], quarter[i], 1e-6f) << i;
+  EXPECT_EQ(closest_corner_rotation(a, a), 0);
+  EXPECT_EQ(closest_corner_rotation(a, quarter), 3);  // quarter's corner (c + 3) % 4 is a's corner c
+  EXPECT_EQ(closest_corner_rotation(quarter, a), 1);
+  EXPECT_EQ(closest_corner_rotation(a, box_corners({1.0f, 2.0f, static_cast<float>(-M_PI / 2), 4.0f, 2.0f})), 2);
+  // Long side first: the 2 x 4 listing becomes 4 x 2 again, the same polygon.
+  const Box canonical = box_from_corners(long_side_first(quarter));
+  EXPECT_NEAR(canonical.length, 4.0f, 1e-6f);
+  EXPECT_NEAR(canonical.width, 2.0f, 1e-6f);
+  EXPECT_NEAR(box_iou(long_side_first(quarter), a), 1.0f, 1e-5f);
+  const Corners kept = long_side_first(a);
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(kept[i], a[i]) << i;
+}
+
 }  // namespace
 }  // namespace lasernet::detector

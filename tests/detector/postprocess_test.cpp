@@ -57,6 +57,22 @@ TEST(Fusion, OppositeHeadingsDescribeTheSameBox) {
   EXPECT_NEAR(d.box.heading, 0.2f, 1e-4f);
 }
 
+TEST(Fusion, QuarterTurnedListingsDescribeTheSameBox) {
+  // The best-scoring member lists the 4 x 2 box as 2 x 4 turned by -90 deg; the other lists it as
+  // 4 x 2, 0.2 m further along x. Aligned, the fused box is 4 x 2, 0.1 m along x, its length on the
+  // 0.3 rad axis (facing either way along it: a listing carries no front).
+  const Proposal a = proposal({5, 5, 0.3f - static_cast<float>(M_PI / 2), 2, 4}, 0.5f, 0.9f);
+  const Proposal b = proposal({5.2f, 5, 0.3f, 4, 2}, 0.5f, 0.4f);
+  const Proposal list[2] = {a, b};
+  const std::int32_t members[2] = {0, 1};
+  const Detection d = fuse_cluster(list, members, 2);
+  EXPECT_NEAR(d.box.center_x, 5.1f, 1e-4f);
+  EXPECT_NEAR(d.box.center_y, 5.0f, 1e-4f);
+  EXPECT_NEAR(d.box.length, 4.0f, 1e-4f);
+  EXPECT_NEAR(d.box.width, 2.0f, 1e-4f);
+  EXPECT_NEAR(std::sin(d.box.heading - 0.3f), 0.0f, 1e-4f);
+}
+
 Detection detection(Box box, float sigma, float score, std::int32_t cls = 0) {
   Detection d;
   d.cls = cls;

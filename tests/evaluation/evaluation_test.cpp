@@ -115,6 +115,21 @@ TEST(Calibration, CornerScoresUseTheCloserCornerOrder) {
   }
 }
 
+TEST(Calibration, CornerScoresPairCornersOfAQuarterTurnedListing) {
+  // The detection lists the truth's 4 x 2 rectangle as 2 x 4 turned by 90 deg, 0.2 m further
+  // along y: once paired corner to corner, each x score is 0 and each y score -2.
+  const detector::Box truth{10, 0, 0, 4, 2};
+  const detector::Corners mean = detector::box_corners({10, 0.2f, static_cast<float>(M_PI / 2), 2, 4});
+  const float scales[8] = {0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
+  std::vector<double> scores;
+  corner_standard_scores(truth, mean, scales, scores);
+  ASSERT_EQ(scores.size(), 8u);
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_NEAR(scores[2 * c], 0.0, 1e-4);
+    EXPECT_NEAR(scores[2 * c + 1], -2.0, 1e-4);
+  }
+}
+
 TEST(SvgPlot, WritesWellFormedFiles) {
   const std::string dir = ::testing::TempDir();
   write_line_plot(dir + "/line.svg", "calibration", "expected", "observed", {{"a <b>", {0, 1}, {0, 1}, false}}, 0, 1, 0, 1);

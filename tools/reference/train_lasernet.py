@@ -5,7 +5,7 @@
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
-                            [--threads T] [--resume]
+                            [--corner-symmetry none|half-turn|quarter-turn] [--threads T] [--resume]
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -99,10 +99,20 @@ def corners(cx, cy, heading, length, width):
     return torch.stack(out, -1)
 
 
-def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels"):
+# A box's four corners may be listed from any of them: "none" keeps the label's order (front-left
+# first), "half-turn" also accepts it turned by 180 deg, "quarter-turn" by any multiple of 90 deg.
+# With the order fixed, a pixel that cannot tell front from back (a pedestrian, a bike seen end-on)
+# lowers its corner loss by shrinking the box towards its centre; with the symmetry it need not.
+CORNER_SHIFTS = {"none": (0,), "half-turn": (0, 2), "quarter-turn": (0, 1, 2, 3)}
+
+
+def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels",
+           corner_symmetry="none"):
     """class_weights: the focal loss's weight per true class (background first), None for 1 each.
     box_average "classes" gives each class present in the batch an equal share of the box and
-    mixture losses, so the rare classes' few pixels are not swamped by the vehicles'."""
+    mixture losses, so the rare classes' few pixels are not swamped by the vehicles'.
+    corner_symmetry: a key of CORNER_SHIFTS; the box loss takes the label's listing closest to
+    the prediction."""
     classes = len(config["head"]["classes"])
     occupied = batch["occupied"]
     logits = model_out[:, : classes + 1].permute(0, 2, 3, 1)[occupied]
@@ -135,11 +145,15 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
         heading = theta[mine, None] + torch.atan2(v[..., 3], v[..., 2])
         predicted = corners(cx, cy, heading, v[..., 4].abs(), v[..., 5].abs())  # [n, k, 8]
         sigma = torch.exp(v[..., 6].clamp(-6, 4))
-        distance = (predicted - target_corners[mine, None]).abs().sum(-1)
+        # The same box, its corners listed from each corner the symmetry allows as the first.
+        labelings = torch.stack([target_corners[mine].reshape(-1, 4, 2).roll(-shift, 1).reshape(-1, 8)
+                                 for shift in CORNER_SHIFTS[corner_symmetry]], 1)  # [n, shifts, 8]
+        distance, labeling = (predicted[:, :, None] - labelings[:, None]).abs().sum(-1).min(2)  # [n, k]
         best = distance.argmin(1)
-        chosen = predicted[torch.arange(len(best)), best]
-        chosen_sigma = sigma[torch.arange(len(best)), best][:, None].expand_as(chosen)
-        y = target_corners[mine]
+        rows = torch.arange(len(best))
+        chosen = predicted[rows, best]
+        chosen_sigma = sigma[rows, best][:, None].expand_as(chosen)
+        y = labelings[rows, labeling[rows, best]]
         if box_loss == "nll":
             term = laplace_nll(y, chosen, chosen_sigma)
         else:
@@ -203,7 +217,7 @@ def command_train(args):
             batch = to_batch([samples[j] for j in order[i: i + args.batch]])
             out = model(batch["image"])
             focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
-                                         args.box_average)
+                                         args.box_average, args.corner_symmetry)
             loss = focal * args.focal_weight + box * args.box_weight + mixture
             if args.schedule == "cosine":
                 for group in optimizer.param_groups:
@@ -262,6 +276,8 @@ def main():
     p.add_argument("--class-weights", help="focal-loss weight per true class, background first, e.g. 1,2,8,8")
     p.add_argument("--box-average", choices=["pixels", "classes"], default="pixels",
                    help="box and mixture losses: mean over all labelled pixels, or mean of per-class means")
+    p.add_argument("--corner-symmetry", choices=sorted(CORNER_SHIFTS), default="none",
+                   help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS)")
     p.add_argument("--resume", action="store_true")
     p.set_defaults(run=command_train)
     args = parser.parse_args()

@@ -8,13 +8,7 @@ namespace lasernet::evaluation {
 void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
                             std::vector<double>& scores) {
   const detector::Corners t = detector::box_corners(truth);
-  double direct = 0, turned = 0;
-  for (int c = 0; c < 4; ++c) {
-    const int o = (c + 2) % 4;
-    direct += std::hypot(t[2 * c] - mean[2 * c], t[2 * c + 1] - mean[2 * c + 1]);
-    turned += std::hypot(t[2 * o] - mean[2 * c], t[2 * o + 1] - mean[2 * c + 1]);
-  }
-  const int shift = turned < direct ? 2 : 0;
+  const int shift = detector::closest_corner_rotation(mean, t);
   for (int c = 0; c < 4; ++c) {
     const int o = (c + shift) % 4;
     scores.push_back((static_cast<double>(t[2 * o]) - mean[2 * c]) / scales[2 * c]);

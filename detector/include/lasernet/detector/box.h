@@ -19,6 +19,14 @@ Corners box_corners(const Box& box);
 // The box whose corners these are (centre = their mean, heading from rear to front, length and
 // width from the edges); exact for the corners of a rectangle.
 Box box_from_corners(const Corners& corners);
+// A rectangle's corner list may start at any of its corners: a box and the box turned by 90 deg
+// with length and width swapped are one rectangle. The rotation r in 0..3 that pairs corner
+// (c + r) % 4 of `other` with corner c of `reference` at the least summed distance.
+int closest_corner_rotation(const Corners& reference, const Corners& other);
+// `corners` listed from corner (c + rotation) % 4.
+Corners rotate_corner_list(const Corners& corners, int rotation);
+// The same rectangle listed so that its length (rear to front) is at least its width.
+Corners long_side_first(const Corners& corners);
 // Area of the intersection of two boxes (convex polygon clipping), and intersection over union.
 float intersection_area(const Corners& a, const Corners& b);
 float box_iou(const Corners& a, const Corners& b);

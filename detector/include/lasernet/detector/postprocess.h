@@ -22,8 +22,10 @@ struct Detection {
 
 // Variance-weighted fusion of the proposals `members` (indices into `proposals`): corners
 // b = sum_j w_j b_j / sum_j w_j with w_j = 1 / sigma_j^2, and sigma^2 = (sum_j 1 / sigma_j^2)^-1.
-// Members facing the opposite way of the best-scoring one have their corners taken in that one's
-// order first (a box and its 180-degree turn are the same rectangle). The score is the members' mean.
+// Every member's corners are first listed in the order closest to the best-scoring member's, that
+// one listed long side first: a box turned by 90 or 180 deg (length and width swapped for 90) is
+// the same rectangle, and a network trained with a symmetric corner loss may predict any of them.
+// The score is the members' mean.
 Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, std::size_t count);
 
 // The overlap two boxes may keep without one suppressing the other: the base threshold, or when

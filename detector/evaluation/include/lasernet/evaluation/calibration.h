@@ -7,8 +7,9 @@
 namespace lasernet::evaluation {
 
 // Standard scores (y - y_hat) / b_hat of the eight corner coordinates of a ground-truth box under a
-// detection's Laplace distributions. The truth's corners are taken in the order (or its 180-degree
-// turn) that lies closer to the detection's, since a rectangle's front is ambiguous.
+// detection's Laplace distributions. The truth's corners are listed from whichever corner brings
+// them closest to the detection's (detector::closest_corner_rotation), since a rectangle's front is
+// ambiguous.
 void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
                             std::vector<double>& scores);
 
