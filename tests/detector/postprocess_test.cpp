@@ -34,11 +34,15 @@ TEST(Decode, MatchesAHandComputation) {
   EXPECT_NEAR(d.sigma, 0.5f, 1e-6f);
 }
 
-TEST(Fusion, WeightsByInverseVarianceAndCombinesSigmas) {
-  const Proposal a = proposal({0, 0, 0, 4, 2}, 1.0f, 0.9f), b = proposal({1, 0.5f, 0, 4, 2}, 2.0f, 0.5f);
+Detection fuse_pair(const Proposal& a, const Proposal& b) {
   const Proposal list[2] = {a, b};
   const std::int32_t members[2] = {0, 1};
-  const Detection d = fuse_cluster(list, members, 2);
+  return fuse_cluster(list, members, 2);
+}
+
+TEST(Fusion, WeightsByInverseVarianceAndCombinesSigmas) {
+  const Proposal a = proposal({0, 0, 0, 4, 2}, 1.0f, 0.9f), b = proposal({1, 0.5f, 0, 4, 2}, 2.0f, 0.5f);
+  const Detection d = fuse_pair(a, b);
   // w = 1 and 1/4: every coordinate (a + b / 4) / 1.25; sigma^2 = 1 / 1.25.
   for (int i = 0; i < 8; ++i) EXPECT_NEAR(d.corners[i], (a.corners[i] + 0.25f * b.corners[i]) / 1.25f, 1e-5f) << i;
   EXPECT_NEAR(d.corner_scales[3], std::sqrt(1.0f / 1.25f), 1e-6f);
@@ -49,9 +53,7 @@ TEST(Fusion, WeightsByInverseVarianceAndCombinesSigmas) {
 
 TEST(Fusion, OppositeHeadingsDescribeTheSameBox) {
   const Proposal a = proposal({5, 5, 0.2f, 4, 2}, 0.5f, 0.9f), b = proposal({5, 5, 0.2f + static_cast<float>(M_PI), 4, 2}, 0.5f, 0.4f);
-  const Proposal list[2] = {a, b};
-  const std::int32_t members[2] = {0, 1};
-  const Detection d = fuse_cluster(list, members, 2);
+  const Detection d = fuse_pair(a, b);
   EXPECT_NEAR(d.box.length, 4.0f, 1e-4f);
   EXPECT_NEAR(d.box.width, 2.0f, 1e-4f);
   EXPECT_NEAR(d.box.heading, 0.2f, 1e-4f);
@@ -63,9 +65,7 @@ TEST(Fusion, QuarterTurnedListingsDescribeTheSameBox) {
   // 0.3 rad axis (facing either way along it: a listing carries no front).
   const Proposal a = proposal({5, 5, 0.3f - static_cast<float>(M_PI / 2), 2, 4}, 0.5f, 0.9f);
   const Proposal b = proposal({5.2f, 5, 0.3f, 4, 2}, 0.5f, 0.4f);
-  const Proposal list[2] = {a, b};
-  const std::int32_t members[2] = {0, 1};
-  const Detection d = fuse_cluster(list, members, 2);
+  const Detection d = fuse_pair(a, b);
   EXPECT_NEAR(d.box.center_x, 5.1f, 1e-4f);
   EXPECT_NEAR(d.box.center_y, 5.0f, 1e-4f);
   EXPECT_NEAR(d.box.length, 4.0f, 1e-4f);

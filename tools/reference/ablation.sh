@@ -5,7 +5,9 @@
 # the heuristic at 1.00->0.05->0.01 for every class and at the paper's last row), STEPS optimizer
 # steps each (default 800, capped at MINUTES, default 120) with one thread, two at a time, then
 # evaluate each through the C++ pipeline. A step budget rather than a time budget keeps the runs
-# comparable when the machine is shared. On this 2-core machine: about 30 minutes per pair of
+# comparable when the machine is shared. TRAIN_ARGS are given to every run (default: the shipped
+# model's corner symmetry and class weights; TRAIN_ARGS="--corner-symmetry none" gives the
+# trainer's behaviour before they existed). On this 2-core machine: about 30 minutes per pair of
 # runs at 800 steps, 95 minutes in all with simulation and evaluation.
 # Needs a Release build in build/ (bash tools/scripts/run-main.sh builds it).
 set -euo pipefail
@@ -15,6 +17,7 @@ data="${DATA:-$root/build/ablation-data}"
 runs="${RUNS:-$root/build/ablation-runs}"
 steps="${STEPS:-800}"
 minutes="${MINUTES:-120}"
+read -r -a train_args <<< "${TRAIN_ARGS---corner-symmetry quarter-turn --class-weights 1,2,8,8}"
 config="$root/models/lasernet-small-64x512.json"
 py=/usr/bin/python3
 $py "$root/tools/reference/train_lasernet.py" prepare --bin "$tools" --data "$data/train" --config "$config" --seeds 1-10 --sweeps 30
@@ -26,7 +29,7 @@ done
 run() {
   local name="$1"; shift
   $py "$root/tools/reference/train_lasernet.py" train --data "$data/train" --config "$config" --out "$runs/$name" \
-    --steps "$steps" --minutes "$minutes" --threads 1 "$@" > "$runs/$name.log" 2>&1
+    --steps "$steps" --minutes "$minutes" --threads 1 "${train_args[@]}" "$@" > "$runs/$name.log" 2>&1
   "$tools/convert/lasernet-convert" --checkpoint "$runs/$name/model.pt" --output "$runs/$name/model.lnw" > /dev/null
 }
 mkdir -p "$runs"
