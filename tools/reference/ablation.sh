@@ -17,7 +17,7 @@ data="${DATA:-$root/build/ablation-data}"
 runs="${RUNS:-$root/build/ablation-runs}"
 steps="${STEPS:-800}"
 minutes="${MINUTES:-120}"
-read -r -a train_args <<< "${TRAIN_ARGS---corner-symmetry quarter-turn --class-weights 1,2,8,8}"
+read -r -a train_args <<< "${TRAIN_ARGS---corner-symmetry quarter-turn --class-weights 1,1,4,4}"
 config="$root/models/lasernet-small-64x512.json"
 py=/usr/bin/python3
 $py "$root/tools/reference/train_lasernet.py" prepare --bin "$tools" --data "$data/train" --config "$config" --seeds 1-10 --sweeps 30
