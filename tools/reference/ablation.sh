@@ -3,19 +3,19 @@
 # scratch: simulate train (seeds 1-10, 30 sweeps) and held-out (seeds 101-103, 20 sweeps) data,
 # train the small LaserNet six times (NLL; KL with constant label scales 0.5, 0.1, 0.01; KL with
 # the heuristic at 1.00->0.05->0.01 for every class and at the paper's last row), STEPS optimizer
-# steps each (default 800, capped at MINUTES, default 120) with one thread, two at a time, then
+# steps each (default 600, capped at MINUTES, default 120) with one thread, two at a time, then
 # evaluate each through the C++ pipeline. A step budget rather than a time budget keeps the runs
 # comparable when the machine is shared. TRAIN_ARGS are given to every run (default: the shipped
 # model's corner symmetry and class weights; TRAIN_ARGS="--corner-symmetry none" gives the
-# trainer's behaviour before they existed). On this 2-core machine: about 30 minutes per pair of
-# runs at 800 steps, 95 minutes in all with simulation and evaluation.
+# trainer's behaviour before they existed). On this 2-core machine: 49 minutes in all at 600
+# steps, with another job sharing the machine for 20 of them.
 # Needs a Release build in build/ (bash tools/scripts/run-main.sh builds it).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 tools="$root/build/tools"
 data="${DATA:-$root/build/ablation-data}"
 runs="${RUNS:-$root/build/ablation-runs}"
-steps="${STEPS:-800}"
+steps="${STEPS:-600}"
 minutes="${MINUTES:-120}"
 read -r -a train_args <<< "${TRAIN_ARGS---corner-symmetry quarter-turn --class-weights 1,1,4,4}"
 config="$root/models/lasernet-small-64x512.json"
