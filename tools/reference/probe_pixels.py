@@ -6,9 +6,10 @@ usage: probe_pixels.py --checkpoint RUN/model.pt --data DIR [--threads T]
 
 For the occupied pixels of each true class (background included): how many, the share given each
 class by the arg-max, and the mean probability of each class. For the pixels inside labels, with
-the component the decoder would pick (the largest mixture weight): the median and 90th-percentile
-centre error and the median length and width error (predicted minus labelled). Lengths and widths
-are compared long side to long side, as the detector's fusion lists a box long side first.
+the component the decoder would pick (the largest mixture weight), decoded by
+lasernet_model.decode: the median and 90th-percentile centre error and the median length and width
+error (predicted minus labelled). Lengths and widths are compared long side to long side, as the
+detector's fusion lists a box long side first.
 """
 
 import argparse
@@ -20,7 +21,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lasernet_model import VALUES_PER_COMPONENT, LaserNet  # noqa: E402
+from lasernet_model import LaserNet, decode  # noqa: E402
 from train_lasernet import load_split, to_batch  # noqa: E402
 
 
@@ -47,32 +48,29 @@ def main():
             batch = to_batch(samples[i: i + 4])
             out = model(batch["image"]).permute(0, 2, 3, 1)
             occupied = batch["occupied"]
-            p = torch.softmax(out[..., : len(names)], -1)[occupied].numpy()
+            head = out[occupied].T
+            points = batch["xy"].permute(0, 2, 3, 1)[occupied]
+            probabilities, decoded = decode(head, points, config)
+            p = probabilities.numpy()
             truth = batch["cls"][occupied].numpy()
             for t in range(len(names)):
                 mine = truth == t
                 confusion[t] += np.bincount(p[mine].argmax(1), minlength=len(names))
                 probability_sum[t] += p[mine].sum(0)
-            positive = occupied & (batch["cls"] > 0)
-            o, xy, label = out[positive], batch["xy"].permute(0, 2, 3, 1)[positive], batch["box"][positive]
-            pixel_class = batch["cls"][positive] - 1
-            theta = torch.atan2(xy[:, 1], xy[:, 0])
-            channel = len(names)
+            label = batch["box"][occupied]
+            first = 0
             for c, k in enumerate(components):
-                values = o[:, channel: channel + VALUES_PER_COMPONENT * k].reshape(-1, k, VALUES_PER_COMPONENT)
-                channel += VALUES_PER_COMPONENT * k
-                mine = pixel_class == c
+                mine = torch.from_numpy(truth == c + 1)
+                own = decoded[mine, first: first + k]
+                first += k
                 if not bool(mine.any()):
                     continue
-                v = values[mine]
-                v = v[torch.arange(len(v)), v[..., 7].argmax(1)]
-                ct, st = torch.cos(theta[mine]), torch.sin(theta[mine])
-                cx = xy[mine, 0] + ct * v[:, 0] - st * v[:, 1]
-                cy = xy[mine, 1] + st * v[:, 0] + ct * v[:, 1]
-                length, width = torch.maximum(v[:, 4].abs(), v[:, 5].abs()), torch.minimum(v[:, 4].abs(), v[:, 5].abs())
+                box = own[torch.arange(len(own)), own[..., 6].argmax(1)]
+                length, width = torch.maximum(box[:, 3], box[:, 4]), torch.minimum(box[:, 3], box[:, 4])
                 label_length = torch.maximum(label[mine, 3], label[mine, 4])
                 label_width = torch.minimum(label[mine, 3], label[mine, 4])
-                boxes[c].append(np.stack([torch.hypot(cx - label[mine, 0], cy - label[mine, 1]).numpy(),
+                centre_error = torch.hypot(box[:, 0] - label[mine, 0], box[:, 1] - label[mine, 1])
+                boxes[c].append(np.stack([centre_error.numpy(),
                                           (length - label_length).numpy(), (width - label_width).numpy(),
                                           label_length.numpy(), label_width.numpy()], 1))
     print("| true class | pixels | " + " | ".join(f"arg-max {n}" for n in names) + " | " +
