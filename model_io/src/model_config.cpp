@@ -1,9 +1,10 @@
 #include "lasernet/model_io/model_config.h"
 
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
+#include <string>
+#include <vector>
 
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
 namespace lasernet::model_io {
@@ -142,11 +143,8 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
 }
 
 ModelConfig load_model_config(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path + ": cannot open the model config");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return parse_model_config(text.str(), path);
+  const std::vector<std::uint8_t> bytes = read_file_bytes(path);
+  return parse_model_config(std::string(bytes.begin(), bytes.end()), path);
 }
 
 }  // namespace lasernet::model_io

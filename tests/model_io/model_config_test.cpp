@@ -47,6 +47,23 @@ TEST(ModelConfig, ParsesTheShippedDefault) {
   EXPECT_EQ(c.head_channels(), 4 + 5 * 8);
 }
 
+// A directory passed where the config goes once failed with the stream's own
+// "basic_filebuf::underflow error", which names neither the path nor the problem.
+TEST(ModelConfig, UnreadablePathsAreNamed) {
+  const std::string directory = LASERNET_SOURCE_DIR "/models";
+  const std::string missing = LASERNET_SOURCE_DIR "/models/no-such-config.json";
+  const auto message_of = [](const std::string& path) {
+    try {
+      load_model_config(path);
+    } catch (const FormatError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_THAT(message_of(directory), HasSubstr(directory + ": is a directory, not a file"));
+  EXPECT_THAT(message_of(missing), HasSubstr(missing + ": cannot open"));
+}
+
 TEST(ModelConfig, ErrorsNameTheField) {
   EXPECT_THAT(error_of("{"), HasSubstr("cfg.json: model config is not valid JSON"));
   EXPECT_THAT(error_of("[]"), HasSubstr("must be an object"));
