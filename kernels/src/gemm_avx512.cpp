@@ -20,7 +20,7 @@ constexpr int kNr = 48;
 #include "gemm_common.inc"
 #include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
-constexpr Blocking kBlocking{128, 768, 192};
+constexpr BlockingPlan kBlocking{{128, 768, 192}, {128, 96, 576}};
 
 }  // namespace
 

@@ -6,19 +6,107 @@ using Index = std::int64_t;
 inline Index min_index(Index a, Index b) { return a < b ? a : b; }
 inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
 
-// Cache lines a micro-kernel call prefetches while it multiplies: the slice of B the driver packs
-// right after the call. Spreading the reads of the next block of B over the FMAs of the current one
-// hides memory latency when B is far larger than the caches and each packed element feeds only M
+// The cache lines of `rows` row segments of `row_bytes` bytes each, `stride` bytes apart, handed
+// out one at a time. Addresses are generated as they are taken: writing them to a list first cost
+// 7% of a LaserNet-shaped SGEMM, as much as the prefetches they serve gained.
+class LineStream {
+ public:
+  LineStream() = default;
+  LineStream(const void* first_row, Index rows, Index row_bytes, Index stride)
+      : row_(static_cast<const char*>(first_row)), rows_(row_bytes > 0 ? rows : 0),
+        row_bytes_(row_bytes), stride_(stride) {
+    if (rows_ > 0) start_row();
+  }
+  bool done() const { return rows_ <= 0; }
+  // At least as many lines as the stream holds (a segment that starts mid-line spans one more).
+  Index line_bound() const { return rows_ > 0 ? rows_ * (row_bytes_ / 64 + 2) : 0; }
+  const char* take() {
+    const char* line = line_;
+    line_ += 64;
+    if (line_ > last_ && --rows_ > 0) {
+      row_ += stride_;
+      start_row();
+    }
+    return line;
+  }
+
+ private:
+  static const char* line_of(const char* p) {
+    return reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(p) & ~std::uintptr_t{63});
+  }
+  void start_row() {
+    line_ = line_of(row_);
+    last_ = line_of(row_ + row_bytes_ - 1);
+  }
+  const char* row_ = nullptr;
+  const char* line_ = nullptr;
+  const char* last_ = nullptr;
+  Index rows_ = 0, row_bytes_ = 0, stride_ = 0;
+};
+
+// Moves a kc x nc block of row-major B, nc a whole number of panels, into the packed panel layout
+// (panel-major, then k, then the panel's columns) one vector of `lanes` floats at a time, so that a
+// micro-kernel can move the next block between its FMAs: as a phase of its own after each call, the
+// packing cost a LaserNet-shaped SGEMM a tenth of its time. Positions are offsets, never pointers
+// past the block.
+class PanelCopy {
+ public:
+  PanelCopy() = default;
+  PanelCopy(const float* b, Index ldb, Index kc, Index nc, Index panel_width, Index lanes, float* pack)
+      : b_(b), pack_(pack), lanes_(lanes), remaining_(kc * nc / lanes),
+        vectors_per_panel_row_(panel_width / lanes), panels_(nc / panel_width),
+        vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
+        panel_step_(kc * panel_width - panel_width), source_row_step_(ldb - nc),
+        pack_row_step_(-(panels_ - 1) * kc * panel_width) {}
+  Index remaining() const { return remaining_; }
+  const float* source() const { return b_ + source_; }
+  float* destination() const { return pack_ + destination_; }
+  void advance() {
+    source_ += lanes_, destination_ += lanes_, --remaining_;
+    if (--vectors_left_ > 0) return;
+    vectors_left_ = vectors_per_panel_row_;
+    if (--panels_left_ > 0) {
+      destination_ += panel_step_;
+      return;
+    }
+    panels_left_ = panels_;
+    source_ += source_row_step_, destination_ += pack_row_step_;
+  }
+
+ private:
+  const float* b_ = nullptr;
+  float* pack_ = nullptr;
+  Index lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
+  Index vectors_left_ = 0, panels_left_ = 0, panel_step_ = 0, source_row_step_ = 0, pack_row_step_ = 0;
+  Index source_ = 0, destination_ = 0;
+};
+
+// The work a micro-kernel call does on the next block of B between its FMAs: prefetch its share
+// of the block's lines, about one call ahead of their use, and, where the block allows it, move
+// `copies` vectors of it into the packed layout. Spreading the reads of B over the FMAs hides
+// memory latency when B is far larger than the caches and each packed element feeds only M
 // multiply-adds (M = 64 for LaserNet's convolutions).
-struct LinePrefetch {
-  const char* const* lines = nullptr;
-  Index count = 0;
+struct NextBlockWork {
+  LineStream lines;
+  Index prefetches = 0;
+  PanelCopy copy;
+  Index copies = 0;
 };
 
 // Cache blocking of the GEMM loop nest: an mc x kc block of A stays in L2 while the kc x NR panels
-// of a packed kc x nc block of B are multiplied, each panel staying in L1 across the mc rows.
+// of a packed kc x nc block of B are multiplied, each panel reused across the mc rows.
 struct Blocking {
   Index mc = 0, nc = 0, kc = 0;
+};
+
+// Each ISA's two blockings. With more rows than one block holds, A is packed again for every
+// column block, and a wide nc amortises that. When all of A fits one row block it is packed once
+// and a B that the calls copy themselves (NextBlockWork) does better with a deep kc and a narrow
+// nc: C is loaded and stored once per kc, and both B blocks stay in L2 beside A. Measured on
+// LaserNet's M = 64 and 128 shapes (README, Kernels).
+struct BlockingPlan {
+  Blocking row_blocks;
+  Blocking one_row_block;
 };
 
 inline Index round_up(Index v, Index multiple) {
@@ -44,14 +132,9 @@ inline Index k_blocks(const Blocking& b, Index k) { return k > 0 ? (k + b.kc - 1
 inline Index a_pack_floats(const Blocking& b, Index k) { return round_up(b.mc * b.kc * k_blocks(b, k), 16); }
 inline Index b_pack_floats(const Blocking& b) { return round_up(b.kc * b.nc, 16); }
 inline Index edge_floats(Index mr, Index nr) { return round_up(mr * nr, 16); }
-// Room for the line addresses of one prefetch slice (pointers stored in the float workspace).
-constexpr Index kMaxPrefetchLines = 1024;
-inline Index prefetch_list_floats() {
-  return round_up(kMaxPrefetchLines * static_cast<Index>(sizeof(const char*) / sizeof(float)), 16);
-}
 // Two B blocks: the one being multiplied and the next one, packed slice by slice meanwhile.
 inline Index per_thread_workspace_floats(const Blocking& b, Index k, Index mr, Index nr) {
-  return a_pack_floats(b, k) + 2 * b_pack_floats(b) + edge_floats(mr, nr) + prefetch_list_floats();
+  return a_pack_floats(b, k) + 2 * b_pack_floats(b) + edge_floats(mr, nr);
 }
 
 

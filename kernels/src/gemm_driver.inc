@@ -5,9 +5,10 @@
 //
 // The including file provides "parallel.h", <cstdint>, <cstring>, <utility>, "gemm_isa.h" and:
 //   constexpr int kMr, kNr;                  the register tile
+//   constexpr Index kCopyLanes;              the floats a call's copy moves at once
 //   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
-//                                         Index ldc, bool accumulate, const LinePrefetch& pf);
-// and passes its base Blocking to workspace_floats() and run_gemm().
+//                                         Index ldc, bool accumulate, NextBlockWork& work);
+// and passes its BlockingPlan to workspace_floats() and run_gemm().
 
 // Packs rows [i0, i0+mc) x cols [p0, p0+kc) of op(A) into panels of kMr rows: panel-major, then k,
 // then the kMr rows of that k contiguous. Missing rows of the last panel are zero.
@@ -144,47 +145,36 @@ inline void pack_b_elements(const Im2colB& im2col, const BBlock& blk, Index e0, 
   }
 }
 
-// Appends the cache lines of the C tile at (i0, j0), rows x cols, to `lines`.
-inline Index lines_of_tile(const GemmArgs& g, Index i0, Index rows, Index j0, Index cols,
-                           const char** lines, Index count) {
-  for (Index r = 0; r < rows && count < kMaxPrefetchLines; ++r) {
-    const float* row = g.c + (i0 + r) * g.ldc + j0;
-    const auto first = reinterpret_cast<std::uintptr_t>(row) & ~std::uintptr_t{63};
-    const auto last = reinterpret_cast<std::uintptr_t>(row + cols - 1);
-    for (std::uintptr_t a = first; a <= last && count < kMaxPrefetchLines; a += 64) {
-      lines[count++] = reinterpret_cast<const char*>(a);
-    }
-  }
-  return count;
+// The cache lines of B under block `blk`. A transposed B is left to the hardware prefetcher: its
+// packing reads columns, not lines.
+inline LineStream block_lines(const DenseB& source, const BBlock& blk) {
+  const GemmArgs& g = source.g;
+  if (g.trans_b || blk.kc == 0) return LineStream{};
+  return LineStream(g.b + blk.p0 * g.ldb + blk.j0, blk.kc, blk.nc * static_cast<Index>(sizeof(float)),
+                    g.ldb * static_cast<Index>(sizeof(float)));
 }
 
-// Appends the cache lines of B that elements [e0, e1) of `blk` occupy to `lines`. A transposed B is
-// left to the hardware prefetcher: its packing reads columns, not lines.
-inline Index lines_of_elements(const DenseB& source, const BBlock& blk, Index e0, Index e1,
-                               const char** lines, Index count) {
+// The copy of block `blk` of a row-major B into `pack` that micro-kernel calls can do vector by
+// vector, or an empty one when the block has a partial panel (its zero padding is left to
+// pack_b_elements) or B is transposed.
+inline PanelCopy block_copy(const DenseB& source, const BBlock& blk, Index lanes, float* pack) {
   const GemmArgs& g = source.g;
-  if (g.trans_b) return count;
-  while (e0 < e1 && count < kMaxPrefetchLines) {
-    const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
-    const float* row = g.b + (blk.p0 + p) * g.ldb + blk.j0 - p * blk.nc;
-    const auto first = reinterpret_cast<std::uintptr_t>(row + e0) & ~std::uintptr_t{63};
-    const auto last = reinterpret_cast<std::uintptr_t>(row + row_end - 1);
-    for (std::uintptr_t a = first; a <= last && count < kMaxPrefetchLines; a += 64) {
-      lines[count++] = reinterpret_cast<const char*>(a);
-    }
-    e0 = row_end;
-  }
-  return count;
+  if (g.trans_b || blk.kc == 0 || blk.nc % kNr != 0) return PanelCopy{};
+  return PanelCopy(g.b + blk.p0 * g.ldb + blk.j0, g.ldb, blk.kc, blk.nc, kNr, lanes, pack);
 }
+
+// Each element of an im2col block comes from a window offset of its own, which a vector move
+// cannot follow.
+inline PanelCopy block_copy(const Im2colB&, const BBlock&, Index, float*) { return PanelCopy{}; }
+
+inline bool calls_copy(const DenseB& source) { return !source.g.trans_b; }
+inline bool calls_copy(const Im2colB&) { return false; }
 
 // The image under an im2col block is a small fraction of the block (each input value feeds
 // kernel_h x kernel_w elements) and is re-read by neighbouring rows, so it stays in cache.
-inline Index lines_of_elements(const Im2colB&, const BBlock&, Index, Index, const char**, Index count) {
-  return count;
-}
+inline LineStream block_lines(const Im2colB&, const BBlock&) { return LineStream{}; }
 
-using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool,
-                            const LinePrefetch&);
+using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool, NextBlockWork&);
 
 template <int... Rows>
 struct MicroKernelTable {
@@ -225,14 +215,14 @@ inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0
 // past C's columns.
 inline void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0,
                          Index rows, Index j0, Index cols, bool accumulate, float* edge,
-                         const LinePrefetch& pf) {
+                         NextBlockWork& work) {
   float* c = g.c + i0 * g.ldc + j0;
   const MicroKernel kernel = micro_kernel_for_rows(rows);
   if (cols == kNr) {
-    kernel(kc, ap, bp, c, g.ldc, accumulate, pf);
+    kernel(kc, ap, bp, c, g.ldc, accumulate, work);
     return;
   }
-  kernel(kc, ap, bp, edge, kNr, false, pf);
+  kernel(kc, ap, bp, edge, kNr, false, work);
   for (Index r = 0; r < rows; ++r) {
     for (Index j = 0; j < cols; ++j) {
       c[r * g.ldc + j] = accumulate ? c[r * g.ldc + j] + edge[r * kNr + j] : edge[r * kNr + j];
@@ -260,7 +250,6 @@ struct ThreadBuffers {
   float* a_pack;
   float* b_pack[2];
   float* edge;
-  const char** lines;
 };
 
 // The part of C at rows [m0, m1) x cols [n0, n1), computed by one thread with its own buffers.
@@ -278,6 +267,12 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
     const float* b_pack = buf.b_pack[current];
     float* next_pack = buf.b_pack[current ^ 1];
     const Index calls = ceil_div(blk.nc, kNr) * ceil_div(m1 - m0, kMr);
+    NextBlockWork work;
+    work.lines = block_lines(source, next);
+    work.copy = block_copy(source, next, kCopyLanes, next_pack);
+    const Index prefetches_per_call = ceil_div(work.lines.line_bound(), calls);
+    const Index vectors = work.copy.remaining();
+    const bool copied_by_calls = vectors > 0;
     const bool accumulate = blk.p0 > 0, last_k = blk.p0 + blk.kc >= g.k;
     Index call = 0, packed = 0;
     for (Index i0 = m0; i0 < m1; i0 += bl.mc) {
@@ -292,25 +287,20 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
       for (Index jr = 0; jr < blk.nc; jr += kNr) {
         const Index cols = min_index(kNr, blk.nc - jr);
         for (Index ir = 0; ir < mc; ir += kMr, ++call) {
-          // Slices end on panel boundaries so the packer copies whole panels rows.
-          const Index slice_end = call + 1 == calls
-                                      ? next.elements()
-                                      : next.elements() * (call + 1) / calls / kNr * kNr;
-          // The next call's C tile (its rows are ldc apart and may alias in the cache), then the
-          // slice of B packed after this call.
-          const bool next_in_panel = ir + kMr < mc;
-          const Index next_i = next_in_panel ? i0 + ir + kMr : i0, next_j = next_in_panel ? jr : jr + kNr;
-          Index count = 0;
-          if (next_j < blk.nc) {
-            count = lines_of_tile(g, next_i, min_index(kMr, i0 + mc - next_i), blk.j0 + next_j,
-                                  min_index(kNr, blk.nc - next_j), buf.lines, count);
-          }
-          count = lines_of_elements(source, next, packed, slice_end, buf.lines, count);
-          const LinePrefetch pf{buf.lines, count};
+          // The first call prefetches two calls' share, so that the stream stays a call ahead of
+          // the copies, which read the lines the call before prefetched.
+          work.prefetches = call == 0 ? 2 * prefetches_per_call : prefetches_per_call;
+          work.copies = copied_by_calls ? vectors * (call + 1) / calls - vectors * call / calls : 0;
           compute_tile(g, blk.kc, a_pack + ir * blk.kc, b_pack + jr * blk.kc, i0 + ir,
-                       min_index(kMr, mc - ir), blk.j0 + jr, cols, accumulate, buf.edge, pf);
-          pack_b_elements(source, next, packed, slice_end, next_pack);
-          packed = slice_end;
+                       min_index(kMr, mc - ir), blk.j0 + jr, cols, accumulate, buf.edge, work);
+          if (!copied_by_calls) {
+            // Slices end on panel boundaries so the packer copies whole panels rows.
+            const Index slice_end = call + 1 == calls
+                                        ? next.elements()
+                                        : next.elements() * (call + 1) / calls / kNr * kNr;
+            pack_b_elements(source, next, packed, slice_end, next_pack);
+            packed = slice_end;
+          }
         }
         if (last_k) {
           apply_epilogue(g.epilogue, i0, mc, blk.j0 + jr, cols, g.c + i0 * g.ldc + blk.j0 + jr,
@@ -329,16 +319,20 @@ inline void zero_k_gemm(const GemmArgs& g, Index m0, Index m1, Index n0, Index n
   apply_epilogue(g.epilogue, m0, m1 - m0, n0, n1 - n0, g.c + m0 * g.ldc + n0, g.ldc);
 }
 
-inline std::size_t workspace_floats(const Blocking& base, Index m, Index n, Index k,
-                                    int num_threads) {
-  const Blocking bl = blocking_for(base, m, n, k, kMr, kNr);
-  return static_cast<std::size_t>(per_thread_workspace_floats(bl, k, kMr, kNr)) *
-         static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
+// Room for whichever of the plan's blockings run_gemm picks.
+inline std::size_t workspace_floats(const BlockingPlan& plan, Index m, Index n, Index k, int num_threads) {
+  const Index wide = per_thread_workspace_floats(blocking_for(plan.row_blocks, m, n, k, kMr, kNr), k, kMr, kNr);
+  const Index deep = per_thread_workspace_floats(blocking_for(plan.one_row_block, m, n, k, kMr, kNr), k, kMr, kNr);
+  const Index per_thread = wide > deep ? wide : deep;
+  return static_cast<std::size_t>(per_thread) * static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
 }
 
 template <typename BSource>
-void run_gemm(const GemmArgs& g, const BSource& source, const Blocking& base, float* workspace, int num_threads) {
-  const Blocking bl = blocking_for(base, g.m, g.n, g.k, kMr, kNr);
+void run_gemm(const GemmArgs& g, const BSource& source, const BlockingPlan& plan, float* workspace,
+              int num_threads) {
+  const bool one_row_block = g.m <= plan.one_row_block.mc && calls_copy(source);
+  const Blocking bl =
+      blocking_for(one_row_block ? plan.one_row_block : plan.row_blocks, g.m, g.n, g.k, kMr, kNr);
   const Index per_thread = per_thread_workspace_floats(bl, g.k, kMr, kNr);
   const Index n_tiles = ceil_div(g.n, kNr), m_tiles = ceil_div(g.m, kMr);
   // Threads take contiguous ranges of whole tiles along the longer dimension; each output element
@@ -358,7 +352,6 @@ void run_gemm(const GemmArgs& g, const BSource& source, const Blocking& base, fl
     buf.b_pack[0] = buf.a_pack + a_pack_floats(bl, g.k);
     buf.b_pack[1] = buf.b_pack[0] + b_pack_floats(bl);
     buf.edge = buf.b_pack[1] + b_pack_floats(bl);
-    buf.lines = reinterpret_cast<const char**>(buf.edge + edge_floats(kMr, kNr));
     if (lo < hi) {
       if (g.k == 0) {
         zero_k_gemm(g, m0, m1, n0, n1);

@@ -5,10 +5,12 @@
 
 using Batch = xsimd::batch<float, Arch>;
 static_assert(kNr == kVecs * static_cast<int>(Batch::size), "kNr must be a whole number of vectors");
+// The unit in which calls move the next block of B (NextBlockWork::copy).
+constexpr Index kCopyLanes = static_cast<Index>(Batch::size);
 
 template <int Rows>
 void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
-                  const LinePrefetch& pf) {
+                  NextBlockWork& work) {
   constexpr int kLanes = static_cast<int>(Batch::size);
   Batch acc[Rows][kVecs];
   for (int r = 0; r < Rows; ++r)
@@ -23,15 +25,32 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
     ap += kMr;
     bp += kNr;
   };
-  // One line per k step keeps the prefetches spread between the FMAs; any left over go at the end.
-  const Index spread = pf.count < kc ? pf.count : kc;
+  // The tile of C is touched only at the end of the call, so fetching it first hides its latency
+  // (its rows are ldc apart and may alias in the cache); a store miss there would stall the call.
+  for (int r = 0; r < Rows; ++r) {
+    for (int v = 0; v < kVecs; ++v) __builtin_prefetch(c + r * ldc + v * kLanes, 0, 3);
+    __builtin_prefetch(c + r * ldc + kNr - 1, 0, 3);
+  }
+  // Local copies let the streams' state live in registers.
+  LineStream lines = work.lines;
+  PanelCopy copy = work.copy;
+  const Index prefetches = work.prefetches, copies = work.copies;
+  const Index interleaved = min_index(kc, prefetches > copies ? prefetches : copies);
+  const auto move_one = [&]() __attribute__((always_inline)) {
+    Batch::load_unaligned(copy.source()).store_aligned(copy.destination());
+    copy.advance();
+  };
   Index p = 0;
-  for (; p < spread; ++p) {
-    __builtin_prefetch(pf.lines[p], 0, 3);
+  for (; p < interleaved; ++p) {
+    if (p < prefetches && !lines.done()) __builtin_prefetch(lines.take(), 0, 3);
+    if (p < copies) move_one();
     step();
   }
   for (; p < kc; ++p) step();
-  for (Index l = spread; l < pf.count; ++l) __builtin_prefetch(pf.lines[l], 0, 3);
+  for (Index l = interleaved; l < prefetches && !lines.done(); ++l) __builtin_prefetch(lines.take(), 0, 3);
+  for (Index m = interleaved; m < copies; ++m) move_one();
+  work.lines = lines;
+  work.copy = copy;
   for (int r = 0; r < Rows; ++r) {
     float* row = c + r * ldc;
     for (int v = 0; v < kVecs; ++v) {

@@ -14,10 +14,16 @@ namespace {
 
 constexpr int kMr = 4;
 constexpr int kNr = 16;
+constexpr Index kCopyLanes = kNr;
 
 template <int Rows>
 void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
-                  const LinePrefetch& /*prefetch: left to the hardware on this path*/) {
+                  NextBlockWork& work) {
+  // Prefetching is left to the hardware on this path; the copies are plain moves before the FMAs.
+  for (Index m = 0; m < work.copies; ++m) {
+    std::memcpy(work.copy.destination(), work.copy.source(), sizeof(float) * kNr);
+    work.copy.advance();
+  }
   float acc[Rows][kNr] = {};
   for (Index p = 0; p < kc; ++p) {
     for (int r = 0; r < Rows; ++r) {
@@ -32,7 +38,8 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
 }
 
 #include "gemm_driver.inc"
-constexpr Blocking kBlocking{128, 2048, 256};
+// One blocking for every shape: this fallback is for correctness on old CPUs, not tuned.
+constexpr BlockingPlan kBlocking{{128, 2048, 256}, {128, 2048, 256}};
 
 }  // namespace
 

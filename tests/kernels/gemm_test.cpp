@@ -71,8 +71,9 @@ std::vector<float> run_optimized(GemmArgs g, int threads) {
 }
 
 std::vector<GemmCase> random_cases(std::mt19937& rng, int count) {
-  // Sizes around the register tiles (6, 8, 16, 48) and cache blocks (288, 768) of every ISA.
-  const std::int64_t sizes[] = {1, 2, 5, 6, 7, 8, 9, 15, 16, 17, 31, 47, 48, 49, 95, 97, 130, 289, 577, 800};
+  // Sizes around the register tiles (6, 8, 16, 48) and cache blocks (96, 128, 288, 576, 768) of
+  // every ISA.
+  const std::int64_t sizes[] = {1, 2, 5, 6, 7, 8, 9, 15, 16, 17, 31, 47, 48, 49, 95, 97, 129, 130, 289, 577, 800};
   std::uniform_int_distribution<int> pick(0, sizeof(sizes) / sizeof(sizes[0]) - 1), coin(0, 1), pad(0, 5);
   std::vector<GemmCase> cases;
   for (int i = 0; i < count; ++i) {
@@ -86,29 +87,45 @@ std::vector<GemmCase> random_cases(std::mt19937& rng, int count) {
 
 class GemmIsaTest : public ::testing::TestWithParam<kernels::Isa> {};
 
+void expect_matches_reference(kernels::Isa isa, const GemmCase& c, const GemmData& d) {
+  std::vector<float> expected(static_cast<std::size_t>(c.m * d.args.ldc), -7.0f);
+  GemmArgs ref = d.args;
+  ref.c = expected.data();
+  kernels::reference::sgemm(ref);
+  for (int threads : {1, 2}) {
+    const std::vector<float> got = run_optimized(d.args, threads);
+    SCOPED_TRACE(test::isa_label(isa, threads) + " m=" + std::to_string(c.m) + " n=" + std::to_string(c.n) +
+                 " k=" + std::to_string(c.k));
+    for (std::int64_t i = 0; i < c.m; ++i) {
+      for (std::int64_t j = 0; j < c.n; ++j) {
+        const double bound = test::dot_error_bound(c.k, d.abs_sum[i * c.n + j], 2);
+        ASSERT_NEAR(got[i * d.args.ldc + j], expected[i * d.args.ldc + j], bound) << "at " << i << "," << j;
+      }
+      for (std::int64_t j = c.n; j < d.args.ldc; ++j) {
+        ASSERT_EQ(got[i * d.args.ldc + j], -7.0f) << "wrote into the padding at " << i << "," << j;
+      }
+    }
+  }
+}
+
 TEST_P(GemmIsaTest, MatchesReferenceWithinDotProductErrorBound) {
   test::ScopedIsa isa(GetParam());
   std::mt19937 rng(1234);
-  for (const GemmCase& c : random_cases(rng, 60)) {
-    GemmData d = make_data(c, rng);
-    std::vector<float> expected(static_cast<std::size_t>(c.m * d.args.ldc), -7.0f);
-    GemmArgs ref = d.args;
-    ref.c = expected.data();
-    kernels::reference::sgemm(ref);
-    for (int threads : {1, 2}) {
-      const std::vector<float> got = run_optimized(d.args, threads);
-      SCOPED_TRACE(test::isa_label(GetParam(), threads) + " m=" + std::to_string(c.m) + " n=" +
-                   std::to_string(c.n) + " k=" + std::to_string(c.k));
-      for (std::int64_t i = 0; i < c.m; ++i) {
-        for (std::int64_t j = 0; j < c.n; ++j) {
-          const double bound = test::dot_error_bound(c.k, d.abs_sum[i * c.n + j], 2);
-          ASSERT_NEAR(got[i * d.args.ldc + j], expected[i * d.args.ldc + j], bound) << "at " << i << "," << j;
-        }
-        for (std::int64_t j = c.n; j < d.args.ldc; ++j) {
-          ASSERT_EQ(got[i * d.args.ldc + j], -7.0f) << "wrote into the padding at " << i << "," << j;
-        }
-      }
-    }
+  for (const GemmCase& c : random_cases(rng, 60)) expect_matches_reference(GetParam(), c, make_data(c, rng));
+}
+
+// With all of A in one row block, the micro-kernel calls move each next block of B into the
+// packed layout themselves, and blocks with a partial panel fall back to the packer. These shapes
+// cross several deep k blocks and narrow column blocks (kc up to 576, nc 96), end in a partial
+// panel, read B with ldb != n, and sit on both sides of the one-row-block limit (mc 128 or 132).
+TEST_P(GemmIsaTest, BlocksCopiedByTheCallsMatchTheReference) {
+  test::ScopedIsa isa(GetParam());
+  std::mt19937 rng(77);
+  for (const GemmCase& c : {GemmCase{64, 356, 1200, false, false, true, true, true, 3},
+                            GemmCase{128, 200, 700, true, false, false, false, true, 0},
+                            GemmCase{133, 200, 700, false, false, true, false, false, 5},
+                            GemmCase{7, 1000, 577, false, false, false, true, false, 1}}) {
+    expect_matches_reference(GetParam(), c, make_data(c, rng));
   }
 }
 
