@@ -59,8 +59,14 @@ class PanelCopy {
         panel_step_(kc * panel_width - panel_width), source_row_step_(ldb - nc),
         pack_row_step_(-(panels_ - 1) * kc * panel_width) {}
   Index remaining() const { return remaining_; }
-  const float* source() const { return b_ + source_; }
-  float* destination() const { return pack_ + destination_; }
+  // Move provides vector(source, destination) and zero(destination) for `lanes` floats.
+  template <typename Move>
+  void move_one() {
+    Move::vector(b_ + source_, pack_ + destination_);
+    advance();
+  }
+
+ private:
   void advance() {
     source_ += lanes_, destination_ += lanes_, --remaining_;
     if (--vectors_left_ > 0) return;
@@ -73,7 +79,6 @@ class PanelCopy {
     source_ += source_row_step_, destination_ += pack_row_step_;
   }
 
- private:
   const float* b_ = nullptr;
   float* pack_ = nullptr;
   Index lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
@@ -81,15 +86,89 @@ class PanelCopy {
   Index source_ = 0, destination_ = 0;
 };
 
+// The same for a block of the im2col matrix of one convolution sample, read from the image: row
+// kk = (channel, ky, kx) of the block, column q = output pixel (oy, ox). Needs out_w and the
+// block's first column to be multiples of `lanes`, so that no vector straddles two output rows.
+// Vectors whose taps all lie inside an input row (stride_w 1) are one load; those at the image's
+// left and right borders, or with stride_w 2, are gathered tap by tap.
+class Im2colCopy {
+ public:
+  Im2colCopy() = default;
+  Im2colCopy(const Conv2dShape& shape, const float* input, Index p0, Index kc, Index j0, Index nc,
+             Index panel_width, Index lanes, float* pack)
+      : input_(input), pack_(pack), in_h_(shape.in_h), in_w_(shape.in_w), out_w_(shape.out_w()),
+        kernel_h_(shape.kernel_h), kernel_w_(shape.kernel_w), stride_h_(shape.stride_h),
+        stride_w_(shape.stride_w), pad_h_(shape.pad_h), pad_w_(shape.pad_w), lanes_(lanes),
+        remaining_(kc * nc / lanes), vectors_per_panel_row_(panel_width / lanes),
+        panels_(nc / panel_width), vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
+        panel_step_(kc * panel_width - panel_width), pack_row_step_(-(panels_ - 1) * kc * panel_width),
+        oy0_(j0 / out_w_), ox0_(j0 % out_w_), oy_(oy0_), ox_(ox0_) {
+    const Index window = kernel_h_ * kernel_w_;
+    plane_ = (p0 / window) * in_h_ * in_w_;
+    ky_ = (p0 % window) / kernel_w_;
+    kx_ = p0 % kernel_w_;
+  }
+  Index remaining() const { return remaining_; }
+  template <typename Move>
+  void move_one() {
+    float* out = pack_ + destination_;
+    const Index iy = oy_ * stride_h_ - pad_h_ + ky_;
+    if (iy < 0 || iy >= in_h_) {
+      Move::zero(out);
+    } else {
+      const float* row = input_ + plane_ + iy * in_w_;
+      const Index ix0 = ox_ * stride_w_ - pad_w_ + kx_;
+      if (stride_w_ == 1 && ix0 >= 0 && ix0 + lanes_ <= in_w_) {
+        Move::vector(row + ix0, out);
+      } else {
+        for (Index l = 0; l < lanes_; ++l) {
+          const Index ix = ix0 + l * stride_w_;
+          out[l] = ix >= 0 && ix < in_w_ ? row[ix] : 0.0f;
+        }
+      }
+    }
+    advance();
+  }
+
+ private:
+  void advance() {
+    destination_ += lanes_, --remaining_;
+    ox_ += lanes_;
+    if (ox_ == out_w_) ox_ = 0, ++oy_;
+    if (--vectors_left_ > 0) return;
+    vectors_left_ = vectors_per_panel_row_;
+    if (--panels_left_ > 0) {
+      destination_ += panel_step_;
+      return;
+    }
+    panels_left_ = panels_;
+    destination_ += pack_row_step_;
+    oy_ = oy0_, ox_ = ox0_;
+    if (++kx_ < kernel_w_) return;
+    kx_ = 0;
+    if (++ky_ < kernel_h_) return;
+    ky_ = 0;
+    plane_ += in_h_ * in_w_;
+  }
+
+  const float* input_ = nullptr;
+  float* pack_ = nullptr;
+  Index in_h_ = 0, in_w_ = 0, out_w_ = 1, kernel_h_ = 1, kernel_w_ = 1, stride_h_ = 1, stride_w_ = 1;
+  Index pad_h_ = 0, pad_w_ = 0, lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
+  Index vectors_left_ = 0, panels_left_ = 0, panel_step_ = 0, pack_row_step_ = 0;
+  Index oy0_ = 0, ox0_ = 0, oy_ = 0, ox_ = 0, ky_ = 0, kx_ = 0, plane_ = 0, destination_ = 0;
+};
+
 // The work a micro-kernel call does on the next block of B between its FMAs: prefetch its share
 // of the block's lines, about one call ahead of their use, and, where the block allows it, move
 // `copies` vectors of it into the packed layout. Spreading the reads of B over the FMAs hides
 // memory latency when B is far larger than the caches and each packed element feeds only M
 // multiply-adds (M = 64 for LaserNet's convolutions).
+template <typename Copy>
 struct NextBlockWork {
   LineStream lines;
   Index prefetches = 0;
-  PanelCopy copy;
+  Copy copy;
   Index copies = 0;
 };
 

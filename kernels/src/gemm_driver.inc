@@ -6,8 +6,10 @@
 // The including file provides "parallel.h", <cstdint>, <cstring>, <utility>, "gemm_isa.h" and:
 //   constexpr int kMr, kNr;                  the register tile
 //   constexpr Index kCopyLanes;              the floats a call's copy moves at once
-//   template <int Rows> void micro_kernel(Index kc, const float* ap, const float* bp, float* c,
-//                                         Index ldc, bool accumulate, NextBlockWork& work);
+//   struct VectorMove;                       moves of kCopyLanes floats, for the copies
+//   template <int Rows, typename Copy> void micro_kernel(Index kc, const float* ap, const float* bp,
+//                                         float* c, Index ldc, bool accumulate,
+//                                         NextBlockWork<Copy>& work);
 // and passes its BlockingPlan to workspace_floats() and run_gemm().
 
 // Packs rows [i0, i0+mc) x cols [p0, p0+kc) of op(A) into panels of kMr rows: panel-major, then k,
@@ -163,31 +165,37 @@ inline PanelCopy block_copy(const DenseB& source, const BBlock& blk, Index lanes
   return PanelCopy(g.b + blk.p0 * g.ldb + blk.j0, g.ldb, blk.kc, blk.nc, kNr, lanes, pack);
 }
 
-// Each element of an im2col block comes from a window offset of its own, which a vector move
-// cannot follow.
-inline PanelCopy block_copy(const Im2colB&, const BBlock&, Index, float*) { return PanelCopy{}; }
+// An im2col block's copy needs whole vectors within output rows; else (out_w not a multiple of the
+// vector, or a partial panel) the block is left to pack_b_elements.
+inline Im2colCopy block_copy(const Im2colB& im2col, const BBlock& blk, Index lanes, float* pack) {
+  const Conv2dShape& s = im2col.source.shape;
+  if (blk.kc == 0 || blk.nc % kNr != 0 || s.out_w() % lanes != 0 || blk.j0 % lanes != 0) return Im2colCopy{};
+  return Im2colCopy(s, im2col.source.input, blk.p0, blk.kc, blk.j0, blk.nc, kNr, lanes, pack);
+}
 
 inline bool calls_copy(const DenseB& source) { return !source.g.trans_b; }
-inline bool calls_copy(const Im2colB&) { return false; }
+inline bool calls_copy(const Im2colB& im2col) { return im2col.source.shape.out_w() % kCopyLanes == 0; }
 
 // The image under an im2col block is a small fraction of the block (each input value feeds
 // kernel_h x kernel_w elements) and is re-read by neighbouring rows, so it stays in cache.
 inline LineStream block_lines(const Im2colB&, const BBlock&) { return LineStream{}; }
 
-using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool, NextBlockWork&);
+template <typename Copy>
+using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool, NextBlockWork<Copy>&);
 
-template <int... Rows>
+template <typename Copy, int... Rows>
 struct MicroKernelTable {
-  static constexpr MicroKernel kernels[] = {&micro_kernel<Rows + 1>...};
+  static constexpr MicroKernel<Copy> kernels[] = {&micro_kernel<Rows + 1, Copy>...};
 };
 
-template <int... Is>
-constexpr const MicroKernel* micro_kernels_for(std::integer_sequence<int, Is...>) {
-  return MicroKernelTable<Is...>::kernels;
+template <typename Copy, int... Is>
+constexpr const MicroKernel<Copy>* micro_kernels_for(std::integer_sequence<int, Is...>) {
+  return MicroKernelTable<Copy, Is...>::kernels;
 }
 
-inline MicroKernel micro_kernel_for_rows(Index rows) {
-  return micro_kernels_for(std::make_integer_sequence<int, kMr>{})[rows - 1];
+template <typename Copy>
+MicroKernel<Copy> micro_kernel_for_rows(Index rows) {
+  return micro_kernels_for<Copy>(std::make_integer_sequence<int, kMr>{})[rows - 1];
 }
 
 inline bool has_epilogue(const GemmEpilogue& e) {
@@ -213,11 +221,11 @@ inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0
 // One tile of C: rows x cols at (i0, j0). Full-width tiles go straight to C; narrower ones are
 // computed into `edge` (kMr x kNr) and the valid part is merged, so the micro-kernel never writes
 // past C's columns.
-inline void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0,
-                         Index rows, Index j0, Index cols, bool accumulate, float* edge,
-                         NextBlockWork& work) {
+template <typename Copy>
+void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0, Index rows,
+                  Index j0, Index cols, bool accumulate, float* edge, NextBlockWork<Copy>& work) {
   float* c = g.c + i0 * g.ldc + j0;
-  const MicroKernel kernel = micro_kernel_for_rows(rows);
+  const MicroKernel<Copy> kernel = micro_kernel_for_rows<Copy>(rows);
   if (cols == kNr) {
     kernel(kc, ap, bp, c, g.ldc, accumulate, work);
     return;
@@ -267,7 +275,7 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
     const float* b_pack = buf.b_pack[current];
     float* next_pack = buf.b_pack[current ^ 1];
     const Index calls = ceil_div(blk.nc, kNr) * ceil_div(m1 - m0, kMr);
-    NextBlockWork work;
+    NextBlockWork<decltype(block_copy(source, next, kCopyLanes, next_pack))> work;
     work.lines = block_lines(source, next);
     work.copy = block_copy(source, next, kCopyLanes, next_pack);
     const Index prefetches_per_call = ceil_div(work.lines.line_bound(), calls);

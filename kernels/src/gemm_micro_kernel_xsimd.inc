@@ -7,10 +7,16 @@ using Batch = xsimd::batch<float, Arch>;
 static_assert(kNr == kVecs * static_cast<int>(Batch::size), "kNr must be a whole number of vectors");
 // The unit in which calls move the next block of B (NextBlockWork::copy).
 constexpr Index kCopyLanes = static_cast<Index>(Batch::size);
+struct VectorMove {
+  static void vector(const float* source, float* destination) {
+    Batch::load_unaligned(source).store_aligned(destination);
+  }
+  static void zero(float* destination) { Batch(0.0f).store_aligned(destination); }
+};
 
-template <int Rows>
+template <int Rows, typename Copy>
 void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
-                  NextBlockWork& work) {
+                  NextBlockWork<Copy>& work) {
   constexpr int kLanes = static_cast<int>(Batch::size);
   Batch acc[Rows][kVecs];
   for (int r = 0; r < Rows; ++r)
@@ -33,13 +39,10 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
   }
   // Local copies let the streams' state live in registers.
   LineStream lines = work.lines;
-  PanelCopy copy = work.copy;
+  Copy copy = work.copy;
   const Index prefetches = work.prefetches, copies = work.copies;
   const Index interleaved = min_index(kc, prefetches > copies ? prefetches : copies);
-  const auto move_one = [&]() __attribute__((always_inline)) {
-    Batch::load_unaligned(copy.source()).store_aligned(copy.destination());
-    copy.advance();
-  };
+  const auto move_one = [&]() __attribute__((always_inline)) { copy.template move_one<VectorMove>(); };
   Index p = 0;
   for (; p < interleaved; ++p) {
     if (p < prefetches && !lines.done()) __builtin_prefetch(lines.take(), 0, 3);

@@ -15,15 +15,18 @@ namespace {
 constexpr int kMr = 4;
 constexpr int kNr = 16;
 constexpr Index kCopyLanes = kNr;
-
-template <int Rows>
-void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
-                  NextBlockWork& work) {
-  // Prefetching is left to the hardware on this path; the copies are plain moves before the FMAs.
-  for (Index m = 0; m < work.copies; ++m) {
-    std::memcpy(work.copy.destination(), work.copy.source(), sizeof(float) * kNr);
-    work.copy.advance();
+struct VectorMove {
+  static void vector(const float* source, float* destination) {
+    std::memcpy(destination, source, sizeof(float) * kCopyLanes);
   }
+  static void zero(float* destination) { std::memset(destination, 0, sizeof(float) * kCopyLanes); }
+};
+
+template <int Rows, typename Copy>
+void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
+                  NextBlockWork<Copy>& work) {
+  // Prefetching is left to the hardware on this path; the copies are plain moves before the FMAs.
+  for (Index m = 0; m < work.copies; ++m) work.copy.template move_one<VectorMove>();
   float acc[Rows][kNr] = {};
   for (Index p = 0; p < kc; ++p) {
     for (int r = 0; r < Rows; ++r) {

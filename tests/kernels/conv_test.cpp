@@ -86,6 +86,17 @@ std::vector<ConvCase> conv_cases(std::mt19937& rng) {
   Conv2dShape projection = wide;
   projection.kernel_h = projection.kernel_w = 1, projection.pad_h = projection.pad_w = 0, projection.stride_w = 2;
   cases.push_back({projection, true, false, false});
+  // Output rows a whole number of vectors wide (64 pixels), so the GEMM's calls copy each next
+  // column block from the image themselves: several column blocks and two k blocks, the second
+  // starting mid-window (71 x 9 = 639 rows, k blocks of 320), taps in the padding on every side,
+  // and the same with stride (1, 2), whose vectors are gathered tap by tap.
+  Conv2dShape copied;
+  copied.in_channels = 71, copied.out_channels = 16, copied.in_h = 6, copied.in_w = 64;
+  copied.kernel_h = copied.kernel_w = 3, copied.pad_h = copied.pad_w = 1;
+  cases.push_back({copied, true, true, true});
+  Conv2dShape copied_strided = copied;
+  copied_strided.in_channels = 20, copied_strided.in_w = 128, copied_strided.stride_w = 2;
+  cases.push_back({copied_strided, true, false, true});
   return cases;
 }
 
