@@ -8,7 +8,7 @@ inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
 
 // The cache lines of `rows` row segments of `row_bytes` bytes each, `stride` bytes apart, handed
 // out one at a time. Addresses are generated as they are taken: writing them to a list first cost
-// 7% of a LaserNet-shaped SGEMM, as much as the prefetches they serve gained.
+// 7% of a LaserNet-shaped SGEMM.
 class LineStream {
  public:
   LineStream() = default;

@@ -169,7 +169,9 @@ inline PanelCopy block_copy(const DenseB& source, const BBlock& blk, Index lanes
 // vector, or a partial panel) the block is left to pack_b_elements.
 inline Im2colCopy block_copy(const Im2colB& im2col, const BBlock& blk, Index lanes, float* pack) {
   const Conv2dShape& s = im2col.source.shape;
-  if (blk.kc == 0 || blk.nc % kNr != 0 || s.out_w() % lanes != 0 || blk.j0 % lanes != 0) return Im2colCopy{};
+  if (blk.kc == 0 || blk.nc % kNr != 0 || s.out_w() <= 0 || s.out_w() % lanes != 0 || blk.j0 % lanes != 0) {
+    return Im2colCopy{};
+  }
   return Im2colCopy(s, im2col.source.input, blk.p0, blk.kc, blk.j0, blk.nc, kNr, lanes, pack);
 }
 
@@ -261,9 +263,10 @@ struct ThreadBuffers {
 };
 
 // The part of C at rows [m0, m1) x cols [n0, n1), computed by one thread with its own buffers.
-// While one block of B is multiplied, the next is packed one slice after every micro-kernel call,
-// each slice prefetched during the call before it: the memory reads overlap the FMAs instead of
-// forming a serial packing phase.
+// While one block of B is multiplied, the micro-kernel calls move the next one into the packed
+// layout between their FMAs, from lines prefetched a call earlier; a block they cannot copy is
+// packed one slice after every call instead. Either way the memory reads overlap the FMAs instead
+// of forming a serial packing phase.
 template <typename BSource>
 void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, Index n0, Index n1,
                 const Blocking& bl, const ThreadBuffers& buf) {
