@@ -8,7 +8,6 @@
 #include "bench_support.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/conv2d.h"
-#include "lasernet/kernels/isa.h"
 
 namespace {
 
@@ -25,15 +24,13 @@ void conv3x3(benchmark::State& state, int channels, int height, int width, int t
   AlignedBuffer bias = random_buffer(channels, 3), residual = random_buffer(channels * pixels, 4), y(channels * pixels);
   AlignedBuffer ws(lasernet::kernels::conv2d_workspace_floats(s, threads));
   const lasernet::kernels::ConvEpilogue e{bias.data(), residual.data(), 0, true};
-  for (auto _ : state) {
+  const double flops = 2.0 * channels * s.patch_size() * static_cast<double>(pixels);
+  const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
+  lasernet::bench::run_and_report_flops(state, flops, threads, isa, lasernet::kernels::isa_name(isa), [&] {
     lasernet::kernels::conv2d(s, x.data(), w.data(), e, {y.data(), 0}, ws.data(), ws.size(), threads);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
-  }
-  const double flops = 2.0 * channels * s.patch_size() * static_cast<double>(pixels);
-  state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9 * static_cast<double>(state.iterations()),
-                                                benchmark::Counter::kIsRate);
-  state.SetLabel(lasernet::kernels::isa_name(lasernet::kernels::active_isa()));
+  });
 }
 
 const bool kRegistered = [] {

@@ -53,13 +53,12 @@ void sgemm(benchmark::State& state, Shape s, int threads) {
   lasernet::kernels::GemmArgs g;
   g.m = s.m, g.n = s.n, g.k = s.k;
   g.a = a.data(), g.lda = s.k, g.b = b.data(), g.ldb = s.n, g.c = c.data(), g.ldc = s.n;
-  for (auto _ : state) {
+  const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
+  lasernet::bench::run_and_report_flops(state, 2.0 * s.m * s.n * s.k, threads, isa, lasernet::kernels::isa_name(isa), [&] {
     lasernet::kernels::sgemm(g, ws.data(), ws.size(), threads);
     benchmark::DoNotOptimize(c.data());
     benchmark::ClobberMemory();
-  }
-  set_gflops(state, 2.0 * s.m * s.n * s.k);
-  state.SetLabel(lasernet::kernels::isa_name(lasernet::kernels::active_isa()));
+  });
 }
 
 void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
@@ -68,13 +67,12 @@ void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
     return;
   }
   AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
-  for (auto _ : state) {
+  lasernet::bench::run_and_report_flops(state, 2.0 * s.m * s.n * s.k, threads, lasernet::kernels::Isa::kAvx512,
+                                        lasernet::bench::eigen_simd_name(), [&] {
     lasernet::bench::eigen_gemm(a.data(), b.data(), c.data(), s.m, s.n, s.k, threads);
     benchmark::DoNotOptimize(c.data());
     benchmark::ClobberMemory();
-  }
-  set_gflops(state, 2.0 * s.m * s.n * s.k);
-  state.SetLabel(lasernet::bench::eigen_simd_name());
+  });
 }
 
 std::string shape_name(const char* prefix, Shape s, int threads) {

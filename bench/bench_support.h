@@ -1,9 +1,14 @@
 #pragma once
 
+#include <benchmark/benchmark.h>
+
+#include <chrono>
 #include <cstddef>
 #include <random>
 
 #include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/isa.h"
+#include "peak_fma.h"
 
 namespace lasernet::bench {
 
@@ -14,6 +19,22 @@ inline kernels::AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
   std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
   for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
   return buf;
+}
+
+// Runs the benchmark loop and reports GFLOPS and `of_peak`: that rate over the FMA peak of `isa`
+// on the same threads, measured straight after the loop.
+template <typename Body>
+void run_and_report_flops(benchmark::State& state, double flops_per_iteration, int threads, kernels::Isa isa,
+                          const char* label, Body body) {
+  const auto start = std::chrono::steady_clock::now();
+  for (auto _ : state) body();
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double flops = flops_per_iteration * static_cast<double>(state.iterations());
+  state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsRate);
+  if (seconds > 0.0) {
+    state.counters["of_peak"] = flops / seconds * 1e-9 / peak_gflops_now(threads, isa);
+  }
+  state.SetLabel(label);
 }
 
 }  // namespace lasernet::bench

@@ -2,10 +2,19 @@
 
 #include <cstdint>
 
+#include "lasernet/kernels/isa.h"
+
 namespace lasernet::bench {
 
 // Runs `iterations` rounds of register-only FMAs with the widest vectors the CPU has and returns the
 // number of floating-point operations done (2 per lane per FMA), for a peak-throughput reference.
 std::int64_t peak_fma_flops(std::int64_t iterations);
+// The same with the vectors of `isa`.
+std::int64_t peak_fma_flops(std::int64_t iterations, kernels::Isa isa);
+
+// The FMA peak of `threads` threads with the vectors of `isa`, in GFLOPS, measured now over about
+// 50 ms. A benchmark divides its own rate by it to report its share of the peak the machine gave
+// in the same minute: on this shared VM the peak itself drifts by up to 10% within minutes.
+double peak_gflops_now(int threads, kernels::Isa isa);
 
 }  // namespace lasernet::bench

@@ -1,8 +1,9 @@
-// 16 independent accumulators: enough chains to keep two FMA pipes of latency up to 8 busy.
-// Included in an anonymous namespace of a per-ISA translation unit with `using Arch` defined.
+// kChains independent accumulators keep two FMA pipes busy: at least 2 x the FMA latency, and few
+// enough that they and the two constants stay in registers (a spill would make this a load test).
+// Included in an anonymous namespace of a per-ISA translation unit with `using Arch` and kChains
+// defined.
 std::int64_t fma_loop(std::int64_t iterations) {
   using Batch = xsimd::batch<float, Arch>;
-  constexpr int kChains = 16;
   Batch acc[kChains];
   for (int i = 0; i < kChains; ++i) acc[i] = Batch(1.0f + 0.001f * static_cast<float>(i));
   const Batch mul(0.999999f), add(1e-7f);
