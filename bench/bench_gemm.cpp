@@ -30,21 +30,21 @@ const std::vector<int> kThreads = {1, 2};
 
 using lasernet::bench::random_buffer;
 
-void set_gflops(benchmark::State& state, double flops_per_iteration) {
-  state.counters["GFLOPS"] = benchmark::Counter(flops_per_iteration * 1e-9 * static_cast<double>(state.iterations()),
-                                                benchmark::Counter::kIsRate);
-}
-
+// Its of_peak is the loop's rate over the same loop measured straight after: a check of the
+// drift within one benchmark, which the other benchmarks' of_peak also carries.
 void peak_fma(benchmark::State& state, int threads) {
   constexpr std::int64_t kIterations = 1 << 22;
   std::int64_t flops = 0;
-  for (auto _ : state) {
+  const auto run = [&] {
     std::int64_t done = 0;
 #pragma omp parallel num_threads(threads) reduction(+ : done)
     done += lasernet::bench::peak_fma_flops(kIterations);
     flops = done;
-  }
-  set_gflops(state, static_cast<double>(flops));
+  };
+  run();
+  const lasernet::kernels::Isa isa = lasernet::kernels::detected_isa();
+  lasernet::bench::run_and_report_flops(state, static_cast<double>(flops), threads, isa,
+                                        lasernet::kernels::isa_name(isa), run);
 }
 
 void sgemm(benchmark::State& state, Shape s, int threads) {
