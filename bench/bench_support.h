@@ -31,9 +31,8 @@ void run_and_report_flops(benchmark::State& state, double flops_per_iteration, i
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const double flops = flops_per_iteration * static_cast<double>(state.iterations());
   state.counters["GFLOPS"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsRate);
-  if (seconds > 0.0) {
-    state.counters["of_peak"] = flops / seconds * 1e-9 / peak_gflops_now(threads, isa);
-  }
+  // Always set, even as 0: the CSV reporter aborts when runs' counters differ.
+  state.counters["of_peak"] = seconds > 0.0 ? flops / seconds * 1e-9 / peak_gflops_now(threads, isa) : 0.0;
   state.SetLabel(label);
 }
 
