@@ -44,46 +44,60 @@ class LineStream {
   Index rows_ = 0, row_bytes_ = 0, stride_ = 0;
 };
 
-// Moves a kc x nc block of row-major B, nc a whole number of panels, into the packed panel layout
-// (panel-major, then k, then the panel's columns) one vector of `lanes` floats at a time, so that a
-// micro-kernel can move the next block between its FMAs: as a phase of its own after each call, the
-// packing cost a LaserNet-shaped SGEMM a tenth of its time. Positions are offsets, never pointers
-// past the block.
+// Where the vectors of a kc x nc block of B go in the packed panel layout (panel-major, then k,
+// then the panel's columns; nc a whole number of panels), taken in the block's row order, one
+// vector of `lanes` floats at a time. Shared by the copies below, so that a micro-kernel can move
+// the next block between its FMAs: as a phase of its own after each call, the packing cost a
+// LaserNet-shaped SGEMM a tenth of its time.
+class PanelWalk {
+ public:
+  PanelWalk() = default;
+  PanelWalk(Index kc, Index nc, Index panel_width, Index lanes)
+      : lanes_(lanes), remaining_(kc * nc / lanes), vectors_per_panel_row_(panel_width / lanes),
+        panels_(nc / panel_width), vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
+        panel_step_(kc * panel_width - panel_width), row_step_(-(panels_ - 1) * kc * panel_width) {}
+  Index remaining() const { return remaining_; }
+  Index lanes() const { return lanes_; }
+  Index destination() const { return destination_; }
+  // Steps to the next vector; true when that starts the next row of the block.
+  bool advance() {
+    destination_ += lanes_, --remaining_;
+    if (--vectors_left_ > 0) return false;
+    vectors_left_ = vectors_per_panel_row_;
+    if (--panels_left_ > 0) {
+      destination_ += panel_step_;
+      return false;
+    }
+    panels_left_ = panels_;
+    destination_ += row_step_;
+    return true;
+  }
+
+ private:
+  Index lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
+  Index vectors_left_ = 0, panels_left_ = 0, panel_step_ = 0, row_step_ = 0, destination_ = 0;
+};
+
+// Moves a block of row-major B into `pack`. Positions are offsets, never pointers past the block.
 class PanelCopy {
  public:
   PanelCopy() = default;
   PanelCopy(const float* b, Index ldb, Index kc, Index nc, Index panel_width, Index lanes, float* pack)
-      : b_(b), pack_(pack), lanes_(lanes), remaining_(kc * nc / lanes),
-        vectors_per_panel_row_(panel_width / lanes), panels_(nc / panel_width),
-        vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
-        panel_step_(kc * panel_width - panel_width), source_row_step_(ldb - nc),
-        pack_row_step_(-(panels_ - 1) * kc * panel_width) {}
-  Index remaining() const { return remaining_; }
+      : b_(b), pack_(pack), walk_(kc, nc, panel_width, lanes), source_row_step_(ldb - nc) {}
+  Index remaining() const { return walk_.remaining(); }
   // Move provides vector(source, destination) and zero(destination) for `lanes` floats.
   template <typename Move>
   void move_one() {
-    Move::vector(b_ + source_, pack_ + destination_);
-    advance();
+    Move::vector(b_ + source_, pack_ + walk_.destination());
+    source_ += walk_.lanes();
+    if (walk_.advance()) source_ += source_row_step_;
   }
 
  private:
-  void advance() {
-    source_ += lanes_, destination_ += lanes_, --remaining_;
-    if (--vectors_left_ > 0) return;
-    vectors_left_ = vectors_per_panel_row_;
-    if (--panels_left_ > 0) {
-      destination_ += panel_step_;
-      return;
-    }
-    panels_left_ = panels_;
-    source_ += source_row_step_, destination_ += pack_row_step_;
-  }
-
   const float* b_ = nullptr;
   float* pack_ = nullptr;
-  Index lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
-  Index vectors_left_ = 0, panels_left_ = 0, panel_step_ = 0, source_row_step_ = 0, pack_row_step_ = 0;
-  Index source_ = 0, destination_ = 0;
+  PanelWalk walk_;
+  Index source_row_step_ = 0, source_ = 0;
 };
 
 // The same for a block of the im2col matrix of one convolution sample, read from the image: row
@@ -96,53 +110,42 @@ class Im2colCopy {
   Im2colCopy() = default;
   Im2colCopy(const Conv2dShape& shape, const float* input, Index p0, Index kc, Index j0, Index nc,
              Index panel_width, Index lanes, float* pack)
-      : input_(input), pack_(pack), in_h_(shape.in_h), in_w_(shape.in_w), out_w_(shape.out_w()),
-        kernel_h_(shape.kernel_h), kernel_w_(shape.kernel_w), stride_h_(shape.stride_h),
-        stride_w_(shape.stride_w), pad_h_(shape.pad_h), pad_w_(shape.pad_w), lanes_(lanes),
-        remaining_(kc * nc / lanes), vectors_per_panel_row_(panel_width / lanes),
-        panels_(nc / panel_width), vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
-        panel_step_(kc * panel_width - panel_width), pack_row_step_(-(panels_ - 1) * kc * panel_width),
+      : input_(input), pack_(pack), walk_(kc, nc, panel_width, lanes), in_h_(shape.in_h), in_w_(shape.in_w),
+        out_w_(shape.out_w()), kernel_h_(shape.kernel_h), kernel_w_(shape.kernel_w),
+        stride_h_(shape.stride_h), stride_w_(shape.stride_w), pad_h_(shape.pad_h), pad_w_(shape.pad_w),
         oy0_(j0 / out_w_), ox0_(j0 % out_w_), oy_(oy0_), ox_(ox0_) {
     const Index window = kernel_h_ * kernel_w_;
     plane_ = (p0 / window) * in_h_ * in_w_;
     ky_ = (p0 % window) / kernel_w_;
     kx_ = p0 % kernel_w_;
   }
-  Index remaining() const { return remaining_; }
+  Index remaining() const { return walk_.remaining(); }
   template <typename Move>
   void move_one() {
-    float* out = pack_ + destination_;
+    const Index lanes = walk_.lanes();
+    float* out = pack_ + walk_.destination();
     const Index iy = oy_ * stride_h_ - pad_h_ + ky_;
     if (iy < 0 || iy >= in_h_) {
       Move::zero(out);
     } else {
       const float* row = input_ + plane_ + iy * in_w_;
       const Index ix0 = ox_ * stride_w_ - pad_w_ + kx_;
-      if (stride_w_ == 1 && ix0 >= 0 && ix0 + lanes_ <= in_w_) {
+      if (stride_w_ == 1 && ix0 >= 0 && ix0 + lanes <= in_w_) {
         Move::vector(row + ix0, out);
       } else {
-        for (Index l = 0; l < lanes_; ++l) {
+        for (Index l = 0; l < lanes; ++l) {
           const Index ix = ix0 + l * stride_w_;
           out[l] = ix >= 0 && ix < in_w_ ? row[ix] : 0.0f;
         }
       }
     }
-    advance();
+    ox_ += lanes;
+    if (ox_ == out_w_) ox_ = 0, ++oy_;
+    if (walk_.advance()) next_window_offset();
   }
 
  private:
-  void advance() {
-    destination_ += lanes_, --remaining_;
-    ox_ += lanes_;
-    if (ox_ == out_w_) ox_ = 0, ++oy_;
-    if (--vectors_left_ > 0) return;
-    vectors_left_ = vectors_per_panel_row_;
-    if (--panels_left_ > 0) {
-      destination_ += panel_step_;
-      return;
-    }
-    panels_left_ = panels_;
-    destination_ += pack_row_step_;
+  void next_window_offset() {
     oy_ = oy0_, ox_ = ox0_;
     if (++kx_ < kernel_w_) return;
     kx_ = 0;
@@ -153,10 +156,10 @@ class Im2colCopy {
 
   const float* input_ = nullptr;
   float* pack_ = nullptr;
+  PanelWalk walk_;
   Index in_h_ = 0, in_w_ = 0, out_w_ = 1, kernel_h_ = 1, kernel_w_ = 1, stride_h_ = 1, stride_w_ = 1;
-  Index pad_h_ = 0, pad_w_ = 0, lanes_ = 0, remaining_ = 0, vectors_per_panel_row_ = 0, panels_ = 0;
-  Index vectors_left_ = 0, panels_left_ = 0, panel_step_ = 0, pack_row_step_ = 0;
-  Index oy0_ = 0, ox0_ = 0, oy_ = 0, ox_ = 0, ky_ = 0, kx_ = 0, plane_ = 0, destination_ = 0;
+  Index pad_h_ = 0, pad_w_ = 0;
+  Index oy0_ = 0, ox0_ = 0, oy_ = 0, ox_ = 0, ky_ = 0, kx_ = 0, plane_ = 0;
 };
 
 // The work a micro-kernel call does on the next block of B between its FMAs: prefetch its share
