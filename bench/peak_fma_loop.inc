@@ -8,6 +8,8 @@ std::int64_t fma_loop(std::int64_t iterations) {
   for (int i = 0; i < kChains; ++i) acc[i] = Batch(1.0f + 0.001f * static_cast<float>(i));
   const Batch mul(0.999999f), add(1e-7f);
   for (std::int64_t it = 0; it < iterations; ++it) {
+    // Unrolled at any optimisation level: a loop over the array would keep it in memory.
+#pragma GCC unroll 16
     for (int i = 0; i < kChains; ++i) acc[i] = xsimd::fma(acc[i], mul, add);
   }
   Batch sum(0.0f);

@@ -3,6 +3,10 @@
 
 using Index = std::int64_t;
 
+// The streams and copies below run once per k step inside the micro-kernel's FMA loop. GCC at -O2
+// (CMake's RelWithDebInfo, a common way to embed this library) keeps them out of line otherwise,
+// and a call per k step made the convolution 3x slower.
+
 inline Index min_index(Index a, Index b) { return a < b ? a : b; }
 inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
 
@@ -20,7 +24,7 @@ class LineStream {
   bool done() const { return rows_ <= 0; }
   // At least as many lines as the stream holds (a segment that starts mid-line spans one more).
   Index line_bound() const { return rows_ > 0 ? rows_ * (row_bytes_ / 64 + 2) : 0; }
-  const char* take() {
+  [[gnu::always_inline]] const char* take() {
     const char* line = line_;
     line_ += 64;
     if (line_ > last_ && --rows_ > 0) {
@@ -60,7 +64,7 @@ class PanelWalk {
   Index lanes() const { return lanes_; }
   Index destination() const { return destination_; }
   // Steps to the next vector; true when that starts the next row of the block.
-  bool advance() {
+  [[gnu::always_inline]] bool advance() {
     destination_ += lanes_, --remaining_;
     if (--vectors_left_ > 0) return false;
     vectors_left_ = vectors_per_panel_row_;
@@ -87,7 +91,7 @@ class PanelCopy {
   Index remaining() const { return walk_.remaining(); }
   // Move provides vector(source, destination) and zero(destination) for `lanes` floats.
   template <typename Move>
-  void move_one() {
+  [[gnu::always_inline]] void move_one() {
     Move::vector(b_ + source_, pack_ + walk_.destination());
     source_ += walk_.lanes();
     if (walk_.advance()) source_ += source_row_step_;
@@ -121,7 +125,7 @@ class Im2colCopy {
   }
   Index remaining() const { return walk_.remaining(); }
   template <typename Move>
-  void move_one() {
+  [[gnu::always_inline]] void move_one() {
     const Index lanes = walk_.lanes();
     float* out = pack_ + walk_.destination();
     const Index iy = oy_ * stride_h_ - pad_h_ + ky_;

@@ -8,24 +8,32 @@ static_assert(kNr == kVecs * static_cast<int>(Batch::size), "kNr must be a whole
 // The unit in which calls move the next block of B (NextBlockWork::copy).
 constexpr Index kCopyLanes = static_cast<Index>(Batch::size);
 struct VectorMove {
-  static void vector(const float* source, float* destination) {
+  [[gnu::always_inline]] static void vector(const float* source, float* destination) {
     Batch::load_unaligned(source).store_aligned(destination);
   }
-  static void zero(float* destination) { Batch(0.0f).store_aligned(destination); }
+  [[gnu::always_inline]] static void zero(float* destination) { Batch(0.0f).store_aligned(destination); }
 };
 
 template <int Rows, typename Copy>
 void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
                   NextBlockWork<Copy>& work) {
   constexpr int kLanes = static_cast<int>(Batch::size);
+  // Every loop over the tile is unrolled by pragma, not left to -O3: the accumulators stay in
+  // registers only when all of them are, and GCC at -O2 (RelWithDebInfo) kept them in memory,
+  // which made the SGEMM 3.5x slower.
   Batch acc[Rows][kVecs];
+#pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r)
+#pragma GCC unroll 4
     for (int v = 0; v < kVecs; ++v) acc[r][v] = Batch(0.0f);
   const auto step = [&]() __attribute__((always_inline)) {
     Batch b[kVecs];
+#pragma GCC unroll 4
     for (int v = 0; v < kVecs; ++v) b[v] = Batch::load_aligned(bp + v * kLanes);
+#pragma GCC unroll 16
     for (int r = 0; r < Rows; ++r) {
       const Batch a(ap[r]);
+#pragma GCC unroll 4
       for (int v = 0; v < kVecs; ++v) acc[r][v] = xsimd::fma(a, b[v], acc[r][v]);
     }
     ap += kMr;
@@ -54,8 +62,10 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
   for (Index m = interleaved; m < copies; ++m) move_one();
   work.lines = lines;
   work.copy = copy;
+#pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r) {
     float* row = c + r * ldc;
+#pragma GCC unroll 4
     for (int v = 0; v < kVecs; ++v) {
       Batch out = acc[r][v];
       if (accumulate) out += Batch::load_unaligned(row + v * kLanes);

@@ -16,10 +16,10 @@ constexpr int kMr = 4;
 constexpr int kNr = 16;
 constexpr Index kCopyLanes = kNr;
 struct VectorMove {
-  static void vector(const float* source, float* destination) {
+  [[gnu::always_inline]] static void vector(const float* source, float* destination) {
     std::memcpy(destination, source, sizeof(float) * kCopyLanes);
   }
-  static void zero(float* destination) { std::memset(destination, 0, sizeof(float) * kCopyLanes); }
+  [[gnu::always_inline]] static void zero(float* destination) { std::memset(destination, 0, sizeof(float) * kCopyLanes); }
 };
 
 template <int Rows, typename Copy>
