@@ -1,11 +1,14 @@
 #include "lasernet/kernels/conv2d.h"
 
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
 #include "im2col_gemm.h"
 #include "lasernet/kernels/gemm.h"
+#include "parallel.h"
 #include "require.h"
+#include "shifted_rows_gemm.h"
 
 namespace lasernet::kernels {
 namespace {
@@ -14,7 +17,42 @@ bool is_direct_gemm(const Conv2dShape& s) {
   return s.kernel_h == 1 && s.kernel_w == 1 && s.stride_h == 1 && s.stride_w == 1 && s.pad_h == 0 && s.pad_w == 0;
 }
 
+std::int64_t padded_h(const Conv2dShape& s) { return s.in_h + 2 * s.pad_h; }
+std::int64_t padded_w(const Conv2dShape& s) { return s.in_w + 2 * s.pad_w; }
+
+// The zero-padded copy of one sample and its zero tail, rounded up so the GEMM's workspace after
+// it stays 64-byte aligned.
+std::size_t padded_input_floats(const Conv2dShape& s) {
+  const std::int64_t floats = s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail(s.kernel_w);
+  return static_cast<std::size_t>((floats + 15) / 16 * 16);
+}
+
+void pad_input(const Conv2dShape& s, const float* input, float* padded, int num_threads) {
+  const std::int64_t width = padded_w(s), plane = padded_h(s) * width;
+  const std::size_t row_bytes = sizeof(float) * static_cast<std::size_t>(s.in_w);
+  const std::size_t border_bytes = sizeof(float) * static_cast<std::size_t>(s.pad_w);
+  const std::size_t band_bytes = sizeof(float) * static_cast<std::size_t>(s.pad_h * width);
+  detail::parallel_for(num_threads, s.in_channels, [&](std::int64_t channel) {
+    float* out = padded + channel * plane;
+    const float* in = input + channel * s.in_h * s.in_w;
+    std::memset(out, 0, band_bytes);
+    for (std::int64_t y = 0; y < s.in_h; ++y) {
+      float* row = out + (s.pad_h + y) * width;
+      std::memset(row, 0, border_bytes);
+      std::memcpy(row + s.pad_w, in + y * s.in_w, row_bytes);
+      std::memset(row + s.pad_w + s.in_w, 0, border_bytes);
+    }
+    std::memset(out + (s.pad_h + s.in_h) * width, 0, band_bytes);
+  });
+  const std::size_t tail = padded_input_floats(s) - static_cast<std::size_t>(s.in_channels * plane);
+  std::memset(padded + s.in_channels * plane, 0, sizeof(float) * tail);
+}
+
 }  // namespace
+
+bool detail::uses_shifted_rows(const Conv2dShape& s) {
+  return s.stride_h == 1 && s.stride_w == 1 && !is_direct_gemm(s) && s.patch_size() > 0;
+}
 
 void validate_conv_window(const ConvWindow& s, const char* kernel) {
   const auto check = [kernel](bool ok, const char* what) {
@@ -37,6 +75,10 @@ void validate_conv2d_shape(const Conv2dShape& s) {
 
 std::size_t conv2d_workspace_floats(const Conv2dShape& s, int num_threads) {
   validate_conv2d_shape(s);
+  if (detail::uses_shifted_rows(s)) {
+    return padded_input_floats(s) + detail::shifted_rows_workspace_floats(s.out_channels, s.out_h() * padded_w(s),
+                                                                          s.patch_size(), num_threads);
+  }
   return sgemm_workspace_floats(s.out_channels, s.out_h() * s.out_w(), s.patch_size(), num_threads);
 }
 
@@ -52,7 +94,7 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
   const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * pixels;
   const std::int64_t res_stride =
       epilogue.residual_batch_stride != 0 ? epilogue.residual_batch_stride : s.out_channels * pixels;
-  const bool direct = is_direct_gemm(s);
+  const bool direct = is_direct_gemm(s), shifted = detail::uses_shifted_rows(s);
   for (std::int64_t n = 0; n < s.batch; ++n) {
     const float* in = input + n * s.in_channels * s.in_h * s.in_w;
     GemmArgs g;
@@ -68,6 +110,11 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
     if (direct) {
       g.b = in, g.ldb = pixels;
       sgemm(g, workspace, workspace_floats, num_threads);
+    } else if (shifted) {
+      const std::size_t padded_floats = padded_input_floats(s);
+      pad_input(s, in, workspace, num_threads);
+      const detail::ShiftedRowsSource rows{workspace, padded_h(s), padded_w(s), s.kernel_h, s.kernel_w};
+      detail::sgemm_shifted_rows(g, rows, workspace + padded_floats, workspace_floats - padded_floats, num_threads);
     } else {
       detail::sgemm_im2col(g, detail::Im2colSource{in, s}, workspace, workspace_floats, num_threads);
     }

@@ -45,12 +45,14 @@ std::size_t sgemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t 
 
 namespace {
 
-// Checks what every GEMM entry point shares: the thread count and the workspace. False when there
-// is nothing to compute.
-bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads) {
+// Checks what every GEMM entry point shares: the thread count and the workspace, of which it needs
+// needed_floats(). False when there is nothing to compute.
+template <typename Needed>
+bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads,
+               Needed needed_floats) {
   detail::require(num_threads >= 1, "sgemm", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
   if (args.m == 0 || args.n == 0) return false;
-  const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
+  const std::size_t needed = needed_floats();
   detail::require(workspace != nullptr && workspace_floats >= needed, "sgemm", [&] {
     return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
   });
@@ -58,21 +60,27 @@ bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspa
   return true;
 }
 
+bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads) {
+  return check_run(args, workspace, workspace_floats, num_threads,
+                   [&] { return sgemm_workspace_floats(args.m, args.n, args.k, num_threads); });
+}
+
 struct IsaEntryPoints {
   void (*gemm)(const GemmArgs&, float*, int);
   void (*im2col_gemm)(const GemmArgs&, const detail::Im2colSource&, float*, int);
+  void (*shifted_rows_gemm)(const GemmArgs&, const detail::ShiftedRowsSource&, float*, int);
 };
 
 IsaEntryPoints active_entry_points() {
   switch (active_isa()) {
     case Isa::kAvx512:
-      return {detail::avx512::gemm, detail::avx512::im2col_gemm};
+      return {detail::avx512::gemm, detail::avx512::im2col_gemm, detail::avx512::shifted_rows_gemm};
     case Isa::kAvx2:
-      return {detail::avx2::gemm, detail::avx2::im2col_gemm};
+      return {detail::avx2::gemm, detail::avx2::im2col_gemm, detail::avx2::shifted_rows_gemm};
     case Isa::kScalar:
       break;
   }
-  return {detail::scalar::gemm, detail::scalar::im2col_gemm};
+  return {detail::scalar::gemm, detail::scalar::im2col_gemm, detail::scalar::shifted_rows_gemm};
 }
 
 }  // namespace
@@ -96,6 +104,36 @@ void detail::sgemm_im2col(const GemmArgs& args, const Im2colSource& b, float* wo
   validate_gemm_args(dense);
   if (!check_run(args, workspace, workspace_floats, num_threads)) return;
   active_entry_points().im2col_gemm(args, b, workspace, num_threads);
+}
+
+std::size_t detail::shifted_rows_workspace_floats(std::int64_t m, std::int64_t virtual_columns, std::int64_t k,
+                                                  int num_threads) {
+  return std::max({detail::scalar::shifted_rows_workspace_floats(m, virtual_columns, k, num_threads),
+                   detail::avx2::shifted_rows_workspace_floats(m, virtual_columns, k, num_threads),
+                   detail::avx512::shifted_rows_workspace_floats(m, virtual_columns, k, num_threads)});
+}
+
+void detail::sgemm_shifted_rows(const GemmArgs& args, const ShiftedRowsSource& b, float* workspace,
+                                std::size_t workspace_floats, int num_threads) {
+  const std::int64_t window = b.kernel_h * b.kernel_w;
+  detail::require(b.padded != nullptr && b.kernel_h >= 1 && b.kernel_w >= 1 && b.out_h() >= 1 && b.out_w() >= 1,
+                  "sgemm_shifted_rows", [&] {
+                    return "padded input " + std::to_string(b.padded_h) + "x" + std::to_string(b.padded_w) +
+                           " for kernel " + std::to_string(b.kernel_h) + "x" + std::to_string(b.kernel_w);
+                  });
+  detail::require(!args.trans_b && args.k > 0 && args.k % window == 0 && args.n == b.out_h() * b.out_w(),
+                  "sgemm_shifted_rows", [&] {
+                    return "k " + std::to_string(args.k) + " and n " + std::to_string(args.n) +
+                           " do not match a " + std::to_string(b.kernel_h) + "x" + std::to_string(b.kernel_w) +
+                           " window over " + std::to_string(b.out_h() * b.out_w()) + " pixels";
+                  });
+  // A dense B of the same size stands in for the shifted rows, so the rest is checked as sgemm checks it.
+  GemmArgs dense = args;
+  dense.b = b.padded, dense.ldb = args.n;
+  validate_gemm_args(dense);
+  const auto needed = [&] { return shifted_rows_workspace_floats(args.m, b.virtual_columns(), args.k, num_threads); };
+  if (!check_run(args, workspace, workspace_floats, num_threads, needed)) return;
+  active_entry_points().shifted_rows_gemm(args, b, workspace, num_threads);
 }
 
 }  // namespace lasernet::kernels

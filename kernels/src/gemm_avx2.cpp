@@ -20,9 +20,11 @@ constexpr int kNr = 16;
 #include "gemm_common.inc"
 #include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
+#include "gemm_shifted_rows_driver.inc"
 // The deep one-row-block blocking of AVX-512 measured no better here (forced with LASERNET_ISA=avx2
 // on the AVX-512 machine, within its run-to-run spread), so both shapes block alike.
 constexpr BlockingPlan kBlocking{{120, 768, 288}, {120, 768, 288}};
+constexpr Blocking kShiftedRowsBlocking{120, 192, 576};
 
 }  // namespace
 

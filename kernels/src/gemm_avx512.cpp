@@ -20,7 +20,9 @@ constexpr int kNr = 48;
 #include "gemm_common.inc"
 #include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
+#include "gemm_shifted_rows_driver.inc"
 constexpr BlockingPlan kBlocking{{128, 768, 192}, {128, 96, 576}};
+constexpr Blocking kShiftedRowsBlocking{128, 192, 576};
 
 }  // namespace
 

@@ -48,6 +48,42 @@ class LineStream {
   Index rows_ = 0, row_bytes_ = 0, stride_ = 0;
 };
 
+// The rows of B that a micro-kernel call multiplies, one per k step. A packed panel's rows follow
+// each other `width` floats apart.
+struct PackedRows {
+  const float* row;
+  Index width;
+  [[gnu::always_inline]] const float* take() {
+    const float* current = row;
+    row += width;
+    return current;
+  }
+};
+
+// Those of a stride-1 convolution read in place (shifted_rows_gemm.h): row p is the padded input
+// `offsets[p]` floats past `base`. A table, not a walk over (channel, ky, kx): the walk's branches
+// cost a quarter of the micro-kernel's rate on a 3x3 layer.
+struct TapRows {
+  const float* base;
+  const Index* offsets;
+  [[gnu::always_inline]] const float* take() { return base + *offsets++; }
+};
+
+// offsets[p] for taps p0 .. p0 + kc: channel planes, then ky padded rows, then kx columns. Rebuilt
+// for every column block, so it walks the window instead of dividing per tap.
+inline void tap_offsets(const ShiftedRowsSource& s, Index p0, Index kc, Index* offsets) {
+  const Index window = s.kernel_h * s.kernel_w;
+  Index channel = p0 / window, ky = (p0 % window) / s.kernel_w, kx = p0 % s.kernel_w;
+  for (Index p = 0; p < kc; ++p) {
+    offsets[p] = channel * s.plane() + ky * s.padded_w + kx;
+    if (++kx < s.kernel_w) continue;
+    kx = 0;
+    if (++ky < s.kernel_h) continue;
+    ky = 0;
+    ++channel;
+  }
+}
+
 // Where the vectors of a kc x nc block of B go in the packed panel layout (panel-major, then k,
 // then the panel's columns; nc a whole number of panels), taken in the block's row order, one
 // vector of `lanes` floats at a time. Shared by the copies below, so that a micro-kernel can move

@@ -7,8 +7,8 @@
 //   constexpr int kMr, kNr;                  the register tile
 //   constexpr Index kCopyLanes;              the floats a call's copy moves at once
 //   struct VectorMove;                       moves of kCopyLanes floats, for the copies
-//   template <int Rows, typename Copy> void micro_kernel(Index kc, const float* ap, const float* bp,
-//                                         float* c, Index ldc, bool accumulate,
+//   template <int Rows, typename Copy, typename BRows> void micro_kernel(Index kc, const float* ap,
+//                                         BRows b_rows, float* c, Index ldc, bool accumulate,
 //                                         NextBlockWork<Copy>& work);
 // and passes its BlockingPlan to workspace_floats() and run_gemm().
 
@@ -182,22 +182,22 @@ inline bool calls_copy(const Im2colB& im2col) { return im2col.source.shape.out_w
 // kernel_h x kernel_w elements) and is re-read by neighbouring rows, so it stays in cache.
 inline LineStream block_lines(const Im2colB&, const BBlock&) { return LineStream{}; }
 
-template <typename Copy>
-using MicroKernel = void (*)(Index, const float*, const float*, float*, Index, bool, NextBlockWork<Copy>&);
+template <typename Copy, typename BRows>
+using MicroKernel = void (*)(Index, const float*, BRows, float*, Index, bool, NextBlockWork<Copy>&);
 
-template <typename Copy, int... Rows>
+template <typename Copy, typename BRows, int... Rows>
 struct MicroKernelTable {
-  static constexpr MicroKernel<Copy> kernels[] = {&micro_kernel<Rows + 1, Copy>...};
+  static constexpr MicroKernel<Copy, BRows> kernels[] = {&micro_kernel<Rows + 1, Copy, BRows>...};
 };
 
-template <typename Copy, int... Is>
-constexpr const MicroKernel<Copy>* micro_kernels_for(std::integer_sequence<int, Is...>) {
-  return MicroKernelTable<Copy, Is...>::kernels;
+template <typename Copy, typename BRows, int... Is>
+constexpr const MicroKernel<Copy, BRows>* micro_kernels_for(std::integer_sequence<int, Is...>) {
+  return MicroKernelTable<Copy, BRows, Is...>::kernels;
 }
 
-template <typename Copy>
-MicroKernel<Copy> micro_kernel_for_rows(Index rows) {
-  return micro_kernels_for<Copy>(std::make_integer_sequence<int, kMr>{})[rows - 1];
+template <typename Copy, typename BRows>
+MicroKernel<Copy, BRows> micro_kernel_for_rows(Index rows) {
+  return micro_kernels_for<Copy, BRows>(std::make_integer_sequence<int, kMr>{})[rows - 1];
 }
 
 inline bool has_epilogue(const GemmEpilogue& e) {
@@ -227,12 +227,12 @@ template <typename Copy>
 void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0, Index rows,
                   Index j0, Index cols, bool accumulate, float* edge, NextBlockWork<Copy>& work) {
   float* c = g.c + i0 * g.ldc + j0;
-  const MicroKernel<Copy> kernel = micro_kernel_for_rows<Copy>(rows);
+  const MicroKernel<Copy, PackedRows> kernel = micro_kernel_for_rows<Copy, PackedRows>(rows);
   if (cols == kNr) {
-    kernel(kc, ap, bp, c, g.ldc, accumulate, work);
+    kernel(kc, ap, PackedRows{bp, kNr}, c, g.ldc, accumulate, work);
     return;
   }
-  kernel(kc, ap, bp, edge, kNr, false, work);
+  kernel(kc, ap, PackedRows{bp, kNr}, edge, kNr, false, work);
   for (Index r = 0; r < rows; ++r) {
     for (Index j = 0; j < cols; ++j) {
       c[r * g.ldc + j] = accumulate ? c[r * g.ldc + j] + edge[r * kNr + j] : edge[r * kNr + j];
@@ -338,6 +338,34 @@ inline std::size_t workspace_floats(const BlockingPlan& plan, Index m, Index n, 
   return static_cast<std::size_t>(per_thread) * static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
 }
 
+// One thread's part of an m x n C: rows [m0, m1) x columns [n0, n1).
+struct ThreadPart {
+  Index m0, m1, n0, n1;
+  bool empty() const { return m0 >= m1 || n0 >= n1; }
+};
+
+// Threads take contiguous ranges of whole tiles along the longer dimension; each output element
+// is computed by exactly one thread in a fixed order, so the thread count does not change bits.
+struct ThreadSplit {
+  ThreadSplit(Index m, Index n, int num_threads)
+      : m_(m), n_(n), split_n_(ceil_div(n, kNr) >= ceil_div(m, kMr)),
+        tiles_(split_n_ ? ceil_div(n, kNr) : ceil_div(m, kMr)),
+        threads_(static_cast<int>(min_index(num_threads, tiles_))) {}
+  int threads() const { return threads_; }
+  ThreadPart part(int t, int nt) const {
+    const Index tile0 = tiles_ * t / nt, tile1 = tiles_ * (t + 1) / nt;
+    const Index unit = split_n_ ? kNr : kMr, extent = split_n_ ? n_ : m_;
+    const Index lo = min_index(tile0 * unit, extent), hi = min_index(tile1 * unit, extent);
+    return split_n_ ? ThreadPart{0, m_, lo, hi} : ThreadPart{lo, hi, 0, n_};
+  }
+
+ private:
+  Index m_, n_;
+  bool split_n_;
+  Index tiles_;
+  int threads_;
+};
+
 template <typename BSource>
 void run_gemm(const GemmArgs& g, const BSource& source, const BlockingPlan& plan, float* workspace,
               int num_threads) {
@@ -345,29 +373,20 @@ void run_gemm(const GemmArgs& g, const BSource& source, const BlockingPlan& plan
   const Blocking bl =
       blocking_for(one_row_block ? plan.one_row_block : plan.row_blocks, g.m, g.n, g.k, kMr, kNr);
   const Index per_thread = per_thread_workspace_floats(bl, g.k, kMr, kNr);
-  const Index n_tiles = ceil_div(g.n, kNr), m_tiles = ceil_div(g.m, kMr);
-  // Threads take contiguous ranges of whole tiles along the longer dimension; each output element
-  // is computed by exactly one thread in a fixed order, so the thread count does not change bits.
-  const bool split_n = n_tiles >= m_tiles;
-  const Index tiles = split_n ? n_tiles : m_tiles;
-  const int threads = static_cast<int>(min_index(num_threads, tiles));
-  detail::parallel_region(threads, [&](const int t, const int nt) {
-    const Index tile0 = tiles * t / nt, tile1 = tiles * (t + 1) / nt;
-    const Index unit = split_n ? kNr : kMr, extent = split_n ? g.n : g.m;
-    const Index lo = min_index(tile0 * unit, extent), hi = min_index(tile1 * unit, extent);
-    const Index m0 = split_n ? 0 : lo, m1 = split_n ? g.m : hi;
-    const Index n0 = split_n ? lo : 0, n1 = split_n ? hi : g.n;
+  const ThreadSplit split(g.m, g.n, num_threads);
+  detail::parallel_region(split.threads(), [&](const int t, const int nt) {
+    const ThreadPart part = split.part(t, nt);
     float* mine = workspace + per_thread * t;
     ThreadBuffers buf;
     buf.a_pack = mine;
     buf.b_pack[0] = buf.a_pack + a_pack_floats(bl, g.k);
     buf.b_pack[1] = buf.b_pack[0] + b_pack_floats(bl);
     buf.edge = buf.b_pack[1] + b_pack_floats(bl);
-    if (lo < hi) {
+    if (!part.empty()) {
       if (g.k == 0) {
-        zero_k_gemm(g, m0, m1, n0, n1);
+        zero_k_gemm(g, part.m0, part.m1, part.n0, part.n1);
       } else {
-        gemm_block(g, source, m0, m1, n0, n1, bl, buf);
+        gemm_block(g, source, part.m0, part.m1, part.n0, part.n1, bl, buf);
       }
     }
   });

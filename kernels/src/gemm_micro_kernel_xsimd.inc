@@ -14,8 +14,9 @@ struct VectorMove {
   [[gnu::always_inline]] static void zero(float* destination) { Batch(0.0f).store_aligned(destination); }
 };
 
-template <int Rows, typename Copy>
-void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
+// BRows hands out B's row for each k step: PackedRows or ShiftedRows.
+template <int Rows, typename Copy, typename BRows>
+void micro_kernel(Index kc, const float* ap, BRows b_rows, float* c, Index ldc, bool accumulate,
                   NextBlockWork<Copy>& work) {
   constexpr int kLanes = static_cast<int>(Batch::size);
   // Every loop over the tile is unrolled by pragma, not left to -O3: the accumulators stay in
@@ -28,8 +29,9 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
     for (int v = 0; v < kVecs; ++v) acc[r][v] = Batch(0.0f);
   const auto step = [&]() __attribute__((always_inline)) {
     Batch b[kVecs];
+    const float* bp = b_rows.take();
 #pragma GCC unroll 4
-    for (int v = 0; v < kVecs; ++v) b[v] = Batch::load_aligned(bp + v * kLanes);
+    for (int v = 0; v < kVecs; ++v) b[v] = Batch::load_unaligned(bp + v * kLanes);
 #pragma GCC unroll 16
     for (int r = 0; r < Rows; ++r) {
       const Batch a(ap[r]);
@@ -37,7 +39,6 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
       for (int v = 0; v < kVecs; ++v) acc[r][v] = xsimd::fma(a, b[v], acc[r][v]);
     }
     ap += kMr;
-    bp += kNr;
   };
   // The tile of C is touched only at the end of the call, so fetching it first hides its latency
   // (its rows are ldc apart and may alias in the cache); a store miss there would stall the call.

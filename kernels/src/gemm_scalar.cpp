@@ -22,18 +22,18 @@ struct VectorMove {
   [[gnu::always_inline]] static void zero(float* destination) { std::memset(destination, 0, sizeof(float) * kCopyLanes); }
 };
 
-template <int Rows, typename Copy>
-void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ldc, bool accumulate,
+template <int Rows, typename Copy, typename BRows>
+void micro_kernel(Index kc, const float* ap, BRows b_rows, float* c, Index ldc, bool accumulate,
                   NextBlockWork<Copy>& work) {
   // Prefetching is left to the hardware on this path; the copies are plain moves before the FMAs.
   for (Index m = 0; m < work.copies; ++m) work.copy.template move_one<VectorMove>();
   float acc[Rows][kNr] = {};
   for (Index p = 0; p < kc; ++p) {
+    const float* bp = b_rows.take();
     for (int r = 0; r < Rows; ++r) {
       for (int j = 0; j < kNr; ++j) acc[r][j] += ap[r] * bp[j];
     }
     ap += kMr;
-    bp += kNr;
   }
   for (int r = 0; r < Rows; ++r) {
     for (int j = 0; j < kNr; ++j) c[r * ldc + j] = accumulate ? c[r * ldc + j] + acc[r][j] : acc[r][j];
@@ -41,8 +41,10 @@ void micro_kernel(Index kc, const float* ap, const float* bp, float* c, Index ld
 }
 
 #include "gemm_driver.inc"
+#include "gemm_shifted_rows_driver.inc"
 // One blocking for every shape: this fallback is for correctness on old CPUs, not tuned.
 constexpr BlockingPlan kBlocking{{128, 2048, 256}, {128, 2048, 256}};
+constexpr Blocking kShiftedRowsBlocking{128, 256, 256};
 
 }  // namespace
 

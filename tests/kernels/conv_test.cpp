@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -86,17 +87,29 @@ std::vector<ConvCase> conv_cases(std::mt19937& rng) {
   Conv2dShape projection = wide;
   projection.kernel_h = projection.kernel_w = 1, projection.pad_h = projection.pad_w = 0, projection.stride_w = 2;
   cases.push_back({projection, true, false, false});
-  // Output rows a whole number of vectors wide (64 pixels), so the GEMM's calls copy each next
-  // column block from the image themselves: several column blocks and two k blocks, the second
-  // starting mid-window (71 x 9 = 639 rows, k blocks of 320), taps in the padding on every side,
-  // and the same with stride (1, 2), whose vectors are gathered tap by tap.
+  // Output rows a whole number of vectors wide (64 pixels), so the im2col GEMM's calls copy each
+  // next column block from the image themselves: several column blocks and two k blocks, the
+  // second starting mid-window (71 x 9 = 639 rows, k blocks of 320), taps in the padding on every
+  // side, with stride (2, 1), whose vectors are one load, and stride (1, 2), gathered tap by tap.
   Conv2dShape copied;
   copied.in_channels = 71, copied.out_channels = 16, copied.in_h = 6, copied.in_w = 64;
-  copied.kernel_h = copied.kernel_w = 3, copied.pad_h = copied.pad_w = 1;
+  copied.kernel_h = copied.kernel_w = 3, copied.pad_h = copied.pad_w = 1, copied.stride_h = 2;
   cases.push_back({copied, true, true, true});
   Conv2dShape copied_strided = copied;
-  copied_strided.in_channels = 20, copied_strided.in_w = 128, copied_strided.stride_w = 2;
+  copied_strided.in_channels = 20, copied_strided.in_w = 128, copied_strided.stride_h = 1, copied_strided.stride_w = 2;
   cases.push_back({copied_strided, true, false, true});
+  // Stride 1 reads shifted rows of a padded copy of the input: two k blocks of taps, the second
+  // starting mid-window (70 x 9 = 630), two row blocks of A (136 channels) with an 8-row edge,
+  // tiles that cross the padded rows' discarded columns (61 pixels of 63); then a tile spanning
+  // many padded rows (5 pixels of 8) with unequal padding.
+  Conv2dShape shifted;
+  shifted.in_channels = 70, shifted.out_channels = 136, shifted.in_h = 5, shifted.in_w = 61;
+  shifted.kernel_h = shifted.kernel_w = 3, shifted.pad_h = shifted.pad_w = 1;
+  cases.push_back({shifted, true, true, true});
+  Conv2dShape shifted_narrow;
+  shifted_narrow.in_channels = 5, shifted_narrow.out_channels = 9, shifted_narrow.in_h = 7, shifted_narrow.in_w = 4;
+  shifted_narrow.kernel_h = 2, shifted_narrow.kernel_w = 4, shifted_narrow.pad_h = 1, shifted_narrow.pad_w = 2;
+  cases.push_back({shifted_narrow, true, true, false});
   return cases;
 }
 
@@ -124,6 +137,8 @@ TEST_P(ConvIsaTest, Conv2dMatchesDirectReference) {
     for (int threads : {1, 2}) {
       std::vector<float> got(out_count, -9.0f);
       AlignedBuffer ws(kernels::conv2d_workspace_floats(s, threads));
+      // A workspace of NaNs: any output that reads a float conv2d did not write there is NaN.
+      std::fill(ws.data(), ws.data() + ws.size(), std::nanf(""));
       kernels::conv2d(s, x.data(), w.data(), e, ConvOutput{got.data(), 0}, ws.data(), ws.size(), threads);
       expect_within_bound(got, expected, abs_sum, s.patch_size(), describe(s) + " " + test::isa_label(GetParam(), threads));
     }

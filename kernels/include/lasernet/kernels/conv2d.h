@@ -49,9 +49,10 @@ void validate_conv2d_shape(const Conv2dShape& shape);
 std::size_t conv2d_workspace_floats(const Conv2dShape& shape, int num_threads);
 
 // output = relu?(conv(input, weight) + bias + residual). weight is [out_c, in_c, kh, kw]. A GEMM of
-// the weights with the im2col matrix, whose panels are packed straight from the input (the matrix
-// itself is never stored); 1x1 stride-1 unpadded convolutions multiply the input itself.
-// Allocates nothing.
+// the weights with the im2col matrix, which is never stored: with stride 1, its rows are read in
+// place as shifted rows of a zero-padded copy of the input that the workspace holds; with other
+// strides, its panels are packed straight from the input; 1x1 stride-1 unpadded convolutions
+// multiply the input itself. Allocates nothing.
 void conv2d(const Conv2dShape& shape, const float* input, const float* weight, const ConvEpilogue& epilogue,
             const ConvOutput& output, float* workspace, std::size_t workspace_floats, int num_threads);
 
