@@ -24,6 +24,7 @@ target_link_libraries(lasernet_soak PRIVATE lasernet_detector)
 # A/B of two builds in one process (tools/scripts/ab-conv2d.sh): the driver, and this build's
 # module of the layer it times.
 add_executable(lasernet_ab_conv2d ab/ab_conv2d.cpp)
+target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include)
 target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})
 add_library(lasernet_ab_conv2d_layer MODULE ab/conv2d_layer_module.cpp)
 target_link_libraries(lasernet_ab_conv2d_layer PRIVATE lasernet_kernels)

@@ -1,24 +1,29 @@
-// Runs the same convolution layer from two builds of the kernels in one process, alternately, and
-// prints each one's median GFLOPS and the median ratio of their times. Usage:
+// Runs the same convolution layer from two builds of the kernels in one process, alternately, on
+// the same buffers, and prints each one's median GFLOPS and the median ratio of their times:
 //   lasernet_ab_conv2d A.so B.so channels height width stride_w threads [rounds]
-// Each round times three calls of A and three of B; odd rounds run B first, since whichever runs
-// second after the other measured 2-5% slower on this project's VM. See tools/scripts/ab-conv2d.sh.
+// Each round times three calls of A and three of B, and odd rounds run B first: whichever ran
+// second in a pair measured 2-5% slower on this project's VM. Sharing the buffers keeps the two
+// from differing by where their allocations fell in the caches. See tools/scripts/ab-conv2d.sh.
 #include <dlfcn.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
-#include <string>
+#include <random>
 #include <vector>
+
+#include "lasernet/kernels/aligned_buffer.h"
 
 namespace {
 
+using lasernet::kernels::AlignedBuffer;
+
 struct Module {
-  void* (*create)(int, int, int, int, int) = nullptr;
-  double (*flops)(const void*) = nullptr;
-  int (*run)(void*) = nullptr;
-  void (*destroy)(void*) = nullptr;
+  std::size_t (*workspace_floats)(int, int, int, int, int) = nullptr;
+  int (*run)(int, int, int, int, int, const float*, const float*, const float*, const float*, float*, float*,
+             std::size_t) = nullptr;
 };
 
 template <typename Fn>
@@ -35,8 +40,8 @@ bool load(const char* path, Module& m) {
     std::fprintf(stderr, "lasernet_ab_conv2d: %s\n", dlerror());
     return false;
   }
-  return bind(library, "lasernet_ab_layer_create", m.create) && bind(library, "lasernet_ab_layer_flops", m.flops) &&
-         bind(library, "lasernet_ab_layer_run", m.run) && bind(library, "lasernet_ab_layer_destroy", m.destroy);
+  return bind(library, "lasernet_ab_conv2d_workspace_floats", m.workspace_floats) &&
+         bind(library, "lasernet_ab_conv2d_run", m.run);
 }
 
 bool parse_positive(const char* text, int& value) {
@@ -47,14 +52,17 @@ bool parse_positive(const char* text, int& value) {
   return true;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
 double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
+}
+
+AlignedBuffer seeded(std::size_t n, unsigned seed) {
+  AlignedBuffer buf(n);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
+  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
+  return buf;
 }
 
 }  // namespace
@@ -68,16 +76,35 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s A.so B.so channels height width stride_w threads [rounds]\n", argv[0]);
     return 2;
   }
+  const int channels = shape[0], height = shape[1], width = shape[2], stride_w = shape[3], threads = shape[4];
   Module modules[2];
-  void* layers[2] = {nullptr, nullptr};
+  std::size_t workspace_floats = 0;
   for (int i = 0; i < 2; ++i) {
     if (!load(argv[1 + i], modules[i])) return 1;
-    layers[i] = modules[i].create(shape[0], shape[1], shape[2], shape[3], shape[4]);
-    if (layers[i] == nullptr || modules[i].run(layers[i]) != 0) {
+    const std::size_t needed = modules[i].workspace_floats(channels, height, width, stride_w, threads);
+    if (needed == 0) {
+      std::fprintf(stderr, "lasernet_ab_conv2d: %s rejects this layer\n", argv[1 + i]);
+      return 1;
+    }
+    workspace_floats = std::max(workspace_floats, needed);
+  }
+  const std::size_t c = static_cast<std::size_t>(channels);
+  const std::size_t pixels_in = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  const std::size_t pixels_out = static_cast<std::size_t>(height) * static_cast<std::size_t>((width - 1) / stride_w + 1);
+  const AlignedBuffer input = seeded(c * pixels_in, 1), weight = seeded(c * c * 9, 2), bias = seeded(c, 3);
+  const AlignedBuffer residual = seeded(c * pixels_out, 4);
+  AlignedBuffer output(c * pixels_out), workspace(workspace_floats);
+  const auto run = [&](const Module& m) {
+    return m.run(channels, height, width, stride_w, threads, input.data(), weight.data(), bias.data(), residual.data(),
+                 output.data(), workspace.data(), workspace.size());
+  };
+  for (int i = 0; i < 2; ++i) {
+    if (run(modules[i]) != 0) {
       std::fprintf(stderr, "lasernet_ab_conv2d: %s cannot run this layer\n", argv[1 + i]);
       return 1;
     }
   }
+  const double flops = 2.0 * static_cast<double>(c * c * 9 * pixels_out);
   constexpr int kCallsPerSample = 3;
   std::vector<double> gflops[2], ratio;
   for (int round = 0; round < rounds; ++round) {
@@ -85,16 +112,15 @@ int main(int argc, char** argv) {
     for (int turn = 0; turn < 2; ++turn) {
       const int i = round % 2 == 0 ? turn : 1 - turn;
       const auto start = std::chrono::steady_clock::now();
-      for (int c = 0; c < kCallsPerSample; ++c) modules[i].run(layers[i]);
+      for (int call = 0; call < kCallsPerSample; ++call) run(modules[i]);
       seconds[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / kCallsPerSample;
-      gflops[i].push_back(modules[i].flops(layers[i]) / seconds[i] * 1e-9);
+      gflops[i].push_back(flops / seconds[i] * 1e-9);
     }
     ratio.push_back(seconds[0] / seconds[1]);
   }
   std::printf("conv 3x3 %d ch, %dx%d, stride (1,%d), %d threads, %d rounds: A %.1f GFLOPS, B %.1f GFLOPS, "
               "B is %.3fx as fast as A (10-90%%: %.3f-%.3f)\n",
-              shape[0], shape[1], shape[2], shape[3], shape[4], rounds, median(gflops[0]), median(gflops[1]),
-              median(ratio), quantile(ratio, 0.1), quantile(ratio, 0.9));
-  for (int i = 0; i < 2; ++i) modules[i].destroy(layers[i]);
+              channels, height, width, stride_w, threads, rounds, quantile(gflops[0], 0.5), quantile(gflops[1], 0.5),
+              quantile(ratio, 0.5), quantile(ratio, 0.1), quantile(ratio, 0.9));
   return 0;
 }

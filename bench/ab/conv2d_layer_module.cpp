@@ -1,80 +1,48 @@
 // One LaserNet residual-block layer (3x3 convolution with bias, residual and ReLU) behind a C ABI,
 // compiled against one build of the kernels. lasernet_ab_conv2d loads two such modules, from two
-// builds, and runs them alternately in one process: on a VM whose speed drifts by 5-15% between
-// runs, that is the only way a 5% change shows (tools/scripts/ab-conv2d.sh).
-#include <cstdint>
+// builds, and runs them alternately in one process on the same buffers: on a VM whose speed
+// drifts by 5-15% between runs, that is the only way a 5% change shows (tools/scripts/ab-conv2d.sh).
+#include <cstddef>
 #include <exception>
-#include <memory>
-#include <random>
 
-#include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/conv2d.h"
 
 namespace {
 
-using lasernet::kernels::AlignedBuffer;
-
-struct Layer {
-  lasernet::kernels::Conv2dShape shape;
-  AlignedBuffer input, weight, bias, residual, output, workspace;
-  int threads = 1;
-};
-
-// The same seeded values in every module, so both builds multiply the same numbers.
-AlignedBuffer seeded(std::size_t n, unsigned seed) {
-  AlignedBuffer buf(n);
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
-  return buf;
+lasernet::kernels::Conv2dShape layer_shape(int channels, int height, int width, int stride_w) {
+  lasernet::kernels::Conv2dShape s;
+  s.in_channels = s.out_channels = channels, s.in_h = height, s.in_w = width;
+  s.kernel_h = s.kernel_w = 3, s.pad_h = s.pad_w = 1, s.stride_w = stride_w;
+  return s;
 }
 
 }  // namespace
 
 extern "C" {
 
-// Null when the shape is impossible or memory runs out.
-void* lasernet_ab_layer_create(int channels, int height, int width, int stride_w, int threads) noexcept {
+// 0 when the shape is impossible.
+std::size_t lasernet_ab_conv2d_workspace_floats(int channels, int height, int width, int stride_w,
+                                                int threads) noexcept {
   try {
-    auto layer = std::make_unique<Layer>();
-    auto& s = layer->shape;
-    s.in_channels = s.out_channels = channels, s.in_h = height, s.in_w = width;
-    s.kernel_h = s.kernel_w = 3, s.pad_h = s.pad_w = 1, s.stride_w = stride_w;
-    const std::size_t in = static_cast<std::size_t>(channels) * height * width;
-    const std::size_t out = static_cast<std::size_t>(channels) * s.out_h() * s.out_w();
-    layer->input = seeded(in, 1);
-    layer->weight = seeded(static_cast<std::size_t>(channels) * s.patch_size(), 2);
-    layer->bias = seeded(channels, 3);
-    layer->residual = seeded(out, 4);
-    layer->output = AlignedBuffer(out);
-    layer->workspace = AlignedBuffer(lasernet::kernels::conv2d_workspace_floats(s, threads));
-    layer->threads = threads;
-    return layer.release();
+    return lasernet::kernels::conv2d_workspace_floats(layer_shape(channels, height, width, stride_w), threads);
   } catch (const std::exception&) {
-    return nullptr;
+    return 0;
   }
 }
 
-double lasernet_ab_layer_flops(const void* handle) noexcept {
-  const auto& s = static_cast<const Layer*>(handle)->shape;
-  return 2.0 * static_cast<double>(s.out_channels) * static_cast<double>(s.patch_size()) *
-         static_cast<double>(s.out_h() * s.out_w());
-}
-
-// 0 on success, 1 when conv2d rejected its arguments.
-int lasernet_ab_layer_run(void* handle) noexcept {
-  auto* layer = static_cast<Layer*>(handle);
+// 0 on success, 1 when conv2d rejected its arguments. weight is [channels, channels, 3, 3]; the
+// output and the residual are channels x height x ceil(width / stride_w).
+int lasernet_ab_conv2d_run(int channels, int height, int width, int stride_w, int threads, const float* input,
+                           const float* weight, const float* bias, const float* residual, float* output,
+                           float* workspace, std::size_t workspace_floats) noexcept {
   try {
-    const lasernet::kernels::ConvEpilogue epilogue{layer->bias.data(), layer->residual.data(), 0, true};
-    lasernet::kernels::conv2d(layer->shape, layer->input.data(), layer->weight.data(), epilogue,
-                              {layer->output.data(), 0}, layer->workspace.data(), layer->workspace.size(),
-                              layer->threads);
+    const lasernet::kernels::ConvEpilogue epilogue{bias, residual, 0, true};
+    lasernet::kernels::conv2d(layer_shape(channels, height, width, stride_w), input, weight, epilogue, {output, 0},
+                              workspace, workspace_floats, threads);
     return 0;
   } catch (const std::exception&) {
     return 1;
   }
 }
-
-void lasernet_ab_layer_destroy(void* handle) noexcept { delete static_cast<Layer*>(handle); }
 
 }  // extern "C"
