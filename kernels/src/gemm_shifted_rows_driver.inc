@@ -3,9 +3,8 @@
 // gemm_block without B's blocks: the micro-kernel reads B in place, so nothing is copied or
 // packed, and a kc x nc block covers kc / (kernel_h x kernel_w) channels of about nc + a padded
 // row of input each, which stay in L2 while every row block of A passes over them. Against
-// packing the im2col matrix (Im2colCopy), a 64-channel 3x3 layer at 64 x 512 runs 20% faster on
-// AVX2 and within 3% on AVX-512, where the layer's memory traffic, not the copies, sets its pace
-// (README, Kernels).
+// packing the im2col matrix (Im2colCopy), LaserNet's 3x3 layers run 1.07-1.12x as fast on AVX-512
+// and 1.07-1.30x on AVX2 (README, Kernels).
 
 // The deepest k block any ISA's blocking uses: its table of tap offsets lives on the stack.
 constexpr Index kShiftedRowsMaxKc = 576;
