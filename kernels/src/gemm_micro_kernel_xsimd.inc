@@ -14,7 +14,7 @@ struct VectorMove {
   [[gnu::always_inline]] static void zero(float* destination) { Batch(0.0f).store_aligned(destination); }
 };
 
-// BRows hands out B's row for each k step: PackedRows or ShiftedRows.
+// BRows hands out B's row for each k step: PackedRows or TapRows.
 template <int Rows, typename Copy, typename BRows>
 void micro_kernel(Index kc, const float* ap, BRows b_rows, float* c, Index ldc, bool accumulate,
                   NextBlockWork<Copy>& work) {
