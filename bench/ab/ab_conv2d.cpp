@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
   }
   const std::size_t c = static_cast<std::size_t>(channels);
   const std::size_t pixels_in = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
-  const std::size_t pixels_out = static_cast<std::size_t>(height) * static_cast<std::size_t>((width - 1) / stride_w + 1);
+  const std::size_t out_w = static_cast<std::size_t>((width - 1) / stride_w + 1);
+  const std::size_t pixels_out = static_cast<std::size_t>(height) * out_w;
   const AlignedBuffer input = seeded(c * pixels_in, 1), weight = seeded(c * c * 9, 2), bias = seeded(c, 3);
   const AlignedBuffer residual = seeded(c * pixels_out, 4);
   AlignedBuffer output(c * pixels_out), workspace(workspace_floats);

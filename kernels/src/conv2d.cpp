@@ -23,7 +23,8 @@ std::int64_t padded_w(const Conv2dShape& s) { return s.in_w + 2 * s.pad_w; }
 // The zero-padded copy of one sample and its zero tail, rounded up so the GEMM's workspace after
 // it stays 64-byte aligned.
 std::size_t padded_input_floats(const Conv2dShape& s) {
-  const std::int64_t floats = s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail(s.kernel_w);
+  const std::int64_t floats =
+      s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail_floats(s.kernel_w);
   return static_cast<std::size_t>((floats + 15) / 16 * 16);
 }
 
@@ -39,7 +40,8 @@ void pad_input(const Conv2dShape& s, const float* input, float* padded, int num_
     for (std::int64_t y = 0; y < s.in_h; ++y) {
       float* row = out + (s.pad_h + y) * width;
       std::memset(row, 0, border_bytes);
-      std::memcpy(row + s.pad_w, in + y * s.in_w, row_bytes);
+      // An input 0 wide may be null, and memcpy must not see a null pointer even for 0 bytes.
+      if (row_bytes > 0) std::memcpy(row + s.pad_w, in + y * s.in_w, row_bytes);
       std::memset(row + s.pad_w + s.in_w, 0, border_bytes);
     }
     std::memset(out + (s.pad_h + s.in_h) * width, 0, band_bytes);
@@ -48,11 +50,13 @@ void pad_input(const Conv2dShape& s, const float* input, float* padded, int num_
   std::memset(padded + s.in_channels * plane, 0, sizeof(float) * tail);
 }
 
-}  // namespace
-
-bool detail::uses_shifted_rows(const Conv2dShape& s) {
+// Stride-1 layers read the im2col matrix as shifted rows of a padded copy of the input
+// (shifted_rows_gemm.h); a 1x1 unpadded one multiplies the input itself.
+bool uses_shifted_rows(const Conv2dShape& s) {
   return s.stride_h == 1 && s.stride_w == 1 && !is_direct_gemm(s) && s.patch_size() > 0;
 }
+
+}  // namespace
 
 void validate_conv_window(const ConvWindow& s, const char* kernel) {
   const auto check = [kernel](bool ok, const char* what) {
@@ -75,7 +79,7 @@ void validate_conv2d_shape(const Conv2dShape& s) {
 
 std::size_t conv2d_workspace_floats(const Conv2dShape& s, int num_threads) {
   validate_conv2d_shape(s);
-  if (detail::uses_shifted_rows(s)) {
+  if (uses_shifted_rows(s)) {
     return padded_input_floats(s) + detail::shifted_rows_workspace_floats(s.out_channels, s.out_h() * padded_w(s),
                                                                           s.patch_size(), num_threads);
   }
@@ -94,7 +98,7 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
   const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * pixels;
   const std::int64_t res_stride =
       epilogue.residual_batch_stride != 0 ? epilogue.residual_batch_stride : s.out_channels * pixels;
-  const bool direct = is_direct_gemm(s), shifted = detail::uses_shifted_rows(s);
+  const bool direct = is_direct_gemm(s), shifted = uses_shifted_rows(s);
   for (std::int64_t n = 0; n < s.batch; ++n) {
     const float* in = input + n * s.in_channels * s.in_h * s.in_w;
     GemmArgs g;

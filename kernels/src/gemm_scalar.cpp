@@ -19,7 +19,9 @@ struct VectorMove {
   [[gnu::always_inline]] static void vector(const float* source, float* destination) {
     std::memcpy(destination, source, sizeof(float) * kCopyLanes);
   }
-  [[gnu::always_inline]] static void zero(float* destination) { std::memset(destination, 0, sizeof(float) * kCopyLanes); }
+  [[gnu::always_inline]] static void zero(float* destination) {
+    std::memset(destination, 0, sizeof(float) * kCopyLanes);
+  }
 };
 
 template <int Rows, typename Copy, typename BRows>

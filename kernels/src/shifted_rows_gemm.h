@@ -13,8 +13,8 @@
 namespace lasernet::kernels::detail {
 
 // `padded` holds in_channels planes of padded_h x padded_w floats (the input with its zero border)
-// and then at least kShiftedRowsTail zeros, so that a tile of the last virtual columns, shifted by
-// the last tap, stays inside the buffer.
+// and then shifted_rows_tail_floats(kernel_w) zeros, so that a tile of the last virtual columns,
+// shifted by the last tap, stays inside the buffer.
 struct ShiftedRowsSource {
   const float* padded = nullptr;
   std::int64_t padded_h = 0, padded_w = 0;
@@ -26,14 +26,9 @@ struct ShiftedRowsSource {
   std::int64_t plane() const { return padded_h * padded_w; }
 };
 
-// Floats past the planes: the widest register tile (48 columns of AVX-512) plus the last tap's
-// column shift, rounded to a cache line.
-constexpr std::int64_t kShiftedRowsTail = 64;
-inline std::int64_t shifted_rows_tail(std::int64_t kernel_w) { return kShiftedRowsTail + kernel_w; }
-
-// Whether conv2d multiplies this shape through shifted rows (stride 1, and not a 1x1 unpadded
-// convolution, which multiplies the input itself).
-bool uses_shifted_rows(const Conv2dShape& shape);
+// Floats past the planes: a cache line more than the widest register tile (48 columns on AVX-512),
+// plus the last tap's column shift.
+inline std::int64_t shifted_rows_tail_floats(std::int64_t kernel_w) { return 64 + kernel_w; }
 
 // Floats of workspace sgemm_shifted_rows needs, whichever ISA is active.
 std::size_t shifted_rows_workspace_floats(std::int64_t m, std::int64_t virtual_columns, std::int64_t k,
