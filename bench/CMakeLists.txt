@@ -21,11 +21,10 @@ add_executable(lasernet_soak soak_detector.cpp)
 target_include_directories(lasernet_soak PRIVATE ${PROJECT_SOURCE_DIR}/tests/detector)
 target_link_libraries(lasernet_soak PRIVATE lasernet_detector)
 
-# A/B of two builds in one process (tools/scripts/ab-conv2d.sh): the driver, and this build's
-# module of the layer it times.
+# The driver of an A/B of two builds in one process (tools/scripts/ab-conv2d.sh). The script
+# compiles the layer module it loads against each build with one command line, so that neither
+# build's kernels land at a different place in its module: two CMake-built and script-built copies
+# of the same kernels read 0.95x.
 add_executable(lasernet_ab_conv2d ab/ab_conv2d.cpp)
 target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include)
 target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})
-add_library(lasernet_ab_conv2d_layer MODULE ab/conv2d_layer_module.cpp)
-target_link_libraries(lasernet_ab_conv2d_layer PRIVATE lasernet_kernels)
-target_link_options(lasernet_ab_conv2d_layer PRIVATE -Wl,-Bsymbolic)

@@ -3,8 +3,8 @@
 // gemm_block without B's blocks: the micro-kernel reads B in place, so nothing is copied or
 // packed, and a kc x nc block covers kc / (kernel_h x kernel_w) channels of about nc + a padded
 // row of input each, which stay in L2 while every row block of A passes over them. Against
-// packing the im2col matrix (Im2colCopy), LaserNet's 3x3 layers run 1.07-1.12x as fast on AVX-512
-// and 1.07-1.30x on AVX2 (README, Kernels).
+// packing the im2col matrix (Im2colCopy), LaserNet's 3x3 layers run 1.11-1.21x as fast on AVX2;
+// on AVX-512 the gain (1.06x) is within what the A/B can resolve (README, Kernels).
 
 // The deepest k block any ISA's blocking uses: its table of tap offsets lives on the stack.
 constexpr Index kShiftedRowsMaxKc = 576;
