@@ -46,23 +46,16 @@ std::size_t sgemm_workspace_floats(std::int64_t m, std::int64_t n, std::int64_t 
 namespace {
 
 // Checks what every GEMM entry point shares: the thread count and the workspace, of which it needs
-// needed_floats(). False when there is nothing to compute.
-template <typename Needed>
-bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads,
-               Needed needed_floats) {
+// `needed` floats. False when there is nothing to compute.
+bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, std::size_t needed,
+               int num_threads) {
   detail::require(num_threads >= 1, "sgemm", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
   if (args.m == 0 || args.n == 0) return false;
-  const std::size_t needed = needed_floats();
   detail::require(workspace != nullptr && workspace_floats >= needed, "sgemm", [&] {
     return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
   });
   detail::require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, "sgemm", "workspace is not 64-byte aligned");
   return true;
-}
-
-bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspace_floats, int num_threads) {
-  return check_run(args, workspace, workspace_floats, num_threads,
-                   [&] { return sgemm_workspace_floats(args.m, args.n, args.k, num_threads); });
 }
 
 struct IsaEntryPoints {
@@ -87,7 +80,8 @@ IsaEntryPoints active_entry_points() {
 
 void sgemm(const GemmArgs& args, float* workspace, std::size_t workspace_floats, int num_threads) {
   validate_gemm_args(args);
-  if (!check_run(args, workspace, workspace_floats, num_threads)) return;
+  const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
+  if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
   active_entry_points().gemm(args, workspace, num_threads);
 }
 
@@ -102,7 +96,8 @@ void detail::sgemm_im2col(const GemmArgs& args, const Im2colSource& b, float* wo
   GemmArgs dense = args;
   dense.b = b.input, dense.ldb = args.n;
   validate_gemm_args(dense);
-  if (!check_run(args, workspace, workspace_floats, num_threads)) return;
+  const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
+  if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
   active_entry_points().im2col_gemm(args, b, workspace, num_threads);
 }
 
@@ -131,8 +126,8 @@ void detail::sgemm_shifted_rows(const GemmArgs& args, const ShiftedRowsSource& b
   GemmArgs dense = args;
   dense.b = b.padded, dense.ldb = args.n;
   validate_gemm_args(dense);
-  const auto needed = [&] { return shifted_rows_workspace_floats(args.m, b.virtual_columns(), args.k, num_threads); };
-  if (!check_run(args, workspace, workspace_floats, num_threads, needed)) return;
+  const std::size_t needed = shifted_rows_workspace_floats(args.m, b.virtual_columns(), args.k, num_threads);
+  if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
   active_entry_points().shifted_rows_gemm(args, b, workspace, num_threads);
 }
 

@@ -28,6 +28,31 @@ inline void pack_a(const GemmArgs& g, Index i0, Index mc, Index p0, Index kc, fl
   }
 }
 
+// The packed mc x kc block of op(A) at rows i0, columns p0, for a thread whose rows start at m0 and
+// end at m1. When they fit one row block, every k block stays packed in `a_pack` (a_pack_floats
+// has room for them) and is packed on the thread's first column block only; otherwise the one
+// block is packed again each time.
+inline const float* a_block(const GemmArgs& g, const Blocking& bl, Index m0, Index m1, bool first_column_block,
+                            Index i0, Index mc, Index p0, Index kc, float* a_pack) {
+  if (m1 - m0 > bl.mc) {
+    pack_a(g, i0, mc, p0, kc, a_pack);
+    return a_pack;
+  }
+  float* block = a_pack + (p0 / bl.kc) * bl.mc * bl.kc;
+  if (first_column_block) pack_a(g, i0, mc, p0, kc, block);
+  return block;
+}
+
+// The valid `cols` columns of an edge tile, computed into `edge` (rows kNr floats apart), added to
+// or written into C.
+inline void merge_edge(const float* edge, Index rows, Index cols, bool accumulate, float* c, Index ldc) {
+  for (Index r = 0; r < rows; ++r) {
+    for (Index j = 0; j < cols; ++j) {
+      c[r * ldc + j] = accumulate ? c[r * ldc + j] + edge[r * kNr + j] : edge[r * kNr + j];
+    }
+  }
+}
+
 // One kc x nc block of op(B), packed into nc / kNr panels: panel-major, then k, then kNr columns
 // (zero past nc).
 struct BBlock {
@@ -233,11 +258,7 @@ void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp,
     return;
   }
   kernel(kc, ap, PackedRows{bp, kNr}, edge, kNr, false, work);
-  for (Index r = 0; r < rows; ++r) {
-    for (Index j = 0; j < cols; ++j) {
-      c[r * g.ldc + j] = accumulate ? c[r * g.ldc + j] + edge[r * kNr + j] : edge[r * kNr + j];
-    }
-  }
+  merge_edge(edge, rows, cols, accumulate, c, g.ldc);
 }
 
 // The block after `blk` in this thread's order (all k blocks of a column block, then the next
@@ -272,7 +293,6 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
                 const Blocking& bl, const ThreadBuffers& buf) {
   BBlock blk{n0, min_index(bl.nc, n1 - n0), 0, min_index(bl.kc, g.k)};
   pack_b_elements(source, blk, 0, blk.elements(), buf.b_pack[0]);
-  const bool single_row_block = m1 - m0 <= bl.mc;
   for (int current = 0; blk.kc > 0; current ^= 1) {
     const BBlock next = next_block(blk, n1, g.k, bl);
     const float* b_pack = buf.b_pack[current];
@@ -288,13 +308,7 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
     Index call = 0, packed = 0;
     for (Index i0 = m0; i0 < m1; i0 += bl.mc) {
       const Index mc = min_index(bl.mc, m1 - i0);
-      float* a_pack = buf.a_pack;
-      if (single_row_block) {
-        a_pack += (blk.p0 / bl.kc) * bl.mc * bl.kc;
-        if (blk.j0 == n0) pack_a(g, i0, mc, blk.p0, blk.kc, a_pack);
-      } else {
-        pack_a(g, i0, mc, blk.p0, blk.kc, a_pack);
-      }
+      const float* a_pack = a_block(g, bl, m0, m1, blk.j0 == n0, i0, mc, blk.p0, blk.kc, buf.a_pack);
       for (Index jr = 0; jr < blk.nc; jr += kNr) {
         const Index cols = min_index(kNr, blk.nc - jr);
         for (Index ir = 0; ir < mc; ir += kMr, ++call) {

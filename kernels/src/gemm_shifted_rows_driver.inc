@@ -43,18 +43,13 @@ inline void shifted_rows_tile(const GemmArgs& g, const ShiftedRowsSource& s, Ind
   }
   kernel(kc, ap, b_rows, edge, kNr, false, nothing_to_move);
   for_each_pixel_run(s, q0, kNr, [&](Index offset, Index pixel, Index count) {
-    for (Index r = 0; r < rows; ++r) {
-      float* out = c + r * g.ldc + pixel;
-      const float* in = edge + r * kNr + offset;
-      for (Index j = 0; j < count; ++j) out[j] = accumulate ? out[j] + in[j] : in[j];
-    }
+    merge_edge(edge + offset, rows, count, accumulate, c + pixel, g.ldc);
   });
 }
 
 // The part of C at rows [m0, m1) x virtual columns [n0, n1), computed by one thread.
 inline void shifted_rows_block(const GemmArgs& g, const ShiftedRowsSource& s, Index m0, Index m1, Index n0, Index n1,
                                const Blocking& bl, float* a_pack, float* edge) {
-  const bool single_row_block = m1 - m0 <= bl.mc;
   Index offsets[kShiftedRowsMaxKc];
   for (Index j0 = n0; j0 < n1; j0 += bl.nc) {
     const Index nc = min_index(bl.nc, n1 - j0);
@@ -64,13 +59,7 @@ inline void shifted_rows_block(const GemmArgs& g, const ShiftedRowsSource& s, In
       tap_offsets(s, p0, kc, offsets);
       for (Index i0 = m0; i0 < m1; i0 += bl.mc) {
         const Index mc = min_index(bl.mc, m1 - i0);
-        float* a = a_pack;
-        if (single_row_block) {
-          a += (p0 / bl.kc) * bl.mc * bl.kc;
-          if (j0 == n0) pack_a(g, i0, mc, p0, kc, a);
-        } else {
-          pack_a(g, i0, mc, p0, kc, a);
-        }
+        const float* a = a_block(g, bl, m0, m1, j0 == n0, i0, mc, p0, kc, a_pack);
         for (Index jr = 0; jr < nc; jr += kNr) {
           for (Index ir = 0; ir < mc; ir += kMr) {
             shifted_rows_tile(g, s, kc, a + ir * kc, offsets, j0 + jr, i0 + ir, min_index(kMr, mc - ir), accumulate,
