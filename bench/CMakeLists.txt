@@ -26,5 +26,5 @@ target_link_libraries(lasernet_soak PRIVATE lasernet_detector)
 # build's kernels land at a different place in its module: two CMake-built and script-built copies
 # of the same kernels read 0.95x.
 add_executable(lasernet_ab_conv2d ab/ab_conv2d.cpp)
-target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include)
+target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})

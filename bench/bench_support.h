@@ -3,23 +3,12 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
-#include <cstddef>
-#include <random>
 
-#include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/isa.h"
 #include "peak_fma.h"
+#include "random_buffer.h"
 
 namespace lasernet::bench {
-
-// Uniform values in [-1, 1): inputs whose products neither overflow nor are all zero.
-inline kernels::AlignedBuffer random_buffer(std::size_t n, unsigned seed) {
-  kernels::AlignedBuffer buf(n);
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
-  return buf;
-}
 
 // Runs the benchmark loop and reports GFLOPS and `of_peak`: that rate over the FMA peak of `isa`
 // on the same threads, measured straight after the loop.

@@ -11,13 +11,14 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstdlib>
-#include <random>
 #include <vector>
 
 #include "lasernet/kernels/aligned_buffer.h"
+#include "random_buffer.h"
 
 namespace {
 
+using lasernet::bench::random_buffer;
 using lasernet::kernels::AlignedBuffer;
 
 struct Module {
@@ -57,14 +58,6 @@ double quantile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
 }
 
-AlignedBuffer seeded(std::size_t n, unsigned seed) {
-  AlignedBuffer buf(n);
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (std::size_t i = 0; i < n; ++i) buf[i] = dist(rng);
-  return buf;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -92,8 +85,9 @@ int main(int argc, char** argv) {
   const std::size_t pixels_in = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
   const std::size_t out_w = static_cast<std::size_t>((width - 1) / stride_w + 1);
   const std::size_t pixels_out = static_cast<std::size_t>(height) * out_w;
-  const AlignedBuffer input = seeded(c * pixels_in, 1), weight = seeded(c * c * 9, 2), bias = seeded(c, 3);
-  const AlignedBuffer residual = seeded(c * pixels_out, 4);
+  const AlignedBuffer input = random_buffer(c * pixels_in, 1), weight = random_buffer(c * c * 9, 2);
+  const AlignedBuffer bias = random_buffer(c, 3);
+  const AlignedBuffer residual = random_buffer(c * pixels_out, 4);
   AlignedBuffer output(c * pixels_out), workspace(workspace_floats);
   const auto run = [&](const Module& m) {
     return m.run(channels, height, width, stride_w, threads, input.data(), weight.data(), bias.data(), residual.data(),
