@@ -60,6 +60,24 @@ struct PackedRows {
   }
 };
 
+// Tap p of a kernel_h x kernel_w window run over the input channels, in the order of the im2col
+// matrix's rows: kx fastest, then ky, then the channel.
+struct WindowTap {
+  Index channel = 0, ky = 0, kx = 0;
+  WindowTap() = default;
+  WindowTap(Index p, Index kernel_h, Index kernel_w)
+      : channel(p / (kernel_h * kernel_w)), ky(p % (kernel_h * kernel_w) / kernel_w), kx(p % kernel_w) {}
+  // Steps to the next tap; true when that starts the next channel.
+  bool next(Index kernel_h, Index kernel_w) {
+    if (++kx < kernel_w) return false;
+    kx = 0;
+    if (++ky < kernel_h) return false;
+    ky = 0;
+    ++channel;
+    return true;
+  }
+};
+
 // Those of a stride-1 convolution read in place (shifted_rows_gemm.h): row p is the padded input
 // `offsets[p]` floats past `base`. A table, not a walk over (channel, ky, kx): the walk's branches
 // cost a quarter of the micro-kernel's rate on a 3x3 layer.
@@ -72,15 +90,9 @@ struct TapRows {
 // offsets[p] for taps p0 .. p0 + kc: channel planes, then ky padded rows, then kx columns. Rebuilt
 // for every column block, so it walks the window instead of dividing per tap.
 inline void tap_offsets(const ShiftedRowsSource& s, Index p0, Index kc, Index* offsets) {
-  const Index window = s.kernel_h * s.kernel_w;
-  Index channel = p0 / window, ky = (p0 % window) / s.kernel_w, kx = p0 % s.kernel_w;
-  for (Index p = 0; p < kc; ++p) {
-    offsets[p] = channel * s.plane() + ky * s.padded_w + kx;
-    if (++kx < s.kernel_w) continue;
-    kx = 0;
-    if (++ky < s.kernel_h) continue;
-    ky = 0;
-    ++channel;
+  WindowTap tap(p0, s.kernel_h, s.kernel_w);
+  for (Index p = 0; p < kc; ++p, tap.next(s.kernel_h, s.kernel_w)) {
+    offsets[p] = tap.channel * s.plane() + tap.ky * s.padded_w + tap.kx;
   }
 }
 
@@ -153,23 +165,19 @@ class Im2colCopy {
       : input_(input), pack_(pack), walk_(kc, nc, panel_width, lanes), in_h_(shape.in_h), in_w_(shape.in_w),
         out_w_(shape.out_w()), kernel_h_(shape.kernel_h), kernel_w_(shape.kernel_w),
         stride_h_(shape.stride_h), stride_w_(shape.stride_w), pad_h_(shape.pad_h), pad_w_(shape.pad_w),
-        oy0_(j0 / out_w_), ox0_(j0 % out_w_), oy_(oy0_), ox_(ox0_) {
-    const Index window = kernel_h_ * kernel_w_;
-    plane_ = (p0 / window) * in_h_ * in_w_;
-    ky_ = (p0 % window) / kernel_w_;
-    kx_ = p0 % kernel_w_;
-  }
+        oy0_(j0 / out_w_), ox0_(j0 % out_w_), oy_(oy0_), ox_(ox0_), tap_(p0, kernel_h_, kernel_w_),
+        plane_(tap_.channel * in_h_ * in_w_) {}
   Index remaining() const { return walk_.remaining(); }
   template <typename Move>
   [[gnu::always_inline]] void move_one() {
     const Index lanes = walk_.lanes();
     float* out = pack_ + walk_.destination();
-    const Index iy = oy_ * stride_h_ - pad_h_ + ky_;
+    const Index iy = oy_ * stride_h_ - pad_h_ + tap_.ky;
     if (iy < 0 || iy >= in_h_) {
       Move::zero(out);
     } else {
       const float* row = input_ + plane_ + iy * in_w_;
-      const Index ix0 = ox_ * stride_w_ - pad_w_ + kx_;
+      const Index ix0 = ox_ * stride_w_ - pad_w_ + tap_.kx;
       if (stride_w_ == 1 && ix0 >= 0 && ix0 + lanes <= in_w_) {
         Move::vector(row + ix0, out);
       } else {
@@ -187,11 +195,7 @@ class Im2colCopy {
  private:
   void next_window_offset() {
     oy_ = oy0_, ox_ = ox0_;
-    if (++kx_ < kernel_w_) return;
-    kx_ = 0;
-    if (++ky_ < kernel_h_) return;
-    ky_ = 0;
-    plane_ += in_h_ * in_w_;
+    if (tap_.next(kernel_h_, kernel_w_)) plane_ += in_h_ * in_w_;
   }
 
   const float* input_ = nullptr;
@@ -199,7 +203,9 @@ class Im2colCopy {
   PanelWalk walk_;
   Index in_h_ = 0, in_w_ = 0, out_w_ = 1, kernel_h_ = 1, kernel_w_ = 1, stride_h_ = 1, stride_w_ = 1;
   Index pad_h_ = 0, pad_w_ = 0;
-  Index oy0_ = 0, ox0_ = 0, oy_ = 0, ox_ = 0, ky_ = 0, kx_ = 0, plane_ = 0;
+  Index oy0_ = 0, ox0_ = 0, oy_ = 0, ox_ = 0;
+  WindowTap tap_;
+  Index plane_ = 0;  // tap_.channel's plane, kept because every move reads it
 };
 
 // The work a micro-kernel call does on the next block of B between its FMAs: prefetch its share

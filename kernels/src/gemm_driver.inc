@@ -149,12 +149,12 @@ inline void im2col_segment(const Conv2dShape& s, const float* plane, Index ky, I
 // times the input for a 3x3 layer) is never written out and read back.
 inline void pack_b_elements(const Im2colB& im2col, const BBlock& blk, Index e0, Index e1, float* dst) {
   const Conv2dShape& s = im2col.source.shape;
-  const Index ow = s.out_w(), window = s.kernel_h * s.kernel_w, panel_floats = blk.kc * kNr;
+  const Index ow = s.out_w(), panel_floats = blk.kc * kNr;
   while (e0 < e1) {
     const Index p = e0 / blk.nc, row_end = min_index(e1, (p + 1) * blk.nc);
     const Index kk = blk.p0 + p, j_end = row_end - p * blk.nc;
-    const Index ky = (kk % window) / s.kernel_w, kx = kk % s.kernel_w;
-    const float* plane = im2col.source.input + (kk / window) * s.in_h * s.in_w;
+    const WindowTap tap(kk, s.kernel_h, s.kernel_w);
+    const float* plane = im2col.source.input + tap.channel * s.in_h * s.in_w;
     Index j = e0 - p * blk.nc;
     Index in_panel = j % kNr;
     float* panel = dst + (j / kNr) * panel_floats + p * kNr;
@@ -162,7 +162,7 @@ inline void pack_b_elements(const Im2colB& im2col, const BBlock& blk, Index e0, 
     Index oy = (blk.j0 + j) / ow, ox = (blk.j0 + j) - oy * ow;
     while (j < j_end) {
       const Index count = min_index(min_index(kNr - in_panel, ow - ox), j_end - j);
-      im2col_segment(s, plane, ky, kx, oy, ox, count, panel + in_panel);
+      im2col_segment(s, plane, tap.ky, tap.kx, oy, ox, count, panel + in_panel);
       j += count, ox += count, in_panel += count;
       if (ox == ow) ox = 0, ++oy;
       if (in_panel == kNr) panel += panel_floats, in_panel = 0;
