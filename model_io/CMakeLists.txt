@@ -7,6 +7,7 @@ add_library(lasernet_model_io STATIC
   src/weight_file.cpp
   src/npy.cpp
   src/file_bytes.cpp
+  src/config_keys.cpp
 )
 target_include_directories(lasernet_model_io PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <exception>
 #include <new>
@@ -13,7 +14,7 @@ struct lasernet_detector {
   lasernet::detector::Detector detector;
   std::vector<lasernet::detector::Point> points;
   std::vector<lasernet_detection> results;
-  std::string error;
+  mutable std::string error;  // set by const calls too (lasernet_copy_detections)
 };
 
 namespace {
@@ -48,11 +49,34 @@ lasernet::detector::DetectorOptions to_options(const lasernet_options* options) 
   lasernet_default_options(&o);
   if (options != nullptr) o = *options;
   if (o.threads < 1) throw std::invalid_argument("lasernet_options.threads must be at least 1, got " + std::to_string(o.threads));
-  if (o.max_points == 0) throw std::invalid_argument("lasernet_options.max_points must be at least 1");
+  if (o.max_points == 0 || o.max_points > lasernet::detector::kMaxPointsLimit)
+    throw std::invalid_argument("lasernet_options.max_points must be 1 to " +
+                                std::to_string(lasernet::detector::kMaxPointsLimit) + ", got " +
+                                std::to_string(o.max_points));
   lasernet::detector::DetectorOptions d;
   d.threads = o.threads;
   d.max_points = o.max_points;
   return d;
+}
+
+// What is wrong with a point array's layout, or "" when every field of every record lies inside
+// `count * stride` bytes from `data` with no size computation overflowing (the caller guarantees that
+// many bytes are readable: the struct carries no buffer length to check against).
+std::string point_layout_problem(const lasernet_point_cloud& cloud) {
+  if (cloud.data == nullptr) return "points.data is null and points.count is " + std::to_string(cloud.count);
+  const std::size_t offsets[4] = {cloud.x_offset, cloud.y_offset, cloud.z_offset, cloud.intensity_offset};
+  const char* names[4] = {"x_offset", "y_offset", "z_offset", "intensity_offset"};
+  for (int f = 0; f < 4; ++f)
+    if (offsets[f] > cloud.stride || cloud.stride - offsets[f] < sizeof(float))
+      return std::string("points.") + names[f] + " " + std::to_string(offsets[f]) + " leaves no room for a float in a " +
+             std::to_string(cloud.stride) + "-byte record (points.stride)";
+  std::size_t span = 0;
+  if (__builtin_mul_overflow(cloud.count, cloud.stride, &span) || span > static_cast<std::size_t>(PTRDIFF_MAX))
+    return std::to_string(cloud.count) + " records of " + std::to_string(cloud.stride) +
+           " bytes (points.count x points.stride) do not fit in the address space";
+  if (reinterpret_cast<std::uintptr_t>(cloud.data) > UINTPTR_MAX - span)
+    return "points.data plus points.count x points.stride wraps around the address space";
+  return "";
 }
 
 lasernet_status finish_create(lasernet::detector::Detector detector, std::size_t max_points, lasernet_detector** out) {
@@ -73,7 +97,7 @@ const char* lasernet_version_string(void) { return LASERNET_VERSION_STRING; }
 void lasernet_default_options(lasernet_options* options) {
   if (options == nullptr) return;
   options->threads = 1;
-  options->max_points = 300000;
+  options->max_points = lasernet::detector::kDefaultMaxPoints;
 }
 
 lasernet_status lasernet_detector_create(const char* path, const lasernet_options* options, lasernet_detector** out) {
@@ -117,11 +141,8 @@ lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud
                   "lasernet_detect: the sweep has " + std::to_string(cloud->count) +
                       " points, more than max_points = " + std::to_string(d->points.size()));
     if (cloud->count > 0) {
-      const std::size_t last = std::max({cloud->x_offset, cloud->y_offset, cloud->z_offset, cloud->intensity_offset});
-      if (cloud->data == nullptr || cloud->stride < last + sizeof(float))
-        return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT,
-                    "lasernet_detect: data is null or stride " + std::to_string(cloud->stride) +
-                        " does not hold a float at offset " + std::to_string(last));
+      const std::string problem = point_layout_problem(*cloud);
+      if (!problem.empty()) return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_detect: " + problem);
     }
     const auto* base = static_cast<const unsigned char*>(cloud->data);
     for (std::size_t i = 0; i < cloud->count; ++i) {
@@ -159,7 +180,13 @@ const lasernet_detection* lasernet_detections(const lasernet_detector* d, size_t
 }
 
 lasernet_status lasernet_copy_detections(const lasernet_detector* d, lasernet_detection* out, size_t capacity, size_t* count) {
-  if (d == nullptr || count == nullptr || (out == nullptr && capacity > 0)) return LASERNET_ERROR_INVALID_ARGUMENT;
+  if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  if (count == nullptr)
+    return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_copy_detections: count must not be null");
+  if (out == nullptr && capacity > 0)
+    return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT,
+                "lasernet_copy_detections: out is null but capacity is " + std::to_string(capacity) +
+                    " (pass capacity 0 to ask only for the count)");
   *count = d->results.size();
   const std::size_t n = std::min(capacity, d->results.size());
   if (n > 0) std::memcpy(out, d->results.data(), n * sizeof(lasernet_detection));
@@ -174,7 +201,8 @@ const char* lasernet_class_name(const lasernet_detector* d, int32_t cls) {
 }
 
 lasernet_status lasernet_stage_times_of(const lasernet_detector* d, lasernet_stage_times* times) {
-  if (d == nullptr || times == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  if (times == nullptr) return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_stage_times_of: times is null");
   const auto& t = d->detector.times();
   *times = {t.projection, t.network, t.decoding, t.clustering, t.nms};
   return LASERNET_OK;

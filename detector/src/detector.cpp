@@ -41,12 +41,11 @@ struct Detector::Impl {
 
   Impl(engine::Network net, const DetectorOptions& o)
       : options(o),
-        network(std::move(net)),
+        network(prepared(std::move(net), o.threads)),
         config(parse_detector_config(network.config().json, "model")),
         layout(config.components),
         image(config.projection),
         mean_shift(config.postprocess.mean_shift, cells()) {
-    network.prepare(config.projection.rows, config.projection.columns, options.threads);
     const std::size_t n = cells();
     head.resize(static_cast<std::size_t>(network.output_channels()) * n);
     proposals.resize(n);
@@ -61,6 +60,13 @@ struct Detector::Impl {
     order.resize(n);
     kept.resize(n);
     detections.reserve(static_cast<std::size_t>(config.postprocess.max_detections));
+  }
+
+  // Prepared first, before any buffer of the detector's own: the engine refuses a size that would
+  // not fit in memory before allocating, and the range image's rows and columns are the model's.
+  static engine::Network prepared(engine::Network net, int threads) {
+    net.prepare(net.config().input_height, net.config().input_width, threads);
+    return net;
   }
 
   std::size_t cells() const { return static_cast<std::size_t>(config.projection.rows * config.projection.columns); }
@@ -117,7 +123,12 @@ Detector Detector::load(const std::string& model_path, const DetectorOptions& op
 }
 
 Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOptions& options) {
-  if (options.threads < 1) throw std::invalid_argument("detector: threads must be at least 1");
+  if (options.threads < 1 || options.threads > engine::kMaxThreads)
+    throw std::invalid_argument("detector: threads must be 1 to " + std::to_string(engine::kMaxThreads) + ", got " +
+                                std::to_string(options.threads));
+  if (options.max_points < 1 || options.max_points > kMaxPointsLimit)
+    throw std::invalid_argument("detector: max_points must be 1 to " + std::to_string(kMaxPointsLimit) + ", got " +
+                                std::to_string(options.max_points));
   return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights)), options));
 }
 

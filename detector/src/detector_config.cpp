@@ -5,6 +5,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "lasernet/model_io/config_keys.h"
 #include "lasernet/model_io/format_error.h"
 #include "lasernet/model_io/model_config.h"
 
@@ -15,6 +16,8 @@ using nlohmann::json;
 using model_io::FormatError;
 
 constexpr double kDegree = M_PI / 180.0;
+constexpr double kMinNormalizationScale = 1e-6;
+constexpr double kMaxNormalizationMagnitude = 1e6;
 
 class Fields {
  public:
@@ -29,6 +32,11 @@ class Fields {
   }
 
   bool has(const char* key) const { return object_.contains(key); }
+
+  void only(const std::vector<std::string>& known) const {
+    for (const auto& [key, value] : object_.items())
+      if (std::find(known.begin(), known.end(), key) == known.end()) fail(key, model_io::unknown_field_problem(key, known));
+  }
 
   double number(const char* key, double fallback, double low, double high) const {
     if (!has(key)) return fallback;
@@ -64,7 +72,11 @@ class Fields {
 void parse_projection(const Fields& f, const model_io::ModelConfig& model, ProjectionConfig& p) {
   p.rows = model.input_height;
   p.columns = model.input_width;
+  f.only({"elevation", "azimuth_deg", "min_range", "max_range", "normalization", "intensity_scale"});
   const Fields elevation = f.child("elevation");
+  elevation.only({"uniform_deg", "table_deg", "table_rad"});
+  if (elevation.has("table_deg") && elevation.has("table_rad"))
+    elevation.fail("table_rad", "and table_deg are two tables for the same rows: give one");
   if (elevation.has("table_deg") || elevation.has("table_rad")) {
     const bool degrees = elevation.has("table_deg");
     const json& table = elevation.raw(degrees ? "table_deg" : "table_rad");
@@ -73,7 +85,8 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
                      "must list one elevation per image row (" + std::to_string(p.rows) + "), found " +
                          std::to_string(table.is_array() ? table.size() : 0));
     for (const json& v : table) {
-      if (!v.is_number()) elevation.fail(degrees ? "table_deg" : "table_rad", "holds a non-number " + v.dump());
+      if (!v.is_number() || !(std::fabs(v.get<double>() * (degrees ? kDegree : 1.0)) <= M_PI / 2))
+        elevation.fail(degrees ? "table_deg" : "table_rad", "holds " + v.dump() + ", not an elevation within +-90 degrees");
       p.laser_elevations.push_back(v.get<double>() * (degrees ? kDegree : 1.0));
     }
     std::sort(p.laser_elevations.begin(), p.laser_elevations.end(), std::greater<double>());
@@ -82,7 +95,8 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
         elevation.fail("table", "has two lasers at the same elevation");
   } else {
     const auto fov = elevation.pair("uniform_deg", {2.0, -24.9});
-    if (!(fov[0] > fov[1])) elevation.fail("uniform_deg", "must be [top, bottom] with top > bottom");
+    if (!(fov[0] > fov[1]) || fov[0] > 90.0 || fov[1] < -90.0)
+      elevation.fail("uniform_deg", "must be [top, bottom] with 90 >= top > bottom >= -90");
     p.elevation_max = fov[0] * kDegree;
     p.elevation_min = fov[1] * kDegree;
   }
@@ -93,27 +107,37 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
   p.azimuth_right = azimuth[1] * kDegree;
   p.min_range = f.number("min_range", 0.5, 0.0, 1e4);
   p.max_range = f.number("max_range", 120.0, p.min_range, 1e4);
+  p.intensity_scale = f.number("intensity_scale", 1.0, 1e-6, 1e6);
   const Fields norm = f.child("normalization");
+  norm.only({"range", "height", "azimuth", "intensity", "occupancy"});
   const char* channels[5] = {"range", "height", "azimuth", "intensity", "occupancy"};
   for (int c = 0; c < 5; ++c) {
     const auto v = norm.pair(channels[c], {0.0, 1.0});
-    if (!(std::fabs(v[1]) > 0.0) || !std::isfinite(v[0]) || !std::isfinite(v[1]))
-      norm.fail(channels[c], "must be [offset, scale] with a finite, non-zero scale");
+    // Bounded so that (value - offset) / scale stays a normal float for any value in range: a scale
+    // of 1e-40 (a float subnormal) or an offset of 1e300 (infinite as a float) would fill the image
+    // with infinities and zero the detections without a word.
+    if (!(std::fabs(v[1]) >= kMinNormalizationScale && std::fabs(v[1]) <= kMaxNormalizationMagnitude) ||
+        !(std::fabs(v[0]) <= kMaxNormalizationMagnitude))
+      norm.fail(channels[c], "must be [offset, scale] with |offset| <= 1e6 and 1e-6 <= |scale| <= 1e6, found [" +
+                                 std::to_string(v[0]) + ", " + std::to_string(v[1]) + "]");
     p.offset[c] = static_cast<float>(v[0]);
     p.scale[c] = static_cast<float>(v[1]);
   }
 }
 
 void parse_postprocess(const Fields& f, PostprocessConfig& p) {
+  f.only({"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms"});
   p.score_threshold = f.number("score_threshold", p.score_threshold, 0.0, 1.0);
   p.min_detection_score = f.number("min_detection_score", p.min_detection_score, 0.0, 1.0);
   p.max_detections = static_cast<std::int64_t>(f.number("max_detections", 200, 1, 100000));
   const Fields ms = f.child("mean_shift");
+  ms.only({"bin_size", "bandwidth", "iterations", "merge_distance"});
   p.mean_shift.bin_size = ms.number("bin_size", 0.5, 0.01, 100.0);
   p.mean_shift.bandwidth = ms.number("bandwidth", p.mean_shift.bin_size, 0.01, 100.0);
   p.mean_shift.iterations = static_cast<int>(ms.number("iterations", 3, 0, 100));
   p.mean_shift.merge_distance = ms.number("merge_distance", 0.5 * p.mean_shift.bin_size, 0.0, 100.0);
   const Fields nms = f.child("nms");
+  nms.only({"iou_threshold", "adaptive"});
   p.nms.iou_threshold = nms.number("iou_threshold", 0.1, 0.0, 1.0);
   if (nms.has("adaptive")) {
     if (!nms.raw("adaptive").is_boolean()) nms.fail("adaptive", "must be true or false");
@@ -130,8 +154,8 @@ DetectorConfig parse_detector_config(const std::string& json_text, const std::st
   config.classes = model.classes;
   config.components = model.components;
   const Fields top(root, "", source);
-  parse_projection(top.child("projection"), model, config.projection);
-  parse_postprocess(top.child("postprocess"), config.postprocess);
+  parse_projection(top.child(model_io::kProjectionSection), model, config.projection);
+  parse_postprocess(top.child(model_io::kPostprocessSection), config.postprocess);
   return config;
 }
 

@@ -1,6 +1,9 @@
 #include "lasernet/detector/point_cloud_io.h"
 
+#include <cctype>
+#include <charconv>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <string_view>
 
@@ -13,6 +16,8 @@ namespace {
 
 using model_io::FormatError;
 
+constexpr std::size_t kMaxPcdPoints = std::size_t{1} << 31;
+
 struct PcdField {
   std::string name;
   std::size_t size = 4;
@@ -21,78 +26,72 @@ struct PcdField {
   std::size_t offset = 0;  // within a binary record
 };
 
+struct PcdHeader {
+  std::vector<PcdField> fields;
+  std::size_t points = 0;
+  std::string data;        // ascii, binary or binary_compressed
+  std::size_t data_at = 0; // first byte after the DATA line
+  std::size_t record = 0;  // bytes of one binary point
+  std::size_t values_per_point = 0;
+};
+
+// Which fields become x, y, z and intensity, and what each value is divided by.
+struct FieldChoice {
+  const PcdField* field[4] = {nullptr, nullptr, nullptr, nullptr};
+  double divisor[4] = {1, 1, 1, 1};
+};
+
 double scalar(const char* p, const PcdField& f) {
+  auto as = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return static_cast<double>(v);
+  };
   switch (f.type) {
-    case 'F':
-      if (f.size == 8) {
-        double d;
-        std::memcpy(&d, p, 8);
-        return d;
-      } else {
-        float v;
-        std::memcpy(&v, p, 4);
-        return v;
-      }
-    case 'U':
-      if (f.size == 1) return static_cast<unsigned char>(*p);
-      if (f.size == 2) {
-        std::uint16_t v;
-        std::memcpy(&v, p, 2);
-        return v;
-      } else {
-        std::uint32_t v;
-        std::memcpy(&v, p, 4);
-        return v;
-      }
-    default:
-      if (f.size == 1) return static_cast<signed char>(*p);
-      if (f.size == 2) {
-        std::int16_t v;
-        std::memcpy(&v, p, 2);
-        return v;
-      } else {
-        std::int32_t v;
-        std::memcpy(&v, p, 4);
-        return v;
-      }
+    case 'F': return f.size == 8 ? as(double{}) : as(float{});
+    case 'U': return f.size == 1 ? as(std::uint8_t{}) : f.size == 2 ? as(std::uint16_t{}) : as(std::uint32_t{});
+    default: return f.size == 1 ? as(std::int8_t{}) : f.size == 2 ? as(std::int16_t{}) : as(std::int32_t{});
   }
 }
 
-}  // namespace
-
-std::vector<Point> read_kitti_bin(const std::string& path) {
-  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
-  return parse_kitti_bin(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path);
+std::size_t header_number(const std::string& v, const std::string& where) {
+  std::size_t n = 0;
+  const auto [end, error] = std::from_chars(v.data(), v.data() + v.size(), n);
+  if (v.empty() || error != std::errc() || end != v.data() + v.size())
+    throw FormatError(where + ": '" + v + "' is not a non-negative integer");
+  return n;
 }
 
-std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std::string& path) {
-  const std::string_view bytes(data, size);
-  if (bytes.size() % 16 != 0)
-    throw FormatError(path + ": KITTI .bin size " + std::to_string(bytes.size()) +
-                      " bytes is not a multiple of 16 (x, y, z, reflectance as float32): " +
-                      std::to_string(bytes.size() % 16) + " stray bytes");
-  std::vector<Point> points(bytes.size() / 16);
-  if (!points.empty()) std::memcpy(points.data(), bytes.data(), bytes.size());
-  return points;
+void set_field_property(const std::string& key, const std::vector<std::string>& values, std::vector<PcdField>& fields,
+                        const std::string& where) {
+  if (values.size() != fields.size())
+    throw FormatError(where + ": " + std::to_string(values.size()) + " entries for " + std::to_string(fields.size()) +
+                      " fields");
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (key == "TYPE") {
+      if (values[i].size() != 1 || std::string("FUI").find(values[i][0]) == std::string::npos)
+        throw FormatError(where + ": type '" + values[i] + "' is not F, U or I");
+      fields[i].type = values[i][0];
+    } else if (key == "SIZE") {
+      fields[i].size = header_number(values[i], where);
+      if (fields[i].size != 1 && fields[i].size != 2 && fields[i].size != 4 && fields[i].size != 8)
+        throw FormatError(where + ": size " + values[i] + " is not 1, 2, 4 or 8");
+    } else {
+      fields[i].count = header_number(values[i], where);
+      if (fields[i].count == 0 || fields[i].count > 4096)
+        throw FormatError(where + ": count " + values[i] + " is not 1 to 4096");
+    }
+  }
 }
 
-std::vector<Point> read_pcd(const std::string& path) {
-  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
-  return parse_pcd(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path);
-}
-
-std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::string& path) {
-  const std::string_view bytes(raw, size);
-  std::vector<PcdField> fields;
-  std::size_t points = 0, width = 0, height = 1, pos = 0, line_number = 0;
+PcdHeader parse_header(std::string_view bytes, const std::string& path) {
+  PcdHeader h;
+  std::size_t width = 0, height = 1, pos = 0, line_number = 0;
   bool have_points = false;
-  std::string data;
-  while (data.empty()) {
+  while (h.data.empty()) {
     if (pos >= bytes.size()) throw FormatError(path + ": PCD header ends before its DATA line");
-    const char* start = bytes.data() + pos;
-    const void* nl = std::memchr(start, '\n', bytes.size() - pos);
-    const std::size_t length = nl ? static_cast<const char*>(nl) - start : bytes.size() - pos;
-    std::istringstream line(std::string(start, length));
+    const std::size_t nl = bytes.find('\n', pos);
+    const std::size_t length = (nl == std::string_view::npos ? bytes.size() : nl) - pos;
+    std::istringstream line(std::string(bytes.substr(pos, length)));
     pos += length + 1;
     ++line_number;
     std::string key;
@@ -100,150 +99,215 @@ std::vector<Point> parse_pcd(const char* raw, std::size_t size, const std::strin
     const std::string where = path + ": PCD header line " + std::to_string(line_number) + " (" + key + ")";
     std::vector<std::string> values;
     for (std::string v; line >> v;) values.push_back(v);
-    auto number = [&](const std::string& v) {
-      try {
-        std::size_t used = 0;
-        const unsigned long long n = std::stoull(v, &used);
-        if (used != v.size()) throw std::invalid_argument(v);
-        return static_cast<std::size_t>(n);
-      } catch (const std::exception&) {
-        throw FormatError(where + ": '" + v + "' is not a non-negative integer");
-      }
-    };
+    const std::string first = values.empty() ? "" : values[0];
     if (key == "FIELDS") {
-      for (const std::string& v : values) fields.push_back({v});
+      for (const std::string& v : values) h.fields.push_back({v});
     } else if (key == "SIZE" || key == "TYPE" || key == "COUNT") {
-      if (values.size() != fields.size())
-        throw FormatError(where + ": " + std::to_string(values.size()) + " entries for " + std::to_string(fields.size()) +
-                          " fields");
-      for (std::size_t i = 0; i < values.size(); ++i) {
-        if (key == "TYPE") {
-          if (values[i].size() != 1 || std::string("FUI").find(values[i][0]) == std::string::npos)
-            throw FormatError(where + ": type '" + values[i] + "' is not F, U or I");
-          fields[i].type = values[i][0];
-        } else if (key == "SIZE") {
-          fields[i].size = number(values[i]);
-          if (fields[i].size != 1 && fields[i].size != 2 && fields[i].size != 4 && fields[i].size != 8)
-            throw FormatError(where + ": size " + values[i] + " is not 1, 2, 4 or 8");
-        } else {
-          fields[i].count = number(values[i]);
-          if (fields[i].count == 0 || fields[i].count > 4096) throw FormatError(where + ": count " + values[i] + " is not 1 to 4096");
-        }
-      }
+      set_field_property(key, values, h.fields, where);
     } else if (key == "WIDTH") {
-      width = values.empty() ? 0 : number(values[0]);
+      width = header_number(first, where);
     } else if (key == "HEIGHT") {
-      height = values.empty() ? 0 : number(values[0]);
+      height = header_number(first, where);
     } else if (key == "POINTS") {
-      points = values.empty() ? 0 : number(values[0]);
+      h.points = header_number(first, where);
       have_points = true;
     } else if (key == "DATA") {
-      data = values.empty() ? "?" : values[0];
+      h.data = values.empty() ? "?" : first;
     }
   }
-  if (!have_points) points = width * height;
-  if (points > (std::size_t{1} << 31)) throw FormatError(path + ": PCD claims " + std::to_string(points) + " points");
-  const PcdField* use[4] = {nullptr, nullptr, nullptr, nullptr};
-  const char* wanted[4] = {"x", "y", "z", "intensity"};
-  std::size_t record = 0;
-  for (PcdField& f : fields) {
-    if (f.type == 'F' && f.size != 4 && f.size != 8) throw FormatError(path + ": PCD field " + f.name + " is a float of size " + std::to_string(f.size));
+  h.data_at = pos;
+  if (!have_points && __builtin_mul_overflow(width, height, &h.points))
+    throw FormatError(path + ": PCD WIDTH " + std::to_string(width) + " x HEIGHT " + std::to_string(height) +
+                      " overflows a point count");
+  if (h.points > kMaxPcdPoints)
+    throw FormatError(path + ": PCD claims " + std::to_string(h.points) + " points, more than the " +
+                      std::to_string(kMaxPcdPoints) + " a sweep file may hold");
+  for (PcdField& f : h.fields) {
+    if (f.type == 'F' && f.size != 4 && f.size != 8)
+      throw FormatError(path + ": PCD field " + f.name + " is a float of size " + std::to_string(f.size));
     if (f.type != 'F' && f.size == 8) throw FormatError(path + ": PCD field " + f.name + " is a 64-bit integer");
-    f.offset = record;
-    record += f.size * f.count;
+    f.offset = h.record;
+    h.record += f.size * f.count;
+    h.values_per_point += f.count;
   }
-  for (int w = 0; w < 4; ++w) {
-    for (const PcdField& f : fields)
-      if (f.name == wanted[w]) use[w] = &f;
-    if (use[w] == nullptr) throw FormatError(path + ": PCD has no field '" + wanted[w] + "' (it needs x y z intensity)");
-  }
-  // The header's count is checked against the data before anything is allocated for it: a forged
-  // count must not make a few bytes of file cost gigabytes (found by fuzz_pcd).
-  const std::size_t available = pos > bytes.size() ? 0 : bytes.size() - pos;
-  std::size_t values_per_point = 0;
-  for (const PcdField& f : fields) values_per_point += f.count;
-  if (data == "ascii" && points > available / (2 * values_per_point))
-    throw FormatError(path + ": PCD header says " + std::to_string(points) + " points, but " + std::to_string(available) +
-                      " bytes of ascii data cannot hold that many (truncated?)");
-  if (data == "binary" && available / record < points)
-    throw FormatError(path + ": PCD binary data holds " + std::to_string(available / record) + " points, the header says " +
-                      std::to_string(points) + " (truncated)");
-  std::size_t compressed = 0, unpacked = 0;
-  const char* lzf_stream = nullptr;
-  if (data == "binary_compressed") {
-    // Two little-endian uint32 sizes, then LZF data that unpacks field by field: every point's
-    // first field, then every point's second, and so on.
-    std::uint32_t sizes[2];
-    if (available < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
-    std::memcpy(sizes, bytes.data() + pos, sizeof(sizes));
-    compressed = sizes[0], unpacked = sizes[1];
-    lzf_stream = bytes.data() + pos + sizeof(sizes);
-    if (compressed > available - sizeof(sizes)) {
-      throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(compressed) + " compressed bytes, " +
-                        std::to_string(available - sizeof(sizes)) + " follow (truncated)");
-    }
-    // Checked before allocating: the header's point count, not the stream, sets the size.
-    if (unpacked != points * record) {
-      throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(unpacked) + " bytes, but " +
-                        std::to_string(points) + " points of " + std::to_string(record) + " bytes need " +
-                        std::to_string(points * record));
-    }
-    // An LZF back-reference of 3 bytes yields at most 264, so no stream unpacks more than 88 times
-    // its size: a forged count must not cost gigabytes.
-    if (unpacked / 88 > compressed) {
-      throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(compressed) +
-                        " bytes cannot unpack to " + std::to_string(unpacked));
-    }
-  }
-  std::vector<Point> out(data == "ascii" || data == "binary" || data == "binary_compressed" ? points : 0);
-  if (data == "ascii") {
-    std::istringstream body(std::string(bytes.begin() + static_cast<std::ptrdiff_t>(std::min(pos, bytes.size())), bytes.end()));
-    std::size_t columns = 0;
-    for (const PcdField& f : fields) columns += f.count;
-    std::vector<double> row(columns);
-    for (std::size_t i = 0; i < points; ++i) {
-      for (std::size_t c = 0; c < columns; ++c)
-        if (!(body >> row[c]))
-          throw FormatError(path + ": PCD ascii data ends at point " + std::to_string(i) + " of " + std::to_string(points));
-      float* dst = &out[i].x;
-      for (int w = 0; w < 4; ++w) {
-        std::size_t column = 0;
-        for (const PcdField& f : fields) {
-          if (&f == use[w]) break;
-          column += f.count;
-        }
-        dst[w] = static_cast<float>(row[column]);
-      }
-    }
-  } else if (data == "binary") {
-    for (std::size_t i = 0; i < points; ++i) {
-      const char* base = bytes.data() + pos + i * record;
-      float* dst = &out[i].x;
-      for (int w = 0; w < 4; ++w) dst[w] = static_cast<float>(scalar(base + use[w]->offset, *use[w]));
-    }
-  } else if (data == "binary_compressed") {
-    std::vector<std::uint8_t> fields_data(unpacked);
-    lzf_decompress(reinterpret_cast<const std::uint8_t*>(lzf_stream), compressed, fields_data.data(), unpacked, path);
-    for (int w = 0; w < 4; ++w) {
-      const PcdField& f = *use[w];
-      // Field f's block starts at points * (its offset within a record).
-      const char* column = reinterpret_cast<const char*>(fields_data.data()) + points * f.offset;
-      for (std::size_t i = 0; i < points; ++i) (&out[i].x)[w] = static_cast<float>(scalar(column + i * f.size * f.count, f));
-    }
-  } else {
-    throw FormatError(path + ": PCD DATA '" + data + "' is not ascii, binary or binary_compressed");
-  }
-  return out;
+  return h;
 }
 
-std::vector<Point> read_point_cloud(const std::string& path) {
+const PcdField* find_field(const PcdHeader& h, std::initializer_list<const char*> names) {
+  for (const char* name : names)
+    for (const PcdField& f : h.fields)
+      if (f.name == name) return &f;
+  return nullptr;
+}
+
+FieldChoice choose_fields(const PcdHeader& h, const PointCloudOptions& options, const std::string& path) {
+  FieldChoice c;
+  const char* axes[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    c.field[a] = find_field(h, {axes[a]});
+    if (c.field[a] == nullptr) throw FormatError(path + std::string(": PCD has no field '") + axes[a] + "' (it needs x y z)");
+  }
+  c.field[3] = find_field(h, {"intensity", "i", "reflectance"});
+  if (const PcdField* f = c.field[3]) {
+    const bool narrow_integer = f->type != 'F' && f->size <= 2;
+    if (narrow_integer) c.divisor[3] = f->type == 'U' ? (f->size == 1 ? 255.0 : 65535.0) : (f->size == 1 ? 127.0 : 32767.0);
+    else c.divisor[3] = options.float_intensity_scale;
+  }
+  return c;
+}
+
+// Reads whitespace-separated numbers, accepting nan and inf (std::istream does not).
+class AsciiNumbers {
+ public:
+  explicit AsciiNumbers(std::string_view text) : text_(text) {}
+  bool next(double& v) {
+    while (pos_ < text_.size() && std::isspace(static_cast<unsigned char>(text_[pos_]))) ++pos_;
+    std::size_t end = pos_;
+    while (end < text_.size() && !std::isspace(static_cast<unsigned char>(text_[end]))) ++end;
+    if (end == pos_) return false;
+    const char* begin = text_.data() + pos_ + (text_[pos_] == '+' ? 1 : 0);
+    const auto [stop, error] = std::from_chars(begin, text_.data() + end, v);
+    if (error == std::errc::result_out_of_range) v = *begin == '-' ? -std::numeric_limits<double>::infinity()
+                                                                  : std::numeric_limits<double>::infinity();
+    else if (error != std::errc() || stop != text_.data() + end) return false;
+    pos_ = end;
+    return true;
+  }
+  std::string_view token() const {
+    std::size_t end = pos_;
+    while (end < text_.size() && !std::isspace(static_cast<unsigned char>(text_[end]))) ++end;
+    return text_.substr(pos_, std::min<std::size_t>(end - pos_, 32));
+  }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+};
+
+void decode_ascii(std::string_view body, const PcdHeader& h, const FieldChoice& c, std::vector<Point>& out,
+                  const std::string& path) {
+  std::size_t column[4] = {0, 0, 0, 0};
+  for (int w = 0; w < 4; ++w) {
+    if (c.field[w] == nullptr) continue;
+    for (const PcdField& f : h.fields) {
+      if (&f == c.field[w]) break;
+      column[w] += f.count;
+    }
+  }
+  AsciiNumbers numbers(body);
+  std::vector<double> row(h.values_per_point);
+  for (std::size_t i = 0; i < h.points; ++i) {
+    for (std::size_t k = 0; k < row.size(); ++k)
+      if (!numbers.next(row[k])) {
+        const std::string_view token = numbers.token();
+        throw FormatError(path + ": PCD ascii data " +
+                          (token.empty() ? "ends at point " + std::to_string(i) + " of " + std::to_string(h.points)
+                                         : "has '" + std::string(token) + "' at point " + std::to_string(i) + ", not a number"));
+      }
+    for (int w = 0; w < 4; ++w)
+      if (c.field[w] != nullptr) (&out[i].x)[w] = static_cast<float>(row[column[w]] / c.divisor[w]);
+  }
+}
+
+void decode_records(const char* base, std::size_t stride, const FieldChoice& c, std::vector<Point>& out) {
+  for (std::size_t i = 0; i < out.size(); ++i)
+    for (int w = 0; w < 4; ++w)
+      if (c.field[w] != nullptr)
+        (&out[i].x)[w] = static_cast<float>(scalar(base + i * stride + c.field[w]->offset, *c.field[w]) / c.divisor[w]);
+}
+
+// Two little-endian uint32 sizes, then LZF data that unpacks field by field: every point's first
+// field, then every point's second, and so on. Both sizes are checked before anything is allocated:
+// a forged count must not make a few bytes of file cost gigabytes (found by fuzz_pcd).
+void decode_compressed(std::string_view data, const PcdHeader& h, const FieldChoice& c, std::vector<Point>& out,
+                       const std::string& path) {
+  std::uint32_t sizes[2];
+  if (data.size() < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
+  std::memcpy(sizes, data.data(), sizeof(sizes));
+  const std::size_t compressed = sizes[0], unpacked = sizes[1];
+  if (compressed > data.size() - sizeof(sizes))
+    throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(compressed) + " compressed bytes, " +
+                      std::to_string(data.size() - sizeof(sizes)) + " follow (truncated)");
+  if (unpacked != h.points * h.record)
+    throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(unpacked) + " bytes, but " +
+                      std::to_string(h.points) + " points of " + std::to_string(h.record) + " bytes need " +
+                      std::to_string(h.points * h.record));
+  // An LZF back-reference of 3 bytes yields at most 264, so no stream unpacks more than 88 times its size.
+  if (unpacked / 88 > compressed)
+    throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(compressed) + " bytes cannot unpack to " +
+                      std::to_string(unpacked));
+  std::vector<std::uint8_t> fields_data(unpacked);
+  lzf_decompress(reinterpret_cast<const std::uint8_t*>(data.data() + sizeof(sizes)), compressed, fields_data.data(),
+                 unpacked, path);
+  for (int w = 0; w < 4; ++w) {
+    const PcdField* f = c.field[w];
+    if (f == nullptr) continue;
+    // Field f's block starts at points * (its offset within a record).
+    const char* column = reinterpret_cast<const char*>(fields_data.data()) + h.points * f->offset;
+    for (std::size_t i = 0; i < h.points; ++i)
+      (&out[i].x)[w] = static_cast<float>(scalar(column + i * f->size * f->count, *f) / c.divisor[w]);
+  }
+}
+
+}  // namespace
+
+std::vector<Point> read_kitti_bin(const std::string& path) {
+  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path, model_io::kMaxSweepFileBytes);
+  return parse_kitti_bin(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path);
+}
+
+std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std::string& path) {
+  if (size % 16 != 0)
+    throw FormatError(path + ": KITTI .bin size " + std::to_string(size) +
+                      " bytes is not a multiple of 16 (x, y, z, reflectance as float32): " + std::to_string(size % 16) +
+                      " stray bytes");
+  std::vector<Point> points(size / 16);
+  if (!points.empty()) std::memcpy(points.data(), data, size);
+  return points;
+}
+
+PointCloud read_pcd(const std::string& path, const PointCloudOptions& options) {
+  const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path, model_io::kMaxSweepFileBytes);
+  return parse_pcd(reinterpret_cast<const char*>(bytes.data()), bytes.size(), path, options);
+}
+
+PointCloud parse_pcd(const char* raw, std::size_t size, const std::string& path, const PointCloudOptions& options) {
+  const std::string_view bytes(raw, size);
+  const PcdHeader h = parse_header(bytes, path);
+  const FieldChoice choice = choose_fields(h, options, path);
+  const std::string_view data = bytes.substr(std::min(h.data_at, bytes.size()));
+  if (h.data == "ascii" && h.points > data.size() / (2 * h.values_per_point))
+    throw FormatError(path + ": PCD header says " + std::to_string(h.points) + " points, but " +
+                      std::to_string(data.size()) + " bytes of ascii data cannot hold that many (truncated?)");
+  if (h.data == "binary" && data.size() / h.record < h.points)
+    throw FormatError(path + ": PCD binary data holds " + std::to_string(data.size() / h.record) +
+                      " points, the header says " + std::to_string(h.points) + " (truncated)");
+  if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed")
+    throw FormatError(path + ": PCD DATA '" + h.data + "' is not ascii, binary or binary_compressed");
+  PointCloud cloud;
+  cloud.points.resize(h.points);
+  if (h.data == "ascii")
+    decode_ascii(data, h, choice, cloud.points, path);
+  else if (h.data == "binary")
+    decode_records(data.data(), h.record, choice, cloud.points);
+  else
+    decode_compressed(data, h, choice, cloud.points, path);
+  if (choice.field[3] == nullptr) cloud.without_intensity = h.points;
+  return cloud;
+}
+
+PointCloud read_point_cloud(const std::string& path, const PointCloudOptions& options) {
   auto ends_with = [&](const char* suffix) {
     const std::size_t n = std::strlen(suffix);
     return path.size() >= n && path.compare(path.size() - n, n, suffix) == 0;
   };
-  if (ends_with(".bin")) return read_kitti_bin(path);
-  if (ends_with(".pcd")) return read_pcd(path);
-  throw FormatError(path + ": unknown sweep format (expected a KITTI .bin or a .pcd file)");
+  if (ends_with(".pcd")) return read_pcd(path, options);
+  if (!ends_with(".bin")) throw FormatError(path + ": unknown sweep format (expected a KITTI .bin or a .pcd file)");
+  PointCloud cloud;
+  cloud.points = read_kitti_bin(path);
+  if (options.float_intensity_scale != 1.0)
+    for (Point& p : cloud.points) p.intensity = static_cast<float>(p.intensity / options.float_intensity_scale);
+  return cloud;
 }
 
 }  // namespace lasernet::detector

@@ -1,5 +1,9 @@
 #include "lasernet/engine/network.h"
 
+#include <unistd.h>
+
+#include <cstdio>
+
 #include <omp.h>
 
 #include <stdexcept>
@@ -102,6 +106,24 @@ struct Network::Impl {
     return copy_needed;
   }
 
+  void refuse_beyond_memory(std::int64_t h, std::int64_t w, std::size_t bytes) const {
+    double limit = static_cast<double>(options.max_memory_bytes);
+    const char* whose = "the configured limit (GraphOptions::max_memory_bytes)";
+    if (options.max_memory_bytes == 0) {
+      const long pages = ::sysconf(_SC_PHYS_PAGES), page_size = ::sysconf(_SC_PAGESIZE);
+      if (pages <= 0 || page_size <= 0) return;  // unknown: let the allocation itself decide
+      limit = static_cast<double>(pages) * static_cast<double>(page_size);
+      whose = "this machine's memory";
+    }
+    if (static_cast<double>(bytes) <= limit) return;
+    char message[320];
+    std::snprintf(message, sizeof message,
+                  "prepare: a %lldx%lld input needs %.3f GiB of activations and workspace, more than %s, %.3f GiB",
+                  static_cast<long long>(h), static_cast<long long>(w), static_cast<double>(bytes) / (1 << 30), whose,
+                  limit / (1 << 30));
+    throw std::invalid_argument(message);
+  }
+
   int owner(int v) const {
     while (root[v] >= 0) v = root[v];
     return v;
@@ -113,9 +135,15 @@ struct Network::Impl {
   }
 
   void prepare(std::int64_t h, std::int64_t w, int threads) {
-    if (threads < 1) throw std::invalid_argument("prepare: max_threads must be at least 1, got " + std::to_string(threads));
+    if (threads < 1 || threads > kMaxThreads)
+      throw std::invalid_argument("prepare: max_threads must be 1 to " + std::to_string(kMaxThreads) + ", got " +
+                                  std::to_string(threads));
     if (h < 1 || w < 1)
       throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) + " is empty");
+    if (h > model_io::kMaxInputHeight || w > model_io::kMaxInputWidth)
+      throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) +
+                                  " exceeds the largest range image taken, " + std::to_string(model_io::kMaxInputHeight) +
+                                  "x" + std::to_string(model_io::kMaxInputWidth));
     shapes = infer_shapes(graph, h, w);
     const std::vector<int> order = graph.execution_order();
     const std::vector<std::vector<bool>> copy_needed = place_values(order);
@@ -207,6 +235,7 @@ struct Network::Impl {
       resolved_offset[v] = offset_to_owner(static_cast<int>(v));
     }
 
+    refuse_beyond_memory(h, w, (plan.arena_floats + workspace_floats) * sizeof(float));
     arena = kernels::AlignedBuffer(plan.arena_floats);
     workspace = kernels::AlignedBuffer(workspace_floats);
     report.arena_bytes = plan.arena_floats * sizeof(float);

@@ -1,26 +1,73 @@
 #include "lasernet/model_io/file_bytes.h"
 
-#include <filesystem>
-#include <fstream>
-#include <ios>
-#include <iterator>
-#include <system_error>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
 
 #include "lasernet/model_io/format_error.h"
 
 namespace lasernet::model_io {
+namespace {
 
-std::vector<std::uint8_t> read_file_bytes(const std::string& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw FormatError(path + ": is a directory, not a file");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path + ": cannot open");
-  // Read as a stream rather than by size, so pipes and /dev/stdin work too.
-  try {
-    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  } catch (const std::ios_base::failure& e) {
-    throw FormatError(path + ": read failed: " + e.what());
+class Descriptor {
+ public:
+  explicit Descriptor(int fd) : fd_(fd) {}
+  ~Descriptor() {
+    if (fd_ >= 0) ::close(fd_);
   }
+  Descriptor(const Descriptor&) = delete;
+  Descriptor& operator=(const Descriptor&) = delete;
+  int get() const { return fd_; }
+
+ private:
+  int fd_;
+};
+
+std::string mib(std::uint64_t bytes) { return std::to_string(bytes >> 20) + " MiB"; }
+
+}  // namespace
+
+std::vector<std::uint8_t> read_file_bytes(const std::string& path, std::uint64_t max_bytes) {
+  // O_NONBLOCK only for the open: a FIFO without a writer would otherwise block it forever.
+  const Descriptor fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK));
+  if (fd.get() < 0) throw FormatError(path + ": cannot open: " + std::strerror(errno));
+  struct stat st {};
+  if (::fstat(fd.get(), &st) != 0) throw FormatError(path + ": cannot stat: " + std::strerror(errno));
+  if (S_ISDIR(st.st_mode)) throw FormatError(path + ": is a directory, not a file");
+  const int flags = ::fcntl(fd.get(), F_GETFL);
+  if (flags < 0 || ::fcntl(fd.get(), F_SETFL, flags & ~O_NONBLOCK) != 0)
+    throw FormatError(path + ": cannot read: " + std::strerror(errno));
+
+  const bool regular = S_ISREG(st.st_mode);
+  const std::uint64_t limit = regular ? max_bytes : std::min(max_bytes, kMaxStreamBytes);
+  if (regular && static_cast<std::uint64_t>(st.st_size) > limit)
+    throw FormatError(path + ": is " + std::to_string(st.st_size) + " bytes, more than the " + mib(limit) +
+                      " this kind of file may have");
+  std::vector<std::uint8_t> bytes;
+  if (regular) bytes.reserve(static_cast<std::size_t>(st.st_size));
+  std::uint8_t chunk[1 << 16];
+  while (true) {
+    const ssize_t got = ::read(fd.get(), chunk, sizeof(chunk));
+    if (got < 0) {
+      if (errno == EINTR) continue;
+      throw FormatError(path + ": read failed: " + std::strerror(errno));
+    }
+    if (got == 0) break;
+    if (static_cast<std::uint64_t>(got) > limit - bytes.size())
+      throw FormatError(path + (regular ? ": grew past " : ": is not a regular file and gives more than ") + mib(limit) +
+                        (regular ? " while being read" : ", the most read from a pipe or device"));
+    bytes.insert(bytes.end(), chunk, chunk + got);
+  }
+  return bytes;
+}
+
+std::string read_text_file(const std::string& path, std::uint64_t max_bytes) {
+  const std::vector<std::uint8_t> bytes = read_file_bytes(path, max_bytes);
+  return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace lasernet::model_io

@@ -1,9 +1,11 @@
 #include "lasernet/model_io/model_config.h"
 
+#include <algorithm>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "lasernet/model_io/config_keys.h"
 #include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
@@ -40,6 +42,13 @@ class Reader {
     if (v < low || v > high)
       fail(field, "must be in [" + std::to_string(low) + ", " + std::to_string(high) + "], found " + std::to_string(v));
     return v;
+  }
+
+  // Refuses any key of `object` not in `known` (docs/model-config.md: every object is read strictly).
+  void only(const json& object, const std::string& path, const std::vector<std::string>& known) const {
+    for (const auto& [key, value] : object.items())
+      if (std::find(known.begin(), known.end(), key) == known.end())
+        fail(path.empty() ? key : path + "." + key, unknown_field_problem(key, known));
   }
 
   std::array<std::int64_t, 2> pair(const json& value, const std::string& field, std::int64_t low,
@@ -88,14 +97,18 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
   ModelConfig config;
   config.json = json_text;
   if (!root.is_object()) reader.fail("", "(the document) must be an object, found " + std::string(root.type_name()));
+  reader.only(root, "",
+              {"format", "version", "input", "modules", "downsample_stride", "upsample_kernel", "batch_norm_eps", "head",
+               kProjectionSection, kPostprocessSection});
   if (root.contains("format") && root["format"] != "lasernet-config")
     reader.fail("format", "must be \"lasernet-config\", found " + root["format"].dump());
   if (root.contains("version")) reader.integer(root["version"], "version", 1, 1);
 
   const json& input = reader.member(root, "", "input");
   config.input_channels = reader.integer(reader.member(input, "input", "channels"), "input.channels", 1, kMaxChannels);
-  config.input_height = reader.integer(reader.member(input, "input", "height"), "input.height", 1, 1 << 20);
-  config.input_width = reader.integer(reader.member(input, "input", "width"), "input.width", 1, 1 << 20);
+  config.input_height = reader.integer(reader.member(input, "input", "height"), "input.height", 1, kMaxInputHeight);
+  config.input_width = reader.integer(reader.member(input, "input", "width"), "input.width", 1, kMaxInputWidth);
+  reader.only(input, "input", {"channels", "height", "width"});
 
   const json& modules = reader.member(root, "", "modules");
   for (int i = 0; i < 6; ++i) {
@@ -104,6 +117,7 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
     config.modules[i].name = kModuleNames[i];
     config.modules[i].width = reader.integer(reader.member(m, path, "width"), path + ".width", 1, kMaxChannels);
     config.modules[i].blocks = reader.integer(reader.member(m, path, "blocks"), path + ".blocks", 1, kMaxBlocks);
+    reader.only(m, path, {"width", "blocks"});
   }
   for (const auto& [key, value] : modules.items()) {
     bool known = false;
@@ -125,6 +139,7 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
   const json& head = reader.member(root, "", "head");
   const json& classes = reader.member(head, "head", "classes");
   const json& components = reader.member(head, "head", "components");
+  reader.only(head, "head", {"classes", "components"});
   if (!classes.is_array() || classes.empty() || classes.size() > 256)
     reader.fail("head.classes", "must be a non-empty array of at most 256 class names, found " + classes.dump());
   for (std::size_t i = 0; i < classes.size(); ++i) {

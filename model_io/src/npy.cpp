@@ -138,6 +138,7 @@ void write_npy(const std::string& path, const std::vector<std::int64_t>& shape, 
   out.write(reinterpret_cast<const char*>(preamble), 10);
   out.write(header.data(), static_cast<std::streamsize>(header.size()));
   out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(count * sizeof(float)));
+  out.close();  // the last buffered bytes fail here, not at write() (a full disk, /dev/full)
   if (!out) throw FormatError(path + ": write failed");
 }
 

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -73,6 +74,20 @@ void check_against_config(const std::string& source, const ModelConfig& config,
   }
 }
 
+// A NaN or infinite weight makes every output it reaches NaN, which the detector would report as
+// no detections at all; such a file is refused by name instead. Returns an empty string when all
+// are finite.
+std::string non_finite_element(const std::string& tensor, const float* data, std::uint64_t count) {
+  for (std::uint64_t i = 0; i < count; ++i) {
+    float v;
+    std::memcpy(&v, data + i, sizeof v);
+    if (!std::isfinite(v))
+      return "tensor '" + tensor + "' element " + std::to_string(i) + " (of " + std::to_string(count) + ") is " +
+             (std::isnan(v) ? "NaN" : v > 0 ? "+inf" : "-inf") + ": weights must be finite";
+  }
+  return {};
+}
+
 }  // namespace
 
 std::int64_t TensorView::numel() const {
@@ -85,12 +100,14 @@ std::int64_t TensorView::numel() const {
 class WeightFile::Storage {
  public:
   static std::shared_ptr<const Storage> map(const std::string& path) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: opening a FIFO without a writer would otherwise block forever; only regular
+    // files are mapped, so nothing is ever read through the flag.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
     if (fd < 0) throw FormatError(path + ": cannot open: " + std::strerror(errno));
     struct stat st {};
     if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
       ::close(fd);
-      throw FormatError(path + ": not a regular file");
+      throw FormatError(path + ": not a regular file (a weight file is memory-mapped)");
     }
     auto storage = std::shared_ptr<Storage>(new Storage());
     storage->size_ = static_cast<std::size_t>(st.st_size);
@@ -151,6 +168,12 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
     listing.emplace_back(t.name, t.shape);
   }
   check_against_config("weight file to write", config, listing);
+  for (const TensorToWrite& t : tensors) {
+    std::uint64_t numel = 1;
+    for (std::int64_t d : t.shape) numel *= static_cast<std::uint64_t>(d);
+    const std::string problem = non_finite_element(t.name, t.data, numel);
+    if (!problem.empty()) throw FormatError("weight file to write: " + problem);
+  }
 
   const std::uint64_t table_offset = align_up(kHeaderBytes + config_json.size(), 8);
   std::uint64_t names_end = table_offset + kTableEntryBytes * tensors.size();
@@ -328,6 +351,8 @@ WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string
            ") runs past the end of the file at " + std::to_string(size));
     const auto data_crc = load<std::uint32_t>(e + kDataCrcAt);
     if (crc32(b + data_offset, byte_length) != data_crc) fail(which + ": data checksum mismatch (corrupt data)");
+    const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
+    if (!problem.empty()) fail(problem);
     data_floor = data_offset + byte_length;
     view.data = reinterpret_cast<const float*>(b + data_offset);
     listing.emplace_back(view.name, view.shape);

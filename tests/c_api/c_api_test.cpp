@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstring>
 #include <vector>
 
@@ -88,7 +89,14 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   options.threads = 0;
   EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("threads must be at least 1"));
+  options.threads = 1000000;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("threads must be 1 to 256, got 1000000"));
   options.threads = 1;
+  // Used to be LASERNET_ERROR_INTERNAL "vector::_M_default_append" from sizing the point buffer.
+  options.max_points = SIZE_MAX;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("max_points must be 1 to 268435456, got 18446744073709551615"));
   options.max_points = 100;
   ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_OK);
   std::vector<float> points(4 * 101, 1.0f);
@@ -98,7 +106,21 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   cloud.count = 100;
   cloud.stride = 12;
   EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
-  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("stride 12 does not hold a float at offset 12"));
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("intensity_offset 12 leaves no room for a float in a 12-byte record"));
+  // Offsets and strides whose sums or products wrap used to pass the check and read outside the
+  // buffer (SIGSEGV); each is now refused with nothing read.
+  cloud.stride = 16;
+  cloud.x_offset = SIZE_MAX - 3;
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("x_offset 18446744073709551612 leaves no room for a float"));
+  cloud.x_offset = 0;
+  cloud.stride = SIZE_MAX;
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("do not fit in the address space"));
+  cloud.stride = SIZE_MAX / 64;
+  EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("do not fit in the address space"));
+  cloud.stride = 16;
   EXPECT_EQ(lasernet_detect(h.d, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_EQ(lasernet_detect(nullptr, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
   cloud.count = 0;
@@ -109,6 +131,12 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   EXPECT_EQ(n, 0u);
   EXPECT_EQ(lasernet_copy_detections(h.d, nullptr, 0, &n), LASERNET_OK);
   EXPECT_EQ(lasernet_copy_detections(h.d, nullptr, 1, &n), LASERNET_ERROR_INVALID_ARGUMENT);
+  // The failed call says why (the message used to stay empty).
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("lasernet_copy_detections: out is null but capacity is 1"));
+  EXPECT_EQ(lasernet_copy_detections(h.d, nullptr, 5, &n), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("capacity is 5"));
+  EXPECT_EQ(lasernet_stage_times_of(h.d, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("times is null"));
   lasernet_detector_destroy(nullptr);
 }
 

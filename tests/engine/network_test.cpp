@@ -134,7 +134,17 @@ TEST(Network, MisuseIsReportedNotCrashed) {
   std::vector<float> buffer(44 * 16 * 64);
   EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 1); }), HasSubstr("call prepare() first"));
   EXPECT_THAT(error_of([&] { net.prepare(0, 64, 1); }), HasSubstr("input size 0x64 is empty"));
-  EXPECT_THAT(error_of([&] { net.prepare(16, 64, 0); }), HasSubstr("max_threads must be at least 1"));
+  EXPECT_THAT(error_of([&] { net.prepare(16, 64, 0); }), HasSubstr("max_threads must be 1 to 256, got 0"));
+  // Up-front limits: named with what was asked, before anything is allocated (these used to end in
+  // std::bad_alloc after seconds and gigabytes).
+  EXPECT_THAT(error_of([&] { net.prepare(16, 64, 1000000); }), HasSubstr("max_threads must be 1 to 256, got 1000000"));
+  EXPECT_THAT(error_of([&] { net.prepare(64, 1000000, 1); }), HasSubstr("input size 64x1000000 exceeds the largest range image taken, 1024x16384"));
+  GraphOptions capped;
+  capped.max_memory_bytes = 1 << 20;
+  Network small = Network::from_weights(testing::random_weights(testing::small_config_json()), capped);
+  EXPECT_THAT(error_of([&] { small.prepare(64, 4096, 1); }),
+              HasSubstr("GiB of activations and workspace, more than the configured limit (GraphOptions::max_memory_bytes), 0.001 GiB"));
+  small.prepare(2, 8, 1);  // a size under the cap still plans
   net.prepare(16, 64, 1);
   EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 2); }), HasSubstr("2 threads requested"));
   EXPECT_THAT(error_of([&] { net.run(nullptr, buffer.data(), 1); }), HasSubstr("must not be null"));

@@ -3,6 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <fstream>
@@ -34,6 +37,22 @@ TEST(FileBytes, ReadsAFileWholeAndNamesWhatIsWrong) {
   // The readers built on it say the same instead of libstdc++'s "basic_filebuf::underflow".
   EXPECT_THAT(error_of([&] { read_npy(dir); }), HasSubstr("is a directory"));
   EXPECT_THAT(error_of([&] { read_file_bytes(dir + "/missing"); }), HasSubstr("missing: cannot open"));
+}
+
+TEST(FileBytes, BoundsRegularFilesBySizeAndStreamsByTheCap) {
+  const std::string path = ::testing::TempDir() + "/file_bytes_100.bin";
+  std::ofstream(path, std::ios::binary) << std::string(100, 'x');
+  EXPECT_EQ(read_file_bytes(path, 100).size(), 100u);
+  EXPECT_THAT(error_of([&] { read_file_bytes(path, 99); }), HasSubstr("file_bytes_100.bin: is 100 bytes, more than the"));
+  // /dev/zero has no size; it is read up to the limit and refused there, not to the end of memory.
+  EXPECT_THAT(error_of([&] { read_file_bytes("/dev/zero", 1 << 20); }),
+              HasSubstr("/dev/zero: is not a regular file and gives more than 1 MiB"));
+  // A FIFO that nobody writes reads as empty, where a blocking open would hang.
+  const std::string fifo = ::testing::TempDir() + "/file_bytes.fifo";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_TRUE(read_file_bytes(fifo).empty());
+  EXPECT_THAT(error_of([&] { read_npy(fifo); }), HasSubstr("not a .npy file"));
 }
 
 }  // namespace

@@ -16,21 +16,28 @@ class ArgumentReader {
       : args_(argv + 1, argv + argc), flags_(flags) {}
 
   // Moves to the next option and reads its value; false once all are read. --help, -h and the
-  // flags take no value.
+  // flags take no value. An option at the end with no value is reported when its value is asked
+  // for, so that an unknown last option is reported as unknown (reject()), not as needing a value.
   bool next() {
     if (position_ >= args_.size()) return false;
     name_ = args_[position_++];
     value_.clear();
+    value_missing_ = false;
     if (help() || is_flag()) return true;
-    if (position_ >= args_.size()) throw std::invalid_argument("'" + name_ + "' needs a value");
-    value_ = args_[position_++];
+    if (position_ >= args_.size())
+      value_missing_ = true;
+    else
+      value_ = args_[position_++];
     return true;
   }
 
   bool help() const { return name_ == "--help" || name_ == "-h"; }
   bool is(const char* name) const { return name_ == name; }
   const std::string& name() const { return name_; }
-  const std::string& value() const { return value_; }
+  const std::string& value() const {
+    if (value_missing_) throw std::invalid_argument("'" + name_ + "' needs a value");
+    return value_;
+  }
 
   int as_int() const { return parse<int>("an integer", [](const std::string& s, std::size_t* end) { return std::stoi(s, end); }); }
   int as_positive_int() const {
@@ -39,7 +46,7 @@ class ArgumentReader {
     return v;
   }
   std::uint64_t as_u64() const {
-    if (!value_.empty() && value_[0] == '-') throw malformed("a non-negative integer");
+    if (!value().empty() && value_[0] == '-') throw malformed("a non-negative integer");
     return parse<std::uint64_t>("a non-negative integer",
                                 [](const std::string& s, std::size_t* end) { return std::stoull(s, end); });
   }
@@ -64,8 +71,9 @@ class ArgumentReader {
   T parse(const char* expected, Parse parse_prefix) const {
     std::size_t end = 0;
     T v{};
+    const std::string& text = value();
     try {
-      v = parse_prefix(value_, &end);
+      v = parse_prefix(text, &end);
     } catch (const std::exception&) {  // std::sto* say only "stoi" or "stod"
       throw malformed(expected);
     }
@@ -77,6 +85,7 @@ class ArgumentReader {
   std::vector<const char*> flags_;
   std::size_t position_ = 0;
   std::string name_, value_;
+  bool value_missing_ = false;
 };
 
 }  // namespace lasernet::tools

@@ -10,7 +10,8 @@ add_library(lasernet_convert STATIC
 target_include_directories(lasernet_convert PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(lasernet_convert PUBLIC lasernet_model_io PRIVATE nlohmann_json::nlohmann_json)
+# The detector only to validate the configuration's detector sections at conversion time.
+target_link_libraries(lasernet_convert PUBLIC lasernet_model_io PRIVATE lasernet_detector nlohmann_json::nlohmann_json)
 
 add_executable(lasernet-convert lasernet_convert_main.cpp)
 target_link_libraries(lasernet-convert PRIVATE lasernet_convert)

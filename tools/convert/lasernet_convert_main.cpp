@@ -1,11 +1,13 @@
 // lasernet-convert: a PyTorch checkpoint (torch.save zip or safetensors) to a .lnw weight file.
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/convert/checkpoint.h"
 #include "lasernet/convert/converter.h"
 #include "lasernet/model_io/file_bytes.h"
@@ -14,18 +16,31 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-convert --checkpoint FILE.pt|FILE.safetensors --output FILE.lnw\n"
-    "                        [--config CONFIG.json] [--strip-prefix PREFIX]... [--strict]\n"
-    "  --config        model configuration (default: the one stored in the checkpoint)\n"
-    "  --strip-prefix  remove PREFIX from the front of parameter names (repeatable)\n"
-    "  --strict        fail when the checkpoint has entries the network does not use\n";
+    "                        [--config CONFIG.json [--override-config]] [--state-dict-key KEY]\n"
+    "                        [--strip-prefix PREFIX]... [--strict]\n"
+    "  --config           model configuration (default: the one stored in the checkpoint)\n"
+    "  --override-config  use --config even where it contradicts the checkpoint's own (an error otherwise)\n"
+    "  --state-dict-key   the checkpoint entry holding the state dict (default: state_dict, model,\n"
+    "                     model_state_dict, net, else the top level)\n"
+    "  --strip-prefix     remove PREFIX from the front of parameter names (repeatable)\n"
+    "  --strict           fail when the checkpoint has entries the network does not use\n";
+
+// Writing the output over an input would destroy the input on any later failure, and an output
+// equal to the checkpoint is almost always a slip of the command line.
+void refuse_overwriting_input(const std::string& output, const std::string& input, const char* what) {
+  std::error_code ec;
+  if (!input.empty() && std::filesystem::exists(output, ec) && std::filesystem::equivalent(output, input, ec))
+    throw std::invalid_argument("--output " + output + " is the " + what + " itself; write the weight file elsewhere");
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string checkpoint_path, output_path, config_path;
   lasernet::convert::ConvertOptions options;
+  lasernet::convert::CheckpointOptions checkpoint_options;
   try {
-    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--strict"}); arg.next();) {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--strict", "--override-config"}); arg.next();) {
       if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
@@ -35,21 +50,25 @@ int main(int argc, char** argv) {
       else if (arg.is("--config")) config_path = arg.value();
       else if (arg.is("--strip-prefix")) options.strip_prefixes.push_back(arg.value());
       else if (arg.is("--strict")) options.strict = true;
+      else if (arg.is("--override-config")) options.override_config = true;
+      else if (arg.is("--state-dict-key")) checkpoint_options.state_dict_key = arg.value();
       else arg.reject();
     }
     if (checkpoint_path.empty() || output_path.empty())
       throw std::invalid_argument("--checkpoint and --output are required");
+    if (options.override_config && config_path.empty()) throw std::invalid_argument("--override-config needs --config");
+    refuse_overwriting_input(output_path, checkpoint_path, "checkpoint");
+    refuse_overwriting_input(output_path, config_path, "--config file");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-convert: %s\n%s", e.what(), kUsage);
     return 2;
   }
   try {
     if (!config_path.empty()) {
-      const std::vector<std::uint8_t> bytes = lasernet::model_io::read_file_bytes(config_path);
-      options.config_json = std::string(bytes.begin(), bytes.end());
+      options.config_json = lasernet::model_io::read_text_file(config_path);
       options.config_source = config_path;
     }
-    const lasernet::convert::Checkpoint checkpoint = lasernet::convert::read_checkpoint(checkpoint_path);
+    const lasernet::convert::Checkpoint checkpoint = lasernet::convert::read_checkpoint(checkpoint_path, checkpoint_options);
     const lasernet::convert::ConversionReport report =
         lasernet::convert::convert_checkpoint(checkpoint, options, output_path);
     std::printf("wrote %s: %zu tensors from %s (%s), configuration from %s\n", output_path.c_str(),
@@ -61,5 +80,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-convert: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-convert");
 }

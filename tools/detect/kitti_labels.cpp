@@ -2,11 +2,12 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
+
+#include "lasernet/model_io/file_bytes.h"
 
 namespace lasernet::tools {
 namespace {
@@ -42,8 +43,7 @@ double wrap(double angle) { return std::atan2(std::sin(angle), std::cos(angle));
 }  // namespace
 
 KittiCalibration read_kitti_calibration(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open the calibration file");
+  std::istringstream in(model_io::read_text_file(path));
   std::map<std::string, std::vector<double>> values;
   std::map<std::string, int> lines;
   std::string line;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
@@ -13,7 +14,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--format json|kitti] [--threads N]\n"
-    "                       [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
+    "                       [--profile] [--sensor-height H] [--calib CALIB.txt] [--intensity-scale S]\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
@@ -21,14 +22,17 @@ constexpr const char* kUsage =
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
     "         is placed in rectified camera 2 coordinates and its 2-D box is the projection of its\n"
     "         corners; without it, KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1\n"
-    "  --profile  print the milliseconds of each stage to stderr\n";
+    "  --profile  print the milliseconds of each stage to stderr\n"
+    "  --intensity-scale  divide float intensities in the sweep file by S, e.g. 255 for a driver that\n"
+    "         writes 0-255 floats (default: the model's projection.intensity_scale, normally 1; 8- and\n"
+    "         16-bit integer PCD intensities are always divided by their type's maximum)\n";
 
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "lasernet-detect: %s\n%s", message.c_str(), kUsage);
   return 2;
 }
 
-void print_json(const lasernet::detector::Detector& detector) {
+void print_json(const lasernet::detector::Detector& detector, std::size_t without_intensity) {
   nlohmann::json out;
   out["detections"] = nlohmann::json::array();
   for (const auto& d : detector.detections()) {
@@ -54,7 +58,8 @@ void print_json(const lasernet::detector::Detector& detector) {
                    {"cells_filled", s.cells_filled},
                    {"dropped_not_finite", s.dropped_not_finite},
                    {"dropped_range", s.dropped_range},
-                   {"dropped_outside_view", s.dropped_outside_view}};
+                   {"dropped_outside_view", s.dropped_outside_view},
+                   {"without_intensity", without_intensity}};
   std::printf("%s\n", out.dump(2).c_str());
 }
 
@@ -74,6 +79,7 @@ int main(int argc, char** argv) {
   int threads = 1;
   bool profile = false;
   double sensor_height = 1.73;
+  double intensity_scale = 0.0;  // 0: the model's
   std::string calibration_path;
   try {
     for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile"}); arg.next();) {
@@ -92,6 +98,10 @@ int main(int argc, char** argv) {
         threads = arg.as_positive_int();
       } else if (arg.is("--sensor-height")) {
         sensor_height = arg.as_double();
+      } else if (arg.is("--intensity-scale")) {
+        intensity_scale = arg.as_double();
+        if (!(intensity_scale >= 1e-6 && intensity_scale <= 1e6))
+          return usage_error("--intensity-scale must be in [1e-6, 1e6], found " + arg.value());
       } else if (arg.is("--calib")) {
         calibration_path = arg.value();
       } else if (arg.is("--profile")) {
@@ -120,20 +130,23 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", status.message.c_str());
     return 1;
   }
-  std::vector<lasernet::detector::Point> points;
+  lasernet::detector::PointCloud cloud;
   try {
-    points = lasernet::detector::read_point_cloud(input);
+    lasernet::detector::PointCloudOptions read_options;
+    read_options.float_intensity_scale =
+        intensity_scale > 0.0 ? intensity_scale : detector->config().projection.intensity_scale;
+    cloud = lasernet::detector::read_point_cloud(input, read_options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
     return 1;
   }
-  status = detector->detect(points.data(), points.size());
+  status = detector->detect(cloud.points.data(), cloud.points.size());
   if (!status.ok) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", status.message.c_str());
     return 1;
   }
   if (format == "json")
-    print_json(*detector);
+    print_json(*detector, cloud.without_intensity);
   else
     print_kitti(*detector, sensor_height, calibration_path.empty() ? nullptr : &calibration);
   if (profile) {
@@ -143,5 +156,5 @@ int main(int argc, char** argv) {
                  "(%d thread(s))\n",
                  t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), threads);
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-detect");
 }

@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
       throw std::runtime_error(input_path + ": expected a [C, H, W] or [N, C, H, W] array, found rank " +
                                std::to_string(rank));
     const std::int64_t batch = rank == 4 ? input.shape[0] : 1;
+    if (batch == 0) throw std::runtime_error(input_path + ": the batch holds 0 samples, nothing to run");
     const std::int64_t channels = input.shape[rank - 3], height = input.shape[rank - 2], width = input.shape[rank - 1];
     if (channels != network.input_channels())
       throw std::runtime_error(input_path + ": has " + std::to_string(channels) + " channels, the model takes " +

@@ -1,6 +1,7 @@
 #include "lasernet/convert/checkpoint.h"
 
 #include <cstring>
+#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 
@@ -72,9 +73,69 @@ const PickleValue* dict_get(const PickleValue& dict, const std::string& key) {
   return nullptr;
 }
 
+// A configuration the trainer stored as a dict rather than a JSON string. Depth is bounded: a
+// LaserNet configuration nests four levels, and a hostile one must not recurse without end.
+nlohmann::json to_json(const PickleValue& v, const std::string& source, int depth = 0) {
+  constexpr int kMaxDepth = 32;
+  if (depth > kMaxDepth)
+    throw FormatError(source + ": the stored configuration nests deeper than " + std::to_string(kMaxDepth) + " levels");
+  switch (v.kind) {
+    case Kind::kNone: return nullptr;
+    case Kind::kBool: return v.boolean;
+    case Kind::kInt: return v.integer;
+    case Kind::kFloat: return v.real;
+    case Kind::kString: return v.text;
+    case Kind::kTuple:
+    case Kind::kList: {
+      nlohmann::json array = nlohmann::json::array();
+      for (const PicklePtr& item : v.items) array.push_back(to_json(*item, source, depth + 1));
+      return array;
+    }
+    case Kind::kDict: {
+      nlohmann::json object = nlohmann::json::object();
+      for (const auto& [key, value] : v.entries) {
+        if (key->kind != Kind::kString)
+          throw FormatError(source + ": the stored configuration has a " + std::string(kind_name(key->kind)) +
+                            " key; a configuration's keys are strings");
+        object[key->text] = to_json(*value, source, depth + 1);
+      }
+      return object;
+    }
+    default:
+      throw FormatError(source + ": the stored configuration holds a " + std::string(kind_name(v.kind)) +
+                        ", which no configuration field takes");
+  }
+}
+
+std::string top_level_keys(const PickleValue& dict) {
+  std::string keys;
+  for (const auto& [k, v] : dict.entries)
+    if (k->kind == Kind::kString) keys += (keys.empty() ? "'" : ", '") + k->text + "'";
+  return keys.empty() ? "none" : keys;
+}
+
+const PickleValue* find_state_dict(const PickleValue& root, const CheckpointOptions& options, const std::string& source) {
+  if (!options.state_dict_key.empty()) {
+    const PickleValue* state = dict_get(root, options.state_dict_key);
+    if (state == nullptr)
+      throw FormatError(source + ": has no top-level entry '" + options.state_dict_key +
+                        "' (--state-dict-key); its entries are " + top_level_keys(root));
+    if (state->kind != Kind::kDict)
+      throw FormatError(source + ": entry '" + options.state_dict_key + "' is a " + kind_name(state->kind) +
+                        ", not a state dict");
+    return state;
+  }
+  for (const char* key : kStateDictKeys) {
+    const PickleValue* nested = dict_get(root, key);
+    if (nested != nullptr && nested->kind == Kind::kDict) return nested;
+  }
+  return &root;
+}
+
 }  // namespace
 
-Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, const std::string& source) {
+Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, const std::string& source,
+                                 const CheckpointOptions& options) {
   const ZipArchive zip(bytes, size, source);
   const ZipArchive::Entry* pickle = nullptr;
   for (const ZipArchive::Entry& e : zip.entries()) {
@@ -97,17 +158,11 @@ Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, co
 
   Checkpoint checkpoint;
   checkpoint.format = "torch";
-  const PickleValue* state = root.get();
-  for (const char* key : {"state_dict", "model"}) {
-    const PickleValue* nested = dict_get(*root, key);
-    if (nested != nullptr && nested->kind == Kind::kDict) {
-      state = nested;
-      break;
-    }
-  }
+  const PickleValue* state = find_state_dict(*root, options, source);
   if (state != root.get()) {
     const PickleValue* config = dict_get(*root, "config");
     if (config != nullptr && config->kind == Kind::kString) checkpoint.config_json = config->text;
+    if (config != nullptr && config->kind == Kind::kDict) checkpoint.config_json = to_json(*config, source).dump();
   }
   for (const auto& [key, value] : state->entries) {
     if (key->kind != Kind::kString)
@@ -141,6 +196,7 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
   const std::uint64_t data_size = size - 8 - header_length;
   Checkpoint checkpoint;
   checkpoint.format = "safetensors";
+  std::map<std::uint64_t, std::pair<std::uint64_t, std::string>> extents;  // begin -> (end, name)
   for (const auto& [name, info] : header.items()) {
     if (name == "__metadata__") {
       if (info.is_object() && info.contains("lasernet_config") && info["lasernet_config"].is_string())
@@ -176,6 +232,18 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
     if (end - begin != need)
       throw FormatError(where + ": holds " + std::to_string(end - begin) + " bytes, shape " + info["shape"].dump() +
                         " of " + t.dtype + " needs " + std::to_string(need));
+    if (begin != end) {
+      // Two tensors over the same bytes are a forged or corrupt header: the format gives each its own.
+      const auto next = extents.lower_bound(begin);
+      const auto overlapping = next != extents.end() && next->first < end ? next
+                               : next != extents.begin() && std::prev(next)->second.first > begin ? std::prev(next)
+                                                                                                 : extents.end();
+      if (overlapping != extents.end())
+        throw FormatError(where + ": data_offsets [" + std::to_string(begin) + ", " + std::to_string(end) +
+                          "] overlap tensor '" + overlapping->second.second + "' at [" +
+                          std::to_string(overlapping->first) + ", " + std::to_string(overlapping->second.first) + "]");
+      extents.emplace(begin, std::make_pair(end, name));
+    }
     if (t.floating) {
       std::vector<std::int64_t> stride(t.shape.size(), 1);
       for (std::size_t d = t.shape.size(); d-- > 1;) stride[d - 1] = stride[d] * t.shape[d];
@@ -186,10 +254,10 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
   return checkpoint;
 }
 
-Checkpoint read_checkpoint(const std::string& path) {
+Checkpoint read_checkpoint(const std::string& path, const CheckpointOptions& options) {
   const std::vector<std::uint8_t> bytes = model_io::read_file_bytes(path);
   if (bytes.size() >= 4 && std::memcmp(bytes.data(), "PK\x03\x04", 4) == 0)
-    return read_torch_checkpoint(bytes.data(), bytes.size(), path);
+    return read_torch_checkpoint(bytes.data(), bytes.size(), path, options);
   if (!bytes.empty() && bytes[0] == 0x80)
     throw FormatError(path + ": a bare pickle (torch.save's pre-1.6 format); re-save it with torch >= 1.6, whose "
                              "default is the zip format");

@@ -1,7 +1,9 @@
 #include "lasernet/convert/converter.h"
 
 #include <map>
+#include <nlohmann/json.hpp>
 
+#include "lasernet/detector/detector_config.h"
 #include "lasernet/model_io/format_error.h"
 #include "lasernet/model_io/network_spec.h"
 #include "lasernet/model_io/weight_file.h"
@@ -12,6 +14,33 @@ namespace {
 using model_io::FormatError;
 
 bool starts_with(const std::string& s, const std::string& prefix) { return s.compare(0, prefix.size(), prefix) == 0; }
+
+// The first field at which `given` and `stored` differ ("batch_norm_eps: 0.1 here, 1e-05 stored"),
+// or "" when they are the same document. JSON numbers compare by value, so 1e-5 equals 1e-05.
+std::string first_difference(const nlohmann::json& given, const nlohmann::json& stored, const std::string& path) {
+  const std::string here = path.empty() ? "(the document)" : path;
+  if (given.is_object() && stored.is_object()) {
+    for (const auto& [key, value] : given.items()) {
+      const std::string field = path.empty() ? key : path + "." + key;
+      if (!stored.contains(key)) return "'" + field + "' is set in --config and absent from the checkpoint's";
+      const std::string inner = first_difference(value, stored[key], field);
+      if (!inner.empty()) return inner;
+    }
+    for (const auto& [key, value] : stored.items())
+      if (!given.contains(key))
+        return "'" + (path.empty() ? key : path + "." + key) + "' is in the checkpoint's and absent from --config";
+    return "";
+  }
+  if (given.is_array() && stored.is_array() && given.size() == stored.size()) {
+    for (std::size_t i = 0; i < given.size(); ++i) {
+      const std::string inner = first_difference(given[i], stored[i], path + "[" + std::to_string(i) + "]");
+      if (!inner.empty()) return inner;
+    }
+    return "";
+  }
+  if (given == stored) return "";
+  return "'" + here + "' is " + given.dump() + " in --config and " + stored.dump() + " in the checkpoint";
+}
 
 std::string join_names(const std::vector<std::string>& names) {
   std::string s;
@@ -35,6 +64,20 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
     throw FormatError("the checkpoint stores no model configuration: pass one with --config");
   }
   const model_io::ModelConfig config = model_io::parse_model_config(config_json, report.config_origin);
+  detector::parse_detector_config(config_json, report.config_origin);
+  if (options.config_json && checkpoint.config_json && !options.override_config) {
+    nlohmann::json stored;
+    try {
+      stored = nlohmann::json::parse(*checkpoint.config_json);
+    } catch (const nlohmann::json::exception&) {
+      // An unreadable stored configuration contradicts nothing: --config replaces it.
+    }
+    const std::string difference =
+        stored.is_discarded() || stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "");
+    if (!difference.empty())
+      throw FormatError("--config (" + options.config_source + ") contradicts the configuration stored in the checkpoint: " +
+                        difference + "; pass --override-config to convert with --config anyway");
+  }
   const std::vector<model_io::ParameterSpec> expected = model_io::expected_parameters(model_io::network_spec(config));
 
   bool all_module_prefixed = !checkpoint.tensors.empty();

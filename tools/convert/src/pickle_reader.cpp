@@ -6,6 +6,7 @@
 #include <unordered_set>
 
 #include "lasernet/model_io/format_error.h"
+#include "tensor_decode.h"
 
 namespace lasernet::convert {
 namespace {
@@ -24,6 +25,10 @@ const std::map<std::string, std::string>& storage_types() {
 }
 
 constexpr const char* kOrderedDict = "collections.OrderedDict";
+constexpr const char* kNumpyScalar = "numpy.core.multiarray.scalar";
+constexpr const char* kNumpy2Scalar = "numpy._core.multiarray.scalar";
+constexpr const char* kNumpyDtype = "numpy.dtype";
+constexpr const char* kCodecsEncode = "_codecs.encode";  // how protocol 2 spells the scalar's bytes
 constexpr const char* kRebuildTensor = "torch._utils._rebuild_tensor_v2";
 constexpr const char* kRebuildParameter = "torch._utils._rebuild_parameter";
 // Bounds a hostile program's memory: deeper or longer than any real checkpoint.
@@ -276,7 +281,8 @@ class Machine {
   void global(const std::string& module, const std::string& name) {
     const std::string full = module + "." + name;
     const bool allowed = full == kOrderedDict || full == kRebuildTensor || full == kRebuildParameter ||
-                         storage_types().count(full);
+                         full == kNumpyScalar || full == kNumpy2Scalar || full == kNumpyDtype ||
+                         full == kCodecsEncode || storage_types().count(full);
     if (!allowed)
       fail("global '" + full + "' is not allowed: a checkpoint may only name tensor-rebuilding functions "
            "(a pickled model object is refused too: save model.state_dict())");
@@ -318,6 +324,14 @@ class Machine {
     } else if (callable->text == kRebuildParameter) {
       if (a.empty() || a[0]->kind != Kind::kTensor) fail("_rebuild_parameter needs a tensor");
       push(a[0]);
+    } else if (callable->text == kNumpyDtype) {
+      push(numpy_dtype(a));
+    } else if (callable->text == kCodecsEncode) {
+      if (a.size() != 2 || a[0]->kind != Kind::kString || a[1]->kind != Kind::kString || a[1]->text != "latin1")
+        fail("_codecs.encode is only read as (str, 'latin1'), protocol 2's spelling of bytes");
+      push(latin1_bytes(a[0]->text));
+    } else if (callable->text == kNumpyScalar || callable->text == kNumpy2Scalar) {
+      push(numpy_scalar(a));
     } else {
       fail("'" + callable->text + "' cannot be called");
     }
@@ -340,10 +354,76 @@ class Machine {
   }
 
   void build() {
-    pop();  // the state: an OrderedDict's attributes (state_dict's _metadata), which inference ignores
+    // The state: an OrderedDict's attributes (state_dict's _metadata), which inference ignores, or
+    // a dtype's (version, byte order, ...).
+    const PicklePtr state = pop();
     const PicklePtr target = top();
+    if (target->kind == Kind::kNumpyDtype) {
+      if (state->kind != Kind::kTuple || state->items.size() < 2 || state->items[1]->kind != Kind::kString)
+        fail("BUILD of a numpy dtype needs its (version, byte order, ...) state");
+      const std::string& order = state->items[1]->text;
+      if (order == ">") fail("numpy dtype '" + target->text + "' is big-endian; only little-endian is read");
+      if (order != "<" && order != "|" && order != "=") fail("numpy dtype byte order '" + order + "' is not known");
+      return;
+    }
     if (target->kind != Kind::kDict && target->kind != Kind::kTensor)
       fail("BUILD on a " + std::string(kind_name(target->kind)) + " is not allowed");
+  }
+
+  // numpy.dtype(code, align=False, copy=True) of a numeric code only.
+  PicklePtr numpy_dtype(const std::vector<PicklePtr>& a) const {
+    static const char* const numeric[] = {"f2", "f4", "f8", "i1", "i2", "i4", "i8", "u1", "u2", "u4", "u8", "b1"};
+    if (a.empty() || a[0]->kind != Kind::kString) fail("numpy.dtype needs a type code");
+    bool known = false;
+    for (const char* code : numeric) known = known || a[0]->text == code;
+    if (!known) fail("numpy dtype '" + a[0]->text + "' is not numeric: only numeric numpy scalars are read");
+    PicklePtr d = make(Kind::kNumpyDtype);
+    d->text = a[0]->text;
+    return d;
+  }
+
+  // Protocol 2 pickles bytes as the latin-1 encoding of a str whose code points are the bytes.
+  PicklePtr latin1_bytes(const std::string& utf8) const {
+    PicklePtr b = make(Kind::kBytes);
+    for (std::size_t i = 0; i < utf8.size(); ++i) {
+      const auto c = static_cast<unsigned char>(utf8[i]);
+      if (c < 0x80) {
+        b->text += static_cast<char>(c);
+      } else if ((c == 0xC2 || c == 0xC3) && i + 1 < utf8.size()) {
+        b->text += static_cast<char>(((c & 0x03) << 6) | (static_cast<unsigned char>(utf8[++i]) & 0x3F));
+      } else {
+        fail("_codecs.encode of a character beyond latin-1");
+      }
+    }
+    return b;
+  }
+
+  PicklePtr numpy_scalar(const std::vector<PicklePtr>& a) const {
+    if (a.size() != 2 || a[0]->kind != Kind::kNumpyDtype || a[1]->kind != Kind::kBytes)
+      fail("numpy scalar needs (dtype, bytes)");
+    const std::string& code = a[0]->text;
+    const std::string& raw = a[1]->text;
+    const std::size_t width = static_cast<std::size_t>(code[1] - '0');
+    if (raw.size() != width)
+      fail("numpy scalar of dtype '" + code + "' holds " + std::to_string(raw.size()) + " bytes, expected " +
+           std::to_string(width));
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, raw.data(), width);
+    PicklePtr v = make(code[0] == 'f' ? Kind::kFloat : Kind::kInt);
+    if (code == "f8") {
+      std::memcpy(&v->real, &bits, 8);
+    } else if (code == "f4") {
+      float f;
+      std::memcpy(&f, &bits, 4);
+      v->real = f;
+    } else if (code == "f2") {
+      v->real = half_to_float(static_cast<std::uint16_t>(bits));
+    } else if (code[0] == 'i' && width < 8) {  // sign-extend
+      v->integer = static_cast<std::int64_t>(bits << (64 - 8 * width)) >> (64 - 8 * width);
+    } else {
+      v->integer = static_cast<std::int64_t>(bits);
+    }
+    return v;
   }
 
   const std::uint8_t* bytes_;
@@ -374,8 +454,26 @@ const char* kind_name(PickleValue::Kind kind) {
     case Kind::kStorage: return "storage";
     case Kind::kTensor: return "tensor";
     case Kind::kMark: return "mark";
+    case Kind::kNumpyDtype: return "numpy dtype";
   }
   return "?";
+}
+
+PickleValue::~PickleValue() {
+  std::vector<PicklePtr> pending;
+  auto adopt_children = [&pending](PickleValue& v) {
+    for (PicklePtr& item : v.items) pending.push_back(std::move(item));
+    for (auto& [key, value] : v.entries) pending.push_back(std::move(key)), pending.push_back(std::move(value));
+    v.items.clear();
+    v.entries.clear();
+  };
+  adopt_children(*this);
+  while (!pending.empty()) {
+    PicklePtr last = std::move(pending.back());
+    pending.pop_back();
+    // The last owner takes the children first, so the value dies with nothing left to recurse into.
+    if (last && last.use_count() == 1) adopt_children(*last);
+  }
 }
 
 PicklePtr read_pickle(const std::uint8_t* bytes, std::size_t size, const std::string& source) {

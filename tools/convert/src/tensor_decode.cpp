@@ -3,7 +3,6 @@
 #include <cstring>
 
 namespace lasernet::convert {
-namespace {
 
 float half_to_float(std::uint16_t h) {
   const std::uint32_t sign = (h & 0x8000u) << 16;
@@ -28,6 +27,8 @@ float half_to_float(std::uint16_t h) {
   std::memcpy(&f, &bits, 4);
   return f;
 }
+
+namespace {
 
 float element(const std::uint8_t* p, const std::string& dtype) {
   if (dtype == "float32") {

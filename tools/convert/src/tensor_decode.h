@@ -6,6 +6,7 @@
 
 namespace lasernet::convert {
 
+float half_to_float(std::uint16_t h);
 // Bytes per element of a dtype name, 0 when unknown.
 std::size_t dtype_bytes(const std::string& dtype);
 bool dtype_is_floating(const std::string& dtype);

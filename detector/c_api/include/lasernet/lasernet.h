@@ -36,12 +36,19 @@ typedef struct lasernet_detector lasernet_detector;
 
 typedef struct lasernet_options {
   int threads;       /* OpenMP threads for the network, >= 1 (default 1) */
-  size_t max_points; /* largest sweep accepted; the point buffer is sized for it (default 300000) */
+  size_t max_points; /* largest sweep accepted, 1 to 268435456; the point buffer (16 bytes a point)
+                        is allocated for it at create (default 1000000) */
 } lasernet_options;
 
 /* A caller-owned point array: `count` records `stride` bytes apart, each holding float32 x, y, z and
  * intensity at the given byte offsets. A ROS sensor_msgs/PointCloud2 buffer is passed as it is
- * (point_step as stride, the fields' offsets). */
+ * (point_step as stride, the fields' offsets).
+ *
+ * The caller guarantees that `count * stride` bytes from `data` are readable: the struct carries no
+ * buffer length, so that cannot be checked. What is checked, with no computation allowed to
+ * overflow: data is not null when count > 0, every offset leaves room for a float inside one
+ * record (offset + 4 <= stride), and count * stride neither overflows nor runs past the end of the
+ * address space. Violations return LASERNET_ERROR_INVALID_ARGUMENT naming the field; nothing is read. */
 typedef struct lasernet_point_cloud {
   const void* data;
   size_t count;

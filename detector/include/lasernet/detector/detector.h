@@ -12,10 +12,16 @@
 
 namespace lasernet::detector {
 
+// The largest sweep a detector takes unless told otherwise: an HDL-64E gives about 130k points a
+// turn, so this holds several merged sensors. The C API allocates its point buffer for it.
+inline constexpr std::size_t kDefaultMaxPoints = 1000000;
+// The most max_points may be set to: 4 GiB of points, beyond any sweep (docs/limits.md).
+inline constexpr std::size_t kMaxPointsLimit = std::size_t{1} << 28;
+
 struct DetectorOptions {
-  int threads = 1;  // OpenMP threads of the network; the caller's choice
-  // Larger sweeps are refused with a status naming both counts (an HDL-64E gives about 130k).
-  std::size_t max_points = 4000000;
+  int threads = 1;  // OpenMP threads of the network; the caller's choice, 1 to engine::kMaxThreads
+  // Larger sweeps are refused with a status naming both counts; at most kMaxPointsLimit.
+  std::size_t max_points = kDefaultMaxPoints;
 };
 
 // Milliseconds of each stage of the last detect().

@@ -21,6 +21,10 @@ struct ProjectionConfig {
   // Each channel c is stored as (value - offset[c]) / scale[c]: range, height, azimuth, intensity, occupancy.
   std::array<float, 5> offset{0, 0, 0, 0, 0};
   std::array<float, 5> scale{1, 1, 1, 1, 1};
+  // What a floating-point intensity in a point-cloud file is divided by before normalisation: 255
+  // for drivers that write 0-255 as floats. Integer PCD fields are scaled by their type's range
+  // instead, and points given through the API are taken as they are.
+  double intensity_scale = 1.0;
 };
 
 struct MeanShiftConfig {

@@ -17,7 +17,14 @@ struct GraphOptions {
   bool fold_batch_norm = true;
   bool fuse_epilogue = true;    // residual add and ReLU into the convolution
   bool concat_in_place = true;  // producers write straight into their concatenation slice
+  // prepare() refuses a plan whose activations and workspace need more bytes than this, before
+  // allocating them; 0 means this machine's physical memory.
+  std::size_t max_memory_bytes = 0;
 };
+
+// The most threads prepare() takes: far above any vehicle computer's cores, and low enough that a
+// typo (--threads 1000000) is refused by name rather than failing inside OpenMP.
+inline constexpr int kMaxThreads = 256;
 
 struct MemoryReport {
   std::size_t arena_bytes = 0;              // peak activation memory: one arena, offsets by liveness
@@ -39,7 +46,9 @@ class Network {
 
   // Plans the arena and workspace for [input_channels, height, width] inputs and up to
   // `max_threads` threads, and starts that many OpenMP threads. Throws std::invalid_argument when a
-  // layer cannot take the size.
+  // layer cannot take the size, when the size is beyond model_io's kMaxInputHeight x kMaxInputWidth,
+  // threads are outside [1, kMaxThreads], or the plan needs more memory than
+  // GraphOptions::max_memory_bytes (the message gives both), before allocating anything.
   void prepare(std::int64_t height, std::int64_t width, int max_threads);
 
   // input: [input_channels, height, width]; output: [output_channels, height, width], both C order.

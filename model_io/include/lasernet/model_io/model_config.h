@@ -34,6 +34,15 @@ struct ModelConfig {
 };
 
 inline constexpr std::int64_t kValuesPerComponent = 8;
+// Range-image size limits (docs/limits.md): far above any spinning LiDAR (an HDL-64E is 64 x 2048
+// at its finest, a 128-beam sensor 128 x 4096), and low enough that a typo of a few zeros is refused
+// here instead of asking the engine for terabytes.
+inline constexpr std::int64_t kMaxInputHeight = 1024;
+inline constexpr std::int64_t kMaxInputWidth = 16384;
+// The configuration's top-level sections that the detector reads (docs/detector-config.md); the
+// network reader accepts them by name and leaves their contents to it.
+inline constexpr const char* kProjectionSection = "projection";
+inline constexpr const char* kPostprocessSection = "postprocess";
 
 // Parses and validates a configuration; `source` (a file name) prefixes every error, which names
 // the field and what was expected. Throws FormatError.

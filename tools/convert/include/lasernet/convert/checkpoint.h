@@ -23,13 +23,23 @@ struct Checkpoint {
   std::vector<std::string> non_tensor_entries;  // state-dict keys whose value is not a tensor
 };
 
-// torch.save's zip archive: a bare state_dict or one under "state_dict" or "model"; a "config" entry
-// that is a JSON string is taken as the model configuration. The pickle runs in the restricted
-// reader, so a malicious file is refused, never executed. Throws FormatError.
-Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, const std::string& source);
+struct CheckpointOptions {
+  // The top-level entry holding the state dict; empty tries kStateDictKeys in order, then the
+  // top level itself (a bare state dict).
+  std::string state_dict_key;
+};
+
+inline constexpr const char* kStateDictKeys[] = {"state_dict", "model", "model_state_dict", "net"};
+
+// torch.save's zip archive: a bare state_dict or one under one of kStateDictKeys (or the key the
+// options name); a "config" entry beside it, a JSON string or a dict of plain values, is taken as
+// the model configuration. The pickle runs in the restricted reader, so a malicious file is
+// refused, never executed. Throws FormatError.
+Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, const std::string& source,
+                                 const CheckpointOptions& options = {});
 // safetensors: JSON header + little-endian data; "__metadata__"."lasernet_config" is the config.
 Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const std::string& source);
 // Picks the reader from the file's first bytes.
-Checkpoint read_checkpoint(const std::string& path);
+Checkpoint read_checkpoint(const std::string& path, const CheckpointOptions& options = {});
 
 }  // namespace lasernet::convert

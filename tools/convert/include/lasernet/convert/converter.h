@@ -15,6 +15,10 @@ struct ConvertOptions {
   // prefix that every name carries (DataParallel) is removed without asking.
   std::vector<std::string> strip_prefixes;
   bool strict = false;  // unused checkpoint entries become an error
+  // A config_json that differs from the one stored in the checkpoint is an error naming the first
+  // difference, unless this is set: a stale --config would otherwise silently change the network
+  // (a batch-norm eps of 0.1 for 1e-5 moves outputs by 10%).
+  bool override_config = false;
 };
 
 struct ConversionReport {
@@ -25,7 +29,7 @@ struct ConversionReport {
 };
 
 // Maps the checkpoint's names onto the canonical ones, checks every shape against the
-// configuration and writes the .lnw file. Missing parameters, misshapen or non-floating ones, a
+// configuration (all of it, the detector's sections too) and writes the .lnw file. Missing parameters, misshapen or non-floating ones, a
 // missing configuration, and (with strict) unused entries throw FormatError naming them all.
 ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertOptions& options,
                                     const std::string& output_path);
