@@ -1,10 +1,23 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
 
 #include "lasernet/detector/box.h"
+#include "lasernet/model_io/file_bytes.h"
 
 namespace lasernet::tools {
+
+// A JSON file read through the bounded reader; a parse error names the file (nlohmann's own message
+// says only "line 1, column 1").
+inline nlohmann::json read_json_file(const std::string& path) {
+  try {
+    return nlohmann::json::parse(model_io::read_text_file(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw std::runtime_error(path + ": not valid JSON: " + e.what());
+  }
+}
 
 // A box as docs/sequence-format.md writes it: {"center": [x, y], "heading", "length", "width"}.
 inline detector::Box box_from_json(const nlohmann::json& j) {

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/evaluation/average_precision.h"
 #include "lasernet/evaluation/calibration.h"
@@ -96,16 +97,14 @@ int main(int argc, char** argv) {
     std::vector<std::array<float, 8>> det_scales;
     std::vector<lasernet::detector::Corners> det_corners;
     for (std::size_t f = 0; f < names.size(); ++f) {
-      std::ifstream in(labels_dir + "/labels/" + names[f] + ".json");
-      const nlohmann::json labels = nlohmann::json::parse(in);
+      const nlohmann::json labels = lasernet::tools::read_json_file(labels_dir + "/labels/" + names[f] + ".json");
       for (const auto& o : labels.at("objects"))
         gt.push_back({static_cast<std::int64_t>(f), class_index(o.at("class").get<std::string>()), 1.0f,
                       lasernet::tools::box_from_json(o.at(truth == "label" ? "label_sensor" : "true_sensor")),
                       gt.size()});
       const std::string det_path = detections_dir + "/" + names[f] + ".json";
       if (!std::filesystem::exists(det_path)) continue;
-      std::ifstream din(det_path);
-      const nlohmann::json detections = nlohmann::json::parse(din);
+      const nlohmann::json detections = lasernet::tools::read_json_file(det_path);
       for (const auto& d : detections.at("detections")) {
         ev::ScoredBox b{static_cast<std::int64_t>(f),
                         class_index(d.at("class").get<std::string>()),
@@ -162,7 +161,7 @@ int main(int argc, char** argv) {
     summary["mean_average_precision"] = mean_ap;
     std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, names.size(),
                 truth.c_str());
-    if (!json_out.empty()) std::ofstream(json_out) << summary.dump(2) << "\n";
+    if (!json_out.empty()) lasernet::tools::write_text_file(json_out, summary.dump(2) + "\n");
     if (!plots.empty()) {
       std::filesystem::create_directories(plots);
       calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
@@ -189,5 +188,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-eval: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-eval");
 }

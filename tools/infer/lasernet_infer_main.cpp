@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/engine/network.h"
 #include "lasernet/model_io/npy.h"
 
@@ -90,5 +91,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-infer: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-infer");
 }

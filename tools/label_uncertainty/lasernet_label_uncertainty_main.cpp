@@ -11,6 +11,7 @@
 #include <string>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/evaluation/svg_plot.h"
 #include "lasernet/label_uncertainty/label_uncertainty.h"
@@ -80,8 +81,7 @@ int main(int argc, char** argv) {
     std::map<std::int64_t, std::vector<lu::TrackObservation>> tracks;
     std::vector<Entry> entries;
     for (const std::string& name : names) {
-      std::ifstream in(sequence + "/labels/" + name + ".json");
-      const nlohmann::json labels = nlohmann::json::parse(in);
+      const nlohmann::json labels = lasernet::tools::read_json_file(sequence + "/labels/" + name + ".json");
       const auto points = lasernet::detector::read_kitti_bin(sequence + "/sweeps/" + name + ".bin");
       for (const auto& object : labels.at("objects")) {
         lu::TrackObservation o;
@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
                         {"points", track[e.observation].points.size()}, {"iou", iou}, {"label_scale", mapping->second(iou)}});
       ious[e.cls].push_back(iou);
     }
-    std::ofstream(out) << result.dump(1) << "\n";
+    lasernet::tools::write_text_file(out, result.dump(1) + "\n");
     std::printf("%zu labels of %zu tracks in %zu sweeps -> %s\n", entries.size(), tracks.size(), names.size(), out.c_str());
     std::printf("IoU histogram (10 bins over [0, 1]):\n");
     std::vector<double> all;
@@ -122,5 +122,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-label-uncertainty: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-label-uncertainty");
 }

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/detector/detector_config.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/detector/range_image.h"
@@ -45,8 +46,7 @@ int main(int argc, char** argv) {
     if (config_path.size() > 4 && config_path.compare(config_path.size() - 4, 4, ".lnw") == 0) {
       json = lasernet::model_io::WeightFile::open(config_path).config().json;
     } else {
-      const std::vector<std::uint8_t> bytes = lasernet::model_io::read_file_bytes(config_path);
-      json.assign(bytes.begin(), bytes.end());
+      json = lasernet::model_io::read_text_file(config_path);
     }
     const auto config = lasernet::detector::parse_detector_config(json, config_path);
     lasernet::detector::RangeImage image(config.projection);
@@ -79,5 +79,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-project: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-project");
 }

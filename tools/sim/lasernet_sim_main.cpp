@@ -3,16 +3,24 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 
 #include "argument_reader.h"
+#include "checked_output.h"
+#include "sequence_json.h"
 #include "lidar.h"
 #include "scene.h"
 
 namespace {
+
+// As std::ostream writes a double by default (6 significant digits), which poses.txt has always had.
+std::string number(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
 
 constexpr const char* kUsage =
     "usage: lasernet-sim --out DIR [--sweeps N] [--seed S] [--azimuth-steps A] [--elevation-table FILE.json]\n"
@@ -66,10 +74,8 @@ int main(int argc, char** argv) {
     if (out.empty()) throw std::invalid_argument("--out is required");
     if (sweeps < 1 || lidar.azimuth_steps < 16) throw std::invalid_argument("--sweeps >= 1 and --azimuth-steps >= 16");
     if (!table.empty()) {
-      std::ifstream in(table);
-      if (!in) throw std::runtime_error(table + ": cannot open");
       // Named, not a temporary: the range-for would otherwise iterate a destroyed document.
-      const nlohmann::json calibration = nlohmann::json::parse(in);
+      const nlohmann::json calibration = lasernet::tools::read_json_file(table);
       for (const auto& laser : calibration.at("lasers")) lidar.elevations.push_back(laser.at("vert_correction").get<double>());
     }
   } catch (const std::exception& e) {
@@ -81,7 +87,7 @@ int main(int argc, char** argv) {
     std::filesystem::create_directories(out + "/labels");
     lasernet::sim::Scene scene(scene_config, seed);
     std::mt19937_64 lidar_rng(seed * 7919 + 1), annotation_rng(seed * 104729 + 2);
-    std::ofstream poses(out + "/poses.txt");
+    std::string poses;
     std::vector<lasernet::detector::Point> points;
     std::vector<std::int32_t> hit;
     std::size_t labels_written = 0;
@@ -89,10 +95,10 @@ int main(int argc, char** argv) {
       lasernet::sim::scan(lidar, scene, lidar_rng, points, hit);
       char name[32];
       std::snprintf(name, sizeof(name), "%06d", s);
-      std::ofstream bin(out + "/sweeps/" + name + ".bin", std::ios::binary);
-      bin.write(reinterpret_cast<const char*>(points.data()), static_cast<std::streamsize>(points.size() * 16));
+      lasernet::tools::write_text_file(out + "/sweeps/" + name + ".bin",
+                                       std::string(reinterpret_cast<const char*>(points.data()), points.size() * 16));
       const lasernet::sim::Pose& ego = scene.ego();
-      poses << s << " " << ego.x << " " << ego.y << " " << ego.yaw << "\n";
+      poses += std::to_string(s) + " " + number(ego.x) + " " + number(ego.y) + " " + number(ego.yaw) + "\n";
       std::vector<int> seen(scene.actors().size(), 0);
       for (std::int32_t a : hit)
         if (a >= 0) ++seen[static_cast<std::size_t>(a)];
@@ -122,13 +128,14 @@ int main(int argc, char** argv) {
                                      {"true_global", box_json(b.x, b.y, b.yaw, b.length, b.width)}});
         ++labels_written;
       }
-      std::ofstream(out + "/labels/" + name + ".json") << labels.dump(1) << "\n";
+      lasernet::tools::write_text_file(out + "/labels/" + name + ".json", labels.dump(1) + "\n");
       scene.step(0.1);
     }
+    lasernet::tools::write_text_file(out + "/poses.txt", poses);
     std::printf("wrote %d sweeps and %zu labels of %zu tracks to %s\n", sweeps, labels_written, scene.actors().size(), out.c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-sim: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-sim");
 }

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "argument_reader.h"
+#include "checked_output.h"
 #include "lasernet/detector/box.h"
 #include "lasernet/training/noisy_regression.h"
 #include "sequence_json.h"
@@ -61,18 +62,16 @@ int main(int argc, char** argv) {
   try {
     std::map<std::pair<int, std::int64_t>, double> heuristic;
     if (!oracle) {
-      std::ifstream in(sequence + "/label_uncertainty.json");
-      if (!in)
-        throw std::runtime_error(sequence +
-                                 "/label_uncertainty.json: missing (run lasernet-label-uncertainty, or pass --oracle)");
-      const nlohmann::json rows = nlohmann::json::parse(in);
+      const std::string table = sequence + "/label_uncertainty.json";
+      if (!std::filesystem::exists(table))
+        throw std::runtime_error(table + ": missing (run lasernet-label-uncertainty, or pass --oracle)");
+      const nlohmann::json rows = lasernet::tools::read_json_file(table);
       for (const auto& r : rows)
         heuristic[{r.at("sweep").get<int>(), r.at("track").get<std::int64_t>()}] = r.at("label_scale").get<double>();
     }
     std::vector<double> truth, labels, scales;
     for (const auto& entry : std::filesystem::directory_iterator(sequence + "/labels")) {
-      std::ifstream in(entry.path());
-      const nlohmann::json sweep = nlohmann::json::parse(in);
+      const nlohmann::json sweep = lasernet::tools::read_json_file(entry.path().string());
       for (const auto& o : sweep.at("objects")) {
         const lasernet::detector::Box t = lasernet::tools::box_from_json(o.at("true_sensor")),
                                       a = lasernet::tools::box_from_json(o.at("label_sensor"));
@@ -103,5 +102,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lasernet-train-regression: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return lasernet::tools::finish_stdout("lasernet-train-regression");
 }
