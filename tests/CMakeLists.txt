@@ -39,6 +39,13 @@ add_test(NAME parity.pytorch_reference
     --work ${CMAKE_CURRENT_BINARY_DIR}/parity)
 set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
 
+# Hostile and careless inputs to the command-line tools, end to end (issue 17's cases).
+add_test(NAME tools.hostile_inputs
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/hostile_inputs_test.py
+    --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
+    --detect $<TARGET_FILE:lasernet-detect> --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
+set_tests_properties(tools.hostile_inputs PROPERTIES TIMEOUT 900)
+
 add_executable(lasernet_convert_tests
   tools/pickle_reader_test.cpp
   tools/checkpoint_test.cpp

@@ -1,0 +1,379 @@
+#!/usr/bin/python3
+"""End-to-end regression tests of the command-line tools against what a hostile or careless user
+gives them (issue 17): each case either gets a clear error that names the problem, with exit status
+1 or 2 and never a signal or a hang, or gives the right result, checked independently.
+
+usage: hostile_inputs_test.py --convert PATH --infer PATH --detect PATH --work DIR
+
+Every tool runs under a 60 s timeout: a case that hangs (a FIFO, /dev/zero) fails instead of
+blocking CI. A return code below 0 (a signal such as SIGSEGV) is always a failure.
+"""
+
+import argparse
+import io
+import json
+import os
+import struct
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import torch
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
+
+from lasernet_model import LaserNet, randomize  # noqa: E402
+from safetensors_io import save_safetensors  # noqa: E402
+
+SHIPPED_MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
+SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
+
+
+def tiny_config():
+    with open(os.path.join(ROOT, "models", "lasernet-64x512.json"), encoding="utf-8") as f:
+        config = json.load(f)
+    config["input"].update(height=8, width=32)
+    for name in config["modules"]:
+        config["modules"][name] = {"width": 4, "blocks": 1}
+    return config
+
+
+class Harness:
+    def __init__(self, args):
+        self.args, self.work = args, args.work
+        self.failures, self.passed = [], 0
+        self.config = tiny_config()
+        self.state = randomize(LaserNet(self.config), 3).eval().state_dict()
+
+    def path(self, name):
+        return os.path.join(self.work, name)
+
+    def run(self, tool, *arguments, stdout=subprocess.PIPE):
+        try:
+            result = subprocess.run([getattr(self.args, tool), *arguments], stdout=stdout, stderr=subprocess.PIPE,
+                                    text=True, timeout=60)
+        except subprocess.TimeoutExpired:
+            return None
+        return result
+
+    def check(self, name, condition, detail=""):
+        if condition:
+            self.passed += 1
+            print(f"ok    {name}")
+        else:
+            self.failures.append(name)
+            print(f"FAIL  {name} {detail}")
+
+    def expect_error(self, name, tool, arguments, message, stdout=subprocess.PIPE):
+        result = self.run(tool, *arguments, stdout=stdout)
+        if result is None:
+            return self.check(name, False, "(hung: timed out after 60 s)")
+        self.check(name, result.returncode in (1, 2) and message in result.stderr,
+                   f"(rc {result.returncode}, expected 1 or 2 and '{message}' in: {result.stderr.strip()[:400]})")
+
+    def expect_success(self, name, tool, arguments):
+        result = self.run(tool, *arguments)
+        ok = result is not None and result.returncode == 0
+        self.check(name, ok, "(hung)" if result is None else f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
+        return result if ok else None
+
+    def write_json(self, name, value):
+        with open(self.path(name), "w", encoding="utf-8") as f:
+            json.dump(value, f)
+        return self.path(name)
+
+    def checkpoint(self, name, payload):
+        torch.save(payload, self.path(name))
+        return self.path(name)
+
+    def convert(self, checkpoint, out, *extra):
+        return ["--checkpoint", checkpoint, "--output", self.path(out), *extra]
+
+    # ---- crashes -------------------------------------------------------------------------------
+
+    def deep_tuple_pickles(self):
+        """A tuple nested 300,000 deep used to overflow the stack when freed (SIGSEGV)."""
+        deep = b")" + b"\x85" * 300000
+        valid = self.checkpoint("valid.pt", {"state_dict": self.state, "config": json.dumps(self.config)})
+        with zipfile.ZipFile(valid) as z:
+            entries = {n: z.read(n) for n in z.namelist()}
+        pickle_name = next(n for n in entries if n.endswith("/data.pkl"))
+        for label, program in [
+            ("alone", b"\x80\x02" + deep + b"."),
+            # The same beside a valid state dict: SETITEM 'deep' -> the tuple on the root dict, then STOP.
+            ("inside", entries[pickle_name][:-1] + b"X" + struct.pack("<I", 4) + b"deep" + deep + b"s."),
+        ]:
+            path = self.path(f"deep-{label}.pt")
+            with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
+                for n, data in entries.items():
+                    z.writestr(n, program if n == pickle_name else data)
+            if label == "alone":
+                self.expect_error("convert: 300,000-deep tuple alone", "convert", self.convert(path, "deep.lnw"),
+                                  "holds a tuple, expected a dict")
+            else:
+                self.expect_success("convert: 300,000-deep tuple beside a valid state dict", "convert",
+                                    self.convert(path, "deep.lnw"))
+
+    def empty_batch(self):
+        np.save(self.path("empty.npy"), np.zeros((0, 5, 8, 32), np.float32))
+        self.convert_valid()
+        self.expect_error("infer: .npy batch of 0", "infer",
+                          ["--model", self.path("valid.lnw"), "--input", self.path("empty.npy"), "--output",
+                           self.path("out.npy")], "the batch holds 0 samples")
+
+    def convert_valid(self):
+        if not os.path.exists(self.path("valid.lnw")):
+            path = self.checkpoint("valid.pt", {"state_dict": self.state, "config": json.dumps(self.config)})
+            subprocess.run([self.args.convert, "--checkpoint", path, "--output", self.path("valid.lnw")], check=True,
+                           capture_output=True)
+
+    # ---- unbounded reads and hangs -------------------------------------------------------------
+
+    def devices_and_fifos(self):
+        for name in ("zero.bin", "zero.pcd", "zero.npy", "zero.pt"):
+            link = self.path(name)
+            if os.path.lexists(link):
+                os.remove(link)
+            os.symlink("/dev/zero", link)
+        self.convert_valid()
+        for name in ("zero.bin", "zero.pcd"):
+            self.expect_error(f"detect: --input {name} -> /dev/zero", "detect",
+                              ["--model", SHIPPED_MODEL, "--input", self.path(name)],
+                              "is not a regular file and gives more than 256 MiB")
+        self.expect_error("infer: --input -> /dev/zero", "infer",
+                          ["--model", self.path("valid.lnw"), "--input", self.path("zero.npy"), "--output",
+                           self.path("out.npy")], "is not a regular file and gives more than 256 MiB")
+        self.expect_error("convert: --checkpoint -> /dev/zero", "convert", self.convert(self.path("zero.pt"), "z.lnw"),
+                          "is not a regular file and gives more than 256 MiB")
+        fifo = self.path("nowriter.pcd")
+        if os.path.lexists(fifo):
+            os.remove(fifo)
+        os.mkfifo(fifo)
+        self.expect_error("detect: --input a FIFO with no writer", "detect", ["--model", SHIPPED_MODEL, "--input", fifo],
+                          "PCD header ends before its DATA line")
+        self.expect_error("detect: --model a FIFO", "detect", ["--model", fifo, "--input", SAMPLE_SWEEP],
+                          "not a regular file")
+
+    # ---- errors ignored ------------------------------------------------------------------------
+
+    def full_output(self):
+        for fmt in ("json", "kitti"):
+            with open("/dev/full", "w") as full:
+                self.expect_error(f"detect: --format {fmt} > /dev/full", "detect",
+                                  ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--format", fmt],
+                                  "writing standard output failed", stdout=full)
+
+    # ---- silently wrong results ----------------------------------------------------------------
+
+    def misspelt_keys(self):
+        checkpoint = self.checkpoint("bare.pt", self.state)
+        for label, mutate, message in [
+            ("postprocess.score_treshold", lambda c: c["postprocess"].update(score_treshold=0.5),
+             "'postprocess.score_treshold' is not a known field; did you mean 'score_threshold'?"),
+            ("postproces", lambda c: c.update(postproces={}), "'postproces' is not a known field; did you mean 'postprocess'?"),
+            ("input.widht", lambda c: c["input"].update(widht=32), "'input.widht' is not a known field; did you mean 'width'?"),
+        ]:
+            config = json.loads(json.dumps(self.config))
+            mutate(config)
+            self.expect_error(f"convert: misspelt key {label}", "convert",
+                              self.convert(checkpoint, "typo.lnw", "--config", self.write_json("typo.json", config)),
+                              message)
+
+    def contradicting_config(self):
+        stored = self.checkpoint("embedded.pt", {"state_dict": self.state, "config": json.dumps(self.config)})
+        other = json.loads(json.dumps(self.config))
+        other["batch_norm_eps"] = 0.1
+        given = self.write_json("eps.json", other)
+        self.expect_error("convert: --config contradicting the embedded one", "convert",
+                          self.convert(stored, "eps.lnw", "--config", given),
+                          "'batch_norm_eps' is 0.1 in --config and 1e-05 in the checkpoint; pass --override-config")
+        self.expect_success("convert: the same with --override-config", "convert",
+                            self.convert(stored, "eps.lnw", "--config", given, "--override-config"))
+        self.expect_success("convert: a --config equal to the embedded one", "convert",
+                            self.convert(stored, "same.lnw", "--config", self.write_json("same.json", self.config)))
+
+    def non_finite_weights(self):
+        for label, value in [("NaN", float("nan")), ("+inf", float("inf"))]:
+            state = {k: v.clone() for k, v in self.state.items()}
+            name = next(k for k in state if k.endswith("conv1.weight"))
+            state[name].view(-1)[5] = value
+            path = self.checkpoint(f"nonfinite-{label}.pt", {"state_dict": state, "config": json.dumps(self.config)})
+            self.expect_error(f"convert: a {label} weight", "convert", self.convert(path, "nan.lnw"),
+                              f"element 5 (of {state[name].numel()}) is {label}: weights must be finite")
+
+    def absurd_normalization(self):
+        checkpoint = self.checkpoint("bare.pt", self.state)
+        for label, pair in [("scale 1e-40", [0.0, 1e-40]), ("offset 1e300", [1e300, 1.0])]:
+            config = json.loads(json.dumps(self.config))
+            config["projection"]["normalization"]["range"] = pair
+            self.expect_error(f"convert: normalisation {label}", "convert",
+                              self.convert(checkpoint, "norm.lnw", "--config", self.write_json("norm.json", config)),
+                              "'projection.normalization.range' must be [offset, scale] with |offset| <= 1e6")
+
+    def pcd_intensity_ranges(self):
+        """A sweep with intensities 0-255 (uint8, or float with --intensity-scale 255) detects what the
+        same sweep with 0-1 floats does; read raw, it used to give the 200-detection cap against 39."""
+        points = np.fromfile(SAMPLE_SWEEP, np.float32).reshape(-1, 4)
+        n = len(points)
+        header = ("VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 {size}\nTYPE F F F {type}\nCOUNT 1 1 1 1\n"
+                  f"WIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
+        xyz = points[:, :3].astype("<f4")
+        u8 = np.clip(np.round(points[:, 3] * 255), 0, 255).astype(np.uint8)
+        records = np.zeros(n, dtype=[("xyz", "<f4", 3), ("i", "u1")])
+        records["xyz"], records["i"] = xyz, u8
+        with open(self.path("u8.pcd"), "wb") as f:
+            f.write(header.format(size=1, type="U").encode() + records.tobytes())
+        # The reference: the same sweep with the uint8-rounded intensities as 0-1 floats.
+        with open(self.path("f01.pcd"), "wb") as f:
+            f.write(header.format(size=4, type="F").encode() +
+                    np.concatenate([xyz, (u8 / 255.0).astype("<f4")[:, None]], 1).tobytes())
+        with open(self.path("f255.pcd"), "wb") as f:
+            f.write(header.format(size=4, type="F").encode() +
+                    np.concatenate([xyz, u8.astype("<f4")[:, None]], 1).tobytes())
+
+        def detections(*extra):
+            result = self.run("detect", "--model", SHIPPED_MODEL, *extra)
+            if result is None or result.returncode != 0:
+                return None
+            return sorted((d["class"], round(d["center"][0], 2), round(d["center"][1], 2))
+                          for d in json.loads(result.stdout)["detections"])
+
+        reference = detections("--input", self.path("f01.pcd"))
+        self.check("detect: reference 0-1 float PCD", reference is not None and 0 < len(reference) < 100,
+                   f"({reference and len(reference)} detections)")
+        uint8 = detections("--input", self.path("u8.pcd"))
+        self.check("detect: uint8 0-255 PCD detects what the 0-1 float one does", uint8 == reference,
+                   f"({uint8 and len(uint8)} against {reference and len(reference)})")
+        scaled = detections("--input", self.path("f255.pcd"), "--intensity-scale", "255")
+        self.check("detect: float 0-255 PCD with --intensity-scale 255 likewise", scaled == reference,
+                   f"({scaled and len(scaled)} against {reference and len(reference)})")
+
+    def overlapping_safetensors(self):
+        path = self.path("overlap.safetensors")
+        save_safetensors({"a": torch.ones(4), "b": torch.ones(4)}, path, {"lasernet_config": json.dumps(self.config)})
+        with open(path, "rb") as f:
+            blob = f.read()
+        length = struct.unpack("<Q", blob[:8])[0]
+        header = json.loads(blob[8:8 + length])
+        header["b"]["data_offsets"] = [8, 24]  # over a's last 8 bytes
+        encoded = json.dumps(header).encode().ljust(length)
+        with open(path, "wb") as f:
+            f.write(struct.pack("<Q", len(encoded)) + encoded + blob[8 + length:])
+        self.expect_error("convert: overlapping safetensors offsets", "convert", self.convert(path, "o.lnw"),
+                          "overlap tensor 'a' at [0, 16]")
+
+    def output_over_input(self):
+        path = self.checkpoint("self.pt", {"state_dict": self.state, "config": json.dumps(self.config)})
+        before = open(path, "rb").read()
+        self.expect_error("convert: --output equal to --checkpoint", "convert",
+                          ["--checkpoint", path, "--output", path], "is the checkpoint itself")
+        self.check("convert: the checkpoint is left intact", open(path, "rb").read() == before)
+
+    # ---- real files that used to be refused ----------------------------------------------------
+
+    def real_checkpoint_layouts(self):
+        config = self.write_json("tiny.json", self.config)
+        state_with_metric = dict(self.state)
+        state_with_metric["best_ap"] = np.float64(0.61)
+        cases = [
+            ("numpy scalars beside and inside the state dict",
+             {"state_dict": state_with_metric, "best": np.float32(0.5), "epoch": np.int64(12),
+              "config": json.dumps(self.config)}, []),
+            ("{'model_state_dict': ...} (the PyTorch tutorial's layout)",
+             {"model_state_dict": self.state, "optimizer_state_dict": {}}, ["--config", config]),
+            ("{'net': ...}", {"net": self.state}, ["--config", config]),
+            ("--state-dict-key weights", {"weights": self.state, "model": {"x": torch.ones(1)}},
+             ["--config", config, "--state-dict-key", "weights"]),
+            ("a configuration stored as a dict", {"state_dict": self.state, "config": self.config}, []),
+        ]
+        self.convert_valid()
+        result = self.run("infer", "--model", self.path("valid.lnw"), "--input", self.path("x.npy"), "--output",
+                          self.path("y-reference.npy"))
+        self.check("infer: the plain checkpoint's output", result is not None and result.returncode == 0)
+        reference = np.load(self.path("y-reference.npy"))
+        for label, payload, extra in cases:
+            path = self.checkpoint("layout.pt", payload)
+            out = self.path("layout.lnw")
+            if self.expect_success(f"convert: {label}", "convert", ["--checkpoint", path, "--output", out, *extra]):
+                # The weights written are the state dict's: inference equals the plain checkpoint's.
+                result = self.run("infer", "--model", out, "--input", self.path("x.npy"), "--output", self.path("y.npy"))
+                y = np.load(self.path("y.npy")) if result is not None and result.returncode == 0 else None
+                self.check(f"infer: {label} gives the same output", y is not None and np.array_equal(y, reference))
+        self.expect_error("convert: --state-dict-key that is absent", "convert",
+                          self.convert(self.checkpoint("net.pt", {"net": self.state}), "x.lnw", "--config", config,
+                                       "--state-dict-key", "missing"),
+                          "has no top-level entry 'missing' (--state-dict-key); its entries are 'net'")
+
+    def pcd_variants(self):
+        nan_pcd = ("VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\n"
+                   "HEIGHT 2\nPOINTS 4\nDATA ascii\nnan nan nan 0\n10 1 -1 0.5\nnan nan nan 0\n12 -2 -1 0.2\n")
+        with open(self.path("organized.pcd"), "w") as f:
+            f.write(nan_pcd)
+        result = self.expect_success("detect: ascii PCD with nan (PCL's organized clouds)", "detect",
+                                     ["--model", SHIPPED_MODEL, "--input", self.path("organized.pcd")])
+        if result:
+            summary = json.loads(result.stdout)["points"]
+            self.check("detect: the nan points are counted as dropped", summary["total"] == 4 and
+                       summary["dropped_not_finite"] == 2, str(summary))
+        for field in ("i", "reflectance", None):
+            fields = "x y z" + (f" {field}" if field else "")
+            count = 4 if field else 3
+            text = (f"FIELDS {fields}\nSIZE {' '.join(['4'] * count)}\nTYPE {' '.join(['F'] * count)}\n"
+                    f"COUNT {' '.join(['1'] * count)}\nPOINTS 1\nDATA ascii\n10 1 -1{' 0.5' if field else ''}\n")
+            with open(self.path("field.pcd"), "w") as f:
+                f.write(text)
+            result = self.expect_success(f"detect: PCD intensity field {field or '(none)'}", "detect",
+                                         ["--model", SHIPPED_MODEL, "--input", self.path("field.pcd")])
+            if result:
+                self.check(f"detect: points without intensity counted ({field or 'none'})",
+                           json.loads(result.stdout)["points"]["without_intensity"] == (0 if field else 1))
+
+    # ---- unclear messages ----------------------------------------------------------------------
+
+    def clear_messages(self):
+        wide = json.loads(json.dumps(self.config))
+        wide["input"]["width"] = 1000000
+        self.expect_error("convert: a configuration 1e6 wide", "convert",
+                          self.convert(self.checkpoint("bare.pt", self.state), "w.lnw", "--config",
+                                       self.write_json("wide.json", wide)),
+                          "'input.width' must be in [1, 16384], found 1000000")
+        self.expect_error("detect: --threads 1000000", "detect",
+                          ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--threads", "1000000"],
+                          "threads must be 1 to 256, got 1000000")
+        self.convert_valid()
+        np.save(self.path("wide.npy"), np.zeros((5, 8, 20000), np.float32))
+        self.expect_error("infer: an input 20000 wide", "infer",
+                          ["--model", self.path("valid.lnw"), "--input", self.path("wide.npy"), "--output",
+                           self.path("out.npy")], "input size 8x20000 exceeds the largest range image taken")
+        self.expect_error("detect: an unknown last option", "detect",
+                          ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--bogus"], "unknown argument '--bogus'")
+        self.expect_error("detect: a known option missing its value", "detect",
+                          ["--model", SHIPPED_MODEL, "--input"], "'--input' needs a value")
+
+    def run_all(self):
+        np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
+        for case in (self.deep_tuple_pickles, self.empty_batch, self.devices_and_fifos, self.full_output,
+                     self.misspelt_keys, self.contradicting_config, self.non_finite_weights, self.absurd_normalization,
+                     self.pcd_intensity_ranges, self.overlapping_safetensors, self.output_over_input,
+                     self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages):
+            case()
+        print(f"{self.passed} passed, {len(self.failures)} failed")
+        return 1 if self.failures else 0
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--convert", required=True)
+    p.add_argument("--infer", required=True)
+    p.add_argument("--detect", required=True)
+    p.add_argument("--work", required=True)
+    args = p.parse_args()
+    os.makedirs(args.work, exist_ok=True)
+    sys.exit(Harness(args).run_all())
+
+
+if __name__ == "__main__":
+    main()
