@@ -70,6 +70,7 @@ add_executable(lasernet_detector_tests
   detector/postprocess_test.cpp
   detector/detector_test.cpp
   detector/point_cloud_io_test.cpp
+  detector/detector_config_test.cpp
 )
 target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_detector_tests PRIVATE LASERNET_VELODYNE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/velodyne")

@@ -29,6 +29,15 @@ DecodedBox decode_component(float x, float y, const float* v) {
 
 namespace {
 
+// A box the network could only give for inputs far outside anything it was trained on (a
+// finite but enormous intensity, say): non-finite, centred beyond kMaxBoxReach or larger than
+// kMaxBoxSize. Clustering it would mean binning a centre 1e30 m away, so it proposes nothing.
+bool plausible(const DecodedBox& d) {
+  const Box& b = d.box;
+  return std::fabs(b.center_x) <= kMaxBoxReach && std::fabs(b.center_y) <= kMaxBoxReach && std::isfinite(b.heading) &&
+         b.length <= kMaxBoxSize && b.width <= kMaxBoxSize && std::isfinite(d.sigma) && d.sigma > 0.0f;
+}
+
 void softmax(const float* head, std::int64_t cells, std::int64_t cell, std::int64_t first, std::int64_t stride,
              std::int64_t count, float* out) {
   // Stable: exponentials of the differences to the largest logit.
@@ -78,6 +87,10 @@ std::size_t decode_proposals(const HeadLayout& layout, const float* head, const 
     prop.cell = static_cast<std::int32_t>(cell);
     prop.score = score;
     prop.decoded = decode_component(p.x, p.y, values);
+    if (!plausible(prop.decoded)) {
+      --n;
+      continue;
+    }
     prop.corners = box_corners(prop.decoded.box);
   }
   return n;

@@ -70,6 +70,21 @@ TEST(Detector, EmptyAndPoisonedSweepsGiveNoDetectionsAndNoCrash) {
   EXPECT_THAT(status.message, HasSubstr("points is null but count is 5"));
 }
 
+TEST(Detector, EnormousFiniteIntensitiesGiveNoImplausibleBoxes) {
+  // Found by fuzz_c_api_points: an intensity of 1e30 drove the head to box centres of 1e30 m (1e20 here does so with these weights), whose
+  // mean-shift bin index overflowed (undefined behaviour, flagged by UBSan). Such boxes are now
+  // dropped at decoding; every detection left is finite and within reach.
+  Detector detector = Detector::load(write_model("det-huge"));
+  std::vector<Point> points = testing::synthetic_sweep(1500);
+  for (std::size_t i = 0; i < points.size(); ++i) points[i].intensity = (i % 2 ? 1 : -1) * 1e20f;
+  ASSERT_TRUE(detector.detect(points.data(), points.size()).ok);
+  for (const Detection& d : detector.detections()) {
+    EXPECT_LE(std::fabs(d.box.center_x), kMaxBoxReach);
+    EXPECT_LE(std::fabs(d.box.center_y), kMaxBoxReach);
+    for (float c : d.corner_scales) EXPECT_TRUE(std::isfinite(c));
+  }
+}
+
 TEST(Detector, DegenerateSweepsAreHandled) {
   DetectorOptions options;
   options.max_points = 100000;

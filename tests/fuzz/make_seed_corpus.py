@@ -83,6 +83,62 @@ def main():
           struct.pack("<II", len(stream), len(unpacked)) + stream)
     points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
     write("kitti_bin", "four.bin", points.tobytes())
+    hostile_input_seeds(config, state)
+
+
+def hostile_input_seeds(config, state):
+    """Issue 17's defects, one seed each, so every fuzz run starts from them."""
+    # A tuple nested 300,000 deep: its recursive destruction used to overflow the stack.
+    write("pickle", "regression-deep-tuple", b"\x80\x02)" + b"\x85" * 300000 + b".")
+    for name, payload in (("numpy-scalars.pt", {"state_dict": {**state, "best": np.float64(0.5)}, "epoch": np.int64(3),
+                                                "config": json.dumps(config)}),
+                          ("model-state-dict.pt", {"model_state_dict": state, "optimizer_state_dict": {}}),
+                          ("config-dict.pt", {"net": state, "config": config})):
+        buffer = io.BytesIO()
+        torch.save(payload, buffer)
+        write("torch_checkpoint", name, buffer.getvalue())
+        if name == "numpy-scalars.pt":
+            with zipfile.ZipFile(io.BytesIO(buffer.getvalue())) as z:
+                write("pickle", "numpy-scalars.pkl", z.read([n for n in z.namelist() if n.endswith("data.pkl")][0]))
+    header = ("VERSION 0.7\nFIELDS x y z {field}\nSIZE 4 4 4 {size}\nTYPE F F F {type}\nCOUNT 1 1 1 1\n"
+              "WIDTH 2\nHEIGHT 1\nPOINTS 2\n")
+    write("pcd", "ascii-nan.pcd", (header.format(field="intensity", size=4, type="F") +
+                                   "DATA ascii\nnan nan nan 0\n1 -inf 2 0.5\n").encode())
+    write("pcd", "intensity-u8.pcd", (header.format(field="intensity", size=1, type="U") + "DATA binary\n").encode() +
+          struct.pack("<fffB", 1, 2, 3, 255) + struct.pack("<fffB", 4, 5, 6, 51))
+    write("pcd", "field-i.pcd", (header.format(field="i", size=2, type="U") + "DATA ascii\n1 2 3 65535\n4 5 6 0\n").encode())
+    write("pcd", "regression-negative-width", b"FIELDS x y z intensity\nWIDTH -5\nDATA ascii\n")
+    tensors = {"a": torch.ones(4), "b": torch.ones(4)}
+    path = os.path.join(tempfile.mkdtemp(), "overlap.safetensors")
+    save_safetensors(tensors, path, {"lasernet_config": "{}"})
+    blob = open(path, "rb").read()
+    length = struct.unpack("<Q", blob[:8])[0]
+    st_header = json.loads(blob[8:8 + length])
+    st_header["b"]["data_offsets"] = [8, 24]
+    encoded = json.dumps(st_header).encode().ljust(length)
+    write("safetensors", "regression-overlap", struct.pack("<Q", len(encoded)) + encoded + blob[8 + length:])
+    buffer = io.BytesIO()
+    np.save(buffer, np.zeros((0, 5, 4, 8), np.float32))
+    write("npy", "empty-batch.npy", buffer.getvalue())
+    # c_api_points: count, stride, x/y/z/intensity offsets as little-endian uint64, then point bytes
+    # (count's lowest bit clear keeps it small; see fuzz_c_api_points.cpp).
+    records = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9]], dtype=np.float32).tobytes()
+    layout = lambda count, stride, *offsets: struct.pack("<6Q", count << 1, stride, *offsets)
+    write("c_api_points", "packed", layout(3, 16, 0, 4, 8, 12) + records)
+    write("c_api_points", "pointcloud2-padded", layout(3, 32, 0, 4, 8, 16) + records * 2)
+    write("c_api_points", "regression-offset-wraps", layout(3, 16, 2 ** 64 - 4, 4, 8, 12) + records)
+    write("c_api_points", "regression-stride-wraps", layout(3, 2 ** 64 - 1, 0, 4, 8, 12) + records)
+    for name in ("lasernet-64x512.json", "lasernet-small-64x512.json"):
+        write("config", name, open(os.path.join(ROOT, "models", name), "rb").read())
+    typo = json.load(open(os.path.join(ROOT, "models", "lasernet-small-64x512.json")))
+    typo["postprocess"]["score_treshold"] = 0.5
+    write("config", "regression-misspelt-key.json", json.dumps(typo).encode())
+    wide = json.load(open(os.path.join(ROOT, "models", "lasernet-small-64x512.json")))
+    wide["input"]["width"] = 1000000
+    write("config", "regression-wide.json", json.dumps(wide).encode())
+    write("npy_shapes", "two-by-three", b"2, 3\n" + np.arange(6, dtype=np.float32).tobytes())
+    write("npy_shapes", "empty-batch", b"0, 5, 4, 8\n")
+    write("npy_shapes", "huge", b"18446744073709551615, 2\n" + bytes(8))
 
 
 if __name__ == "__main__":

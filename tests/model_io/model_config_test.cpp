@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "lasernet/model_io/config_keys.h"
 #include "lasernet/model_io/format_error.h"
 #include "lasernet/model_io/network_spec.h"
 #include "model_io_test_support.h"
@@ -108,6 +109,33 @@ TEST(NetworkSpec, ParameterCountMatchesAHandCount) {
   EXPECT_EQ(params.size(), (20u + 3u) * 5u + 2u);
   EXPECT_TRUE(is_training_only_parameter("extract_1a.blocks.0.bn1.num_batches_tracked"));
   EXPECT_FALSE(is_training_only_parameter("extract_1a.blocks.0.bn1.running_var"));
+}
+
+TEST(ModelConfig, UnknownKeysAreErrorsThatSuggestTheNearestKnownOne) {
+  // Misspelt keys used to be dropped in silence, their defaults used.
+  EXPECT_THAT(error_of(with("/input/widht", 512)),
+              HasSubstr("cfg.json: model config field 'input.widht' is not a known field; did you mean 'width'?"));
+  EXPECT_THAT(error_of(with("/postproces", nlohmann::json::object())),
+              HasSubstr("field 'postproces' is not a known field; did you mean 'postprocess'?"));
+  EXPECT_THAT(error_of(with("/modules/1a/block", 2)), HasSubstr("'modules.1a.block' is not a known field; did you mean 'blocks'?"));
+  EXPECT_THAT(error_of(with("/head/component", 2)), HasSubstr("'head.component' is not a known field; did you mean 'components'?"));
+  EXPECT_THAT(error_of(with("/batchnorm_eps", 1e-3)), HasSubstr("did you mean 'batch_norm_eps'?"));
+  // The detector's sections are the detector's to read: the network reader lets them through.
+  EXPECT_EQ(error_of(with("/projection", nlohmann::json::object())), "no error");
+  EXPECT_EQ(error_of(with("/postprocess", nlohmann::json::object())), "no error");
+}
+
+TEST(ModelConfig, RangeImageSizeIsLimitedUpFront) {
+  // A width of 1e6 used to be accepted and end in std::bad_alloc after 21 s and 5 GB.
+  EXPECT_THAT(error_of(with("/input/width", 1000000)), HasSubstr("'input.width' must be in [1, 16384], found 1000000"));
+  EXPECT_THAT(error_of(with("/input/height", 2048)), HasSubstr("'input.height' must be in [1, 1024], found 2048"));
+  EXPECT_EQ(error_of(with("/input/width", 16384)), "no error");
+}
+
+TEST(ConfigKeys, NearestNameIsTheFewestEdits) {
+  EXPECT_EQ(nearest_name("score_treshold", {"score_threshold", "min_detection_score", "max_detections"}), "score_threshold");
+  EXPECT_EQ(nearest_name("widht", {"channels", "height", "width"}), "width");
+  EXPECT_EQ(nearest_name("x", {"ab", "cd"}), "ab");  // ties go to the first
 }
 
 }  // namespace

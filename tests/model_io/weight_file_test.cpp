@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 
 #include "lasernet/model_io/crc32.h"
 #include "lasernet/model_io/format_error.h"
@@ -142,6 +143,30 @@ TEST(WeightFile, EveryFlippedByteIsRejectedOrHarmless) {
   bad = f.bytes;
   bad[70] ^= 1;
   EXPECT_THAT(error_of(bad), HasSubstr("metadata checksum mismatch"));
+}
+
+TEST(WeightFile, NonFiniteWeightsAreRefusedByTheWriterAndTheReader) {
+  // A NaN weight used to convert silently and make every detection vanish.
+  Fixture f;
+  f.params.storage.back()[1] = std::numeric_limits<float>::quiet_NaN();
+  const std::string last = f.params.tensors.back().name;
+  const std::string count = std::to_string(f.params.storage.back().size());
+  try {
+    serialize_weight_file(f.config, f.params.tensors);
+    ADD_FAILURE() << "a NaN weight was written";
+  } catch (const FormatError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("tensor '" + last + "' element 1 (of " + count + ") is NaN: weights must be finite"));
+  }
+  // A file written elsewhere, its checksums intact: the reader refuses it by name too.
+  Fixture clean;
+  std::vector<std::uint8_t> b = clean.bytes;
+  const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
+  const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
+  const std::uint64_t data_at = u64_at(b, entry + 48), bytes = u64_at(b, entry + 56);
+  patch<float>(b, static_cast<std::size_t>(data_at) + 4, -std::numeric_limits<float>::infinity());
+  patch<std::uint32_t>(b, entry + 12, crc32(b.data() + data_at, bytes));
+  reseal(b, names_end_of(b));
+  EXPECT_THAT(error_of(b), HasSubstr("element 1 (of " + count + ") is -inf: weights must be finite"));
 }
 
 TEST(WeightFile, HeaderFieldErrorsNameTheField) {

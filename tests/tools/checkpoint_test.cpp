@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 #include "checkpoint_test_support.h"
@@ -70,6 +71,52 @@ TEST(ZipArchive, EveryTruncationAndChecksumFailureIsAnError) {
   EXPECT_THAT(torch_error(bad), HasSubstr("zip entry 'arch/data/0' fails its CRC-32 check"));
 }
 
+// {KEY: {"w": float32 tensor of 6}} plus a "config" beside it, written by `config`.
+std::vector<std::uint8_t> keyed_checkpoint(const std::string& key, const std::function<void(PickleWriter&)>& config) {
+  PickleWriter w;
+  w.proto(2).op('}').mark();
+  w.str(key).op('}').str("w").tensor("FloatStorage", "0", 6, 0, {6}, {1}).op('s');
+  w.str("config");
+  config(w);
+  w.op('u').stop();
+  return testing::make_zip({{"arch/data.pkl", w.bytes}, {"arch/data/0", testing::floats_as_bytes({0, 1, 2, 3, 4, 5})}});
+}
+
+TEST(TorchCheckpoint, FindsTheStateDictUnderEachKnownKeyOrTheOneNamed) {
+  const auto json_config = [](PickleWriter& w) { w.str(R"({"a": 1})"); };
+  for (const char* key : kStateDictKeys) {
+    const auto zip = keyed_checkpoint(key, json_config);
+    const Checkpoint c = read_torch_checkpoint(zip.data(), zip.size(), "m.pt");
+    ASSERT_EQ(c.tensors.size(), 1u) << key;
+    EXPECT_EQ(c.tensors[0].name, "w") << key;
+    EXPECT_EQ(c.config_json, R"({"a": 1})") << key;
+  }
+  const auto zip = keyed_checkpoint("weights", json_config);
+  CheckpointOptions options;
+  options.state_dict_key = "weights";
+  EXPECT_EQ(read_torch_checkpoint(zip.data(), zip.size(), "m.pt", options).tensors.size(), 1u);
+  options.state_dict_key = "missing";
+  EXPECT_THAT(testing::format_error_of([&] { read_torch_checkpoint(zip.data(), zip.size(), "m.pt", options); }),
+              HasSubstr("m.pt: has no top-level entry 'missing' (--state-dict-key); its entries are 'weights', 'config'"));
+}
+
+TEST(TorchCheckpoint, TakesAConfigurationStoredAsADict) {
+  // {"input": {"width": 512, "ok": True, "scale": 0.25, "pair": (1, 2), "none": None}}
+  const auto zip = keyed_checkpoint("state_dict", [](PickleWriter& w) {
+    w.op('}').str("input").op('}').mark();
+    w.str("width").integer(512).str("ok").op(0x88).str("pair").integer(1).integer(2).op(0x86).str("none").op('N');
+    w.op('u').op('s');
+  });
+  const Checkpoint c = read_torch_checkpoint(zip.data(), zip.size(), "m.pt");
+  ASSERT_TRUE(c.config_json.has_value());
+  EXPECT_EQ(nlohmann::json::parse(*c.config_json),
+            nlohmann::json::parse(R"({"input": {"width": 512, "ok": true, "pair": [1, 2], "none": null}})"));
+  const auto tensor_in_config = keyed_checkpoint("state_dict", [](PickleWriter& w) {
+    w.op('}').str("x").tensor("FloatStorage", "0", 6, 0, {6}, {1}).op('s');
+  });
+  EXPECT_THAT(torch_error(tensor_in_config), HasSubstr("the stored configuration holds a tensor"));
+}
+
 std::vector<std::uint8_t> safetensors_bytes(const nlohmann::json& header, const std::vector<std::uint8_t>& data) {
   const std::string text = header.dump();
   std::string file(8, '\0');
@@ -104,6 +151,15 @@ TEST(Safetensors, RejectsInconsistentHeaders) {
               HasSubstr("dtype \"C64\" is not supported"));
   EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {1u << 31, 1u << 31}}, {"data_offsets", {0, 8}}}}}, data)),
               HasSubstr("is impossible"));
+  // Two tensors over the same bytes: each direction of overlap, named with both extents.
+  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {0, 8}}}},
+                                                   {"b", {{"dtype", "F32"}, {"shape", {1}}, {"data_offsets", {4, 8}}}}},
+                                                  data)),
+              HasSubstr("tensor 'b': data_offsets [4, 8] overlap tensor 'a' at [0, 8]"));
+  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {1}}, {"data_offsets", {4, 8}}}},
+                                                   {"b", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {0, 8}}}}},
+                                                  data)),
+              HasSubstr("tensor 'b': data_offsets [0, 8] overlap tensor 'a' at [4, 8]"));
   auto b = safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {0, 8}}}}}, data);
   b[0] = 0xFF;
   EXPECT_THAT(safetensors_error(b), HasSubstr("exceeds the file"));

@@ -123,5 +123,58 @@ TEST(PickleReader, SurvivesRandomCorruption) {
   EXPECT_GT(refused, 1000);
 }
 
+
+TEST(PickleReader, FreesTuplesNestedFarDeeperThanTheStackWithoutRecursing) {
+  // TUPLE1 keeps one value on the stack while nesting it: 300,000 levels in 300 kB of pickle. Its
+  // recursive destruction overflowed the stack (SIGSEGV); the value is now freed with a work list.
+  PickleWriter w;
+  w.proto(2).op(')');
+  for (int i = 0; i < 300000; ++i) w.op(0x85);
+  w.stop();
+  PicklePtr root = read_pickle(w.bytes.data(), w.bytes.size(), "deep");
+  int depth = 0;
+  for (const PickleValue* v = root.get(); !v->items.empty(); v = v->items[0].get()) ++depth;
+  EXPECT_EQ(depth, 300000);
+  root.reset();  // would crash here if destruction recursed
+}
+
+// numpy.core.multiarray.scalar(numpy.dtype(code, False, True) BUILD (3, order, ...),
+//                              _codecs.encode(latin-1 text of the bytes, 'latin1')), as protocol 2 writes it.
+std::vector<std::uint8_t> numpy_scalar_program(const std::string& code, const std::string& order,
+                                               const std::string& latin1_utf8, const std::string& encoding = "latin1") {
+  PickleWriter w;
+  w.proto(2).global("numpy.core.multiarray", "scalar").global("numpy", "dtype");
+  w.str(code).op(0x89).op(0x88).op(0x87).op('R');
+  w.mark().integer(3).str(order).op('N').op('N').op('N').integer(-1).integer(-1).integer(0).tuple().op('b');
+  w.global("_codecs", "encode").str(latin1_utf8).str(encoding).op(0x86).op('R');
+  w.op(0x86).op('R').stop();
+  return w.bytes;
+}
+
+TEST(PickleReader, ReadsNumpyScalarsOfNumericDtypesWithoutCallingAnything) {
+  // 0.5 as a little-endian double is 00 00 00 00 00 00 E0 3F; protocol 2 carries E0 as U+00E0 (C3 A0).
+  const auto half = numpy_scalar_program("f8", "<", std::string("\0\0\0\0\0\0\xC3\xA0?", 9));
+  const PicklePtr v = read_pickle(half.data(), half.size(), "ckpt");
+  ASSERT_EQ(v->kind, Kind::kFloat);
+  EXPECT_EQ(v->real, 0.5);
+  // -3 as int64: FD FF .. FF, each byte above 0x7F encoded in two UTF-8 bytes.
+  std::string minus_three = "\xC3\xBD";
+  for (int i = 0; i < 7; ++i) minus_three += "\xC3\xBF";
+  const auto integer = numpy_scalar_program("i8", "<", minus_three);
+  const PicklePtr i = read_pickle(integer.data(), integer.size(), "ckpt");
+  ASSERT_EQ(i->kind, Kind::kInt);
+  EXPECT_EQ(i->integer, -3);
+  EXPECT_THAT(error_of(numpy_scalar_program("O", "|", "")), HasSubstr("numpy dtype 'O' is not numeric"));
+  EXPECT_THAT(error_of(numpy_scalar_program("f8", ">", std::string(8, '\0'))), HasSubstr("is big-endian"));
+  EXPECT_THAT(error_of(numpy_scalar_program("f8", "<", std::string(4, '\0'))), HasSubstr("holds 4 bytes, expected 8"));
+  EXPECT_THAT(error_of(numpy_scalar_program("f8", "<", std::string(8, '\0'), "utf-8")),
+              HasSubstr("_codecs.encode is only read as (str, 'latin1')"));
+  // The helpers it needs are no way in for anything else: numpy.dtype of an object type, or
+  // another numpy global, are still refused.
+  PickleWriter other;
+  other.proto(2).global("numpy", "load").stop();
+  EXPECT_THAT(error_of(other.bytes), HasSubstr("global 'numpy.load' is not allowed"));
+}
+
 }  // namespace
 }  // namespace lasernet::convert

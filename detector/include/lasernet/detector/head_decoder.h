@@ -49,10 +49,15 @@ struct Proposal {
   Corners corners{};
 };
 
+// Decoded boxes beyond these (metres from the sensor, metres of length or width), or with a
+// non-finite value or scale, propose nothing (docs/limits.md).
+inline constexpr float kMaxBoxReach = 1e4f;
+inline constexpr float kMaxBoxSize = 1e3f;
+
 // A pixel holding a point proposes a box if its most likely object class has at least
 // `score_threshold` probability (softmax over background and classes): that class's component
-// with the largest mixture weight. Writes at most rows * columns proposals into `out`, which must
-// have that capacity; returns how many.
+// with the largest mixture weight, unless that box is implausible (kMaxBoxReach, kMaxBoxSize).
+// Writes at most rows * columns proposals into `out`, which must have that capacity; returns how many.
 std::size_t decode_proposals(const HeadLayout& layout, const float* head, const RangeImage& image, const Point* points,
                              float score_threshold, Proposal* out);
 

@@ -18,7 +18,8 @@ class MeanShift {
   MeanShift(const MeanShiftConfig& config, std::size_t capacity);
 
   // Writes each centre's cluster id (0 .. clusters - 1, numbered by first appearance) to
-  // `cluster_of` and returns the number of clusters.
+  // `cluster_of` and returns the number of clusters. Centres must be finite and within 2^29 bins of
+  // the origin, as decode_proposals guarantees (kMaxBoxReach).
   std::size_t cluster(const float* x, const float* y, std::size_t count, std::int32_t* cluster_of);
 
   // Final means of the bins of the last call (for tests): bin keys, means and counts.

@@ -1,0 +1,72 @@
+#include "lasernet/detector/detector_config.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "../engine/engine_test_support.h"
+#include "lasernet/model_io/format_error.h"
+
+namespace lasernet::detector {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string with(const std::string& pointer, const nlohmann::json& value) {
+  nlohmann::json j = nlohmann::json::parse(engine::testing::one_block_config_json(8, 32, 4, 4, R"("projection": {})"));
+  j[nlohmann::json::json_pointer(pointer)] = value;
+  return j.dump();
+}
+
+std::string error_of(const std::string& json_text) {
+  try {
+    parse_detector_config(json_text, "m.json");
+  } catch (const model_io::FormatError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(DetectorConfig, EveryObjectIsReadStrictly) {
+  EXPECT_THAT(error_of(with("/postprocess/score_treshold", 0.3)),
+              HasSubstr("m.json: model config field 'postprocess.score_treshold' is not a known field; did you mean "
+                        "'score_threshold'?"));
+  EXPECT_THAT(error_of(with("/postprocess/mean_shift/bandwith", 0.5)),
+              HasSubstr("'postprocess.mean_shift.bandwith' is not a known field; did you mean 'bandwidth'?"));
+  EXPECT_THAT(error_of(with("/postprocess/nms/iou", 0.5)), HasSubstr("'postprocess.nms.iou' is not a known field"));
+  EXPECT_THAT(error_of(with("/projection/max_rang", 80)), HasSubstr("did you mean 'max_range'?"));
+  EXPECT_THAT(error_of(with("/projection/elevation/uniform", nlohmann::json::array({2, -24}))),
+              HasSubstr("did you mean 'uniform_deg'?"));
+  EXPECT_THAT(error_of(with("/projection/normalization/intesity", nlohmann::json::array({0, 1}))),
+              HasSubstr("did you mean 'intensity'?"));
+  EXPECT_EQ(error_of(with("/postprocess/score_threshold", 0.3)), "no error");
+}
+
+TEST(DetectorConfig, NormalisationKeepsTheImageFinite) {
+  // A scale of 1e-40 (subnormal as a float) or an offset of 1e300 (infinite as a float) used to be
+  // accepted and fill the range image with infinities.
+  for (const auto& pair : {nlohmann::json::array({0.0, 1e-40}), nlohmann::json::array({1e300, 1.0}),
+                           nlohmann::json::array({0.0, 1e7}), nlohmann::json::array({0.0, 0.0})})
+    EXPECT_THAT(error_of(with("/projection/normalization/range", pair)),
+                HasSubstr("'projection.normalization.range' must be [offset, scale] with |offset| <= 1e6 and 1e-6 <= "
+                          "|scale| <= 1e6"))
+        << pair.dump();
+  EXPECT_EQ(error_of(with("/projection/normalization/range", nlohmann::json::array({-20, -1e-6}))), "no error");
+}
+
+TEST(DetectorConfig, IntensityScaleAndElevationsAreRead) {
+  EXPECT_EQ(parse_detector_config(with("/projection/intensity_scale", 255), "m").projection.intensity_scale, 255.0);
+  EXPECT_EQ(parse_detector_config(with("/projection", nlohmann::json::object()), "m").projection.intensity_scale, 1.0);
+  EXPECT_THAT(error_of(with("/projection/intensity_scale", 0)), HasSubstr("'projection.intensity_scale' must be in"));
+  EXPECT_THAT(error_of(with("/projection/elevation/uniform_deg", nlohmann::json::array({100, -24}))),
+              HasSubstr("must be [top, bottom] with 90 >= top > bottom >= -90"));
+  nlohmann::json both = nlohmann::json::parse(with("/projection/elevation/table_rad", std::vector<double>(8, 0.0)));
+  both["projection"]["elevation"]["table_deg"] = std::vector<double>(8, 0.0);
+  EXPECT_THAT(error_of(both.dump()), HasSubstr("and table_deg are two tables for the same rows"));
+  std::vector<double> table = {2, 1, 0, -1, -2, -3, -4, 95};
+  EXPECT_THAT(error_of(with("/projection/elevation/table_deg", table)), HasSubstr("holds 95.0, not an elevation within +-90 degrees"));
+}
+
+}  // namespace
+}  // namespace lasernet::detector
