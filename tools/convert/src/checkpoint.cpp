@@ -189,9 +189,6 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
     throw FormatError(source + ": safetensors header is not valid JSON: " + e.what());
   }
   if (!header.is_object()) throw FormatError(source + ": safetensors header is not a JSON object");
-  static const std::map<std::string, std::string> dtypes = {
-      {"F32", "float32"}, {"F64", "float64"}, {"F16", "float16"}, {"BF16", "bfloat16"}, {"I64", "int64"},
-      {"I32", "int32"},   {"I16", "int16"},   {"I8", "int8"},     {"U8", "uint8"},     {"BOOL", "bool"}};
   const std::uint8_t* data = bytes + 8 + header_length;
   const std::uint64_t data_size = size - 8 - header_length;
   Checkpoint checkpoint;
@@ -206,11 +203,11 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
     const std::string where = source + ": tensor '" + name + "'";
     if (!info.is_object() || !info.contains("dtype") || !info.contains("shape") || !info.contains("data_offsets"))
       throw FormatError(where + ": header entry needs dtype, shape and data_offsets");
-    const auto dtype = dtypes.find(info["dtype"].is_string() ? info["dtype"].get<std::string>() : "");
-    if (dtype == dtypes.end()) throw FormatError(where + ": dtype " + info["dtype"].dump() + " is not supported");
+    const DtypeInfo* dtype = dtype_of_safetensors(info["dtype"].is_string() ? info["dtype"].get<std::string>() : "");
+    if (dtype == nullptr) throw FormatError(where + ": dtype " + info["dtype"].dump() + " is not supported");
     CheckpointTensor t;
     t.name = name;
-    t.dtype = dtype->second;
+    t.dtype = dtype->name;
     t.floating = dtype_is_floating(t.dtype);
     if (!info["shape"].is_array()) throw FormatError(where + ": shape is not an array");
     for (const auto& d : info["shape"]) {

@@ -14,16 +14,6 @@ namespace {
 using model_io::FormatError;
 using Kind = PickleValue::Kind;
 
-// torch.<Name>Storage -> dtype name.
-const std::map<std::string, std::string>& storage_types() {
-  static const std::map<std::string, std::string> types = {
-      {"torch.FloatStorage", "float32"}, {"torch.DoubleStorage", "float64"}, {"torch.HalfStorage", "float16"},
-      {"torch.BFloat16Storage", "bfloat16"}, {"torch.LongStorage", "int64"}, {"torch.IntStorage", "int32"},
-      {"torch.ShortStorage", "int16"}, {"torch.CharStorage", "int8"}, {"torch.ByteStorage", "uint8"},
-      {"torch.BoolStorage", "bool"}};
-  return types;
-}
-
 constexpr const char* kOrderedDict = "collections.OrderedDict";
 constexpr const char* kNumpyScalar = "numpy.core.multiarray.scalar";
 constexpr const char* kNumpy2Scalar = "numpy._core.multiarray.scalar";
@@ -282,7 +272,7 @@ class Machine {
     const std::string full = module + "." + name;
     const bool allowed = full == kOrderedDict || full == kRebuildTensor || full == kRebuildParameter ||
                          full == kNumpyScalar || full == kNumpy2Scalar || full == kNumpyDtype ||
-                         full == kCodecsEncode || storage_types().count(full);
+                         full == kCodecsEncode || dtype_of_torch_storage(full) != nullptr;
     if (!allowed)
       fail("global '" + full + "' is not allowed: a checkpoint may only name tensor-rebuilding functions "
            "(a pickled model object is refused too: save model.state_dict())");
@@ -343,12 +333,12 @@ class Machine {
         pid->items[0]->text != "storage" || pid->items[1]->kind != Kind::kGlobal ||
         pid->items[2]->kind != Kind::kString || pid->items[4]->kind != Kind::kInt)
       fail("persistent id is not ('storage', type, key, location, numel)");
-    const auto type = storage_types().find(pid->items[1]->text);
-    if (type == storage_types().end()) fail("persistent id names '" + pid->items[1]->text + "', not a storage type");
+    const DtypeInfo* type = dtype_of_torch_storage(pid->items[1]->text);
+    if (type == nullptr) fail("persistent id names '" + pid->items[1]->text + "', not a storage type");
     if (pid->items[4]->integer < 0) fail("storage has a negative element count");
     PicklePtr s = make(Kind::kStorage);
     s->tensor.storage_key = pid->items[2]->text;
-    s->tensor.storage_dtype = type->second;
+    s->tensor.storage_dtype = type->name;
     s->tensor.storage_numel = pid->items[4]->integer;
     push(s);
   }

@@ -3,6 +3,29 @@
 #include <cstring>
 
 namespace lasernet::convert {
+namespace {
+
+constexpr DtypeInfo kDtypes[] = {
+    {"float32", 4, true, "F32", "torch.FloatStorage"},     {"float64", 8, true, "F64", "torch.DoubleStorage"},
+    {"float16", 2, true, "F16", "torch.HalfStorage"},      {"bfloat16", 2, true, "BF16", "torch.BFloat16Storage"},
+    {"int64", 8, false, "I64", "torch.LongStorage"},       {"int32", 4, false, "I32", "torch.IntStorage"},
+    {"int16", 2, false, "I16", "torch.ShortStorage"},      {"int8", 1, false, "I8", "torch.CharStorage"},
+    {"uint8", 1, false, "U8", "torch.ByteStorage"},        {"bool", 1, false, "BOOL", "torch.BoolStorage"}};
+
+template <typename Key>
+const DtypeInfo* find_dtype(const std::string& value, Key key) {
+  for (const DtypeInfo& d : kDtypes)
+    if (value == d.*key) return &d;
+  return nullptr;
+}
+
+}  // namespace
+
+const DtypeInfo* dtype_named(const std::string& name) { return find_dtype(name, &DtypeInfo::name); }
+const DtypeInfo* dtype_of_safetensors(const std::string& code) { return find_dtype(code, &DtypeInfo::safetensors); }
+const DtypeInfo* dtype_of_torch_storage(const std::string& global) {
+  return find_dtype(global, &DtypeInfo::torch_storage);
+}
 
 float half_to_float(std::uint16_t h) {
   const std::uint32_t sign = (h & 0x8000u) << 16;
@@ -53,15 +76,13 @@ float element(const std::uint8_t* p, const std::string& dtype) {
 }  // namespace
 
 std::size_t dtype_bytes(const std::string& dtype) {
-  if (dtype == "float64" || dtype == "int64") return 8;
-  if (dtype == "float32" || dtype == "int32") return 4;
-  if (dtype == "float16" || dtype == "bfloat16" || dtype == "int16") return 2;
-  if (dtype == "int8" || dtype == "uint8" || dtype == "bool") return 1;
-  return 0;
+  const DtypeInfo* d = dtype_named(dtype);
+  return d == nullptr ? 0 : d->bytes;
 }
 
 bool dtype_is_floating(const std::string& dtype) {
-  return dtype == "float32" || dtype == "float64" || dtype == "float16" || dtype == "bfloat16";
+  const DtypeInfo* d = dtype_named(dtype);
+  return d != nullptr && d->floating;
 }
 
 void decode_strided(const std::uint8_t* data, const std::string& dtype, std::int64_t offset,
