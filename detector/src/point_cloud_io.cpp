@@ -130,6 +130,10 @@ PcdHeader parse_header(std::string_view bytes, const std::string& path) {
     h.record += f.size * f.count;
     h.values_per_point += f.count;
   }
+  std::size_t total = 0;
+  if (__builtin_mul_overflow(h.points, h.record, &total))
+    throw FormatError(path + ": PCD of " + std::to_string(h.points) + " points of " + std::to_string(h.record) +
+                      " bytes each overflows a size");
   return h;
 }
 
@@ -217,28 +221,37 @@ void decode_records(const char* base, std::size_t stride, const FieldChoice& c, 
 }
 
 // Two little-endian uint32 sizes, then LZF data that unpacks field by field: every point's first
-// field, then every point's second, and so on. Both sizes are checked before anything is allocated:
-// a forged count must not make a few bytes of file cost gigabytes (found by fuzz_pcd).
-void decode_compressed(std::string_view data, const PcdHeader& h, const FieldChoice& c, std::vector<Point>& out,
-                       const std::string& path) {
+// field, then every point's second, and so on.
+struct CompressedBlock {
+  const std::uint8_t* stream = nullptr;
+  std::size_t compressed = 0, unpacked = 0;
+};
+
+// Checks both sizes against the header and the file before anything is allocated for the points:
+// a forged count must not make a few bytes of file cost gigabytes (found by fuzz_pcd, twice).
+CompressedBlock compressed_block(std::string_view data, const PcdHeader& h, const std::string& path) {
   std::uint32_t sizes[2];
   if (data.size() < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
   std::memcpy(sizes, data.data(), sizeof(sizes));
-  const std::size_t compressed = sizes[0], unpacked = sizes[1];
-  if (compressed > data.size() - sizeof(sizes))
-    throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(compressed) + " compressed bytes, " +
+  CompressedBlock b{reinterpret_cast<const std::uint8_t*>(data.data() + sizeof(sizes)), sizes[0], sizes[1]};
+  if (b.compressed > data.size() - sizeof(sizes))
+    throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(b.compressed) + " compressed bytes, " +
                       std::to_string(data.size() - sizeof(sizes)) + " follow (truncated)");
-  if (unpacked != h.points * h.record)
-    throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(unpacked) + " bytes, but " +
+  if (b.unpacked != h.points * h.record)
+    throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(b.unpacked) + " bytes, but " +
                       std::to_string(h.points) + " points of " + std::to_string(h.record) + " bytes need " +
                       std::to_string(h.points * h.record));
   // An LZF back-reference of 3 bytes yields at most 264, so no stream unpacks more than 88 times its size.
-  if (unpacked / 88 > compressed)
-    throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(compressed) + " bytes cannot unpack to " +
-                      std::to_string(unpacked));
-  std::vector<std::uint8_t> fields_data(unpacked);
-  lzf_decompress(reinterpret_cast<const std::uint8_t*>(data.data() + sizeof(sizes)), compressed, fields_data.data(),
-                 unpacked, path);
+  if (b.unpacked / 88 > b.compressed)
+    throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(b.compressed) + " bytes cannot unpack to " +
+                      std::to_string(b.unpacked));
+  return b;
+}
+
+void decode_compressed(const CompressedBlock& b, const PcdHeader& h, const FieldChoice& c, std::vector<Point>& out,
+                       const std::string& path) {
+  std::vector<std::uint8_t> fields_data(b.unpacked);
+  lzf_decompress(b.stream, b.compressed, fields_data.data(), b.unpacked, path);
   for (int w = 0; w < 4; ++w) {
     const PcdField* f = c.field[w];
     if (f == nullptr) continue;
@@ -284,6 +297,7 @@ PointCloud parse_pcd(const char* raw, std::size_t size, const std::string& path,
                       " points, the header says " + std::to_string(h.points) + " (truncated)");
   if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed")
     throw FormatError(path + ": PCD DATA '" + h.data + "' is not ascii, binary or binary_compressed");
+  const CompressedBlock block = h.data == "binary_compressed" ? compressed_block(data, h, path) : CompressedBlock{};
   PointCloud cloud;
   cloud.points.resize(h.points);
   if (h.data == "ascii")
@@ -291,7 +305,7 @@ PointCloud parse_pcd(const char* raw, std::size_t size, const std::string& path,
   else if (h.data == "binary")
     decode_records(data.data(), h.record, choice, cloud.points);
   else
-    decode_compressed(data, h, choice, cloud.points, path);
+    decode_compressed(block, h, choice, cloud.points, path);
   if (choice.field[3] == nullptr) cloud.without_intensity = h.points;
   return cloud;
 }
