@@ -1,11 +1,9 @@
 #include "lasernet/engine/network.h"
 
+#include <omp.h>
 #include <unistd.h>
 
 #include <cstdio>
-
-#include <omp.h>
-
 #include <stdexcept>
 
 #include "graph.h"

@@ -252,109 +252,132 @@ const TensorView& WeightFile::tensor(const std::string& name) const {
   return tensors_[it->second];
 }
 
-WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string& source)
-    : storage_(std::move(storage)), source_(source), size_(storage_->size()) {
-  const std::uint8_t* b = storage_->data();
-  const std::uint64_t size = size_;
-  auto fail = [&](const std::string& what) -> void { throw FormatError(source_ + ": " + what); };
-  auto field = [](const char* name, std::uint64_t found, const std::string& expected) {
-    return std::string("header field ") + name + " is " + std::to_string(found) + ", expected " + expected;
-  };
+namespace {
 
+// Where the header says the configuration, the tensor table and the names are, once every field
+// has been checked against the file's size and the metadata checksum.
+struct Layout {
+  std::uint64_t config_offset = 0, config_bytes = 0, table_offset = 0, count = 0, names_end = 0;
+};
+
+[[noreturn]] void refuse(const std::string& source, const std::string& what) { throw FormatError(source + ": " + what); }
+
+std::string field_problem(const char* name, std::uint64_t found, const std::string& expected) {
+  return std::string("header field ") + name + " is " + std::to_string(found) + ", expected " + expected;
+}
+
+void check_header_fields(const std::uint8_t* b, std::uint64_t size, const std::string& source) {
   if (size < kHeaderBytes)
-    fail("file is " + std::to_string(size) + " bytes, shorter than the 64-byte header (truncated?)");
+    refuse(source, "file is " + std::to_string(size) + " bytes, shorter than the 64-byte header (truncated?)");
   if (std::memcmp(b, kWeightMagic, sizeof(kWeightMagic)) != 0)
-    fail("not a lasernet weight file (magic at offset 0 is not \"LNWEIGHT\")");
+    refuse(source, "not a lasernet weight file (magic at offset 0 is not \"LNWEIGHT\")");
   const auto version = load<std::uint32_t>(b + kVersionAt);
   if (version != kWeightFormatVersion)
-    fail(field("version", version, std::to_string(kWeightFormatVersion) + " (this reader's format version)"));
+    refuse(source, field_problem("version", version, std::to_string(kWeightFormatVersion) + " (this reader's format version)"));
   const auto endian = load<std::uint32_t>(b + kEndianAt);
   if (endian != kEndianMarker)
-    fail(endian == __builtin_bswap32(kEndianMarker) ? "file was written with the other byte order"
-                                                    : field("endian_marker", endian, "0x0A0B0C0D"));
+    refuse(source, endian == __builtin_bswap32(kEndianMarker) ? "file was written with the other byte order"
+                                                              : field_problem("endian_marker", endian, "0x0A0B0C0D"));
   if (load<std::uint32_t>(b + kHeaderBytesAt) != kHeaderBytes)
-    fail(field("header_bytes", load<std::uint32_t>(b + kHeaderBytesAt), "64"));
+    refuse(source, field_problem("header_bytes", load<std::uint32_t>(b + kHeaderBytesAt), "64"));
   const auto file_length = load<std::uint64_t>(b + kFileLengthAt);
   if (file_length != size)
-    fail("header says the file has " + std::to_string(file_length) + " bytes but it has " + std::to_string(size) +
-         (size < file_length ? " (truncated)" : " (trailing bytes)"));
-  const auto config_offset = load<std::uint64_t>(b + kConfigOffsetAt);
-  const auto config_bytes = load<std::uint64_t>(b + kConfigBytesAt);
-  if (config_offset != kHeaderBytes) fail(field("config_offset", config_offset, "64"));
-  if (!fits(config_offset, config_bytes, size))
-    fail(field("config_bytes", config_bytes, "at most " + std::to_string(size - config_offset) + " (the file's end)"));
-  const auto table_offset = load<std::uint64_t>(b + kTableOffsetAt);
-  if (table_offset != align_up(config_offset + config_bytes, 8))
-    fail(field("table_offset", table_offset, std::to_string(align_up(config_offset + config_bytes, 8))));
-  const auto count = load<std::uint64_t>(b + kTensorCountAt);
-  if (table_offset > size || count > (size - table_offset) / kTableEntryBytes)
-    fail(field("tensor_count", count, "a table that fits in the file"));
-  const std::uint64_t table_end = table_offset + count * kTableEntryBytes;
+    refuse(source, "header says the file has " + std::to_string(file_length) + " bytes but it has " +
+                       std::to_string(size) + (size < file_length ? " (truncated)" : " (trailing bytes)"));
+}
 
-  std::uint64_t names_end = table_end;
-  for (std::uint64_t i = 0; i < count; ++i) {
-    const std::uint8_t* e = b + table_offset + i * kTableEntryBytes;
+Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string& source) {
+  check_header_fields(b, size, source);
+  Layout l;
+  l.config_offset = load<std::uint64_t>(b + kConfigOffsetAt);
+  l.config_bytes = load<std::uint64_t>(b + kConfigBytesAt);
+  if (l.config_offset != kHeaderBytes) refuse(source, field_problem("config_offset", l.config_offset, "64"));
+  if (!fits(l.config_offset, l.config_bytes, size))
+    refuse(source, field_problem("config_bytes", l.config_bytes,
+                                 "at most " + std::to_string(size - l.config_offset) + " (the file's end)"));
+  l.table_offset = load<std::uint64_t>(b + kTableOffsetAt);
+  if (l.table_offset != align_up(l.config_offset + l.config_bytes, 8))
+    refuse(source, field_problem("table_offset", l.table_offset, std::to_string(align_up(l.config_offset + l.config_bytes, 8))));
+  l.count = load<std::uint64_t>(b + kTensorCountAt);
+  if (l.table_offset > size || l.count > (size - l.table_offset) / kTableEntryBytes)
+    refuse(source, field_problem("tensor_count", l.count, "a table that fits in the file"));
+  l.names_end = l.table_offset + l.count * kTableEntryBytes;
+  for (std::uint64_t i = 0; i < l.count; ++i) {
+    const std::uint8_t* e = b + l.table_offset + i * kTableEntryBytes;
     const auto name_length = load<std::uint32_t>(e + kNameLengthAt);
     const auto name_offset = load<std::uint64_t>(e + kNameOffsetAt);
     const std::string which = "tensor table entry " + std::to_string(i) + " (at offset " +
-                              std::to_string(table_offset + i * kTableEntryBytes) + ")";
+                              std::to_string(l.table_offset + i * kTableEntryBytes) + ")";
     if (name_length == 0 || name_length > kMaxNameLength)
-      fail(which + ": name_length is " + std::to_string(name_length) + ", expected 1 to 4096");
-    if (name_offset != names_end)
-      fail(which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(names_end));
-    if (!fits(name_offset, name_length, size)) fail(which + ": name runs past the end of the file (truncated?)");
-    names_end += name_length;
+      refuse(source, which + ": name_length is " + std::to_string(name_length) + ", expected 1 to 4096");
+    if (name_offset != l.names_end)
+      refuse(source, which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(l.names_end));
+    if (!fits(name_offset, name_length, size)) refuse(source, which + ": name runs past the end of the file (truncated?)");
+    l.names_end += name_length;
   }
   const auto stored_crc = load<std::uint32_t>(b + kMetadataCrcAt);
-  const std::uint32_t computed_crc = metadata_crc(b, names_end);
+  const std::uint32_t computed_crc = metadata_crc(b, l.names_end);
   if (stored_crc != computed_crc)
-    fail("metadata checksum mismatch (header, config or tensor table is corrupt): stored " +
-         std::to_string(stored_crc) + ", computed " + std::to_string(computed_crc));
+    refuse(source, "metadata checksum mismatch (header, config or tensor table is corrupt): stored " +
+                       std::to_string(stored_crc) + ", computed " + std::to_string(computed_crc));
+  return l;
+}
 
-  config_ = parse_model_config(std::string(reinterpret_cast<const char*>(b + config_offset), config_bytes),
+// One table entry as a view into the file, checked: dtype, rank, sizes, alignment, order (data
+// never overlaps what precedes it, `data_floor`), bounds, checksum, finiteness.
+TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint8_t* e, std::uint64_t& data_floor,
+                      const std::string& source) {
+  TensorView view;
+  view.name.assign(reinterpret_cast<const char*>(b + load<std::uint64_t>(e + kNameOffsetAt)),
+                   load<std::uint32_t>(e + kNameLengthAt));
+  const std::string which = "tensor '" + view.name + "'";
+  const auto dtype = load<std::uint32_t>(e + kDtypeAt);
+  if (dtype != kDtypeFloat32) refuse(source, which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)");
+  const auto rank = load<std::uint32_t>(e + kRankAt);
+  if (rank > kMaxRank) refuse(source, which + ": rank " + std::to_string(rank) + ", at most 4 is supported");
+  std::uint64_t numel = 1;
+  for (std::uint32_t d = 0; d < rank; ++d) {
+    const auto dim = load<std::uint64_t>(e + kDimsAt + 8 * d);
+    if (dim > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()) || (dim != 0 && numel > size / dim))
+      refuse(source, which + ": dimension " + std::to_string(d) + " is " + std::to_string(dim) +
+                         ", more data than the file holds");
+    numel *= dim;
+    view.shape.push_back(static_cast<std::int64_t>(dim));
+  }
+  const auto data_offset = load<std::uint64_t>(e + kDataOffsetAt);
+  const auto byte_length = load<std::uint64_t>(e + kByteLengthAt);
+  if (byte_length != numel * sizeof(float))
+    refuse(source, which + ": byte_length is " + std::to_string(byte_length) + ", its shape " +
+                       shape_to_string(view.shape) + " needs " + std::to_string(numel * sizeof(float)));
+  if (data_offset % kTensorAlignment != 0)
+    refuse(source, which + ": data_offset " + std::to_string(data_offset) + " is not 64-byte aligned");
+  if (data_offset < data_floor)
+    refuse(source, which + ": data_offset " + std::to_string(data_offset) + " overlaps what precedes it (expected >= " +
+                       std::to_string(data_floor) + ")");
+  if (!fits(data_offset, byte_length, size))
+    refuse(source, which + ": data [" + std::to_string(data_offset) + ", +" + std::to_string(byte_length) +
+                       ") runs past the end of the file at " + std::to_string(size));
+  if (crc32(b + data_offset, byte_length) != load<std::uint32_t>(e + kDataCrcAt))
+    refuse(source, which + ": data checksum mismatch (corrupt data)");
+  const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
+  if (!problem.empty()) refuse(source, problem);
+  data_floor = data_offset + byte_length;
+  view.data = reinterpret_cast<const float*>(b + data_offset);
+  return view;
+}
+
+}  // namespace
+
+WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string& source)
+    : storage_(std::move(storage)), source_(source), size_(storage_->size()) {
+  const std::uint8_t* b = storage_->data();
+  const Layout layout = read_layout(b, size_, source_);
+  config_ = parse_model_config(std::string(reinterpret_cast<const char*>(b + layout.config_offset), layout.config_bytes),
                                source_ + " (embedded config)");
-
-  std::uint64_t data_floor = names_end;
+  std::uint64_t data_floor = layout.names_end;
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
-  for (std::uint64_t i = 0; i < count; ++i) {
-    const std::uint8_t* e = b + table_offset + i * kTableEntryBytes;
-    TensorView view;
-    view.name.assign(reinterpret_cast<const char*>(b + load<std::uint64_t>(e + kNameOffsetAt)),
-                     load<std::uint32_t>(e + kNameLengthAt));
-    const std::string which = "tensor '" + view.name + "'";
-    const auto dtype = load<std::uint32_t>(e + kDtypeAt);
-    if (dtype != kDtypeFloat32) fail(which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)");
-    const auto rank = load<std::uint32_t>(e + kRankAt);
-    if (rank > kMaxRank) fail(which + ": rank " + std::to_string(rank) + ", at most 4 is supported");
-    std::uint64_t numel = 1;
-    for (std::uint32_t d = 0; d < rank; ++d) {
-      const auto dim = load<std::uint64_t>(e + kDimsAt + 8 * d);
-      if (dim > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()) ||
-          (dim != 0 && numel > size / dim))
-        fail(which + ": dimension " + std::to_string(d) + " is " + std::to_string(dim) +
-             ", more data than the file holds");
-      numel *= dim;
-      view.shape.push_back(static_cast<std::int64_t>(dim));
-    }
-    const auto data_offset = load<std::uint64_t>(e + kDataOffsetAt);
-    const auto byte_length = load<std::uint64_t>(e + kByteLengthAt);
-    if (byte_length != numel * sizeof(float))
-      fail(which + ": byte_length is " + std::to_string(byte_length) + ", its shape " +
-           shape_to_string(view.shape) + " needs " + std::to_string(numel * sizeof(float)));
-    if (data_offset % kTensorAlignment != 0)
-      fail(which + ": data_offset " + std::to_string(data_offset) + " is not 64-byte aligned");
-    if (data_offset < data_floor)
-      fail(which + ": data_offset " + std::to_string(data_offset) + " overlaps what precedes it (expected >= " +
-           std::to_string(data_floor) + ")");
-    if (!fits(data_offset, byte_length, size))
-      fail(which + ": data [" + std::to_string(data_offset) + ", +" + std::to_string(byte_length) +
-           ") runs past the end of the file at " + std::to_string(size));
-    const auto data_crc = load<std::uint32_t>(e + kDataCrcAt);
-    if (crc32(b + data_offset, byte_length) != data_crc) fail(which + ": data checksum mismatch (corrupt data)");
-    const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
-    if (!problem.empty()) fail(problem);
-    data_floor = data_offset + byte_length;
-    view.data = reinterpret_cast<const float*>(b + data_offset);
+  for (std::uint64_t i = 0; i < layout.count; ++i) {
+    TensorView view = read_entry(b, size_, b + layout.table_offset + i * kTableEntryBytes, data_floor, source_);
     listing.emplace_back(view.name, view.shape);
     index_.emplace(view.name, tensors_.size());
     tensors_.push_back(std::move(view));

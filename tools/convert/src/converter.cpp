@@ -72,8 +72,7 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
     } catch (const nlohmann::json::exception&) {
       // An unreadable stored configuration contradicts nothing: --config replaces it.
     }
-    const std::string difference =
-        stored.is_discarded() || stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "");
+    const std::string difference = stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "");
     if (!difference.empty())
       throw FormatError("--config (" + options.config_source + ") contradicts the configuration stored in the checkpoint: " +
                         difference + "; pass --override-config to convert with --config anyway");
