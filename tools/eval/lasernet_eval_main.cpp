@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -33,157 +32,189 @@ constexpr const char* kUsage =
     "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
     "  is the mean |observed - expected| over 99 probability levels.\n";
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Options {
   std::string labels_dir, detections_dir, truth = "label", plots, json_out;
   std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
   ev::EvaluationRegion region;
   int recall_points = 40;
-  try {
-    for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
-      if (arg.help()) {
-        std::fputs(kUsage, stdout);
-        return 0;
-      }
-      const std::string& v = arg.value();
-      if (arg.is("--labels"))
-        labels_dir = v;
-      else if (arg.is("--detections"))
-        detections_dir = v;
-      else if (arg.is("--truth"))
-        truth = v;
-      else if (arg.is("--plots"))
-        plots = v;
-      else if (arg.is("--json"))
-        json_out = v;
-      else if (arg.is("--max-range"))
-        region.max_range = arg.as_double();
-      else if (arg.is("--fov-deg"))
-        region.azimuth_left = -(region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
-      else if (arg.is("--recall-points"))
-        recall_points = arg.as_int();
-      else if (arg.is("--iou")) {
-        const auto eq = v.find('=');
-        double t = 0;
-        if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
-          throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
-        thresholds[v.substr(0, eq)] = t;
-      } else
-        arg.reject();
+};
+
+// False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
+bool parse_options(int argc, char** argv, Options& o) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+    if (arg.help()) {
+      std::fputs(kUsage, stdout);
+      return false;
     }
-    if (labels_dir.empty() || detections_dir.empty())
-      throw std::invalid_argument("--labels and --detections are required");
-    if (truth != "label" && truth != "true") throw std::invalid_argument("--truth is label or true");
+    if (arg.is("--labels")) {
+      o.labels_dir = arg.value();
+    } else if (arg.is("--detections")) {
+      o.detections_dir = arg.value();
+    } else if (arg.is("--truth")) {
+      o.truth = arg.value();
+    } else if (arg.is("--plots")) {
+      o.plots = arg.value();
+    } else if (arg.is("--json")) {
+      o.json_out = arg.value();
+    } else if (arg.is("--max-range")) {
+      o.region.max_range = arg.as_double();
+    } else if (arg.is("--fov-deg")) {
+      o.region.azimuth_left = -(o.region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
+    } else if (arg.is("--recall-points")) {
+      o.recall_points = arg.as_int();
+    } else if (arg.is("--iou")) {
+      const std::string& v = arg.value();
+      const auto eq = v.find('=');
+      double t = 0;
+      if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
+        throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
+      o.thresholds[v.substr(0, eq)] = t;
+    } else {
+      arg.reject();
+    }
+  }
+  if (o.labels_dir.empty() || o.detections_dir.empty()) throw std::invalid_argument("--labels and --detections are required");
+  if (o.truth != "label" && o.truth != "true") throw std::invalid_argument("--truth is label or true");
+  return true;
+}
+
+// Every sweep's truth and detections, frames numbered by the sorted label file names.
+struct Sequence {
+  std::vector<std::string> names, classes{"vehicle", "bike", "pedestrian"};
+  std::vector<ev::ScoredBox> gt, dets;
+  std::vector<std::array<float, 8>> det_scales;
+  std::vector<lasernet::detector::Corners> det_corners;
+
+  std::int32_t class_index(const std::string& name) {
+    const auto it = std::find(classes.begin(), classes.end(), name);
+    if (it != classes.end()) return static_cast<std::int32_t>(it - classes.begin());
+    classes.push_back(name);
+    return static_cast<std::int32_t>(classes.size() - 1);
+  }
+
+  void add_detections(std::int64_t frame, const nlohmann::json& detections) {
+    for (const auto& d : detections.at("detections")) {
+      std::array<float, 8> scales{};
+      lasernet::detector::Corners corners{};
+      for (int c = 0; c < 4; ++c)
+        for (int k = 0; k < 2; ++k) {
+          scales[2 * c + k] = d.at("corner_scales")[c][k].get<float>();
+          corners[2 * c + k] = d.at("corners")[c][k].get<float>();
+        }
+      dets.push_back({frame, class_index(d.at("class").get<std::string>()), d.at("score").get<float>(),
+                      {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
+                       d.at("length").get<float>(), d.at("width").get<float>()},
+                      dets.size()});
+      det_scales.push_back(scales);
+      det_corners.push_back(corners);
+    }
+  }
+};
+
+Sequence load_sequence(const Options& o) {
+  Sequence s;
+  for (const auto& entry : std::filesystem::directory_iterator(o.labels_dir + "/labels"))
+    if (entry.path().extension() == ".json") s.names.push_back(entry.path().stem().string());
+  std::sort(s.names.begin(), s.names.end());
+  if (s.names.empty()) throw std::runtime_error(o.labels_dir + "/labels: no label files");
+  for (std::size_t f = 0; f < s.names.size(); ++f) {
+    const auto frame = static_cast<std::int64_t>(f);
+    const nlohmann::json labels = lasernet::tools::read_json_file(o.labels_dir + "/labels/" + s.names[f] + ".json");
+    for (const auto& obj : labels.at("objects"))
+      s.gt.push_back({frame, s.class_index(obj.at("class").get<std::string>()), 1.0f,
+                      lasernet::tools::box_from_json(obj.at(o.truth == "label" ? "label_sensor" : "true_sensor")),
+                      s.gt.size()});
+    const std::string det_path = o.detections_dir + "/" + s.names[f] + ".json";
+    if (std::filesystem::exists(det_path)) s.add_detections(frame, lasernet::tools::read_json_file(det_path));
+  }
+  return s;
+}
+
+struct Report {
+  nlohmann::json summary;
+  std::vector<ev::Series> calibration_curves, pr_curves;
+};
+
+// Prints the per-class table and the mean AP; returns the JSON summary and the plots' curves.
+Report evaluate(const Options& o, const Sequence& s) {
+  Report r;
+  r.summary = {{"sweeps", s.names.size()}, {"truth", o.truth}, {"classes", nlohmann::json::object()}};
+  std::printf("| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n"
+              "| --- | --- | --- | --- | --- | --- | --- |\n");
+  double ap_sum = 0;
+  int ap_count = 0;
+  for (std::size_t c = 0; c < s.classes.size(); ++c) {
+    const auto found = o.thresholds.find(s.classes[c]);
+    const double threshold = found != o.thresholds.end() ? found->second : 0.5;
+    const ev::PrecisionRecall pr =
+        ev::average_precision(s.dets, s.gt, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points);
+    if (pr.ground_truths == 0 && pr.precision.empty()) continue;
+    std::vector<double> scores;
+    for (const auto& [g, d] : pr.matches)
+      ev::corner_standard_scores(s.gt[g].box, s.det_corners[d], s.det_scales[d].data(), scores);
+    const ev::Calibration cal = ev::calibration(scores);
+    const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
+    std::printf("| %s | %.2f | %zu | %zu | %.2f | %s | %zu |\n", s.classes[c].c_str(), threshold, pr.ground_truths,
+                pr.true_positives + pr.false_positives, 100 * pr.average_precision, gap.c_str(), cal.samples);
+    r.summary["classes"][s.classes[c]] = {{"iou_threshold", threshold},
+                                          {"ground_truths", pr.ground_truths},
+                                          {"true_positives", pr.true_positives},
+                                          {"false_positives", pr.false_positives},
+                                          {"average_precision", pr.average_precision},
+                                          {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
+                                          {"calibration_samples", cal.samples}};
+    if (pr.ground_truths > 0) {
+      ap_sum += pr.average_precision;
+      ++ap_count;
+    }
+    if (cal.samples > 0) r.calibration_curves.push_back({s.classes[c], cal.expected, cal.observed, false});
+    r.pr_curves.push_back({s.classes[c], pr.recall, pr.precision, false});
+  }
+  const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
+  r.summary["mean_average_precision"] = mean_ap;
+  std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, s.names.size(),
+              o.truth.c_str());
+  return r;
+}
+
+void write_plots(const Options& o, const Sequence& s, Report& r) {
+  std::filesystem::create_directories(o.plots);
+  r.calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
+  ev::write_line_plot(o.plots + "/calibration.svg", "Calibration of corner distributions", "expected CDF",
+                      "observed CDF", r.calibration_curves, 0, 1, 0, 1);
+  ev::write_line_plot(o.plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", r.pr_curves,
+                      0, 1, 0, 1);
+  // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
+  std::vector<std::array<float, 2>> points;
+  const std::string sweep_path = o.labels_dir + "/sweeps/" + s.names[0] + ".bin";
+  if (std::filesystem::exists(sweep_path))
+    for (const auto& p : lasernet::detector::read_kitti_bin(sweep_path))
+      if (p.z > -1.5f) points.push_back({p.x, p.y});
+  std::vector<ev::BevBox> boxes;
+  for (const auto& g : s.gt)
+    if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, s.classes[g.cls]});
+  for (std::size_t d = 0; d < s.dets.size(); ++d)
+    if (s.dets[d].frame == 0 && s.dets[d].score >= 0.3f) boxes.push_back({s.det_corners[d], s.det_scales[d], false, ""});
+  ev::write_bev(o.plots + "/bev_" + s.names[0] + ".svg", "Sweep " + s.names[0] + ": truth (green), detections (red)",
+                points, boxes, o.region.max_range);
+  std::printf("plots in %s: calibration.svg, precision_recall.svg, bev_%s.svg\n", o.plots.c_str(), s.names[0].c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  try {
+    if (!parse_options(argc, argv, options)) return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-eval: %s\n%s", e.what(), kUsage);
     return 2;
   }
   try {
-    std::vector<std::string> names;
-    for (const auto& entry : std::filesystem::directory_iterator(labels_dir + "/labels"))
-      if (entry.path().extension() == ".json") names.push_back(entry.path().stem().string());
-    std::sort(names.begin(), names.end());
-    if (names.empty()) throw std::runtime_error(labels_dir + "/labels: no label files");
-    std::vector<std::string> classes;
-    auto class_index = [&](const std::string& name) {
-      const auto it = std::find(classes.begin(), classes.end(), name);
-      if (it != classes.end()) return static_cast<std::int32_t>(it - classes.begin());
-      classes.push_back(name);
-      return static_cast<std::int32_t>(classes.size() - 1);
-    };
-    for (const char* c : {"vehicle", "bike", "pedestrian"}) class_index(c);
-    std::vector<ev::ScoredBox> gt, dets;
-    std::vector<std::array<float, 8>> det_scales;
-    std::vector<lasernet::detector::Corners> det_corners;
-    for (std::size_t f = 0; f < names.size(); ++f) {
-      const nlohmann::json labels = lasernet::tools::read_json_file(labels_dir + "/labels/" + names[f] + ".json");
-      for (const auto& o : labels.at("objects"))
-        gt.push_back({static_cast<std::int64_t>(f), class_index(o.at("class").get<std::string>()), 1.0f,
-                      lasernet::tools::box_from_json(o.at(truth == "label" ? "label_sensor" : "true_sensor")),
-                      gt.size()});
-      const std::string det_path = detections_dir + "/" + names[f] + ".json";
-      if (!std::filesystem::exists(det_path)) continue;
-      const nlohmann::json detections = lasernet::tools::read_json_file(det_path);
-      for (const auto& d : detections.at("detections")) {
-        ev::ScoredBox b{static_cast<std::int64_t>(f),
-                        class_index(d.at("class").get<std::string>()),
-                        d.at("score").get<float>(),
-                        {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
-                         d.at("length").get<float>(), d.at("width").get<float>()},
-                        dets.size()};
-        std::array<float, 8> scales{};
-        lasernet::detector::Corners corners{};
-        for (int c = 0; c < 4; ++c)
-          for (int k = 0; k < 2; ++k) {
-            scales[2 * c + k] = d.at("corner_scales")[c][k].get<float>();
-            corners[2 * c + k] = d.at("corners")[c][k].get<float>();
-          }
-        dets.push_back(b);
-        det_scales.push_back(scales);
-        det_corners.push_back(corners);
-      }
-    }
-    nlohmann::json summary = {{"sweeps", names.size()}, {"truth", truth}, {"classes", nlohmann::json::object()}};
-    std::vector<ev::Series> calibration_curves, pr_curves;
-    std::printf(
-        "| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n| --- | --- | --- "
-        "| --- | --- | --- | --- |\n");
-    double ap_sum = 0;
-    int ap_count = 0;
-    for (std::size_t c = 0; c < classes.size(); ++c) {
-      const double threshold = thresholds.count(classes[c]) ? thresholds[classes[c]] : 0.5;
-      const ev::PrecisionRecall pr =
-          ev::average_precision(dets, gt, static_cast<std::int32_t>(c), threshold, region, recall_points);
-      if (pr.ground_truths == 0 && pr.precision.empty()) continue;
-      std::vector<double> scores;
-      for (const auto& [g, d] : pr.matches)
-        ev::corner_standard_scores(gt[g].box, det_corners[d], det_scales[d].data(), scores);
-      const ev::Calibration cal = ev::calibration(scores);
-      const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
-      std::printf("| %s | %.2f | %zu | %zu | %.2f | %s | %zu |\n", classes[c].c_str(), threshold, pr.ground_truths,
-                  pr.true_positives + pr.false_positives, 100 * pr.average_precision, gap.c_str(), cal.samples);
-      summary["classes"][classes[c]] = {{"iou_threshold", threshold},
-                                        {"ground_truths", pr.ground_truths},
-                                        {"true_positives", pr.true_positives},
-                                        {"false_positives", pr.false_positives},
-                                        {"average_precision", pr.average_precision},
-                                        {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
-                                        {"calibration_samples", cal.samples}};
-      if (pr.ground_truths > 0) {
-        ap_sum += pr.average_precision;
-        ++ap_count;
-      }
-      if (cal.samples > 0) calibration_curves.push_back({classes[c], cal.expected, cal.observed, false});
-      pr_curves.push_back({classes[c], pr.recall, pr.precision, false});
-    }
-    const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
-    summary["mean_average_precision"] = mean_ap;
-    std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, names.size(),
-                truth.c_str());
-    if (!json_out.empty()) lasernet::tools::write_text_file(json_out, summary.dump(2) + "\n");
-    if (!plots.empty()) {
-      std::filesystem::create_directories(plots);
-      calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
-      ev::write_line_plot(plots + "/calibration.svg", "Calibration of corner distributions", "expected CDF",
-                          "observed CDF", calibration_curves, 0, 1, 0, 1);
-      ev::write_line_plot(plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", pr_curves,
-                          0, 1, 0, 1);
-      // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
-      std::vector<std::array<float, 2>> points;
-      const std::string sweep_path = labels_dir + "/sweeps/" + names[0] + ".bin";
-      if (std::filesystem::exists(sweep_path))
-        for (const auto& p : lasernet::detector::read_kitti_bin(sweep_path))
-          if (p.z > -1.5f) points.push_back({p.x, p.y});
-      std::vector<ev::BevBox> boxes;
-      for (const auto& g : gt)
-        if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, classes[g.cls]});
-      for (std::size_t d = 0; d < dets.size(); ++d)
-        if (dets[d].frame == 0 && dets[d].score >= 0.3f) boxes.push_back({det_corners[d], det_scales[d], false, ""});
-      ev::write_bev(plots + "/bev_" + names[0] + ".svg", "Sweep " + names[0] + ": truth (green), detections (red)",
-                    points, boxes, region.max_range);
-      std::printf("plots in %s: calibration.svg, precision_recall.svg, bev_%s.svg\n", plots.c_str(), names[0].c_str());
-    }
+    const Sequence sequence = load_sequence(options);
+    Report report = evaluate(options, sequence);
+    if (!options.json_out.empty()) lasernet::tools::write_text_file(options.json_out, report.summary.dump(2) + "\n");
+    if (!options.plots.empty()) write_plots(options, sequence, report);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-eval: error: %s\n", e.what());
     return 1;
