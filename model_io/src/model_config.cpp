@@ -91,7 +91,7 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
   json root;
   try {
     root = json::parse(json_text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number like 1e605
     throw FormatError(source + ": model config is not valid JSON: " + e.what());
   }
   ModelConfig config;

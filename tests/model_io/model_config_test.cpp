@@ -125,6 +125,11 @@ TEST(ModelConfig, UnknownKeysAreErrorsThatSuggestTheNearestKnownOne) {
   EXPECT_EQ(error_of(with("/postprocess", nlohmann::json::object())), "no error");
 }
 
+TEST(ModelConfig, ANumberBeyondDoubleIsAFormatError) {
+  // Found by fuzz_config: nlohmann reports 1e605 as out_of_range, not parse_error, and it escaped.
+  EXPECT_THAT(error_of(R"({"input": {"channels": 1e605}})"), HasSubstr("cfg.json: model config is not valid JSON"));
+}
+
 TEST(ModelConfig, RangeImageSizeIsLimitedUpFront) {
   // A width of 1e6 used to be accepted and end in std::bad_alloc after 21 s and 5 GB.
   EXPECT_THAT(error_of(with("/input/width", 1000000)), HasSubstr("'input.width' must be in [1, 16384], found 1000000"));

@@ -14,7 +14,7 @@ namespace lasernet::tools {
 inline nlohmann::json read_json_file(const std::string& path) {
   try {
     return nlohmann::json::parse(model_io::read_text_file(path));
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number like 1e605
     throw std::runtime_error(path + ": not valid JSON: " + e.what());
   }
 }
