@@ -1,6 +1,8 @@
 // lasernet-detect: one sweep in, objects with Laplace-distributed corners out (JSON or KITTI labels).
 #include <cstdio>
 #include <exception>
+#include <memory>
+#include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -72,89 +74,89 @@ void print_kitti(const lasernet::detector::Detector& detector, double sensor_hei
   }
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  std::string model, input, format = "json";
+struct Options {
+  std::string model, input, format = "json", calibration_path;
   int threads = 1;
   bool profile = false;
   double sensor_height = 1.73;
   double intensity_scale = 0.0;  // 0: the model's
-  std::string calibration_path;
-  try {
-    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile"}); arg.next();) {
-      if (arg.help()) {
-        std::fputs(kUsage, stdout);
-        return 0;
-      }
-      if (arg.is("--model")) {
-        model = arg.value();
-      } else if (arg.is("--input")) {
-        input = arg.value();
-      } else if (arg.is("--format")) {
-        format = arg.value();
-        if (format != "json" && format != "kitti") return usage_error("--format is json or kitti, not " + format);
-      } else if (arg.is("--threads")) {
-        threads = arg.as_positive_int();
-      } else if (arg.is("--sensor-height")) {
-        sensor_height = arg.as_double();
-      } else if (arg.is("--intensity-scale")) {
-        intensity_scale = arg.as_double();
-        if (!(intensity_scale >= 1e-6 && intensity_scale <= 1e6))
-          return usage_error("--intensity-scale must be in [1e-6, 1e6], found " + arg.value());
-      } else if (arg.is("--calib")) {
-        calibration_path = arg.value();
-      } else if (arg.is("--profile")) {
-        profile = true;
-      } else {
-        arg.reject();
-      }
+};
+
+// False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
+bool parse_options(int argc, char** argv, Options& o) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile"}); arg.next();) {
+    if (arg.help()) {
+      std::fputs(kUsage, stdout);
+      return false;
     }
-  } catch (const std::exception& e) {
-    return usage_error(e.what());
+    if (arg.is("--model")) {
+      o.model = arg.value();
+    } else if (arg.is("--input")) {
+      o.input = arg.value();
+    } else if (arg.is("--format")) {
+      o.format = arg.value();
+      if (o.format != "json" && o.format != "kitti") throw std::invalid_argument("--format is json or kitti, not " + o.format);
+    } else if (arg.is("--threads")) {
+      o.threads = arg.as_positive_int();
+    } else if (arg.is("--sensor-height")) {
+      o.sensor_height = arg.as_double();
+    } else if (arg.is("--intensity-scale")) {
+      o.intensity_scale = arg.as_double();
+      if (!(o.intensity_scale >= 1e-6 && o.intensity_scale <= 1e6))
+        throw std::invalid_argument("--intensity-scale must be in [1e-6, 1e6], found " + arg.value());
+    } else if (arg.is("--calib")) {
+      o.calibration_path = arg.value();
+    } else if (arg.is("--profile")) {
+      o.profile = true;
+    } else {
+      arg.reject();
+    }
   }
-  if (model.empty() || input.empty()) return usage_error("--model and --input are required");
-  if (!calibration_path.empty() && format != "kitti") return usage_error("--calib needs --format kitti");
+  if (o.model.empty() || o.input.empty()) throw std::invalid_argument("--model and --input are required");
+  if (!o.calibration_path.empty() && o.format != "kitti") throw std::invalid_argument("--calib needs --format kitti");
+  return true;
+}
+
+// Loads, reads, detects and prints; a failure is an exception with the message to show.
+void detect_and_print(const Options& o) {
   lasernet::tools::KittiCalibration calibration;
-  if (!calibration_path.empty()) {
-    try {
-      calibration = lasernet::tools::read_kitti_calibration(calibration_path);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
-      return 1;
-    }
-  }
+  if (!o.calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
   std::unique_ptr<lasernet::detector::Detector> detector;
-  lasernet::detector::Status status = lasernet::detector::Detector::open(model, {threads}, detector);
-  if (!status.ok) {
-    std::fprintf(stderr, "lasernet-detect: error: %s\n", status.message.c_str());
-    return 1;
-  }
-  lasernet::detector::PointCloud cloud;
-  try {
-    lasernet::detector::PointCloudOptions read_options;
-    read_options.float_intensity_scale =
-        intensity_scale > 0.0 ? intensity_scale : detector->config().projection.intensity_scale;
-    cloud = lasernet::detector::read_point_cloud(input, read_options);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
-    return 1;
-  }
+  lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, {o.threads}, detector);
+  if (!status.ok) throw std::runtime_error(status.message);
+  lasernet::detector::PointCloudOptions read_options;
+  read_options.float_intensity_scale =
+      o.intensity_scale > 0.0 ? o.intensity_scale : detector->config().projection.intensity_scale;
+  const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(o.input, read_options);
   status = detector->detect(cloud.points.data(), cloud.points.size());
-  if (!status.ok) {
-    std::fprintf(stderr, "lasernet-detect: error: %s\n", status.message.c_str());
-    return 1;
-  }
-  if (format == "json")
+  if (!status.ok) throw std::runtime_error(status.message);
+  if (o.format == "json")
     print_json(*detector, cloud.without_intensity);
   else
-    print_kitti(*detector, sensor_height, calibration_path.empty() ? nullptr : &calibration);
-  if (profile) {
+    print_kitti(*detector, o.sensor_height, o.calibration_path.empty() ? nullptr : &calibration);
+  if (o.profile) {
     const auto& t = detector->times();
     std::fprintf(stderr,
                  "projection %.2f ms, network %.2f ms, decoding %.2f ms, clustering %.2f ms, nms %.2f ms, total %.2f ms "
                  "(%d thread(s))\n",
-                 t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), threads);
+                 t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), o.threads);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  try {
+    if (!parse_options(argc, argv, options)) return 0;
+  } catch (const std::exception& e) {
+    return usage_error(e.what());
+  }
+  try {
+    detect_and_print(options);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
+    return 1;
   }
   return lasernet::tools::finish_stdout("lasernet-detect");
 }
