@@ -80,44 +80,14 @@ class Machine {
           global(module, line());
           break;
         }
-        case 0x93: {  // STACK_GLOBAL
-          const PicklePtr name = pop(), module = pop();
-          if (module->kind != Kind::kString || name->kind != Kind::kString) fail("STACK_GLOBAL needs two strings");
-          global(module->text, name->text);
-          break;
-        }
+        case 0x93: stack_global(); break;
         case 'R': reduce(); break;
         case 'Q': persistent_load(); break;
         case 'b': build(); break;
-        case 's': {
-          const PicklePtr value = pop(), key = pop();
-          const PicklePtr dict = dict_on_top("SETITEM");
-          refuse_cycle(dict, {key, value}, "SETITEM");
-          dict->entries.emplace_back(key, value);
-          break;
-        }
-        case 'u': {
-          const std::vector<PicklePtr> items = pop_to_mark();
-          if (items.size() % 2) fail("SETITEMS with an odd number of values");
-          PicklePtr dict = dict_on_top("SETITEMS");
-          refuse_cycle(dict, items, "SETITEMS");
-          for (std::size_t i = 0; i < items.size(); i += 2) dict->entries.emplace_back(items[i], items[i + 1]);
-          break;
-        }
-        case 'a': {
-          const PicklePtr value = pop();
-          const PicklePtr list = list_on_top("APPEND");
-          refuse_cycle(list, {value}, "APPEND");
-          list->items.push_back(value);
-          break;
-        }
-        case 'e': {
-          const std::vector<PicklePtr> items = pop_to_mark();
-          PicklePtr list = list_on_top("APPENDS");
-          refuse_cycle(list, items, "APPENDS");
-          list->items.insert(list->items.end(), items.begin(), items.end());
-          break;
-        }
+        case 's': set_item(); break;
+        case 'u': set_items(); break;
+        case 'a': append(); break;
+        case 'e': append_many(); break;
         case '0': pop(); break;
         case '1': pop_to_mark(); break;
         case '2': push(top()); break;
@@ -210,6 +180,41 @@ class Machine {
       for (const PicklePtr& item : v->items) pending.push_back(item.get());
       for (const auto& [key, value] : v->entries) pending.push_back(key.get()), pending.push_back(value.get());
     }
+  }
+
+  void stack_global() {
+    const PicklePtr name = pop(), module = pop();
+    if (module->kind != Kind::kString || name->kind != Kind::kString) fail("STACK_GLOBAL needs two strings");
+    global(module->text, name->text);
+  }
+
+  void set_item() {
+    const PicklePtr value = pop(), key = pop();
+    const PicklePtr dict = dict_on_top("SETITEM");
+    refuse_cycle(dict, {key, value}, "SETITEM");
+    dict->entries.emplace_back(key, value);
+  }
+
+  void set_items() {
+    const std::vector<PicklePtr> items = pop_to_mark();
+    if (items.size() % 2) fail("SETITEMS with an odd number of values");
+    PicklePtr dict = dict_on_top("SETITEMS");
+    refuse_cycle(dict, items, "SETITEMS");
+    for (std::size_t i = 0; i < items.size(); i += 2) dict->entries.emplace_back(items[i], items[i + 1]);
+  }
+
+  void append() {
+    const PicklePtr value = pop();
+    const PicklePtr list = list_on_top("APPEND");
+    refuse_cycle(list, {value}, "APPEND");
+    list->items.push_back(value);
+  }
+
+  void append_many() {
+    const std::vector<PicklePtr> items = pop_to_mark();
+    PicklePtr list = list_on_top("APPENDS");
+    refuse_cycle(list, items, "APPENDS");
+    list->items.insert(list->items.end(), items.begin(), items.end());
   }
 
   PicklePtr dict_on_top(const char* op) {
