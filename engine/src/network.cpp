@@ -132,7 +132,7 @@ struct Network::Impl {
     return offset;
   }
 
-  void prepare(std::int64_t h, std::int64_t w, int threads) {
+  static void check_prepare_arguments(std::int64_t h, std::int64_t w, int threads) {
     if (threads < 1 || threads > kMaxThreads)
       throw std::invalid_argument("prepare: max_threads must be 1 to " + std::to_string(kMaxThreads) + ", got " +
                                   std::to_string(threads));
@@ -142,83 +142,80 @@ struct Network::Impl {
       throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) +
                                   " exceeds the largest range image taken, " + std::to_string(model_io::kMaxInputHeight) +
                                   "x" + std::to_string(model_io::kMaxInputWidth));
-    shapes = infer_shapes(graph, h, w);
-    const std::vector<int> order = graph.execution_order();
-    const std::vector<std::vector<bool>> copy_needed = place_values(order);
+  }
 
-    steps.clear();
-    macs = 0;
+  // The kernel call (or calls, for a concatenation's copies) of one node; nothing for nodes whose
+  // value already sits where it is read. Returns the workspace the call needs.
+  std::size_t add_steps(int id, const std::vector<std::vector<bool>>& copy_needed, int threads) {
+    const Node& node = graph.nodes[id];
+    Step s;
+    s.kind = node.kind;
+    s.node = id;
+    s.out = id;
+    if (!node.inputs.empty()) s.in0 = node.inputs[0];
     std::size_t workspace_floats = 0;
-    for (int id : order) {
-      const Node& node = graph.nodes[id];
-      Step s;
-      s.kind = node.kind;
-      s.node = id;
-      s.out = id;
-      if (!node.inputs.empty()) s.in0 = node.inputs[0];
-      switch (node.kind) {
-        case NodeKind::kInput:
-          continue;
-        case NodeKind::kConv: {
-          static_cast<kernels::ConvWindow&>(s.conv) = node.window;
-          s.conv.in_h = shapes[s.in0].height;
-          s.conv.in_w = shapes[s.in0].width;
-          s.residual = node.residual;
-          workspace_floats = std::max(workspace_floats, kernels::conv2d_workspace_floats(s.conv, threads));
-          macs += shapes[id].floats() * s.conv.patch_size();
-          break;
-        }
-        case NodeKind::kConvTranspose:
-          s.deconv = node.window;
-          s.deconv.in_h = shapes[s.in0].height;
-          s.deconv.in_w = shapes[s.in0].width;
-          workspace_floats = std::max(workspace_floats, kernels::conv_transpose2d_workspace_floats(s.deconv, threads));
-          macs += shapes[s.in0].floats() * s.deconv.out_channels * s.deconv.kernel_h * s.deconv.kernel_w;
-          break;
-        case NodeKind::kAdd:
-          s.in1 = node.inputs[1];
-          break;
-        case NodeKind::kCrop:
-          if (owner(s.in0) == owner(id)) continue;  // identity crop: the source already is the crop
-          break;
-        case NodeKind::kConcat: {
-          std::int64_t channel = 0;
-          for (std::size_t k = 0; k < node.inputs.size(); ++k) {
-            if (copy_needed[id][k]) {
-              Step copy = s;
-              copy.in0 = node.inputs[k];
-              copy.channel_offset = channel;
-              steps.push_back(copy);
-            }
-            channel += shapes[node.inputs[k]].channels;
+    switch (node.kind) {
+      case NodeKind::kInput:
+        return 0;
+      case NodeKind::kConv:
+        static_cast<kernels::ConvWindow&>(s.conv) = node.window;
+        s.conv.in_h = shapes[s.in0].height;
+        s.conv.in_w = shapes[s.in0].width;
+        s.residual = node.residual;
+        workspace_floats = kernels::conv2d_workspace_floats(s.conv, threads);
+        macs += shapes[id].floats() * s.conv.patch_size();
+        break;
+      case NodeKind::kConvTranspose:
+        s.deconv = node.window;
+        s.deconv.in_h = shapes[s.in0].height;
+        s.deconv.in_w = shapes[s.in0].width;
+        workspace_floats = kernels::conv_transpose2d_workspace_floats(s.deconv, threads);
+        macs += shapes[s.in0].floats() * s.deconv.out_channels * s.deconv.kernel_h * s.deconv.kernel_w;
+        break;
+      case NodeKind::kAdd:
+        s.in1 = node.inputs[1];
+        break;
+      case NodeKind::kCrop:
+        if (owner(s.in0) == owner(id)) return 0;  // identity crop: the source already is the crop
+        break;
+      case NodeKind::kConcat: {
+        std::int64_t channel = 0;
+        for (std::size_t k = 0; k < node.inputs.size(); ++k) {
+          if (copy_needed[id][k]) {
+            Step copy = s;
+            copy.in0 = node.inputs[k];
+            copy.channel_offset = channel;
+            steps.push_back(copy);
           }
-          continue;
+          channel += shapes[node.inputs[k]].channels;
         }
-        case NodeKind::kBatchNorm:
-        case NodeKind::kRelu:
-          break;
+        return 0;
       }
-      steps.push_back(s);
+      case NodeKind::kBatchNorm:
+      case NodeKind::kRelu:
+        break;
     }
+    steps.push_back(s);
+    return workspace_floats;
+  }
 
-    // Lifetimes of storage owners over the steps that write or read any value they hold.
+  // Offsets of every storage owner in one arena, from their lifetimes over the steps that write or
+  // read any value they hold; fills root_offset and the resolved owner and offset of every value.
+  ArenaPlan plan_memory(std::size_t& sum_intermediate_floats) {
     std::vector<int> first(graph.nodes.size(), -1), last(graph.nodes.size(), -1);
-    auto touch = [&](int v, int step) {
-      if (v < 0) return;
-      const int o = owner(v);
-      if (first[o] < 0 || step < first[o]) first[o] = step;
-      last[o] = std::max(last[o], step);
-    };
-    for (std::size_t i = 0; i < steps.size(); ++i) {
-      const int step = static_cast<int>(i);
-      for (int v : {steps[i].out, steps[i].in0, steps[i].in1, steps[i].residual}) touch(v, step);
-    }
+    for (std::size_t i = 0; i < steps.size(); ++i)
+      for (int v : {steps[i].out, steps[i].in0, steps[i].in1, steps[i].residual}) {
+        if (v < 0) continue;
+        const int o = owner(v), step = static_cast<int>(i);
+        if (first[o] < 0 || step < first[o]) first[o] = step;
+        last[o] = std::max(last[o], step);
+      }
     std::vector<int> owners;
     std::vector<Lifetime> lifetimes;
-    std::size_t sum_intermediate = 0;
+    sum_intermediate_floats = 0;
     for (std::size_t v = 0; v < graph.nodes.size(); ++v) {
       if (graph.nodes[v].removed || external(static_cast<int>(v))) continue;
-      sum_intermediate += static_cast<std::size_t>(shapes[v].floats());
+      sum_intermediate_floats += static_cast<std::size_t>(shapes[v].floats());
       if (root[v] >= 0 || first[v] < 0) continue;
       owners.push_back(static_cast<int>(v));
       lifetimes.push_back({static_cast<std::size_t>(shapes[v].floats()), first[v], last[v]});
@@ -232,7 +229,23 @@ struct Network::Impl {
       resolved_owner[v] = owner(static_cast<int>(v));
       resolved_offset[v] = offset_to_owner(static_cast<int>(v));
     }
+    return plan;
+  }
 
+  void prepare(std::int64_t h, std::int64_t w, int threads) {
+    check_prepare_arguments(h, w, threads);
+    // Unprepared until this call succeeds: a refused size must not leave run() with the steps of
+    // the new size over the arena of the old one.
+    max_threads = 0;
+    shapes = infer_shapes(graph, h, w);
+    const std::vector<int> order = graph.execution_order();
+    const std::vector<std::vector<bool>> copy_needed = place_values(order);
+    steps.clear();
+    macs = 0;
+    std::size_t workspace_floats = 0;
+    for (int id : order) workspace_floats = std::max(workspace_floats, add_steps(id, copy_needed, threads));
+    std::size_t sum_intermediate = 0;
+    const ArenaPlan plan = plan_memory(sum_intermediate);
     refuse_beyond_memory(h, w, (plan.arena_floats + workspace_floats) * sizeof(float));
     arena = kernels::AlignedBuffer(plan.arena_floats);
     workspace = kernels::AlignedBuffer(workspace_floats);

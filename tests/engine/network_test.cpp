@@ -145,6 +145,9 @@ TEST(Network, MisuseIsReportedNotCrashed) {
   EXPECT_THAT(error_of([&] { small.prepare(64, 4096, 1); }),
               HasSubstr("GiB of activations and workspace, more than the configured limit (GraphOptions::max_memory_bytes), 0.001 GiB"));
   small.prepare(2, 8, 1);  // a size under the cap still plans
+  // A refused prepare leaves the network unprepared, not the new size's steps over the old arena.
+  EXPECT_THAT(error_of([&] { small.prepare(64, 4096, 1); }), HasSubstr("more than the configured limit"));
+  EXPECT_THAT(error_of([&] { small.run(buffer.data(), buffer.data(), 1); }), HasSubstr("call prepare() first"));
   net.prepare(16, 64, 1);
   EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 2); }), HasSubstr("2 threads requested"));
   EXPECT_THAT(error_of([&] { net.run(nullptr, buffer.data(), 1); }), HasSubstr("must not be null"));
