@@ -23,11 +23,14 @@ void conv3x3(benchmark::State& state, int channels, int height, int width, int t
   AlignedBuffer x = random_buffer(channels * pixels, 1), w = random_buffer(channels * s.patch_size(), 2);
   AlignedBuffer bias = random_buffer(channels, 3), residual = random_buffer(channels * pixels, 4), y(channels * pixels);
   AlignedBuffer ws(lasernet::kernels::conv2d_workspace_floats(s, threads));
-  const lasernet::kernels::ConvEpilogue e{bias.data(), residual.data(), 0, true};
+  lasernet::kernels::ConvEpilogue e;
+  e.bias = bias.data();
+  e.residual = residual.data();
+  e.relu = true;
   const double flops = 2.0 * channels * s.patch_size() * static_cast<double>(pixels);
   const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
   lasernet::bench::run_and_report_flops(state, flops, threads, isa, lasernet::kernels::isa_name(isa), [&] {
-    lasernet::kernels::conv2d(s, x.data(), w.data(), e, {y.data(), 0}, ws.data(), ws.size(), threads);
+    lasernet::kernels::conv2d(s, x.data(), w.data(), e, {y.data()}, ws.data(), ws.size(), threads);
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
   });

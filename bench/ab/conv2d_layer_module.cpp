@@ -36,8 +36,13 @@ int lasernet_ab_conv2d_run(int channels, int height, int width, int stride_w, in
                            const float* weight, const float* bias, const float* residual, float* output,
                            float* workspace, std::size_t workspace_floats) noexcept {
   try {
-    const lasernet::kernels::ConvEpilogue epilogue{bias, residual, 0, true};
-    lasernet::kernels::conv2d(layer_shape(channels, height, width, stride_w), input, weight, epilogue, {output, 0},
+    // Field by field, so this compiles to the same call against older kernels, whose epilogue had
+    // a residual batch stride before relu.
+    lasernet::kernels::ConvEpilogue epilogue;
+    epilogue.bias = bias;
+    epilogue.residual = residual;
+    epilogue.relu = true;
+    lasernet::kernels::conv2d(layer_shape(channels, height, width, stride_w), input, weight, epilogue, {output},
                               workspace, workspace_floats, threads);
     return 0;
   } catch (const std::exception&) {

@@ -19,7 +19,6 @@
 namespace lasernet::engine {
 namespace {
 
-constexpr std::size_t kAlignmentFloats = 16;  // 64 bytes: GEMM panels and AVX-512 loads
 
 // One executed kernel call. A concat copy writes `in0` into channels from `channel_offset` of `out`.
 struct Step {
@@ -220,7 +219,7 @@ struct Network::Impl {
       owners.push_back(static_cast<int>(v));
       lifetimes.push_back({static_cast<std::size_t>(shapes[v].floats()), first[v], last[v]});
     }
-    const ArenaPlan plan = plan_arena(lifetimes, kAlignmentFloats);
+    const ArenaPlan plan = plan_arena(lifetimes, kernels::kAlignmentFloats);
     root_offset.assign(graph.nodes.size(), 0);
     for (std::size_t i = 0; i < owners.size(); ++i) root_offset[owners[i]] = plan.offsets[i];
     resolved_owner.assign(graph.nodes.size(), -1);
@@ -283,14 +282,14 @@ struct Network::Impl {
           epilogue.bias = node.bias;
           epilogue.relu = node.relu;
           if (s.residual >= 0) epilogue.residual = pointer(s.residual, input, output);
-          kernels::conv2d(s.conv, in, node.weight, epilogue, {out, 0}, workspace.data(), workspace.size(), threads);
+          kernels::conv2d(s.conv, in, node.weight, epilogue, {out}, workspace.data(), workspace.size(), threads);
           break;
         }
         case NodeKind::kConvTranspose: {
           kernels::ConvEpilogue epilogue;
           epilogue.bias = node.bias;
           epilogue.relu = node.relu;
-          kernels::conv_transpose2d(s.deconv, in, node.weight, epilogue, {out, 0}, workspace.data(), workspace.size(),
+          kernels::conv_transpose2d(s.deconv, in, node.weight, epilogue, {out}, workspace.data(), workspace.size(),
                                     threads);
           break;
         }

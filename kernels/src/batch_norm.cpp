@@ -5,17 +5,17 @@
 #include <vector>
 
 #include "parallel.h"
+#include "require.h"
 
 namespace lasernet::kernels {
 namespace {
 
 void validate(const BatchNormParams& bn) {
-  if (bn.channels < 0) throw std::invalid_argument("batch_norm: negative channel count");
-  if (bn.channels > 0 &&
-      (bn.gamma == nullptr || bn.beta == nullptr || bn.running_mean == nullptr || bn.running_var == nullptr)) {
-    throw std::invalid_argument("batch_norm: gamma, beta, running_mean and running_var are all required");
-  }
-  if (!(bn.eps >= 0.0f)) throw std::invalid_argument("batch_norm: eps must be a non-negative number");
+  detail::require(bn.channels >= 0, "batch_norm", "negative channel count");
+  detail::require(bn.channels == 0 || (bn.gamma != nullptr && bn.beta != nullptr && bn.running_mean != nullptr &&
+                                       bn.running_var != nullptr),
+                  "batch_norm", "gamma, beta, running_mean and running_var are all required");
+  detail::require(bn.eps >= 0.0f, "batch_norm", "eps must be a non-negative number");
 }
 
 double scale_of(const BatchNormParams& bn, std::int64_t c) {
@@ -27,7 +27,7 @@ double scale_of(const BatchNormParams& bn, std::int64_t c) {
 void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
                           std::int64_t plane, int num_threads) {
   validate(bn);
-  if (batch < 0 || plane < 0) throw std::invalid_argument("batch_norm: negative batch or plane size");
+  detail::require(batch >= 0 && plane >= 0, "batch_norm", "negative batch or plane size");
   const std::int64_t planes = batch * bn.channels;
   detail::parallel_for(num_threads, planes, [&](std::int64_t i) {
     const std::int64_t c = i % bn.channels;
@@ -42,8 +42,8 @@ void batch_norm_inference(const BatchNormParams& bn, const float* input, float* 
 
 void fold_batch_norm(const BatchNormParams& bn, float* weight, std::int64_t outer, std::int64_t inner, float* bias) {
   validate(bn);
-  if (outer < 0 || inner < 0) throw std::invalid_argument("fold_batch_norm: negative weight dimension");
-  if (bias == nullptr) throw std::invalid_argument("fold_batch_norm: bias is required");
+  detail::require(outer >= 0 && inner >= 0, "fold_batch_norm", "negative weight dimension");
+  detail::require(bias != nullptr, "fold_batch_norm", "bias is required");
   for (std::int64_t c = 0; c < bn.channels; ++c) {
     const double s = scale_of(bn, c);
     for (std::int64_t o = 0; o < outer; ++o) {

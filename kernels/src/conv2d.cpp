@@ -5,6 +5,7 @@
 #include <string>
 
 #include "im2col_gemm.h"
+#include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
 #include "parallel.h"
 #include "require.h"
@@ -25,7 +26,7 @@ std::int64_t padded_w(const Conv2dShape& s) { return s.in_w + 2 * s.pad_w; }
 std::size_t padded_input_floats(const Conv2dShape& s) {
   const std::int64_t floats =
       s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail_floats(s.kernel_w);
-  return static_cast<std::size_t>((floats + 15) / 16 * 16);
+  return round_up_to_alignment(static_cast<std::size_t>(floats));
 }
 
 void pad_input(const Conv2dShape& s, const float* input, float* padded, int num_threads) {
@@ -59,14 +60,11 @@ bool uses_shifted_rows(const Conv2dShape& s) {
 }  // namespace
 
 void validate_conv_window(const ConvWindow& s, const char* kernel) {
-  const auto check = [kernel](bool ok, const char* what) {
-    if (!ok) throw std::invalid_argument(std::string(kernel) + ": " + what);
-  };
-  check(s.batch >= 0 && s.in_channels >= 0 && s.out_channels >= 0 && s.in_h >= 0 && s.in_w >= 0,
-        "negative batch, channel or input size");
-  check(s.kernel_h >= 1 && s.kernel_w >= 1, "kernel size must be at least 1");
-  check(s.stride_h >= 1 && s.stride_w >= 1, "stride must be at least 1");
-  check(s.pad_h >= 0 && s.pad_w >= 0, "padding must not be negative");
+  detail::require(s.batch >= 0 && s.in_channels >= 0 && s.out_channels >= 0 && s.in_h >= 0 && s.in_w >= 0, kernel,
+                  "negative batch, channel or input size");
+  detail::require(s.kernel_h >= 1 && s.kernel_w >= 1, kernel, "kernel size must be at least 1");
+  detail::require(s.stride_h >= 1 && s.stride_w >= 1, kernel, "stride must be at least 1");
+  detail::require(s.pad_h >= 0 && s.pad_w >= 0, kernel, "padding must not be negative");
 }
 
 void validate_conv2d_shape(const Conv2dShape& s) {
@@ -92,23 +90,19 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
   const std::int64_t pixels = s.out_h() * s.out_w();
   if (s.batch == 0 || s.out_channels == 0 || pixels == 0) return;
   const std::size_t needed = conv2d_workspace_floats(s, num_threads);
-  detail::require(workspace != nullptr && workspace_floats >= needed, "conv2d", [&] {
-    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
-  });
-  const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * pixels;
-  const std::int64_t res_stride =
-      epilogue.residual_batch_stride != 0 ? epilogue.residual_batch_stride : s.out_channels * pixels;
+  detail::require_workspace(workspace, workspace_floats, needed, "conv2d");
+  const std::int64_t sample_floats = s.out_channels * pixels;
   const bool direct = is_direct_gemm(s), shifted = uses_shifted_rows(s);
   for (std::int64_t n = 0; n < s.batch; ++n) {
     const float* in = input + n * s.in_channels * s.in_h * s.in_w;
     GemmArgs g;
     g.m = s.out_channels, g.n = pixels, g.k = s.patch_size();
     g.a = weight, g.lda = s.patch_size();
-    g.c = output.data + n * out_stride, g.ldc = pixels;
+    g.c = output.data + n * sample_floats, g.ldc = pixels;
     g.epilogue.bias = epilogue.bias;
     g.epilogue.relu = epilogue.relu;
     if (epilogue.residual != nullptr) {
-      g.epilogue.residual = epilogue.residual + n * res_stride;
+      g.epilogue.residual = epilogue.residual + n * sample_floats;
       g.epilogue.ldr = pixels;
     }
     if (direct) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "lasernet/kernels/gemm.h"
+#include "lasernet/kernels/aligned_buffer.h"
 #include "parallel.h"
 #include "require.h"
 
@@ -14,7 +15,7 @@ namespace {
 std::int64_t col_rows(const ConvTranspose2dShape& s) { return s.out_channels * s.kernel_h * s.kernel_w; }
 
 std::size_t col_floats(const ConvTranspose2dShape& s) {
-  return static_cast<std::size_t>((col_rows(s) * s.in_h * s.in_w + 15) / 16 * 16);
+  return round_up_to_alignment(static_cast<std::size_t>(col_rows(s) * s.in_h * s.in_w));
 }
 
 // Adds every input pixel's contribution (one column of `cols`) into the output planes, then the
@@ -79,10 +80,8 @@ void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const f
   const std::int64_t pixels = s.in_h * s.in_w, out_pixels = s.out_h() * s.out_w();
   if (s.batch == 0 || s.out_channels == 0 || pixels == 0) return;
   const std::size_t needed = conv_transpose2d_workspace_floats(s, num_threads);
-  detail::require(workspace != nullptr && workspace_floats >= needed, "conv_transpose2d", [&] {
-    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
-  });
-  const std::int64_t out_stride = output.batch_stride != 0 ? output.batch_stride : s.out_channels * out_pixels;
+  detail::require_workspace(workspace, workspace_floats, needed, "conv_transpose2d");
+  const std::int64_t out_stride = s.out_channels * out_pixels;
   float* cols = workspace;
   float* gemm_ws = workspace + col_floats(s);
   for (std::int64_t n = 0; n < s.batch; ++n) {

@@ -51,10 +51,7 @@ bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspa
                int num_threads) {
   detail::require(num_threads >= 1, "sgemm", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
   if (args.m == 0 || args.n == 0) return false;
-  detail::require(workspace != nullptr && workspace_floats >= needed, "sgemm", [&] {
-    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
-  });
-  detail::require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, "sgemm", "workspace is not 64-byte aligned");
+  detail::require_workspace(workspace, workspace_floats, needed, "sgemm");
   return true;
 }
 

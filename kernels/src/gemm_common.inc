@@ -257,9 +257,12 @@ inline Index k_blocks(const Blocking& b, Index k) { return k > 0 ? (k + b.kc - 1
 
 // Each region is padded to 16 floats so every buffer starts 64-byte aligned. A's region holds an
 // mc-row block for every k block, so a thread whose rows fit in one block packs A only once.
-inline Index a_pack_floats(const Blocking& b, Index k) { return round_up(b.mc * b.kc * k_blocks(b, k), 16); }
-inline Index b_pack_floats(const Blocking& b) { return round_up(b.kc * b.nc, 16); }
-inline Index edge_floats(Index mr, Index nr) { return round_up(mr * nr, 16); }
+// round_up rather than kernels::round_up_to_alignment: an inline function shared with the baseline
+// build could be emitted here with this unit's ISA flags and picked by the linker for every caller.
+constexpr Index kLineFloats = static_cast<Index>(kAlignmentFloats);
+inline Index a_pack_floats(const Blocking& b, Index k) { return round_up(b.mc * b.kc * k_blocks(b, k), kLineFloats); }
+inline Index b_pack_floats(const Blocking& b) { return round_up(b.kc * b.nc, kLineFloats); }
+inline Index edge_floats(Index mr, Index nr) { return round_up(mr * nr, kLineFloats); }
 // Two B blocks: the one being multiplied and the next one, packed slice by slice meanwhile.
 inline Index per_thread_workspace_floats(const Blocking& b, Index k, Index mr, Index nr) {
   return a_pack_floats(b, k) + 2 * b_pack_floats(b) + edge_floats(mr, nr);

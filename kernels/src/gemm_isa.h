@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "im2col_gemm.h"
+#include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
 #include "shifted_rows_gemm.h"
 

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -14,6 +16,15 @@ void require(bool ok, const char* kernel, Message&& message) {
 
 inline void require(bool ok, const char* kernel, const char* message) {
   if (!ok) throw std::invalid_argument(std::string(kernel) + ": " + message);
+}
+
+// The caller's workspace: at least `needed` floats, starting on a 64-byte line.
+inline void require_workspace(const float* workspace, std::size_t workspace_floats, std::size_t needed,
+                              const char* kernel) {
+  require(workspace != nullptr && workspace_floats >= needed, kernel, [&] {
+    return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
+  });
+  require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, kernel, "workspace is not 64-byte aligned");
 }
 
 }  // namespace lasernet::kernels::detail

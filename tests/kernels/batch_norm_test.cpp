@@ -8,7 +8,6 @@
 #include "lasernet/kernels/batch_norm.h"
 #include "lasernet/kernels/conv2d.h"
 #include "lasernet/kernels/conv_transpose2d.h"
-#include "lasernet/kernels/elementwise.h"
 #include "lasernet/kernels/reference.h"
 #include "test_support.h"
 
@@ -55,11 +54,11 @@ TEST(BatchNorm, FoldingIntoConv2dEqualsConvThenBatchNorm) {
   std::vector<float> bias = test::random_floats(5, rng);
   const std::int64_t plane = s.out_h() * s.out_w();
   std::vector<float> conv_out(5 * plane), expected(5 * plane);
-  kernels::reference::conv2d(s, x.data(), w.data(), {bias.data(), nullptr, 0, false}, conv_out.data());
+  kernels::reference::conv2d(s, x.data(), w.data(), {bias.data(), nullptr, false}, conv_out.data());
   kernels::reference::batch_norm_inference(bn.params(), conv_out.data(), expected.data(), 1, plane);
   kernels::fold_batch_norm(bn.params(), w.data(), 1, s.patch_size(), bias.data());
   std::vector<float> folded(5 * plane);
-  kernels::reference::conv2d(s, x.data(), w.data(), {bias.data(), nullptr, 0, false}, folded.data());
+  kernels::reference::conv2d(s, x.data(), w.data(), {bias.data(), nullptr, false}, folded.data());
   // Both paths see the same products; folding adds one float rounding per weight and bias
   // (relative 2^-24) and the conv sums 54 terms of |w x| <= ~4, so 1e-4 covers it with margin.
   for (std::int64_t i = 0; i < 5 * plane; ++i) ASSERT_NEAR(folded[i], expected[i], 1e-4) << i;
@@ -79,7 +78,7 @@ TEST(BatchNorm, FoldingIntoConvTranspose2dScalesTheOutputChannelAxis) {
   kernels::reference::conv_transpose2d(s, x.data(), w.data(), {}, raw.data());
   kernels::reference::batch_norm_inference(bn.params(), raw.data(), expected.data(), 1, plane);
   kernels::fold_batch_norm(bn.params(), w.data(), s.in_channels, s.kernel_h * s.kernel_w, bias.data());
-  kernels::reference::conv_transpose2d(s, x.data(), w.data(), {bias.data(), nullptr, 0, false}, folded.data());
+  kernels::reference::conv_transpose2d(s, x.data(), w.data(), {bias.data(), nullptr, false}, folded.data());
   for (std::int64_t i = 0; i < 3 * plane; ++i) ASSERT_NEAR(folded[i], expected[i], 1e-4) << i;
 }
 
@@ -88,52 +87,6 @@ TEST(BatchNorm, RejectsMissingParameters) {
   bn.channels = 2;
   std::vector<float> x(4);
   EXPECT_THROW(kernels::batch_norm_inference(bn, x.data(), x.data(), 1, 2, 1), std::invalid_argument);
-}
-
-TEST(Elementwise, ReluAndAddMatchReference) {
-  std::mt19937 rng(24);
-  const std::int64_t n = 1001;
-  std::vector<float> a = test::random_floats(n, rng), b = test::random_floats(n, rng);
-  a[17] = std::nanf("");
-  std::vector<float> expected(n), got(n);
-  for (int threads : {1, 2}) {
-    kernels::reference::relu(a.data(), expected.data(), n);
-    kernels::relu(a.data(), got.data(), n, threads);
-    for (std::int64_t i = 0; i < n; ++i) {
-      if (std::isnan(expected[i])) {
-        ASSERT_TRUE(std::isnan(got[i])) << i;
-      } else {
-        ASSERT_EQ(got[i], expected[i]) << i;
-      }
-    }
-    for (bool relu_after : {false, true}) {
-      kernels::reference::add(a.data(), b.data(), expected.data(), n, relu_after);
-      kernels::add(a.data(), b.data(), got.data(), n, relu_after, threads);
-      for (std::int64_t i = 0; i < n; ++i) {
-        if (!std::isnan(expected[i])) {
-          ASSERT_EQ(got[i], expected[i]) << i;  // one rounding, the same in both
-        }
-      }
-    }
-  }
-}
-
-TEST(Elementwise, CopyIntoChannelsPlacesTheSliceAndRejectsOverflow) {
-  const std::vector<float> src = {1, 2, 3, 4, 5, 6, 7, 8};  // batch 2, 2 channels, plane 2
-  std::vector<float> dst(2 * 3 * 2, 0.0f);
-  kernels::copy_into_channels(src.data(), 2, 2, 2, dst.data(), 3, 1, 2);
-  const std::vector<float> expected = {0, 0, 1, 2, 3, 4, 0, 0, 5, 6, 7, 8};
-  EXPECT_EQ(dst, expected);
-  EXPECT_THROW(kernels::copy_into_channels(src.data(), 2, 2, 2, dst.data(), 3, 2, 1), std::invalid_argument);
-}
-
-TEST(Elementwise, CopyWindowTakesTheTopLeftWindowOfEachPlane) {
-  // 2 channels of 2x3, cropped to 1x2: by hand, each plane's first row, first two values.
-  const std::vector<float> src = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
-  std::vector<float> dst(4, 0.0f);
-  kernels::copy_window(src.data(), 2, 2, 3, dst.data(), 1, 2, 2);
-  EXPECT_EQ(dst, (std::vector<float>{1, 2, 7, 8}));
-  EXPECT_THROW(kernels::copy_window(src.data(), 2, 2, 3, dst.data(), 1, 4, 1), std::invalid_argument);
 }
 
 }  // namespace

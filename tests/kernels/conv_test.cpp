@@ -132,43 +132,41 @@ TEST_P(ConvIsaTest, Conv2dMatchesDirectReference) {
     std::vector<float> expected(out_count), abs_sum(out_count);
     kernels::reference::conv2d(s, x.data(), w.data(), e, expected.data());
     const std::vector<float> ax = absolute(x), aw = absolute(w), ab = absolute(b), ar = absolute(r);
-    ConvEpilogue abs_e{c.bias ? ab.data() : nullptr, c.residual ? ar.data() : nullptr, 0, false};
+    ConvEpilogue abs_e{c.bias ? ab.data() : nullptr, c.residual ? ar.data() : nullptr, false};
     kernels::reference::conv2d(s, ax.data(), aw.data(), abs_e, abs_sum.data());
     for (int threads : {1, 2}) {
       std::vector<float> got(out_count, -9.0f);
       AlignedBuffer ws(kernels::conv2d_workspace_floats(s, threads));
       // A workspace of NaNs: any output that reads a float conv2d did not write there is NaN.
       std::fill(ws.data(), ws.data() + ws.size(), std::nanf(""));
-      kernels::conv2d(s, x.data(), w.data(), e, ConvOutput{got.data(), 0}, ws.data(), ws.size(), threads);
+      kernels::conv2d(s, x.data(), w.data(), e, ConvOutput{got.data()}, ws.data(), ws.size(), threads);
       expect_within_bound(got, expected, abs_sum, s.patch_size(), describe(s) + " " + test::isa_label(GetParam(), threads));
     }
   }
 }
 
 TEST_P(ConvIsaTest, Conv2dWritesIntoAChannelSliceOfAConcatenation) {
+  // As the engine concatenates in place: the slice of a one-sample tensor is its first plane.
   test::ScopedIsa isa(GetParam());
   std::mt19937 rng(8);
   Conv2dShape s;
-  s.batch = 2, s.in_channels = 5, s.out_channels = 6, s.in_h = 4, s.in_w = 9, s.kernel_h = s.kernel_w = 3;
+  s.in_channels = 5, s.out_channels = 6, s.in_h = 4, s.in_w = 9, s.kernel_h = s.kernel_w = 3;
   s.pad_h = s.pad_w = 1;
   const std::int64_t plane = s.out_h() * s.out_w(), total_channels = 10, offset = 3;
-  const std::vector<float> x = test::random_floats(s.batch * s.in_channels * s.in_h * s.in_w, rng);
+  const std::vector<float> x = test::random_floats(s.in_channels * s.in_h * s.in_w, rng);
   const std::vector<float> w = test::random_floats(s.out_channels * s.patch_size(), rng);
-  std::vector<float> expected(s.batch * s.out_channels * plane);
+  std::vector<float> expected(s.out_channels * plane);
   kernels::reference::conv2d(s, x.data(), w.data(), {}, expected.data());
-  std::vector<float> concat(s.batch * total_channels * plane, 42.0f);
+  std::vector<float> concat(total_channels * plane, 42.0f);
   AlignedBuffer ws(kernels::conv2d_workspace_floats(s, 2));
-  kernels::conv2d(s, x.data(), w.data(), {}, ConvOutput{concat.data() + offset * plane, total_channels * plane},
-                  ws.data(), ws.size(), 2);
-  for (std::int64_t n = 0; n < s.batch; ++n) {
-    for (std::int64_t c = 0; c < total_channels; ++c) {
-      for (std::int64_t p = 0; p < plane; ++p) {
-        const float v = concat[(n * total_channels + c) * plane + p];
-        if (c < offset || c >= offset + s.out_channels) {
-          ASSERT_EQ(v, 42.0f) << "channel " << c << " outside the slice was written";
-        } else {
-          ASSERT_NEAR(v, expected[(n * s.out_channels + c - offset) * plane + p], 1e-4);
-        }
+  kernels::conv2d(s, x.data(), w.data(), {}, ConvOutput{concat.data() + offset * plane}, ws.data(), ws.size(), 2);
+  for (std::int64_t c = 0; c < total_channels; ++c) {
+    for (std::int64_t p = 0; p < plane; ++p) {
+      const float v = concat[c * plane + p];
+      if (c < offset || c >= offset + s.out_channels) {
+        ASSERT_EQ(v, 42.0f) << "channel " << c << " outside the slice was written";
+      } else {
+        ASSERT_NEAR(v, expected[(c - offset) * plane + p], 1e-4);
       }
     }
   }
@@ -200,15 +198,15 @@ TEST_P(ConvIsaTest, ConvTranspose2dMatchesScatterReference) {
           const std::vector<float> x = test::random_floats(s.batch * s.in_channels * s.in_h * s.in_w, rng);
           const std::vector<float> w = test::random_floats(s.in_channels * s.out_channels * k * k, rng);
           const std::vector<float> b = test::random_floats(s.out_channels, rng);
-          const ConvEpilogue e{b.data(), nullptr, 0, (k + pad) % 2 == 0};
+          const ConvEpilogue e{b.data(), nullptr, (k + pad) % 2 == 0};
           std::vector<float> expected(out_count), abs_sum(out_count);
           kernels::reference::conv_transpose2d(s, x.data(), w.data(), e, expected.data());
           const std::vector<float> ax = absolute(x), aw = absolute(w), ab = absolute(b);
-          kernels::reference::conv_transpose2d(s, ax.data(), aw.data(), {ab.data(), nullptr, 0, false}, abs_sum.data());
+          kernels::reference::conv_transpose2d(s, ax.data(), aw.data(), {ab.data(), nullptr, false}, abs_sum.data());
           for (int threads : {1, 2}) {
             std::vector<float> got(out_count, -9.0f);
             AlignedBuffer ws(kernels::conv_transpose2d_workspace_floats(s, threads));
-            kernels::conv_transpose2d(s, x.data(), w.data(), e, ConvOutput{got.data(), 0}, ws.data(), ws.size(),
+            kernels::conv_transpose2d(s, x.data(), w.data(), e, ConvOutput{got.data()}, ws.data(), ws.size(),
                                       threads);
             // Each output sums at most in_c * kh * kw products.
             expect_within_bound(got, expected, abs_sum, s.in_channels * k * k,
@@ -249,14 +247,14 @@ TEST(ConvShapes, EmptyDimensionsAreHandled) {
   const std::vector<float> b = {1.0f, -2.0f, 3.0f};
   std::vector<float> out(12, -9.0f);
   AlignedBuffer ws(kernels::conv2d_workspace_floats(s, 2));
-  kernels::conv2d(s, nullptr, nullptr, {b.data(), nullptr, 0, true}, {out.data(), 0}, ws.data(), ws.size(), 2);
+  kernels::conv2d(s, nullptr, nullptr, {b.data(), nullptr, true}, {out.data()}, ws.data(), ws.size(), 2);
   for (int c = 0; c < 3; ++c) {
     for (int p = 0; p < 4; ++p) EXPECT_EQ(out[c * 4 + p], std::max(0.0f, b[c]));
   }
   // An empty batch writes nothing.
   s.batch = 0;
   std::vector<float> untouched(4, 5.0f);
-  EXPECT_NO_THROW(kernels::conv2d(s, nullptr, nullptr, {}, {untouched.data(), 0}, ws.data(), ws.size(), 1));
+  EXPECT_NO_THROW(kernels::conv2d(s, nullptr, nullptr, {}, {untouched.data()}, ws.data(), ws.size(), 1));
   EXPECT_EQ(untouched[0], 5.0f);
 }
 
@@ -270,7 +268,7 @@ TEST(ConvShapes, RejectsImpossibleShapesAndSmallWorkspaces) {
   s.stride_w = 1;
   std::vector<float> x(8), w(36), out(8);
   AlignedBuffer ws(kernels::conv2d_workspace_floats(s, 1));
-  EXPECT_THROW(kernels::conv2d(s, x.data(), w.data(), {}, {out.data(), 0}, ws.data(), ws.size() - 1, 1),
+  EXPECT_THROW(kernels::conv2d(s, x.data(), w.data(), {}, {out.data()}, ws.data(), ws.size() - 1, 1),
                std::invalid_argument);
   ConvTranspose2dShape t;
   t.in_channels = 1, t.out_channels = 1, t.in_h = 2, t.in_w = 2, t.kernel_h = t.kernel_w = 2, t.stride_w = 2;

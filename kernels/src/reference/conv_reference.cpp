@@ -19,7 +19,7 @@ float finish(double v, const ConvEpilogue& e, std::int64_t c, const float* resid
 void conv2d(const Conv2dShape& s, const float* input, const float* weight, const ConvEpilogue& e, float* output) {
   validate_conv2d_shape(s);
   const std::int64_t oh = s.out_h(), ow = s.out_w();
-  const std::int64_t res_stride = e.residual_batch_stride != 0 ? e.residual_batch_stride : s.out_channels * oh * ow;
+  const std::int64_t res_stride = s.out_channels * oh * ow;
   for (std::int64_t n = 0; n < s.batch; ++n) {
     for (std::int64_t co = 0; co < s.out_channels; ++co) {
       for (std::int64_t oy = 0; oy < oh; ++oy) {

@@ -7,6 +7,13 @@
 
 namespace lasernet::kernels {
 
+// Floats in one 64-byte line: buffers, workspaces and the slots planned in them start on one.
+inline constexpr std::size_t kAlignmentFloats = 16;
+
+inline constexpr std::size_t round_up_to_alignment(std::size_t floats) {
+  return (floats + kAlignmentFloats - 1) / kAlignmentFloats * kAlignmentFloats;
+}
+
 // A zero-initialised float array whose start is 64-byte aligned (a cache line, and the alignment
 // the packed GEMM buffers are loaded with).
 class AlignedBuffer {
@@ -14,7 +21,7 @@ class AlignedBuffer {
   AlignedBuffer() = default;
   explicit AlignedBuffer(std::size_t floats) : size_(floats) {
     if (floats == 0) return;
-    const std::size_t bytes = (floats * sizeof(float) + 63) / 64 * 64;
+    const std::size_t bytes = round_up_to_alignment(floats) * sizeof(float);
     void* p = std::aligned_alloc(64, bytes);
     if (p == nullptr) throw std::bad_alloc();
     data_.reset(static_cast<float*>(p));

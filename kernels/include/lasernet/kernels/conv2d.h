@@ -28,18 +28,16 @@ struct Conv2dShape : ConvWindow {
   std::int64_t patch_size() const { return in_channels * kernel_h * kernel_w; }
 };
 
-// Where a producer writes and what it fuses. Each sample's channels are contiguous planes, but the
-// samples may sit `batch_stride` floats apart, so a convolution can write straight into its channel
-// slice of a concatenation.
+// Where a producer writes: samples of contiguous channel planes. A channel slice of a one-sample
+// concatenation is its first plane's address, which is how the engine concatenates in place.
 struct ConvOutput {
   float* data = nullptr;
-  std::int64_t batch_stride = 0;  // 0: out_channels * out_h * out_w
 };
 
+// What a producer fuses into its store.
 struct ConvEpilogue {
   const float* bias = nullptr;      // out_channels values, or null
   const float* residual = nullptr;  // same shape as the output, or null
-  std::int64_t residual_batch_stride = 0;  // 0: out_channels * out_h * out_w
   bool relu = false;
 };
 

@@ -10,12 +10,6 @@ void relu(const float* in, float* out, std::int64_t count, int num_threads);
 // out[i] = a[i] + b[i], then ReLU if asked; `out` may equal `a` or `b`.
 void add(const float* a, const float* b, float* out, std::int64_t count, bool relu_after, int num_threads);
 
-// Copies a [batch, channels, plane] tensor into channels [channel_offset, channel_offset + channels)
-// of a [batch, total_channels, plane] one: channel concatenation for producers that cannot write
-// into their slice directly.
-void copy_into_channels(const float* src, std::int64_t batch, std::int64_t channels, std::int64_t plane,
-                        float* dst, std::int64_t total_channels, std::int64_t channel_offset, int num_threads);
-
 // Copies the top-left dst_h x dst_w window of each of `channels` src_h x src_w planes into
 // contiguous dst_h x dst_w planes: cropping an up-sampled map to the size of the map it joins.
 void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, std::int64_t src_w, float* dst,
