@@ -88,8 +88,9 @@ def main():
 
 def hostile_input_seeds(config, state):
     """Issue 17's defects, one seed each, so every fuzz run starts from them."""
-    # A tuple nested 300,000 deep: its recursive destruction used to overflow the stack.
-    write("pickle", "regression-deep-tuple", b"\x80\x02)" + b"\x85" * 300000 + b".")
+    # Deep nesting: 300,000 levels used to overflow the stack when freed (tests/tools/ has that case);
+    # 20,000 here leads the fuzzer there without slowing every execution of the corpus tenfold.
+    write("pickle", "regression-deep-tuple", b"\x80\x02)" + b"\x85" * 20000 + b".")
     for name, payload in (("numpy-scalars.pt", {"state_dict": {**state, "best": np.float64(0.5)}, "epoch": np.int64(3),
                                                 "config": json.dumps(config)}),
                           ("model-state-dict.pt", {"model_state_dict": state, "optimizer_state_dict": {}}),
