@@ -9,7 +9,7 @@ HeadLayout::HeadLayout(const std::vector<std::int64_t>& components) : components
   std::int64_t next = classes() + 1;
   for (std::int64_t k : components_) {
     first_.push_back(next);
-    next += 8 * k;
+    next += model_io::kValuesPerComponent * k;
   }
   channels_ = next;
 }
@@ -18,12 +18,12 @@ DecodedBox decode_component(float x, float y, const float* v) {
   const float theta = std::atan2(y, x);
   const float c = std::cos(theta), s = std::sin(theta);
   DecodedBox d;
-  d.box.center_x = x + c * v[0] - s * v[1];
-  d.box.center_y = y + s * v[0] + c * v[1];
-  d.box.heading = theta + std::atan2(v[3], v[2]);
-  d.box.length = std::fabs(v[4]);
-  d.box.width = std::fabs(v[5]);
-  d.sigma = std::exp(v[6]);
+  d.box.center_x = x + c * v[kDx] - s * v[kDy];
+  d.box.center_y = y + s * v[kDx] + c * v[kDy];
+  d.box.heading = theta + std::atan2(v[kSin], v[kCos]);
+  d.box.length = std::fabs(v[kLength]);
+  d.box.width = std::fabs(v[kWidth]);
+  d.sigma = std::exp(v[kLogScale]);
   return d;
 }
 
@@ -56,7 +56,8 @@ void class_probabilities(const HeadLayout& layout, const float* head, std::int64
 
 void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, std::int64_t cls,
                      float* out) {
-  softmax(head, cells, cell, layout.component(cls, 0) + 7, 8, layout.components(cls), out);
+  softmax(head, cells, cell, layout.component(cls, 0) + kWeightLogit, model_io::kValuesPerComponent,
+          layout.components(cls), out);
 }
 
 std::size_t decode_proposals(const HeadLayout& layout, const float* head, const RangeImage& image, const Point* points,
@@ -75,12 +76,14 @@ std::size_t decode_proposals(const HeadLayout& layout, const float* head, const 
     const float score = probabilities[best_class + 1];
     if (!(score >= score_threshold)) continue;
     // The heaviest component has the largest weight logit; no softmax needed to find it.
-    const std::int64_t first = layout.component(best_class, 0);
     std::int64_t best_k = 0;
     for (std::int64_t k = 1; k < layout.components(best_class); ++k)
-      if (head[(first + 8 * k + 7) * cells + cell] > head[(first + 8 * best_k + 7) * cells + cell]) best_k = k;
-    float values[8];
-    for (int v = 0; v < 8; ++v) values[v] = head[(first + 8 * best_k + v) * cells + cell];
+      if (head[(layout.component(best_class, k) + kWeightLogit) * cells + cell] >
+          head[(layout.component(best_class, best_k) + kWeightLogit) * cells + cell])
+        best_k = k;
+    float values[model_io::kValuesPerComponent];
+    for (std::int64_t v = 0; v < model_io::kValuesPerComponent; ++v)
+      values[v] = head[(layout.component(best_class, best_k) + v) * cells + cell];
     const Point& p = points[index];
     Proposal& prop = out[n++];
     prop.cls = static_cast<std::int32_t>(best_class);

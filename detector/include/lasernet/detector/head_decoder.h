@@ -5,11 +5,14 @@
 
 #include "lasernet/detector/box.h"
 #include "lasernet/detector/range_image.h"
+#include "lasernet/model_io/model_config.h"
 
 namespace lasernet::detector {
 
 // The head's channel layout (docs/model-config.md): class logits (background first), then for each
-// class and each of its components dx, dy, cos, sin, l, w, log_scale, weight_logit.
+// class and each of its components model_io::kValuesPerComponent values, in this order.
+enum ComponentValue : std::int64_t { kDx, kDy, kCos, kSin, kLength, kWidth, kLogScale, kWeightLogit };
+
 class HeadLayout {
  public:
   explicit HeadLayout(const std::vector<std::int64_t>& components);
@@ -17,8 +20,10 @@ class HeadLayout {
   std::int64_t components(std::int64_t cls) const { return components_[static_cast<std::size_t>(cls)]; }
   std::int64_t channels() const { return channels_; }
   std::int64_t logit(std::int64_t cls_or_background) const { return cls_or_background; }  // 0 = background
-  // First of the 8 channels of component k of class c (c counts from 0, without background).
-  std::int64_t component(std::int64_t cls, std::int64_t k) const { return first_[static_cast<std::size_t>(cls)] + 8 * k; }
+  // First of the channels of component k of class c (c counts from 0, without background).
+  std::int64_t component(std::int64_t cls, std::int64_t k) const {
+    return first_[static_cast<std::size_t>(cls)] + model_io::kValuesPerComponent * k;
+  }
 
  private:
   std::vector<std::int64_t> components_, first_;
