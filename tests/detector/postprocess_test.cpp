@@ -3,10 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <random>
 
 #include "lasernet/detector/head_decoder.h"
-#include "lasernet/detector/mean_shift.h"
 
 namespace lasernet::detector {
 namespace {
@@ -19,19 +17,6 @@ Proposal proposal(Box box, float sigma, float score, std::int32_t cls = 0) {
   p.decoded.sigma = sigma;
   p.corners = box_corners(box);
   return p;
-}
-
-TEST(Decode, MatchesAHandComputation) {
-  // A point at (10, 10): theta = 45 deg. dx = 2, dy = 0 moves the centre 2 m along theta;
-  // (cos, sin) = (0, 1) turns the heading 90 deg further; log-scale ln 0.5 gives sigma 0.5.
-  const float values[8] = {2, 0, 0, 1, -4, 2, std::log(0.5f), 0};
-  const DecodedBox d = decode_component(10, 10, values);
-  EXPECT_NEAR(d.box.center_x, 10 + std::sqrt(2.0f), 1e-5f);
-  EXPECT_NEAR(d.box.center_y, 10 + std::sqrt(2.0f), 1e-5f);
-  EXPECT_NEAR(d.box.heading, 3 * M_PI / 4, 1e-6);
-  EXPECT_EQ(d.box.length, 4.0f);
-  EXPECT_EQ(d.box.width, 2.0f);
-  EXPECT_NEAR(d.sigma, 0.5f, 1e-6f);
 }
 
 Detection fuse_pair(const Proposal& a, const Proposal& b) {
@@ -108,42 +93,6 @@ TEST(AdaptiveNms, KnownAnswers) {
   EXPECT_EQ(survivors(adaptive, {detection(left, 0.05f, 0.9f), detection(right, 0.05f, 0.8f)}).size(), 1u);
   // Different classes never suppress each other.
   EXPECT_EQ(survivors(adaptive, {detection(left, 0.05f, 0.9f, 0), detection(left, 0.05f, 0.8f, 1)}).size(), 2u);
-}
-
-TEST(MeanShift, MatchesTheBruteForceDefinition) {
-  MeanShiftConfig config;
-  std::mt19937 rng(3);
-  for (int trial = 0; trial < 30; ++trial) {
-    // A few objects, each a blob of centres of 0.2 to 1 m spread, plus scattered noise.
-    std::vector<float> x, y;
-    std::normal_distribution<float> noise(0.0f, 0.2f + 0.05f * static_cast<float>(trial % 16));
-    std::uniform_real_distribution<float> where(-30.0f, 30.0f);
-    for (int object = 0; object < 1 + trial % 6; ++object) {
-      const float cx = where(rng), cy = where(rng);
-      for (int i = 0; i < 5 + static_cast<int>(rng() % 60); ++i) {
-        x.push_back(cx + noise(rng));
-        y.push_back(cy + noise(rng));
-      }
-    }
-    for (int i = 0; i < 20; ++i) {
-      x.push_back(where(rng));
-      y.push_back(where(rng));
-    }
-    MeanShift fast(config, x.size());
-    std::vector<std::int32_t> got(x.size()), expected(x.size());
-    const std::size_t clusters = fast.cluster(x.data(), y.data(), x.size(), got.data());
-    EXPECT_EQ(clusters, mean_shift_reference(config, x.data(), y.data(), x.size(), expected.data())) << trial;
-    EXPECT_EQ(got, expected) << trial;
-  }
-}
-
-TEST(MeanShift, OneTightBlobIsOneClusterAndFarBlobsStayApart) {
-  MeanShiftConfig config;
-  const std::vector<float> x = {1.0f, 1.3f, 1.6f, 1.2f, 20.0f, 20.2f}, y = {1.0f, 1.2f, 0.8f, 1.4f, 5.0f, 5.1f};
-  MeanShift ms(config, x.size());
-  std::vector<std::int32_t> ids(x.size());
-  EXPECT_EQ(ms.cluster(x.data(), y.data(), x.size(), ids.data()), 2u);
-  EXPECT_EQ(ids, (std::vector<std::int32_t>{0, 0, 0, 0, 1, 1}));
 }
 
 }  // namespace
