@@ -24,8 +24,11 @@ gtest_discover_tests(lasernet_model_io_tests DISCOVERY_TIMEOUT 60)
 add_executable(lasernet_engine_tests
   engine/network_test.cpp
   engine/memory_planner_test.cpp
+  engine/graph_test.cpp
+  engine/passes_test.cpp
 )
 target_link_libraries(lasernet_engine_tests PRIVATE lasernet_engine GTest::gmock GTest::gtest_main)
+target_include_directories(lasernet_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 gtest_discover_tests(lasernet_engine_tests DISCOVERY_TIMEOUT 60)
 
 # Replaces the global allocation functions, so it is an executable of its own.
