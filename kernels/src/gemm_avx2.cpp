@@ -21,11 +21,9 @@ constexpr int kNr = 16;
 #include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
 #include "gemm_shifted_rows_driver.inc"
-// The deep one-row-block blocking of AVX-512 measured no better here (forced with LASERNET_ISA=avx2
-// on the AVX-512 machine, within its run-to-run spread), so both shapes block alike.
+// The deep one-row-block blocking of AVX-512 measured no better here, so both shapes block alike.
 constexpr BlockingPlan kBlocking{{120, 768, 288}, {120, 768, 288}};
-// In one A/B process pairing (tools/scripts/ab-conv2d.sh), against nc 192: nc 768 1.07x on a
-// 128-channel layer at 64 x 128, 1.01x at 64 channels; nc 96 0.92x and kc 288 0.95-0.99x.
+// nc 768 measured best of 96 to 768 for the shifted rows (docs/performance.md, AVX2 blocking).
 constexpr Blocking kShiftedRowsBlocking{120, 768, 576};
 
 }  // namespace

@@ -3,9 +3,8 @@
 
 using Index = std::int64_t;
 
-// The streams and copies below run once per k step inside the micro-kernel's FMA loop. GCC at -O2
-// (CMake's RelWithDebInfo, a common way to embed this library) keeps them out of line otherwise,
-// and a call per k step made the convolution 3x slower.
+// The streams and copies below run once per k step inside the micro-kernel's FMA loop, so they are
+// forced inline: GCC at -O2 (RelWithDebInfo) would call them (docs/performance.md, -O2).
 
 inline Index min_index(Index a, Index b) { return a < b ? a : b; }
 inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
@@ -230,8 +229,8 @@ struct Blocking {
 // Each ISA's two blockings. With more rows than one block holds, A is packed again for every
 // column block, and a wide nc amortises that. When all of A fits one row block it is packed once
 // and a B that the calls copy themselves (NextBlockWork) does better with a deep kc and a narrow
-// nc: C is loaded and stored once per kc, and both B blocks stay in L2 beside A. Measured on
-// LaserNet's M = 64 and 128 shapes (README, Kernels).
+// nc: C is loaded and stored once per kc, and both B blocks stay in L2 beside A (measured on
+// LaserNet's M = 64 and 128 shapes, docs/performance.md).
 struct BlockingPlan {
   Blocking row_blocks;
   Blocking one_row_block;

@@ -20,8 +20,7 @@ void micro_kernel(Index kc, const float* ap, BRows b_rows, float* c, Index ldc, 
                   NextBlockWork<Copy>& work) {
   constexpr int kLanes = static_cast<int>(Batch::size);
   // Every loop over the tile is unrolled by pragma, not left to -O3: the accumulators stay in
-  // registers only when all of them are, and GCC at -O2 (RelWithDebInfo) kept them in memory,
-  // which made the SGEMM 3.5x slower.
+  // registers only when all of them are, which GCC at -O2 does not do by itself.
   Batch acc[Rows][kVecs];
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r)

@@ -2,9 +2,8 @@
 // (shifted_rows_gemm.h), shared by every ISA like gemm_driver.inc and included after it. It is
 // gemm_block without B's blocks: the micro-kernel reads B in place, so nothing is copied or
 // packed, and a kc x nc block covers kc / (kernel_h x kernel_w) channels of about nc + a padded
-// row of input each, which stay in L2 while every row block of A passes over them. Against
-// packing the im2col matrix (Im2colCopy), LaserNet's 3x3 layers run 1.11-1.21x as fast on AVX2;
-// on AVX-512 the gain (1.06x) is within what the A/B can resolve (README, Kernels).
+// row of input each, which stay in L2 while every row block of A passes over them. It measured
+// faster than packing the im2col matrix (Im2colCopy) on AVX2 (docs/performance.md, Kernels).
 
 // The deepest k block any ISA's blocking uses: its table of tap offsets lives on the stack.
 constexpr Index kShiftedRowsMaxKc = 576;
