@@ -63,6 +63,7 @@ endif()
 # The one archive an embedding application links: every library module in one liblasernet.a.
 add_library(lasernet STATIC
   $<TARGET_OBJECTS:lasernet_kernels>
+  ${LASERNET_GEMM_ISA_OBJECTS}
   $<TARGET_OBJECTS:lasernet_model_io>
   $<TARGET_OBJECTS:lasernet_engine>
   $<TARGET_OBJECTS:lasernet_detector>

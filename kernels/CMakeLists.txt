@@ -4,8 +4,6 @@ add_library(lasernet_kernels STATIC
   src/isa.cpp
   src/gemm.cpp
   src/gemm_scalar.cpp
-  src/gemm_avx2.cpp
-  src/gemm_avx512.cpp
   src/conv2d.cpp
   src/conv_transpose2d.cpp
   src/batch_norm.cpp
@@ -13,8 +11,19 @@ add_library(lasernet_kernels STATIC
   src/reference/gemm_reference.cpp
   src/reference/conv_reference.cpp
 )
-set_source_files_properties(src/gemm_avx2.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX2_FLAGS}")
-set_source_files_properties(src/gemm_avx512.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS}")
+# One xsimd GEMM source, compiled once per ISA with that ISA's flags (LASERNET_AVX2_FLAGS, ...).
+set(LASERNET_GEMM_ISA_OBJECTS "")
+foreach(isa IN ITEMS avx2 avx512)
+  string(TOUPPER "${isa}" ISA)
+  add_library(lasernet_gemm_${isa} OBJECT src/gemm_xsimd.cpp)
+  target_compile_options(lasernet_gemm_${isa} PRIVATE ${LASERNET_${ISA}_FLAGS})
+  target_compile_definitions(lasernet_gemm_${isa} PRIVATE LASERNET_GEMM_ISA=${isa} LASERNET_GEMM_${ISA})
+  target_include_directories(lasernet_gemm_${isa} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(lasernet_gemm_${isa} PRIVATE OpenMP::OpenMP_CXX lasernet_xsimd)
+  list(APPEND LASERNET_GEMM_ISA_OBJECTS $<TARGET_OBJECTS:lasernet_gemm_${isa}>)
+endforeach()
+set(LASERNET_GEMM_ISA_OBJECTS "${LASERNET_GEMM_ISA_OBJECTS}" PARENT_SCOPE)
+target_sources(lasernet_kernels PRIVATE ${LASERNET_GEMM_ISA_OBJECTS})
 target_include_directories(lasernet_kernels PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
