@@ -91,10 +91,13 @@ def hostile_input_seeds(config, state):
     # Deep nesting: 300,000 levels used to overflow the stack when freed (tests/tools/ has that case);
     # 20,000 here leads the fuzzer there without slowing every execution of the corpus tenfold.
     write("pickle", "regression-deep-tuple", b"\x80\x02)" + b"\x85" * 20000 + b".")
-    for name, payload in (("numpy-scalars.pt", {"state_dict": {**state, "best": np.float64(0.5)}, "epoch": np.int64(3),
+    # A two-tensor state dict: the layouts are what these seeds are for, and a whole network's
+    # state would make every execution of the target slower.
+    small = {"a.weight": torch.ones(2, 2), "a.bias": torch.zeros(2)}
+    for name, payload in (("numpy-scalars.pt", {"state_dict": {**small, "best": np.float64(0.5)}, "epoch": np.int64(3),
                                                 "config": json.dumps(config)}),
-                          ("model-state-dict.pt", {"model_state_dict": state, "optimizer_state_dict": {}}),
-                          ("config-dict.pt", {"net": state, "config": config})):
+                          ("model-state-dict.pt", {"model_state_dict": small, "optimizer_state_dict": {}}),
+                          ("config-dict.pt", {"net": small, "config": config})):
         buffer = io.BytesIO()
         torch.save(payload, buffer)
         write("torch_checkpoint", name, buffer.getvalue())
