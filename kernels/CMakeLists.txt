@@ -6,16 +6,17 @@ add_library(lasernet_kernels STATIC
   src/gemm_scalar.cpp
   src/conv2d.cpp
   src/conv_transpose2d.cpp
+  src/conv_implementations.cpp
   src/batch_norm.cpp
   src/elementwise.cpp
   src/reference/gemm_reference.cpp
   src/reference/conv_reference.cpp
 )
-# One xsimd GEMM source, compiled once per ISA with that ISA's flags (LASERNET_AVX2_FLAGS, ...).
+# The xsimd GEMM and batch-reduce convolution sources, compiled once per ISA with that ISA's flags (LASERNET_AVX2_FLAGS, ...).
 set(LASERNET_GEMM_ISA_OBJECTS "")
 foreach(isa IN ITEMS avx2 avx512)
   string(TOUPPER "${isa}" ISA)
-  add_library(lasernet_gemm_${isa} OBJECT src/gemm_xsimd.cpp)
+  add_library(lasernet_gemm_${isa} OBJECT src/gemm_xsimd.cpp src/brgemm_conv_xsimd.cpp)
   target_compile_options(lasernet_gemm_${isa} PRIVATE ${LASERNET_${ISA}_FLAGS})
   target_compile_definitions(lasernet_gemm_${isa} PRIVATE LASERNET_GEMM_ISA=${isa} LASERNET_GEMM_${ISA})
   target_include_directories(lasernet_gemm_${isa} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)

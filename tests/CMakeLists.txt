@@ -4,6 +4,7 @@ add_executable(lasernet_kernel_tests
   kernels/gemm_test.cpp
   kernels/isa_test.cpp
   kernels/conv_test.cpp
+  kernels/conv_implementations_test.cpp
   kernels/batch_norm_test.cpp
   kernels/elementwise_test.cpp
 )

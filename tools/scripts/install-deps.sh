@@ -10,6 +10,7 @@ packages=(
   nlohmann-json3-dev
   python3-torch python3-numpy
   clang libclang-rt-dev valgrind
+  libdnnl-dev
 )
 
 missing=()

@@ -102,3 +102,50 @@ void add(const float* a, const float* b, float* out, std::int64_t count, bool re
 }
 
 }  // namespace lasernet::kernels::reference
+
+namespace lasernet::kernels::reference {
+
+void conv_nhwc(const ConvLayer& layer, const float* weight, const float* bias, const ConvTensors& t) {
+  layer.validate();
+  const ConvTranspose2dShape& s = layer.window;
+  const std::int64_t oh = layer.out_h(), ow = layer.out_w();
+  // The input row and column a tap reads for an output row or column, or -1 where it reads none.
+  const auto source = [&](std::int64_t o, std::int64_t k, std::int64_t stride, std::int64_t pad, std::int64_t size) {
+    std::int64_t i;
+    if (layer.transposed) {
+      const std::int64_t t = o + pad - k;
+      if (t < 0 || t % stride != 0) return std::int64_t{-1};
+      i = t / stride;
+    } else {
+      i = o * stride - pad + k;
+    }
+    return i >= 0 && i < size ? i : std::int64_t{-1};
+  };
+  for (std::int64_t oy = 0; oy < oh; ++oy) {
+    for (std::int64_t ox = 0; ox < ow; ++ox) {
+      for (std::int64_t co = 0; co < s.out_channels; ++co) {
+        double sum = bias != nullptr ? bias[co] : 0.0;
+        for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
+          const std::int64_t iy = source(oy, ky, s.stride_h, s.pad_h, s.in_h);
+          if (iy < 0) continue;
+          for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
+            const std::int64_t ix = source(ox, kx, s.stride_w, s.pad_w, s.in_w);
+            if (ix < 0) continue;
+            const float* pixel = t.input + (iy * s.in_w + ix) * t.input_stride;
+            for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
+              const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
+                                                      : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
+              sum += static_cast<double>(pixel[ci]) * weight[w];
+            }
+          }
+        }
+        const std::int64_t at = oy * ow + ox;
+        if (t.residual != nullptr) sum += t.residual[at * t.residual_stride + co];
+        if (t.relu && sum < 0.0) sum = 0.0;
+        t.output[at * t.output_stride + co] = static_cast<float>(sum);
+      }
+    }
+  }
+}
+
+}  // namespace lasernet::kernels::reference

@@ -7,6 +7,7 @@
 
 #include "lasernet/kernels/batch_norm.h"
 #include "lasernet/kernels/conv2d.h"
+#include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/conv_transpose2d.h"
 #include "lasernet/kernels/gemm.h"
 
@@ -22,6 +23,11 @@ void conv2d(const Conv2dShape& shape, const float* input, const float* weight, c
 // weight[ci, co] * x into out[oy * ... ] at oy = iy * stride - pad + ky.
 void conv_transpose2d(const ConvTranspose2dShape& shape, const float* input, const float* weight,
                       const ConvEpilogue& epilogue, float* output);
+
+// A convolution or transposed convolution of one NHWC sample with the strides of `tensors`, by
+// the gather form of its definition (each output sums the taps that reach it). weight is laid out
+// as ConvLayer::weight_floats() says; bias may be null.
+void conv_nhwc(const ConvLayer& layer, const float* weight, const float* bias, const ConvTensors& tensors);
 
 void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
                           std::int64_t plane);

@@ -1,0 +1,80 @@
+#pragma once
+// The implementations of a convolution layer, best first, the way oneDNN's implementation list
+// works: a caller (the engine, once per layer at load) takes the first whose requirements hold,
+// packs the layer's weights once in the layout that implementation reads, and runs it on every
+// inference. A new variant is one implementation plus one entry in the list.
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "lasernet/kernels/conv2d.h"
+#include "lasernet/kernels/conv_transpose2d.h"
+#include "lasernet/kernels/isa.h"
+
+namespace lasernet::kernels {
+
+// How a one-sample activation is laid out. NCHW: channel planes one after the other. NHWC: element
+// (y, x, c) at data[(y * width + x) * pixel_stride + c], where pixel_stride >= channels makes a
+// channel slice of a wider tensor (a concatenation written in place).
+enum class Layout { kNchw, kNhwc };
+
+const char* layout_name(Layout layout);
+
+// A convolution or a transposed convolution of one sample (window.batch must be 1).
+struct ConvLayer {
+  bool transposed = false;
+  ConvTranspose2dShape window;  // output_pad_* is used only when transposed
+
+  std::int64_t out_h() const;
+  std::int64_t out_w() const;
+  Conv2dShape conv_shape() const;
+  // [out_c, in_c, kh, kw] for a convolution, [in_c, out_c, kh, kw] transposed.
+  std::size_t weight_floats() const;
+  // Throws std::invalid_argument naming the first impossible field.
+  void validate() const;
+};
+
+// What one run reads and writes. The strides are NHWC pixel strides; NCHW implementations read
+// and write dense planes and ignore them.
+struct ConvTensors {
+  const float* input = nullptr;
+  std::int64_t input_stride = 0;
+  const float* residual = nullptr;  // added before the ReLU, or null
+  std::int64_t residual_stride = 0;
+  bool relu = false;
+  float* output = nullptr;
+  std::int64_t output_stride = 0;
+};
+
+struct ConvImplementation {
+  const char* name;  // algorithm and ISA, for describe_steps and profiles
+  Layout layout;
+  Isa isa;  // the least the CPU (and the ISA limit) must allow
+  bool (*applies)(const ConvLayer& layer);
+  // The weights and bias (null: none) in the layout run() reads, written once by pack().
+  std::size_t (*packed_floats)(const ConvLayer& layer);
+  void (*pack)(const ConvLayer& layer, const float* weight, const float* bias, float* packed);
+  std::size_t (*workspace_floats)(const ConvLayer& layer, int num_threads);
+  // Allocates nothing; the result does not depend on num_threads.
+  void (*run)(const ConvLayer& layer, const float* packed, const ConvTensors& tensors, float* workspace,
+              std::size_t workspace_floats, int num_threads);
+};
+
+// Every implementation, best first; a plain-loop reference that applies to everything is last.
+const std::vector<ConvImplementation>& conv_implementations();
+
+// Whether the CPU and the ISA limit allow `impl` and it applies to `layer`.
+bool usable(const ConvImplementation& impl, const ConvLayer& layer);
+
+// The first usable implementation of `layout` (or of any layout when `layout` is null). Throws
+// std::invalid_argument if none is, which only a layer that fails validate() can cause.
+const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout = nullptr);
+
+// Reorders between a dense NCHW sample and an NHWC one with the given pixel stride.
+void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width,
+                          float* dst, std::int64_t dst_stride, int num_threads);
+void reorder_nhwc_to_nchw(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t height,
+                          std::int64_t width, float* dst, int num_threads);
+
+}  // namespace lasernet::kernels

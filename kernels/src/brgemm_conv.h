@@ -1,0 +1,48 @@
+#pragma once
+// Batch-reduce GEMM convolution over channels-last (NHWC) activations: the per-ISA entry points
+// (brgemm_conv_xsimd.cpp, compiled once per ISA) and the problem they share with the dispatcher.
+
+#include <cstddef>
+#include <cstdint>
+
+namespace lasernet::kernels::detail {
+
+// One convolution or transposed convolution of a one-sample NHWC input. Element (y, x, c) of an
+// activation lives at data[(y * w + x) * pixel_stride + c]; a stride larger than the channel count
+// is a channel slice of a wider tensor (a concatenation written in place).
+struct BrgemmConvProblem {
+  bool transposed = false;
+  std::int64_t in_c = 0, in_h = 0, in_w = 0;
+  std::int64_t out_c = 0, out_h = 0, out_w = 0;
+  std::int64_t kernel_h = 1, kernel_w = 1, stride_h = 1, stride_w = 1, pad_h = 0, pad_w = 0;
+};
+
+struct BrgemmConvArgs {
+  const float* input = nullptr;
+  std::int64_t input_stride = 0;
+  const float* packed = nullptr;  // as brgemm_pack wrote it: weights per output block, then the bias
+  const float* residual = nullptr;
+  std::int64_t residual_stride = 0;
+  bool relu = false;
+  float* output = nullptr;
+  std::int64_t output_stride = 0;
+};
+
+// The most taps (kernel_h * kernel_w) a problem may have: the tile's tap list lives on the stack.
+inline constexpr std::int64_t kBrgemmMaxTaps = 64;
+
+}  // namespace lasernet::kernels::detail
+
+#define LASERNET_DECLARE_BRGEMM_ISA(isa)                                                              \
+  namespace lasernet::kernels::detail::isa {                                                          \
+  std::int64_t brgemm_block_channels();                                                               \
+  std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                 \
+  /* weight is [out_c, in_c, kh, kw] for a convolution, [in_c, out_c, kh, kw] transposed; bias may be null. */ \
+  void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias, float* packed); \
+  void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);        \
+  }
+
+LASERNET_DECLARE_BRGEMM_ISA(avx2)
+LASERNET_DECLARE_BRGEMM_ISA(avx512)
+
+#undef LASERNET_DECLARE_BRGEMM_ISA

@@ -1,0 +1,217 @@
+#include "lasernet/kernels/conv_implementations.h"
+
+#include <algorithm>
+#include <cstring>
+#include <string>
+
+#include "brgemm_conv.h"
+#include "lasernet/kernels/reference.h"
+#include "parallel.h"
+#include "require.h"
+
+namespace lasernet::kernels {
+namespace {
+
+using Index = std::int64_t;
+
+detail::BrgemmConvProblem problem_of(const ConvLayer& layer) {
+  const ConvTranspose2dShape& w = layer.window;
+  detail::BrgemmConvProblem p;
+  p.transposed = layer.transposed;
+  p.in_c = w.in_channels, p.in_h = w.in_h, p.in_w = w.in_w;
+  p.out_c = w.out_channels, p.out_h = layer.out_h(), p.out_w = layer.out_w();
+  p.kernel_h = w.kernel_h, p.kernel_w = w.kernel_w;
+  p.stride_h = w.stride_h, p.stride_w = w.stride_w;
+  p.pad_h = w.pad_h, p.pad_w = w.pad_w;
+  return p;
+}
+
+bool is_empty(const ConvLayer& layer) {
+  return layer.window.out_channels == 0 || layer.out_h() <= 0 || layer.out_w() <= 0;
+}
+
+void check_tensors(const ConvLayer& layer, const ConvTensors& t, const char* name) {
+  const ConvTranspose2dShape& w = layer.window;
+  detail::require(t.output != nullptr && (t.input != nullptr || w.in_channels * w.in_h * w.in_w == 0), name,
+                  "input or output is null");
+}
+
+void check_strides(const ConvLayer& layer, const ConvTensors& t, const char* name) {
+  const ConvTranspose2dShape& w = layer.window;
+  detail::require(t.input_stride >= w.in_channels && t.output_stride >= w.out_channels &&
+                      (t.residual == nullptr || t.residual_stride >= w.out_channels),
+                  name, [&] {
+                    return "NHWC pixel strides (input " + std::to_string(t.input_stride) + ", output " +
+                           std::to_string(t.output_stride) + ", residual " + std::to_string(t.residual_stride) +
+                           ") smaller than the channels (" + std::to_string(w.in_channels) + " in, " +
+                           std::to_string(w.out_channels) + " out)";
+                  });
+}
+
+// Weights as given, then the bias (zeros when there is none): what the NCHW GEMM and the
+// reference read.
+std::size_t weights_and_bias_floats(const ConvLayer& layer) {
+  return layer.weight_floats() + static_cast<std::size_t>(layer.window.out_channels);
+}
+
+void pack_weights_and_bias(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
+  const std::size_t n = layer.weight_floats();
+  std::copy(weight, weight + n, packed);
+  float* packed_bias = packed + n;
+  const Index out_c = layer.window.out_channels;
+  if (bias != nullptr) {
+    std::copy(bias, bias + out_c, packed_bias);
+  } else {
+    std::fill(packed_bias, packed_bias + out_c, 0.0f);
+  }
+}
+
+std::size_t no_workspace(const ConvLayer&, int) { return 0; }
+
+// --- batch-reduce GEMM over NHWC (brgemm_conv_xsimd.cpp) ---
+
+bool brgemm_applies(const ConvLayer& layer) {
+  return layer.window.batch == 1 && layer.window.kernel_h * layer.window.kernel_w <= detail::kBrgemmMaxTaps;
+}
+
+template <std::size_t (*PackedFloats)(const detail::BrgemmConvProblem&)>
+std::size_t brgemm_packed(const ConvLayer& layer) {
+  return PackedFloats(problem_of(layer));
+}
+
+template <void (*Pack)(const detail::BrgemmConvProblem&, const float*, const float*, float*)>
+void brgemm_pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
+  Pack(problem_of(layer), weight, bias, packed);
+}
+
+template <void (*Conv)(const detail::BrgemmConvProblem&, const detail::BrgemmConvArgs&, int)>
+void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
+                int num_threads) {
+  layer.validate();
+  if (is_empty(layer)) return;
+  check_tensors(layer, t, "brgemm");
+  check_strides(layer, t, "brgemm");
+  detail::BrgemmConvArgs args;
+  args.input = t.input, args.input_stride = t.input_stride;
+  args.packed = packed;
+  args.residual = t.residual, args.residual_stride = t.residual_stride;
+  args.relu = t.relu;
+  args.output = t.output, args.output_stride = t.output_stride;
+  Conv(problem_of(layer), args, num_threads);
+}
+
+// --- the SGEMM over NCHW (conv2d.h, conv_transpose2d.h) ---
+
+bool gemm_applies(const ConvLayer& layer) { return layer.window.batch == 1; }
+
+std::size_t gemm_workspace(const ConvLayer& layer, int num_threads) {
+  return layer.transposed ? conv_transpose2d_workspace_floats(layer.window, num_threads)
+                          : conv2d_workspace_floats(layer.conv_shape(), num_threads);
+}
+
+void gemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float* workspace,
+              std::size_t workspace_floats, int num_threads) {
+  layer.validate();
+  if (is_empty(layer)) return;
+  check_tensors(layer, t, "gemm");
+  ConvEpilogue e;
+  e.bias = packed + layer.weight_floats();
+  e.residual = t.residual;
+  e.relu = t.relu;
+  if (layer.transposed) {
+    conv_transpose2d(layer.window, t.input, packed, e, {t.output}, workspace, workspace_floats, num_threads);
+  } else {
+    conv2d(layer.conv_shape(), t.input, packed, e, {t.output}, workspace, workspace_floats, num_threads);
+  }
+}
+
+// --- the plain loops over NHWC ---
+
+void reference_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
+                   int) {
+  layer.validate();
+  if (is_empty(layer)) return;
+  check_tensors(layer, t, "reference");
+  check_strides(layer, t, "reference");
+  reference::conv_nhwc(layer, packed, packed + layer.weight_floats(), t);
+}
+
+const std::vector<ConvImplementation> kImplementations = {
+    {"brgemm:avx512", Layout::kNhwc, Isa::kAvx512, brgemm_applies, brgemm_packed<detail::avx512::brgemm_packed_floats>,
+     brgemm_pack<detail::avx512::brgemm_pack>, no_workspace, brgemm_run<detail::avx512::brgemm_conv>},
+    {"brgemm:avx2", Layout::kNhwc, Isa::kAvx2, brgemm_applies, brgemm_packed<detail::avx2::brgemm_packed_floats>,
+     brgemm_pack<detail::avx2::brgemm_pack>, no_workspace, brgemm_run<detail::avx2::brgemm_conv>},
+    {"gemm", Layout::kNchw, Isa::kScalar, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace,
+     gemm_run},
+    {"reference", Layout::kNhwc, Isa::kScalar, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
+     no_workspace, reference_run},
+};
+
+}  // namespace
+
+const char* layout_name(Layout layout) { return layout == Layout::kNhwc ? "nhwc" : "nchw"; }
+
+std::int64_t ConvLayer::out_h() const { return transposed ? window.out_h() : conv_shape().out_h(); }
+std::int64_t ConvLayer::out_w() const { return transposed ? window.out_w() : conv_shape().out_w(); }
+
+Conv2dShape ConvLayer::conv_shape() const {
+  Conv2dShape s;
+  static_cast<ConvWindow&>(s) = window;
+  return s;
+}
+
+std::size_t ConvLayer::weight_floats() const {
+  return static_cast<std::size_t>(window.in_channels * window.out_channels * window.kernel_h * window.kernel_w);
+}
+
+void ConvLayer::validate() const {
+  if (transposed) {
+    validate_conv_transpose2d_shape(window);
+  } else {
+    validate_conv2d_shape(conv_shape());
+  }
+}
+
+const std::vector<ConvImplementation>& conv_implementations() { return kImplementations; }
+
+bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
+  return static_cast<int>(impl.isa) <= static_cast<int>(active_isa()) && impl.applies(layer);
+}
+
+const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout) {
+  layer.validate();
+  for (const ConvImplementation& impl : kImplementations) {
+    if ((layout == nullptr || impl.layout == *layout) && usable(impl, layer)) return impl;
+  }
+  throw std::invalid_argument(std::string("conv: no implementation takes this layer") +
+                              (layout != nullptr ? std::string(" in layout ") + layout_name(*layout) : "") +
+                              " (batch " + std::to_string(layer.window.batch) + ")");
+}
+
+void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width,
+                          float* dst, std::int64_t dst_stride, int num_threads) {
+  detail::require(dst_stride >= channels, "reorder", "NHWC pixel stride smaller than the channels");
+  const Index plane = height * width;
+  detail::parallel_for(num_threads, height, [&](Index y) {
+    for (Index x = 0; x < width; ++x) {
+      float* pixel = dst + (y * width + x) * dst_stride;
+      const float* column = src + y * width + x;
+      for (Index c = 0; c < channels; ++c) pixel[c] = column[c * plane];
+    }
+  });
+}
+
+void reorder_nhwc_to_nchw(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t height,
+                          std::int64_t width, float* dst, int num_threads) {
+  detail::require(src_stride >= channels, "reorder", "NHWC pixel stride smaller than the channels");
+  const Index plane = height * width;
+  detail::parallel_for(num_threads, height, [&](Index y) {
+    for (Index c = 0; c < channels; ++c) {
+      float* row = dst + c * plane + y * width;
+      const float* pixel = src + y * width * src_stride + c;
+      for (Index x = 0; x < width; ++x) row[x] = pixel[x * src_stride];
+    }
+  });
+}
+
+}  // namespace lasernet::kernels

@@ -1,0 +1,278 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/conv_implementations.h"
+#include "lasernet/kernels/reference.h"
+#include "test_support.h"
+
+namespace lasernet {
+namespace {
+
+using kernels::AlignedBuffer;
+using kernels::ConvImplementation;
+using kernels::ConvLayer;
+using kernels::ConvTensors;
+using kernels::Layout;
+
+struct Case {
+  ConvLayer layer;
+  bool bias, residual, relu;
+  // Extra channels around the tensors' own, as a slice of a concatenation has.
+  std::int64_t input_extra, output_extra;
+};
+
+std::string describe(const Case& c) {
+  const kernels::ConvTranspose2dShape& s = c.layer.window;
+  return std::string(c.layer.transposed ? "transposed " : "") + "c" + std::to_string(s.in_channels) + "->" +
+         std::to_string(s.out_channels) + " " + std::to_string(s.in_h) + "x" + std::to_string(s.in_w) + " k" +
+         std::to_string(s.kernel_h) + "x" + std::to_string(s.kernel_w) + " s" + std::to_string(s.stride_h) + "," +
+         std::to_string(s.stride_w) + " p" + std::to_string(s.pad_h) + "," + std::to_string(s.pad_w) +
+         (c.bias ? " bias" : "") + (c.residual ? " residual" : "") + (c.relu ? " relu" : "") + " strides +" +
+         std::to_string(c.input_extra) + "/+" + std::to_string(c.output_extra);
+}
+
+Case conv_case(std::int64_t cin, std::int64_t cout, std::int64_t h, std::int64_t w, std::int64_t k,
+               std::int64_t stride_w, bool residual) {
+  Case c{};
+  c.layer.window.in_channels = cin, c.layer.window.out_channels = cout;
+  c.layer.window.in_h = h, c.layer.window.in_w = w;
+  c.layer.window.kernel_h = c.layer.window.kernel_w = k;
+  c.layer.window.pad_h = c.layer.window.pad_w = k / 2;
+  c.layer.window.stride_w = stride_w;
+  c.bias = true, c.residual = residual, c.relu = true;
+  return c;
+}
+
+// LaserNet's up-sampling: kernel (1, 2s), stride (1, s), padding as network_spec sets it.
+Case upsample_case(std::int64_t cin, std::int64_t cout, std::int64_t h, std::int64_t w, std::int64_t kernel_w,
+                   std::int64_t stride_w) {
+  Case c{};
+  c.layer.transposed = true;
+  c.layer.window.in_channels = cin, c.layer.window.out_channels = cout;
+  c.layer.window.in_h = h, c.layer.window.in_w = w;
+  c.layer.window.kernel_w = kernel_w, c.layer.window.stride_w = stride_w;
+  const std::int64_t excess = kernel_w - stride_w;
+  c.layer.window.pad_w = (excess + 1) / 2;
+  c.layer.window.output_pad_w = 2 * c.layer.window.pad_w - excess;
+  c.bias = true, c.relu = true;
+  return c;
+}
+
+std::vector<Case> cases() {
+  std::vector<Case> out = {
+      // Each of LaserNet's kinds of convolution, at a reduced width, with channel counts that are
+      // and are not whole vectors (8 on AVX2, 16 on AVX-512) and blocks (16 / 64).
+      conv_case(64, 64, 3, 37, 3, 1, true),
+      conv_case(64, 128, 2, 40, 3, 2, false),
+      conv_case(192, 128, 2, 19, 3, 1, false),
+      conv_case(64, 128, 3, 21, 1, 2, false),
+      conv_case(5, 64, 4, 23, 3, 1, false),
+      conv_case(128, 43, 2, 30, 1, 1, false),
+      conv_case(17, 9, 3, 11, 3, 1, true),
+      conv_case(3, 70, 5, 7, 5, 2, true),
+      conv_case(1, 1, 1, 1, 3, 1, false),
+      upsample_case(128, 64, 2, 15, 4, 2),
+      upsample_case(64, 128, 2, 9, 8, 4),
+      upsample_case(13, 21, 3, 5, 3, 2),
+  };
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> coin(0, 1), small(1, 40), extra(0, 5);
+  for (int i = 0; i < 40; ++i) {
+    Case c{};
+    auto& s = c.layer.window;
+    c.layer.transposed = i % 4 == 3;
+    s.in_channels = small(rng), s.out_channels = small(rng);
+    s.in_h = 1 + coin(rng) * 3, s.in_w = 1 + small(rng) % 20;
+    s.kernel_h = 1 + small(rng) % 3, s.kernel_w = 1 + small(rng) % 4;
+    s.stride_h = 1 + coin(rng), s.stride_w = 1 + small(rng) % 3;
+    s.pad_h = small(rng) % s.kernel_h, s.pad_w = small(rng) % s.kernel_w;
+    if (c.layer.transposed) {
+      s.output_pad_h = s.stride_h > 1 ? coin(rng) : 0, s.output_pad_w = s.stride_w > 1 ? coin(rng) : 0;
+      if (s.output_pad_h >= s.stride_h) s.output_pad_h = 0;
+      if (s.output_pad_w >= s.stride_w) s.output_pad_w = 0;
+    }
+    if (s.in_h + 2 * s.pad_h < s.kernel_h) s.pad_h = (s.kernel_h - s.in_h + 1) / 2;
+    if (s.in_w + 2 * s.pad_w < s.kernel_w) s.pad_w = (s.kernel_w - s.in_w + 1) / 2;
+    if (c.layer.out_h() <= 0 || c.layer.out_w() <= 0) continue;
+    // No exporter or pass fuses a residual into a transposed convolution; the GEMM one refuses it.
+    c.bias = coin(rng), c.residual = !c.layer.transposed && coin(rng), c.relu = coin(rng);
+    c.input_extra = extra(rng), c.output_extra = extra(rng);
+    out.push_back(c);
+  }
+  return out;
+}
+
+// The layout an implementation reads, written from a dense NCHW sample by plain loops.
+std::vector<float> to_layout(const std::vector<float>& nchw, std::int64_t c, std::int64_t h, std::int64_t w,
+                             Layout layout, std::int64_t stride, float filler) {
+  if (layout == Layout::kNchw) return nchw;
+  std::vector<float> out(static_cast<std::size_t>(h * w * stride), filler);
+  for (std::int64_t ch = 0; ch < c; ++ch)
+    for (std::int64_t p = 0; p < h * w; ++p) out[p * stride + ch] = nchw[ch * h * w + p];
+  return out;
+}
+
+struct Result {
+  std::vector<float> nchw;  // the output read back as a dense NCHW sample
+  bool fillers_intact = true;
+};
+
+constexpr float kFiller = 1234.5f;
+
+Result run(const ConvImplementation& impl, const Case& c, const std::vector<float>& x_nchw,
+           const std::vector<float>& weight, const std::vector<float>& bias, const std::vector<float>& res_nchw,
+           int threads) {
+  const auto& s = c.layer.window;
+  const std::int64_t oh = c.layer.out_h(), ow = c.layer.out_w();
+  const bool nhwc = impl.layout == Layout::kNhwc;
+  const std::int64_t in_stride = s.in_channels + (nhwc ? c.input_extra : 0);
+  const std::int64_t out_stride = s.out_channels + (nhwc ? c.output_extra : 0);
+  const std::vector<float> x = to_layout(x_nchw, s.in_channels, s.in_h, s.in_w, impl.layout, in_stride, kFiller);
+  const std::vector<float> res = to_layout(res_nchw, s.out_channels, oh, ow, impl.layout, out_stride, kFiller);
+  AlignedBuffer packed(impl.packed_floats(c.layer));
+  impl.pack(c.layer, weight.data(), c.bias ? bias.data() : nullptr, packed.data());
+  AlignedBuffer workspace(impl.workspace_floats(c.layer, threads));
+  std::vector<float> y(static_cast<std::size_t>(nhwc ? oh * ow * out_stride : s.out_channels * oh * ow), kFiller);
+  ConvTensors t;
+  t.input = x.data(), t.input_stride = in_stride;
+  if (c.residual) t.residual = res.data(), t.residual_stride = out_stride;
+  t.relu = c.relu;
+  t.output = y.data(), t.output_stride = out_stride;
+  impl.run(c.layer, packed.data(), t, workspace.data(), workspace.size(), threads);
+  Result r;
+  r.nchw.resize(static_cast<std::size_t>(s.out_channels * oh * ow));
+  for (std::int64_t ch = 0; ch < s.out_channels; ++ch)
+    for (std::int64_t p = 0; p < oh * ow; ++p)
+      r.nchw[ch * oh * ow + p] = nhwc ? y[p * out_stride + ch] : y[ch * oh * ow + p];
+  if (nhwc)
+    for (std::int64_t p = 0; p < oh * ow; ++p)
+      for (std::int64_t ch = s.out_channels; ch < out_stride; ++ch)
+        r.fillers_intact = r.fillers_intact && y[p * out_stride + ch] == kFiller;
+  return r;
+}
+
+// The NCHW reference of conv_reference.cpp, independent of every implementation's code.
+std::vector<float> reference_output(const Case& c, const std::vector<float>& x, const std::vector<float>& weight,
+                                    const std::vector<float>& bias, const std::vector<float>& res) {
+  kernels::ConvEpilogue e;
+  e.bias = c.bias ? bias.data() : nullptr;
+  e.residual = c.residual ? res.data() : nullptr;
+  e.relu = false;
+  std::vector<float> y(static_cast<std::size_t>(c.layer.window.out_channels * c.layer.out_h() * c.layer.out_w()));
+  if (c.layer.transposed) {
+    kernels::reference::conv_transpose2d(c.layer.window, x.data(), weight.data(), e, y.data());
+  } else {
+    kernels::reference::conv2d(c.layer.conv_shape(), x.data(), weight.data(), e, y.data());
+  }
+  return y;
+}
+
+std::vector<float> absolute(std::vector<float> v) {
+  for (float& x : v) x = std::fabs(x);
+  return v;
+}
+
+// Every implementation on every ISA that runs it, at 1 and 2 threads, against the NCHW reference:
+// the results may differ only by float rounding in another summation order, so each element is
+// held to the forward error bound of its dot product (in_c * taps products, plus bias and
+// residual) applied to the same computation on absolute values.
+TEST(ConvImplementations, MatchTheReferenceOnEveryIsaAndThreadCount) {
+  std::mt19937 rng(11);
+  int checked = 0;
+  for (const Case& c : cases()) {
+    const auto& s = c.layer.window;
+    const std::int64_t oh = c.layer.out_h(), ow = c.layer.out_w();
+    const auto x = test::random_floats(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), rng);
+    const auto weight = test::random_floats(c.layer.weight_floats(), rng);
+    const auto bias = test::random_floats(static_cast<std::size_t>(s.out_channels), rng);
+    const auto res = test::random_floats(static_cast<std::size_t>(s.out_channels * oh * ow), rng);
+    const std::vector<float> pre_relu = reference_output(c, x, weight, bias, res);
+    const std::vector<float> bound_basis =
+        reference_output(c, absolute(x), absolute(weight), absolute(bias), absolute(res));
+    const std::int64_t terms = s.in_channels * s.kernel_h * s.kernel_w;
+    for (const ConvImplementation& impl : kernels::conv_implementations()) {
+      for (kernels::Isa isa : kernels::supported_isas()) {
+        test::ScopedIsa cap(isa);
+        if (!kernels::usable(impl, c.layer)) continue;
+        std::vector<float> first;
+        for (int threads : {1, 2}) {
+          const std::string what = describe(c) + " on " + impl.name + " " + test::isa_label(isa, threads);
+          const Result r = run(impl, c, x, weight, bias, res, threads);
+          ASSERT_TRUE(r.fillers_intact) << what << ": wrote outside its channel slice";
+          for (std::size_t i = 0; i < r.nchw.size(); ++i) {
+            const float expected = c.relu && pre_relu[i] < 0.0f ? 0.0f : pre_relu[i];
+            ASSERT_NEAR(r.nchw[i], expected, test::dot_error_bound(terms, bound_basis[i], 2)) << what << " at " << i;
+          }
+          if (first.empty()) {
+            first = r.nchw;
+          } else {
+            ASSERT_EQ(first, r.nchw) << what << ": differs from 1 thread";
+          }
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 200);
+}
+
+TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers) {
+  ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
+  {
+    test::ScopedIsa cap(kernels::Isa::kScalar);
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
+    const Layout nhwc = Layout::kNhwc;
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, &nhwc).name, "reference");
+  }
+  if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
+    test::ScopedIsa cap(kernels::Isa::kAvx2);
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx2");
+    const Layout nchw = Layout::kNchw;
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, &nchw).name, "gemm");
+  }
+  if (kernels::detected_isa() >= kernels::Isa::kAvx512) {
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx512");
+  }
+  EXPECT_STREQ(kernels::conv_implementations().back().name, "reference");
+  layer.window.batch = 2;
+  EXPECT_THROW(kernels::choose_conv_implementation(layer), std::invalid_argument);
+}
+
+TEST(ConvImplementations, RefuseStridesNarrowerThanTheChannels) {
+  const Case c = conv_case(8, 8, 2, 4, 3, 1, false);
+  for (const ConvImplementation& impl : kernels::conv_implementations()) {
+    if (impl.layout != Layout::kNhwc || !kernels::usable(impl, c.layer)) continue;
+    AlignedBuffer packed(impl.packed_floats(c.layer)), x(64), y(64);
+    const std::vector<float> weight(c.layer.weight_floats(), 0.5f);
+    impl.pack(c.layer, weight.data(), nullptr, packed.data());
+    ConvTensors t;
+    t.input = x.data(), t.input_stride = 7;
+    t.output = y.data(), t.output_stride = 8;
+    try {
+      impl.run(c.layer, packed.data(), t, nullptr, 0, 1);
+      ADD_FAILURE() << impl.name << " took an input stride of 7 for 8 channels";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("input 7"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(ConvImplementations, ReordersAreExactInverses) {
+  std::mt19937 rng(3);
+  const std::int64_t c = 5, h = 3, w = 7, stride = 9;
+  const auto x = test::random_floats(static_cast<std::size_t>(c * h * w), rng);
+  std::vector<float> nhwc(static_cast<std::size_t>(h * w * stride), kFiller), back(x.size());
+  kernels::reorder_nchw_to_nhwc(x.data(), c, h, w, nhwc.data(), stride, 2);
+  EXPECT_EQ(nhwc, to_layout(x, c, h, w, Layout::kNhwc, stride, kFiller));
+  kernels::reorder_nhwc_to_nchw(nhwc.data(), stride, c, h, w, back.data(), 2);
+  EXPECT_EQ(back, x);
+}
+
+}  // namespace
+}  // namespace lasernet
