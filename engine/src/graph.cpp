@@ -15,6 +15,7 @@ const char* node_kind_name(NodeKind kind) {
     case NodeKind::kAdd: return "add";
     case NodeKind::kConcat: return "concat";
     case NodeKind::kCrop: return "crop";
+    case NodeKind::kReorder: return "reorder";
   }
   return "?";
 }
@@ -97,6 +98,7 @@ std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::in
       }
       case NodeKind::kBatchNorm:
       case NodeKind::kRelu:
+      case NodeKind::kReorder:
         s = in(0);
         break;
       case NodeKind::kAdd:

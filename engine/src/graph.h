@@ -6,13 +6,15 @@
 #include <vector>
 
 #include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/conv_transpose2d.h"
 
 namespace lasernet::engine {
 
 // The network as a graph of primitive nodes, in topological order. Every node produces one value;
 // a value's id is its node's index. Load-time passes rewrite it (fold, fuse) before execution.
-enum class NodeKind { kInput, kConv, kConvTranspose, kBatchNorm, kRelu, kAdd, kConcat, kCrop };
+// kReorder copies its input into the node's layout (passes.h, assign_layouts).
+enum class NodeKind { kInput, kConv, kConvTranspose, kBatchNorm, kRelu, kAdd, kConcat, kCrop, kReorder };
 
 const char* node_kind_name(NodeKind kind);
 
@@ -21,6 +23,8 @@ struct Node {
   std::string name;
   std::vector<int> inputs;  // kCrop: {source, value whose height and width it crops to}
   bool removed = false;
+  // The layout of the value this node produces; the graph's input and output are NCHW.
+  kernels::Layout layout = kernels::Layout::kNchw;
 
   // kConv, kConvTranspose: window of a 1-sample input; in_h, in_w are filled in per input size.
   kernels::ConvTranspose2dShape window;
@@ -28,6 +32,9 @@ struct Node {
   const float* bias = nullptr;  // null: no bias
   int residual = -1;            // fused: a value added before the ReLU
   bool relu = false;            // fused ReLU
+  // Chosen once at load (passes.h, plan_convolutions), with the weights and bias it reads.
+  const kernels::ConvImplementation* implementation = nullptr;
+  const float* packed = nullptr;
 
   // kBatchNorm
   const float* gamma = nullptr;
@@ -60,6 +67,18 @@ struct Graph {
 struct Shape {
   std::int64_t channels = 0, height = 0, width = 0;
   std::int64_t floats() const { return channels * height * width; }
+};
+
+// Element types of values; every value is fp32 until lower precisions arrive.
+enum class DType { kF32 };
+inline std::size_t dtype_bytes(DType) { return sizeof(float); }
+
+// What the engine knows of a value at a prepared size.
+struct ValueDesc {
+  DType dtype = DType::kF32;
+  kernels::Layout layout = kernels::Layout::kNchw;
+  Shape dims;
+  std::size_t bytes() const { return static_cast<std::size_t>(dims.floats()) * dtype_bytes(dtype); }
 };
 
 // Shapes of every live value for one input size. Throws std::invalid_argument when a layer cannot

@@ -9,8 +9,7 @@
 #include "graph.h"
 #include "graph_builder.h"
 #include "lasernet/kernels/batch_norm.h"
-#include "lasernet/kernels/conv2d.h"
-#include "lasernet/kernels/conv_transpose2d.h"
+#include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/elementwise.h"
 #include "lasernet/model_io/network_spec.h"
 #include "memory_planner.h"
@@ -21,14 +20,25 @@ namespace {
 
 
 // One executed kernel call. A concat copy writes `in0` into channels from `channel_offset` of `out`.
+// The strides are the NHWC pixel strides of the values, resolved once storage is planned.
 struct Step {
   NodeKind kind = NodeKind::kInput;
   int node = -1;
   int out = -1, in0 = -1, in1 = -1, residual = -1;
   std::int64_t channel_offset = 0;
-  kernels::Conv2dShape conv;
-  kernels::ConvTranspose2dShape deconv;
+  kernels::ConvLayer layer;
+  std::int64_t out_stride = 0, in0_stride = 0, in1_stride = 0, residual_stride = 0;
 };
+
+const kernels::Layout* layout_restriction(LayoutChoice choice) {
+  static const kernels::Layout nchw = kernels::Layout::kNchw, nhwc = kernels::Layout::kNhwc;
+  switch (choice) {
+    case LayoutChoice::kNchw: return &nchw;
+    case LayoutChoice::kNhwc: return &nhwc;
+    case LayoutChoice::kAuto: break;
+  }
+  return nullptr;
+}
 
 }  // namespace
 
@@ -40,6 +50,7 @@ struct Network::Impl {
   std::int64_t height = 0, width = 0;
   int max_threads = 0;
   std::vector<Shape> shapes;
+  std::vector<ValueDesc> values;
   std::vector<int> root;                    // storage owner of each value
   std::vector<std::size_t> offset_in_root;  // floats from the owner's start
   std::vector<std::size_t> root_offset;     // arena offset of each owner
@@ -56,6 +67,8 @@ struct Network::Impl {
     graph = build_graph(model_io::network_spec(weights.config()), weights);
     if (options.fold_batch_norm) fold_batch_norms(graph);
     if (options.fuse_epilogue) fuse_epilogues(graph);
+    plan_convolutions(graph, layout_restriction(options.layout));
+    assign_layouts(graph);
     std::size_t owned = 0;
     for (const auto& buffer : graph.owned) owned += buffer->size() * sizeof(float);
     report.weight_bytes = weights.size_bytes() + owned;
@@ -91,9 +104,11 @@ struct Network::Impl {
           const int v = node.inputs[k];
           bool repeated = false;
           for (std::size_t j = 0; j < k; ++j) repeated = repeated || node.inputs[j] == v;
+          // An NCHW slice starts `channel` planes in; an NHWC one `channel` floats into each pixel.
           const std::size_t plane = static_cast<std::size_t>(shapes[id].height * shapes[id].width);
+          const std::size_t offset = node.layout == kernels::Layout::kNhwc ? channel : channel * plane;
           if (options.concat_in_place && !external(v) && root[v] < 0 && !repeated) {
-            place(v, id, channel * plane);
+            place(v, id, offset);
             copy_needed[id][k] = false;
           }
           channel += static_cast<std::size_t>(shapes[v].channels);
@@ -157,19 +172,17 @@ struct Network::Impl {
       case NodeKind::kInput:
         return 0;
       case NodeKind::kConv:
-        static_cast<kernels::ConvWindow&>(s.conv) = node.window;
-        s.conv.in_h = shapes[s.in0].height;
-        s.conv.in_w = shapes[s.in0].width;
-        s.residual = node.residual;
-        workspace_floats = kernels::conv2d_workspace_floats(s.conv, threads);
-        macs += shapes[id].floats() * s.conv.patch_size();
-        break;
       case NodeKind::kConvTranspose:
-        s.deconv = node.window;
-        s.deconv.in_h = shapes[s.in0].height;
-        s.deconv.in_w = shapes[s.in0].width;
-        workspace_floats = kernels::conv_transpose2d_workspace_floats(s.deconv, threads);
-        macs += shapes[s.in0].floats() * s.deconv.out_channels * s.deconv.kernel_h * s.deconv.kernel_w;
+        s.layer.transposed = node.kind == NodeKind::kConvTranspose;
+        s.layer.window = node.window;
+        s.layer.window.in_h = shapes[s.in0].height;
+        s.layer.window.in_w = shapes[s.in0].width;
+        s.layer.validate();
+        s.residual = node.residual;
+        workspace_floats = node.implementation->workspace_floats(s.layer, threads);
+        macs += s.layer.transposed
+                    ? shapes[s.in0].floats() * node.window.out_channels * node.window.kernel_h * node.window.kernel_w
+                    : shapes[id].floats() * s.layer.conv_shape().patch_size();
         break;
       case NodeKind::kAdd:
         s.in1 = node.inputs[1];
@@ -192,6 +205,7 @@ struct Network::Impl {
       }
       case NodeKind::kBatchNorm:
       case NodeKind::kRelu:
+      case NodeKind::kReorder:
         break;
     }
     steps.push_back(s);
@@ -228,8 +242,17 @@ struct Network::Impl {
       resolved_owner[v] = owner(static_cast<int>(v));
       resolved_offset[v] = offset_to_owner(static_cast<int>(v));
     }
+    for (Step& s : steps) {
+      s.out_stride = pixel_stride(s.out);
+      s.in0_stride = pixel_stride(s.in0);
+      s.in1_stride = pixel_stride(s.in1);
+      s.residual_stride = pixel_stride(s.residual);
+    }
     return plan;
   }
+
+  // Floats between an NHWC value's pixels: the channels of the value whose storage holds it.
+  std::int64_t pixel_stride(int v) const { return v < 0 ? 0 : shapes[resolved_owner[v]].channels; }
 
   void prepare(std::int64_t h, std::int64_t w, int threads) {
     check_prepare_arguments(h, w, threads);
@@ -237,6 +260,8 @@ struct Network::Impl {
     // the new size over the arena of the old one.
     max_threads = 0;
     shapes = infer_shapes(graph, h, w);
+    values.assign(graph.nodes.size(), ValueDesc{});
+    for (std::size_t v = 0; v < graph.nodes.size(); ++v) values[v] = {DType::kF32, graph.nodes[v].layout, shapes[v]};
     const std::vector<int> order = graph.execution_order();
     const std::vector<std::vector<bool>> copy_needed = place_values(order);
     steps.clear();
@@ -276,45 +301,62 @@ struct Network::Impl {
       float* out = pointer(s.out, input, output);
       const float* in = pointer(s.in0, input, output);
       const Shape& shape = shapes[s.out];
+      const bool nhwc = node.layout == kernels::Layout::kNhwc;
+      const std::int64_t pixels = shape.height * shape.width;
       switch (s.kind) {
-        case NodeKind::kConv: {
-          kernels::ConvEpilogue epilogue;
-          epilogue.bias = node.bias;
-          epilogue.relu = node.relu;
-          if (s.residual >= 0) epilogue.residual = pointer(s.residual, input, output);
-          kernels::conv2d(s.conv, in, node.weight, epilogue, {out}, workspace.data(), workspace.size(), threads);
-          break;
-        }
+        case NodeKind::kConv:
         case NodeKind::kConvTranspose: {
-          kernels::ConvEpilogue epilogue;
-          epilogue.bias = node.bias;
-          epilogue.relu = node.relu;
-          kernels::conv_transpose2d(s.deconv, in, node.weight, epilogue, {out}, workspace.data(), workspace.size(),
-                                    threads);
+          kernels::ConvTensors t;
+          t.input = in, t.input_stride = s.in0_stride;
+          if (s.residual >= 0) t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
+          t.relu = node.relu;
+          t.output = out, t.output_stride = s.out_stride;
+          node.implementation->run(s.layer, node.packed, t, workspace.data(), workspace.size(), threads);
           break;
         }
         case NodeKind::kBatchNorm: {
           const kernels::BatchNormParams bn{node.gamma, node.beta, node.mean, node.var, shape.channels, node.eps};
-          kernels::batch_norm_inference(bn, in, out, 1, shape.height * shape.width, threads);
+          if (nhwc) {
+            kernels::batch_norm_nhwc(bn, in, s.in0_stride, out, s.out_stride, pixels, threads);
+          } else {
+            kernels::batch_norm_inference(bn, in, out, 1, pixels, threads);
+          }
           break;
         }
         case NodeKind::kRelu:
-          kernels::relu(in, out, shape.floats(), threads);
+          if (nhwc) {
+            kernels::relu_nhwc(in, s.in0_stride, out, s.out_stride, shape.channels, pixels, threads);
+          } else {
+            kernels::relu(in, out, shape.floats(), threads);
+          }
           break;
         case NodeKind::kAdd:
-          kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
+          if (nhwc) {
+            kernels::add_nhwc(in, s.in0_stride, pointer(s.in1, input, output), s.in1_stride, out, s.out_stride,
+                              shape.channels, pixels, false, threads);
+          } else {
+            kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
+          }
           break;
-        case NodeKind::kCrop: {
-          const Shape& src = shapes[s.in0];
-          kernels::copy_window(in, src.channels, src.height, src.width, out, shape.height, shape.width, threads);
-          break;
-        }
+        case NodeKind::kCrop:
         case NodeKind::kConcat: {
           const Shape& src = shapes[s.in0];
-          kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * shape.height * shape.width,
-                               shape.height, shape.width, threads);
+          if (nhwc) {
+            kernels::copy_window_nhwc(in, s.in0_stride, src.channels, src.height, src.width, out + s.channel_offset,
+                                      s.out_stride, shape.height, shape.width, threads);
+          } else {
+            kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * pixels, shape.height,
+                                 shape.width, threads);
+          }
           break;
         }
+        case NodeKind::kReorder:
+          if (nhwc) {
+            kernels::reorder_nchw_to_nhwc(in, shape.channels, shape.height, shape.width, out, s.out_stride, threads);
+          } else {
+            kernels::reorder_nhwc_to_nchw(in, s.in0_stride, shape.channels, shape.height, shape.width, out, threads);
+          }
+          break;
         case NodeKind::kInput:
           break;
       }
@@ -348,9 +390,13 @@ std::int64_t Network::macs() const { return impl_->macs; }
 std::vector<std::string> Network::describe_steps() const {
   std::vector<std::string> lines;
   for (const Step& s : impl_->steps) {
+    const Node& node = impl_->graph.nodes[s.node];
     const Shape& shape = impl_->shapes[s.out];
-    lines.push_back(std::string(node_kind_name(s.kind)) + " " + impl_->graph.nodes[s.node].name + "  " +
-                    std::to_string(shape.channels) + "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width));
+    std::string line = std::string(node_kind_name(s.kind)) + " " + node.name + "  " + std::to_string(shape.channels) +
+                       "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width) + " " +
+                       kernels::layout_name(node.layout);
+    if (node.implementation != nullptr) line += std::string(" ") + node.implementation->name;
+    lines.push_back(line);
   }
   return lines;
 }

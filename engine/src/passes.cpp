@@ -1,6 +1,10 @@
 #include "passes.h"
 
 #include <cstring>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "lasernet/kernels/batch_norm.h"
 
@@ -83,6 +87,78 @@ int fuse_epilogues(Graph& g) {
     ++removed;
   }
   return removed;
+}
+
+int plan_convolutions(Graph& g, const kernels::Layout* layout) {
+  int planned = 0;
+  for (Node& node : g.nodes) {
+    if (node.removed || !is_conv(node)) continue;
+    kernels::ConvLayer layer;
+    layer.transposed = node.kind == NodeKind::kConvTranspose;
+    layer.window = node.window;
+    const kernels::ConvImplementation* chosen = nullptr;
+    for (const kernels::ConvImplementation& impl : kernels::conv_implementations()) {
+      if ((layout == nullptr || impl.layout == *layout) && kernels::usable(impl, layer)) {
+        chosen = &impl;
+        break;
+      }
+    }
+    if (chosen == nullptr) {
+      throw std::invalid_argument(node.name + ": no convolution implementation takes it" +
+                                  (layout != nullptr ? std::string(" in layout ") + kernels::layout_name(*layout) : ""));
+    }
+    float* packed = own(g, nullptr, chosen->packed_floats(layer));
+    chosen->pack(layer, node.weight, node.bias, packed);
+    node.implementation = chosen;
+    node.packed = packed;
+    node.layout = chosen->layout;
+    ++planned;
+  }
+  return planned;
+}
+
+int assign_layouts(Graph& g) {
+  const std::vector<int> order = g.execution_order();
+  std::map<std::pair<int, kernels::Layout>, int> reorders;
+  const auto in_layout = [&](int value, kernels::Layout layout) {
+    if (g.nodes[value].layout == layout) return value;
+    const auto key = std::make_pair(value, layout);
+    const auto found = reorders.find(key);
+    if (found != reorders.end()) return found->second;
+    Node reorder;
+    reorder.kind = NodeKind::kReorder;
+    reorder.name = g.nodes[value].name + ".to_" + kernels::layout_name(layout);
+    reorder.inputs = {value};
+    reorder.layout = layout;
+    const int id = g.add(std::move(reorder));
+    reorders.emplace(key, id);
+    return id;
+  };
+  for (int id : order) {
+    const NodeKind kind = g.nodes[id].kind;
+    if (kind == NodeKind::kInput) {
+      g.nodes[id].layout = kernels::Layout::kNchw;
+      continue;
+    }
+    kernels::Layout layout = g.nodes[g.nodes[id].inputs[0]].layout;
+    if (is_conv(g.nodes[id])) {
+      layout = g.nodes[id].layout;
+      const int input = in_layout(g.nodes[id].inputs[0], layout);
+      g.nodes[id].inputs[0] = input;
+      if (g.nodes[id].residual >= 0) {
+        const int residual = in_layout(g.nodes[id].residual, layout);
+        g.nodes[id].residual = residual;
+      }
+    } else if (kind == NodeKind::kAdd || kind == NodeKind::kConcat) {
+      for (std::size_t k = 1; k < g.nodes[id].inputs.size(); ++k) {
+        const int input = in_layout(g.nodes[id].inputs[k], layout);
+        g.nodes[id].inputs[k] = input;
+      }
+    }
+    g.nodes[id].layout = layout;
+  }
+  g.output = in_layout(g.output, kernels::Layout::kNchw);
+  return static_cast<int>(reorders.size());
 }
 
 }  // namespace lasernet::engine

@@ -13,4 +13,16 @@ int fold_batch_norms(Graph& graph);
 // nodes were removed.
 int fuse_epilogues(Graph& graph);
 
+// Chooses each convolution's implementation, the first of kernels::conv_implementations() that the
+// CPU and ISA limit allow, that applies, and that is of `layout` (any layout when null), and packs
+// its weights and bias once, in the layout that implementation reads. Returns how many it planned.
+int plan_convolutions(Graph& graph, const kernels::Layout* layout);
+
+// Gives every value a layout: a convolution's is its implementation's, the input's NCHW, and any
+// other node's that of its first input. A reorder is inserted wherever a reader needs another
+// layout than its input has (a convolution's input and residual, an add's or a concatenation's
+// later inputs) and before the output, which is NCHW; one reorder serves every reader of a value.
+// Returns how many it inserted.
+int assign_layouts(Graph& graph);
+
 }  // namespace lasernet::engine

@@ -40,6 +40,20 @@ void batch_norm_inference(const BatchNormParams& bn, const float* input, float* 
   });
 }
 
+void batch_norm_nhwc(const BatchNormParams& bn, const float* input, std::int64_t input_stride, float* output,
+                     std::int64_t output_stride, std::int64_t pixels, int num_threads) {
+  validate(bn);
+  detail::require(pixels >= 0 && input_stride >= bn.channels && output_stride >= bn.channels, "batch_norm",
+                  "negative pixel count, or a pixel stride smaller than the channels");
+  // By channel, so each channel's scale is computed once without a buffer for all of them.
+  detail::parallel_for(num_threads, bn.channels, [&](std::int64_t c) {
+    const double s = scale_of(bn, c);
+    const float scale = static_cast<float>(s);
+    const float shift = static_cast<float>(bn.beta[c] - bn.running_mean[c] * s);
+    for (std::int64_t p = 0; p < pixels; ++p) output[p * output_stride + c] = input[p * input_stride + c] * scale + shift;
+  });
+}
+
 void fold_batch_norm(const BatchNormParams& bn, float* weight, std::int64_t outer, std::int64_t inner, float* bias) {
   validate(bn);
   detail::require(outer >= 0 && inner >= 0, "fold_batch_norm", "negative weight dimension");

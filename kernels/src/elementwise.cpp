@@ -1,6 +1,7 @@
 #include "lasernet/kernels/elementwise.h"
 
 #include <cstring>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
 
@@ -35,6 +36,60 @@ void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, st
     for (std::int64_t y = 0; y < dst_h; ++y) {
       std::memcpy(dst + (c * dst_h + y) * dst_w, src + (c * src_h + y) * src_w,
                   sizeof(float) * static_cast<std::size_t>(dst_w));
+    }
+  });
+}
+
+namespace {
+
+void require_strides(std::int64_t channels, std::int64_t pixels, std::initializer_list<std::int64_t> strides,
+                     const char* kernel) {
+  detail::require(channels >= 0 && pixels >= 0, kernel, "negative channel or pixel count");
+  for (std::int64_t stride : strides) {
+    detail::require(stride >= channels, kernel, [&] {
+      return "pixel stride " + std::to_string(stride) + " smaller than the " + std::to_string(channels) + " channels";
+    });
+  }
+}
+
+}  // namespace
+
+void relu_nhwc(const float* in, std::int64_t in_stride, float* out, std::int64_t out_stride, std::int64_t channels,
+               std::int64_t pixels, int num_threads) {
+  require_strides(channels, pixels, {in_stride, out_stride}, "relu");
+  detail::parallel_for(num_threads, pixels, [&](std::int64_t p) {
+    const float* x = in + p * in_stride;
+    float* y = out + p * out_stride;
+    for (std::int64_t c = 0; c < channels; ++c) y[c] = x[c] < 0.0f ? 0.0f : x[c];
+  });
+}
+
+void add_nhwc(const float* a, std::int64_t a_stride, const float* b, std::int64_t b_stride, float* out,
+              std::int64_t out_stride, std::int64_t channels, std::int64_t pixels, bool relu_after, int num_threads) {
+  require_strides(channels, pixels, {a_stride, b_stride, out_stride}, "add");
+  detail::parallel_for(num_threads, pixels, [&](std::int64_t p) {
+    const float* x = a + p * a_stride;
+    const float* z = b + p * b_stride;
+    float* y = out + p * out_stride;
+    for (std::int64_t c = 0; c < channels; ++c) {
+      const float v = x[c] + z[c];
+      y[c] = relu_after && v < 0.0f ? 0.0f : v;
+    }
+  });
+}
+
+void copy_window_nhwc(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
+                      std::int64_t src_w, float* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
+                      int num_threads) {
+  detail::require(dst_h >= 0 && dst_w >= 0 && dst_h <= src_h && dst_w <= src_w, "copy_window", [&] {
+    return "a " + std::to_string(dst_h) + "x" + std::to_string(dst_w) + " window does not fit in a " +
+           std::to_string(src_h) + "x" + std::to_string(src_w) + " map";
+  });
+  require_strides(channels, dst_h * dst_w, {src_stride, dst_stride}, "copy_window");
+  const std::size_t bytes = sizeof(float) * static_cast<std::size_t>(channels);
+  detail::parallel_for(num_threads, dst_h, [&](std::int64_t y) {
+    for (std::int64_t x = 0; x < dst_w; ++x) {
+      if (bytes > 0) std::memcpy(dst + (y * dst_w + x) * dst_stride, src + (y * src_w + x) * src_stride, bytes);
     }
   });
 }

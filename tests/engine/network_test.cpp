@@ -54,11 +54,15 @@ TEST_P(RewritesTest, ChangeNothingButStepsAndMemory) {
   const float tolerance = 1e-5f * max_abs(expected);
   for (std::size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], expected[i], tolerance) << i;
 
-  // Rewritten: only convolutions (and a crop where the width is odd) remain.
+  // Rewritten: only convolutions (and a crop where the width is odd) remain, and in NHWC the
+  // reorders of the NCHW input and output at the two ends.
+  int reorders = 0;
   for (const std::string& step : rewritten.describe_steps()) {
     const std::string kind = step.substr(0, step.find(' '));
-    EXPECT_TRUE(kind == "conv" || kind == "conv_transpose" || kind == "crop") << step;
+    EXPECT_TRUE(kind == "conv" || kind == "conv_transpose" || kind == "crop" || kind == "reorder") << step;
+    reorders += kind == "reorder";
   }
+  EXPECT_LE(reorders, 2);
   EXPECT_LT(rewritten.describe_steps().size(), plain.describe_steps().size() / 2);
   EXPECT_EQ(rewritten.macs(), plain.macs());
 }
@@ -85,17 +89,65 @@ TEST(Network, RepeatedRunsAreBitIdenticalForEveryThreadCount) {
   }
 }
 
-TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
-  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
-  net.prepare(16, 40, 2);
-  const auto input = testing::random_input(5 * 16 * 40);
-  kernels::set_isa_limit(kernels::Isa::kScalar);
-  const auto scalar = run_once(net, input, 2);
+// The ISA limit at load decides each convolution's implementation, which the steps name.
+std::vector<float> run_under_isa(kernels::Isa isa, const std::vector<float>& input, std::string& first_conv,
+                                 LayoutChoice layout = LayoutChoice::kAuto) {
+  kernels::set_isa_limit(isa);
+  GraphOptions options;
+  options.layout = layout;
+  Network net = Network::from_weights(testing::random_weights(testing::small_config_json()), options);
   kernels::set_isa_limit(kernels::detected_isa());
-  const auto best = run_once(net, input, 2);
+  net.prepare(16, 40, 2);
+  for (const std::string& step : net.describe_steps())
+    if (first_conv.empty() && step.rfind("conv ", 0) == 0) first_conv = step;
+  return run_once(net, input, 2);
+}
+
+TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
+  const auto input = testing::random_input(5 * 16 * 40);
+  std::string scalar_step;
+  const auto scalar = run_under_isa(kernels::Isa::kScalar, input, scalar_step);
+  EXPECT_THAT(scalar_step, HasSubstr(" nchw gemm"));
   // Different micro-kernels sum K in different blocks: relative 1e-5 as in the rewrite test.
   const float tolerance = 1e-5f * max_abs(scalar);
-  for (std::size_t i = 0; i < best.size(); ++i) ASSERT_NEAR(best[i], scalar[i], tolerance) << i;
+  for (kernels::Isa isa : kernels::supported_isas()) {
+    std::string step;
+    const auto got = run_under_isa(isa, input, step);
+    if (isa != kernels::Isa::kScalar) {
+      EXPECT_THAT(step, HasSubstr(std::string(" nhwc brgemm:") + kernels::isa_name(isa)));
+    }
+    for (std::size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;
+  }
+  // NHWC without SIMD is the plain-loop reference implementation.
+  std::string reference_step;
+  const auto reference = run_under_isa(kernels::Isa::kScalar, input, reference_step, LayoutChoice::kNhwc);
+  EXPECT_THAT(reference_step, HasSubstr(" nhwc reference"));
+  for (std::size_t i = 0; i < reference.size(); ++i) ASSERT_NEAR(reference[i], scalar[i], tolerance) << i;
+}
+
+// Every node kind in NHWC (batch norm, ReLU, add, crop and concat copies unfused; slices in place
+// or copied) against the NCHW graph: the same sums in other orders, so relative 1e-5 as above.
+TEST(Network, NhwcAndNchwAgreeWithAndWithoutRewrites) {
+  const std::string config = testing::small_config_json("[1, 2]", "[1, 4]");
+  const auto input = testing::random_input(5 * 16 * 37);
+  for (bool rewrite : {false, true}) {
+    std::vector<float> outputs[2];
+    for (LayoutChoice layout : {LayoutChoice::kNchw, LayoutChoice::kNhwc}) {
+      GraphOptions options;
+      options.fold_batch_norm = options.fuse_epilogue = options.concat_in_place = rewrite;
+      options.layout = layout;
+      Network net = Network::from_weights(testing::random_weights(config), options);
+      net.prepare(16, 37, 2);
+      for (const std::string& step : net.describe_steps()) {
+        if (step.rfind("reorder", 0) == 0) continue;
+        EXPECT_THAT(step, HasSubstr(layout == LayoutChoice::kNhwc ? " nhwc" : " nchw")) << step;
+      }
+      outputs[layout == LayoutChoice::kNhwc] = run_once(net, input, 2);
+    }
+    const float tolerance = 1e-5f * max_abs(outputs[0]);
+    for (std::size_t i = 0; i < outputs[0].size(); ++i)
+      ASSERT_NEAR(outputs[1][i], outputs[0][i], tolerance) << "rewrites " << rewrite << " at " << i;
+  }
 }
 
 TEST(Network, ArenaIsFarBelowTheSumOfIntermediates) {

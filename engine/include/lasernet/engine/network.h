@@ -11,12 +11,18 @@
 
 namespace lasernet::engine {
 
+// The activation layout the convolutions are chosen in. Auto takes each layer's first usable
+// implementation (NHWC batch-reduce GEMM where AVX2 or AVX-512 runs, the NCHW GEMM otherwise);
+// the others restrict the choice, for tests and for comparing the two.
+enum class LayoutChoice { kAuto, kNchw, kNhwc };
+
 // Which load-time rewrites to apply. All on is the production setting; turning them off runs the
 // graph node by node, which tests use to check the rewrites change nothing but speed and memory.
 struct GraphOptions {
   bool fold_batch_norm = true;
   bool fuse_epilogue = true;    // residual add and ReLU into the convolution
   bool concat_in_place = true;  // producers write straight into their concatenation slice
+  LayoutChoice layout = LayoutChoice::kAuto;
   // prepare() refuses a plan whose activations and workspace need more bytes than this, before
   // allocating them; 0 means this machine's physical memory.
   std::size_t max_memory_bytes = 0;
@@ -62,7 +68,10 @@ class Network {
   std::int64_t height() const;
   std::int64_t width() const;
   MemoryReport memory() const;
-  // One line per executed step ("conv extract_1a.blocks.0.conv1+bn1+relu  64x64x512"), for --verbose.
+  // One line per executed step, with the layout it writes and, for a convolution, the
+  // implementation chosen at load ("conv extract_1a.blocks.0.conv1+bn1+relu  64x64x512 nhwc
+  // brgemm:avx512"), for --verbose. The implementations are chosen when the network is loaded,
+  // under the ISA limit in force then (kernels::set_isa_limit).
   std::vector<std::string> describe_steps() const;
   // Multiply-accumulates of one run at the prepared size.
   std::int64_t macs() const;

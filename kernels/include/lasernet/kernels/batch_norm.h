@@ -19,6 +19,10 @@ struct BatchNormParams {
 void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
                           std::int64_t plane, int num_threads);
 
+// The same over one NHWC sample of `pixels` pixels, channels `*_stride` floats apart per pixel.
+void batch_norm_nhwc(const BatchNormParams& bn, const float* input, std::int64_t input_stride, float* output,
+                     std::int64_t output_stride, std::int64_t pixels, int num_threads);
+
 // Folds batch norm into the producer before it: a weight viewed as [outer, channels, inner] (a
 // Conv2d weight: outer 1, inner in_c * kh * kw; a ConvTranspose2d weight: outer in_c, inner kh * kw)
 // and its bias (channels values, zero-initialised by the caller where the layer had none) become

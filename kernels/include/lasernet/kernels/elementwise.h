@@ -15,4 +15,14 @@ void add(const float* a, const float* b, float* out, std::int64_t count, bool re
 void copy_window(const float* src, std::int64_t channels, std::int64_t src_h, std::int64_t src_w, float* dst,
                  std::int64_t dst_h, std::int64_t dst_w, int num_threads);
 
+// The same over NHWC samples of `pixels` pixels whose channels sit `*_stride` floats apart per pixel
+// (conv_implementations.h); a stride above `channels` reads or writes a channel slice.
+void relu_nhwc(const float* in, std::int64_t in_stride, float* out, std::int64_t out_stride, std::int64_t channels,
+               std::int64_t pixels, int num_threads);
+void add_nhwc(const float* a, std::int64_t a_stride, const float* b, std::int64_t b_stride, float* out,
+              std::int64_t out_stride, std::int64_t channels, std::int64_t pixels, bool relu_after, int num_threads);
+void copy_window_nhwc(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
+                      std::int64_t src_w, float* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
+                      int num_threads);
+
 }  // namespace lasernet::kernels
