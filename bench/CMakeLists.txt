@@ -28,3 +28,17 @@ target_link_libraries(lasernet_soak PRIVATE lasernet_detector)
 add_executable(lasernet_ab_conv2d ab/ab_conv2d.cpp)
 target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})
+
+# oneDNN is a benchmark-only peer (docs/performance.md): found here, linked by these programs only,
+# and skipped where libdnnl-dev is missing.
+# Debian's dnnl-config.cmake demands OpenCL's development files, which the CPU engine does not
+# use, so the header and library are found directly.
+find_path(LASERNET_DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp)
+find_library(LASERNET_DNNL_LIBRARY dnnl)
+if(LASERNET_DNNL_INCLUDE_DIR AND LASERNET_DNNL_LIBRARY)
+  add_executable(lasernet_conv_layers_vs_onednn conv_layers_vs_onednn.cpp peak_fma.cpp peak_fma_avx2.cpp peak_fma_avx512.cpp)
+  target_include_directories(lasernet_conv_layers_vs_onednn PRIVATE ${LASERNET_DNNL_INCLUDE_DIR})
+  target_link_libraries(lasernet_conv_layers_vs_onednn PRIVATE lasernet_engine ${LASERNET_DNNL_LIBRARY} OpenMP::OpenMP_CXX)
+else()
+  message(STATUS "oneDNN (libdnnl-dev) not found: the oneDNN peer benchmarks are not built")
+endif()

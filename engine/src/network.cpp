@@ -3,6 +3,8 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <stdexcept>
 
@@ -18,7 +20,6 @@
 namespace lasernet::engine {
 namespace {
 
-
 // One executed kernel call. A concat copy writes `in0` into channels from `channel_offset` of `out`.
 // The strides are the NHWC pixel strides of the values, resolved once storage is planned.
 struct Step {
@@ -33,9 +34,12 @@ struct Step {
 const kernels::Layout* layout_restriction(LayoutChoice choice) {
   static const kernels::Layout nchw = kernels::Layout::kNchw, nhwc = kernels::Layout::kNhwc;
   switch (choice) {
-    case LayoutChoice::kNchw: return &nchw;
-    case LayoutChoice::kNhwc: return &nhwc;
-    case LayoutChoice::kAuto: break;
+    case LayoutChoice::kNchw:
+      return &nchw;
+    case LayoutChoice::kNhwc:
+      return &nhwc;
+    case LayoutChoice::kAuto:
+      break;
   }
   return nullptr;
 }
@@ -154,8 +158,9 @@ struct Network::Impl {
       throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) + " is empty");
     if (h > model_io::kMaxInputHeight || w > model_io::kMaxInputWidth)
       throw std::invalid_argument("prepare: input size " + std::to_string(h) + "x" + std::to_string(w) +
-                                  " exceeds the largest range image taken, " + std::to_string(model_io::kMaxInputHeight) +
-                                  "x" + std::to_string(model_io::kMaxInputWidth));
+                                  " exceeds the largest range image taken, " +
+                                  std::to_string(model_io::kMaxInputHeight) + "x" +
+                                  std::to_string(model_io::kMaxInputWidth));
   }
 
   // The kernel call (or calls, for a concatenation's copies) of one node; nothing for nodes whose
@@ -180,9 +185,7 @@ struct Network::Impl {
         s.layer.validate();
         s.residual = node.residual;
         workspace_floats = node.implementation->workspace_floats(s.layer, threads);
-        macs += s.layer.transposed
-                    ? shapes[s.in0].floats() * node.window.out_channels * node.window.kernel_h * node.window.kernel_w
-                    : shapes[id].floats() * s.layer.conv_shape().patch_size();
+        macs += step_macs(s);
         break;
       case NodeKind::kAdd:
         s.in1 = node.inputs[1];
@@ -286,81 +289,125 @@ struct Network::Impl {
 
   float* pointer(int v, const float* input, float* output) {
     const int o = resolved_owner[v];
-    float* base = o == graph.input ? const_cast<float*>(input) : o == graph.output ? output : arena.data() + root_offset[o];
+    float* base = o == graph.input    ? const_cast<float*>(input)
+                  : o == graph.output ? output
+                                      : arena.data() + root_offset[o];
     return base + resolved_offset[v];
   }
 
   void run(const float* input, float* output, int threads) {
+    check_run_arguments(input, output, threads);
+    for (const Step& s : steps) run_step(s, input, output, threads);
+  }
+
+  void check_run_arguments(const float* input, const float* output, int threads) const {
     if (max_threads == 0) throw std::logic_error("run: call prepare() first");
     if (threads < 1 || threads > max_threads)
-      throw std::invalid_argument("run: " + std::to_string(threads) + " threads requested, prepare() planned for 1 to " +
-                                  std::to_string(max_threads));
+      throw std::invalid_argument("run: " + std::to_string(threads) +
+                                  " threads requested, prepare() planned for 1 to " + std::to_string(max_threads));
     if (input == nullptr || output == nullptr) throw std::invalid_argument("run: input and output must not be null");
-    for (const Step& s : steps) {
-      const Node& node = graph.nodes[s.node];
-      float* out = pointer(s.out, input, output);
-      const float* in = pointer(s.in0, input, output);
-      const Shape& shape = shapes[s.out];
-      const bool nhwc = node.layout == kernels::Layout::kNhwc;
-      const std::int64_t pixels = shape.height * shape.width;
-      switch (s.kind) {
-        case NodeKind::kConv:
-        case NodeKind::kConvTranspose: {
-          kernels::ConvTensors t;
-          t.input = in, t.input_stride = s.in0_stride;
-          if (s.residual >= 0) t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
-          t.relu = node.relu;
-          t.output = out, t.output_stride = s.out_stride;
-          node.implementation->run(s.layer, node.packed, t, workspace.data(), workspace.size(), threads);
-          break;
+  }
+
+  std::int64_t step_macs(const Step& s) const {
+    if (s.kind != NodeKind::kConv && s.kind != NodeKind::kConvTranspose) return 0;
+    const kernels::ConvTranspose2dShape& w = s.layer.window;
+    return s.layer.transposed ? shapes[s.in0].floats() * w.out_channels * w.kernel_h * w.kernel_w
+                              : shapes[s.out].floats() * s.layer.conv_shape().patch_size();
+  }
+
+  void run_step(const Step& s, const float* input, float* output, int threads) {
+    const Node& node = graph.nodes[s.node];
+    float* out = pointer(s.out, input, output);
+    const float* in = pointer(s.in0, input, output);
+    const Shape& shape = shapes[s.out];
+    const bool nhwc = node.layout == kernels::Layout::kNhwc;
+    const std::int64_t pixels = shape.height * shape.width;
+    switch (s.kind) {
+      case NodeKind::kConv:
+      case NodeKind::kConvTranspose: {
+        kernels::ConvTensors t;
+        t.input = in, t.input_stride = s.in0_stride;
+        if (s.residual >= 0) t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
+        t.relu = node.relu;
+        t.output = out, t.output_stride = s.out_stride;
+        node.implementation->run(s.layer, node.packed, t, workspace.data(), workspace.size(), threads);
+        break;
+      }
+      case NodeKind::kBatchNorm: {
+        const kernels::BatchNormParams bn{node.gamma, node.beta, node.mean, node.var, shape.channels, node.eps};
+        if (nhwc) {
+          kernels::batch_norm_nhwc(bn, in, s.in0_stride, out, s.out_stride, pixels, threads);
+        } else {
+          kernels::batch_norm_inference(bn, in, out, 1, pixels, threads);
         }
-        case NodeKind::kBatchNorm: {
-          const kernels::BatchNormParams bn{node.gamma, node.beta, node.mean, node.var, shape.channels, node.eps};
-          if (nhwc) {
-            kernels::batch_norm_nhwc(bn, in, s.in0_stride, out, s.out_stride, pixels, threads);
-          } else {
-            kernels::batch_norm_inference(bn, in, out, 1, pixels, threads);
-          }
-          break;
+        break;
+      }
+      case NodeKind::kRelu:
+        if (nhwc) {
+          kernels::relu_nhwc(in, s.in0_stride, out, s.out_stride, shape.channels, pixels, threads);
+        } else {
+          kernels::relu(in, out, shape.floats(), threads);
         }
-        case NodeKind::kRelu:
-          if (nhwc) {
-            kernels::relu_nhwc(in, s.in0_stride, out, s.out_stride, shape.channels, pixels, threads);
-          } else {
-            kernels::relu(in, out, shape.floats(), threads);
-          }
-          break;
-        case NodeKind::kAdd:
-          if (nhwc) {
-            kernels::add_nhwc(in, s.in0_stride, pointer(s.in1, input, output), s.in1_stride, out, s.out_stride,
-                              shape.channels, pixels, false, threads);
-          } else {
-            kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
-          }
-          break;
-        case NodeKind::kCrop:
-        case NodeKind::kConcat: {
-          const Shape& src = shapes[s.in0];
-          if (nhwc) {
-            kernels::copy_window_nhwc(in, s.in0_stride, src.channels, src.height, src.width, out + s.channel_offset,
-                                      s.out_stride, shape.height, shape.width, threads);
-          } else {
-            kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * pixels, shape.height,
-                                 shape.width, threads);
-          }
-          break;
+        break;
+      case NodeKind::kAdd:
+        if (nhwc) {
+          kernels::add_nhwc(in, s.in0_stride, pointer(s.in1, input, output), s.in1_stride, out, s.out_stride,
+                            shape.channels, pixels, false, threads);
+        } else {
+          kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
         }
-        case NodeKind::kReorder:
-          if (nhwc) {
-            kernels::reorder_nchw_to_nhwc(in, shape.channels, shape.height, shape.width, out, s.out_stride, threads);
-          } else {
-            kernels::reorder_nhwc_to_nchw(in, s.in0_stride, shape.channels, shape.height, shape.width, out, threads);
-          }
-          break;
-        case NodeKind::kInput:
-          break;
+        break;
+      case NodeKind::kCrop:
+      case NodeKind::kConcat: {
+        const Shape& src = shapes[s.in0];
+        if (nhwc) {
+          kernels::copy_window_nhwc(in, s.in0_stride, src.channels, src.height, src.width, out + s.channel_offset,
+                                    s.out_stride, shape.height, shape.width, threads);
+        } else {
+          kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * pixels, shape.height,
+                               shape.width, threads);
+        }
+        break;
+      }
+      case NodeKind::kReorder:
+        if (nhwc) {
+          kernels::reorder_nchw_to_nhwc(in, shape.channels, shape.height, shape.width, out, s.out_stride, threads);
+        } else {
+          kernels::reorder_nhwc_to_nchw(in, s.in0_stride, shape.channels, shape.height, shape.width, out, threads);
+        }
+        break;
+      case NodeKind::kInput:
+        break;
+    }
+  }
+
+  std::string describe(const Step& s) const {
+    const Node& node = graph.nodes[s.node];
+    const Shape& shape = shapes[s.out];
+    std::string line = std::string(node_kind_name(s.kind)) + " " + node.name + "  " + std::to_string(shape.channels) +
+                       "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width) + " " +
+                       kernels::layout_name(node.layout);
+    if (node.implementation != nullptr) line += std::string(" ") + node.implementation->name;
+    return line;
+  }
+
+  std::vector<StepProfile> profile(const float* input, float* output, int threads, int runs) {
+    check_run_arguments(input, output, threads);
+    if (runs < 1) throw std::invalid_argument("profile: runs must be at least 1, got " + std::to_string(runs));
+    std::vector<std::vector<double>> times(steps.size());
+    for (int r = 0; r < runs; ++r) {
+      for (std::size_t i = 0; i < steps.size(); ++i) {
+        const auto start = std::chrono::steady_clock::now();
+        run_step(steps[i], input, output, threads);
+        times[i].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       }
     }
+    std::vector<StepProfile> result;
+    for (std::size_t i = 0; i < steps.size(); ++i) {
+      std::sort(times[i].begin(), times[i].end());
+      result.push_back({describe(steps[i]), step_macs(steps[i]), times[i][times[i].size() / 2]});
+    }
+    return result;
   }
 };
 
@@ -377,7 +424,9 @@ Network::Network(Network&&) noexcept = default;
 Network& Network::operator=(Network&&) noexcept = default;
 Network::~Network() = default;
 
-void Network::prepare(std::int64_t height, std::int64_t width, int max_threads) { impl_->prepare(height, width, max_threads); }
+void Network::prepare(std::int64_t height, std::int64_t width, int max_threads) {
+  impl_->prepare(height, width, max_threads);
+}
 void Network::run(const float* input, float* output, int threads) { impl_->run(input, output, threads); }
 const model_io::ModelConfig& Network::config() const { return impl_->weights.config(); }
 std::int64_t Network::input_channels() const { return impl_->graph.input_channels; }
@@ -387,17 +436,23 @@ std::int64_t Network::width() const { return impl_->width; }
 MemoryReport Network::memory() const { return impl_->report; }
 std::int64_t Network::macs() const { return impl_->macs; }
 
+std::vector<ConvolutionStep> Network::convolution_steps() const {
+  std::vector<ConvolutionStep> result;
+  for (const Step& s : impl_->steps) {
+    if (s.kind != NodeKind::kConv && s.kind != NodeKind::kConvTranspose) continue;
+    const Node& node = impl_->graph.nodes[s.node];
+    result.push_back({node.name, s.layer, s.residual >= 0, node.relu, node.implementation});
+  }
+  return result;
+}
+
+std::vector<StepProfile> Network::profile(const float* input, float* output, int threads, int runs) {
+  return impl_->profile(input, output, threads, runs);
+}
+
 std::vector<std::string> Network::describe_steps() const {
   std::vector<std::string> lines;
-  for (const Step& s : impl_->steps) {
-    const Node& node = impl_->graph.nodes[s.node];
-    const Shape& shape = impl_->shapes[s.out];
-    std::string line = std::string(node_kind_name(s.kind)) + " " + node.name + "  " + std::to_string(shape.channels) +
-                       "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width) + " " +
-                       kernels::layout_name(node.layout);
-    if (node.implementation != nullptr) line += std::string(" ") + node.implementation->name;
-    lines.push_back(line);
-  }
+  for (const Step& s : impl_->steps) lines.push_back(impl_->describe(s));
   return lines;
 }
 

@@ -30,7 +30,8 @@ int fold_batch_norms(Graph& g) {
     if (bn.removed || bn.kind != NodeKind::kBatchNorm) continue;
     const int producer = bn.inputs[0];
     Node& conv = g.nodes[producer];
-    if (!is_conv(conv) || users[producer].size() != 1 || conv.relu || conv.residual >= 0 || producer == g.output) continue;
+    if (!is_conv(conv) || users[producer].size() != 1 || conv.relu || conv.residual >= 0 || producer == g.output)
+      continue;
     const kernels::ConvWindow& w = conv.window;
     const std::int64_t weight_count = w.in_channels * w.out_channels * w.kernel_h * w.kernel_w;
     float* weight = own(g, conv.weight, static_cast<std::size_t>(weight_count));
@@ -104,8 +105,9 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
       }
     }
     if (chosen == nullptr) {
-      throw std::invalid_argument(node.name + ": no convolution implementation takes it" +
-                                  (layout != nullptr ? std::string(" in layout ") + kernels::layout_name(*layout) : ""));
+      throw std::invalid_argument(
+          node.name + ": no convolution implementation takes it" +
+          (layout != nullptr ? std::string(" in layout ") + kernels::layout_name(*layout) : ""));
     }
     float* packed = own(g, nullptr, chosen->packed_floats(layer));
     chosen->pack(layer, node.weight, node.bias, packed);

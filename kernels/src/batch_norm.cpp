@@ -50,7 +50,8 @@ void batch_norm_nhwc(const BatchNormParams& bn, const float* input, std::int64_t
     const double s = scale_of(bn, c);
     const float scale = static_cast<float>(s);
     const float shift = static_cast<float>(bn.beta[c] - bn.running_mean[c] * s);
-    for (std::int64_t p = 0; p < pixels; ++p) output[p * output_stride + c] = input[p * input_stride + c] * scale + shift;
+    for (std::int64_t p = 0; p < pixels; ++p)
+      output[p * output_stride + c] = input[p * input_stride + c] * scale + shift;
   });
 }
 

@@ -42,6 +42,7 @@ constexpr int kVecs = 2;
 using Batch = xsimd::batch<float, Arch>;
 constexpr Index kLanes = static_cast<Index>(Batch::size);
 constexpr Index kBlock = kLanes * kVecs;
+constexpr Index kLanesPerLine = 16;  // floats in a 64-byte cache line
 
 Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
 Index round_up(Index a, Index b) { return ceil_div(a, b) * b; }
@@ -72,22 +73,33 @@ template <int Rows, int Vecs>
   for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[r][v] = Batch(0.0f);
+  // With one tap (a 1x1 convolution) no other tap reuses A from the cache, and its pixels are
+  // read once from memory: the next tile's A, the Rows pixels after this tile's, is fetched one
+  // line per row and 16 channels ahead of its use.
+  const bool prefetch_next = taps == 1;
   for (int t = 0; t < taps; ++t) {
     const float* a = a_base + a_offset[t];
     const float* bp = b[t];
-#pragma GCC unroll 2
-    for (Index i = 0; i < k; ++i) {
-      Batch bv[Vecs];
-#pragma GCC unroll 4
-      for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
+    for (Index i0 = 0; i0 < k; i0 += kLanesPerLine) {
+      if (prefetch_next) {
 #pragma GCC unroll 16
-      for (int r = 0; r < Rows; ++r) {
-        const Batch av(a[r * a_step]);
-#pragma GCC unroll 4
-        for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
+        for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       }
-      ++a;
-      bp += Vecs * kLanes;
+      const Index end = i0 + kLanesPerLine < k ? i0 + kLanesPerLine : k;
+#pragma GCC unroll 2
+      for (Index i = i0; i < end; ++i) {
+        Batch bv[Vecs];
+#pragma GCC unroll 4
+        for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
+#pragma GCC unroll 16
+        for (int r = 0; r < Rows; ++r) {
+          const Batch av(a[r * a_step]);
+#pragma GCC unroll 4
+          for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
+        }
+        ++a;
+        bp += Vecs * kLanes;
+      }
     }
   }
   const Batch zero(0.0f);

@@ -127,8 +127,7 @@ void gemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t,
 
 // --- the plain loops over NHWC ---
 
-void reference_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
-                   int) {
+void reference_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t, int) {
   layer.validate();
   if (is_empty(layer)) return;
   check_tensors(layer, t, "reference");
@@ -188,8 +187,8 @@ const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, con
                               " (batch " + std::to_string(layer.window.batch) + ")");
 }
 
-void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width,
-                          float* dst, std::int64_t dst_stride, int num_threads) {
+void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width, float* dst,
+                          std::int64_t dst_stride, int num_threads) {
   detail::require(dst_stride >= channels, "reorder", "NHWC pixel stride smaller than the channels");
   const Index plane = height * width;
   detail::parallel_for(num_threads, height, [&](Index y) {

@@ -72,7 +72,8 @@ INSTANTIATE_TEST_SUITE_P(Shapes, RewritesTest,
                                            Case{"[2, 2]", "[3, 3]", 15, 41}, Case{"[1, 2]", "[3, 2]", 8, 20}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            std::string name = info.param.stride + "k" + info.param.kernel + "_" +
-                                              std::to_string(info.param.height) + "x" + std::to_string(info.param.width);
+                                              std::to_string(info.param.height) + "x" +
+                                              std::to_string(info.param.width);
                            std::string clean;
                            for (char ch : name)
                              if (std::isalnum(static_cast<unsigned char>(ch)) || ch == '_') clean += ch;
@@ -116,7 +117,8 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
     if (isa != kernels::Isa::kScalar) {
       EXPECT_THAT(step, HasSubstr(std::string(" nhwc brgemm:") + kernels::isa_name(isa)));
     }
-    for (std::size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;
+    for (std::size_t i = 0; i < got.size(); ++i)
+      ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;
   }
   // NHWC without SIMD is the plain-loop reference implementation.
   std::string reference_step;
@@ -190,12 +192,14 @@ TEST(Network, MisuseIsReportedNotCrashed) {
   // Up-front limits: named with what was asked, before anything is allocated (these used to end in
   // std::bad_alloc after seconds and gigabytes).
   EXPECT_THAT(error_of([&] { net.prepare(16, 64, 1000000); }), HasSubstr("max_threads must be 1 to 256, got 1000000"));
-  EXPECT_THAT(error_of([&] { net.prepare(64, 1000000, 1); }), HasSubstr("input size 64x1000000 exceeds the largest range image taken, 1024x16384"));
+  EXPECT_THAT(error_of([&] { net.prepare(64, 1000000, 1); }),
+              HasSubstr("input size 64x1000000 exceeds the largest range image taken, 1024x16384"));
   GraphOptions capped;
   capped.max_memory_bytes = 1 << 20;
   Network small = Network::from_weights(testing::random_weights(testing::small_config_json()), capped);
   EXPECT_THAT(error_of([&] { small.prepare(64, 4096, 1); }),
-              HasSubstr("GiB of activations and workspace, more than the configured limit (GraphOptions::max_memory_bytes), 0.001 GiB"));
+              HasSubstr("GiB of activations and workspace, more than the configured limit "
+                        "(GraphOptions::max_memory_bytes), 0.001 GiB"));
   small.prepare(2, 8, 1);  // a size under the cap still plans
   // A refused prepare leaves the network unprepared, not the new size's steps over the old arena.
   EXPECT_THAT(error_of([&] { small.prepare(64, 4096, 1); }), HasSubstr("more than the configured limit"));
@@ -203,7 +207,8 @@ TEST(Network, MisuseIsReportedNotCrashed) {
   net.prepare(16, 64, 1);
   EXPECT_THAT(error_of([&] { net.run(buffer.data(), buffer.data(), 2); }), HasSubstr("2 threads requested"));
   EXPECT_THAT(error_of([&] { net.run(nullptr, buffer.data(), 1); }), HasSubstr("must not be null"));
-  EXPECT_THAT(error_of([] { Network::load("/nonexistent/model.lnw"); }), HasSubstr("/nonexistent/model.lnw: cannot open"));
+  EXPECT_THAT(error_of([] { Network::load("/nonexistent/model.lnw"); }),
+              HasSubstr("/nonexistent/model.lnw: cannot open"));
 }
 
 }  // namespace

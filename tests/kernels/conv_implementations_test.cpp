@@ -1,3 +1,5 @@
+#include "lasernet/kernels/conv_implementations.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <vector>
 
 #include "lasernet/kernels/aligned_buffer.h"
-#include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/reference.h"
 #include "test_support.h"
 
@@ -68,18 +69,12 @@ std::vector<Case> cases() {
   std::vector<Case> out = {
       // Each of LaserNet's kinds of convolution, at a reduced width, with channel counts that are
       // and are not whole vectors (8 on AVX2, 16 on AVX-512) and blocks (16 / 64).
-      conv_case(64, 64, 3, 37, 3, 1, true),
-      conv_case(64, 128, 2, 40, 3, 2, false),
-      conv_case(192, 128, 2, 19, 3, 1, false),
-      conv_case(64, 128, 3, 21, 1, 2, false),
-      conv_case(5, 64, 4, 23, 3, 1, false),
-      conv_case(128, 43, 2, 30, 1, 1, false),
-      conv_case(17, 9, 3, 11, 3, 1, true),
-      conv_case(3, 70, 5, 7, 5, 2, true),
-      conv_case(1, 1, 1, 1, 3, 1, false),
-      upsample_case(128, 64, 2, 15, 4, 2),
-      upsample_case(64, 128, 2, 9, 8, 4),
-      upsample_case(13, 21, 3, 5, 3, 2),
+      conv_case(64, 64, 3, 37, 3, 1, true),    conv_case(64, 128, 2, 40, 3, 2, false),
+      conv_case(192, 128, 2, 19, 3, 1, false), conv_case(64, 128, 3, 21, 1, 2, false),
+      conv_case(5, 64, 4, 23, 3, 1, false),    conv_case(128, 43, 2, 30, 1, 1, false),
+      conv_case(17, 9, 3, 11, 3, 1, true),     conv_case(3, 70, 5, 7, 5, 2, true),
+      conv_case(1, 1, 1, 1, 3, 1, false),      upsample_case(128, 64, 2, 15, 4, 2),
+      upsample_case(64, 128, 2, 9, 8, 4),      upsample_case(13, 21, 3, 5, 3, 2),
   };
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> coin(0, 1), small(1, 40), extra(0, 5);

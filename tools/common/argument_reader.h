@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <initializer_list>
 #include <stdexcept>
@@ -52,6 +53,12 @@ class ArgumentReader {
   }
   double as_double() const {
     return parse<double>("a number", [](const std::string& s, std::size_t* end) { return std::stod(s, end); });
+  }
+
+  double as_positive_double() const {
+    const double v = as_double();
+    if (!(v > 0.0) || !std::isfinite(v)) throw malformed("a positive number");
+    return v;
   }
 
   [[noreturn]] void reject() const { throw std::invalid_argument("unknown argument '" + name_ + "'"); }

@@ -16,30 +16,60 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-infer --model M.lnw --input X.npy --output Y.npy [--threads N] [--repeat R] [--verbose]\n"
+    "                      [--profile [--peak-gflops G]]\n"
     "  X: float32 or float64, [C, H, W] or [N, C, H, W]; Y: float32 head output of the same rank\n"
     "  --threads  OpenMP threads for every layer (default 1)\n"
     "  --repeat   run each sample R times and report the median latency (default 1)\n"
-    "  --verbose  print the memory plan and the executed steps\n";
+    "  --verbose  print the memory plan and the executed steps\n"
+    "  --profile  time every step on its own (median of R runs of the first sample): ms, GFLOP/s, share\n"
+    "  --peak-gflops  the FMA peak of these threads (lasernet_bench_kernels --benchmark_filter=PeakFma),\n"
+    "             to add each step's fraction of it to the profile\n";
+
+void print_profile(const std::vector<lasernet::engine::StepProfile>& steps, double peak_gflops) {
+  double total = 0.0;
+  for (const auto& s : steps) total += s.milliseconds;
+  std::printf("| step | ms | GFLOP/s |%s share |\n| --- | --- | --- |%s --- |\n", peak_gflops > 0 ? " of peak |" : "",
+              peak_gflops > 0 ? " --- |" : "");
+  for (const auto& s : steps) {
+    const double gflops = s.macs > 0 && s.milliseconds > 0 ? 2.0 * s.macs / s.milliseconds * 1e-6 : 0.0;
+    std::printf("| %s | %.3f | %.1f |", s.description.c_str(), s.milliseconds, gflops);
+    if (peak_gflops > 0) std::printf(" %.0f%% |", 100.0 * gflops / peak_gflops);
+    std::printf(" %.1f%% |\n", 100.0 * s.milliseconds / total);
+  }
+  std::printf("| all steps | %.3f | | %s |\n", total, peak_gflops > 0 ? " |" : "");
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string model_path, input_path, output_path;
   int threads = 1, repeat = 1;
-  bool verbose = false;
+  bool verbose = false, profile = false;
+  double peak_gflops = 0.0;
   try {
-    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--verbose"}); arg.next();) {
+    for (lasernet::tools::ArgumentReader arg(argc, argv, {"--verbose", "--profile"}); arg.next();) {
       if (arg.help()) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (arg.is("--model")) model_path = arg.value();
-      else if (arg.is("--input")) input_path = arg.value();
-      else if (arg.is("--output")) output_path = arg.value();
-      else if (arg.is("--threads")) threads = arg.as_positive_int();
-      else if (arg.is("--repeat")) repeat = arg.as_positive_int();
-      else if (arg.is("--verbose")) verbose = true;
-      else arg.reject();
+      if (arg.is("--model"))
+        model_path = arg.value();
+      else if (arg.is("--input"))
+        input_path = arg.value();
+      else if (arg.is("--output"))
+        output_path = arg.value();
+      else if (arg.is("--threads"))
+        threads = arg.as_positive_int();
+      else if (arg.is("--repeat"))
+        repeat = arg.as_positive_int();
+      else if (arg.is("--verbose"))
+        verbose = true;
+      else if (arg.is("--profile"))
+        profile = true;
+      else if (arg.is("--peak-gflops"))
+        peak_gflops = arg.as_positive_double();
+      else
+        arg.reject();
     }
     if (model_path.empty() || input_path.empty() || output_path.empty())
       throw std::invalid_argument("--model, --input and --output are required");
@@ -70,7 +100,8 @@ int main(int argc, char** argv) {
       for (int r = 0; r < repeat; ++r) {
         const auto start = std::chrono::steady_clock::now();
         network.run(x, y, threads);
-        latencies.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        latencies.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       }
     }
     std::vector<std::int64_t> out_shape = {out_channels, height, width};
@@ -82,11 +113,13 @@ int main(int argc, char** argv) {
                 static_cast<long long>(batch), static_cast<long long>(height), static_cast<long long>(width), threads,
                 latencies[latencies.size() / 2], network.macs() / 1e9);
     if (verbose) {
-      std::printf("activation arena %.1f MiB (sum of intermediate tensors %.1f MiB), workspace %.1f MiB, weights %.1f MiB\n",
-                  m.arena_bytes / 1048576.0, m.sum_intermediate_bytes / 1048576.0, m.workspace_bytes / 1048576.0,
-                  m.weight_bytes / 1048576.0);
+      std::printf(
+          "activation arena %.1f MiB (sum of intermediate tensors %.1f MiB), workspace %.1f MiB, weights %.1f MiB\n",
+          m.arena_bytes / 1048576.0, m.sum_intermediate_bytes / 1048576.0, m.workspace_bytes / 1048576.0,
+          m.weight_bytes / 1048576.0);
       for (const std::string& line : network.describe_steps()) std::printf("  %s\n", line.c_str());
     }
+    if (profile) print_profile(network.profile(input.data.data(), output.data(), threads, repeat), peak_gflops);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-infer: error: %s\n", e.what());
     return 1;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/model_io/model_config.h"
 #include "lasernet/model_io/weight_file.h"
 
@@ -37,6 +38,22 @@ struct MemoryReport {
   std::size_t sum_intermediate_bytes = 0;   // every intermediate tensor in a buffer of its own
   std::size_t workspace_bytes = 0;          // GEMM packing and col2im scratch, shared by all layers
   std::size_t weight_bytes = 0;             // the mapped file plus folded copies
+};
+
+// One convolution of the prepared network, as its step runs it.
+struct ConvolutionStep {
+  std::string name;
+  kernels::ConvLayer layer;
+  bool residual = false;  // a fused residual add
+  bool relu = false;
+  const kernels::ConvImplementation* implementation = nullptr;
+};
+
+// The time of one step of a profiled run.
+struct StepProfile {
+  std::string description;  // as describe_steps() gives it
+  std::int64_t macs = 0;    // 0 for steps that only move data
+  double milliseconds = 0;  // the median over the runs
 };
 
 // A LaserNet network loaded from a .lnw file. load() validates and rewrites the graph; prepare()
@@ -75,6 +92,11 @@ class Network {
   std::vector<std::string> describe_steps() const;
   // Multiply-accumulates of one run at the prepared size.
   std::int64_t macs() const;
+  // Every convolution step at the prepared size, in execution order.
+  std::vector<ConvolutionStep> convolution_steps() const;
+  // Runs the network `runs` times as run() does, timing every step on its own: the median time
+  // of each, in execution order. Allocates for its results; not for the hot path.
+  std::vector<StepProfile> profile(const float* input, float* output, int threads, int runs);
 
  private:
   struct Impl;

@@ -1,0 +1,266 @@
+// Every distinct convolution of a LaserNet configuration, as the engine runs it (its chosen
+// implementation, weights packed once, fused epilogue), against oneDNN's convolution primitive on
+// the same shape, epilogue and threads, timed in alternating rounds in one process, beside the FMA
+// peak measured in the same run. oneDNN picks its own formats (memory format `any`), as its users
+// would; it is a benchmark-only peer and nothing of the library links it.
+//
+//   conv_layers_vs_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--seconds 2]
+//
+// Prints a Markdown table per thread count; ours / oneDNN > 1 means ours is faster.
+#include <omp.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <oneapi/dnnl/dnnl.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "lasernet/engine/network.h"
+#include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/conv_implementations.h"
+#include "lasernet/model_io/file_bytes.h"
+#include "peak_fma.h"
+#include "random_model.h"
+
+namespace {
+
+using lasernet::engine::ConvolutionStep;
+using lasernet::kernels::AlignedBuffer;
+using lasernet::kernels::ConvLayer;
+
+struct Options {
+  std::string config = "models/lasernet-64x512.json";
+  std::vector<int> threads = {1, 2};
+  double seconds = 2.0;  // per layer, per side, split over the rounds
+};
+
+std::string key_of(const ConvolutionStep& s) {
+  const auto& w = s.layer.window;
+  std::ostringstream k;
+  k << (s.layer.transposed ? "deconv " : "conv ") << w.in_channels << "->" << w.out_channels << " " << w.in_h << "x"
+    << w.in_w << " k" << w.kernel_h << "x" << w.kernel_w << " s" << w.stride_h << "," << w.stride_w << " p" << w.pad_h
+    << "," << w.pad_w << (s.residual ? " +res" : "") << (s.relu ? " relu" : "");
+  return k.str();
+}
+
+void fill(float* p, std::size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (std::size_t i = 0; i < n; ++i) p[i] = u(rng);
+}
+
+double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// Seconds per call over a stretch of `budget` seconds (at least 2 calls, after one warm-up call).
+template <typename F>
+double time_calls(F&& f, double budget) {
+  f();
+  int calls = 0;
+  const double start = now();
+  double elapsed = 0.0;
+  while (calls < 2 || elapsed < budget) {
+    f();
+    ++calls;
+    elapsed = now() - start;
+  }
+  return elapsed / calls;
+}
+
+struct Ours {
+  const lasernet::kernels::ConvImplementation& impl;
+  ConvLayer layer;
+  AlignedBuffer packed, input, residual, output, workspace;
+  lasernet::kernels::ConvTensors t;
+
+  Ours(const ConvolutionStep& s, int threads)
+      : impl(lasernet::kernels::choose_conv_implementation(s.layer)), layer(s.layer) {
+    const auto& w = layer.window;
+    AlignedBuffer weight(layer.weight_floats()), bias(static_cast<std::size_t>(w.out_channels));
+    fill(weight.data(), weight.size(), 1);
+    fill(bias.data(), bias.size(), 2);
+    packed = AlignedBuffer(impl.packed_floats(layer));
+    impl.pack(layer, weight.data(), bias.data(), packed.data());
+    const std::size_t out_floats = static_cast<std::size_t>(w.out_channels * layer.out_h() * layer.out_w());
+    input = AlignedBuffer(static_cast<std::size_t>(w.in_channels * w.in_h * w.in_w));
+    fill(input.data(), input.size(), 3);
+    output = AlignedBuffer(out_floats);
+    workspace = AlignedBuffer(impl.workspace_floats(layer, threads));
+    t.input = input.data(), t.input_stride = w.in_channels;
+    if (s.residual) {
+      residual = AlignedBuffer(out_floats);
+      fill(residual.data(), residual.size(), 4);
+      t.residual = residual.data(), t.residual_stride = w.out_channels;
+    }
+    t.relu = s.relu;
+    t.output = output.data(), t.output_stride = w.out_channels;
+  }
+  void run(int threads) { impl.run(layer, packed.data(), t, workspace.data(), workspace.size(), threads); }
+};
+
+struct OneDnn {
+  dnnl::engine engine{dnnl::engine::kind::cpu, 0};
+  dnnl::stream stream{engine};
+  dnnl::primitive primitive;
+  std::unordered_map<int, dnnl::memory> args;
+  std::string impl;
+
+  explicit OneDnn(const ConvolutionStep& s) {
+    using namespace dnnl;
+    using tag = memory::format_tag;
+    using dt = memory::data_type;
+    const auto& w = s.layer.window;
+    const memory::dims src{1, w.in_channels, w.in_h, w.in_w}, dst{1, w.out_channels, s.layer.out_h(), s.layer.out_w()};
+    // oneDNN's deconvolution takes its weights as [out, in, kh, kw] too (it reorders them itself).
+    const memory::dims weights{w.out_channels, w.in_channels, w.kernel_h, w.kernel_w};
+    const memory::dims strides{w.stride_h, w.stride_w}, pad_l{w.pad_h, w.pad_w};
+    // ConvTranspose2d's output_padding is extra padding on the bottom/right of oneDNN's output.
+    const memory::dims pad_r = s.layer.transposed ? memory::dims{w.pad_h - w.output_pad_h, w.pad_w - w.output_pad_w}
+                                                  : memory::dims{w.pad_h, w.pad_w};
+    const memory::desc src_any(src, dt::f32, tag::any), dst_any(dst, dt::f32, tag::any);
+    const memory::desc weights_any(weights, dt::f32, tag::any), bias(memory::dims{w.out_channels}, dt::f32, tag::a);
+    post_ops ops;
+    if (s.residual) ops.append_sum(1.0f);  // the residual is the destination's contents, as in place in a network
+    if (s.relu) ops.append_eltwise(1.0f, algorithm::eltwise_relu, 0.0f, 0.0f);
+    primitive_attr attr;
+    attr.set_post_ops(ops);
+    memory::desc src_md, weights_md, dst_md;
+    if (s.layer.transposed) {
+      const deconvolution_forward::desc d(prop_kind::forward_inference, algorithm::deconvolution_direct, src_any,
+                                          weights_any, bias, dst_any, strides, pad_l, pad_r);
+      const deconvolution_forward::primitive_desc pd(d, attr, engine);
+      primitive = deconvolution_forward(pd);
+      src_md = pd.src_desc(), weights_md = pd.weights_desc(), dst_md = pd.dst_desc();
+      impl = pd.impl_info_str();
+    } else {
+      const convolution_forward::desc d(prop_kind::forward_inference, algorithm::convolution_direct, src_any,
+                                        weights_any, bias, dst_any, strides, pad_l, pad_r);
+      const convolution_forward::primitive_desc pd(d, attr, engine);
+      primitive = convolution_forward(pd);
+      src_md = pd.src_desc(), weights_md = pd.weights_desc(), dst_md = pd.dst_desc();
+      impl = pd.impl_info_str();
+    }
+    args = {{DNNL_ARG_SRC, memory(src_md, engine)},
+            {DNNL_ARG_WEIGHTS, memory(weights_md, engine)},
+            {DNNL_ARG_BIAS, memory(bias, engine)},
+            {DNNL_ARG_DST, memory(dst_md, engine)}};
+    unsigned seed = 10;
+    for (auto& [id, m] : args) {
+      // Small values: with a sum post-op the destination accumulates over the timed calls.
+      fill(static_cast<float*>(m.get_data_handle()), m.get_desc().get_size() / sizeof(float), seed++);
+      for (float *p = static_cast<float*>(m.get_data_handle()), *e = p + m.get_desc().get_size() / sizeof(float); p < e;
+           ++p)
+        *p *= 1e-3f;
+    }
+  }
+  void run() {
+    primitive.execute(stream, args);
+    stream.wait();
+  }
+};
+
+std::vector<int> parse_threads(const std::string& text) {
+  std::vector<int> out;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');) out.push_back(std::stoi(item));
+  return out;
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string name = argv[i], value = argv[i + 1];
+    if (name == "--config")
+      o.config = value;
+    else if (name == "--threads")
+      o.threads = parse_threads(value);
+    else if (name == "--seconds")
+      o.seconds = std::stod(value);
+    else
+      throw std::invalid_argument("unknown argument '" + name + "'");
+  }
+  if (argc % 2 == 0) throw std::invalid_argument(std::string("'") + argv[argc - 1] + "' needs a value");
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Options o = parse(argc, argv);
+    const std::string json = lasernet::model_io::read_text_file(o.config);
+    const auto config = lasernet::model_io::parse_model_config(json, o.config);
+    const std::string weights =
+        (std::filesystem::temp_directory_path() / ("lasernet-layers-" + std::to_string(::getpid()) + ".lnw")).string();
+    lasernet::bench::write_random_model(json, weights, 7);
+    lasernet::engine::Network net = lasernet::engine::Network::load(weights);
+    std::filesystem::remove(weights);
+    net.prepare(config.input_height, config.input_width, 1);
+    std::vector<ConvolutionStep> distinct;
+    std::map<std::string, int> count;
+    for (const ConvolutionStep& s : net.convolution_steps())
+      if (count[key_of(s)]++ == 0) distinct.push_back(s);
+    const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
+    std::printf("%s: %zu convolutions, %zu distinct; %s, oneDNN %d.%d\n", o.config.c_str(),
+                net.convolution_steps().size(), distinct.size(), lasernet::kernels::isa_name(isa),
+                dnnl_version()->major, dnnl_version()->minor);
+    for (int threads : o.threads) {
+      omp_set_num_threads(threads);
+      const double peak_before = lasernet::bench::peak_gflops_now(threads, isa);
+      std::printf(
+          "\n%d thread(s)\n\n| layer | n | GMAC | ours | ms | GFLOP/s | of peak | oneDNN | ms | GFLOP/s | "
+          "ours / oneDNN |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+          threads);
+      double ours_total = 0.0, theirs_total = 0.0, macs_total = 0.0;
+      struct Row {
+        std::string layer, ours, theirs;
+        int count;
+        double macs, ours_s, theirs_s;
+      };
+      std::vector<Row> rows;
+      for (const ConvolutionStep& s : distinct) {
+        const auto& w = s.layer.window;
+        const double macs = static_cast<double>(w.in_channels) * w.out_channels * w.kernel_h * w.kernel_w *
+                            (s.layer.transposed ? w.in_h * w.in_w : s.layer.out_h() * s.layer.out_w());
+        Ours ours(s, threads);
+        OneDnn theirs(s);
+        // Alternating rounds, so a drift of the shared machine lands on both sides alike.
+        constexpr int kRounds = 4;
+        std::vector<double> a, b;
+        for (int r = 0; r < kRounds; ++r) {
+          a.push_back(time_calls([&] { ours.run(threads); }, o.seconds / kRounds));
+          b.push_back(time_calls([&] { theirs.run(); }, o.seconds / kRounds));
+        }
+        std::sort(a.begin(), a.end());
+        std::sort(b.begin(), b.end());
+        const double ta = (a[1] + a[2]) / 2, tb = (b[1] + b[2]) / 2;
+        const int n = count[key_of(s)];
+        ours_total += n * ta, theirs_total += n * tb, macs_total += n * macs;
+        rows.push_back({key_of(s), ours.impl.name, theirs.impl, n, macs, ta, tb});
+      }
+      const double peak = (peak_before + lasernet::bench::peak_gflops_now(threads, isa)) / 2;
+      for (const Row& r : rows) {
+        const double ours_gflops = 2 * r.macs / r.ours_s * 1e-9;
+        std::printf("| %s | %d | %.3f | %s | %.3f | %.1f | %.0f%% | %s | %.3f | %.1f | %.3f |\n", r.layer.c_str(),
+                    r.count, r.macs * 1e-9, r.ours.c_str(), r.ours_s * 1e3, ours_gflops, 100.0 * ours_gflops / peak,
+                    r.theirs.c_str(), r.theirs_s * 1e3, 2 * r.macs / r.theirs_s * 1e-9, r.theirs_s / r.ours_s);
+      }
+      std::printf("| all %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | | %.1f | %.1f | %.3f |\n",
+                  net.convolution_steps().size(), macs_total * 1e-9, ours_total * 1e3,
+                  2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak,
+                  theirs_total * 1e3, 2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);
+      std::printf("\nFMA peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n",
+                  lasernet::kernels::isa_name(isa), threads, peak);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "conv_layers_vs_onednn: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
