@@ -68,6 +68,16 @@ struct TileEpilogue {
 template <int Rows, int Vecs>
 [[gnu::hot]] void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, float* c, Index c_step, const TileEpilogue& e) {
+  // The residual and the output are touched only after the whole reduction: fetching their lines
+  // now hides a miss to memory behind it.
+#pragma GCC unroll 16
+  for (int r = 0; r < Rows; ++r) {
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v) {
+      if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step + v * kLanes, 0, 3);
+      __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
+    }
+  }
   Batch acc[Rows][Vecs];
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r)
@@ -160,7 +170,10 @@ class RowRunner {
  public:
   RowRunner(const BrgemmConvProblem& p, const BrgemmConvArgs& args) : p_(p), args_(args) {}
 
-  void run(Index oy, Index block) {
+  // Output row oy, channel block `block`, output columns [x_begin, x_end).
+  void run(Index oy, Index block, Index x_begin, Index x_end) {
+    x_begin_ = x_begin;
+    x_end_ = x_end;
     const Index channel0 = block * kBlock;
     const Index width = std::min(kBlock, padded_channels(p_) - channel0);
     const int vecs = static_cast<int>(width / kLanes);
@@ -211,7 +224,7 @@ class RowRunner {
 
   // A row that no tap reaches (a transposed convolution's padding rows): bias and epilogue only.
   void run_without_taps(Index oy) {
-    for (Index ox = 0; ox < p_.out_w; ++ox) {
+    for (Index ox = x_begin_; ox < x_end_; ++ox) {
       const TileEpilogue e = epilogue_at(oy, ox);
       tile_functions[vecs_ - 1][0](args_.input, nullptr, nullptr, 0, 0, 0, output_at(oy, ox), 0, e);
     }
@@ -239,8 +252,11 @@ class RowRunner {
       column_offset_[kx_count] = offset;
       ++kx_count;
     }
-    // Pixels j whose every column tap lies inside the input row.
-    Index interior_begin = 0, interior_end = ph.count;
+    // This strip's pixels j (those with first + j * out_step in [x_begin, x_end)), and among them
+    // those whose every column tap lies inside the input row.
+    const Index strip_begin = std::max<Index>(0, ceil_div(std::max<Index>(x_begin_ - ph.first, 0), ph.out_step));
+    const Index strip_end = std::min(ph.count, ceil_div(std::max<Index>(x_end_ - ph.first, 0), ph.out_step));
+    Index interior_begin = strip_begin, interior_end = strip_end;
     for (Index t = 0; t < kx_count; ++t) {
       const Index d = column_offset_[t];
       interior_begin = std::max(interior_begin, ceil_div(std::max<Index>(-d, 0), ph.in_step));
@@ -267,7 +283,7 @@ class RowRunner {
       tile_functions[vecs_ - 1][rows - 1](args_.input + j * a_step, a_offset_, b_, taps, p_.in_c, a_step,
                                           output_at(oy, ox), c_step, e);
     }
-    for (Index j = 0; j < ph.count; ++j) {
+    for (Index j = strip_begin; j < strip_end; ++j) {
       if (j >= interior_begin && j < interior_end) continue;
       run_edge_pixel(oy, ph, j, kx_count);
     }
@@ -295,7 +311,7 @@ class RowRunner {
   const BrgemmConvProblem& p_;
   const BrgemmConvArgs& args_;
   const float* b_block_ = nullptr;
-  Index channel0_ = 0, tail_ = kLanes;
+  Index channel0_ = 0, tail_ = kLanes, x_begin_ = 0, x_end_ = 0;
   int vecs_ = kVecs;
   Index rows_ = 0;
   Index row_ky_[kBrgemmMaxTaps], row_iy_[kBrgemmMaxTaps];
@@ -330,15 +346,33 @@ void brgemm_pack(const BrgemmConvProblem& p, const float* weight, const float* b
   if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + bias_offset(p));
 }
 
+// Output columns per strip: the input rows that one output row of a strip reads (kernel_h rows of
+// the strip's pixels) take at most this much of the L2 cache, which keeps them there for the next
+// output row, which reads all but one of them again; the rest of the L2 holds a block's weights.
+constexpr Index kStripInputBytes = 512 * 1024;
+
+Index strip_width(const BrgemmConvProblem& p) {
+  const Index bytes_per_column =
+      p.kernel_h * p.in_c * static_cast<Index>(sizeof(float)) * (p.transposed ? 1 : p.stride_w);
+  const Index widest = std::max<Index>(kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1));
+  const Index strips = ceil_div(p.out_w, widest);
+  return round_up(ceil_div(p.out_w, strips), kRows);
+}
+
 void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {
   const Index blocks = blocks_of(p);
-  // Whole output rows per thread, in order: each thread streams its own input rows, and every
-  // output element is reduced in the same order whatever the thread count.
+  const Index strip = strip_width(p), strips = ceil_div(p.out_w, strip);
+  // Strips, then rows, then channel blocks, in contiguous ranges per thread: each thread streams
+  // its own input rows, and every output element is reduced in the same order whatever the thread
+  // count.
   detail::parallel_region(threads, [&](int t, int nt) {
     RowRunner runner(p, args);
-    const Index items = p.out_h * blocks;
+    const Index items = strips * p.out_h * blocks;
     const Index begin = items * t / nt, end = items * (t + 1) / nt;
-    for (Index item = begin; item < end; ++item) runner.run(item / blocks, item % blocks);
+    for (Index item = begin; item < end; ++item) {
+      const Index s = item / (p.out_h * blocks), oy = item / blocks % p.out_h;
+      runner.run(oy, item % blocks, s * strip, std::min(p.out_w, (s + 1) * strip));
+    }
   });
 }
 

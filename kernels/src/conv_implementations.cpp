@@ -136,13 +136,13 @@ void reference_run(const ConvLayer& layer, const float* packed, const ConvTensor
 }
 
 const std::vector<ConvImplementation> kImplementations = {
-    {"brgemm:avx512", Layout::kNhwc, Isa::kAvx512, brgemm_applies, brgemm_packed<detail::avx512::brgemm_packed_floats>,
+    {"brgemm:avx512", Layout::kNhwc, kAvx512Features, brgemm_applies, brgemm_packed<detail::avx512::brgemm_packed_floats>,
      brgemm_pack<detail::avx512::brgemm_pack>, no_workspace, brgemm_run<detail::avx512::brgemm_conv>},
-    {"brgemm:avx2", Layout::kNhwc, Isa::kAvx2, brgemm_applies, brgemm_packed<detail::avx2::brgemm_packed_floats>,
+    {"brgemm:avx2", Layout::kNhwc, kAvx2Features, brgemm_applies, brgemm_packed<detail::avx2::brgemm_packed_floats>,
      brgemm_pack<detail::avx2::brgemm_pack>, no_workspace, brgemm_run<detail::avx2::brgemm_conv>},
-    {"gemm", Layout::kNchw, Isa::kScalar, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace,
+    {"gemm", Layout::kNchw, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace,
      gemm_run},
-    {"reference", Layout::kNhwc, Isa::kScalar, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
+    {"reference", Layout::kNhwc, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
      no_workspace, reference_run},
 };
 
@@ -174,7 +174,7 @@ void ConvLayer::validate() const {
 const std::vector<ConvImplementation>& conv_implementations() { return kImplementations; }
 
 bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
-  return static_cast<int>(impl.isa) <= static_cast<int>(active_isa()) && impl.applies(layer);
+  return (active_features() & impl.features) == impl.features && impl.applies(layer);
 }
 
 const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout) {

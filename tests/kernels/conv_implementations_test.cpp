@@ -234,6 +234,11 @@ TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers)
   if (kernels::detected_isa() >= kernels::Isa::kAvx512) {
     EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx512");
   }
+  if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
+    // Withholding one feature of a level withholds the implementations that need it.
+    test::ScopedFeatureMask mask(kernels::kFeatureFma);
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
+  }
   EXPECT_STREQ(kernels::conv_implementations().back().name, "reference");
   layer.window.batch = 2;
   EXPECT_THROW(kernels::choose_conv_implementation(layer), std::invalid_argument);

@@ -22,6 +22,20 @@ class ScopedIsa {
   kernels::Isa previous_;
 };
 
+// Withholds CPU features from the kernels for the lifetime of the object.
+class ScopedFeatureMask {
+ public:
+  explicit ScopedFeatureMask(kernels::CpuFeatures withheld) : previous_(kernels::feature_mask()) {
+    kernels::set_feature_mask(withheld);
+  }
+  ~ScopedFeatureMask() { kernels::set_feature_mask(previous_); }
+  ScopedFeatureMask(const ScopedFeatureMask&) = delete;
+  ScopedFeatureMask& operator=(const ScopedFeatureMask&) = delete;
+
+ private:
+  kernels::CpuFeatures previous_;
+};
+
 inline std::vector<float> random_floats(std::size_t n, std::mt19937& rng, float lo = -1.0f, float hi = 1.0f) {
   std::uniform_real_distribution<float> dist(lo, hi);
   std::vector<float> v(n);

@@ -10,6 +10,7 @@
 #include "argument_reader.h"
 #include "checked_output.h"
 #include "lasernet/engine/network.h"
+#include "lasernet/kernels/isa.h"
 #include "lasernet/model_io/npy.h"
 
 namespace {
@@ -117,6 +118,9 @@ int main(int argc, char** argv) {
           "activation arena %.1f MiB (sum of intermediate tensors %.1f MiB), workspace %.1f MiB, weights %.1f MiB\n",
           m.arena_bytes / 1048576.0, m.sum_intermediate_bytes / 1048576.0, m.workspace_bytes / 1048576.0,
           m.weight_bytes / 1048576.0);
+      std::printf("CPU features %s; the kernels use %s\n",
+                  lasernet::kernels::describe_features(lasernet::kernels::detected_features()).c_str(),
+                  lasernet::kernels::describe_features(lasernet::kernels::active_features()).c_str());
       for (const std::string& line : network.describe_steps()) std::printf("  %s\n", line.c_str());
     }
     if (profile) print_profile(network.profile(input.data.data(), output.data(), threads, repeat), peak_gflops);

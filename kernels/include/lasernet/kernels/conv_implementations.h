@@ -50,7 +50,7 @@ struct ConvTensors {
 struct ConvImplementation {
   const char* name;  // algorithm and ISA, for describe_steps and profiles
   Layout layout;
-  Isa isa;  // the least the CPU (and the ISA limit) must allow
+  CpuFeatures features;  // what the CPU must have and the ISA limit and feature mask allow
   bool (*applies)(const ConvLayer& layer);
   // The weights and bias (null: none) in the layout run() reads, written once by pack().
   std::size_t (*packed_floats)(const ConvLayer& layer);
@@ -64,7 +64,7 @@ struct ConvImplementation {
 // Every implementation, best first; a plain-loop reference that applies to everything is last.
 const std::vector<ConvImplementation>& conv_implementations();
 
-// Whether the CPU and the ISA limit allow `impl` and it applies to `layer`.
+// Whether active_features() include all of `impl`'s and it applies to `layer`.
 bool usable(const ConvImplementation& impl, const ConvLayer& layer);
 
 // The first usable implementation of `layout` (or of any layout when `layout` is null). Throws
