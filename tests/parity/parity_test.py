@@ -49,8 +49,8 @@ def full_config():
         return json.load(f)
 
 
-def run(cmd):
-    return subprocess.run(cmd, capture_output=True, text=True)
+def run(cmd, env=None):
+    return subprocess.run(cmd, capture_output=True, text=True, env=None if env is None else {**os.environ, **env})
 
 
 class Harness:
@@ -67,7 +67,7 @@ class Harness:
             self.failures.append(message)
 
     def parity(self, name, config, width, seed, layout="bare", embed=False, dtype=torch.float32, fmt="torch",
-               precision=torch.float64, batch=1, threads=2, extra_args=()):
+               precision=torch.float64, batch=1, threads=2, extra_args=(), isa=None):
         start = time.time()
         model = randomize(LaserNet(config), seed).eval()
         state = model.state_dict()
@@ -96,7 +96,9 @@ class Harness:
         if converted.returncode != 0:
             self.check(False, f"{name}: lasernet-convert failed: {converted.stderr.strip()}")
             return
-        inferred = run([self.infer, "--model", weights, "--input", input_path, "--output", output_path, "--threads", str(threads)])
+        # LASERNET_ISA caps the kernels the engine chooses at load: each ISA's implementations in turn.
+        inferred = run([self.infer, "--model", weights, "--input", input_path, "--output", output_path, "--threads", str(threads),
+                        "--verbose"], env=None if isa is None else {"LASERNET_ISA": isa})
         if inferred.returncode != 0:
             self.check(False, f"{name}: lasernet-infer failed: {inferred.stderr.strip()}")
             return
@@ -110,9 +112,11 @@ class Harness:
             return
         scale = float(np.abs(expected).max())
         error = float(np.abs(ours.astype(np.float64) - expected).max())
+        summary = inferred.stdout.strip().splitlines()[0]
+        convs = sorted({line.split()[-1] for line in inferred.stdout.splitlines() if line.strip().startswith("conv")})
         self.check(error <= TOLERANCE * scale,
                    f"{name}: {x.shape[2]}x{width}, max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
-                   f"({time.time() - start:.1f} s; {inferred.stdout.strip()})")
+                   f"({time.time() - start:.1f} s; {summary}; convolutions by {', '.join(convs)})")
 
     def refused(self, name, checkpoint, must_mention, args=()):
         result = run([self.convert, "--checkpoint", checkpoint, "--output", self.path(name + ".lnw"), *args])
@@ -182,6 +186,11 @@ def main():
     h = Harness(args.convert, args.infer, work)
     small = small_config()
     h.parity("small-512", small, 512, seed=1)
+    # The same network on every kernel family: the NHWC batch-reduce GEMM of each ISA, and the NCHW
+    # GEMM that a CPU without AVX2 runs.
+    for isa in ("avx2", "scalar"):
+        h.parity(f"small-333-{isa}", small, 333, seed=10, isa=isa)
+    h.parity("stride-2x2-kernel-3x3-avx2", small_config(stride=(2, 2), kernel=(3, 3)), 200, seed=11, isa="avx2")
     h.parity("small-2048-nested", small, 2048, seed=2, layout="state_dict", embed=True)
     h.parity("small-333-odd-width", small, 333, seed=3, layout="model", threads=1)
     h.parity("small-301-float16-weights", small, 301, seed=4, dtype=torch.float16)
