@@ -266,13 +266,19 @@ class RowRunner {
     interior_end = std::max(interior_end, interior_begin);
 
     const Index ps = args_.input_stride;
+    // A stride-1 convolution over a dense input reads, for one kernel row, the channels of
+    // kernel_w neighbouring pixels: one run of kernel_w * in_c floats, as the packed weights of
+    // that kernel row are one run of rows too. So each kernel row is one tap of that depth, which
+    // keeps the tile in its inner loop three times longer (and the 5-channel first layer 15 deep).
+    const bool merge_columns = !p_.transposed && p_.stride_w == 1 && ps == p_.in_c && kx_count == p_.kernel_w;
     int taps = 0;
     for (Index r = 0; r < rows_; ++r)
-      for (Index t = 0; t < kx_count; ++t) {
+      for (Index t = 0; t < (merge_columns ? 1 : kx_count); ++t) {
         a_offset_[taps] = (row_iy_[r] * p_.in_w + column_offset_[t]) * ps;
         b_[taps] = b_block_ + (row_ky_[r] * p_.kernel_w + column_kx_[t]) * p_.in_c * vecs_ * kLanes;
         ++taps;
       }
+    const Index depth = merge_columns ? p_.kernel_w * p_.in_c : p_.in_c;
     const Index a_step = ph.in_step * ps;
     const Index c_step = ph.out_step * args_.output_stride;
     for (Index j = interior_begin; j < interior_end; j += kRows) {
@@ -280,7 +286,7 @@ class RowRunner {
       const Index ox = ph.first + j * ph.out_step;
       TileEpilogue e = epilogue_at(oy, ox);
       e.residual_step = ph.out_step * args_.residual_stride;
-      tile_functions[vecs_ - 1][rows - 1](args_.input + j * a_step, a_offset_, b_, taps, p_.in_c, a_step,
+      tile_functions[vecs_ - 1][rows - 1](args_.input + j * a_step, a_offset_, b_, taps, depth, a_step,
                                           output_at(oy, ox), c_step, e);
     }
     for (Index j = strip_begin; j < strip_end; ++j) {
