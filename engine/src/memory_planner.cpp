@@ -5,13 +5,13 @@
 
 namespace lasernet::engine {
 
-ArenaPlan plan_arena(const std::vector<Lifetime>& tensors, std::size_t alignment_floats) {
+ArenaPlan plan_arena(const std::vector<Lifetime>& tensors, std::size_t alignment_bytes) {
   ArenaPlan plan;
   plan.offsets.assign(tensors.size(), 0);
   std::vector<std::size_t> sizes(tensors.size());
   for (std::size_t i = 0; i < tensors.size(); ++i) {
-    sizes[i] = (tensors[i].floats + alignment_floats - 1) / alignment_floats * alignment_floats;
-    plan.total_floats += sizes[i];
+    sizes[i] = (tensors[i].bytes + alignment_bytes - 1) / alignment_bytes * alignment_bytes;
+    plan.total_bytes += sizes[i];
   }
   std::vector<std::size_t> by_size(tensors.size());
   std::iota(by_size.begin(), by_size.end(), 0);
@@ -31,7 +31,7 @@ ArenaPlan plan_arena(const std::vector<Lifetime>& tensors, std::size_t alignment
       offset = std::max(offset, end);
     }
     plan.offsets[t] = offset;
-    plan.arena_floats = std::max(plan.arena_floats, offset + sizes[t]);
+    plan.arena_bytes = std::max(plan.arena_bytes, offset + sizes[t]);
     placed.push_back(t);
   }
   return plan;

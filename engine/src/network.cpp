@@ -56,8 +56,8 @@ struct Network::Impl {
   std::vector<Shape> shapes;
   std::vector<ValueDesc> values;
   std::vector<int> root;                    // storage owner of each value
-  std::vector<std::size_t> offset_in_root;  // floats from the owner's start
-  std::vector<std::size_t> root_offset;     // arena offset of each owner
+  std::vector<std::size_t> offset_in_root;  // elements from the owner's start
+  std::vector<std::size_t> root_offset;     // arena offset of each owner, in bytes
   // Each value's owner and its offset in it, resolved once by prepare() so run() does not walk the
   // alias chains on every step.
   std::vector<int> resolved_owner;
@@ -217,7 +217,7 @@ struct Network::Impl {
 
   // Offsets of every storage owner in one arena, from their lifetimes over the steps that write or
   // read any value they hold; fills root_offset and the resolved owner and offset of every value.
-  ArenaPlan plan_memory(std::size_t& sum_intermediate_floats) {
+  ArenaPlan plan_memory(std::size_t& sum_intermediate_bytes) {
     std::vector<int> first(graph.nodes.size(), -1), last(graph.nodes.size(), -1);
     for (std::size_t i = 0; i < steps.size(); ++i)
       for (int v : {steps[i].out, steps[i].in0, steps[i].in1, steps[i].residual}) {
@@ -228,15 +228,15 @@ struct Network::Impl {
       }
     std::vector<int> owners;
     std::vector<Lifetime> lifetimes;
-    sum_intermediate_floats = 0;
+    sum_intermediate_bytes = 0;
     for (std::size_t v = 0; v < graph.nodes.size(); ++v) {
       if (graph.nodes[v].removed || external(static_cast<int>(v))) continue;
-      sum_intermediate_floats += static_cast<std::size_t>(shapes[v].floats());
+      sum_intermediate_bytes += values[v].bytes();
       if (root[v] >= 0 || first[v] < 0) continue;
       owners.push_back(static_cast<int>(v));
-      lifetimes.push_back({static_cast<std::size_t>(shapes[v].floats()), first[v], last[v]});
+      lifetimes.push_back({values[v].bytes(), first[v], last[v]});
     }
-    const ArenaPlan plan = plan_arena(lifetimes, kernels::kAlignmentFloats);
+    const ArenaPlan plan = plan_arena(lifetimes, kernels::kAlignmentFloats * sizeof(float));
     root_offset.assign(graph.nodes.size(), 0);
     for (std::size_t i = 0; i < owners.size(); ++i) root_offset[owners[i]] = plan.offsets[i];
     resolved_owner.assign(graph.nodes.size(), -1);
@@ -273,11 +273,11 @@ struct Network::Impl {
     for (int id : order) workspace_floats = std::max(workspace_floats, add_steps(id, copy_needed, threads));
     std::size_t sum_intermediate = 0;
     const ArenaPlan plan = plan_memory(sum_intermediate);
-    refuse_beyond_memory(h, w, (plan.arena_floats + workspace_floats) * sizeof(float));
-    arena = kernels::AlignedBuffer(plan.arena_floats);
+    refuse_beyond_memory(h, w, plan.arena_bytes + workspace_floats * sizeof(float));
+    arena = kernels::AlignedBuffer((plan.arena_bytes + sizeof(float) - 1) / sizeof(float));
     workspace = kernels::AlignedBuffer(workspace_floats);
-    report.arena_bytes = plan.arena_floats * sizeof(float);
-    report.sum_intermediate_bytes = sum_intermediate * sizeof(float);
+    report.arena_bytes = plan.arena_bytes;
+    report.sum_intermediate_bytes = sum_intermediate;
     report.workspace_bytes = workspace_floats * sizeof(float);
     height = h;
     width = w;
@@ -289,9 +289,10 @@ struct Network::Impl {
 
   float* pointer(int v, const float* input, float* output) {
     const int o = resolved_owner[v];
-    float* base = o == graph.input    ? const_cast<float*>(input)
-                  : o == graph.output ? output
-                                      : arena.data() + root_offset[o];
+    float* base = o == graph.input ? const_cast<float*>(input)
+                  : o == graph.output
+                      ? output
+                      : reinterpret_cast<float*>(reinterpret_cast<char*>(arena.data()) + root_offset[o]);
     return base + resolved_offset[v];
   }
 
