@@ -1,6 +1,8 @@
 #include "passes.h"
 
+#include <algorithm>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -114,8 +116,22 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
     node.implementation = chosen;
     node.packed = packed;
     node.layout = chosen->layout;
+    // The packed copy is all a step reads: the folded weights it came from can go.
+    node.weight = node.bias = nullptr;
     ++planned;
   }
+  std::vector<const float*> referenced;
+  for (const Node& node : g.nodes)
+    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var})
+      if (p != nullptr) referenced.push_back(p);
+  std::sort(referenced.begin(), referenced.end(), std::less<const float*>());
+  g.owned.erase(std::remove_if(g.owned.begin(), g.owned.end(),
+                               [&](const std::unique_ptr<kernels::AlignedBuffer>& buffer) {
+                                 return !std::binary_search(referenced.begin(), referenced.end(),
+                                                            static_cast<const float*>(buffer->data()),
+                                                            std::less<const float*>());
+                               }),
+                g.owned.end());
   return planned;
 }
 
