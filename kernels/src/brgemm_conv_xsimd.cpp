@@ -96,6 +96,12 @@ template <int Rows, int Vecs>
         for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       }
       const Index end = i0 + kLanesPerLine < k ? i0 + kLanesPerLine : k;
+      // The pixels' addresses as two bases (pixels 0 and 3) plus 0, 1 or 2 steps: four general
+      // registers instead of one per pixel, which left GCC reloading an offset from the stack
+      // on every k step of the AVX2 tile.
+      const float* low = a;
+      const float* high = Rows > 3 ? a + 3 * a_step : a;
+      const Index step1 = a_step, step2 = 2 * a_step;
 #pragma GCC unroll 2
       for (Index i = i0; i < end; ++i) {
         Batch bv[Vecs];
@@ -103,13 +109,17 @@ template <int Rows, int Vecs>
         for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
 #pragma GCC unroll 16
         for (int r = 0; r < Rows; ++r) {
-          const Batch av(a[r * a_step]);
+          const float* base = r < 3 ? low : high;
+          const int within = r % 3;
+          const Batch av(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
 #pragma GCC unroll 4
           for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
         }
-        ++a;
+        ++low;
+        ++high;
         bp += Vecs * kLanes;
       }
+      a = low;
     }
   }
   const Batch zero(0.0f);
