@@ -8,10 +8,8 @@
 //
 // Prints a Markdown table per thread count; ours / oneDNN > 1 means ours is faster.
 #include <omp.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -27,7 +25,7 @@
 #include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/model_io/file_bytes.h"
 #include "peak_fma.h"
-#include "random_model.h"
+#include "peer_support.h"
 
 namespace {
 
@@ -56,19 +54,17 @@ void fill(float* p, std::size_t n, unsigned seed) {
   for (std::size_t i = 0; i < n; ++i) p[i] = u(rng);
 }
 
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
 // Seconds per call over a stretch of `budget` seconds (at least 2 calls, after one warm-up call).
 template <typename F>
 double time_calls(F&& f, double budget) {
   f();
   int calls = 0;
-  const double start = now();
+  const double start = lasernet::bench::now_seconds();
   double elapsed = 0.0;
   while (calls < 2 || elapsed < budget) {
     f();
     ++calls;
-    elapsed = now() - start;
+    elapsed = lasernet::bench::now_seconds() - start;
   }
   return elapsed / calls;
 }
@@ -165,13 +161,6 @@ struct OneDnn {
   }
 };
 
-std::vector<int> parse_threads(const std::string& text) {
-  std::vector<int> out;
-  std::stringstream ss(text);
-  for (std::string item; std::getline(ss, item, ',');) out.push_back(std::stoi(item));
-  return out;
-}
-
 Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -179,7 +168,7 @@ Options parse(int argc, char** argv) {
     if (name == "--config")
       o.config = value;
     else if (name == "--threads")
-      o.threads = parse_threads(value);
+      o.threads = lasernet::bench::parse_thread_list(value);
     else if (name == "--seconds")
       o.seconds = std::stod(value);
     else
@@ -196,9 +185,7 @@ int main(int argc, char** argv) {
     const Options o = parse(argc, argv);
     const std::string json = lasernet::model_io::read_text_file(o.config);
     const auto config = lasernet::model_io::parse_model_config(json, o.config);
-    const std::string weights =
-        (std::filesystem::temp_directory_path() / ("lasernet-layers-" + std::to_string(::getpid()) + ".lnw")).string();
-    lasernet::bench::write_random_model(json, weights, 7);
+    const std::string weights = lasernet::bench::write_temporary_random_model(json, "layers");
     lasernet::engine::Network net = lasernet::engine::Network::load(weights);
     std::filesystem::remove(weights);
     net.prepare(config.input_height, config.input_width, 1);

@@ -7,17 +7,14 @@
 //
 //   network_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--runs 10]
 #include <omp.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <oneapi/dnnl/dnnl.hpp>
 #include <random>
-#include <sstream>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -28,7 +25,7 @@
 #include "lasernet/model_io/network_spec.h"
 #include "lasernet/model_io/weight_file.h"
 #include "peak_fma.h"
-#include "random_model.h"
+#include "peer_support.h"
 
 namespace {
 
@@ -36,8 +33,6 @@ using namespace dnnl;
 using tag = memory::format_tag;
 using dt = memory::data_type;
 using lasernet::model_io::ConvSpec;
-
-double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 struct Tensor {
   memory mem;
@@ -87,10 +82,10 @@ class OneDnnNetwork {
     user_output_.set_data_handle(output);
     std::map<std::string, double> seconds;
     for (std::size_t i = 0; i < steps_.size(); ++i) {
-      const double start = now();
+      const double start = lasernet::bench::now_seconds();
       steps_[i].execute(stream_, args_[i]);
       stream_.wait();
-      seconds[kinds_[i]] += now() - start;
+      seconds[kinds_[i]] += lasernet::bench::now_seconds() - start;
     }
     return seconds;
   }
@@ -192,13 +187,6 @@ class OneDnnNetwork {
   std::vector<std::unordered_map<int, memory>> args_;
 };
 
-std::vector<int> parse_threads(const std::string& text) {
-  std::vector<int> out;
-  std::stringstream ss(text);
-  for (std::string item; std::getline(ss, item, ',');) out.push_back(std::stoi(item));
-  return out;
-}
-
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -217,7 +205,7 @@ int main(int argc, char** argv) {
       if (name == "--config")
         config_path = value;
       else if (name == "--threads")
-        thread_counts = parse_threads(value);
+        thread_counts = lasernet::bench::parse_thread_list(value);
       else if (name == "--runs")
         runs = std::stoi(value);
       else
@@ -225,9 +213,7 @@ int main(int argc, char** argv) {
     }
     const std::string json = lasernet::model_io::read_text_file(config_path);
     const auto config = lasernet::model_io::parse_model_config(json, config_path);
-    const std::string path =
-        (std::filesystem::temp_directory_path() / ("lasernet-network-" + std::to_string(::getpid()) + ".lnw")).string();
-    lasernet::bench::write_random_model(json, path, 7);
+    const std::string path = lasernet::bench::write_temporary_random_model(json, "network");
     const auto weights = lasernet::model_io::WeightFile::open(path);
     lasernet::engine::Network ours = lasernet::engine::Network::load(path);
     std::filesystem::remove(path);
@@ -263,12 +249,12 @@ int main(int argc, char** argv) {
       const double peak_before = lasernet::bench::peak_gflops_now(threads, isa);
       std::vector<double> ta, tb;
       for (int r = 0; r < runs; ++r) {
-        double t0 = now();
+        double t0 = lasernet::bench::now_seconds();
         ours.run(input.data(), a.data(), threads);
-        ta.push_back(now() - t0);
-        t0 = now();
+        ta.push_back(lasernet::bench::now_seconds() - t0);
+        t0 = lasernet::bench::now_seconds();
         theirs.run(input.data(), b.data());
-        tb.push_back(now() - t0);
+        tb.push_back(lasernet::bench::now_seconds() - t0);
       }
       const double peak = (peak_before + lasernet::bench::peak_gflops_now(threads, isa)) / 2;
       const double floor_s = 2.0 * ours.macs() / (peak * 1e9);
