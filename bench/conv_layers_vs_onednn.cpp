@@ -109,43 +109,19 @@ struct OneDnn {
 
   explicit OneDnn(const ConvolutionStep& s) {
     using namespace dnnl;
-    using tag = memory::format_tag;
-    using dt = memory::data_type;
     const auto& w = s.layer.window;
-    const memory::dims src{1, w.in_channels, w.in_h, w.in_w}, dst{1, w.out_channels, s.layer.out_h(), s.layer.out_w()};
-    // oneDNN's deconvolution takes its weights as [out, in, kh, kw] too (it reorders them itself).
-    const memory::dims weights{w.out_channels, w.in_channels, w.kernel_h, w.kernel_w};
-    const memory::dims strides{w.stride_h, w.stride_w}, pad_l{w.pad_h, w.pad_w};
-    // ConvTranspose2d's output_padding is extra padding on the bottom/right of oneDNN's output.
-    const memory::dims pad_r = s.layer.transposed ? memory::dims{w.pad_h - w.output_pad_h, w.pad_w - w.output_pad_w}
-                                                  : memory::dims{w.pad_h, w.pad_w};
-    const memory::desc src_any(src, dt::f32, tag::any), dst_any(dst, dt::f32, tag::any);
-    const memory::desc weights_any(weights, dt::f32, tag::any), bias(memory::dims{w.out_channels}, dt::f32, tag::a);
-    post_ops ops;
-    if (s.residual) ops.append_sum(1.0f);  // the residual is the destination's contents, as in place in a network
-    if (s.relu) ops.append_eltwise(1.0f, algorithm::eltwise_relu, 0.0f, 0.0f);
-    primitive_attr attr;
-    attr.set_post_ops(ops);
-    memory::desc src_md, weights_md, dst_md;
-    if (s.layer.transposed) {
-      const deconvolution_forward::desc d(prop_kind::forward_inference, algorithm::deconvolution_direct, src_any,
-                                          weights_any, bias, dst_any, strides, pad_l, pad_r);
-      const deconvolution_forward::primitive_desc pd(d, attr, engine);
-      primitive = deconvolution_forward(pd);
-      src_md = pd.src_desc(), weights_md = pd.weights_desc(), dst_md = pd.dst_desc();
-      impl = pd.impl_info_str();
-    } else {
-      const convolution_forward::desc d(prop_kind::forward_inference, algorithm::convolution_direct, src_any,
-                                        weights_any, bias, dst_any, strides, pad_l, pad_r);
-      const convolution_forward::primitive_desc pd(d, attr, engine);
-      primitive = convolution_forward(pd);
-      src_md = pd.src_desc(), weights_md = pd.weights_desc(), dst_md = pd.dst_desc();
-      impl = pd.impl_info_str();
-    }
-    args = {{DNNL_ARG_SRC, memory(src_md, engine)},
-            {DNNL_ARG_WEIGHTS, memory(weights_md, engine)},
-            {DNNL_ARG_BIAS, memory(bias, engine)},
-            {DNNL_ARG_DST, memory(dst_md, engine)}};
+    const memory::desc src({1, w.in_channels, w.in_h, w.in_w}, memory::data_type::f32, memory::format_tag::any);
+    const memory::desc dst({1, w.out_channels, s.layer.out_h(), s.layer.out_w()}, memory::data_type::f32,
+                           memory::format_tag::any);
+    // The residual is the destination's contents, as in place in a network.
+    const lasernet::bench::OneDnnConvolution c =
+        lasernet::bench::make_onednn_convolution(engine, s.layer, src, dst, s.residual, s.relu);
+    primitive = c.primitive;
+    impl = c.impl;
+    args = {{DNNL_ARG_SRC, memory(c.src, engine)},
+            {DNNL_ARG_WEIGHTS, memory(c.weights, engine)},
+            {DNNL_ARG_BIAS, memory(c.bias, engine)},
+            {DNNL_ARG_DST, memory(c.dst, engine)}};
     unsigned seed = 10;
     for (auto& [id, m] : args) {
       // Small values: with a sum post-op the destination accumulates over the timed calls.

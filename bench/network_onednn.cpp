@@ -123,48 +123,27 @@ class OneDnnNetwork {
       else
         lasernet::kernels::fold_batch_norm(bn, weight.data(), 1, c.in_channels * c.kernel_h * c.kernel_w, bias.data());
     }
-    const std::int64_t oh = c.transposed ? (in.height - 1) * c.stride_h - 2 * c.pad_h + c.kernel_h + c.output_pad_h
-                                         : (in.height + 2 * c.pad_h - c.kernel_h) / c.stride_h + 1;
-    const std::int64_t ow = c.transposed ? (in.width - 1) * c.stride_w - 2 * c.pad_w + c.kernel_w + c.output_pad_w
-                                         : (in.width + 2 * c.pad_w - c.kernel_w) / c.stride_w + 1;
-    const Tensor out = residual != nullptr ? *residual : make(c.out_channels, oh, ow);
+    lasernet::kernels::ConvLayer layer;
+    layer.transposed = c.transposed;
+    auto& window = layer.window;
+    window.in_channels = c.in_channels, window.in_h = in.height, window.in_w = in.width;
+    window.out_channels = c.out_channels;
+    window.kernel_h = c.kernel_h, window.kernel_w = c.kernel_w;
+    window.stride_h = c.stride_h, window.stride_w = c.stride_w;
+    window.pad_h = c.pad_h, window.pad_w = c.pad_w;
+    window.output_pad_h = c.output_pad_h, window.output_pad_w = c.output_pad_w;
+    const Tensor out = residual != nullptr ? *residual : make(c.out_channels, layer.out_h(), layer.out_w());
+    const lasernet::bench::OneDnnConvolution conv = lasernet::bench::make_onednn_convolution(
+        engine_, layer, in.mem.get_desc(), out.mem.get_desc(), residual != nullptr, relu);
     const memory::dims wdims{c.out_channels, c.in_channels, c.kernel_h, c.kernel_w};
-    const memory::desc weights_any(wdims, dt::f32, tag::any), bias_md({c.out_channels}, dt::f32, tag::a);
-    const memory::dims strides{c.stride_h, c.stride_w}, pad_l{c.pad_h, c.pad_w};
-    const memory::dims pad_r = c.transposed ? memory::dims{c.pad_h - c.output_pad_h, c.pad_w - c.output_pad_w}
-                                            : memory::dims{c.pad_h, c.pad_w};
-    post_ops ops;
-    if (residual != nullptr) ops.append_sum(1.0f);
-    if (relu) ops.append_eltwise(1.0f, algorithm::eltwise_relu, 0.0f, 0.0f);
-    primitive_attr attr;
-    attr.set_post_ops(ops);
-    memory::desc chosen_weights;
-    primitive p;
-    std::string kind;
-    if (c.transposed) {
-      const deconvolution_forward::desc d(prop_kind::forward_inference, algorithm::deconvolution_direct,
-                                          in.mem.get_desc(), weights_any, bias_md, out.mem.get_desc(), strides, pad_l,
-                                          pad_r);
-      const deconvolution_forward::primitive_desc pd(d, attr, engine_);
-      chosen_weights = pd.weights_desc();
-      p = deconvolution_forward(pd);
-      kind = std::string("deconvolution ") + pd.impl_info_str();
-    } else {
-      const convolution_forward::desc d(prop_kind::forward_inference, algorithm::convolution_direct, in.mem.get_desc(),
-                                        weights_any, bias_md, out.mem.get_desc(), strides, pad_l, pad_r);
-      const convolution_forward::primitive_desc pd(d, attr, engine_);
-      chosen_weights = pd.weights_desc();
-      p = convolution_forward(pd);
-      kind = std::string("convolution ") + pd.impl_info_str();
-    }
     // PyTorch's layouts: Conv2d [out, in, kh, kw], ConvTranspose2d [in, out, kh, kw].
     memory user_weights(memory::desc(wdims, dt::f32, c.transposed ? tag::iohw : tag::oihw), engine_, weight.data());
-    memory packed(chosen_weights, engine_);
+    memory packed(conv.weights, engine_);
     reorder(user_weights, packed).execute(stream_, user_weights, packed);
-    memory bias_mem(bias_md, engine_);
+    memory bias_mem(conv.bias, engine_);
     std::copy(bias.begin(), bias.end(), static_cast<float*>(bias_mem.get_data_handle()));
     stream_.wait();
-    add(kind, p,
+    add(std::string(c.transposed ? "deconvolution " : "convolution ") + conv.impl, conv.primitive,
         {{DNNL_ARG_SRC, in.mem}, {DNNL_ARG_WEIGHTS, packed}, {DNNL_ARG_BIAS, bias_mem}, {DNNL_ARG_DST, out.mem}});
     return out;
   }

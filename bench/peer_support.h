@@ -1,16 +1,18 @@
 #pragma once
-// What the two oneDNN peer programs share: the clock, the --threads list, and a random-weight model
-// of a configuration written where the engine can load it.
+// What the two oneDNN peer programs share: the clock, the --threads list, a random-weight model of
+// a configuration written where the engine can load it, and a layer's oneDNN primitive.
 
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
+#include <oneapi/dnnl/dnnl.hpp>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "lasernet/kernels/conv_implementations.h"
 #include "random_model.h"
 
 namespace lasernet::bench {
@@ -47,6 +49,48 @@ inline std::string write_temporary_random_model(const std::string& config_json, 
           .string();
   write_random_model(config_json, path, 7);
   return path;
+}
+
+// A convolution or transposed convolution primitive for `layer` with bias, and the formats oneDNN
+// chose where `src` or `dst` say `any`; the weights' format is always oneDNN's choice.
+struct OneDnnConvolution {
+  dnnl::primitive primitive;
+  dnnl::memory::desc src, weights, dst, bias;
+  std::string impl;  // oneDNN's implementation name
+};
+
+// `sum` adds the destination's contents before the ReLU (a residual summed in place).
+inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, const kernels::ConvLayer& layer,
+                                                 const dnnl::memory::desc& src, const dnnl::memory::desc& dst, bool sum,
+                                                 bool relu) {
+  using namespace dnnl;
+  const auto& w = layer.window;
+  // oneDNN takes a deconvolution's weights as [out, in, kh, kw] too (it reorders them itself).
+  const memory::desc weights_any({w.out_channels, w.in_channels, w.kernel_h, w.kernel_w}, memory::data_type::f32,
+                                 memory::format_tag::any);
+  const memory::desc bias({w.out_channels}, memory::data_type::f32, memory::format_tag::a);
+  const memory::dims strides{w.stride_h, w.stride_w}, pad_l{w.pad_h, w.pad_w};
+  // ConvTranspose2d's output_padding is extra padding on the bottom/right of oneDNN's output.
+  const memory::dims pad_r = layer.transposed ? memory::dims{w.pad_h - w.output_pad_h, w.pad_w - w.output_pad_w}
+                                              : memory::dims{w.pad_h, w.pad_w};
+  post_ops ops;
+  if (sum) ops.append_sum(1.0f);
+  if (relu) ops.append_eltwise(1.0f, algorithm::eltwise_relu, 0.0f, 0.0f);
+  primitive_attr attr;
+  attr.set_post_ops(ops);
+  const auto finish = [&](const auto& pd, primitive p) {
+    return OneDnnConvolution{std::move(p), pd.src_desc(), pd.weights_desc(), pd.dst_desc(), bias, pd.impl_info_str()};
+  };
+  if (layer.transposed) {
+    const deconvolution_forward::desc d(prop_kind::forward_inference, algorithm::deconvolution_direct, src, weights_any,
+                                        bias, dst, strides, pad_l, pad_r);
+    const deconvolution_forward::primitive_desc pd(d, attr, engine);
+    return finish(pd, deconvolution_forward(pd));
+  }
+  const convolution_forward::desc d(prop_kind::forward_inference, algorithm::convolution_direct, src, weights_any, bias,
+                                    dst, strides, pad_l, pad_r);
+  const convolution_forward::primitive_desc pd(d, attr, engine);
+  return finish(pd, convolution_forward(pd));
 }
 
 }  // namespace lasernet::bench
