@@ -54,7 +54,6 @@ struct Network::Impl {
   std::int64_t height = 0, width = 0;
   int max_threads = 0;
   std::vector<Shape> shapes;
-  std::vector<ValueDesc> values;
   std::vector<int> root;                    // storage owner of each value
   std::vector<std::size_t> offset_in_root;  // elements from the owner's start
   std::vector<std::size_t> root_offset;     // arena offset of each owner, in bytes
@@ -77,6 +76,9 @@ struct Network::Impl {
     for (const auto& buffer : graph.owned) owned += buffer->size() * sizeof(float);
     report.weight_bytes = weights.size_bytes() + owned;
   }
+
+  // Every value is fp32 until lower precisions arrive; its layout is its producer's.
+  ValueDesc value(int v) const { return {DType::kF32, graph.nodes[v].layout, shapes[v]}; }
 
   bool external(int v) const { return v == graph.input || v == graph.output; }
 
@@ -182,7 +184,6 @@ struct Network::Impl {
         s.layer.window = node.window;
         s.layer.window.in_h = shapes[s.in0].height;
         s.layer.window.in_w = shapes[s.in0].width;
-        s.layer.validate();
         s.residual = node.residual;
         workspace_floats = node.implementation->workspace_floats(s.layer, threads);
         macs += step_macs(s);
@@ -231,10 +232,11 @@ struct Network::Impl {
     sum_intermediate_bytes = 0;
     for (std::size_t v = 0; v < graph.nodes.size(); ++v) {
       if (graph.nodes[v].removed || external(static_cast<int>(v))) continue;
-      sum_intermediate_bytes += values[v].bytes();
+      const std::size_t bytes = value(static_cast<int>(v)).bytes();
+      sum_intermediate_bytes += bytes;
       if (root[v] >= 0 || first[v] < 0) continue;
       owners.push_back(static_cast<int>(v));
-      lifetimes.push_back({values[v].bytes(), first[v], last[v]});
+      lifetimes.push_back({bytes, first[v], last[v]});
     }
     const ArenaPlan plan = plan_arena(lifetimes, kernels::kAlignmentFloats * sizeof(float));
     root_offset.assign(graph.nodes.size(), 0);
@@ -263,8 +265,6 @@ struct Network::Impl {
     // the new size over the arena of the old one.
     max_threads = 0;
     shapes = infer_shapes(graph, h, w);
-    values.assign(graph.nodes.size(), ValueDesc{});
-    for (std::size_t v = 0; v < graph.nodes.size(); ++v) values[v] = {DType::kF32, graph.nodes[v].layout, shapes[v]};
     const std::vector<int> order = graph.execution_order();
     const std::vector<std::vector<bool>> copy_needed = place_values(order);
     steps.clear();

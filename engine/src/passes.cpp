@@ -100,16 +100,10 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
     layer.transposed = node.kind == NodeKind::kConvTranspose;
     layer.window = node.window;
     const kernels::ConvImplementation* chosen = nullptr;
-    for (const kernels::ConvImplementation& impl : kernels::conv_implementations()) {
-      if ((layout == nullptr || impl.layout == *layout) && kernels::usable(impl, layer)) {
-        chosen = &impl;
-        break;
-      }
-    }
-    if (chosen == nullptr) {
-      throw std::invalid_argument(
-          node.name + ": no convolution implementation takes it" +
-          (layout != nullptr ? std::string(" in layout ") + kernels::layout_name(*layout) : ""));
+    try {
+      chosen = &kernels::choose_conv_implementation(layer, layout);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(node.name + ": " + e.what());
     }
     float* packed = own(g, nullptr, chosen->packed_floats(layer));
     chosen->pack(layer, node.weight, node.bias, packed);

@@ -35,7 +35,6 @@ inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 
 #define LASERNET_DECLARE_BRGEMM_ISA(isa)                                                              \
   namespace lasernet::kernels::detail::isa {                                                          \
-  std::int64_t brgemm_block_channels();                                                               \
   std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                 \
   /* weight is [out_c, in_c, kh, kw] for a convolution, [in_c, out_c, kh, kw] transposed; bias may be null. */ \
   void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias, float* packed); \

@@ -338,8 +338,6 @@ class RowRunner {
 
 }  // namespace
 
-std::int64_t brgemm_block_channels() { return kBlock; }
-
 std::size_t brgemm_packed_floats(const BrgemmConvProblem& p) {
   return static_cast<std::size_t>(bias_offset(p) + padded_channels(p));
 }

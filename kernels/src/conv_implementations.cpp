@@ -136,14 +136,14 @@ void reference_run(const ConvLayer& layer, const float* packed, const ConvTensor
 }
 
 const std::vector<ConvImplementation> kImplementations = {
-    {"brgemm:avx512", Layout::kNhwc, kAvx512Features, brgemm_applies, brgemm_packed<detail::avx512::brgemm_packed_floats>,
-     brgemm_pack<detail::avx512::brgemm_pack>, no_workspace, brgemm_run<detail::avx512::brgemm_conv>},
+    {"brgemm:avx512", Layout::kNhwc, kAvx512Features, brgemm_applies,
+     brgemm_packed<detail::avx512::brgemm_packed_floats>, brgemm_pack<detail::avx512::brgemm_pack>, no_workspace,
+     brgemm_run<detail::avx512::brgemm_conv>},
     {"brgemm:avx2", Layout::kNhwc, kAvx2Features, brgemm_applies, brgemm_packed<detail::avx2::brgemm_packed_floats>,
      brgemm_pack<detail::avx2::brgemm_pack>, no_workspace, brgemm_run<detail::avx2::brgemm_conv>},
-    {"gemm", Layout::kNchw, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace,
-     gemm_run},
-    {"reference", Layout::kNhwc, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
-     no_workspace, reference_run},
+    {"gemm", Layout::kNchw, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace, gemm_run},
+    {"reference", Layout::kNhwc, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, no_workspace,
+     reference_run},
 };
 
 }  // namespace
@@ -178,7 +178,6 @@ bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
 }
 
 const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout) {
-  layer.validate();
   for (const ConvImplementation& impl : kImplementations) {
     if ((layout == nullptr || impl.layout == *layout) && usable(impl, layer)) return impl;
   }

@@ -67,8 +67,9 @@ const std::vector<ConvImplementation>& conv_implementations();
 // Whether active_features() include all of `impl`'s and it applies to `layer`.
 bool usable(const ConvImplementation& impl, const ConvLayer& layer);
 
-// The first usable implementation of `layout` (or of any layout when `layout` is null). Throws
-// std::invalid_argument if none is, which only a layer that fails validate() can cause.
+// The first usable implementation of `layout` (or of any layout when `layout` is null). Needs only
+// the layer's channels and window, not its input size, so the engine chooses before it knows one.
+// Throws std::invalid_argument if none is usable (the reference takes any one-sample layer).
 const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout = nullptr);
 
 // Reorders between a dense NCHW sample and an NHWC one with the given pixel stride.
