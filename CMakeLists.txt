@@ -35,6 +35,7 @@ endif()
 # so the library runs on any x86-64 CPU and picks its kernels at run time.
 set(LASERNET_AVX2_FLAGS -mavx2 -mfma -mf16c)
 set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma -mf16c)
+set(LASERNET_AVX512_BF16_FLAGS ${LASERNET_AVX512_FLAGS} -mavx512bf16)
 
 if(LASERNET_FUZZ)
   # Coverage instrumentation everywhere; only the fuzz executables link libFuzzer's main.

@@ -7,6 +7,8 @@ add_library(lasernet_kernels STATIC
   src/conv2d.cpp
   src/conv_transpose2d.cpp
   src/conv_implementations.cpp
+  src/dtype.cpp
+  src/reorder.cpp
   src/batch_norm.cpp
   src/elementwise.cpp
   src/reference/gemm_reference.cpp
@@ -23,6 +25,12 @@ foreach(isa IN ITEMS avx2 avx512)
   target_link_libraries(lasernet_gemm_${isa} PRIVATE OpenMP::OpenMP_CXX lasernet_xsimd)
   list(APPEND LASERNET_GEMM_ISA_OBJECTS $<TARGET_OBJECTS:lasernet_gemm_${isa}>)
 endforeach()
+# The bf16 tile is intrinsics (xsimd 8 has no bf16 type); it runs only where avx512_bf16 is active.
+add_library(lasernet_brgemm_avx512_bf16 OBJECT src/brgemm_conv_bf16.cpp)
+target_compile_options(lasernet_brgemm_avx512_bf16 PRIVATE ${LASERNET_AVX512_BF16_FLAGS})
+target_include_directories(lasernet_brgemm_avx512_bf16 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(lasernet_brgemm_avx512_bf16 PRIVATE OpenMP::OpenMP_CXX)
+list(APPEND LASERNET_GEMM_ISA_OBJECTS $<TARGET_OBJECTS:lasernet_brgemm_avx512_bf16>)
 set(LASERNET_GEMM_ISA_OBJECTS "${LASERNET_GEMM_ISA_OBJECTS}" PARENT_SCOPE)
 target_sources(lasernet_kernels PRIVATE ${LASERNET_GEMM_ISA_OBJECTS})
 target_include_directories(lasernet_kernels PUBLIC

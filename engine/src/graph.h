@@ -8,12 +8,13 @@
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/conv_transpose2d.h"
+#include "lasernet/kernels/dtype.h"
 
 namespace lasernet::engine {
 
 // The network as a graph of primitive nodes, in topological order. Every node produces one value;
 // a value's id is its node's index. Load-time passes rewrite it (fold, fuse) before execution.
-// kReorder copies its input into the node's layout (passes.h, assign_layouts).
+// kReorder copies its input into the node's layout and element type (passes.h, assign_layouts).
 enum class NodeKind { kInput, kConv, kConvTranspose, kBatchNorm, kRelu, kAdd, kConcat, kCrop, kReorder };
 
 const char* node_kind_name(NodeKind kind);
@@ -23,8 +24,10 @@ struct Node {
   std::string name;
   std::vector<int> inputs;  // kCrop: {source, value whose height and width it crops to}
   bool removed = false;
-  // The layout of the value this node produces; the graph's input and output are NCHW.
+  // The layout and element type of the value this node produces; the graph's input and output
+  // are NCHW fp32.
   kernels::Layout layout = kernels::Layout::kNchw;
+  kernels::DType dtype = kernels::DType::kF32;
 
   // kConv, kConvTranspose: window of a 1-sample input; in_h, in_w are filled in per input size.
   kernels::ConvTranspose2dShape window;
@@ -66,19 +69,15 @@ struct Graph {
 
 struct Shape {
   std::int64_t channels = 0, height = 0, width = 0;
-  std::int64_t floats() const { return channels * height * width; }
+  std::int64_t elements() const { return channels * height * width; }
 };
-
-// Element types of values; every value is fp32 until lower precisions arrive.
-enum class DType { kF32 };
-inline std::size_t dtype_bytes(DType) { return sizeof(float); }
 
 // What the engine knows of a value at a prepared size.
 struct ValueDesc {
-  DType dtype = DType::kF32;
+  kernels::DType dtype = kernels::DType::kF32;
   kernels::Layout layout = kernels::Layout::kNchw;
   Shape dims;
-  std::size_t bytes() const { return static_cast<std::size_t>(dims.floats()) * dtype_bytes(dtype); }
+  std::size_t bytes() const { return static_cast<std::size_t>(dims.elements()) * kernels::dtype_bytes(dtype); }
 };
 
 // Shapes of every live value for one input size. Throws std::invalid_argument when a layer cannot

@@ -13,6 +13,7 @@
 #include "lasernet/kernels/batch_norm.h"
 #include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/elementwise.h"
+#include "lasernet/kernels/reorder.h"
 #include "lasernet/model_io/network_spec.h"
 #include "memory_planner.h"
 #include "passes.h"
@@ -44,7 +45,19 @@ const kernels::Layout* layout_restriction(LayoutChoice choice) {
   return nullptr;
 }
 
+kernels::DType activations_of(Precision precision) {
+  return precision == Precision::kBf16 ? kernels::DType::kBf16 : kernels::DType::kF32;
+}
+
 }  // namespace
+
+const char* precision_name(Precision precision) { return precision == Precision::kBf16 ? "bf16" : "fp32"; }
+
+Precision parse_precision(const std::string& text) {
+  if (text == "fp32") return Precision::kFp32;
+  if (text == "bf16") return Precision::kBf16;
+  throw std::invalid_argument("unknown precision '" + text + "': expected fp32 or bf16");
+}
 
 struct Network::Impl {
   model_io::WeightFile weights;
@@ -55,7 +68,7 @@ struct Network::Impl {
   int max_threads = 0;
   std::vector<Shape> shapes;
   std::vector<int> root;                    // storage owner of each value
-  std::vector<std::size_t> offset_in_root;  // elements from the owner's start
+  std::vector<std::size_t> offset_in_root;  // elements from the owner's start (all share its type)
   std::vector<std::size_t> root_offset;     // arena offset of each owner, in bytes
   // Each value's owner and its offset in it, resolved once by prepare() so run() does not walk the
   // alias chains on every step.
@@ -70,15 +83,18 @@ struct Network::Impl {
     graph = build_graph(model_io::network_spec(weights.config()), weights);
     if (options.fold_batch_norm) fold_batch_norms(graph);
     if (options.fuse_epilogue) fuse_epilogues(graph);
-    plan_convolutions(graph, layout_restriction(options.layout));
+    try {
+      plan_convolutions(graph, activations_of(options.precision), layout_restriction(options.layout));
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("precision ") + precision_name(options.precision) + ": " + e.what());
+    }
     assign_layouts(graph);
     std::size_t owned = 0;
     for (const auto& buffer : graph.owned) owned += buffer->size() * sizeof(float);
     report.weight_bytes = weights.size_bytes() + owned;
   }
 
-  // Every value is fp32 until lower precisions arrive; its layout is its producer's.
-  ValueDesc value(int v) const { return {DType::kF32, graph.nodes[v].layout, shapes[v]}; }
+  ValueDesc value(int v) const { return {graph.nodes[v].dtype, graph.nodes[v].layout, shapes[v]}; }
 
   bool external(int v) const { return v == graph.input || v == graph.output; }
 
@@ -287,13 +303,15 @@ struct Network::Impl {
     { (void)omp_get_thread_num(); }
   }
 
-  float* pointer(int v, const float* input, float* output) {
+  void* pointer(int v, const float* input, float* output) {
     const int o = resolved_owner[v];
-    float* base = o == graph.input ? const_cast<float*>(input)
-                  : o == graph.output
-                      ? output
-                      : reinterpret_cast<float*>(reinterpret_cast<char*>(arena.data()) + root_offset[o]);
-    return base + resolved_offset[v];
+    char* base = o == graph.input    ? reinterpret_cast<char*>(const_cast<float*>(input))
+                 : o == graph.output ? reinterpret_cast<char*>(output)
+                                     : reinterpret_cast<char*>(arena.data()) + root_offset[o];
+    return base + resolved_offset[v] * kernels::dtype_bytes(graph.nodes[o].dtype);
+  }
+  float* f32_pointer(int v, const float* input, float* output) {
+    return static_cast<float*>(pointer(v, input, output));
   }
 
   void run(const float* input, float* output, int threads) {
@@ -312,17 +330,21 @@ struct Network::Impl {
   std::int64_t step_macs(const Step& s) const {
     if (s.kind != NodeKind::kConv && s.kind != NodeKind::kConvTranspose) return 0;
     const kernels::ConvTranspose2dShape& w = s.layer.window;
-    return s.layer.transposed ? shapes[s.in0].floats() * w.out_channels * w.kernel_h * w.kernel_w
-                              : shapes[s.out].floats() * s.layer.conv_shape().patch_size();
+    return s.layer.transposed ? shapes[s.in0].elements() * w.out_channels * w.kernel_h * w.kernel_w
+                              : shapes[s.out].elements() * s.layer.conv_shape().patch_size();
   }
 
   void run_step(const Step& s, const float* input, float* output, int threads) {
     const Node& node = graph.nodes[s.node];
-    float* out = pointer(s.out, input, output);
-    const float* in = pointer(s.in0, input, output);
+    void* out = pointer(s.out, input, output);
+    const void* in = pointer(s.in0, input, output);
     const Shape& shape = shapes[s.out];
     const bool nhwc = node.layout == kernels::Layout::kNhwc;
     const std::int64_t pixels = shape.height * shape.width;
+    // Batch norm, ReLU and add are fp32 (assign_layouts converts their inputs); the copies move
+    // elements of any type.
+    float* out_f32 = static_cast<float*>(out);
+    const float* in_f32 = static_cast<const float*>(in);
     switch (s.kind) {
       case NodeKind::kConv:
       case NodeKind::kConvTranspose: {
@@ -331,52 +353,55 @@ struct Network::Impl {
         if (s.residual >= 0) t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
         t.relu = node.relu;
         t.output = out, t.output_stride = s.out_stride;
+        t.output_dtype = node.dtype;
         node.implementation->run(s.layer, node.packed, t, workspace.data(), workspace.size(), threads);
         break;
       }
       case NodeKind::kBatchNorm: {
         const kernels::BatchNormParams bn{node.gamma, node.beta, node.mean, node.var, shape.channels, node.eps};
         if (nhwc) {
-          kernels::batch_norm_nhwc(bn, in, s.in0_stride, out, s.out_stride, pixels, threads);
+          kernels::batch_norm_nhwc(bn, in_f32, s.in0_stride, out_f32, s.out_stride, pixels, threads);
         } else {
-          kernels::batch_norm_inference(bn, in, out, 1, pixels, threads);
+          kernels::batch_norm_inference(bn, in_f32, out_f32, 1, pixels, threads);
         }
         break;
       }
       case NodeKind::kRelu:
         if (nhwc) {
-          kernels::relu_nhwc(in, s.in0_stride, out, s.out_stride, shape.channels, pixels, threads);
+          kernels::relu_nhwc(in_f32, s.in0_stride, out_f32, s.out_stride, shape.channels, pixels, threads);
         } else {
-          kernels::relu(in, out, shape.floats(), threads);
+          kernels::relu(in_f32, out_f32, shape.elements(), threads);
         }
         break;
-      case NodeKind::kAdd:
+      case NodeKind::kAdd: {
+        const float* in1 = f32_pointer(s.in1, input, output);
         if (nhwc) {
-          kernels::add_nhwc(in, s.in0_stride, pointer(s.in1, input, output), s.in1_stride, out, s.out_stride,
-                            shape.channels, pixels, false, threads);
+          kernels::add_nhwc(in_f32, s.in0_stride, in1, s.in1_stride, out_f32, s.out_stride, shape.channels, pixels,
+                            false, threads);
         } else {
-          kernels::add(in, pointer(s.in1, input, output), out, shape.floats(), false, threads);
+          kernels::add(in_f32, in1, out_f32, shape.elements(), false, threads);
         }
         break;
+      }
       case NodeKind::kCrop:
       case NodeKind::kConcat: {
         const Shape& src = shapes[s.in0];
         if (nhwc) {
-          kernels::copy_window_nhwc(in, s.in0_stride, src.channels, src.height, src.width, out + s.channel_offset,
-                                    s.out_stride, shape.height, shape.width, threads);
+          char* slice = static_cast<char*>(out) + s.channel_offset * kernels::dtype_bytes(node.dtype);
+          kernels::copy_window_nhwc(in, s.in0_stride, src.channels, src.height, src.width, slice, s.out_stride,
+                                    shape.height, shape.width, node.dtype, threads);
         } else {
-          kernels::copy_window(in, src.channels, src.height, src.width, out + s.channel_offset * pixels, shape.height,
-                               shape.width, threads);
+          kernels::copy_window(in_f32, src.channels, src.height, src.width, out_f32 + s.channel_offset * pixels,
+                               shape.height, shape.width, threads);
         }
         break;
       }
-      case NodeKind::kReorder:
-        if (nhwc) {
-          kernels::reorder_nchw_to_nhwc(in, shape.channels, shape.height, shape.width, out, s.out_stride, threads);
-        } else {
-          kernels::reorder_nhwc_to_nchw(in, s.in0_stride, shape.channels, shape.height, shape.width, out, threads);
-        }
+      case NodeKind::kReorder: {
+        const Node& source = graph.nodes[s.in0];
+        kernels::reorder(in, {source.layout, source.dtype, s.in0_stride}, out, {node.layout, node.dtype, s.out_stride},
+                         shape.channels, shape.height, shape.width, threads);
         break;
+      }
       case NodeKind::kInput:
         break;
     }
@@ -387,7 +412,7 @@ struct Network::Impl {
     const Shape& shape = shapes[s.out];
     std::string line = std::string(node_kind_name(s.kind)) + " " + node.name + "  " + std::to_string(shape.channels) +
                        "x" + std::to_string(shape.height) + "x" + std::to_string(shape.width) + " " +
-                       kernels::layout_name(node.layout);
+                       kernels::layout_name(node.layout) + " " + kernels::dtype_name(node.dtype);
     if (node.implementation != nullptr) line += std::string(" ") + node.implementation->name;
     return line;
   }

@@ -6,6 +6,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <utility>
 
 #include "lasernet/kernels/batch_norm.h"
@@ -92,7 +93,7 @@ int fuse_epilogues(Graph& g) {
   return removed;
 }
 
-int plan_convolutions(Graph& g, const kernels::Layout* layout) {
+int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layout* layout) {
   int planned = 0;
   for (Node& node : g.nodes) {
     if (node.removed || !is_conv(node)) continue;
@@ -101,7 +102,7 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
     layer.window = node.window;
     const kernels::ConvImplementation* chosen = nullptr;
     try {
-      chosen = &kernels::choose_conv_implementation(layer, layout);
+      chosen = &kernels::choose_conv_implementation(layer, activations, layout);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(node.name + ": " + e.what());
     }
@@ -110,6 +111,7 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
     node.implementation = chosen;
     node.packed = packed;
     node.layout = chosen->layout;
+    node.dtype = &node == &g.nodes[g.output] ? kernels::DType::kF32 : chosen->activations;
     // The packed copy is all a step reads: the folded weights it came from can go.
     node.weight = node.bias = nullptr;
     ++planned;
@@ -130,18 +132,22 @@ int plan_convolutions(Graph& g, const kernels::Layout* layout) {
 }
 
 int assign_layouts(Graph& g) {
+  using kernels::DType;
+  using kernels::Layout;
   const std::vector<int> order = g.execution_order();
-  std::map<std::pair<int, kernels::Layout>, int> reorders;
-  const auto in_layout = [&](int value, kernels::Layout layout) {
-    if (g.nodes[value].layout == layout) return value;
-    const auto key = std::make_pair(value, layout);
+  std::map<std::tuple<int, Layout, DType>, int> reorders;
+  const auto convert = [&](int value, Layout layout, DType dtype) {
+    if (g.nodes[value].layout == layout && g.nodes[value].dtype == dtype) return value;
+    const auto key = std::make_tuple(value, layout, dtype);
     const auto found = reorders.find(key);
     if (found != reorders.end()) return found->second;
     Node reorder;
     reorder.kind = NodeKind::kReorder;
     reorder.name = g.nodes[value].name + ".to_" + kernels::layout_name(layout);
+    if (dtype != g.nodes[value].dtype) reorder.name += std::string("_") + kernels::dtype_name(dtype);
     reorder.inputs = {value};
     reorder.layout = layout;
+    reorder.dtype = dtype;
     const int id = g.add(std::move(reorder));
     reorders.emplace(key, id);
     return id;
@@ -149,27 +155,36 @@ int assign_layouts(Graph& g) {
   for (int id : order) {
     const NodeKind kind = g.nodes[id].kind;
     if (kind == NodeKind::kInput) {
-      g.nodes[id].layout = kernels::Layout::kNchw;
+      g.nodes[id].layout = Layout::kNchw;
+      g.nodes[id].dtype = DType::kF32;
       continue;
     }
-    kernels::Layout layout = g.nodes[g.nodes[id].inputs[0]].layout;
     if (is_conv(g.nodes[id])) {
-      layout = g.nodes[id].layout;
-      const int input = in_layout(g.nodes[id].inputs[0], layout);
+      const Layout layout = g.nodes[id].implementation->layout;
+      const DType reads = g.nodes[id].implementation->activations;
+      const int input = convert(g.nodes[id].inputs[0], layout, reads);
       g.nodes[id].inputs[0] = input;
       if (g.nodes[id].residual >= 0) {
-        const int residual = in_layout(g.nodes[id].residual, layout);
+        const int residual = convert(g.nodes[id].residual, layout, reads);
         g.nodes[id].residual = residual;
       }
-    } else if (kind == NodeKind::kAdd || kind == NodeKind::kConcat) {
-      for (std::size_t k = 1; k < g.nodes[id].inputs.size(); ++k) {
-        const int input = in_layout(g.nodes[id].inputs[k], layout);
-        g.nodes[id].inputs[k] = input;
-      }
+      continue;
+    }
+    const int first = g.nodes[id].inputs[0];
+    const Layout layout = g.nodes[first].layout;
+    const bool moves_data_only = kind == NodeKind::kConcat || kind == NodeKind::kCrop;
+    const DType dtype = moves_data_only ? g.nodes[first].dtype : DType::kF32;
+    const std::size_t converted_from = moves_data_only ? 1 : 0;
+    // A crop's second input gives only its size.
+    const std::size_t inputs = kind == NodeKind::kCrop ? 1 : g.nodes[id].inputs.size();
+    for (std::size_t k = converted_from; k < inputs; ++k) {
+      const int input = convert(g.nodes[id].inputs[k], layout, dtype);
+      g.nodes[id].inputs[k] = input;
     }
     g.nodes[id].layout = layout;
+    g.nodes[id].dtype = dtype;
   }
-  g.output = in_layout(g.output, kernels::Layout::kNchw);
+  g.output = convert(g.output, Layout::kNchw, DType::kF32);
   return static_cast<int>(reorders.size());
 }
 

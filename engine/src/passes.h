@@ -14,15 +14,19 @@ int fold_batch_norms(Graph& graph);
 int fuse_epilogues(Graph& graph);
 
 // Chooses each convolution's implementation, the first of kernels::conv_implementations() that the
-// CPU and ISA limit allow, that applies, and that is of `layout` (any layout when null), and packs
-// its weights and bias once, in the layout that implementation reads. Returns how many it planned.
-int plan_convolutions(Graph& graph, const kernels::Layout* layout);
+// CPU and ISA limit allow, that applies, that computes in `activations` and that is of `layout`
+// (any layout when null), and packs its weights and bias once, in the layout that implementation
+// reads. A convolution writes its implementation's activation type, except the one that produces
+// the graph's output, which writes fp32. Returns how many it planned.
+int plan_convolutions(Graph& graph, kernels::DType activations, const kernels::Layout* layout);
 
-// Gives every value a layout: a convolution's is its implementation's, the input's NCHW, and any
-// other node's that of its first input. A reorder is inserted wherever a reader needs another
-// layout than its input has (a convolution's input and residual, an add's or a concatenation's
-// later inputs) and before the output, which is NCHW; one reorder serves every reader of a value.
-// Returns how many it inserted.
+// Gives every value a layout and an element type: a convolution's are its implementation's
+// layout and the type plan_convolutions chose, the input's NCHW fp32, a crop's or a
+// concatenation's those of its first input, and an add's, a ReLU's or a batch norm's its first
+// input's layout and fp32 (their kernels are fp32). A reorder is inserted wherever a reader needs
+// another layout or type than its input has (a convolution's input and residual, an fp32 node's
+// inputs, a concatenation's later inputs) and before the output, which is NCHW fp32; one reorder
+// serves every reader of a value. Returns how many it inserted.
 int assign_layouts(Graph& graph);
 
 }  // namespace lasernet::engine

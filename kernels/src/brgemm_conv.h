@@ -1,9 +1,11 @@
 #pragma once
 // Batch-reduce GEMM convolution over channels-last (NHWC) activations: the per-ISA entry points
-// (brgemm_conv_xsimd.cpp, compiled once per ISA) and the problem they share with the dispatcher.
+// (brgemm_conv_xsimd.cpp, compiled once per ISA, and brgemm_conv_bf16.cpp) and the problem they share with the dispatcher.
 
 #include <cstddef>
 #include <cstdint>
+
+#include "lasernet/kernels/dtype.h"
 
 namespace lasernet::kernels::detail {
 
@@ -17,15 +19,17 @@ struct BrgemmConvProblem {
   std::int64_t kernel_h = 1, kernel_w = 1, stride_h = 1, stride_w = 1, pad_h = 0, pad_w = 0;
 };
 
+// The input and the residual are of the kernel's element type; strides count elements.
 struct BrgemmConvArgs {
-  const float* input = nullptr;
+  const void* input = nullptr;
   std::int64_t input_stride = 0;
   const float* packed = nullptr;  // as brgemm_pack wrote it: weights per output block, then the bias
-  const float* residual = nullptr;
+  const void* residual = nullptr;
   std::int64_t residual_stride = 0;
   bool relu = false;
-  float* output = nullptr;
+  void* output = nullptr;
   std::int64_t output_stride = 0;
+  DType output_dtype = DType::kF32;
 };
 
 // The most taps (kernel_h * kernel_w) a problem may have: the tile's tap list lives on the stack.
@@ -43,5 +47,7 @@ inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 
 LASERNET_DECLARE_BRGEMM_ISA(avx2)
 LASERNET_DECLARE_BRGEMM_ISA(avx512)
+// bf16 activations and weights (vdpbf16ps, AVX512-BF16), fp32 accumulation; writes bf16 or fp32.
+LASERNET_DECLARE_BRGEMM_ISA(avx512_bf16)
 
 #undef LASERNET_DECLARE_BRGEMM_ISA

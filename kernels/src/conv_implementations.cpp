@@ -6,7 +6,6 @@
 
 #include "brgemm_conv.h"
 #include "lasernet/kernels/reference.h"
-#include "parallel.h"
 #include "require.h"
 
 namespace lasernet::kernels {
@@ -34,6 +33,14 @@ void check_tensors(const ConvLayer& layer, const ConvTensors& t, const char* nam
   const ConvTranspose2dShape& w = layer.window;
   detail::require(t.output != nullptr && (t.input != nullptr || w.in_channels * w.in_h * w.in_w == 0), name,
                   "input or output is null");
+}
+
+// An implementation writes its activation type or fp32.
+void check_output_dtype(const ConvTensors& t, DType activations, const char* name) {
+  detail::require(t.output_dtype == activations || t.output_dtype == DType::kF32, name, [&] {
+    return std::string("cannot write ") + dtype_name(t.output_dtype) + " output from " + dtype_name(activations) +
+           " activations";
+  });
 }
 
 void check_strides(const ConvLayer& layer, const ConvTensors& t, const char* name) {
@@ -84,19 +91,21 @@ void brgemm_pack(const ConvLayer& layer, const float* weight, const float* bias,
   Pack(problem_of(layer), weight, bias, packed);
 }
 
-template <void (*Conv)(const detail::BrgemmConvProblem&, const detail::BrgemmConvArgs&, int)>
+template <void (*Conv)(const detail::BrgemmConvProblem&, const detail::BrgemmConvArgs&, int), DType Activations>
 void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
                 int num_threads) {
   layer.validate();
   if (is_empty(layer)) return;
   check_tensors(layer, t, "brgemm");
   check_strides(layer, t, "brgemm");
+  check_output_dtype(t, Activations, "brgemm");
   detail::BrgemmConvArgs args;
   args.input = t.input, args.input_stride = t.input_stride;
   args.packed = packed;
   args.residual = t.residual, args.residual_stride = t.residual_stride;
   args.relu = t.relu;
   args.output = t.output, args.output_stride = t.output_stride;
+  args.output_dtype = t.output_dtype;
   Conv(problem_of(layer), args, num_threads);
 }
 
@@ -114,14 +123,17 @@ void gemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t,
   layer.validate();
   if (is_empty(layer)) return;
   check_tensors(layer, t, "gemm");
+  check_output_dtype(t, DType::kF32, "gemm");
   ConvEpilogue e;
   e.bias = packed + layer.weight_floats();
-  e.residual = t.residual;
+  e.residual = static_cast<const float*>(t.residual);
   e.relu = t.relu;
+  const float* input = static_cast<const float*>(t.input);
+  float* output = static_cast<float*>(t.output);
   if (layer.transposed) {
-    conv_transpose2d(layer.window, t.input, packed, e, {t.output}, workspace, workspace_floats, num_threads);
+    conv_transpose2d(layer.window, input, packed, e, {output}, workspace, workspace_floats, num_threads);
   } else {
-    conv2d(layer.conv_shape(), t.input, packed, e, {t.output}, workspace, workspace_floats, num_threads);
+    conv2d(layer.conv_shape(), input, packed, e, {output}, workspace, workspace_floats, num_threads);
   }
 }
 
@@ -132,18 +144,24 @@ void reference_run(const ConvLayer& layer, const float* packed, const ConvTensor
   if (is_empty(layer)) return;
   check_tensors(layer, t, "reference");
   check_strides(layer, t, "reference");
-  reference::conv_nhwc(layer, packed, packed + layer.weight_floats(), t);
+  check_output_dtype(t, DType::kF32, "reference");
+  reference::conv_nhwc(layer, DType::kF32, packed, packed + layer.weight_floats(), t);
 }
 
 const std::vector<ConvImplementation> kImplementations = {
-    {"brgemm:avx512", Layout::kNhwc, kAvx512Features, brgemm_applies,
+    {"brgemm:avx512_bf16", Layout::kNhwc, DType::kBf16, kAvx512Features | kFeatureAvx512Bf16, brgemm_applies,
+     brgemm_packed<detail::avx512_bf16::brgemm_packed_floats>, brgemm_pack<detail::avx512_bf16::brgemm_pack>,
+     no_workspace, brgemm_run<detail::avx512_bf16::brgemm_conv, DType::kBf16>},
+    {"brgemm:avx512", Layout::kNhwc, DType::kF32, kAvx512Features, brgemm_applies,
      brgemm_packed<detail::avx512::brgemm_packed_floats>, brgemm_pack<detail::avx512::brgemm_pack>, no_workspace,
-     brgemm_run<detail::avx512::brgemm_conv>},
-    {"brgemm:avx2", Layout::kNhwc, kAvx2Features, brgemm_applies, brgemm_packed<detail::avx2::brgemm_packed_floats>,
-     brgemm_pack<detail::avx2::brgemm_pack>, no_workspace, brgemm_run<detail::avx2::brgemm_conv>},
-    {"gemm", Layout::kNchw, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, gemm_workspace, gemm_run},
-    {"reference", Layout::kNhwc, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias, no_workspace,
-     reference_run},
+     brgemm_run<detail::avx512::brgemm_conv, DType::kF32>},
+    {"brgemm:avx2", Layout::kNhwc, DType::kF32, kAvx2Features, brgemm_applies,
+     brgemm_packed<detail::avx2::brgemm_packed_floats>, brgemm_pack<detail::avx2::brgemm_pack>, no_workspace,
+     brgemm_run<detail::avx2::brgemm_conv, DType::kF32>},
+    {"gemm", Layout::kNchw, DType::kF32, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
+     gemm_workspace, gemm_run},
+    {"reference", Layout::kNhwc, DType::kF32, 0, gemm_applies, weights_and_bias_floats, pack_weights_and_bias,
+     no_workspace, reference_run},
 };
 
 }  // namespace
@@ -177,39 +195,23 @@ bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
   return (active_features() & impl.features) == impl.features && impl.applies(layer);
 }
 
-const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout) {
+const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations,
+                                                     const Layout* layout) {
+  std::string lacking;
   for (const ConvImplementation& impl : kImplementations) {
-    if ((layout == nullptr || impl.layout == *layout) && usable(impl, layer)) return impl;
+    if (impl.activations != activations || (layout != nullptr && impl.layout != *layout)) continue;
+    if (usable(impl, layer)) return impl;
+    const CpuFeatures missing = impl.features & ~active_features();
+    if (missing != 0 && impl.applies(layer))
+      lacking += std::string(lacking.empty() ? "" : "; ") + impl.name + " needs " + describe_features(missing);
   }
-  throw std::invalid_argument(std::string("conv: no implementation takes this layer") +
+  throw std::invalid_argument(std::string("conv: no ") + dtype_name(activations) +
+                              " implementation takes this layer" +
                               (layout != nullptr ? std::string(" in layout ") + layout_name(*layout) : "") +
-                              " (batch " + std::to_string(layer.window.batch) + ")");
-}
-
-void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width, float* dst,
-                          std::int64_t dst_stride, int num_threads) {
-  detail::require(dst_stride >= channels, "reorder", "NHWC pixel stride smaller than the channels");
-  const Index plane = height * width;
-  detail::parallel_for(num_threads, height, [&](Index y) {
-    for (Index x = 0; x < width; ++x) {
-      float* pixel = dst + (y * width + x) * dst_stride;
-      const float* column = src + y * width + x;
-      for (Index c = 0; c < channels; ++c) pixel[c] = column[c * plane];
-    }
-  });
-}
-
-void reorder_nhwc_to_nchw(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t height,
-                          std::int64_t width, float* dst, int num_threads) {
-  detail::require(src_stride >= channels, "reorder", "NHWC pixel stride smaller than the channels");
-  const Index plane = height * width;
-  detail::parallel_for(num_threads, height, [&](Index y) {
-    for (Index c = 0; c < channels; ++c) {
-      float* row = dst + c * plane + y * width;
-      const float* pixel = src + y * width * src_stride + c;
-      for (Index x = 0; x < width; ++x) row[x] = pixel[x * src_stride];
-    }
-  });
+                              " (batch " + std::to_string(layer.window.batch) + ")" +
+                              (lacking.empty() ? "" : ": " + lacking +
+                                                          " (not on this CPU, or withheld by LASERNET_ISA or "
+                                                          "LASERNET_ISA_MASK)"));
 }
 
 }  // namespace lasernet::kernels

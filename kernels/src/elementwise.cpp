@@ -78,18 +78,22 @@ void add_nhwc(const float* a, std::int64_t a_stride, const float* b, std::int64_
   });
 }
 
-void copy_window_nhwc(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
-                      std::int64_t src_w, float* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
-                      int num_threads) {
+void copy_window_nhwc(const void* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
+                      std::int64_t src_w, void* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
+                      DType dtype, int num_threads) {
   detail::require(dst_h >= 0 && dst_w >= 0 && dst_h <= src_h && dst_w <= src_w, "copy_window", [&] {
     return "a " + std::to_string(dst_h) + "x" + std::to_string(dst_w) + " window does not fit in a " +
            std::to_string(src_h) + "x" + std::to_string(src_w) + " map";
   });
   require_strides(channels, dst_h * dst_w, {src_stride, dst_stride}, "copy_window");
-  const std::size_t bytes = sizeof(float) * static_cast<std::size_t>(channels);
+  const std::int64_t element = static_cast<std::int64_t>(dtype_bytes(dtype));
+  const std::size_t bytes = static_cast<std::size_t>(element * channels);
+  const char* from = static_cast<const char*>(src);
+  char* to = static_cast<char*>(dst);
   detail::parallel_for(num_threads, dst_h, [&](std::int64_t y) {
     for (std::int64_t x = 0; x < dst_w; ++x) {
-      if (bytes > 0) std::memcpy(dst + (y * dst_w + x) * dst_stride, src + (y * src_w + x) * src_stride, bytes);
+      if (bytes > 0)
+        std::memcpy(to + (y * dst_w + x) * dst_stride * element, from + (y * src_w + x) * src_stride * element, bytes);
     }
   });
 }

@@ -108,14 +108,14 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
   const auto input = testing::random_input(5 * 16 * 40);
   std::string scalar_step;
   const auto scalar = run_under_isa(kernels::Isa::kScalar, input, scalar_step);
-  EXPECT_THAT(scalar_step, HasSubstr(" nchw gemm"));
+  EXPECT_THAT(scalar_step, HasSubstr(" nchw f32 gemm"));
   // Different micro-kernels sum K in different blocks: relative 1e-5 as in the rewrite test.
   const float tolerance = 1e-5f * max_abs(scalar);
   for (kernels::Isa isa : kernels::supported_isas()) {
     std::string step;
     const auto got = run_under_isa(isa, input, step);
     if (isa != kernels::Isa::kScalar) {
-      EXPECT_THAT(step, HasSubstr(std::string(" nhwc brgemm:") + kernels::isa_name(isa)));
+      EXPECT_THAT(step, HasSubstr(std::string(" nhwc f32 brgemm:") + kernels::isa_name(isa)));
     }
     for (std::size_t i = 0; i < got.size(); ++i)
       ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;
@@ -123,7 +123,7 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
   // NHWC without SIMD is the plain-loop reference implementation.
   std::string reference_step;
   const auto reference = run_under_isa(kernels::Isa::kScalar, input, reference_step, LayoutChoice::kNhwc);
-  EXPECT_THAT(reference_step, HasSubstr(" nhwc reference"));
+  EXPECT_THAT(reference_step, HasSubstr(" nhwc f32 reference"));
   for (std::size_t i = 0; i < reference.size(); ++i) ASSERT_NEAR(reference[i], scalar[i], tolerance) << i;
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -10,13 +11,16 @@
 
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/reference.h"
+#include "lasernet/kernels/reorder.h"
 #include "test_support.h"
 
 namespace lasernet {
 namespace {
 
 using kernels::AlignedBuffer;
+using kernels::Bf16;
 using kernels::ConvImplementation;
+using kernels::DType;
 using kernels::ConvLayer;
 using kernels::ConvTensors;
 using kernels::Layout;
@@ -192,6 +196,7 @@ TEST(ConvImplementations, MatchTheReferenceOnEveryIsaAndThreadCount) {
         reference_output(c, absolute(x), absolute(weight), absolute(bias), absolute(res));
     const std::int64_t terms = s.in_channels * s.kernel_h * s.kernel_w;
     for (const ConvImplementation& impl : kernels::conv_implementations()) {
+      if (impl.activations != DType::kF32) continue;
       for (kernels::Isa isa : kernels::supported_isas()) {
         test::ScopedIsa cap(isa);
         if (!kernels::usable(impl, c.layer)) continue;
@@ -223,13 +228,13 @@ TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers)
     test::ScopedIsa cap(kernels::Isa::kScalar);
     EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
     const Layout nhwc = Layout::kNhwc;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, &nhwc).name, "reference");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nhwc).name, "reference");
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
     test::ScopedIsa cap(kernels::Isa::kAvx2);
     EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx2");
     const Layout nchw = Layout::kNchw;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, &nchw).name, "gemm");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nchw).name, "gemm");
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx512) {
     EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx512");
@@ -242,6 +247,120 @@ TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers)
   EXPECT_STREQ(kernels::conv_implementations().back().name, "reference");
   layer.window.batch = 2;
   EXPECT_THROW(kernels::choose_conv_implementation(layer), std::invalid_argument);
+}
+
+TEST(ConvImplementations, Bf16IsChosenOnlyWhereAvx512Bf16IsActiveAndOtherwiseRefusedByName) {
+  const ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
+  if ((kernels::detected_features() & kernels::kFeatureAvx512Bf16) != 0) {
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kBf16).name, "brgemm:avx512_bf16");
+    // fp32 never picks a bf16 implementation, even where one is listed first.
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32).name, "brgemm:avx512");
+  }
+  test::ScopedFeatureMask mask(kernels::kFeatureAvx512Bf16);
+  try {
+    kernels::choose_conv_implementation(layer, DType::kBf16);
+    ADD_FAILURE() << "a bf16 implementation was chosen with avx512_bf16 withheld";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("brgemm:avx512_bf16 needs avx512_bf16"), std::string::npos) << e.what();
+  }
+  const Layout nchw = Layout::kNchw;
+  EXPECT_THROW(kernels::choose_conv_implementation(layer, DType::kBf16, &nchw), std::invalid_argument);
+}
+
+std::vector<Bf16> to_bf16(const std::vector<float>& v) {
+  std::vector<Bf16> out(v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) out[i] = kernels::float_to_bf16(v[i]);
+  return out;
+}
+
+std::vector<float> rounded_to_bf16(std::vector<float> v) {
+  for (float& x : v) x = kernels::round_to_bf16(x);
+  return v;
+}
+
+// A bf16 NHWC copy of a dense NCHW sample, with `filler` in the channels past `c`.
+std::vector<Bf16> to_bf16_nhwc(const std::vector<float>& nchw, std::int64_t c, std::int64_t h, std::int64_t w,
+                               std::int64_t stride, float filler) {
+  return to_bf16(to_layout(nchw, c, h, w, Layout::kNhwc, stride, filler));
+}
+
+// The bf16 implementations against their reference twin (reference::conv_nhwc over the same bf16
+// input, residual and bf16-rounded weights, in double), writing fp32 and bf16. The products of
+// two bf16 values are exact in fp32, so an fp32 output may differ only by the accumulation's
+// rounding: the same bound as the fp32 kernels'. A bf16 output is that value rounded once more,
+// so it may also be off by half a bf16 unit in the last place, 2^-8 of its magnitude (8
+// significant bits; the bound is taken at the larger magnitude the first error allows).
+TEST(ConvImplementations, Bf16MatchesItsReferenceTwinOnBothOutputTypesAndThreadCounts) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Bf16) == 0)
+    GTEST_SKIP() << "this CPU lacks avx512_bf16 (or it is withheld)";
+  std::mt19937 rng(13);
+  int checked = 0;
+  for (const Case& c : cases()) {
+    const auto& s = c.layer.window;
+    const std::int64_t oh = c.layer.out_h(), ow = c.layer.out_w();
+    const std::int64_t in_stride = s.in_channels + c.input_extra, out_stride = s.out_channels + c.output_extra;
+    const auto x = rounded_to_bf16(test::random_floats(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), rng));
+    const auto weight = rounded_to_bf16(test::random_floats(c.layer.weight_floats(), rng));
+    const auto bias = test::random_floats(static_cast<std::size_t>(s.out_channels), rng);
+    const auto res = rounded_to_bf16(test::random_floats(static_cast<std::size_t>(s.out_channels * oh * ow), rng));
+    const std::vector<Bf16> x_nhwc = to_bf16_nhwc(x, s.in_channels, s.in_h, s.in_w, in_stride, kFiller);
+    const std::vector<Bf16> res_nhwc = to_bf16_nhwc(res, s.out_channels, oh, ow, out_stride, kFiller);
+    const std::vector<float> bound_basis =
+        reference_output(c, absolute(x), absolute(weight), absolute(bias), absolute(res));
+    const std::int64_t terms = s.in_channels * s.kernel_h * s.kernel_w;
+    const std::size_t outputs = static_cast<std::size_t>(oh * ow * out_stride);
+
+    ConvTensors t;
+    t.input = x_nhwc.data(), t.input_stride = in_stride;
+    if (c.residual) t.residual = res_nhwc.data(), t.residual_stride = out_stride;
+    t.relu = c.relu;
+    t.output_stride = out_stride;
+    std::vector<float> expected(outputs, kFiller);
+    t.output = expected.data();
+    kernels::reference::conv_nhwc(c.layer, DType::kBf16, weight.data(), c.bias ? bias.data() : nullptr, t);
+
+    for (const ConvImplementation& impl : kernels::conv_implementations()) {
+      if (impl.activations != DType::kBf16 || !kernels::usable(impl, c.layer)) continue;
+      AlignedBuffer packed(impl.packed_floats(c.layer));
+      impl.pack(c.layer, weight.data(), c.bias ? bias.data() : nullptr, packed.data());
+      for (DType output : {DType::kF32, DType::kBf16}) {
+        std::vector<float> first;
+        for (int threads : {1, 2}) {
+          const std::string what = describe(c) + " on " + impl.name + " writing " + kernels::dtype_name(output) +
+                                   " threads:" + std::to_string(threads);
+          std::vector<float> y(outputs, kFiller);
+          std::vector<Bf16> y_bf16(outputs, kernels::float_to_bf16(kFiller));
+          t.output_dtype = output;
+          t.output = output == DType::kF32 ? static_cast<void*>(y.data()) : static_cast<void*>(y_bf16.data());
+          impl.run(c.layer, packed.data(), t, nullptr, 0, threads);
+          if (output == DType::kBf16)
+            for (std::size_t i = 0; i < outputs; ++i) y[i] = kernels::bf16_to_float(y_bf16[i]);
+          for (std::int64_t p = 0; p < oh * ow; ++p) {
+            for (std::int64_t ch = 0; ch < out_stride; ++ch) {
+              const std::size_t i = static_cast<std::size_t>(p * out_stride + ch);
+              if (ch >= s.out_channels) {
+                ASSERT_EQ(y[i], output == DType::kF32 ? kFiller : kernels::round_to_bf16(kFiller))
+                    << what << ": wrote outside its channel slice";
+                continue;
+              }
+              const double accumulation = test::dot_error_bound(terms, bound_basis[ch * oh * ow + p], 2);
+              const double tolerance =
+                  accumulation +
+                  (output == DType::kBf16 ? std::ldexp(std::fabs(expected[i]) + accumulation, -8) : 0.0);
+              ASSERT_NEAR(y[i], expected[i], tolerance) << what << " at pixel " << p << " channel " << ch;
+            }
+          }
+          if (first.empty()) {
+            first = y;
+          } else {
+            ASSERT_EQ(first, y) << what << ": differs from 1 thread";
+          }
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 150);
 }
 
 TEST(ConvImplementations, RefuseStridesNarrowerThanTheChannels) {
@@ -263,15 +382,104 @@ TEST(ConvImplementations, RefuseStridesNarrowerThanTheChannels) {
   }
 }
 
-TEST(ConvImplementations, ReordersAreExactInverses) {
+TEST(Reorder, LayoutChangesAreExactInverses) {
   std::mt19937 rng(3);
   const std::int64_t c = 5, h = 3, w = 7, stride = 9;
   const auto x = test::random_floats(static_cast<std::size_t>(c * h * w), rng);
   std::vector<float> nhwc(static_cast<std::size_t>(h * w * stride), kFiller), back(x.size());
-  kernels::reorder_nchw_to_nhwc(x.data(), c, h, w, nhwc.data(), stride, 2);
+  kernels::reorder(x.data(), {Layout::kNchw, DType::kF32, 0}, nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, c, h,
+                   w, 2);
   EXPECT_EQ(nhwc, to_layout(x, c, h, w, Layout::kNhwc, stride, kFiller));
-  kernels::reorder_nhwc_to_nchw(nhwc.data(), stride, c, h, w, back.data(), 2);
+  kernels::reorder(nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, back.data(), {Layout::kNchw, DType::kF32, 0}, c,
+                   h, w, 2);
   EXPECT_EQ(back, x);
+  EXPECT_THROW(kernels::reorder(x.data(), {Layout::kNchw, DType::kF32, 0}, nhwc.data(),
+                                {Layout::kNhwc, DType::kF32, c - 1}, c, h, w, 1),
+               std::invalid_argument);
+}
+
+// To bf16 each element is float_to_bf16 of its value (checked bit for bit against the
+// instruction by Bf16.TheKernelsStoreRoundsExactlyAsFloatToBf16); back to fp32 it is exact.
+TEST(Reorder, ConvertsToBf16ByRoundingAndBackExactly) {
+  std::mt19937 rng(5);
+  const std::int64_t c = 6, h = 2, w = 5, stride = 8;
+  auto x = test::random_floats(static_cast<std::size_t>(c * h * w), rng, -300.0f, 300.0f);
+  x[0] = std::nanf("");
+  std::vector<Bf16> nhwc(static_cast<std::size_t>(h * w * stride), 7);
+  kernels::reorder(x.data(), {Layout::kNchw, DType::kF32, 0}, nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, c,
+                   h, w, 2);
+  std::vector<float> back(x.size());
+  kernels::reorder(nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, back.data(), {Layout::kNchw, DType::kF32, 0},
+                   c, h, w, 2);
+  EXPECT_TRUE(std::isnan(back[0]));
+  for (std::int64_t ch = 0; ch < c; ++ch)
+    for (std::int64_t p = 0; p < h * w; ++p) {
+      const std::size_t i = static_cast<std::size_t>(ch * h * w + p);
+      if (i == 0) continue;
+      ASSERT_EQ(nhwc[p * stride + ch], kernels::float_to_bf16(x[i]));
+      // Round to nearest: within half a unit in the last of 8 significant bits.
+      ASSERT_LE(std::fabs(back[i] - x[i]), std::ldexp(std::fabs(x[i]), -8)) << i;
+    }
+  for (std::int64_t p = 0; p < h * w; ++p)
+    for (std::int64_t ch = c; ch < stride; ++ch) ASSERT_EQ(nhwc[p * stride + ch], 7) << "wrote past the channels";
+}
+
+// A 1x1 convolution of a zero input writes its fp32 bias through the kernel's bf16 store
+// (vcvtneps2bf16): every lane must equal float_to_bf16, ties, denormals and NaNs included, which
+// is what lets the references round with float_to_bf16.
+TEST(Bf16, TheKernelsStoreRoundsExactlyAsFloatToBf16) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Bf16) == 0)
+    GTEST_SKIP() << "this CPU lacks avx512_bf16 (or it is withheld)";
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<std::uint32_t> any_bits;
+  constexpr std::int64_t kChannels = 64 * 16;
+  std::vector<float> bias(kChannels);
+  for (std::size_t i = 0; i < bias.size(); ++i) {
+    std::uint32_t b = any_bits(rng);
+    if (i % 4 == 1) b = (b & 0xffff0000u) | 0x8000u;  // an exact tie
+    if (i % 16 == 2) b &= 0x807fffffu;                 // a denormal
+    std::memcpy(&bias[i], &b, sizeof b);
+  }
+  ConvLayer layer;
+  layer.window.in_channels = 2, layer.window.out_channels = kChannels;
+  layer.window.in_h = 1, layer.window.in_w = 1;
+  const std::vector<float> weight(layer.weight_floats(), 1.0f);
+  const std::vector<Bf16> x(2, 0);
+  const ConvImplementation& impl = kernels::choose_conv_implementation(layer, DType::kBf16);
+  AlignedBuffer packed(impl.packed_floats(layer));
+  impl.pack(layer, weight.data(), bias.data(), packed.data());
+  std::vector<Bf16> y(kChannels);
+  ConvTensors t;
+  t.input = x.data(), t.input_stride = 2;
+  t.output = y.data(), t.output_stride = kChannels, t.output_dtype = DType::kBf16;
+  impl.run(layer, packed.data(), t, nullptr, 0, 1);
+  for (std::int64_t i = 0; i < kChannels; ++i) {
+    if (std::isnan(bias[i])) {
+      ASSERT_TRUE(std::isnan(kernels::bf16_to_float(y[i]))) << i;
+    } else {
+      ASSERT_EQ(y[i], kernels::float_to_bf16(bias[i])) << "bias " << bias[i] << " at " << i;
+    }
+  }
+}
+
+// float_to_bf16 against hand-worked bit patterns: ties go to the even neighbour, NaN stays NaN,
+// denormals flush to a signed zero, overflow rounds to infinity.
+TEST(Bf16, RoundsToNearestEvenLikeTheInstruction) {
+  const auto bits = [](std::uint32_t b) {
+    float f;
+    std::memcpy(&f, &b, sizeof f);
+    return kernels::float_to_bf16(f);
+  };
+  EXPECT_EQ(bits(0x3f800000u), 0x3f80);  // 1.0
+  EXPECT_EQ(bits(0x3f808000u), 0x3f80);  // a tie, to even (down)
+  EXPECT_EQ(bits(0x3f818000u), 0x3f82);  // a tie, to even (up)
+  EXPECT_EQ(bits(0x3f808001u), 0x3f81);  // above the tie
+  EXPECT_EQ(bits(0x3f807fffu), 0x3f80);  // below the tie
+  EXPECT_EQ(bits(0x7f7fffffu), 0x7f80);  // the largest float rounds to infinity
+  EXPECT_EQ(bits(0x00400000u), 0x0000);  // a denormal flushes to zero
+  EXPECT_EQ(bits(0x80400000u), 0x8000);  // with its sign
+  EXPECT_EQ(bits(0x7f800001u) & 0x7fc0, 0x7fc0);  // a signalling NaN comes out quiet
+  EXPECT_EQ(kernels::bf16_to_float(0xc0a0), -5.0f);
 }
 
 }  // namespace

@@ -105,8 +105,13 @@ void add(const float* a, const float* b, float* out, std::int64_t count, bool re
 
 namespace lasernet::kernels::reference {
 
-void conv_nhwc(const ConvLayer& layer, const float* weight, const float* bias, const ConvTensors& t) {
+void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, const float* bias,
+               const ConvTensors& t) {
   layer.validate();
+  const auto element = [activations](const void* data, std::int64_t i) -> double {
+    return activations == DType::kBf16 ? bf16_to_float(static_cast<const Bf16*>(data)[i])
+                                       : static_cast<const float*>(data)[i];
+  };
   const ConvTranspose2dShape& s = layer.window;
   const std::int64_t oh = layer.out_h(), ow = layer.out_w();
   // The input row and column a tap reads for an output row or column, or -1 where it reads none.
@@ -131,18 +136,23 @@ void conv_nhwc(const ConvLayer& layer, const float* weight, const float* bias, c
           for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
             const std::int64_t ix = source(ox, kx, s.stride_w, s.pad_w, s.in_w);
             if (ix < 0) continue;
-            const float* pixel = t.input + (iy * s.in_w + ix) * t.input_stride;
+            const std::int64_t pixel = (iy * s.in_w + ix) * t.input_stride;
             for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
               const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
                                                       : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
-              sum += static_cast<double>(pixel[ci]) * weight[w];
+              sum += element(t.input, pixel + ci) * weight[w];
             }
           }
         }
         const std::int64_t at = oy * ow + ox;
-        if (t.residual != nullptr) sum += t.residual[at * t.residual_stride + co];
+        if (t.residual != nullptr) sum += element(t.residual, at * t.residual_stride + co);
         if (t.relu && sum < 0.0) sum = 0.0;
-        t.output[at * t.output_stride + co] = static_cast<float>(sum);
+        const std::int64_t o = at * t.output_stride + co;
+        if (t.output_dtype == DType::kBf16) {
+          static_cast<Bf16*>(t.output)[o] = float_to_bf16(static_cast<float>(sum));
+        } else {
+          static_cast<float*>(t.output)[o] = static_cast<float>(sum);
+        }
       }
     }
   }

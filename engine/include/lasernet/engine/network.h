@@ -17,6 +17,17 @@ namespace lasernet::engine {
 // the others restrict the choice, for tests and for comparing the two.
 enum class LayoutChoice { kAuto, kNchw, kNhwc };
 
+// What the convolutions compute in. fp32: everything fp32. bf16: activations between layers and
+// weights (packed at load) bf16, rounded to nearest even, products accumulated in fp32, the head's
+// output fp32; it needs AVX512-BF16 (vdpbf16ps), and load() refuses it by name on a CPU without
+// (or with the feature withheld by LASERNET_ISA / LASERNET_ISA_MASK).
+enum class Precision { kFp32, kBf16 };
+
+// "fp32", "bf16".
+const char* precision_name(Precision precision);
+// Parses a precision name; throws std::invalid_argument naming the text and the choices otherwise.
+Precision parse_precision(const std::string& text);
+
 // Which load-time rewrites to apply. All on is the production setting; turning them off runs the
 // graph node by node, which tests use to check the rewrites change nothing but speed and memory.
 struct GraphOptions {
@@ -24,6 +35,7 @@ struct GraphOptions {
   bool fuse_epilogue = true;    // residual add and ReLU into the convolution
   bool concat_in_place = true;  // producers write straight into their concatenation slice
   LayoutChoice layout = LayoutChoice::kAuto;
+  Precision precision = Precision::kFp32;
   // prepare() refuses a plan whose activations and workspace need more bytes than this, before
   // allocating them; 0 means this machine's physical memory.
   std::size_t max_memory_bytes = 0;
@@ -85,9 +97,9 @@ class Network {
   std::int64_t height() const;
   std::int64_t width() const;
   MemoryReport memory() const;
-  // One line per executed step, with the layout it writes and, for a convolution, the
-  // implementation chosen at load ("conv extract_1a.blocks.0.conv1+bn1+relu  64x64x512 nhwc
-  // brgemm:avx512"), for --verbose. The implementations are chosen when the network is loaded,
+  // One line per executed step, with the layout and element type it writes and, for a
+  // convolution, the implementation chosen at load ("conv extract_1a.blocks.0.conv1+bn1+relu
+  // 64x64x512 nhwc f32 brgemm:avx512"), for --verbose. The implementations are chosen when the network is loaded,
   // under the ISA limit in force then (kernels::set_isa_limit).
   std::vector<std::string> describe_steps() const;
   // Multiply-accumulates of one run at the prepared size.

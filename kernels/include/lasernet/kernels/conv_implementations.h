@@ -10,6 +10,7 @@
 
 #include "lasernet/kernels/conv2d.h"
 #include "lasernet/kernels/conv_transpose2d.h"
+#include "lasernet/kernels/dtype.h"
 #include "lasernet/kernels/isa.h"
 
 namespace lasernet::kernels {
@@ -35,24 +36,30 @@ struct ConvLayer {
   void validate() const;
 };
 
-// What one run reads and writes. The strides are NHWC pixel strides; NCHW implementations read
-// and write dense planes and ignore them.
+// What one run reads and writes. The input and the residual are of the implementation's activation
+// type; the output is of that type or fp32 (output_dtype). The strides are NHWC pixel strides in
+// elements; NCHW implementations read and write dense planes and ignore them.
 struct ConvTensors {
-  const float* input = nullptr;
+  const void* input = nullptr;
   std::int64_t input_stride = 0;
-  const float* residual = nullptr;  // added before the ReLU, or null
+  const void* residual = nullptr;  // added before the ReLU, or null
   std::int64_t residual_stride = 0;
   bool relu = false;
-  float* output = nullptr;
+  void* output = nullptr;
   std::int64_t output_stride = 0;
+  DType output_dtype = DType::kF32;
 };
 
 struct ConvImplementation {
-  const char* name;  // algorithm and ISA, for describe_steps and profiles
+  const char* name;  // algorithm, ISA and, below fp32, precision, for describe_steps and profiles
   Layout layout;
+  // What the input and the residual hold, and the weights are rounded to when packed; the
+  // output is of this type or fp32. Accumulation is fp32 whatever it is.
+  DType activations;
   CpuFeatures features;  // what the CPU must have and the ISA limit and feature mask allow
   bool (*applies)(const ConvLayer& layer);
-  // The weights and bias (null: none) in the layout run() reads, written once by pack().
+  // The weights and bias (null: none) in the layout run() reads, written once by pack(), in 4-byte
+  // units (a bf16 implementation's weights take half a unit each; its bias stays fp32).
   std::size_t (*packed_floats)(const ConvLayer& layer);
   void (*pack)(const ConvLayer& layer, const float* weight, const float* bias, float* packed);
   std::size_t (*workspace_floats)(const ConvLayer& layer, int num_threads);
@@ -61,21 +68,20 @@ struct ConvImplementation {
               std::size_t workspace_floats, int num_threads);
 };
 
-// Every implementation, best first; a plain-loop reference that applies to everything is last.
+// Every implementation, best first. The fp32 ones end with a plain-loop reference that applies to
+// everything; a bf16 one needs AVX512-BF16 (there is no slow bf16 path to fall back on: the
+// engine refuses the precision by name instead, and the bf16 reference twin is
+// reference::conv_nhwc, for tests).
 const std::vector<ConvImplementation>& conv_implementations();
 
 // Whether active_features() include all of `impl`'s and it applies to `layer`.
 bool usable(const ConvImplementation& impl, const ConvLayer& layer);
 
-// The first usable implementation of `layout` (or of any layout when `layout` is null). Needs only
-// the layer's channels and window, not its input size, so the engine chooses before it knows one.
-// Throws std::invalid_argument if none is usable (the reference takes any one-sample layer).
-const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, const Layout* layout = nullptr);
-
-// Reorders between a dense NCHW sample and an NHWC one with the given pixel stride.
-void reorder_nchw_to_nhwc(const float* src, std::int64_t channels, std::int64_t height, std::int64_t width,
-                          float* dst, std::int64_t dst_stride, int num_threads);
-void reorder_nhwc_to_nchw(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t height,
-                          std::int64_t width, float* dst, int num_threads);
+// The first usable implementation with `activations` of `layout` (or of any layout when `layout`
+// is null). Needs only the layer's channels and window, not its input size, so the engine chooses
+// before it knows one. Throws std::invalid_argument if none is usable, naming the CPU features the
+// candidates lack (the fp32 reference takes any one-sample layer).
+const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations = DType::kF32,
+                                                     const Layout* layout = nullptr);
 
 }  // namespace lasernet::kernels

@@ -2,6 +2,8 @@
 
 #include <cstdint>
 
+#include "lasernet/kernels/dtype.h"
+
 namespace lasernet::kernels {
 
 // out[i] = max(in[i], 0), NaN kept; `out` may equal `in`.
@@ -21,8 +23,9 @@ void relu_nhwc(const float* in, std::int64_t in_stride, float* out, std::int64_t
                std::int64_t pixels, int num_threads);
 void add_nhwc(const float* a, std::int64_t a_stride, const float* b, std::int64_t b_stride, float* out,
               std::int64_t out_stride, std::int64_t channels, std::int64_t pixels, bool relu_after, int num_threads);
-void copy_window_nhwc(const float* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
-                      std::int64_t src_w, float* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
-                      int num_threads);
+// The window copy moves elements of any type unchanged; its strides count elements of `dtype`.
+void copy_window_nhwc(const void* src, std::int64_t src_stride, std::int64_t channels, std::int64_t src_h,
+                      std::int64_t src_w, void* dst, std::int64_t dst_stride, std::int64_t dst_h, std::int64_t dst_w,
+                      DType dtype, int num_threads);
 
 }  // namespace lasernet::kernels

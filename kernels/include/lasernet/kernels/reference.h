@@ -25,9 +25,13 @@ void conv_transpose2d(const ConvTranspose2dShape& shape, const float* input, con
                       const ConvEpilogue& epilogue, float* output);
 
 // A convolution or transposed convolution of one NHWC sample with the strides of `tensors`, by
-// the gather form of its definition (each output sums the taps that reach it). weight is laid out
-// as ConvLayer::weight_floats() says; bias may be null.
-void conv_nhwc(const ConvLayer& layer, const float* weight, const float* bias, const ConvTensors& tensors);
+// the gather form of its definition (each output sums the taps that reach it), in double. The
+// input and residual hold `activations` elements; the output is tensors.output_dtype, rounded to
+// it once (float_to_bf16 of the fp32 sum for bf16). weight is fp32, laid out as
+// ConvLayer::weight_floats() says (a bf16 twin passes weights already rounded to bf16); bias may
+// be null.
+void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, const float* bias,
+               const ConvTensors& tensors);
 
 void batch_norm_inference(const BatchNormParams& bn, const float* input, float* output, std::int64_t batch,
                           std::int64_t plane);

@@ -1,0 +1,303 @@
+#pragma once
+// What every batch-reduce GEMM convolution shares whatever its element type and ISA: the packed
+// weight layout, the walk over output rows, phases, interior tiles and edge pixels, the column
+// strips, and the split over threads. A micro-kernel file (brgemm_conv_xsimd.cpp for fp32,
+// brgemm_conv_bf16.cpp for bf16) supplies a Kernel:
+//
+//   using Input = ...;                   activation element of the input and the residual
+//   kRows, kVecs, kLanes, kBlock         tile: kRows pixels x kVecs vectors of kLanes channels
+//   Index units(Index channels)          4-byte packed units of `channels` input channels
+//   bool merges_columns(Index in_c)      whether kernel_w * in_c channels may be one deep tap
+//   Tile tile(int vecs, int rows, DType output)
+//
+// Packed weights, in 4-byte units: per block of kBlock output channels, per tap, per unit of input
+// channels, one row of `width` (the block's padded channels) units; then the bias, fp32, padded to
+// whole vectors.
+
+#include <algorithm>
+#include <cstdint>
+
+#include "brgemm_conv.h"
+#include "lasernet/kernels/dtype.h"
+#include "parallel.h"
+
+namespace lasernet::kernels::detail::brgemm {
+
+using Index = std::int64_t;
+
+inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
+inline Index round_up(Index a, Index b) { return ceil_div(a, b) * b; }
+// Division rounding toward negative infinity, for tap offsets left of the row's first pixel.
+inline Index floor_div(Index a, Index b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+template <typename Input>
+struct TileEpilogue {
+  const float* bias;      // padded to whole vectors
+  const Input* residual;  // at the tile's first pixel, or null
+  Index residual_step;    // elements between the tile's pixels in the residual
+  bool relu;
+  Index tail;  // valid lanes of the last vector
+};
+
+// The tile's taps: A of tap t starts at a_base + a_offset[t] (its pixels a_step elements apart,
+// its channels contiguous), B at b[t] (`depth` channels of rows of vecs * kLanes units). c is the
+// tile's first output pixel; its pixels are c_step elements apart.
+template <typename Input>
+using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps,
+                              Index depth, Index a_step, void* c, Index c_step, const TileEpilogue<Input>& e);
+
+template <typename Kernel>
+struct PackedLayout {
+  const BrgemmConvProblem& p;
+  Index taps() const { return p.kernel_h * p.kernel_w; }
+  Index blocks() const { return ceil_div(p.out_c, Kernel::kBlock); }
+  Index padded_channels() const { return round_up(p.out_c, Kernel::kLanes); }
+  Index tap_units() const { return Kernel::units(p.in_c); }
+  Index block_offset(Index block) const { return block * Kernel::kBlock * taps() * tap_units(); }
+  Index bias_offset() const { return taps() * tap_units() * padded_channels(); }
+  Index packed_units() const { return bias_offset() + padded_channels(); }
+  Index block_width(Index block) const { return std::min(Kernel::kBlock, padded_channels() - block * Kernel::kBlock); }
+};
+
+// Calls store(unit_row, n, ci, value) for every weight of every block, where unit_row points at
+// the start of the block's row of the weight's tap and unit, then copies the bias.
+template <typename Kernel, typename Store>
+void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, float* packed, Store&& store) {
+  const PackedLayout<Kernel> lay{p};
+  const Index taps = lay.taps(), units = lay.tap_units();
+  std::fill(packed, packed + lay.packed_units(), 0.0f);
+  for (Index block = 0; block < lay.blocks(); ++block) {
+    const Index channel0 = block * Kernel::kBlock;
+    const Index width = lay.block_width(block);
+    float* out = packed + lay.block_offset(block);
+    for (Index tap = 0; tap < taps; ++tap)
+      for (Index ci = 0; ci < p.in_c; ++ci)
+        for (Index n = 0; n < width && channel0 + n < p.out_c; ++n) {
+          const Index co = channel0 + n;
+          const Index source = p.transposed ? (ci * p.out_c + co) * taps + tap : (co * p.in_c + ci) * taps + tap;
+          store(out + (tap * units + Kernel::units(ci + 1) - 1) * width, n, ci, weight[source]);
+        }
+  }
+  if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + lay.bias_offset());
+}
+
+// One output phase of one output row: the output pixels first + j * out_step, j in [0, count), and
+// the taps that reach them, each reading input pixel j * in_step + offset of a valid input row.
+struct Phase {
+  Index first = 0, count = 1, out_step = 1, in_step = 1;
+};
+
+template <typename Kernel>
+class RowRunner {
+  using Input = typename Kernel::Input;
+  static constexpr Index kLanes = Kernel::kLanes;
+  static constexpr Index kBlock = Kernel::kBlock;
+
+ public:
+  RowRunner(const BrgemmConvProblem& p, const BrgemmConvArgs& args)
+      : p_(p),
+        args_(args),
+        layout_{p},
+        input_(static_cast<const Input*>(args.input)),
+        residual_(static_cast<const Input*>(args.residual)),
+        output_bytes_(static_cast<Index>(dtype_bytes(args.output_dtype))) {}
+
+  // Output row oy, channel block `block`, output columns [x_begin, x_end).
+  void run(Index oy, Index block, Index x_begin, Index x_end) {
+    x_begin_ = x_begin;
+    x_end_ = x_end;
+    const Index channel0 = block * kBlock;
+    const Index width = layout_.block_width(block);
+    const int vecs = static_cast<int>(width / kLanes);
+    const Index real = std::min(width, p_.out_c - channel0);
+    tail_ = real - (vecs - 1) * kLanes;
+    vecs_ = vecs;
+    channel0_ = channel0;
+    b_block_ = args_.packed + layout_.block_offset(block);
+    collect_rows(oy);
+    if (rows_ == 0) {
+      run_without_taps(oy);
+      return;
+    }
+    const Index phases = p_.transposed ? p_.stride_w : 1;
+    for (Index phase = 0; phase < phases && phase < p_.out_w; ++phase) run_phase(oy, phase);
+  }
+
+ private:
+  void collect_rows(Index oy) {
+    rows_ = 0;
+    for (Index ky = 0; ky < p_.kernel_h; ++ky) {
+      Index iy;
+      if (p_.transposed) {
+        const Index t = oy + p_.pad_h - ky;
+        if (t < 0 || t % p_.stride_h != 0) continue;
+        iy = t / p_.stride_h;
+      } else {
+        iy = oy * p_.stride_h - p_.pad_h + ky;
+      }
+      if (iy < 0 || iy >= p_.in_h) continue;
+      row_ky_[rows_] = ky;
+      row_iy_[rows_] = iy;
+      ++rows_;
+    }
+  }
+
+  TileEpilogue<Input> epilogue_at(Index oy, Index ox) const {
+    TileEpilogue<Input> e{args_.packed + layout_.bias_offset() + channel0_, nullptr, 0, args_.relu, tail_};
+    if (residual_ != nullptr) e.residual = residual_ + (oy * p_.out_w + ox) * args_.residual_stride + channel0_;
+    return e;
+  }
+
+  void* output_at(Index oy, Index ox) const {
+    return static_cast<char*>(args_.output) + ((oy * p_.out_w + ox) * args_.output_stride + channel0_) * output_bytes_;
+  }
+
+  TileFunction<Input> tile(Index rows) const {
+    return Kernel::tile(vecs_, static_cast<int>(rows), args_.output_dtype);
+  }
+
+  const float* b_of(Index ky, Index kx) const {
+    return b_block_ + (ky * p_.kernel_w + kx) * layout_.tap_units() * vecs_ * kLanes;
+  }
+
+  // A row that no tap reaches (a transposed convolution's padding rows): bias and epilogue only.
+  void run_without_taps(Index oy) {
+    for (Index ox = x_begin_; ox < x_end_; ++ox) {
+      const TileEpilogue<Input> e = epilogue_at(oy, ox);
+      tile(1)(input_, nullptr, nullptr, 0, 0, 0, output_at(oy, ox), 0, e);
+    }
+  }
+
+  void run_phase(Index oy, Index phase) {
+    Phase ph;
+    if (p_.transposed) {
+      ph = {phase, ceil_div(p_.out_w - phase, p_.stride_w), p_.stride_w, 1};
+    } else {
+      ph = {0, p_.out_w, 1, p_.stride_w};
+    }
+    // The column taps of this phase and the input offset of each.
+    Index kx_count = 0;
+    for (Index kx = 0; kx < p_.kernel_w; ++kx) {
+      Index offset;
+      if (p_.transposed) {
+        const Index t = phase + p_.pad_w - kx;
+        if (((t % p_.stride_w) + p_.stride_w) % p_.stride_w != 0) continue;
+        offset = floor_div(t, p_.stride_w);
+      } else {
+        offset = kx - p_.pad_w;
+      }
+      column_kx_[kx_count] = kx;
+      column_offset_[kx_count] = offset;
+      ++kx_count;
+    }
+    // This strip's pixels j (those with first + j * out_step in [x_begin, x_end)), and among them
+    // those whose every column tap lies inside the input row.
+    const Index strip_begin = std::max<Index>(0, ceil_div(std::max<Index>(x_begin_ - ph.first, 0), ph.out_step));
+    const Index strip_end = std::min(ph.count, ceil_div(std::max<Index>(x_end_ - ph.first, 0), ph.out_step));
+    Index interior_begin = strip_begin, interior_end = strip_end;
+    for (Index t = 0; t < kx_count; ++t) {
+      const Index d = column_offset_[t];
+      interior_begin = std::max(interior_begin, ceil_div(std::max<Index>(-d, 0), ph.in_step));
+      interior_end = std::min(interior_end, floor_div(p_.in_w - 1 - d, ph.in_step) + 1);
+    }
+    if (kx_count == 0) interior_begin = interior_end = 0;
+    interior_end = std::max(interior_end, interior_begin);
+
+    const Index ps = args_.input_stride;
+    // A stride-1 convolution over a dense input reads, for one kernel row, the channels of
+    // kernel_w neighbouring pixels: one run of kernel_w * in_c elements, as the packed weights of
+    // that kernel row are one run of rows too. So each kernel row is one tap of that depth, which
+    // keeps the tile in its inner loop three times longer (and the 5-channel first layer 15 deep).
+    const bool merge_columns = !p_.transposed && p_.stride_w == 1 && ps == p_.in_c && kx_count == p_.kernel_w &&
+                               Kernel::merges_columns(p_.in_c);
+    int taps = 0;
+    for (Index r = 0; r < rows_; ++r)
+      for (Index t = 0; t < (merge_columns ? 1 : kx_count); ++t) {
+        a_offset_[taps] = (row_iy_[r] * p_.in_w + column_offset_[t]) * ps;
+        b_[taps] = b_of(row_ky_[r], column_kx_[t]);
+        ++taps;
+      }
+    const Index depth = merge_columns ? p_.kernel_w * p_.in_c : p_.in_c;
+    const Index a_step = ph.in_step * ps;
+    const Index c_step = ph.out_step * args_.output_stride;
+    for (Index j = interior_begin; j < interior_end; j += Kernel::kRows) {
+      const Index rows = std::min<Index>(Kernel::kRows, interior_end - j);
+      const Index ox = ph.first + j * ph.out_step;
+      TileEpilogue<Input> e = epilogue_at(oy, ox);
+      e.residual_step = ph.out_step * args_.residual_stride;
+      tile(rows)(input_ + j * a_step, a_offset_, b_, taps, depth, a_step, output_at(oy, ox), c_step, e);
+    }
+    for (Index j = strip_begin; j < strip_end; ++j) {
+      if (j >= interior_begin && j < interior_end) continue;
+      run_edge_pixel(oy, ph, j, kx_count);
+    }
+  }
+
+  // A pixel some of whose taps fall in the padding: only the others are reduced.
+  void run_edge_pixel(Index oy, const Phase& ph, Index j, Index kx_count) {
+    const Index ps = args_.input_stride;
+    Index offsets[kBrgemmMaxTaps];
+    const float* b[kBrgemmMaxTaps];
+    int taps = 0;
+    for (Index r = 0; r < rows_; ++r)
+      for (Index t = 0; t < kx_count; ++t) {
+        const Index ix = j * ph.in_step + column_offset_[t];
+        if (ix < 0 || ix >= p_.in_w) continue;
+        offsets[taps] = (row_iy_[r] * p_.in_w + ix) * ps;
+        b[taps] = b_of(row_ky_[r], column_kx_[t]);
+        ++taps;
+      }
+    const Index ox = ph.first + j * ph.out_step;
+    const TileEpilogue<Input> e = epilogue_at(oy, ox);
+    tile(1)(input_, offsets, b, taps, p_.in_c, 0, output_at(oy, ox), 0, e);
+  }
+
+  const BrgemmConvProblem& p_;
+  const BrgemmConvArgs& args_;
+  const PackedLayout<Kernel> layout_;
+  const Input* input_;
+  const Input* residual_;
+  Index output_bytes_;
+  const float* b_block_ = nullptr;
+  Index channel0_ = 0, tail_ = kLanes, x_begin_ = 0, x_end_ = 0;
+  int vecs_ = Kernel::kVecs;
+  Index rows_ = 0;
+  Index row_ky_[kBrgemmMaxTaps], row_iy_[kBrgemmMaxTaps];
+  Index column_kx_[kBrgemmMaxTaps], column_offset_[kBrgemmMaxTaps];
+  Index a_offset_[kBrgemmMaxTaps];
+  const float* b_[kBrgemmMaxTaps];
+};
+
+// Output columns per strip: the input rows that one output row of a strip reads (kernel_h rows of
+// the strip's pixels) take at most this much of the L2 cache, which keeps them there for the next
+// output row, which reads all but one of them again; the rest of the L2 holds a block's weights.
+inline constexpr Index kStripInputBytes = 512 * 1024;
+
+template <typename Kernel>
+Index strip_width(const BrgemmConvProblem& p) {
+  const Index bytes_per_column =
+      p.kernel_h * p.in_c * static_cast<Index>(sizeof(typename Kernel::Input)) * (p.transposed ? 1 : p.stride_w);
+  const Index widest = std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1));
+  const Index strips = ceil_div(p.out_w, widest);
+  return round_up(ceil_div(p.out_w, strips), Kernel::kRows);
+}
+
+template <typename Kernel>
+void run(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {
+  const Index blocks = PackedLayout<Kernel>{p}.blocks();
+  const Index strip = strip_width<Kernel>(p), strips = ceil_div(p.out_w, strip);
+  // Strips, then rows, then channel blocks, in contiguous ranges per thread: each thread streams
+  // its own input rows, and every output element is reduced in the same order whatever the thread
+  // count.
+  detail::parallel_region(threads, [&](int t, int nt) {
+    RowRunner<Kernel> runner(p, args);
+    const Index items = strips * p.out_h * blocks;
+    const Index begin = items * t / nt, end = items * (t + 1) / nt;
+    for (Index item = begin; item < end; ++item) {
+      const Index s = item / (p.out_h * blocks), oy = item / blocks % p.out_h;
+      runner.run(oy, item % blocks, s * strip, std::min(p.out_w, (s + 1) * strip));
+    }
+  });
+}
+
+}  // namespace lasernet::kernels::detail::brgemm
