@@ -1,6 +1,8 @@
 // SGEMM, Eigen's GEMM on the same shapes, and the machine's FMA peak, side by side in one run.
 // Every benchmark reports GFLOPS; multi-threaded ones use real time, since their CPU time is summed.
 #include <benchmark/benchmark.h>
+
+#include <chrono>
 #include <omp.h>
 
 #include <cstdint>
@@ -47,6 +49,27 @@ void peak_fma(benchmark::State& state, int threads) {
                                         lasernet::kernels::isa_name(isa), run);
 }
 
+// The bf16 counterpart: what a bf16 convolution's GFLOPS are measured against.
+void peak_bf16_dot(benchmark::State& state, int threads) {
+  if (lasernet::bench::peak_bf16_dot_flops(1) == 0) {
+    state.SkipWithError("this CPU lacks avx512_bf16 (or it is withheld)");
+    return;
+  }
+  constexpr std::int64_t kIterations = 1 << 22;
+  std::int64_t flops = 0;
+  const auto start = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    std::int64_t done = 0;
+#pragma omp parallel num_threads(threads) reduction(+ : done)
+    done += lasernet::bench::peak_bf16_dot_flops(kIterations);
+    flops += done;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  state.counters["GFLOPS"] = benchmark::Counter(static_cast<double>(flops) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["of_peak"] = static_cast<double>(flops) / seconds * 1e-9 / lasernet::bench::peak_bf16_gflops_now(threads);
+  state.SetLabel("avx512_bf16");
+}
+
 void sgemm(benchmark::State& state, Shape s, int threads) {
   AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
   AlignedBuffer ws(lasernet::kernels::sgemm_workspace_floats(s.m, s.n, s.k, threads));
@@ -83,6 +106,8 @@ std::string shape_name(const char* prefix, Shape s, int threads) {
 const bool kRegistered = [] {
   for (int t : kThreads) {
     benchmark::RegisterBenchmark(("PeakFma/threads:" + std::to_string(t)).c_str(), peak_fma, t)->UseRealTime();
+    benchmark::RegisterBenchmark(("PeakBf16Dot/threads:" + std::to_string(t)).c_str(), peak_bf16_dot, t)
+        ->UseRealTime();
   }
   for (const Shape& s : kShapes) {
     for (int t : kThreads) {

@@ -1,10 +1,12 @@
 // lasernet_bench_sweep: latency per sweep of the whole detector (projection, network, decoding,
 // clustering, NMS) with the full-size LaserNet of models/, random weights, on a ray-cast synthetic
-// HDL-64E sweep. Per-stage milliseconds are reported as counters, averaged over the iterations.
+// HDL-64E sweep, at each precision (--benchmark_filter=bf16 picks one). Per-stage milliseconds are
+// reported as counters, averaged over the iterations.
 #include <benchmark/benchmark.h>
 
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 
@@ -23,11 +25,20 @@ std::string random_model(const std::string& config_name) {
   return path;
 }
 
-void Sweep(benchmark::State& state, const std::string& config_name) {
+void Sweep(benchmark::State& state, const std::string& config_name, lasernet::engine::Precision precision) {
   const int threads = static_cast<int>(state.range(0));
   static std::map<std::string, std::string> models;
   if (!models.count(config_name)) models[config_name] = random_model(config_name);
-  lasernet::detector::Detector detector = lasernet::detector::Detector::load(models[config_name], {threads});
+  lasernet::detector::DetectorOptions options;
+  options.threads = threads;
+  options.precision = precision;
+  std::unique_ptr<lasernet::detector::Detector> loaded;
+  const lasernet::detector::Status opened = lasernet::detector::Detector::open(models[config_name], options, loaded);
+  if (!opened.ok) {
+    state.SkipWithError(opened.message.c_str());
+    return;
+  }
+  lasernet::detector::Detector& detector = *loaded;
   const auto sweep = lasernet::detector::testing::synthetic_sweep(4000);
   lasernet::detector::StageTimes sum;
   for (auto _ : state) {
@@ -47,9 +58,14 @@ void Sweep(benchmark::State& state, const std::string& config_name) {
   state.counters["points"] = static_cast<double>(sweep.size());
 }
 
-BENCHMARK_CAPTURE(Sweep, 64x512, std::string("lasernet-64x512"))
+using lasernet::engine::Precision;
+BENCHMARK_CAPTURE(Sweep, 64x512/fp32, std::string("lasernet-64x512"), Precision::kFp32)
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK_CAPTURE(Sweep, 64x2048, std::string("lasernet-64x2048"))
+BENCHMARK_CAPTURE(Sweep, 64x512/bf16, std::string("lasernet-64x512"), Precision::kBf16)
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048/fp32, std::string("lasernet-64x2048"), Precision::kFp32)
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048/bf16, std::string("lasernet-64x2048"), Precision::kBf16)
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
 
 }  // namespace

@@ -5,8 +5,11 @@
 // would; it is a benchmark-only peer and nothing of the library links it.
 //
 //   conv_layers_vs_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--seconds 2]
+//                         [--precision fp32|bf16]
 //
-// Prints a Markdown table per thread count; ours / oneDNN > 1 means ours is faster.
+// bf16: bf16 activations and weights on both sides (oneDNN's bf16 primitive), f32 bias, measured
+// against the vdpbf16ps peak instead of the FMA one. Prints a Markdown table per thread count;
+// ours / oneDNN > 1 means ours is faster.
 #include <omp.h>
 
 #include <algorithm>
@@ -37,6 +40,11 @@ struct Options {
   std::string config = "models/lasernet-64x512.json";
   std::vector<int> threads = {1, 2};
   double seconds = 2.0;  // per layer, per side, split over the rounds
+  lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
+  lasernet::kernels::DType dtype() const {
+    return precision == lasernet::engine::Precision::kBf16 ? lasernet::kernels::DType::kBf16
+                                                           : lasernet::kernels::DType::kF32;
+  }
 };
 
 std::string key_of(const ConvolutionStep& s) {
@@ -69,33 +77,43 @@ double time_calls(F&& f, double budget) {
   return elapsed / calls;
 }
 
+// `elements` random values of `dtype` in a buffer of 4-byte units.
+AlignedBuffer random_activations(std::size_t elements, lasernet::kernels::DType dtype, unsigned seed) {
+  AlignedBuffer values(elements);
+  fill(values.data(), elements, seed);
+  if (dtype == lasernet::kernels::DType::kF32) return values;
+  AlignedBuffer out((elements + 1) / 2);
+  auto* h = reinterpret_cast<lasernet::kernels::Bf16*>(out.data());
+  for (std::size_t i = 0; i < elements; ++i) h[i] = lasernet::kernels::float_to_bf16(values.data()[i]);
+  return out;
+}
+
 struct Ours {
   const lasernet::kernels::ConvImplementation& impl;
   ConvLayer layer;
   AlignedBuffer packed, input, residual, output, workspace;
   lasernet::kernels::ConvTensors t;
 
-  Ours(const ConvolutionStep& s, int threads)
-      : impl(lasernet::kernels::choose_conv_implementation(s.layer)), layer(s.layer) {
+  Ours(const ConvolutionStep& s, lasernet::kernels::DType dtype, int threads)
+      : impl(lasernet::kernels::choose_conv_implementation(s.layer, dtype)), layer(s.layer) {
     const auto& w = layer.window;
     AlignedBuffer weight(layer.weight_floats()), bias(static_cast<std::size_t>(w.out_channels));
     fill(weight.data(), weight.size(), 1);
     fill(bias.data(), bias.size(), 2);
     packed = AlignedBuffer(impl.packed_floats(layer));
     impl.pack(layer, weight.data(), bias.data(), packed.data());
-    const std::size_t out_floats = static_cast<std::size_t>(w.out_channels * layer.out_h() * layer.out_w());
-    input = AlignedBuffer(static_cast<std::size_t>(w.in_channels * w.in_h * w.in_w));
-    fill(input.data(), input.size(), 3);
-    output = AlignedBuffer(out_floats);
+    const std::size_t outputs = static_cast<std::size_t>(w.out_channels * layer.out_h() * layer.out_w());
+    input = random_activations(static_cast<std::size_t>(w.in_channels * w.in_h * w.in_w), dtype, 3);
+    output = AlignedBuffer(outputs);
     workspace = AlignedBuffer(impl.workspace_floats(layer, threads));
     t.input = input.data(), t.input_stride = w.in_channels;
     if (s.residual) {
-      residual = AlignedBuffer(out_floats);
-      fill(residual.data(), residual.size(), 4);
+      residual = random_activations(outputs, dtype, 4);
       t.residual = residual.data(), t.residual_stride = w.out_channels;
     }
     t.relu = s.relu;
     t.output = output.data(), t.output_stride = w.out_channels;
+    t.output_dtype = dtype;
   }
   void run(int threads) { impl.run(layer, packed.data(), t, workspace.data(), workspace.size(), threads); }
 };
@@ -107,12 +125,12 @@ struct OneDnn {
   std::unordered_map<int, dnnl::memory> args;
   std::string impl;
 
-  explicit OneDnn(const ConvolutionStep& s) {
+  OneDnn(const ConvolutionStep& s, lasernet::kernels::DType dtype) {
     using namespace dnnl;
     const auto& w = s.layer.window;
-    const memory::desc src({1, w.in_channels, w.in_h, w.in_w}, memory::data_type::f32, memory::format_tag::any);
-    const memory::desc dst({1, w.out_channels, s.layer.out_h(), s.layer.out_w()}, memory::data_type::f32,
-                           memory::format_tag::any);
+    const memory::data_type type = lasernet::bench::onednn_type(dtype);
+    const memory::desc src({1, w.in_channels, w.in_h, w.in_w}, type, memory::format_tag::any);
+    const memory::desc dst({1, w.out_channels, s.layer.out_h(), s.layer.out_w()}, type, memory::format_tag::any);
     // The residual is the destination's contents, as in place in a network.
     const lasernet::bench::OneDnnConvolution c =
         lasernet::bench::make_onednn_convolution(engine, s.layer, src, dst, s.residual, s.relu);
@@ -123,13 +141,8 @@ struct OneDnn {
             {DNNL_ARG_BIAS, memory(c.bias, engine)},
             {DNNL_ARG_DST, memory(c.dst, engine)}};
     unsigned seed = 10;
-    for (auto& [id, m] : args) {
-      // Small values: with a sum post-op the destination accumulates over the timed calls.
-      fill(static_cast<float*>(m.get_data_handle()), m.get_desc().get_size() / sizeof(float), seed++);
-      for (float *p = static_cast<float*>(m.get_data_handle()), *e = p + m.get_desc().get_size() / sizeof(float); p < e;
-           ++p)
-        *p *= 1e-3f;
-    }
+    // Small values: with a sum post-op the destination accumulates over the timed calls.
+    for (auto& [id, m] : args) lasernet::bench::fill_onednn_memory(m, seed++, 1e-3f);
   }
   void run() {
     primitive.execute(stream, args);
@@ -147,6 +160,8 @@ Options parse(int argc, char** argv) {
       o.threads = lasernet::bench::parse_thread_list(value);
     else if (name == "--seconds")
       o.seconds = std::stod(value);
+    else if (name == "--precision")
+      o.precision = lasernet::engine::parse_precision(value);
     else
       throw std::invalid_argument("unknown argument '" + name + "'");
   }
@@ -170,12 +185,16 @@ int main(int argc, char** argv) {
     for (const ConvolutionStep& s : net.convolution_steps())
       if (count[key_of(s)]++ == 0) distinct.push_back(s);
     const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
-    std::printf("%s: %zu convolutions, %zu distinct; %s, oneDNN %d.%d\n", o.config.c_str(),
+    const bool bf16 = o.precision == lasernet::engine::Precision::kBf16;
+    std::printf("%s: %zu convolutions, %zu distinct; %s, %s, oneDNN %d.%d\n", o.config.c_str(),
                 net.convolution_steps().size(), distinct.size(), lasernet::kernels::isa_name(isa),
-                dnnl_version()->major, dnnl_version()->minor);
+                lasernet::engine::precision_name(o.precision), dnnl_version()->major, dnnl_version()->minor);
+    const auto peak_now = [&](int threads) {
+      return bf16 ? lasernet::bench::peak_bf16_gflops_now(threads) : lasernet::bench::peak_gflops_now(threads, isa);
+    };
     for (int threads : o.threads) {
       omp_set_num_threads(threads);
-      const double peak_before = lasernet::bench::peak_gflops_now(threads, isa);
+      const double peak_before = peak_now(threads);
       std::printf(
           "\n%d thread(s)\n\n| layer | n | GMAC | ours | ms | GFLOP/s | of peak | oneDNN | ms | GFLOP/s | "
           "ours / oneDNN |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
@@ -191,8 +210,8 @@ int main(int argc, char** argv) {
         const auto& w = s.layer.window;
         const double macs = static_cast<double>(w.in_channels) * w.out_channels * w.kernel_h * w.kernel_w *
                             (s.layer.transposed ? w.in_h * w.in_w : s.layer.out_h() * s.layer.out_w());
-        Ours ours(s, threads);
-        OneDnn theirs(s);
+        Ours ours(s, o.dtype(), threads);
+        OneDnn theirs(s, o.dtype());
         // Alternating rounds, so a drift of the shared machine lands on both sides alike.
         constexpr int kRounds = 4;
         std::vector<double> a, b;
@@ -207,7 +226,7 @@ int main(int argc, char** argv) {
         ours_total += n * ta, theirs_total += n * tb, macs_total += n * macs;
         rows.push_back({key_of(s), ours.impl.name, theirs.impl, n, macs, ta, tb});
       }
-      const double peak = (peak_before + lasernet::bench::peak_gflops_now(threads, isa)) / 2;
+      const double peak = (peak_before + peak_now(threads)) / 2;
       for (const Row& r : rows) {
         const double ours_gflops = 2 * r.macs / r.ours_s * 1e-9;
         std::printf("| %s | %d | %.3f | %s | %.3f | %.1f | %.0f%% | %s | %.3f | %.1f | %.3f |\n", r.layer.c_str(),
@@ -218,8 +237,8 @@ int main(int argc, char** argv) {
                   net.convolution_steps().size(), macs_total * 1e-9, ours_total * 1e3,
                   2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak,
                   theirs_total * 1e3, 2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);
-      std::printf("\nFMA peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n",
-                  lasernet::kernels::isa_name(isa), threads, peak);
+      std::printf("\n%s peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n",
+                  bf16 ? "vdpbf16ps" : "FMA", lasernet::kernels::isa_name(isa), threads, peak);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "conv_layers_vs_onednn: %s\n", e.what());

@@ -4,8 +4,12 @@
 // oneDNN's concat and deconvolution primitives, the NCHW input and output reorders timed with the
 // rest. In the same process and on the same random weights, lasernet-cpu's engine runs the same
 // network; both are timed in alternating rounds beside the FMA peak, and their outputs compared.
+// With --precision bf16 both sides run bf16 activations and weights with f32 bias and an f32 head
+// output (oneDNN's bf16 primitives, its reorders converting the input and the weights), beside
+// the vdpbf16ps peak.
 //
 //   network_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--runs 10]
+//                  [--precision fp32|bf16]
 #include <omp.h>
 
 #include <algorithm>
@@ -42,8 +46,8 @@ struct Tensor {
 class OneDnnNetwork {
  public:
   OneDnnNetwork(const lasernet::model_io::NetworkSpec& spec, const lasernet::model_io::WeightFile& weights,
-                std::int64_t height, std::int64_t width)
-      : weights_(weights), eps_(static_cast<float>(spec.batch_norm_eps)) {
+                std::int64_t height, std::int64_t width, dt activations)
+      : weights_(weights), eps_(static_cast<float>(spec.batch_norm_eps)), activations_(activations) {
     const memory::desc user_in({1, spec.input_channels, height, width}, dt::f32, tag::nchw);
     user_input_ = memory(user_in, engine_);
     Tensor x = make(spec.input_channels, height, width);
@@ -64,7 +68,7 @@ class OneDnnNetwork {
       }
       outputs[m.name] = t;
     }
-    const Tensor head = conv(spec.head, outputs.at(spec.modules.back().name), false, nullptr);
+    const Tensor head = conv(spec.head, outputs.at(spec.modules.back().name), false, nullptr, dt::f32);
     user_output_ = memory(memory::desc({1, head.channels, height, width}, dt::f32, tag::nchw), engine_);
     add("reorder", reorder(head.mem, user_output_), {{DNNL_ARG_FROM, head.mem}, {DNNL_ARG_TO, user_output_}});
   }
@@ -91,8 +95,9 @@ class OneDnnNetwork {
   }
 
  private:
-  Tensor make(std::int64_t c, std::int64_t h, std::int64_t w) {
-    return {memory(memory::desc({1, c, h, w}, dt::f32, tag::nhwc), engine_), c, h, w};
+  Tensor make(std::int64_t c, std::int64_t h, std::int64_t w) { return make(c, h, w, activations_); }
+  Tensor make(std::int64_t c, std::int64_t h, std::int64_t w, dt type) {
+    return {memory(memory::desc({1, c, h, w}, type, tag::nhwc), engine_), c, h, w};
   }
 
   void add(const std::string& kind, primitive p, std::unordered_map<int, memory> a) {
@@ -102,8 +107,9 @@ class OneDnnNetwork {
   }
 
   // A convolution with its batch norm folded in (in double, as the engine folds it), ReLU and,
-  // for a residual block's second convolution, the skip summed into the skip's own buffer.
-  Tensor conv(const ConvSpec& c, const Tensor& in, bool relu, const Tensor* residual) {
+  // for a residual block's second convolution, the skip summed into the skip's own buffer. The
+  // output is of the activations' type unless `output` says otherwise (the head's f32).
+  Tensor conv(const ConvSpec& c, const Tensor& in, bool relu, const Tensor* residual, dt output = dt::undef) {
     const auto& w = weights_.tensor(c.name + ".weight");
     std::vector<float> weight(w.data, w.data + w.numel());
     std::vector<float> bias(static_cast<std::size_t>(c.out_channels), 0.0f);
@@ -132,7 +138,9 @@ class OneDnnNetwork {
     window.stride_h = c.stride_h, window.stride_w = c.stride_w;
     window.pad_h = c.pad_h, window.pad_w = c.pad_w;
     window.output_pad_h = c.output_pad_h, window.output_pad_w = c.output_pad_w;
-    const Tensor out = residual != nullptr ? *residual : make(c.out_channels, layer.out_h(), layer.out_w());
+    const Tensor out = residual != nullptr ? *residual
+                                           : make(c.out_channels, layer.out_h(), layer.out_w(),
+                                                  output == dt::undef ? activations_ : output);
     const lasernet::bench::OneDnnConvolution conv = lasernet::bench::make_onednn_convolution(
         engine_, layer, in.mem.get_desc(), out.mem.get_desc(), residual != nullptr, relu);
     const memory::dims wdims{c.out_channels, c.in_channels, c.kernel_h, c.kernel_w};
@@ -158,6 +166,7 @@ class OneDnnNetwork {
 
   const lasernet::model_io::WeightFile& weights_;
   float eps_;
+  dt activations_;
   dnnl::engine engine_{dnnl::engine::kind::cpu, 0};
   dnnl::stream stream_{engine_};
   memory user_input_, user_output_;
@@ -178,6 +187,7 @@ int main(int argc, char** argv) {
     std::string config_path = "models/lasernet-64x512.json";
     std::vector<int> thread_counts = {1, 2};
     int runs = 10;
+    lasernet::engine::GraphOptions options;
     if (argc % 2 == 0) throw std::invalid_argument(std::string("'") + argv[argc - 1] + "' needs a value");
     for (int i = 1; i + 1 < argc; i += 2) {
       const std::string name = argv[i], value = argv[i + 1];
@@ -187,6 +197,8 @@ int main(int argc, char** argv) {
         thread_counts = lasernet::bench::parse_thread_list(value);
       else if (name == "--runs")
         runs = std::stoi(value);
+      else if (name == "--precision")
+        options.precision = lasernet::engine::parse_precision(value);
       else
         throw std::invalid_argument("unknown argument '" + name + "'");
     }
@@ -194,7 +206,8 @@ int main(int argc, char** argv) {
     const auto config = lasernet::model_io::parse_model_config(json, config_path);
     const std::string path = lasernet::bench::write_temporary_random_model(json, "network");
     const auto weights = lasernet::model_io::WeightFile::open(path);
-    lasernet::engine::Network ours = lasernet::engine::Network::load(path);
+    lasernet::engine::Network ours = lasernet::engine::Network::load(path, options);
+    const bool bf16 = options.precision == lasernet::engine::Precision::kBf16;
     std::filesystem::remove(path);
     const std::int64_t h = config.input_height, w = config.input_width;
     const int max_threads = *std::max_element(thread_counts.begin(), thread_counts.end());
@@ -207,17 +220,21 @@ int main(int argc, char** argv) {
     const std::size_t out_floats = static_cast<std::size_t>(ours.output_channels() * h * w);
     std::vector<float> a(out_floats), b(out_floats);
     const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
-    std::printf("LaserNet %lldx%lld (%s), %.2f GMAC, %s; oneDNN %d.%d\n\n", static_cast<long long>(h),
+    std::printf("LaserNet %lldx%lld (%s), %.2f GMAC, %s, %s; oneDNN %d.%d\n\n", static_cast<long long>(h),
                 static_cast<long long>(w), config_path.c_str(), ours.macs() * 1e-9, lasernet::kernels::isa_name(isa),
-                dnnl_version()->major, dnnl_version()->minor);
+                lasernet::engine::precision_name(options.precision), dnnl_version()->major, dnnl_version()->minor);
     std::printf(
-        "| threads | lasernet-cpu ms | oneDNN primitives ms | oneDNN / ours | FMA peak GFLOP/s | FP32 floor ms | "
-        "ours of floor | oneDNN of floor | max rel diff |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+        "| threads | lasernet-cpu ms | oneDNN primitives ms | oneDNN / ours | %s peak GFLOP/s | %s floor ms | "
+        "ours of floor | oneDNN of floor | max rel diff |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        bf16 ? "vdpbf16ps" : "FMA", bf16 ? "BF16" : "FP32");
+    const auto peak_now = [&](int threads) {
+      return bf16 ? lasernet::bench::peak_bf16_gflops_now(threads) : lasernet::bench::peak_gflops_now(threads, isa);
+    };
     std::vector<std::string> breakdown;
     for (int threads : thread_counts) {
       // oneDNN fixes a primitive's thread count when it is created.
       omp_set_num_threads(threads);
-      OneDnnNetwork theirs(lasernet::model_io::network_spec(config), weights, h, w);
+      OneDnnNetwork theirs(lasernet::model_io::network_spec(config), weights, h, w, bf16 ? dt::bf16 : dt::f32);
       ours.run(input.data(), a.data(), threads);
       theirs.run(input.data(), b.data());
       float scale = 0.0f, diff = 0.0f;
@@ -225,7 +242,7 @@ int main(int argc, char** argv) {
         scale = std::max(scale, std::fabs(a[i]));
         diff = std::max(diff, std::fabs(a[i] - b[i]));
       }
-      const double peak_before = lasernet::bench::peak_gflops_now(threads, isa);
+      const double peak_before = peak_now(threads);
       std::vector<double> ta, tb;
       for (int r = 0; r < runs; ++r) {
         double t0 = lasernet::bench::now_seconds();
@@ -235,7 +252,7 @@ int main(int argc, char** argv) {
         theirs.run(input.data(), b.data());
         tb.push_back(lasernet::bench::now_seconds() - t0);
       }
-      const double peak = (peak_before + lasernet::bench::peak_gflops_now(threads, isa)) / 2;
+      const double peak = (peak_before + peak_now(threads)) / 2;
       const double floor_s = 2.0 * ours.macs() / (peak * 1e9);
       const double ma = median(ta), mb = median(tb);
       std::printf("| %d | %.1f | %.1f | %.2fx | %.1f | %.1f | %.0f%% | %.0f%% | %.1e |\n", threads, ma * 1e3, mb * 1e3,

@@ -3,10 +3,14 @@
 same thread count), side by side in one run on this machine.
 
 usage: network_vs_pytorch.py --convert PATH --infer PATH [--config models/lasernet-64x512.json]
-                             [--width W] [--threads 1,2] [--repeat R] [--work DIR]
+                             [--width W] [--threads 1,2] [--precisions fp32,bf16] [--repeat R] [--work DIR]
 
-Each row: the median of R timed runs after one warm-up, for lasernet-infer (its own per-run
-timer around Network::run) and for torch (torch.no_grad forward of the float32 module).
+Each row: the median of R timed runs after one warm-up, for lasernet-infer at each precision (its
+own per-run timer around Network::run) and for torch: the torch.no_grad forward of the float32
+module, and the same under torch.autocast("cpu", dtype=torch.bfloat16), PyTorch's BF16 path.
+A precision the CPU cannot run (bf16 without avx512_bf16) is left out with the engine's message.
+The max rel diff columns compare each output with PyTorch's FP32 one, relative to its largest
+magnitude.
 """
 
 import argparse
@@ -35,6 +39,7 @@ def main():
     parser.add_argument("--config", default=os.path.join(ROOT, "models", "lasernet-64x512.json"))
     parser.add_argument("--width", type=int, default=0)
     parser.add_argument("--threads", default="1,2")
+    parser.add_argument("--precisions", default="fp32,bf16")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--work")
     args = parser.parse_args()
@@ -55,34 +60,56 @@ def main():
 
     print(f"LaserNet {height}x{width}, config {os.path.relpath(args.config, ROOT)}, {os.cpu_count()} CPUs, "
           f"torch {torch.__version__}")
+    precisions = args.precisions.split(",")
     verbose = None
     rows = []
+    skipped = {}
     for threads in [int(t) for t in args.threads.split(",")]:
-        result = subprocess.run([args.infer, "--model", weights, "--input", input_path, "--output", output_path,
-                                 "--threads", str(threads), "--repeat", str(args.repeat + 1), "--verbose"],
-                                check=True, capture_output=True, text=True)
-        engine_ms = float(re.search(r"median ([0-9.]+) ms", result.stdout).group(1))
-        macs = float(re.search(r"\(([0-9.]+) GMAC\)", result.stdout).group(1))
-        verbose = verbose or result.stdout.splitlines()[1]
+        engine = {}
+        for precision in precisions:
+            result = subprocess.run([args.infer, "--model", weights, "--input", input_path, "--output", output_path,
+                                     "--threads", str(threads), "--repeat", str(args.repeat + 1), "--verbose",
+                                     "--precision", precision], capture_output=True, text=True)
+            if result.returncode != 0:
+                skipped[precision] = result.stderr.strip()
+                continue
+            engine_ms = float(re.search(r"median ([0-9.]+) ms", result.stdout).group(1))
+            macs = float(re.search(r"\(([0-9.]+) GMAC\)", result.stdout).group(1))
+            verbose = verbose or result.stdout.splitlines()[1]
+            engine[precision] = (engine_ms, np.load(output_path))
         torch.set_num_threads(threads)
         tensor = torch.from_numpy(x)[None]
-        times = []
-        with torch.no_grad():
-            model(tensor)
-            for _ in range(args.repeat):
-                start = time.perf_counter()
-                expected = model(tensor)
-                times.append((time.perf_counter() - start) * 1e3)
-        torch_ms = statistics.median(times)
-        ours = np.load(output_path)
-        error = float(np.abs(ours - expected[0].numpy()).max() / np.abs(expected.numpy()).max())
-        rows.append((threads, engine_ms, torch_ms, macs, error))
+        peers = {}
+        for mode in ("fp32", "bf16 autocast"):
+            times = []
+            with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=mode != "fp32"):
+                out = model(tensor)
+                for _ in range(args.repeat):
+                    start = time.perf_counter()
+                    out = model(tensor)
+                    times.append((time.perf_counter() - start) * 1e3)
+            peers[mode] = (statistics.median(times), out.float()[0].numpy())
+        rows.append((threads, macs, engine, peers))
     print(verbose)
-    print("| threads | lasernet-cpu ms | GFLOPS | PyTorch ms | GFLOPS | PyTorch / lasernet-cpu | max rel diff |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for threads, engine_ms, torch_ms, macs, error in rows:
-        print(f"| {threads} | {engine_ms:.1f} | {2e3 * macs / engine_ms:.0f} | {torch_ms:.1f} | {2e3 * macs / torch_ms:.0f} | "
-              f"{torch_ms / engine_ms:.2f}x | {error:.1e} |")
+    for precision, message in skipped.items():
+        print(f"lasernet-cpu {precision} left out: {message}")
+    ran = [p for p in precisions if p not in skipped]
+    header = ["threads"] + [f"lasernet-cpu {p} ms" for p in ran] + ["PyTorch fp32 ms", "PyTorch bf16 autocast ms"]
+    header += [f"PyTorch best / lasernet-cpu {p}" for p in ran]
+    header += [f"{p} max rel diff" for p in ran] + ["PyTorch bf16 max rel diff"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + " --- |" * len(header))
+    for threads, macs, engine, peers in rows:
+        reference = peers["fp32"][1]
+        scale = float(np.abs(reference).max())
+        best = min(ms for ms, _ in peers.values())
+        cells = [str(threads)]
+        cells += [f"{engine[p][0]:.1f} ({2e3 * macs / engine[p][0]:.0f} GFLOP/s)" for p in ran]
+        cells += [f"{peers[m][0]:.1f}" for m in ("fp32", "bf16 autocast")]
+        cells += [f"{best / engine[p][0]:.2f}x" for p in ran]
+        cells += [f"{float(np.abs(engine[p][1] - reference).max()) / scale:.1e}" for p in ran]
+        cells += [f"{float(np.abs(peers['bf16 autocast'][1] - reference).max()) / scale:.1e}"]
+        print("| " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,27 @@
 namespace lasernet::bench {
 namespace avx512 { std::int64_t peak_fma_flops(std::int64_t iterations); }
 namespace avx2 { std::int64_t peak_fma_flops(std::int64_t iterations); }
+namespace avx512_bf16 { std::int64_t peak_bf16_dot_flops(std::int64_t iterations); }
+
+namespace {
+
+// Runs `loop` on `threads` threads for about 50 ms: GFLOPS.
+template <typename Loop>
+double gflops_over_50_ms(int threads, Loop&& loop) {
+  constexpr std::int64_t kIterations = 1 << 18;
+  const auto start = std::chrono::steady_clock::now();
+  double flops = 0.0, seconds = 0.0;
+  while (seconds < 0.05) {
+    std::int64_t done = 0;
+#pragma omp parallel num_threads(threads) reduction(+ : done)
+    done += loop(kIterations);
+    flops += static_cast<double>(done);
+    seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  return flops / seconds * 1e-9;
+}
+
+}  // namespace
 
 std::int64_t peak_fma_flops(std::int64_t iterations) { return peak_fma_flops(iterations, kernels::detected_isa()); }
 
@@ -23,17 +44,17 @@ std::int64_t peak_fma_flops(std::int64_t iterations, kernels::Isa isa) {
 }
 
 double peak_gflops_now(int threads, kernels::Isa isa) {
-  constexpr std::int64_t kIterations = 1 << 18;
-  const auto start = std::chrono::steady_clock::now();
-  double flops = 0.0, seconds = 0.0;
-  while (seconds < 0.05) {
-    std::int64_t done = 0;
-#pragma omp parallel num_threads(threads) reduction(+ : done)
-    done += peak_fma_flops(kIterations, isa);
-    flops += static_cast<double>(done);
-    seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  }
-  return flops / seconds * 1e-9;
+  return gflops_over_50_ms(threads, [isa](std::int64_t iterations) { return peak_fma_flops(iterations, isa); });
+}
+
+std::int64_t peak_bf16_dot_flops(std::int64_t iterations) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Bf16) == 0) return 0;
+  return avx512_bf16::peak_bf16_dot_flops(iterations);
+}
+
+double peak_bf16_gflops_now(int threads) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Bf16) == 0) return 0.0;
+  return gflops_over_50_ms(threads, avx512_bf16::peak_bf16_dot_flops);
 }
 
 }  // namespace lasernet::bench

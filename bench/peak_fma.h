@@ -17,4 +17,12 @@ std::int64_t peak_fma_flops(std::int64_t iterations, kernels::Isa isa);
 // in the same minute: on this shared VM the peak itself drifts by up to 10% within minutes.
 double peak_gflops_now(int threads, kernels::Isa isa);
 
+// Runs `iterations` rounds of register-only vdpbf16ps and returns the operations done (4 per lane:
+// two products and two additions); 0, running nothing, where avx512_bf16 is not active.
+std::int64_t peak_bf16_dot_flops(std::int64_t iterations);
+
+// The vdpbf16ps peak of `threads` threads (2 multiply-adds per lane and instruction), in GFLOPS,
+// measured the same way; 0 where avx512_bf16 is not active.
+double peak_bf16_gflops_now(int threads);
+
 }  // namespace lasernet::bench

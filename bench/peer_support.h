@@ -7,6 +7,7 @@
 #include <chrono>
 #include <filesystem>
 #include <oneapi/dnnl/dnnl.hpp>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -59,14 +60,15 @@ struct OneDnnConvolution {
   std::string impl;  // oneDNN's implementation name
 };
 
-// `sum` adds the destination's contents before the ReLU (a residual summed in place).
+// `sum` adds the destination's contents before the ReLU (a residual summed in place). The weights
+// take src's data type (bf16 for a bf16 primitive); the bias stays f32, as the engine's does.
 inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, const kernels::ConvLayer& layer,
                                                  const dnnl::memory::desc& src, const dnnl::memory::desc& dst, bool sum,
                                                  bool relu) {
   using namespace dnnl;
   const auto& w = layer.window;
   // oneDNN takes a deconvolution's weights as [out, in, kh, kw] too (it reorders them itself).
-  const memory::desc weights_any({w.out_channels, w.in_channels, w.kernel_h, w.kernel_w}, memory::data_type::f32,
+  const memory::desc weights_any({w.out_channels, w.in_channels, w.kernel_h, w.kernel_w}, src.data_type(),
                                  memory::format_tag::any);
   const memory::desc bias({w.out_channels}, memory::data_type::f32, memory::format_tag::a);
   const memory::dims strides{w.stride_h, w.stride_w}, pad_l{w.pad_h, w.pad_w};
@@ -91,6 +93,25 @@ inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, con
                                     dst, strides, pad_l, pad_r);
   const convolution_forward::primitive_desc pd(d, attr, engine);
   return finish(pd, convolution_forward(pd));
+}
+
+// The oneDNN data type of an engine element type.
+inline dnnl::memory::data_type onednn_type(kernels::DType dtype) {
+  return dtype == kernels::DType::kBf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
+}
+
+// Uniform values in [-scale, scale] in a oneDNN memory of f32 or bf16 elements.
+inline void fill_onednn_memory(dnnl::memory& m, unsigned seed, float scale) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-scale, scale);
+  const std::size_t bytes = m.get_desc().get_size();
+  if (m.get_desc().data_type() == dnnl::memory::data_type::bf16) {
+    auto* p = static_cast<kernels::Bf16*>(m.get_data_handle());
+    for (std::size_t i = 0; i < bytes / sizeof(kernels::Bf16); ++i) p[i] = kernels::float_to_bf16(u(rng));
+  } else {
+    auto* p = static_cast<float*>(m.get_data_handle());
+    for (std::size_t i = 0; i < bytes / sizeof(float); ++i) p[i] = u(rng);
+  }
 }
 
 }  // namespace lasernet::bench

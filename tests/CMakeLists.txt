@@ -151,4 +151,9 @@ if(NOT LASERNET_SANITIZE)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py
       --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy)
   set_tests_properties(method.default_model_accuracy PROPERTIES TIMEOUT 900)
+  # bf16 against fp32 on the same held-out sweeps; skipped (77) where the CPU lacks avx512_bf16.
+  add_test(NAME method.bf16_accuracy
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision bf16
+      --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/bf16-accuracy)
+  set_tests_properties(method.bf16_accuracy PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
 endif()

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <exception>
@@ -56,6 +57,21 @@ lasernet::detector::DetectorOptions to_options(const lasernet_options* options) 
   lasernet::detector::DetectorOptions d;
   d.threads = o.threads;
   d.max_points = o.max_points;
+  if (o.struct_size == 0) return d;  // written for 0.2: no precision field
+  if (o.struct_size < offsetof(lasernet_options, precision) + sizeof o.precision)
+    throw std::invalid_argument("lasernet_options.struct_size is " + std::to_string(o.struct_size) +
+                                ": expected 0 (a 0.2 struct) or at least " +
+                                std::to_string(offsetof(lasernet_options, precision) + sizeof o.precision));
+  switch (o.precision) {
+    case LASERNET_PRECISION_FP32:
+      break;
+    case LASERNET_PRECISION_BF16:
+      d.precision = lasernet::engine::Precision::kBf16;
+      break;
+    default:
+      throw std::invalid_argument("lasernet_options.precision is " + std::to_string(static_cast<int>(o.precision)) +
+                                  ": expected LASERNET_PRECISION_FP32 (0) or LASERNET_PRECISION_BF16 (1)");
+  }
   return d;
 }
 
@@ -98,6 +114,8 @@ void lasernet_default_options(lasernet_options* options) {
   if (options == nullptr) return;
   options->threads = 1;
   options->max_points = lasernet::detector::kDefaultMaxPoints;
+  options->struct_size = sizeof(lasernet_options);
+  options->precision = LASERNET_PRECISION_FP32;
 }
 
 lasernet_status lasernet_detector_create(const char* path, const lasernet_options* options, lasernet_detector** out) {

@@ -129,7 +129,10 @@ Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOpti
   if (options.max_points < 1 || options.max_points > kMaxPointsLimit)
     throw std::invalid_argument("detector: max_points must be 1 to " + std::to_string(kMaxPointsLimit) + ", got " +
                                 std::to_string(options.max_points));
-  return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights)), options));
+  engine::GraphOptions network_options;
+  network_options.precision = options.precision;
+  return Detector(
+      std::make_unique<Impl>(engine::Network::from_weights(std::move(weights), network_options), options));
 }
 
 Status Detector::open(const std::string& model_path, const DetectorOptions& options, std::unique_ptr<Detector>& out) {

@@ -3,12 +3,14 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <vector>
 
 #include "../detector/synthetic_sweep.h"
 #include "../engine/engine_test_support.h"
+#include "../kernels/test_support.h"
 
 namespace {
 
@@ -27,6 +29,21 @@ struct Handle {
   lasernet_detector* d = nullptr;
   ~Handle() { lasernet_detector_destroy(d); }
 };
+
+// The detections of the synthetic 800-point sweep through a detector made with `options`.
+std::vector<lasernet_detection> detect_synthetic_sweep(const std::vector<std::uint8_t>& bytes,
+                                                       const lasernet_options& options) {
+  Handle h;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_OK)
+      << lasernet_last_create_error();
+  if (h.d == nullptr) return {};
+  const auto sweep = lasernet::detector::testing::synthetic_sweep(800);
+  const lasernet_point_cloud packed = {sweep.data(), sweep.size(), 16, 0, 4, 8, 12};
+  EXPECT_EQ(lasernet_detect(h.d, &packed), LASERNET_OK) << lasernet_last_error(h.d);
+  size_t n = 0;
+  const lasernet_detection* d = lasernet_detections(h.d, &n);
+  return d == nullptr ? std::vector<lasernet_detection>{} : std::vector<lasernet_detection>(d, d + n);
+}
 
 TEST(CApi, VersionMatchesTheHeaders) {
   EXPECT_EQ(lasernet_version(), LASERNET_VERSION_NUMBER);
@@ -138,6 +155,74 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   EXPECT_EQ(lasernet_stage_times_of(h.d, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("times is null"));
   lasernet_detector_destroy(nullptr);
+}
+
+// Source written for 0.2 initialised the two fields it had positionally; the appended ones are
+// then zero, and struct_size 0 reads the struct as 0.2's.
+TEST(CApi, OptionsWrittenFor02KeepWorking) {
+  const auto bytes = model_bytes();
+  const lasernet_options old_style = {2, 1000};
+  Handle h;
+  ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &old_style, &h.d), LASERNET_OK)
+      << lasernet_last_create_error();
+  lasernet_options defaults;
+  lasernet_default_options(&defaults);
+  EXPECT_EQ(defaults.struct_size, sizeof(lasernet_options));
+  EXPECT_EQ(defaults.precision, LASERNET_PRECISION_FP32);
+}
+
+TEST(CApi, PrecisionAndStructSizeAreValidated) {
+  const auto bytes = model_bytes();
+  lasernet_options options;
+  lasernet_default_options(&options);
+  Handle h;
+  options.precision = static_cast<lasernet_precision>(7);
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("lasernet_options.precision is 7"));
+  options.precision = LASERNET_PRECISION_FP32;
+  options.struct_size = 4;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("lasernet_options.struct_size is 4"));
+  EXPECT_EQ(h.d, nullptr);
+}
+
+// Where the CPU cannot run bf16 the create fails by name, so a host may fall back to FP32.
+TEST(CApi, Bf16IsRefusedByNameWithoutAvx512Bf16AndDetectsWithIt) {
+  const auto bytes = model_bytes();
+  lasernet_options options;
+  lasernet_default_options(&options);
+  options.precision = LASERNET_PRECISION_BF16;
+  {
+    lasernet::test::ScopedFeatureMask mask(lasernet::kernels::kFeatureAvx512Bf16);
+    Handle h;
+    EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+              LASERNET_ERROR_INVALID_ARGUMENT);
+    EXPECT_THAT(lasernet_last_create_error(), HasSubstr("needs avx512_bf16"));
+  }
+  if ((lasernet::kernels::active_features() & lasernet::kernels::kFeatureAvx512Bf16) == 0)
+    GTEST_SKIP() << "this CPU lacks avx512_bf16";
+  // The option reaches the network: the same sweep gives detections, not all equal to fp32's
+  // (bf16 moves the head's output by ~1%), most of them within 0.5 m of an fp32 one of their
+  // class (the detection-level agreement is measured on real sweeps by method.bf16_accuracy).
+  const std::vector<lasernet_detection> low = detect_synthetic_sweep(bytes, options);
+  options.precision = LASERNET_PRECISION_FP32;
+  const std::vector<lasernet_detection> reference = detect_synthetic_sweep(bytes, options);
+  ASSERT_GT(reference.size(), 0u);
+  ASSERT_GT(low.size(), 0u);
+  bool any_differs = low.size() != reference.size();
+  std::size_t near = 0;
+  for (std::size_t i = 0; i < low.size(); ++i) {
+    if (i < reference.size()) any_differs = any_differs || std::memcmp(&low[i], &reference[i], sizeof low[i]) != 0;
+    for (const lasernet_detection& r : reference)
+      if (r.class_index == low[i].class_index && std::hypot(r.center_x - low[i].center_x, r.center_y - low[i].center_y) < 0.5f) {
+        ++near;
+        break;
+      }
+  }
+  EXPECT_TRUE(any_differs) << "bf16 gave fp32's detections bit for bit: the precision was not applied";
+  EXPECT_GE(near * 10, low.size() * 8) << near << " of " << low.size();
 }
 
 }  // namespace

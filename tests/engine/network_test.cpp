@@ -9,6 +9,7 @@
 
 #include "engine_test_support.h"
 #include "lasernet/kernels/isa.h"
+#include "../kernels/test_support.h"
 
 namespace lasernet::engine {
 namespace {
@@ -149,6 +150,101 @@ TEST(Network, NhwcAndNchwAgreeWithAndWithoutRewrites) {
     const float tolerance = 1e-5f * max_abs(outputs[0]);
     for (std::size_t i = 0; i < outputs[0].size(); ++i)
       ASSERT_NEAR(outputs[1][i], outputs[0][i], tolerance) << "rewrites " << rewrite << " at " << i;
+  }
+}
+
+bool bf16_runs() { return (kernels::active_features() & kernels::kFeatureAvx512Bf16) != 0; }
+
+double relative_rms(const std::vector<float>& got, const std::vector<float>& expected) {
+  double diff = 0, norm = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    diff += (static_cast<double>(got[i]) - expected[i]) * (static_cast<double>(got[i]) - expected[i]);
+    norm += static_cast<double>(expected[i]) * expected[i];
+  }
+  return std::sqrt(diff / norm);
+}
+
+// bf16 with and without the rewrites against fp32. Unrewritten, batch norm, ReLU and add run in
+// fp32 between conversions, so both exercise every conversion the plan can insert. bf16 keeps 8
+// significant bits (2^-9 relative per rounding) and a value passes ~20 roundings from input to
+// head here: 3e-2 relative RMS is ten times the 2.3e-3 to 2.7e-3 measured, while a wrong conversion,
+// slice or element type is O(1). (Layer by layer the bf16 kernels are held to their reference
+// twin exactly up to summation order; the PyTorch parity test holds the network to an emulation.)
+TEST(Network, Bf16AgreesWithFp32WithinItsRoundingWithAndWithoutRewrites) {
+  if (!bf16_runs()) GTEST_SKIP() << "this CPU lacks avx512_bf16 (or it is withheld)";
+  const std::string config = testing::small_config_json("[1, 2]", "[1, 4]");
+  const auto input = testing::random_input(5 * 16 * 37);
+  Network fp32 = Network::from_weights(testing::random_weights(config));
+  fp32.prepare(16, 37, 2);
+  const auto expected = run_once(fp32, input, 2);
+  for (bool rewrite : {false, true}) {
+    GraphOptions options;
+    options.fold_batch_norm = options.fuse_epilogue = options.concat_in_place = rewrite;
+    options.precision = Precision::kBf16;
+    Network net = Network::from_weights(testing::random_weights(config), options);
+    net.prepare(16, 37, 2);
+    const auto got = run_once(net, input, 2);
+    for (float v : got) ASSERT_TRUE(std::isfinite(v));
+    EXPECT_LT(relative_rms(got, expected), 3e-2) << "rewrites " << rewrite;
+    EXPECT_EQ(run_once(net, input, 1), got) << "1 and 2 threads differ, rewrites " << rewrite;
+    int reorders = 0;
+    const std::vector<std::string> steps = net.describe_steps();
+    for (const std::string& step : steps) {
+      reorders += step.rfind("reorder", 0) == 0;
+      if (step.rfind("conv", 0) == 0 && step.find("head") == std::string::npos)
+        EXPECT_THAT(step, HasSubstr(" nhwc bf16 brgemm:avx512_bf16")) << step;
+    }
+    if (rewrite) {
+      // Only the fp32 NCHW input's conversion and the head's fp32 NHWC -> NCHW output.
+      EXPECT_EQ(reorders, 2);
+      bool head_writes_f32 = false;
+      for (const std::string& step : steps)
+        head_writes_f32 = head_writes_f32 || (step.rfind("conv head", 0) == 0 && step.find(" nhwc f32 ") != std::string::npos);
+      EXPECT_TRUE(head_writes_f32);
+    }
+  }
+}
+
+TEST(Network, Bf16HalvesTheActivationArena) {
+  if (!bf16_runs()) GTEST_SKIP() << "this CPU lacks avx512_bf16 (or it is withheld)";
+  const std::string config = testing::small_config_json();
+  GraphOptions options;
+  options.precision = Precision::kBf16;
+  Network fp32 = Network::from_weights(testing::random_weights(config));
+  Network bf16 = Network::from_weights(testing::random_weights(config), options);
+  fp32.prepare(64, 512, 1);
+  bf16.prepare(64, 512, 1);
+  // Every intermediate but the head's fp32 output is half the size and the liveness is the same,
+  // so at most half the fp32 arena plus the head's output (its NHWC copy before the reorder).
+  const std::size_t head_bytes = static_cast<std::size_t>(fp32.output_channels() * 64 * 512) * sizeof(float);
+  EXPECT_LE(bf16.memory().arena_bytes, fp32.memory().arena_bytes / 2 + head_bytes);
+  EXPECT_LT(bf16.memory().arena_bytes, fp32.memory().arena_bytes);
+  EXPECT_LT(bf16.memory().weight_bytes, fp32.memory().weight_bytes);
+}
+
+TEST(Network, Bf16IsRefusedByNameWhereItCannotRun) {
+  const std::string config = testing::small_config_json();
+  GraphOptions options;
+  options.precision = Precision::kBf16;
+  {
+    test::ScopedFeatureMask mask(kernels::kFeatureAvx512Bf16);
+    try {
+      Network::from_weights(testing::random_weights(config), options);
+      ADD_FAILURE() << "bf16 loaded with avx512_bf16 withheld";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_THAT(e.what(), HasSubstr("precision bf16"));
+      EXPECT_THAT(e.what(), HasSubstr("needs avx512_bf16"));
+    }
+  }
+  options.layout = LayoutChoice::kNchw;
+  EXPECT_THROW(Network::from_weights(testing::random_weights(config), options), std::invalid_argument);
+  EXPECT_EQ(parse_precision("bf16"), Precision::kBf16);
+  EXPECT_STREQ(precision_name(Precision::kFp32), "fp32");
+  try {
+    parse_precision("int4");
+    ADD_FAILURE() << "int4 parsed";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("unknown precision 'int4': expected fp32 or bf16"));
   }
 }
 

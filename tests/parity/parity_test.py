@@ -8,6 +8,17 @@ Pass criterion: max |engine - reference| <= 1e-4 * max |reference| per case. The
 with a different summation order than PyTorch; over ~40 layers of K <= 1152 accumulations its
 relative error stays near 1e-6 (measured), so 1e-4 leaves a 100x margin while a wrong layer,
 a missed batch-norm fold or a misplaced channel slice moves the output by O(1) of its magnitude.
+
+The bf16 cases (lasernet-infer --precision bf16) are held to an emulation of what the engine
+computes, written here in PyTorch from the model's own modules: batch norm folded in double,
+weights and every convolution's output (after its bias, residual and ReLU) rounded to bf16, the
+input too, the head's output left fp32. No fixed tolerance fits: with 8 significant bits, any
+change of summation order moves some sums across a rounding boundary, and a random-weight network
+carries those flips on to the output (the emulation summed in fp32 instead of double moves the
+full LaserNet's output by 0.8% RMS, as much as bf16 itself moves it from fp32). So the emulation
+is run twice, summing in double and in fp32, and the engine (fp32 sums in its own order) must
+agree with the double one within BF16_MARGIN times the distance between the two, in RMS and in
+max; a wrong layer, slice or conversion moves the output by O(1) of its magnitude.
 """
 
 import argparse
@@ -30,6 +41,68 @@ from lasernet_model import LaserNet, randomize  # noqa: E402
 from safetensors_io import save_safetensors  # noqa: E402
 
 TOLERANCE = 1e-4
+BF16_MARGIN = 2.0
+
+
+def bf16(t):
+    """Round to the nearest bf16 (ties to even), as the engine's float_to_bf16."""
+    return t.float().to(torch.bfloat16).to(torch.float64)
+
+
+def folded(conv, bn):
+    """The engine's batch-norm fold (kernels::fold_batch_norm): in double, rounded to float, then
+    the weights to bf16 as the bf16 kernels pack them; the bias stays fp32."""
+    w = conv.weight.double()
+    b = conv.bias.double() if conv.bias is not None else torch.zeros(w.shape[1 if isinstance(conv, torch.nn.ConvTranspose2d) else 0], dtype=torch.float64)
+    if bn is not None:
+        scale = bn.weight.double() / torch.sqrt(bn.running_var.double() + bn.eps)
+        shape = (1, -1, 1, 1) if isinstance(conv, torch.nn.ConvTranspose2d) else (-1, 1, 1, 1)
+        w = (w * scale.reshape(shape)).float().double()
+        b = ((b - bn.running_mean.double()) * scale + bn.bias.double()).float().double()
+    return bf16(w), b
+
+
+def bf16_reference(model, x, sums=torch.float64):
+    """The bf16 engine's computation, layer by layer (see the module docstring), its sums in `sums`."""
+    F = torch.nn.functional
+
+    def conv2d(t, w, b, **kw):
+        return F.conv2d(t.to(sums), w.to(sums), b.to(sums), **kw).double()
+
+    def conv_transpose2d(t, w, b, **kw):
+        return F.conv_transpose2d(t.to(sums), w.to(sums), b.to(sums), **kw).double()
+
+    def conv(c, bn, t):
+        w, b = folded(c, bn)
+        return conv2d(t, w, b, stride=c.stride, padding=c.padding)
+
+    def block(blk, t):
+        y = bf16(torch.relu(conv(blk.conv1, blk.bn1, t)))
+        skip = bf16(conv(blk.skip_conv, blk.skip_bn, t)) if blk.has_projection else t
+        return bf16(torch.relu(conv(blk.conv2, blk.bn2, y) + skip))
+
+    def stack(module, t):
+        for blk in module.blocks:
+            t = block(blk, t)
+        return t
+
+    def aggregate(module, fine, coarse):
+        w, b = folded(module.up, module.up_bn)
+        up = conv_transpose2d(coarse, w, b, stride=module.up.stride, padding=module.up.padding,
+                              output_padding=module.up.output_padding)
+        up = bf16(torch.relu(up))[:, :, : fine.shape[2], : fine.shape[3]]
+        return stack(module, torch.cat([fine, up], dim=1))
+
+    with torch.no_grad():
+        t = bf16(torch.from_numpy(x))
+        f1a = stack(model.extract_1a, t)
+        f2a = stack(model.extract_2a, f1a)
+        f3a = stack(model.extract_3a, f2a)
+        f1b = aggregate(model.aggregate_1b, f1a, f2a)
+        f2b = aggregate(model.aggregate_2b, f2a, f3a)
+        f1c = aggregate(model.aggregate_1c, f1b, f2b)
+        w, b = folded(model.head, None)
+        return conv2d(f1c, w, b).numpy()
 
 
 def small_config(widths=(16, 16, 32, 16, 32, 32), blocks=(2, 2, 2, 1, 1, 1), stride=(1, 2), kernel=(1, 4),
@@ -67,7 +140,7 @@ class Harness:
             self.failures.append(message)
 
     def parity(self, name, config, width, seed, layout="bare", embed=False, dtype=torch.float32, fmt="torch",
-               precision=torch.float64, batch=1, threads=2, extra_args=(), isa=None):
+               precision=torch.float64, batch=1, threads=2, extra_args=(), isa=None, engine_precision="fp32"):
         start = time.time()
         model = randomize(LaserNet(config), seed).eval()
         state = model.state_dict()
@@ -98,9 +171,15 @@ class Harness:
             return
         # LASERNET_ISA caps the kernels the engine chooses at load: each ISA's implementations in turn.
         inferred = run([self.infer, "--model", weights, "--input", input_path, "--output", output_path, "--threads", str(threads),
-                        "--verbose"], env=None if isa is None else {"LASERNET_ISA": isa})
+                        "--verbose", "--precision", engine_precision], env=None if isa is None else {"LASERNET_ISA": isa})
+        if inferred.returncode != 0 and engine_precision == "bf16" and "needs avx512_bf16" in inferred.stderr:
+            print(f"skip  {name}: {inferred.stderr.strip()}", flush=True)
+            return
         if inferred.returncode != 0:
             self.check(False, f"{name}: lasernet-infer failed: {inferred.stderr.strip()}")
+            return
+        if engine_precision == "bf16":
+            self.bf16_parity(name, model, x, output_path, batch, start)
             return
         with torch.no_grad():
             expected = model.to(precision)(torch.from_numpy(x).to(precision)).numpy()
@@ -117,6 +196,24 @@ class Harness:
         self.check(error <= TOLERANCE * scale,
                    f"{name}: {x.shape[2]}x{width}, max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
                    f"({time.time() - start:.1f} s; {summary}; convolutions by {', '.join(convs)})")
+
+    def bf16_parity(self, name, model, x, output_path, batch, start):
+        expected = bf16_reference(model, x)
+        reordered = bf16_reference(model, x, sums=torch.float32)
+        ours = np.load(output_path).astype(np.float64)
+        if batch == 1:
+            ours = ours[None]
+
+        def rms(a):
+            return float(np.sqrt(((a - expected) ** 2).mean() / (expected ** 2).mean()))
+
+        scale = float(np.abs(expected).max())
+        ours_rms, ours_max = rms(ours), float(np.abs(ours - expected).max()) / scale
+        self_rms, self_max = rms(reordered), float(np.abs(reordered - expected).max()) / scale
+        self.check(ours_rms <= BF16_MARGIN * self_rms and ours_max <= BF16_MARGIN * self_max,
+                   f"{name}: {x.shape[2]}x{x.shape[3]}, against the bf16 emulation RMS {ours_rms:.2e} and max "
+                   f"{ours_max:.2e} of max |out| {scale:.3g}; fp32 sums in the emulation move it {self_rms:.2e} and "
+                   f"{self_max:.2e} ({time.time() - start:.1f} s)")
 
     def refused(self, name, checkpoint, must_mention, args=()):
         result = run([self.convert, "--checkpoint", checkpoint, "--output", self.path(name + ".lnw"), *args])
@@ -198,10 +295,17 @@ def main():
     h.parity("stride-2x2-kernel-3x3", small_config(stride=(2, 2), kernel=(3, 3)), 200, seed=6)
     h.parity("kernel-1x2-k2-classes2", small_config(kernel=(1, 2), components=(2, 1)), 150, seed=7)
     h.parity("odd-height-45x257", small_config(stride=(2, 2), kernel=(3, 4), height=45), 257, seed=8, dtype=torch.float64)
+    h.parity("bf16-small-333", small, 333, seed=12, engine_precision="bf16")
+    h.parity("bf16-small-batch2-threads1", small, 200, seed=13, batch=2, threads=1, engine_precision="bf16")
+    h.parity("bf16-stride-2x2-kernel-3x3-odd-45x257",
+             small_config(stride=(2, 2), kernel=(3, 3), widths=(24, 16, 40, 24, 40, 40), height=45), 257, seed=14,
+             engine_precision="bf16")
     refusals(h, small)
     if not args.skip_full:
         h.parity("lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True,
                  precision=torch.float32)
+        h.parity("bf16-lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True,
+                 engine_precision="bf16")
     if h.failures:
         print(f"{len(h.failures)} parity check(s) failed")
         return 1

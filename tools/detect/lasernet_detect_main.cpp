@@ -16,7 +16,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--format json|kitti] [--threads N]\n"
-    "                       [--profile] [--sensor-height H] [--calib CALIB.txt] [--intensity-scale S]\n"
+    "                       [--precision fp32|bf16] [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
+    "                       [--intensity-scale S]\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
@@ -24,6 +25,7 @@ constexpr const char* kUsage =
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
     "         is placed in rectified camera 2 coordinates and its 2-D box is the projection of its\n"
     "         corners; without it, KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1\n"
+    "  --precision  what the network computes in (default fp32); bf16 needs avx512_bf16\n"
     "  --profile  print the milliseconds of each stage to stderr\n"
     "  --intensity-scale  divide float intensities in the sweep file by S, e.g. 255 for a driver that\n"
     "         writes 0-255 floats (default: the model's projection.intensity_scale, normally 1; 8- and\n"
@@ -77,6 +79,7 @@ void print_kitti(const lasernet::detector::Detector& detector, double sensor_hei
 struct Options {
   std::string model, input, format = "json", calibration_path;
   int threads = 1;
+  lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
   double sensor_height = 1.73;
   double intensity_scale = 0.0;  // 0: the model's
@@ -98,6 +101,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       if (o.format != "json" && o.format != "kitti") throw std::invalid_argument("--format is json or kitti, not " + o.format);
     } else if (arg.is("--threads")) {
       o.threads = arg.as_positive_int();
+    } else if (arg.is("--precision")) {
+      o.precision = lasernet::engine::parse_precision(arg.value());
     } else if (arg.is("--sensor-height")) {
       o.sensor_height = arg.as_double();
     } else if (arg.is("--intensity-scale")) {
@@ -122,7 +127,10 @@ void detect_and_print(const Options& o) {
   lasernet::tools::KittiCalibration calibration;
   if (!o.calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
   std::unique_ptr<lasernet::detector::Detector> detector;
-  lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, {o.threads}, detector);
+  lasernet::detector::DetectorOptions detector_options;
+  detector_options.threads = o.threads;
+  detector_options.precision = o.precision;
+  lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, detector_options, detector);
   if (!status.ok) throw std::runtime_error(status.message);
   lasernet::detector::PointCloudOptions read_options;
   read_options.float_intensity_scale =

@@ -17,13 +17,15 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-infer --model M.lnw --input X.npy --output Y.npy [--threads N] [--repeat R] [--verbose]\n"
-    "                      [--profile [--peak-gflops G]]\n"
+    "                      [--precision fp32|bf16] [--profile [--peak-gflops G]]\n"
     "  X: float32 or float64, [C, H, W] or [N, C, H, W]; Y: float32 head output of the same rank\n"
     "  --threads  OpenMP threads for every layer (default 1)\n"
     "  --repeat   run each sample R times and report the median latency (default 1)\n"
+    "  --precision  what the convolutions compute in (default fp32); bf16 needs avx512_bf16\n"
     "  --verbose  print the memory plan and the executed steps\n"
     "  --profile  time every step on its own (median of R runs of the first sample): ms, GFLOP/s, share\n"
-    "  --peak-gflops  the FMA peak of these threads (lasernet_bench_kernels --benchmark_filter=PeakFma),\n"
+    "  --peak-gflops  the peak of these threads at the precision (lasernet_bench_kernels\n"
+    "             --benchmark_filter=Peak: PeakFma for fp32, PeakBf16Dot for bf16),\n"
     "             to add each step's fraction of it to the profile\n";
 
 void print_profile(const std::vector<lasernet::engine::StepProfile>& steps, double peak_gflops) {
@@ -47,6 +49,7 @@ int main(int argc, char** argv) {
   int threads = 1, repeat = 1;
   bool verbose = false, profile = false;
   double peak_gflops = 0.0;
+  lasernet::engine::GraphOptions options;
   try {
     for (lasernet::tools::ArgumentReader arg(argc, argv, {"--verbose", "--profile"}); arg.next();) {
       if (arg.help()) {
@@ -67,6 +70,8 @@ int main(int argc, char** argv) {
         verbose = true;
       else if (arg.is("--profile"))
         profile = true;
+      else if (arg.is("--precision"))
+        options.precision = lasernet::engine::parse_precision(arg.value());
       else if (arg.is("--peak-gflops"))
         peak_gflops = arg.as_positive_double();
       else
@@ -79,7 +84,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    lasernet::engine::Network network = lasernet::engine::Network::load(model_path);
+    lasernet::engine::Network network = lasernet::engine::Network::load(model_path, options);
     const lasernet::model_io::NpyArray input = lasernet::model_io::read_npy(input_path);
     const std::size_t rank = input.shape.size();
     if (rank != 3 && rank != 4)

@@ -3,7 +3,7 @@
 held-out simulator sequences, then lasernet-eval (AP per class, calibration) over all of them.
 
 usage: evaluate_model.py --model M.lnw --bin BUILD/tools --work DIR [--seeds 101-103] [--sweeps 20]
-                         [--data DIR] [--plots DIR] [--json FILE] [--detect-only]
+                         [--data DIR] [--plots DIR] [--json FILE] [--precision fp32|bf16] [--detect-only]
 
 Without --data the held-out sequences are simulated here (lasernet-sim is deterministic for a
 seed, so the set is fixed). --detect-only stops before lasernet-eval, for a caller that scores the
@@ -29,6 +29,7 @@ def main():
     parser.add_argument("--plots")
     parser.add_argument("--json")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--precision", default="fp32")
     parser.add_argument("--detect-only", action="store_true")
     args = parser.parse_args()
     lo, _, hi = args.seeds.partition("-")
@@ -50,7 +51,7 @@ def main():
                     os.symlink(os.path.abspath(src), dst)
             with open(os.path.join(merged, "detections", name + ".json"), "w") as out:
                 subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", args.model, "--input", sweep,
-                                "--threads", str(args.threads)], check=True, stdout=out)
+                                "--threads", str(args.threads), "--precision", args.precision], check=True, stdout=out)
     if args.detect_only:
         return 0
     command = [os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",

@@ -34,10 +34,25 @@ typedef enum lasernet_status {
 
 typedef struct lasernet_detector lasernet_detector;
 
+/* What the network computes in. BF16 (bf16 activations and weights, fp32 accumulation) about
+ * halves its latency on a CPU with AVX512-BF16; create refuses it on one without, with
+ * LASERNET_ERROR_INVALID_ARGUMENT and a message naming the feature, so a caller may retry FP32. */
+typedef enum lasernet_precision { LASERNET_PRECISION_FP32 = 0, LASERNET_PRECISION_BF16 = 1 } lasernet_precision;
+
+/* Fill it with lasernet_default_options, then change what you need.
+ *
+ * Growth: fields are only ever appended, and struct_size says how many the caller knows of. A
+ * struct_size of 0 (what an initialiser written for 0.2, which had only threads and max_points,
+ * leaves there) reads the struct as 0.2's: precision FP32. So source written for 0.2 compiles and
+ * behaves as before; an object file compiled against 0.2's header must be recompiled, since the
+ * struct it passes is smaller than this one. */
 typedef struct lasernet_options {
   int threads;       /* OpenMP threads for the network, >= 1 (default 1) */
   size_t max_points; /* largest sweep accepted, 1 to 268435456; the point buffer (16 bytes a point)
                         is allocated for it at create (default 1000000) */
+  /* Since 0.3. */
+  size_t struct_size;           /* sizeof(lasernet_options), set by lasernet_default_options */
+  lasernet_precision precision; /* default LASERNET_PRECISION_FP32 */
 } lasernet_options;
 
 /* A caller-owned point array: `count` records `stride` bytes apart, each holding float32 x, y, z and

@@ -8,6 +8,7 @@
 #include "lasernet/detector/detector_config.h"
 #include "lasernet/detector/postprocess.h"
 #include "lasernet/detector/range_image.h"
+#include "lasernet/engine/network.h"
 #include "lasernet/model_io/weight_file.h"
 
 namespace lasernet::detector {
@@ -22,6 +23,9 @@ struct DetectorOptions {
   int threads = 1;  // OpenMP threads of the network; the caller's choice, 1 to engine::kMaxThreads
   // Larger sweeps are refused with a status naming both counts; at most kMaxPointsLimit.
   std::size_t max_points = kDefaultMaxPoints;
+  // What the network computes in (engine::Precision): bf16 about halves its latency where the CPU
+  // has AVX512-BF16, and load() refuses it by name where it has not.
+  engine::Precision precision = engine::Precision::kFp32;
 };
 
 // Milliseconds of each stage of the last detect().
