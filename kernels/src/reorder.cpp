@@ -1,5 +1,7 @@
 #include "lasernet/kernels/reorder.h"
 
+#include <algorithm>
+
 #include "parallel.h"
 #include "require.h"
 
@@ -13,26 +15,38 @@ inline float load(const Bf16* p) { return bf16_to_float(*p); }
 inline void store(float* p, float v) { *p = v; }
 inline void store(Bf16* p, float v) { *p = float_to_bf16(v); }
 
-// The element offset of (c, y, x) in a view.
+// The element offset of (c, y, x) in a view is at(c, y) + x * x_step().
 struct Indexer {
   bool nhwc;
   Index stride, plane, width;
-  Index operator()(Index c, Index y, Index x) const {
-    return nhwc ? (y * width + x) * stride + c : c * plane + y * width + x;
-  }
+  Index at(Index c, Index y) const { return nhwc ? y * width * stride + c : c * plane + y * width; }
+  Index x_step() const { return nhwc ? stride : 1; }
 };
+
+// Pixels per block of a row written plane by plane: the block's NHWC source (kColumnBlock pixels
+// of all channels, 11 KiB for the 44-channel head) stays in L1 while every plane takes its run of
+// it; walking a whole row per plane instead re-read the row from L2 once per channel.
+constexpr Index kColumnBlock = 64;
 
 template <typename Src, typename Dst>
 void reorder_typed(const Src* src, const Indexer& from, Dst* dst, const Indexer& to, Index channels, Index height,
                    Index width, int num_threads) {
   // Rows in parallel; within a row, the loop order walks the destination contiguously.
+  const Index from_step = from.x_step(), to_step = to.x_step();
   detail::parallel_for(num_threads, height, [&](Index y) {
     if (to.nhwc) {
       for (Index x = 0; x < width; ++x)
-        for (Index c = 0; c < channels; ++c) store(dst + to(c, y, x), load(src + from(c, y, x)));
-    } else {
-      for (Index c = 0; c < channels; ++c)
-        for (Index x = 0; x < width; ++x) store(dst + to(c, y, x), load(src + from(c, y, x)));
+        for (Index c = 0; c < channels; ++c)
+          store(dst + to.at(c, y) + x * to_step, load(src + from.at(c, y) + x * from_step));
+      return;
+    }
+    for (Index x0 = 0; x0 < width; x0 += kColumnBlock) {
+      const Index n = std::min(width, x0 + kColumnBlock) - x0;
+      for (Index c = 0; c < channels; ++c) {
+        const Src* in = src + from.at(c, y) + x0 * from_step;
+        Dst* out = dst + to.at(c, y) + x0;
+        for (Index x = 0; x < n; ++x) store(out + x, load(in + x * from_step));
+      }
     }
   });
 }
