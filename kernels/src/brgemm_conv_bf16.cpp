@@ -37,7 +37,11 @@ inline __m512i broadcast_pair(const Bf16* a) {
   return _mm512_set1_epi32(pair);
 }
 
-inline __m512 bf16_to_f32(__m256i h) { return _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32(h), 16)); }
+// The zero-masking forms: GCC 12's unmasked ones trip -Wmaybe-uninitialized inside its own header.
+inline __m512 bf16_to_f32(__m256i h) {
+  const __mmask16 all = static_cast<__mmask16>(0xffff);
+  return _mm512_castsi512_ps(_mm512_maskz_slli_epi32(all, _mm512_maskz_cvtepu16_epi32(all, h), 16));
+}
 
 template <int Rows, int Vecs, bool OutputBf16>
 [[gnu::hot]] void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
@@ -62,17 +66,14 @@ template <int Rows, int Vecs, bool OutputBf16>
     for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_setzero_ps();
   const Index pairs = k / 2;
   const bool odd = (k & 1) != 0;
-  // With one tap (a 1x1 convolution) no other tap reuses A from the cache: the next tile's pixels
-  // are fetched one line per row ahead of their use, as in the fp32 tile.
-  const bool prefetch_next = taps == 1;
+  // The next tile's pixels at this tap are fetched one line per row ahead of their use, as in
+  // the fp32 tile.
   for (int t = 0; t < taps; ++t) {
     const Bf16* a = a_base + a_offset[t];
     const float* bp = b[t];
     for (Index i0 = 0; i0 < pairs; i0 += kPairsPerLine) {
-      if (prefetch_next) {
 #pragma GCC unroll 16
-        for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
-      }
+      for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       const Index end = i0 + kPairsPerLine < pairs ? i0 + kPairsPerLine : pairs;
       // Two bases (pixels 0 and 3) plus 0, 1 or 2 steps, as in the fp32 tile.
       const Bf16* low = a;

@@ -63,18 +63,16 @@ template <int Rows, int Vecs>
   for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[r][v] = Batch(0.0f);
-  // With one tap (a 1x1 convolution) no other tap reuses A from the cache, and its pixels are
-  // read once from memory: the next tile's A, the Rows pixels after this tile's, is fetched one
-  // line per row and 16 channels ahead of its use.
-  const bool prefetch_next = taps == 1;
+  // The next tile's A, the Rows pixels after this tile's at the same tap, is fetched one line per
+  // row and 16 channels ahead of its use. The hardware prefetcher does not follow pixels strided
+  // apart (a stride-2 convolution, a slice of a concatenation, a 1x1 layer reading from memory):
+  // on those this gained 10-25%, and nowhere did it cost (docs/performance.md).
   for (int t = 0; t < taps; ++t) {
     const float* a = a_base + a_offset[t];
     const float* bp = b[t];
     for (Index i0 = 0; i0 < k; i0 += kLanesPerLine) {
-      if (prefetch_next) {
 #pragma GCC unroll 16
-        for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
-      }
+      for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       const Index end = i0 + kLanesPerLine < k ? i0 + kLanesPerLine : k;
       // The pixels' addresses as two bases (pixels 0 and 3) plus 0, 1 or 2 steps: four general
       // registers instead of one per pixel, which left GCC reloading an offset from the stack

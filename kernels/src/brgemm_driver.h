@@ -271,12 +271,15 @@ class RowRunner {
 // Output columns per strip: the input rows that one output row of a strip reads (kernel_h rows of
 // the strip's pixels) take at most this much of the L2 cache, which keeps them there for the next
 // output row, which reads all but one of them again; the rest of the L2 holds a block's weights.
+// A pixel occupies input_stride elements' worth of cache lines, more than in_c where the input is
+// a slice of a concatenation (LaserNet's extraction outputs are: 64 of 192 channels).
 inline constexpr Index kStripInputBytes = 512 * 1024;
 
 template <typename Kernel>
-Index strip_width(const BrgemmConvProblem& p) {
-  const Index bytes_per_column =
-      p.kernel_h * p.in_c * static_cast<Index>(sizeof(typename Kernel::Input)) * (p.transposed ? 1 : p.stride_w);
+Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
+  const Index bytes_per_column = p.kernel_h * std::max(p.in_c, args.input_stride) *
+                                 static_cast<Index>(sizeof(typename Kernel::Input)) *
+                                 (p.transposed ? 1 : p.stride_w);
   const Index widest = std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1));
   const Index strips = ceil_div(p.out_w, widest);
   return round_up(ceil_div(p.out_w, strips), Kernel::kRows);
@@ -285,7 +288,7 @@ Index strip_width(const BrgemmConvProblem& p) {
 template <typename Kernel>
 void run(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {
   const Index blocks = PackedLayout<Kernel>{p}.blocks();
-  const Index strip = strip_width<Kernel>(p), strips = ceil_div(p.out_w, strip);
+  const Index strip = strip_width<Kernel>(p, args), strips = ceil_div(p.out_w, strip);
   // Strips, then rows, then channel blocks, in contiguous ranges per thread: each thread streams
   // its own input rows, and every output element is reduced in the same order whatever the thread
   // count.
