@@ -69,7 +69,7 @@ lasernet::detector::DetectorOptions to_options(const lasernet_options* options) 
       d.precision = lasernet::engine::Precision::kBf16;
       break;
     default:
-      throw std::invalid_argument("lasernet_options.precision is " + std::to_string(static_cast<int>(o.precision)) +
+      throw std::invalid_argument("lasernet_options.precision is " + std::to_string(o.precision) +
                                   ": expected LASERNET_PRECISION_FP32 (0) or LASERNET_PRECISION_BF16 (1)");
   }
   return d;

@@ -161,7 +161,11 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
 // then zero, and struct_size 0 reads the struct as 0.2's.
 TEST(CApi, OptionsWrittenFor02KeepWorking) {
   const auto bytes = model_bytes();
+  // Written as 0.2's callers wrote it; the warning about the fields it leaves out is the point.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
   const lasernet_options old_style = {2, 1000};
+#pragma GCC diagnostic pop
   Handle h;
   ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &old_style, &h.d), LASERNET_OK)
       << lasernet_last_create_error();
@@ -176,7 +180,7 @@ TEST(CApi, PrecisionAndStructSizeAreValidated) {
   lasernet_options options;
   lasernet_default_options(&options);
   Handle h;
-  options.precision = static_cast<lasernet_precision>(7);
+  options.precision = 7;
   EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
             LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("lasernet_options.precision is 7"));

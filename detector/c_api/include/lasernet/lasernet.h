@@ -51,8 +51,10 @@ typedef struct lasernet_options {
   size_t max_points; /* largest sweep accepted, 1 to 268435456; the point buffer (16 bytes a point)
                         is allocated for it at create (default 1000000) */
   /* Since 0.3. */
-  size_t struct_size;           /* sizeof(lasernet_options), set by lasernet_default_options */
-  lasernet_precision precision; /* default LASERNET_PRECISION_FP32 */
+  size_t struct_size; /* sizeof(lasernet_options), set by lasernet_default_options */
+  int32_t precision;  /* a lasernet_precision value, default LASERNET_PRECISION_FP32; an int32_t, not
+                         the enum, so its size is fixed and any value a caller stores is refused
+                         by name rather than undefined */
 } lasernet_options;
 
 /* A caller-owned point array: `count` records `stride` bytes apart, each holding float32 x, y, z and
