@@ -352,6 +352,19 @@ class Harness:
                           ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--bogus"], "unknown argument '--bogus'")
         self.expect_error("detect: a known option missing its value", "detect",
                           ["--model", SHIPPED_MODEL, "--input"], "'--input' needs a value")
+        self.expect_error("detect: an unknown precision", "detect",
+                          ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--precision", "int4"],
+                          "unknown precision 'int4': expected fp32 or bf16")
+        self.expect_error("infer: an unknown precision", "infer",
+                          ["--model", self.path("valid.lnw"), "--input", self.path("x.npy"), "--output",
+                           self.path("out.npy"), "--precision", "fp16"], "unknown precision 'fp16'")
+        # A CPU without AVX512-BF16 is simulated by withholding the feature: the error names it.
+        result = subprocess.run([self.args.detect, "--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--precision",
+                                 "bf16"], capture_output=True, text=True, timeout=60,
+                                env={**os.environ, "LASERNET_ISA_MASK": "avx512_bf16"})
+        self.check("detect: bf16 where avx512_bf16 is withheld", result.returncode == 1 and
+                   "brgemm:avx512_bf16 needs avx512_bf16" in result.stderr and result.stdout == "",
+                   f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
 
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
