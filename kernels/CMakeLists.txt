@@ -1,4 +1,4 @@
-# Compute kernels: fp32, NCHW, no knowledge of graphs or files. Per-ISA sources are compiled with
+# Compute kernels: fp32 and bf16, NCHW and NHWC, no knowledge of graphs or files. Per-ISA sources are compiled with
 # their ISA's flags; everything else with the x86-64 baseline.
 add_library(lasernet_kernels STATIC
   src/isa.cpp
