@@ -41,10 +41,6 @@ struct Options {
   std::vector<int> threads = {1, 2};
   double seconds = 2.0;  // per layer, per side, split over the rounds
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
-  lasernet::kernels::DType dtype() const {
-    return precision == lasernet::engine::Precision::kBf16 ? lasernet::kernels::DType::kBf16
-                                                           : lasernet::kernels::DType::kF32;
-  }
 };
 
 std::string key_of(const ConvolutionStep& s) {
@@ -210,8 +206,8 @@ int main(int argc, char** argv) {
         const auto& w = s.layer.window;
         const double macs = static_cast<double>(w.in_channels) * w.out_channels * w.kernel_h * w.kernel_w *
                             (s.layer.transposed ? w.in_h * w.in_w : s.layer.out_h() * s.layer.out_w());
-        Ours ours(s, o.dtype(), threads);
-        OneDnn theirs(s, o.dtype());
+        Ours ours(s, lasernet::engine::activation_dtype(o.precision), threads);
+        OneDnn theirs(s, lasernet::engine::activation_dtype(o.precision));
         // Alternating rounds, so a drift of the shared machine lands on both sides alike.
         constexpr int kRounds = 4;
         std::vector<double> a, b;

@@ -234,7 +234,8 @@ int main(int argc, char** argv) {
     for (int threads : thread_counts) {
       // oneDNN fixes a primitive's thread count when it is created.
       omp_set_num_threads(threads);
-      OneDnnNetwork theirs(lasernet::model_io::network_spec(config), weights, h, w, bf16 ? dt::bf16 : dt::f32);
+      OneDnnNetwork theirs(lasernet::model_io::network_spec(config), weights, h, w,
+                           lasernet::bench::onednn_type(lasernet::engine::activation_dtype(options.precision)));
       ours.run(input.data(), a.data(), threads);
       theirs.run(input.data(), b.data());
       float scale = 0.0f, diff = 0.0f;

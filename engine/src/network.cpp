@@ -45,11 +45,11 @@ const kernels::Layout* layout_restriction(LayoutChoice choice) {
   return nullptr;
 }
 
-kernels::DType activations_of(Precision precision) {
+}  // namespace
+
+kernels::DType activation_dtype(Precision precision) {
   return precision == Precision::kBf16 ? kernels::DType::kBf16 : kernels::DType::kF32;
 }
-
-}  // namespace
 
 const char* precision_name(Precision precision) { return precision == Precision::kBf16 ? "bf16" : "fp32"; }
 
@@ -84,7 +84,7 @@ struct Network::Impl {
     if (options.fold_batch_norm) fold_batch_norms(graph);
     if (options.fuse_epilogue) fuse_epilogues(graph);
     try {
-      plan_convolutions(graph, activations_of(options.precision), layout_restriction(options.layout));
+      plan_convolutions(graph, activation_dtype(options.precision), layout_restriction(options.layout));
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(std::string("precision ") + precision_name(options.precision) + ": " + e.what());
     }

@@ -191,8 +191,9 @@ TEST(Network, Bf16AgreesWithFp32WithinItsRoundingWithAndWithoutRewrites) {
     const std::vector<std::string> steps = net.describe_steps();
     for (const std::string& step : steps) {
       reorders += step.rfind("reorder", 0) == 0;
-      if (step.rfind("conv", 0) == 0 && step.find("head") == std::string::npos)
+      if (step.rfind("conv", 0) == 0 && step.find("head") == std::string::npos) {
         EXPECT_THAT(step, HasSubstr(" nhwc bf16 brgemm:avx512_bf16")) << step;
+      }
     }
     if (rewrite) {
       // Only the fp32 NCHW input's conversion and the head's fp32 NHWC -> NCHW output.

@@ -27,6 +27,8 @@ enum class Precision { kFp32, kBf16 };
 const char* precision_name(Precision precision);
 // Parses a precision name; throws std::invalid_argument naming the text and the choices otherwise.
 Precision parse_precision(const std::string& text);
+// The element type the convolutions' activations and weights take at that precision.
+kernels::DType activation_dtype(Precision precision);
 
 // Which load-time rewrites to apply. All on is the production setting; turning them off runs the
 // graph node by node, which tests use to check the rewrites change nothing but speed and memory.
