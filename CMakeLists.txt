@@ -36,6 +36,7 @@ endif()
 set(LASERNET_AVX2_FLAGS -mavx2 -mfma -mf16c)
 set(LASERNET_AVX512_FLAGS -mavx512f -mavx512dq -mavx512bw -mavx512vl -mavx2 -mfma -mf16c)
 set(LASERNET_AVX512_BF16_FLAGS ${LASERNET_AVX512_FLAGS} -mavx512bf16)
+set(LASERNET_AVX512_VNNI_FLAGS ${LASERNET_AVX512_FLAGS} -mavx512vnni)
 
 if(LASERNET_FUZZ)
   # Coverage instrumentation everywhere; only the fuzz executables link libFuzzer's main.

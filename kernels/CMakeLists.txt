@@ -1,4 +1,4 @@
-# Compute kernels: fp32 and bf16, NCHW and NHWC, no knowledge of graphs or files. Per-ISA sources are compiled with
+# Compute kernels: fp32, bf16 and int8, NCHW and NHWC, no knowledge of graphs or files. Per-ISA sources are compiled with
 # their ISA's flags; everything else with the x86-64 baseline.
 add_library(lasernet_kernels STATIC
   src/isa.cpp
@@ -31,6 +31,12 @@ target_compile_options(lasernet_brgemm_avx512_bf16 PRIVATE ${LASERNET_AVX512_BF1
 target_include_directories(lasernet_brgemm_avx512_bf16 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(lasernet_brgemm_avx512_bf16 PRIVATE OpenMP::OpenMP_CXX)
 list(APPEND LASERNET_GEMM_ISA_OBJECTS $<TARGET_OBJECTS:lasernet_brgemm_avx512_bf16>)
+# So is the int8 tile (vpdpbusd); it runs only where avx512_vnni is active.
+add_library(lasernet_brgemm_avx512_vnni OBJECT src/brgemm_conv_int8.cpp)
+target_compile_options(lasernet_brgemm_avx512_vnni PRIVATE ${LASERNET_AVX512_VNNI_FLAGS})
+target_include_directories(lasernet_brgemm_avx512_vnni PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(lasernet_brgemm_avx512_vnni PRIVATE OpenMP::OpenMP_CXX)
+list(APPEND LASERNET_GEMM_ISA_OBJECTS $<TARGET_OBJECTS:lasernet_brgemm_avx512_vnni>)
 set(LASERNET_GEMM_ISA_OBJECTS "${LASERNET_GEMM_ISA_OBJECTS}" PARENT_SCOPE)
 target_sources(lasernet_kernels PRIVATE ${LASERNET_GEMM_ISA_OBJECTS})
 target_include_directories(lasernet_kernels PUBLIC

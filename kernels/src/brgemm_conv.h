@@ -1,6 +1,6 @@
 #pragma once
 // Batch-reduce GEMM convolution over channels-last (NHWC) activations: the per-ISA entry points
-// (brgemm_conv_xsimd.cpp, compiled once per ISA, and brgemm_conv_bf16.cpp) and the problem they share with the dispatcher.
+// (brgemm_conv_xsimd.cpp, compiled once per ISA, brgemm_conv_bf16.cpp and brgemm_conv_int8.cpp) and the problem they share with the dispatcher.
 
 #include <cstddef>
 #include <cstdint>
@@ -30,6 +30,10 @@ struct BrgemmConvArgs {
   void* output = nullptr;
   std::int64_t output_stride = 0;
   DType output_dtype = DType::kF32;
+  // int8 only: the residual's type (u8 or s8) and scale, and the output's scale when it is u8 or s8.
+  DType residual_dtype = DType::kU8;
+  float residual_scale = 0.0f;
+  float output_scale = 1.0f;
 };
 
 // The most taps (kernel_h * kernel_w) a problem may have: the tile's tap list lives on the stack.
@@ -49,5 +53,15 @@ LASERNET_DECLARE_BRGEMM_ISA(avx2)
 LASERNET_DECLARE_BRGEMM_ISA(avx512)
 // bf16 activations and weights (vdpbf16ps, AVX512-BF16), fp32 accumulation; writes bf16 or fp32.
 LASERNET_DECLARE_BRGEMM_ISA(avx512_bf16)
+// u8 activations, s8 weights (vpdpbusd, AVX512-VNNI), s32 accumulation; writes u8, s8 or fp32.
+namespace lasernet::kernels::detail::avx512_vnni {
+std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);
+// weight: the quantized weights, integers in [-127, 127] held as floats, laid out as brgemm_pack's;
+// channel_scale: per output channel, what one unit of the s32 accumulator is worth (the input's
+// scale times the channel's weight scale).
+void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias,
+                 const float* channel_scale, float* packed);
+void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);
+}  // namespace lasernet::kernels::detail::avx512_vnni
 
 #undef LASERNET_DECLARE_BRGEMM_ISA

@@ -149,6 +149,7 @@ struct Kernel {
   static constexpr int kVecs = LASERNET_GEMM_ISA::kVecs;
   static constexpr Index kLanes = LASERNET_GEMM_ISA::kLanes;
   static constexpr Index kBlock = kLanes * kVecs;
+  static constexpr int kChannelParameters = 1;
   static Index units(Index channels) { return channels; }
   static bool merges_columns(Index) { return true; }
   // fp32 in, fp32 out: the implementation list offers nothing else.

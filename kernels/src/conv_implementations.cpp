@@ -1,8 +1,10 @@
 #include "lasernet/kernels/conv_implementations.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include "brgemm_conv.h"
 #include "lasernet/kernels/reference.h"
@@ -35,9 +37,10 @@ void check_tensors(const ConvLayer& layer, const ConvTensors& t, const char* nam
                   "input or output is null");
 }
 
-// An implementation writes its activation type or fp32.
+// An implementation writes its activation type or fp32; an int8 one also s8.
 void check_output_dtype(const ConvTensors& t, DType activations, const char* name) {
-  detail::require(t.output_dtype == activations || t.output_dtype == DType::kF32, name, [&] {
+  const bool signed_int8 = activations == DType::kU8 && t.output_dtype == DType::kS8;
+  detail::require(t.output_dtype == activations || t.output_dtype == DType::kF32 || signed_int8, name, [&] {
     return std::string("cannot write ") + dtype_name(t.output_dtype) + " output from " + dtype_name(activations) +
            " activations";
   });
@@ -109,6 +112,55 @@ void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& 
   Conv(problem_of(layer), args, num_threads);
 }
 
+// --- the int8 batch-reduce GEMM over NHWC (brgemm_conv_int8.cpp) ---
+
+bool usable_scale(float scale) { return std::isfinite(scale) && scale > 0.0f; }
+
+void require_scale(float scale, const char* which) {
+  detail::require(usable_scale(scale), "brgemm int8", [&] {
+    return std::string("the ") + which + " scale is " + std::to_string(scale) + ": a quantized tensor's scale must be "
+           "finite and positive";
+  });
+}
+
+std::size_t int8_packed(const ConvLayer& layer) { return detail::avx512_vnni::brgemm_packed_floats(problem_of(layer)); }
+
+void int8_pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
+  require_scale(layer.quantization.input, "input");
+  std::vector<float> integers(layer.weight_floats());
+  std::vector<float> scales(static_cast<std::size_t>(layer.window.out_channels));
+  quantize_conv_weights(layer, weight, integers.data(), scales.data());
+  for (float& s : scales) s *= layer.quantization.input;
+  detail::avx512_vnni::brgemm_pack(problem_of(layer), integers.data(), bias, scales.data(), packed);
+}
+
+void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
+              int num_threads) {
+  layer.validate();
+  if (is_empty(layer)) return;
+  check_tensors(layer, t, "brgemm int8");
+  check_strides(layer, t, "brgemm int8");
+  check_output_dtype(t, DType::kU8, "brgemm int8");
+  if (t.residual != nullptr) {
+    detail::require(t.residual_dtype == DType::kU8 || t.residual_dtype == DType::kS8, "brgemm int8", [&] {
+      return std::string("the residual is ") + dtype_name(t.residual_dtype) + ", expected u8 or s8";
+    });
+    require_scale(layer.quantization.residual, "residual");
+  }
+  if (t.output_dtype != DType::kF32) require_scale(layer.quantization.output, "output");
+  detail::BrgemmConvArgs args;
+  args.input = t.input, args.input_stride = t.input_stride;
+  args.packed = packed;
+  args.residual = t.residual, args.residual_stride = t.residual_stride;
+  args.residual_dtype = t.residual_dtype;
+  args.residual_scale = layer.quantization.residual;
+  args.relu = t.relu;
+  args.output = t.output, args.output_stride = t.output_stride;
+  args.output_dtype = t.output_dtype;
+  args.output_scale = t.output_dtype == DType::kF32 ? 1.0f : layer.quantization.output;
+  detail::avx512_vnni::brgemm_conv(problem_of(layer), args, num_threads);
+}
+
 // --- the SGEMM over NCHW (conv2d.h, conv_transpose2d.h) ---
 
 bool gemm_applies(const ConvLayer& layer) { return layer.window.batch == 1; }
@@ -149,6 +201,8 @@ void reference_run(const ConvLayer& layer, const float* packed, const ConvTensor
 }
 
 const std::vector<ConvImplementation> kImplementations = {
+    {"brgemm:avx512_vnni", Layout::kNhwc, DType::kU8, kAvx512Features | kFeatureAvx512Vnni, brgemm_applies,
+     int8_packed, int8_pack, no_workspace, int8_run},
     {"brgemm:avx512_bf16", Layout::kNhwc, DType::kBf16, kAvx512Features | kFeatureAvx512Bf16, brgemm_applies,
      brgemm_packed<detail::avx512_bf16::brgemm_packed_floats>, brgemm_pack<detail::avx512_bf16::brgemm_pack>,
      no_workspace, brgemm_run<detail::avx512_bf16::brgemm_conv, DType::kBf16>},
@@ -190,6 +244,26 @@ void ConvLayer::validate() const {
 }
 
 const std::vector<ConvImplementation>& conv_implementations() { return kImplementations; }
+
+void quantize_conv_weights(const ConvLayer& layer, const float* weight, float* integers, float* scales) {
+  const ConvTranspose2dShape& w = layer.window;
+  const Index taps = w.kernel_h * w.kernel_w;
+  // Weight (co, ci, tap) of either layout.
+  const auto at = [&](Index co, Index ci, Index tap) {
+    return layer.transposed ? (ci * w.out_channels + co) * taps + tap : (co * w.in_channels + ci) * taps + tap;
+  };
+  for (Index co = 0; co < w.out_channels; ++co) {
+    float largest = 0.0f;
+    for (Index ci = 0; ci < w.in_channels; ++ci)
+      for (Index tap = 0; tap < taps; ++tap) largest = std::max(largest, std::fabs(weight[at(co, ci, tap)]));
+    const float scale = largest > 0.0f ? largest / 127.0f : 1.0f;
+    scales[co] = scale;
+    const float inverse = 1.0f / scale;
+    for (Index ci = 0; ci < w.in_channels; ++ci)
+      for (Index tap = 0; tap < taps; ++tap)
+        integers[at(co, ci, tap)] = quantize(weight[at(co, ci, tap)], inverse, DType::kS8);
+  }
+}
 
 bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
   return (active_features() & impl.features) == impl.features && impl.applies(layer);

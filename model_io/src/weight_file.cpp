@@ -156,7 +156,32 @@ class WeightFile::Storage {
   bool mapped_ = false;
 };
 
-std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors) {
+const char* quantized_type_name(QuantizedType type) { return type == QuantizedType::kS8 ? "s8" : "u8"; }
+
+namespace {
+
+// Why a scale cannot be used, or an empty string: the engine divides by it and multiplies every
+// quantized value by it, so 0, a negative, a NaN or an infinity would make every value it
+// reaches 0, NaN or infinite.
+std::string scale_problem(const std::string& value, float scale) {
+  if (std::isfinite(scale) && scale > 0.0f) return {};
+  char text[64];
+  std::snprintf(text, sizeof text, "%g", static_cast<double>(scale));
+  return "activation scale '" + value + "' is " + text + ": a scale must be finite and positive";
+}
+
+// One table entry to lay out: a parameter or an activation scale record.
+struct EntryToWrite {
+  const std::string* name;
+  std::uint32_t dtype;
+  std::vector<std::int64_t> shape;
+  const float* data;
+};
+
+}  // namespace
+
+std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+                                                const std::vector<ActivationScale>& scales) {
   const ModelConfig config = parse_model_config(config_json, "weight file to write");
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
   for (const TensorToWrite& t : tensors) {
@@ -174,13 +199,28 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
     const std::string problem = non_finite_element(t.name, t.data, numel);
     if (!problem.empty()) throw FormatError("weight file to write: " + problem);
   }
+  std::set<std::string> scaled;
+  for (const ActivationScale& a : scales) {
+    if (a.value.empty() || a.value.size() > kMaxNameLength)
+      throw FormatError("weight file to write: an activation name must have 1 to 4096 bytes");
+    if (!scaled.insert(a.value).second)
+      throw FormatError("weight file to write: activation scale '" + a.value + "' appears twice");
+    const std::string problem = scale_problem(a.value, a.scale);
+    if (!problem.empty()) throw FormatError("weight file to write: " + problem);
+  }
+
+  std::vector<EntryToWrite> entries;
+  for (const TensorToWrite& t : tensors) entries.push_back({&t.name, kDtypeFloat32, t.shape, t.data});
+  for (const ActivationScale& a : scales)
+    entries.push_back({&a.value, a.type == QuantizedType::kS8 ? kDtypeActivationScaleS8 : kDtypeActivationScaleU8, {1},
+                       &a.scale});
 
   const std::uint64_t table_offset = align_up(kHeaderBytes + config_json.size(), 8);
-  std::uint64_t names_end = table_offset + kTableEntryBytes * tensors.size();
-  for (const TensorToWrite& t : tensors) names_end += t.name.size();
+  std::uint64_t names_end = table_offset + kTableEntryBytes * entries.size();
+  for (const EntryToWrite& t : entries) names_end += t.name->size();
   std::uint64_t end = names_end;
   std::vector<std::uint64_t> data_offsets;
-  for (const TensorToWrite& t : tensors) {
+  for (const EntryToWrite& t : entries) {
     end = align_up(end, kTensorAlignment);
     data_offsets.push_back(end);
     std::uint64_t numel = 1;
@@ -190,26 +230,26 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
 
   std::vector<std::uint8_t> bytes(end, 0);
   std::memcpy(bytes.data(), kWeightMagic, sizeof(kWeightMagic));
-  store<std::uint32_t>(bytes, kVersionAt, kWeightFormatVersion);
+  store<std::uint32_t>(bytes, kVersionAt, scales.empty() ? 1u : kWeightFormatVersion);
   store<std::uint32_t>(bytes, kEndianAt, kEndianMarker);
   store<std::uint64_t>(bytes, kFileLengthAt, end);
   store<std::uint64_t>(bytes, kConfigOffsetAt, kHeaderBytes);
   store<std::uint64_t>(bytes, kConfigBytesAt, config_json.size());
   store<std::uint64_t>(bytes, kTableOffsetAt, table_offset);
-  store<std::uint64_t>(bytes, kTensorCountAt, tensors.size());
+  store<std::uint64_t>(bytes, kTensorCountAt, entries.size());
   store<std::uint32_t>(bytes, kHeaderBytesAt, static_cast<std::uint32_t>(kHeaderBytes));
   std::memcpy(bytes.data() + kHeaderBytes, config_json.data(), config_json.size());
 
-  std::uint64_t name_at = table_offset + kTableEntryBytes * tensors.size();
-  for (std::size_t i = 0; i < tensors.size(); ++i) {
-    const TensorToWrite& t = tensors[i];
+  std::uint64_t name_at = table_offset + kTableEntryBytes * entries.size();
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    const EntryToWrite& t = entries[i];
     const std::size_t entry = table_offset + kTableEntryBytes * i;
     std::uint64_t numel = 1;
     for (std::int64_t d : t.shape) numel *= static_cast<std::uint64_t>(d);
     const std::uint64_t byte_length = numel * sizeof(float);
     if (byte_length > 0) std::memcpy(bytes.data() + data_offsets[i], t.data, byte_length);
-    store<std::uint32_t>(bytes, entry + kNameLengthAt, static_cast<std::uint32_t>(t.name.size()));
-    store<std::uint32_t>(bytes, entry + kDtypeAt, kDtypeFloat32);
+    store<std::uint32_t>(bytes, entry + kNameLengthAt, static_cast<std::uint32_t>(t.name->size()));
+    store<std::uint32_t>(bytes, entry + kDtypeAt, t.dtype);
     store<std::uint32_t>(bytes, entry + kRankAt, static_cast<std::uint32_t>(t.shape.size()));
     store<std::uint32_t>(bytes, entry + kDataCrcAt, crc32(bytes.data() + data_offsets[i], byte_length));
     for (std::size_t d = 0; d < t.shape.size(); ++d)
@@ -217,15 +257,16 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
     store<std::uint64_t>(bytes, entry + kDataOffsetAt, data_offsets[i]);
     store<std::uint64_t>(bytes, entry + kByteLengthAt, byte_length);
     store<std::uint64_t>(bytes, entry + kNameOffsetAt, name_at);
-    std::memcpy(bytes.data() + name_at, t.name.data(), t.name.size());
-    name_at += t.name.size();
+    std::memcpy(bytes.data() + name_at, t.name->data(), t.name->size());
+    name_at += t.name->size();
   }
   store<std::uint32_t>(bytes, kMetadataCrcAt, metadata_crc(bytes.data(), names_end));
   return bytes;
 }
 
-void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors) {
-  const std::vector<std::uint8_t> bytes = serialize_weight_file(config_json, tensors);
+void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+                       const std::vector<ActivationScale>& scales) {
+  const std::vector<std::uint8_t> bytes = serialize_weight_file(config_json, tensors, scales);
   const std::string temporary = path + ".partial";
   {
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
@@ -272,8 +313,8 @@ void check_header_fields(const std::uint8_t* b, std::uint64_t size, const std::s
   if (std::memcmp(b, kWeightMagic, sizeof(kWeightMagic)) != 0)
     refuse(source, "not a lasernet weight file (magic at offset 0 is not \"LNWEIGHT\")");
   const auto version = load<std::uint32_t>(b + kVersionAt);
-  if (version != kWeightFormatVersion)
-    refuse(source, field_problem("version", version, std::to_string(kWeightFormatVersion) + " (this reader's format version)"));
+  if (version != 1 && version != kWeightFormatVersion)
+    refuse(source, field_problem("version", version, "1 or 2 (this reader's format versions)"));
   const auto endian = load<std::uint32_t>(b + kEndianAt);
   if (endian != kEndianMarker)
     refuse(source, endian == __builtin_bswap32(kEndianMarker) ? "file was written with the other byte order"
@@ -324,15 +365,22 @@ Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string&
 }
 
 // One table entry as a view into the file, checked: dtype, rank, sizes, alignment, order (data
-// never overlaps what precedes it, `data_floor`), bounds, checksum, finiteness.
+// never overlaps what precedes it, `data_floor`), bounds, checksum, finiteness. An activation scale
+// record (version 2) is checked as a float32 tensor of shape [1]; `dtype` returns its code.
 TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint8_t* e, std::uint64_t& data_floor,
-                      const std::string& source) {
+                      std::uint32_t version, std::uint32_t& dtype, const std::string& source) {
   TensorView view;
   view.name.assign(reinterpret_cast<const char*>(b + load<std::uint64_t>(e + kNameOffsetAt)),
                    load<std::uint32_t>(e + kNameLengthAt));
-  const std::string which = "tensor '" + view.name + "'";
-  const auto dtype = load<std::uint32_t>(e + kDtypeAt);
-  if (dtype != kDtypeFloat32) refuse(source, which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)");
+  dtype = load<std::uint32_t>(e + kDtypeAt);
+  const bool scale_record = dtype == kDtypeActivationScaleU8 || dtype == kDtypeActivationScaleS8;
+  const std::string which = (scale_record ? "activation scale '" : "tensor '") + view.name + "'";
+  if (scale_record && version < 2)
+    refuse(source, which + ": dtype code " + std::to_string(dtype) + " (an activation scale) needs format version 2, "
+                   "the header says 1");
+  if (dtype != kDtypeFloat32 && !scale_record)
+    refuse(source, which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)" +
+                       (version >= 2 ? ", 3 or 4 (activation scales)" : ""));
   const auto rank = load<std::uint32_t>(e + kRankAt);
   if (rank > kMaxRank) refuse(source, which + ": rank " + std::to_string(rank) + ", at most 4 is supported");
   std::uint64_t numel = 1;
@@ -359,8 +407,17 @@ TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint
                        ") runs past the end of the file at " + std::to_string(size));
   if (crc32(b + data_offset, byte_length) != load<std::uint32_t>(e + kDataCrcAt))
     refuse(source, which + ": data checksum mismatch (corrupt data)");
-  const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
-  if (!problem.empty()) refuse(source, problem);
+  if (scale_record) {
+    if (view.shape != std::vector<std::int64_t>{1})
+      refuse(source, which + ": shape " + shape_to_string(view.shape) + ", expected [1]");
+    float scale;
+    std::memcpy(&scale, b + data_offset, sizeof scale);
+    const std::string problem = scale_problem(view.name, scale);
+    if (!problem.empty()) refuse(source, problem);
+  } else {
+    const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
+    if (!problem.empty()) refuse(source, problem);
+  }
   data_floor = data_offset + byte_length;
   view.data = reinterpret_cast<const float*>(b + data_offset);
   return view;
@@ -375,9 +432,20 @@ WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string
   config_ = parse_model_config(std::string(reinterpret_cast<const char*>(b + layout.config_offset), layout.config_bytes),
                                source_ + " (embedded config)");
   std::uint64_t data_floor = layout.names_end;
+  const auto version = load<std::uint32_t>(b + kVersionAt);
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
+  std::set<std::string> scaled;
   for (std::uint64_t i = 0; i < layout.count; ++i) {
-    TensorView view = read_entry(b, size_, b + layout.table_offset + i * kTableEntryBytes, data_floor, source_);
+    std::uint32_t dtype = 0;
+    TensorView view =
+        read_entry(b, size_, b + layout.table_offset + i * kTableEntryBytes, data_floor, version, dtype, source_);
+    if (dtype != kDtypeFloat32) {
+      if (!scaled.insert(view.name).second) refuse(source_, "activation scale '" + view.name + "' appears twice");
+      float scale;
+      std::memcpy(&scale, view.data, sizeof scale);
+      scales_.push_back({view.name, dtype == kDtypeActivationScaleS8 ? QuantizedType::kS8 : QuantizedType::kU8, scale});
+      continue;
+    }
     listing.emplace_back(view.name, view.shape);
     index_.emplace(view.name, tensors_.size());
     tensors_.push_back(std::move(view));

@@ -363,8 +363,173 @@ TEST(ConvImplementations, Bf16MatchesItsReferenceTwinOnBothOutputTypesAndThreadC
   EXPECT_GT(checked, 150);
 }
 
+TEST(ConvImplementations, Int8IsChosenOnlyWhereAvx512VnniIsActiveAndOtherwiseRefusedByName) {
+  const ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
+  if ((kernels::detected_features() & kernels::kFeatureAvx512Vnni) != 0) {
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kU8).name, "brgemm:avx512_vnni");
+    EXPECT_STRNE(kernels::choose_conv_implementation(layer).name, "brgemm:avx512_vnni");
+  }
+  test::ScopedFeatureMask mask(kernels::kFeatureAvx512Vnni);
+  try {
+    kernels::choose_conv_implementation(layer, DType::kU8);
+    ADD_FAILURE() << "an int8 implementation was chosen with avx512_vnni withheld";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("brgemm:avx512_vnni needs avx512_vnni"), std::string::npos) << e.what();
+  }
+}
+
+// Per output channel, the largest weight maps to +-127 and every weight to the nearest multiple
+// of the scale, by hand on a 2-channel layer.
+TEST(ConvImplementations, QuantizeConvWeightsIsSymmetricPerOutputChannel) {
+  ConvLayer layer;
+  layer.window.in_channels = 2, layer.window.out_channels = 2;
+  layer.window.in_h = layer.window.in_w = 1;
+  const std::vector<float> weight = {0.5f, -1.27f, 0.0f, 0.0f};  // [out][in]: channel 1 is all zeros
+  std::vector<float> integers(4), scales(2);
+  kernels::quantize_conv_weights(layer, weight.data(), integers.data(), scales.data());
+  EXPECT_FLOAT_EQ(scales[0], 0.01f);
+  EXPECT_EQ(integers[0], 50.0f);
+  EXPECT_EQ(integers[1], -127.0f);
+  EXPECT_EQ(scales[1], 1.0f);
+  EXPECT_EQ(integers[2], 0.0f);
+  // Transposed weights are [in][out]: the scale follows the output channel, the second index.
+  layer.transposed = true;
+  const std::vector<float> transposed = {0.5f, 0.0f, -1.27f, 2.54f};
+  kernels::quantize_conv_weights(layer, transposed.data(), integers.data(), scales.data());
+  EXPECT_FLOAT_EQ(scales[0], 0.01f);
+  EXPECT_FLOAT_EQ(scales[1], 0.02f);
+  EXPECT_EQ(integers[2], -127.0f);
+  EXPECT_EQ(integers[3], 127.0f);
+}
+
+template <typename T>
+std::vector<T> random_integers(std::size_t n, int lo, int hi, std::mt19937& rng) {
+  std::uniform_int_distribution<int> dist(lo, hi);
+  std::vector<T> v(n);
+  for (T& x : v) x = static_cast<T>(dist(rng));
+  return v;
+}
+
+// An NHWC copy of a dense NCHW sample of integers, with `filler` in the channels past `c`.
+template <typename T>
+std::vector<T> integers_nhwc(const std::vector<T>& nchw, std::int64_t c, std::int64_t h, std::int64_t w,
+                             std::int64_t stride, T filler) {
+  std::vector<T> out(static_cast<std::size_t>(h * w * stride), filler);
+  for (std::int64_t ch = 0; ch < c; ++ch)
+    for (std::int64_t p = 0; p < h * w; ++p) out[p * stride + ch] = nchw[ch * h * w + p];
+  return out;
+}
+
+// The int8 implementation against its twin, reference::conv_nhwc_int8, writing u8, s8 and fp32
+// with u8 and s8 residuals: the sums are exact integers in both and the epilogues perform the
+// same fp32 operations, so the outputs must be equal, bit for bit. The twin itself is checked
+// against the fp32 definition (reference::conv_nhwc in double over the dequantized input,
+// weights and residual): its fp32 output differs from that only by the epilogue's roundings, the
+// sum to fp32, the product of the two scales and two FMAs, each at most 2^-24 of the magnitude
+// reached (4 units in all, doubled for the magnitudes the absolute-value basis adds).
+TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32DefinitionWithinItsRoundings) {
+  const bool runs_int8 = (kernels::active_features() & kernels::kFeatureAvx512Vnni) == (kernels::kFeatureAvx512Vnni);
+  std::mt19937 rng(17);
+  int checked = 0;
+  for (Case c : cases()) {
+    const auto& s = c.layer.window;
+    const std::int64_t oh = c.layer.out_h(), ow = c.layer.out_w();
+    const std::int64_t in_stride = s.in_channels + c.input_extra, out_stride = s.out_channels + c.output_extra;
+    const std::size_t outputs = static_cast<std::size_t>(oh * ow * out_stride);
+    c.layer.quantization = {0.05f, 0.03f, 0.02f};
+    const auto x = random_integers<std::uint8_t>(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), 0, 255, rng);
+    const auto weight = test::random_floats(c.layer.weight_floats(), rng);
+    const auto bias = test::random_floats(static_cast<std::size_t>(s.out_channels), rng);
+    std::vector<float> integers(weight.size()), weight_scale(static_cast<std::size_t>(s.out_channels));
+    kernels::quantize_conv_weights(c.layer, weight.data(), integers.data(), weight_scale.data());
+    std::vector<float> channel_scale(weight_scale);
+    for (float& v : channel_scale) v *= c.layer.quantization.input;
+    const std::vector<std::uint8_t> x_nhwc = integers_nhwc(x, s.in_channels, s.in_h, s.in_w, in_stride, std::uint8_t{77});
+
+    for (DType residual_type : {DType::kU8, DType::kS8}) {
+      if (!c.residual && residual_type == DType::kS8) continue;
+      const int lo = residual_type == DType::kS8 ? -128 : 0, hi = residual_type == DType::kS8 ? 127 : 255;
+      const auto res = random_integers<std::int16_t>(static_cast<std::size_t>(s.out_channels * oh * ow), lo, hi, rng);
+      std::vector<std::uint8_t> res_nhwc(static_cast<std::size_t>(oh * ow * out_stride), 91);
+      for (std::int64_t ch = 0; ch < s.out_channels; ++ch)
+        for (std::int64_t p = 0; p < oh * ow; ++p)
+          res_nhwc[p * out_stride + ch] = static_cast<std::uint8_t>(res[ch * oh * ow + p]);  // s8 as its bits
+
+      ConvTensors t;
+      t.input = x_nhwc.data(), t.input_stride = in_stride;
+      if (c.residual) t.residual = res_nhwc.data(), t.residual_stride = out_stride, t.residual_dtype = residual_type;
+      t.relu = c.relu;
+      t.output_stride = out_stride;
+      const float* bias_or_null = c.bias ? bias.data() : nullptr;
+
+      // The twin against the fp32 definition.
+      std::vector<float> twin(outputs, kFiller);
+      t.output = twin.data(), t.output_dtype = DType::kF32;
+      kernels::reference::conv_nhwc_int8(c.layer, integers.data(), channel_scale.data(), bias_or_null, t);
+      {
+        std::vector<float> x_real(x_nhwc.size()), res_real(res_nhwc.size(), 0.0f), w_real(weight.size());
+        for (std::size_t i = 0; i < x_nhwc.size(); ++i) x_real[i] = x_nhwc[i] * c.layer.quantization.input;
+        for (std::size_t i = 0; i < res_nhwc.size(); ++i)
+          res_real[i] = (residual_type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(res_nhwc[i]))
+                                                     : static_cast<float>(res_nhwc[i])) *
+                        c.layer.quantization.residual;
+        const std::int64_t per_channel = static_cast<std::int64_t>(weight.size()) / std::max<std::int64_t>(s.out_channels, 1);
+        for (std::size_t i = 0; i < weight.size(); ++i) {
+          const std::int64_t co = c.layer.transposed ? (static_cast<std::int64_t>(i) / (s.kernel_h * s.kernel_w)) % s.out_channels
+                                                     : static_cast<std::int64_t>(i) / per_channel;
+          w_real[i] = static_cast<float>(static_cast<double>(integers[i]) * weight_scale[co]);
+        }
+        ConvTensors d = t;
+        d.input = x_real.data();
+        if (c.residual) d.residual = res_real.data();
+        std::vector<float> definition(outputs, kFiller), magnitude(outputs, kFiller);
+        d.output = definition.data();
+        kernels::reference::conv_nhwc(c.layer, DType::kF32, w_real.data(), bias_or_null, d);
+        std::vector<float> bias_abs(bias.size());
+        for (std::size_t i = 0; i < bias.size(); ++i) bias_abs[i] = std::fabs(bias[i]);
+        for (float& v : w_real) v = std::fabs(v);
+        for (float& v : res_real) v = std::fabs(v);
+        d.residual = c.residual ? res_real.data() : nullptr;
+        d.relu = false;
+        d.output = magnitude.data();
+        kernels::reference::conv_nhwc(c.layer, DType::kF32, w_real.data(), c.bias ? bias_abs.data() : nullptr, d);
+        for (std::size_t i = 0; i < outputs; ++i) {
+          if (static_cast<std::int64_t>(i) % out_stride >= s.out_channels) {
+            ASSERT_EQ(twin[i], kFiller) << describe(c) << ": the twin wrote outside its channel slice";
+            continue;
+          }
+          ASSERT_NEAR(twin[i], definition[i], 8.0 * test::kFloatUnitRoundoff * magnitude[i] + 1e-30)
+              << describe(c) << " twin against the definition at " << i;
+        }
+      }
+      if (!runs_int8) continue;
+      const ConvImplementation& impl = kernels::choose_conv_implementation(c.layer, DType::kU8);
+      AlignedBuffer packed(impl.packed_floats(c.layer));
+      impl.pack(c.layer, weight.data(), bias_or_null, packed.data());
+      for (DType output : {DType::kU8, DType::kS8, DType::kF32}) {
+        std::vector<std::uint8_t> expected_bytes(outputs * 4, 0xA5), first;
+        t.output_dtype = output;
+        t.output = expected_bytes.data();
+        kernels::reference::conv_nhwc_int8(c.layer, integers.data(), channel_scale.data(), bias_or_null, t);
+        for (int threads : {1, 2}) {
+          const std::string what = describe(c) + " residual " + kernels::dtype_name(residual_type) + " writing " +
+                                   kernels::dtype_name(output) + " threads:" + std::to_string(threads);
+          std::vector<std::uint8_t> y(outputs * 4, 0xA5);
+          t.output = y.data();
+          impl.run(c.layer, packed.data(), t, nullptr, 0, threads);
+          // Bytes past the output, and each pixel's channels past the slice, keep the filler.
+          ASSERT_EQ(y, expected_bytes) << what;
+          ++checked;
+        }
+      }
+    }
+  }
+  if (runs_int8) EXPECT_GT(checked, 250);
+}
+
 TEST(ConvImplementations, RefuseStridesNarrowerThanTheChannels) {
-  const Case c = conv_case(8, 8, 2, 4, 3, 1, false);
+  Case c = conv_case(8, 8, 2, 4, 3, 1, false);
+  c.layer.quantization = {0.5f, 0.5f, 0.5f};  // what the int8 implementation packs
   for (const ConvImplementation& impl : kernels::conv_implementations()) {
     if (impl.layout != Layout::kNhwc || !kernels::usable(impl, c.layer)) continue;
     AlignedBuffer packed(impl.packed_floats(c.layer)), x(64), y(64);

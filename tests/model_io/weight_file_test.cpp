@@ -215,6 +215,66 @@ TEST(WeightFile, TableEntryErrorsNameTheTensor) {
   EXPECT_THAT(error_of(b), HasSubstr("overlaps what precedes it"));
 }
 
+TEST(WeightFile, ActivationScalesRoundTripInAVersion2FileAndTheirAbsenceKeepsVersion1) {
+  Fixture f;
+  EXPECT_EQ(f.bytes[8], 1) << "a file without scales is version 1, as before version 2 existed";
+  const std::vector<ActivationScale> scales = {{"block.conv1+bn1+relu", QuantizedType::kU8, 0.0125f},
+                                               {"block.skip_conv+skip_bn", QuantizedType::kS8, 3.5e-3f}};
+  const std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, scales);
+  EXPECT_EQ(b[8], 2);
+  const WeightFile w = WeightFile::from_bytes(b.data(), b.size(), "w.lnw");
+  ASSERT_EQ(w.activation_scales().size(), 2u);
+  for (std::size_t i = 0; i < scales.size(); ++i) {
+    EXPECT_EQ(w.activation_scales()[i].value, scales[i].value);
+    EXPECT_EQ(w.activation_scales()[i].type, scales[i].type);
+    EXPECT_EQ(w.activation_scales()[i].scale, scales[i].scale);
+  }
+  // The records are not parameters: the tensors are the same set as without them.
+  EXPECT_EQ(w.tensors().size(), f.params.tensors.size());
+}
+
+TEST(WeightFile, ScalesThatAreZeroNegativeNanOrInfiniteAreRefusedByTheWriterAndTheReader) {
+  Fixture f;
+  for (float bad : {0.0f, -0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    const std::vector<ActivationScale> scales = {{"x+relu", QuantizedType::kU8, bad}};
+    try {
+      serialize_weight_file(f.config, f.params.tensors, scales);
+      ADD_FAILURE() << "scale " << bad << " was written";
+    } catch (const FormatError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("activation scale 'x+relu' is "));
+      EXPECT_THAT(e.what(), HasSubstr("a scale must be finite and positive"));
+    }
+    // Written elsewhere, checksums intact: the reader refuses it too.
+    std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, 1.0f}});
+    const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
+    const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
+    const std::uint64_t data_at = u64_at(b, entry + 48);
+    patch<float>(b, static_cast<std::size_t>(data_at), bad);
+    patch<std::uint32_t>(b, entry + 12, crc32(b.data() + data_at, 4));
+    reseal(b, names_end_of(b));
+    EXPECT_THAT(error_of(b), HasSubstr("activation scale 'x+relu' is "));
+  }
+  EXPECT_THROW(serialize_weight_file(f.config, f.params.tensors,
+                                     {{"x", QuantizedType::kU8, 1.0f}, {"x", QuantizedType::kS8, 2.0f}}),
+               FormatError);
+}
+
+TEST(WeightFile, AScaleRecordInAVersion1FileOrOfTheWrongShapeIsRefusedByName) {
+  Fixture f;
+  std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, 1.0f}});
+  const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
+  const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
+  auto v1 = b;
+  patch<std::uint32_t>(v1, 8, 1);
+  reseal(v1, names_end_of(v1));
+  EXPECT_THAT(error_of(v1), HasSubstr("activation scale 'x+relu': dtype code 3 (an activation scale) needs format version 2"));
+  auto shaped = b;
+  patch<std::uint32_t>(shaped, entry + 8, 0);  // rank 0: no dims, 1 element, 4 bytes
+  patch<std::uint64_t>(shaped, entry + 16, 0);
+  reseal(shaped, names_end_of(shaped));
+  EXPECT_THAT(error_of(shaped), HasSubstr("activation scale 'x+relu': shape [], expected [1]"));
+}
+
 TEST(WeightFile, WriterChecksTensorsAgainstTheConfig) {
   Fixture f;
   auto error_writing = [&](std::vector<TensorToWrite> tensors) {

@@ -158,4 +158,66 @@ void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, c
   }
 }
 
+void conv_nhwc_int8(const ConvLayer& layer, const float* weight, const float* channel_scale, const float* bias,
+                    const ConvTensors& t) {
+  layer.validate();
+  const ConvTranspose2dShape& s = layer.window;
+  const std::int64_t oh = layer.out_h(), ow = layer.out_w();
+  const auto* input = static_cast<const std::uint8_t*>(t.input);
+  const auto source = [&](std::int64_t o, std::int64_t k, std::int64_t stride, std::int64_t pad, std::int64_t size) {
+    std::int64_t i;
+    if (layer.transposed) {
+      const std::int64_t d = o + pad - k;
+      if (d < 0 || d % stride != 0) return std::int64_t{-1};
+      i = d / stride;
+    } else {
+      i = o * stride - pad + k;
+    }
+    return i >= 0 && i < size ? i : std::int64_t{-1};
+  };
+  const float inverse_output_scale = 1.0f / layer.quantization.output;
+  for (std::int64_t oy = 0; oy < oh; ++oy) {
+    for (std::int64_t ox = 0; ox < ow; ++ox) {
+      for (std::int64_t co = 0; co < s.out_channels; ++co) {
+        std::int64_t sum = 0;
+        for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
+          const std::int64_t iy = source(oy, ky, s.stride_h, s.pad_h, s.in_h);
+          if (iy < 0) continue;
+          for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
+            const std::int64_t ix = source(ox, kx, s.stride_w, s.pad_w, s.in_w);
+            if (ix < 0) continue;
+            const std::int64_t pixel = (iy * s.in_w + ix) * t.input_stride;
+            for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
+              const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
+                                                      : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
+              sum += static_cast<std::int64_t>(input[pixel + ci]) * static_cast<std::int64_t>(weight[w]);
+            }
+          }
+        }
+        float value = std::fma(static_cast<float>(sum), channel_scale[co], bias != nullptr ? bias[co] : 0.0f);
+        const std::int64_t at = oy * ow + ox;
+        if (t.residual != nullptr) {
+          const std::int64_t r = at * t.residual_stride + co;
+          const float q = t.residual_dtype == DType::kS8 ? static_cast<const std::int8_t*>(t.residual)[r]
+                                                         : static_cast<const std::uint8_t*>(t.residual)[r];
+          value = std::fma(q, layer.quantization.residual, value);
+        }
+        if (t.relu && value < 0.0f) value = 0.0f;
+        const std::int64_t o = at * t.output_stride + co;
+        switch (t.output_dtype) {
+          case DType::kU8:
+            static_cast<std::uint8_t*>(t.output)[o] = quantize_u8(value, inverse_output_scale);
+            break;
+          case DType::kS8:
+            static_cast<std::int8_t*>(t.output)[o] = quantize_s8(value, inverse_output_scale);
+            break;
+          default:
+            static_cast<float*>(t.output)[o] = value;
+            break;
+        }
+      }
+    }
+  }
+}
+
 }  // namespace lasernet::kernels::reference

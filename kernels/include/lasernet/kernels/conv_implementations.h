@@ -22,10 +22,18 @@ enum class Layout { kNchw, kNhwc };
 
 const char* layout_name(Layout layout);
 
+// What one unit of each quantized tensor of an int8 convolution is worth: its u8 input, its
+// residual (u8 or s8) and its u8 or s8 output. Read only by int8 implementations, which pack the
+// input's into the weights and refuse a scale they use that is not finite and positive.
+struct ConvQuantization {
+  float input = 0.0f, residual = 0.0f, output = 0.0f;
+};
+
 // A convolution or a transposed convolution of one sample (window.batch must be 1).
 struct ConvLayer {
   bool transposed = false;
   ConvTranspose2dShape window;  // output_pad_* is used only when transposed
+  ConvQuantization quantization;
 
   std::int64_t out_h() const;
   std::int64_t out_w() const;
@@ -37,13 +45,15 @@ struct ConvLayer {
 };
 
 // What one run reads and writes. The input and the residual are of the implementation's activation
-// type; the output is of that type or fp32 (output_dtype). The strides are NHWC pixel strides in
+// type (an int8 implementation's residual u8 or s8, residual_dtype); the output is of that type
+// or fp32 (output_dtype), an int8 one's u8, s8 or fp32. The strides are NHWC pixel strides in
 // elements; NCHW implementations read and write dense planes and ignore them.
 struct ConvTensors {
   const void* input = nullptr;
   std::int64_t input_stride = 0;
   const void* residual = nullptr;  // added before the ReLU, or null
   std::int64_t residual_stride = 0;
+  DType residual_dtype = DType::kF32;
   bool relu = false;
   void* output = nullptr;
   std::int64_t output_stride = 0;
@@ -53,8 +63,8 @@ struct ConvTensors {
 struct ConvImplementation {
   const char* name;  // algorithm, ISA and, below fp32, precision, for describe_steps and profiles
   Layout layout;
-  // What the input and the residual hold, and the weights are rounded to when packed; the
-  // output is of this type or fp32. Accumulation is fp32 whatever it is.
+  // What the input holds, and the weights are rounded to when packed (u8: s8 weights, quantized
+  // per output channel); the output is of this type or fp32. Accumulation is fp32 (s32 for u8).
   DType activations;
   CpuFeatures features;  // what the CPU must have and the ISA limit and feature mask allow
   bool (*applies)(const ConvLayer& layer);
@@ -69,9 +79,9 @@ struct ConvImplementation {
 };
 
 // Every implementation, best first. The fp32 ones end with a plain-loop reference that applies to
-// everything; a bf16 one needs AVX512-BF16 (there is no slow bf16 path to fall back on: the
-// engine refuses the precision by name instead, and the bf16 reference twin is
-// reference::conv_nhwc, for tests).
+// everything; a bf16 one needs AVX512-BF16 and an int8 one AVX512-VNNI (there is no slow bf16 or
+// int8 path to fall back on: the engine refuses the precision by name instead, and their
+// reference twins are reference::conv_nhwc and reference::conv_nhwc_int8, for tests).
 const std::vector<ConvImplementation>& conv_implementations();
 
 // Whether active_features() include all of `impl`'s and it applies to `layer`.
@@ -83,5 +93,11 @@ bool usable(const ConvImplementation& impl, const ConvLayer& layer);
 // candidates lack (the fp32 reference takes any one-sample layer).
 const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations = DType::kF32,
                                                      const Layout* layout = nullptr);
+
+// The symmetric per-output-channel quantization the int8 implementations pack: channel co's scale
+// is max |w| / 127 over its weights (1 for a channel of zeros), and each weight becomes
+// kernels::quantize(w, 1 / scale, s8), an integer in [-127, 127], written as a float into
+// `integers` (laid out as `weight`). scales has window.out_channels entries.
+void quantize_conv_weights(const ConvLayer& layer, const float* weight, float* integers, float* scales);
 
 }  // namespace lasernet::kernels

@@ -1,24 +1,31 @@
 #pragma once
 // Element types of activations and packed weights, described by one table (dtype_traits) rather
-// than by switches spread over the code, and the fp32 <-> bf16 conversions every bf16 kernel and
-// its reference share.
+// than by switches spread over the code, and the conversions (fp32 <-> bf16, fp32 <-> u8/s8 with a
+// scale) every low-precision kernel and its reference share.
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 
 namespace lasernet::kernels {
 
-enum class DType : std::uint8_t { kF32, kBf16 };
+// u8 and s8 hold a quantized value q standing for scale * q, one scale per tensor (zero point 0):
+// u8 for what a ReLU produced, s8 for what may be negative.
+enum class DType : std::uint8_t { kF32, kBf16, kU8, kS8 };
 
 struct DTypeTraits {
-  const char* name;  // "f32", "bf16"
+  const char* name;  // "f32", "bf16", "u8", "s8"
   std::size_t bytes;
+  bool quantized;    // u8, s8: needs a scale
+  float lowest, highest;  // the quantized range (u8: 0..255, s8: -128..127)
 };
 
 const DTypeTraits& dtype_traits(DType dtype);
 inline const char* dtype_name(DType dtype) { return dtype_traits(dtype).name; }
 inline std::size_t dtype_bytes(DType dtype) { return dtype_traits(dtype).bytes; }
+inline bool dtype_quantized(DType dtype) { return dtype_traits(dtype).quantized; }
 
 // bfloat16: the high half of an IEEE binary32.
 using Bf16 = std::uint16_t;
@@ -44,5 +51,25 @@ inline Bf16 float_to_bf16(float value) {
 
 // The nearest bf16 value, as a float.
 inline float round_to_bf16(float value) { return bf16_to_float(float_to_bf16(value)); }
+
+// The quantized value of `value` for a tensor of scale 1 / inverse_scale: value * inverse_scale
+// clamped to the type's range, then rounded to nearest even, which is what the int8 kernels'
+// vcvtps2dq does after their clamp (the clamp first keeps a huge value from the instruction's
+// out-of-range result). Every quantizing kernel multiplies by the inverse rather than dividing by
+// the scale, so that all of them, and the references, round the same product. NaN becomes the
+// type's lowest value, as vmaxps(x, lowest) makes it.
+inline float quantize(float value, float inverse_scale, DType type) {
+  const DTypeTraits& t = dtype_traits(type);
+  const float x = value * inverse_scale;
+  if (!(x == x)) return t.lowest;
+  return std::nearbyint(std::min(std::max(x, t.lowest), t.highest));
+}
+
+inline std::uint8_t quantize_u8(float value, float inverse_scale) {
+  return static_cast<std::uint8_t>(quantize(value, inverse_scale, DType::kU8));
+}
+inline std::int8_t quantize_s8(float value, float inverse_scale) {
+  return static_cast<std::int8_t>(quantize(value, inverse_scale, DType::kS8));
+}
 
 }  // namespace lasernet::kernels

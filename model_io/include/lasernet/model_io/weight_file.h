@@ -15,9 +15,15 @@ namespace lasernet::model_io {
 // a tensor table, the tensor names, then each tensor's float32 data 64-byte aligned, so a mapped
 // file's tensors are used in place.
 inline constexpr char kWeightMagic[8] = {'L', 'N', 'W', 'E', 'I', 'G', 'H', 'T'};
-inline constexpr std::uint32_t kWeightFormatVersion = 1;
+// Version 2 adds activation scale records (int8 calibration); a file without any is written as
+// version 1, byte for byte what version 1 writers wrote. The reader takes both.
+inline constexpr std::uint32_t kWeightFormatVersion = 2;
 inline constexpr std::uint32_t kEndianMarker = 0x0A0B0C0Du;
 inline constexpr std::uint32_t kDtypeFloat32 = 1;
+// Table entries of version 2 that are not parameters: the float32 scale of one activation
+// quantized to u8 or to s8, named by the engine's name for the value (docs/weight-format.md).
+inline constexpr std::uint32_t kDtypeActivationScaleU8 = 3;
+inline constexpr std::uint32_t kDtypeActivationScaleS8 = 4;
 inline constexpr std::size_t kHeaderBytes = 64;
 inline constexpr std::size_t kTableEntryBytes = 80;
 inline constexpr std::size_t kTensorAlignment = 64;
@@ -36,11 +42,25 @@ struct TensorToWrite {
   const float* data = nullptr;
 };
 
+// What one unit of a quantized activation is worth, as int8 calibration chose it: the activation
+// is the engine's value `value` (a name describe_steps shows), held as u8 (it is never negative)
+// or s8.
+enum class QuantizedType { kU8, kS8 };
+struct ActivationScale {
+  std::string value;
+  QuantizedType type = QuantizedType::kU8;
+  float scale = 0.0f;
+};
+const char* quantized_type_name(QuantizedType type);  // "u8", "s8"
+
 // Validates the configuration and every tensor against the shapes it implies (missing, unexpected,
-// duplicate or misshapen tensors throw FormatError), then lays the file out.
-std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors);
+// duplicate or misshapen tensors throw FormatError), and every scale (finite, positive, named once),
+// then lays the file out: version 1 without scales, version 2 with.
+std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+                                                const std::vector<ActivationScale>& scales = {});
 // Writes through a temporary file and a rename, so a reader never sees half a file.
-void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors);
+void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+                       const std::vector<ActivationScale>& scales = {});
 
 class WeightFile {
  public:
@@ -53,6 +73,8 @@ class WeightFile {
 
   const ModelConfig& config() const { return config_; }
   const std::vector<TensorView>& tensors() const { return tensors_; }
+  // The activation scale records, in file order (none in a version 1 file).
+  const std::vector<ActivationScale>& activation_scales() const { return scales_; }
   // Throws FormatError naming the tensor when it is absent.
   const TensorView& tensor(const std::string& name) const;
   std::size_t size_bytes() const { return size_; }
@@ -67,6 +89,7 @@ class WeightFile {
   std::size_t size_ = 0;
   ModelConfig config_;
   std::vector<TensorView> tensors_;
+  std::vector<ActivationScale> scales_;
   std::unordered_map<std::string, std::size_t> index_;
 };
 
