@@ -6,6 +6,7 @@ add_library(lasernet_engine STATIC
   src/passes.cpp
   src/memory_planner.cpp
   src/network.cpp
+  src/calibration.cpp
 )
 target_include_directories(lasernet_engine PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

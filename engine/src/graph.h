@@ -28,6 +28,7 @@ struct Node {
   // are NCHW fp32.
   kernels::Layout layout = kernels::Layout::kNchw;
   kernels::DType dtype = kernels::DType::kF32;
+  float scale = 0.0f;  // u8, s8: what one unit of the value is worth
 
   // kConv, kConvTranspose: window of a 1-sample input; in_h, in_w are filled in per input size.
   kernels::ConvTranspose2dShape window;
@@ -35,9 +36,12 @@ struct Node {
   const float* bias = nullptr;  // null: no bias
   int residual = -1;            // fused: a value added before the ReLU
   bool relu = false;            // fused ReLU
-  // Chosen once at load (passes.h, plan_convolutions), with the weights and bias it reads.
+  // Chosen once at load (passes.h, plan_convolutions), with the weights and bias it reads; an
+  // int8 one with the scales of its input, residual and output, and the residual's type.
   const kernels::ConvImplementation* implementation = nullptr;
   const float* packed = nullptr;
+  kernels::ConvQuantization quantization;
+  kernels::DType residual_dtype = kernels::DType::kF32;
 
   // kBatchNorm
   const float* gamma = nullptr;
@@ -77,6 +81,7 @@ struct ValueDesc {
   kernels::DType dtype = kernels::DType::kF32;
   kernels::Layout layout = kernels::Layout::kNchw;
   Shape dims;
+  float scale = 0.0f;  // u8, s8 only
   std::size_t bytes() const { return static_cast<std::size_t>(dims.elements()) * kernels::dtype_bytes(dtype); }
 };
 

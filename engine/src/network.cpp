@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
+#include <map>
 #include <cstdio>
 #include <stdexcept>
 
@@ -48,15 +50,34 @@ const kernels::Layout* layout_restriction(LayoutChoice choice) {
 }  // namespace
 
 kernels::DType activation_dtype(Precision precision) {
-  return precision == Precision::kBf16 ? kernels::DType::kBf16 : kernels::DType::kF32;
+  switch (precision) {
+    case Precision::kBf16:
+      return kernels::DType::kBf16;
+    case Precision::kInt8:
+      return kernels::DType::kU8;
+    case Precision::kFp32:
+      break;
+  }
+  return kernels::DType::kF32;
 }
 
-const char* precision_name(Precision precision) { return precision == Precision::kBf16 ? "bf16" : "fp32"; }
+const char* precision_name(Precision precision) {
+  switch (precision) {
+    case Precision::kBf16:
+      return "bf16";
+    case Precision::kInt8:
+      return "int8";
+    case Precision::kFp32:
+      break;
+  }
+  return "fp32";
+}
 
 Precision parse_precision(const std::string& text) {
   if (text == "fp32") return Precision::kFp32;
   if (text == "bf16") return Precision::kBf16;
-  throw std::invalid_argument("unknown precision '" + text + "': expected fp32 or bf16");
+  if (text == "int8") return Precision::kInt8;
+  throw std::invalid_argument("unknown precision '" + text + "': expected fp32, bf16 or int8");
 }
 
 struct Network::Impl {
@@ -84,7 +105,14 @@ struct Network::Impl {
     if (options.fold_batch_norm) fold_batch_norms(graph);
     if (options.fuse_epilogue) fuse_epilogues(graph);
     try {
-      plan_convolutions(graph, activation_dtype(options.precision), layout_restriction(options.layout));
+      if (options.precision == Precision::kInt8) {
+        if (weights.activation_scales().empty())
+          throw std::invalid_argument(weights.source() +
+                                      " has no activation scales: calibrate it with lasernet-quantize first");
+        plan_int8_convolutions(graph, weights.activation_scales(), layout_restriction(options.layout));
+      } else {
+        plan_convolutions(graph, activation_dtype(options.precision), layout_restriction(options.layout));
+      }
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(std::string("precision ") + precision_name(options.precision) + ": " + e.what());
     }
@@ -94,7 +122,9 @@ struct Network::Impl {
     report.weight_bytes = weights.size_bytes() + owned;
   }
 
-  ValueDesc value(int v) const { return {graph.nodes[v].dtype, graph.nodes[v].layout, shapes[v]}; }
+  ValueDesc value(int v) const {
+    return {graph.nodes[v].dtype, graph.nodes[v].layout, shapes[v], graph.nodes[v].scale};
+  }
 
   bool external(int v) const { return v == graph.input || v == graph.output; }
 
@@ -198,6 +228,7 @@ struct Network::Impl {
       case NodeKind::kConvTranspose:
         s.layer.transposed = node.kind == NodeKind::kConvTranspose;
         s.layer.window = node.window;
+        s.layer.quantization = node.quantization;
         s.layer.window.in_h = shapes[s.in0].height;
         s.layer.window.in_w = shapes[s.in0].width;
         s.residual = node.residual;
@@ -350,7 +381,10 @@ struct Network::Impl {
       case NodeKind::kConvTranspose: {
         kernels::ConvTensors t;
         t.input = in, t.input_stride = s.in0_stride;
-        if (s.residual >= 0) t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
+        if (s.residual >= 0) {
+          t.residual = pointer(s.residual, input, output), t.residual_stride = s.residual_stride;
+          t.residual_dtype = node.residual_dtype;
+        }
         t.relu = node.relu;
         t.output = out, t.output_stride = s.out_stride;
         t.output_dtype = node.dtype;
@@ -398,8 +432,9 @@ struct Network::Impl {
       }
       case NodeKind::kReorder: {
         const Node& source = graph.nodes[s.in0];
-        kernels::reorder(in, {source.layout, source.dtype, s.in0_stride}, out, {node.layout, node.dtype, s.out_stride},
-                         shape.channels, shape.height, shape.width, threads);
+        kernels::reorder(in, {source.layout, source.dtype, s.in0_stride, source.scale}, out,
+                         {node.layout, node.dtype, s.out_stride, node.scale}, shape.channels, shape.height, shape.width,
+                         threads);
         break;
       }
       case NodeKind::kInput:
@@ -415,6 +450,68 @@ struct Network::Impl {
                        kernels::layout_name(node.layout) + " " + kernels::dtype_name(node.dtype);
     if (node.implementation != nullptr) line += std::string(" ") + node.implementation->name;
     return line;
+  }
+
+  // The convolution that produces the graph's output, behind the reorders to NCHW fp32.
+  int head() const {
+    int v = graph.output;
+    while (graph.nodes[v].kind == NodeKind::kReorder) v = graph.nodes[v].inputs[0];
+    return v;
+  }
+
+  std::vector<QuantizableValue> quantizable_values(std::vector<int>* nodes = nullptr) const {
+    const std::vector<bool> never_negative = never_negative_values(graph);
+    std::vector<int> group(graph.nodes.size());
+    for (std::size_t v = 0; v < group.size(); ++v) group[v] = static_cast<int>(v);
+    const std::function<int(int)> find = [&](int v) { return group[v] == v ? v : group[v] = find(group[v]); };
+    // What writes a value: a crop or reorder stands for its source.
+    const auto producer = [&](int v) {
+      while (graph.nodes[v].kind == NodeKind::kCrop || graph.nodes[v].kind == NodeKind::kReorder)
+        v = graph.nodes[v].inputs[0];
+      return v;
+    };
+    const std::vector<int> order = graph.execution_order();
+    for (int id : order)
+      if (graph.nodes[id].kind == NodeKind::kConcat)
+        for (int v : graph.nodes[id].inputs) group[find(producer(v))] = find(id);
+    std::vector<QuantizableValue> values;
+    std::map<int, int> group_index;
+    for (int id : order) {
+      const Node& n = graph.nodes[id];
+      const bool conv = n.kind == NodeKind::kConv || n.kind == NodeKind::kConvTranspose;
+      if ((!conv && n.kind != NodeKind::kConcat) || id == head()) continue;
+      const int root_value = find(id);
+      const int index = group_index.emplace(root_value, static_cast<int>(group_index.size())).first->second;
+      values.push_back({n.name, never_negative[id], index});
+      if (nodes != nullptr) nodes->push_back(id);
+    }
+    return values;
+  }
+
+  void run_observed(const float* input, float* output, int threads,
+                    const std::function<void(const ObservedValue&)>& observe) {
+    check_run_arguments(input, output, threads);
+    if (options.precision != Precision::kFp32)
+      throw std::logic_error("run_observed: calibration observes an fp32 network, this one is " +
+                             std::string(precision_name(options.precision)));
+    std::vector<int> nodes;
+    quantizable_values(&nodes);
+    std::map<int, int> index_of;
+    for (std::size_t i = 0; i < nodes.size(); ++i) index_of[nodes[i]] = static_cast<int>(i);
+    for (const Step& s : steps) {
+      run_step(s, input, output, threads);
+      const auto found = index_of.find(s.out);
+      if (found == index_of.end() || (s.kind != NodeKind::kConv && s.kind != NodeKind::kConvTranspose)) continue;
+      const Shape& shape = shapes[s.out];
+      ObservedValue o;
+      o.value = found->second;
+      o.layout = graph.nodes[s.out].layout;
+      o.channels = shape.channels;
+      o.pixels = shape.height * shape.width;
+      o.pixel_stride = s.out_stride;
+      o.data = f32_pointer(s.out, input, output);
+      observe(o);
+    }
   }
 
   std::vector<StepProfile> profile(const float* input, float* output, int threads, int runs) {
@@ -474,6 +571,13 @@ std::vector<ConvolutionStep> Network::convolution_steps() const {
 
 std::vector<StepProfile> Network::profile(const float* input, float* output, int threads, int runs) {
   return impl_->profile(input, output, threads, runs);
+}
+
+std::vector<QuantizableValue> Network::quantizable_values() const { return impl_->quantizable_values(); }
+
+void Network::run_observed(const float* input, float* output, int threads,
+                           const std::function<void(const ObservedValue&)>& observe) {
+  impl_->run_observed(input, output, threads, observe);
 }
 
 std::vector<std::string> Network::describe_steps() const {

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <functional>
 #include <map>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -21,6 +22,22 @@ float* own(Graph& g, const float* source, std::size_t count) {
   float* p = g.owned.back()->data();
   if (source != nullptr && count > 0) std::memcpy(p, source, sizeof(float) * count);
   return p;
+}
+
+// Frees the owned buffers (folded weights that were packed) no node points at any more.
+void release_unreferenced(Graph& g) {
+  std::vector<const float*> referenced;
+  for (const Node& node : g.nodes)
+    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var})
+      if (p != nullptr) referenced.push_back(p);
+  std::sort(referenced.begin(), referenced.end(), std::less<const float*>());
+  g.owned.erase(std::remove_if(g.owned.begin(), g.owned.end(),
+                               [&](const std::unique_ptr<kernels::AlignedBuffer>& buffer) {
+                                 return !std::binary_search(referenced.begin(), referenced.end(),
+                                                            static_cast<const float*>(buffer->data()),
+                                                            std::less<const float*>());
+                               }),
+                g.owned.end());
 }
 
 }  // namespace
@@ -116,18 +133,108 @@ int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layou
     node.weight = node.bias = nullptr;
     ++planned;
   }
-  std::vector<const float*> referenced;
-  for (const Node& node : g.nodes)
-    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var})
-      if (p != nullptr) referenced.push_back(p);
-  std::sort(referenced.begin(), referenced.end(), std::less<const float*>());
-  g.owned.erase(std::remove_if(g.owned.begin(), g.owned.end(),
-                               [&](const std::unique_ptr<kernels::AlignedBuffer>& buffer) {
-                                 return !std::binary_search(referenced.begin(), referenced.end(),
-                                                            static_cast<const float*>(buffer->data()),
-                                                            std::less<const float*>());
-                               }),
-                g.owned.end());
+  release_unreferenced(g);
+  return planned;
+}
+
+std::vector<bool> never_negative_values(const Graph& g) {
+  std::vector<bool> never_negative(g.nodes.size(), false);
+  for (int id : g.execution_order()) {
+    const Node& n = g.nodes[id];
+    switch (n.kind) {
+      case NodeKind::kConv:
+      case NodeKind::kConvTranspose:
+        never_negative[id] = n.relu;
+        break;
+      case NodeKind::kRelu:
+        never_negative[id] = true;
+        break;
+      case NodeKind::kCrop:
+      case NodeKind::kReorder:
+        never_negative[id] = never_negative[n.inputs[0]];
+        break;
+      case NodeKind::kConcat: {
+        bool all = true;
+        for (int v : n.inputs) all = all && never_negative[v];
+        never_negative[id] = all;
+        break;
+      }
+      default:
+        break;
+    }
+  }
+  return never_negative;
+}
+
+int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale>& scales,
+                           const kernels::Layout* layout) {
+  using kernels::DType;
+  std::map<std::string, const model_io::ActivationScale*> records;
+  for (const model_io::ActivationScale& a : scales) records[a.value] = &a;
+  const std::vector<int> order = g.execution_order();
+  const std::vector<bool> never_negative = never_negative_values(g);
+  std::set<std::string> names;
+  for (int id : order) names.insert(g.nodes[id].name);
+  for (const model_io::ActivationScale& a : scales)
+    if (!names.count(a.value))
+      throw std::invalid_argument("activation scale '" + a.value +
+                                  "' names no value of this model's graph (was it calibrated on another model, or "
+                                  "with other graph rewrites?)");
+  // The scale of value v, from its record or its crop's source.
+  const std::function<float(int)> scale_of = [&](int v) -> float {
+    const Node& n = g.nodes[v];
+    if (n.kind == NodeKind::kCrop) return scale_of(n.inputs[0]);
+    const auto found = records.find(n.name);
+    if (found == records.end())
+      throw std::invalid_argument("value '" + n.name + "' has no activation scale: int8 needs the scales of every "
+                                  "value an int8 convolution reads or writes (lasernet-quantize records them)");
+    const bool unsigned_record = found->second->type == model_io::QuantizedType::kU8;
+    if (unsigned_record && !never_negative[v])
+      throw std::invalid_argument("activation scale '" + n.name + "' is recorded as u8, but the value can be negative");
+    return found->second->scale;
+  };
+  int planned = 0;
+  for (int id : order) {
+    Node& node = g.nodes[id];
+    if (!is_conv(node)) continue;
+    kernels::ConvLayer layer;
+    layer.transposed = node.kind == NodeKind::kConvTranspose;
+    layer.window = node.window;
+    const bool int8 = never_negative[node.inputs[0]];
+    const bool produces_output = id == g.output;
+    if (int8) {
+      layer.quantization.input = scale_of(node.inputs[0]);
+      if (node.residual >= 0) {
+        layer.quantization.residual = scale_of(node.residual);
+        node.residual_dtype = never_negative[node.residual] ? DType::kU8 : DType::kS8;
+      }
+      if (!produces_output) layer.quantization.output = scale_of(id);
+    }
+    const kernels::ConvImplementation* chosen = nullptr;
+    try {
+      chosen = &kernels::choose_conv_implementation(layer, int8 ? DType::kU8 : DType::kF32, layout);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(node.name + ": " + e.what());
+    }
+    float* packed = own(g, nullptr, chosen->packed_floats(layer));
+    chosen->pack(layer, node.weight, node.bias, packed);
+    node.implementation = chosen;
+    node.packed = packed;
+    node.layout = chosen->layout;
+    node.quantization = layer.quantization;
+    if (produces_output || !int8) {
+      node.dtype = DType::kF32;
+    } else {
+      node.dtype = node.relu ? DType::kU8 : DType::kS8;
+      node.scale = layer.quantization.output;
+    }
+    node.weight = node.bias = nullptr;
+    planned += int8 ? 1 : 0;
+  }
+  // A concatenation is written in place by its inputs' producers: its scale is theirs.
+  for (int id : order)
+    if (g.nodes[id].kind == NodeKind::kConcat && never_negative[id]) g.nodes[id].scale = scale_of(id);
+  release_unreferenced(g);
   return planned;
 }
 
@@ -135,19 +242,24 @@ int assign_layouts(Graph& g) {
   using kernels::DType;
   using kernels::Layout;
   const std::vector<int> order = g.execution_order();
-  std::map<std::tuple<int, Layout, DType>, int> reorders;
-  const auto convert = [&](int value, Layout layout, DType dtype) {
-    if (g.nodes[value].layout == layout && g.nodes[value].dtype == dtype) return value;
-    const auto key = std::make_tuple(value, layout, dtype);
+  std::map<std::tuple<int, Layout, DType, float>, int> reorders;
+  // `value` as a reader needs it: of `layout` and `dtype`, and for u8 or s8 of `scale`.
+  const auto convert = [&](int value, Layout layout, DType dtype, float scale) {
+    if (!kernels::dtype_quantized(dtype)) scale = 0.0f;
+    const Node& from = g.nodes[value];
+    if (from.layout == layout && from.dtype == dtype && (!kernels::dtype_quantized(dtype) || from.scale == scale))
+      return value;
+    const auto key = std::make_tuple(value, layout, dtype, scale);
     const auto found = reorders.find(key);
     if (found != reorders.end()) return found->second;
     Node reorder;
     reorder.kind = NodeKind::kReorder;
-    reorder.name = g.nodes[value].name + ".to_" + kernels::layout_name(layout);
-    if (dtype != g.nodes[value].dtype) reorder.name += std::string("_") + kernels::dtype_name(dtype);
+    reorder.name = from.name + ".to_" + kernels::layout_name(layout);
+    if (dtype != from.dtype || kernels::dtype_quantized(dtype)) reorder.name += std::string("_") + kernels::dtype_name(dtype);
     reorder.inputs = {value};
     reorder.layout = layout;
     reorder.dtype = dtype;
+    reorder.scale = scale;
     const int id = g.add(std::move(reorder));
     reorders.emplace(key, id);
     return id;
@@ -160,13 +272,17 @@ int assign_layouts(Graph& g) {
       continue;
     }
     if (is_conv(g.nodes[id])) {
-      const Layout layout = g.nodes[id].implementation->layout;
-      const DType reads = g.nodes[id].implementation->activations;
-      const int input = convert(g.nodes[id].inputs[0], layout, reads);
+      Node& conv = g.nodes[id];
+      const Layout layout = conv.implementation->layout;
+      const DType reads = conv.implementation->activations;
+      const int input = convert(conv.inputs[0], layout, reads, conv.quantization.input);
       g.nodes[id].inputs[0] = input;
       if (g.nodes[id].residual >= 0) {
-        const int residual = convert(g.nodes[id].residual, layout, reads);
+        Node& c = g.nodes[id];
+        const DType residual_type = kernels::dtype_quantized(reads) ? c.residual_dtype : reads;
+        const int residual = convert(c.residual, layout, residual_type, c.quantization.residual);
         g.nodes[id].residual = residual;
+        g.nodes[id].residual_dtype = residual_type;
       }
       continue;
     }
@@ -174,17 +290,24 @@ int assign_layouts(Graph& g) {
     const Layout layout = g.nodes[first].layout;
     const bool moves_data_only = kind == NodeKind::kConcat || kind == NodeKind::kCrop;
     const DType dtype = moves_data_only ? g.nodes[first].dtype : DType::kF32;
-    const std::size_t converted_from = moves_data_only ? 1 : 0;
+    // A concatenation's inputs take its scale (plan_int8_convolutions set it); a crop keeps its
+    // source's.
+    float scale = 0.0f;
+    if (kernels::dtype_quantized(dtype)) scale = kind == NodeKind::kConcat ? g.nodes[id].scale : g.nodes[first].scale;
+    const std::size_t converted_from = kind == NodeKind::kConcat && kernels::dtype_quantized(dtype) ? 0
+                                       : moves_data_only                                        ? 1
+                                                                                                : 0;
     // A crop's second input gives only its size.
     const std::size_t inputs = kind == NodeKind::kCrop ? 1 : g.nodes[id].inputs.size();
     for (std::size_t k = converted_from; k < inputs; ++k) {
-      const int input = convert(g.nodes[id].inputs[k], layout, dtype);
+      const int input = convert(g.nodes[id].inputs[k], layout, dtype, scale);
       g.nodes[id].inputs[k] = input;
     }
     g.nodes[id].layout = layout;
     g.nodes[id].dtype = dtype;
+    g.nodes[id].scale = scale;
   }
-  g.output = convert(g.output, Layout::kNchw, DType::kF32);
+  g.output = convert(g.output, Layout::kNchw, DType::kF32, 0.0f);
   return static_cast<int>(reorders.size());
 }
 

@@ -1,6 +1,8 @@
 #include "lasernet/kernels/reorder.h"
 
 #include <algorithm>
+#include <cmath>
+#include <string>
 
 #include "parallel.h"
 #include "require.h"
@@ -10,10 +12,29 @@ namespace {
 
 using Index = std::int64_t;
 
-inline float load(const float* p) { return *p; }
-inline float load(const Bf16* p) { return bf16_to_float(*p); }
-inline void store(float* p, float v) { *p = v; }
-inline void store(Bf16* p, float v) { *p = float_to_bf16(v); }
+// Element conversions through fp32; a quantized type's carry its scale (an inverse one to store).
+struct F32 {
+  using T = float;
+  float load(const float* p) const { return *p; }
+  void store(float* p, float v) const { *p = v; }
+};
+struct BF16 {
+  using T = Bf16;
+  float load(const Bf16* p) const { return bf16_to_float(*p); }
+  void store(Bf16* p, float v) const { *p = float_to_bf16(v); }
+};
+struct U8 {
+  using T = std::uint8_t;
+  float scale, inverse;
+  float load(const std::uint8_t* p) const { return static_cast<float>(*p) * scale; }
+  void store(std::uint8_t* p, float v) const { *p = quantize_u8(v, inverse); }
+};
+struct S8 {
+  using T = std::int8_t;
+  float scale, inverse;
+  float load(const std::int8_t* p) const { return static_cast<float>(*p) * scale; }
+  void store(std::int8_t* p, float v) const { *p = quantize_s8(v, inverse); }
+};
 
 // The element offset of (c, y, x) in a view is at(c, y) + x * x_step().
 struct Indexer {
@@ -29,35 +50,41 @@ struct Indexer {
 constexpr Index kColumnBlock = 64;
 
 template <typename Src, typename Dst>
-void reorder_typed(const Src* src, const Indexer& from, Dst* dst, const Indexer& to, Index channels, Index height,
-                   Index width, int num_threads) {
+void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& from, const Dst& dc,
+                   typename Dst::T* dst, const Indexer& to, Index channels, Index height, Index width,
+                   int num_threads) {
   // Rows in parallel; within a row, the loop order walks the destination contiguously.
   const Index from_step = from.x_step(), to_step = to.x_step();
   detail::parallel_for(num_threads, height, [&](Index y) {
     if (to.nhwc) {
       for (Index x = 0; x < width; ++x)
         for (Index c = 0; c < channels; ++c)
-          store(dst + to.at(c, y) + x * to_step, load(src + from.at(c, y) + x * from_step));
+          dc.store(dst + to.at(c, y) + x * to_step, sc.load(src + from.at(c, y) + x * from_step));
       return;
     }
     for (Index x0 = 0; x0 < width; x0 += kColumnBlock) {
       const Index n = std::min(width, x0 + kColumnBlock) - x0;
       for (Index c = 0; c < channels; ++c) {
-        const Src* in = src + from.at(c, y) + x0 * from_step;
-        Dst* out = dst + to.at(c, y) + x0;
-        for (Index x = 0; x < n; ++x) store(out + x, load(in + x * from_step));
+        const typename Src::T* in = src + from.at(c, y) + x0 * from_step;
+        typename Dst::T* out = dst + to.at(c, y) + x0;
+        for (Index x = 0; x < n; ++x) dc.store(out + x, sc.load(in + x * from_step));
       }
     }
   });
 }
 
-template <typename Src>
-void reorder_from(const Src* src, const Indexer& from, void* dst, DType dst_type, const Indexer& to, Index channels,
-                  Index height, Index width, int num_threads) {
-  if (dst_type == DType::kBf16) {
-    reorder_typed(src, from, static_cast<Bf16*>(dst), to, channels, height, width, num_threads);
-  } else {
-    reorder_typed(src, from, static_cast<float*>(dst), to, channels, height, width, num_threads);
+// Calls f with the conversion of `view`'s type.
+template <typename F>
+void with_conversion(const ActivationView& view, F&& f) {
+  switch (view.dtype) {
+    case DType::kF32:
+      return f(F32{});
+    case DType::kBf16:
+      return f(BF16{});
+    case DType::kU8:
+      return f(U8{view.scale, 1.0f / view.scale});
+    case DType::kS8:
+      return f(S8{view.scale, 1.0f / view.scale});
   }
 }
 
@@ -76,11 +103,19 @@ void reorder(const void* src, const ActivationView& src_view, void* dst, const A
              std::int64_t channels, std::int64_t height, std::int64_t width, int num_threads) {
   const Indexer from = indexer_of(src_view, channels, height, width);
   const Indexer to = indexer_of(dst_view, channels, height, width);
-  if (src_view.dtype == DType::kBf16) {
-    reorder_from(static_cast<const Bf16*>(src), from, dst, dst_view.dtype, to, channels, height, width, num_threads);
-  } else {
-    reorder_from(static_cast<const float*>(src), from, dst, dst_view.dtype, to, channels, height, width, num_threads);
-  }
+  for (const ActivationView* view : {&src_view, &dst_view})
+    detail::require(!dtype_quantized(view->dtype) || (std::isfinite(view->scale) && view->scale > 0.0f), "reorder", [&] {
+      return std::string("the ") + dtype_name(view->dtype) + " scale is " + std::to_string(view->scale) +
+             ": a quantized tensor's scale must be finite and positive";
+    });
+  with_conversion(src_view, [&](auto sc) {
+    using Src = decltype(sc);
+    with_conversion(dst_view, [&](auto dc) {
+      using Dst = decltype(dc);
+      reorder_typed(sc, static_cast<const typename Src::T*>(src), from, dc, static_cast<typename Dst::T*>(dst), to,
+                    channels, height, width, num_threads);
+    });
+  });
 }
 
 }  // namespace lasernet::kernels

@@ -2,6 +2,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,14 +21,19 @@ enum class LayoutChoice { kAuto, kNchw, kNhwc };
 // What the convolutions compute in. fp32: everything fp32. bf16: activations between layers and
 // weights (packed at load) bf16, rounded to nearest even, products accumulated in fp32, the head's
 // output fp32; it needs AVX512-BF16 (vdpbf16ps), and load() refuses it by name on a CPU without
-// (or with the feature withheld by LASERNET_ISA / LASERNET_ISA_MASK).
-enum class Precision { kFp32, kBf16 };
+// (or with the feature withheld by LASERNET_ISA / LASERNET_ISA_MASK). int8: post-training
+// quantization with the activation scales the weight file records (lasernet-quantize writes
+// them): every convolution whose input is never negative (all but the first layer's, which read
+// the raw range image and stay fp32) reads u8 activations and s8 weights quantized per output
+// channel at load, accumulates in s32 (vpdpbusd, AVX512-VNNI) and writes u8 after a ReLU, s8
+// otherwise, the head fp32. load() refuses it by name without AVX512-VNNI or without scales.
+enum class Precision { kFp32, kBf16, kInt8 };
 
-// "fp32", "bf16".
+// "fp32", "bf16", "int8".
 const char* precision_name(Precision precision);
 // Parses a precision name; throws std::invalid_argument naming the text and the choices otherwise.
 Precision parse_precision(const std::string& text);
-// The element type the convolutions' activations and weights take at that precision.
+// The element type the convolutions' activations take at that precision (int8: u8).
 kernels::DType activation_dtype(Precision precision);
 
 // Which load-time rewrites to apply. All on is the production setting; turning them off runs the
@@ -68,6 +74,25 @@ struct StepProfile {
   std::string description;  // as describe_steps() gives it
   std::int64_t macs = 0;    // 0 for steps that only move data
   double milliseconds = 0;  // the median over the runs
+};
+
+// A value that the int8 plan quantizes (every convolution's output and every concatenation),
+// named as describe_steps() and the weight file's scale records name it. Values of one group
+// share storage (a concatenation and the inputs written into it in place), so they must share a
+// scale: calibration gives them one.
+struct QuantizableValue {
+  std::string name;
+  bool never_negative = false;  // what a ReLU produced: u8; otherwise s8
+  int group = 0;
+};
+
+// One value as the step of an fp32 run that writes it left it, for calibration: element (c, p)
+// of a pixel p = y * width + x is data[p * pixel_stride + c] in NHWC, data[c * pixels + p] in NCHW.
+struct ObservedValue {
+  int value = 0;  // index into Network::quantizable_values()
+  kernels::Layout layout = kernels::Layout::kNchw;
+  std::int64_t channels = 0, pixels = 0, pixel_stride = 0;
+  const float* data = nullptr;
 };
 
 // A LaserNet network loaded from a .lnw file. load() validates and rewrites the graph; prepare()
@@ -111,6 +136,15 @@ class Network {
   // Runs the network `runs` times as run() does, timing every step on its own: the median time
   // of each, in execution order. Allocates for its results; not for the hot path.
   std::vector<StepProfile> profile(const float* input, float* output, int threads, int runs);
+
+  // The values an int8 plan of this graph quantizes; observed by run_observed(). Not for the
+  // hot path.
+  std::vector<QuantizableValue> quantizable_values() const;
+  // Runs the network as run() does and calls `observe` with each quantizable value right after the
+  // step that writes it (a concatenation's inputs are observed as they are written into it).
+  // Throws std::logic_error unless the network computes in fp32.
+  void run_observed(const float* input, float* output, int threads,
+                    const std::function<void(const ObservedValue&)>& observe);
 
  private:
   struct Impl;

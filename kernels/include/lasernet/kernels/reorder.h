@@ -1,7 +1,8 @@
 #pragma once
 // Moving one sample between layouts and element types: the engine's reorders, inserted where a
 // producer and a reader disagree (the fp32 NCHW input before the first NHWC convolution, the
-// head's output back to NCHW, and fp32 <-> bf16 around nodes without a bf16 kernel).
+// head's output back to NCHW, fp32 <-> bf16 around nodes without a bf16 kernel, and the
+// quantizing and dequantizing ones around int8 convolutions).
 
 #include <cstdint>
 
@@ -16,11 +17,14 @@ struct ActivationView {
   Layout layout = Layout::kNchw;
   DType dtype = DType::kF32;
   std::int64_t pixel_stride = 0;  // NHWC only
+  float scale = 0.0f;             // u8, s8: what one unit is worth
 };
 
 // Copies `channels` x `height` x `width` elements from src to dst, converting each to dst's type
-// (to bf16 by float_to_bf16: round to nearest even). Throws std::invalid_argument for an NHWC
-// pixel stride smaller than the channels.
+// (to bf16 by float_to_bf16: round to nearest even; from u8 or s8 to its value, q * scale, in
+// fp32; to u8 or s8 by kernels::quantize with dst's inverse scale). Throws std::invalid_argument
+// for an NHWC pixel stride smaller than the channels or a quantized type's scale that is not
+// finite and positive.
 void reorder(const void* src, const ActivationView& src_view, void* dst, const ActivationView& dst_view,
              std::int64_t channels, std::int64_t height, std::int64_t width, int num_threads);
 

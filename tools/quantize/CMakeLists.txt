@@ -1,0 +1,2 @@
+add_executable(lasernet-quantize lasernet_quantize_main.cpp)
+target_link_libraries(lasernet-quantize PRIVATE lasernet_detector)
