@@ -200,8 +200,10 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     kernels::ConvLayer layer;
     layer.transposed = node.kind == NodeKind::kConvTranspose;
     layer.window = node.window;
-    const bool int8 = never_negative[node.inputs[0]];
     const bool produces_output = id == g.output;
+    bool excluded = false;
+    if (const char* ex = getenv("FP32_LAYERS")) { std::string list = ex; std::size_t a = 0; while (a <= list.size()) { std::size_t b = list.find(',', a); if (b == std::string::npos) b = list.size(); std::string item = list.substr(a, b - a); if (!item.empty() && node.name.find(item) != std::string::npos) excluded = true; a = b + 1; } }
+    const bool int8 = never_negative[node.inputs[0]] && !(produces_output && getenv("HEAD_FP32")) && !excluded;
     if (int8) {
       layer.quantization.input = scale_of(node.inputs[0]);
       if (node.residual >= 0) {

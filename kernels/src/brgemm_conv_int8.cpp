@@ -52,6 +52,14 @@ inline __m512i broadcast_partial_quad(const std::uint8_t* a, Index count) {
 
 enum class Output { kU8, kS8, kF32 };
 
+// acc += the four-byte dot products of u8 `a` and s8 `b`, in place. GCC 12's _mm512_dpbusd_epi32
+// does not keep the accumulator in its register: it copies it and, with 24 of them live, spills
+// them to the stack on every step (half the instruction's throughput measured). The asm ties
+// the accumulator to its register.
+inline void dot_accumulate(__m512i& acc, __m512i a, __m512i b) {
+  asm("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(a), "v"(b));
+}
+
 // The zero-masking forms of the conversions: GCC 12's unmasked ones trip -Wmaybe-uninitialized
 // inside its own header (as in the bf16 tile).
 constexpr __mmask16 kAll = static_cast<__mmask16>(0xffff);
@@ -106,7 +114,7 @@ template <int Rows, int Vecs, Output Out>
           const int within = r % 3;
           const __m512i av = broadcast_quad(within == 0 ? base : within == 1 ? base + step1 : base + step2);
 #pragma GCC unroll 4
-          for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_dpbusd_epi32(acc[r][v], av, bv[v]);
+          for (int v = 0; v < Vecs; ++v) dot_accumulate(acc[r][v], av, bv[v]);
         }
         low += 4;
         high += 4;
@@ -122,7 +130,7 @@ template <int Rows, int Vecs, Output Out>
       for (int r = 0; r < Rows; ++r) {
         const __m512i av = broadcast_partial_quad(a + r * a_step, rest);
 #pragma GCC unroll 4
-        for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_dpbusd_epi32(acc[r][v], av, bv[v]);
+        for (int v = 0; v < Vecs; ++v) dot_accumulate(acc[r][v], av, bv[v]);
       }
     }
   }

@@ -1,6 +1,11 @@
 #include "lasernet/kernels/reorder.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
+#include <type_traits>
 #include <cmath>
 #include <string>
 
@@ -36,6 +41,32 @@ struct S8 {
   void store(std::int8_t* p, float v) const { *p = quantize_s8(v, inverse); }
 };
 
+// `count` fp32 values quantized as kernels::quantize does (clamp, a NaN to the lowest, then round
+// to nearest even), 16 at a time with SSE2, which every x86-64 CPU has: written as plain code,
+// GCC turns the clamps into branches on the data and the loop runs at a mispredict per element.
+template <typename Out>
+void quantize_run(const float* in, Out* out, Index count, float inverse_scale) {
+  constexpr bool is_unsigned = std::is_same_v<Out, std::uint8_t>;
+  constexpr float lowest = is_unsigned ? 0.0f : -128.0f, highest = is_unsigned ? 255.0f : 127.0f;
+  Index i = 0;
+#if defined(__SSE2__)
+  const __m128 scale = _mm_set1_ps(inverse_scale), lo = _mm_set1_ps(lowest), hi = _mm_set1_ps(highest);
+  const auto quarter = [&](Index at) {
+    return _mm_cvtps_epi32(_mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_loadu_ps(in + at), scale), lo), hi));
+  };
+  for (; i + 16 <= count; i += 16) {
+    const __m128i low = _mm_packs_epi32(quarter(i), quarter(i + 4));
+    const __m128i high = _mm_packs_epi32(quarter(i + 8), quarter(i + 12));
+    const __m128i bytes = is_unsigned ? _mm_packus_epi16(low, high) : _mm_packs_epi16(low, high);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i), bytes);
+  }
+#endif
+  for (; i < count; ++i) out[i] = static_cast<Out>(static_cast<std::int32_t>(quantize_clamped(in[i], inverse_scale, lowest, highest)));
+}
+
+template <typename Src, typename Dst>
+constexpr bool kQuantizesF32 = std::is_same_v<Src, F32> && (std::is_same_v<Dst, U8> || std::is_same_v<Dst, S8>);
+
 // The element offset of (c, y, x) in a view is at(c, y) + x * x_step().
 struct Indexer {
   bool nhwc;
@@ -56,6 +87,20 @@ void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& fro
   // Rows in parallel; within a row, the loop order walks the destination contiguously.
   const Index from_step = from.x_step(), to_step = to.x_step();
   detail::parallel_for(num_threads, height, [&](Index y) {
+    if (to.nhwc && from.nhwc) {
+      // A type change within NHWC (the quantizing reorders of the int8 plan): each pixel's
+      // channels are contiguous on both sides, a loop the compiler vectorizes.
+      for (Index x = 0; x < width; ++x) {
+        const typename Src::T* in = src + from.at(0, y) + x * from_step;
+        typename Dst::T* out = dst + to.at(0, y) + x * to_step;
+        if constexpr (kQuantizesF32<Src, Dst>) {
+          quantize_run(in, out, channels, dc.inverse);
+        } else {
+          for (Index c = 0; c < channels; ++c) dc.store(out + c, sc.load(in + c));
+        }
+      }
+      return;
+    }
     if (to.nhwc) {
       for (Index x = 0; x < width; ++x)
         for (Index c = 0; c < channels; ++c)

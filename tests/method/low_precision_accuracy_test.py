@@ -17,12 +17,16 @@ or into another mean-shift cluster: of those scoring 0.5 or more, 98% match. A c
 summation order alone (fp32 under LASERNET_ISA=avx2) moves none. So MIN_MATCHED guards the figure
 measured, 96%, 1.2 points under it, and the 98% target stays open with the default model.
 
+For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own
+(seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-3 nor the held-out ones), with
+--method (default: lasernet-quantize's own default).
+
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
 cannot run PRECISION.
 
-usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16]
-                                      [--max-ap-points 0.5]
+usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16|int8]
+                                      [--max-ap-points 0.5] [--min-matched 0.96] [--method M]
 """
 
 import argparse
@@ -40,6 +44,8 @@ THRESHOLDS = {"paper": {"vehicle": 0.7, "bike": 0.5, "pedestrian": 0.5},
               "relaxed": {"vehicle": 0.5, "bike": 0.3, "pedestrian": 0.3}}
 MATCH_IOU = 0.5
 MIN_MATCHED = 0.96
+CALIBRATION_SEED = 301
+CALIBRATION_SWEEPS = 32
 SKIP = 77
 
 
@@ -93,10 +99,26 @@ def self_check():
     assert abs(bev_iou(square, diamond) - 4.0 / 8.0) < 1e-12
 
 
-def detect_all(args, precision, data):
+def calibrated_model(args):
+    """The shipped model with int8 activation scales from simulator sweeps of their own."""
+    sweeps = os.path.join(args.work, "calibration")
+    if not os.path.isdir(os.path.join(sweeps, "sweeps")):
+        subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sweeps, "--sweeps",
+                        str(CALIBRATION_SWEEPS), "--seed", str(CALIBRATION_SEED)], check=True, capture_output=True)
+    model = os.path.join(args.work, "lasernet-small-int8.lnw")
+    command = [os.path.join(args.bin, "quantize", "lasernet-quantize"), "--model", MODEL, "--calibration",
+               os.path.join(sweeps, "sweeps"), "--output", model, "--threads", "2"]
+    if args.method:
+        command += ["--method", args.method]
+    result = subprocess.run(command, check=True, capture_output=True, text=True)
+    print(result.stdout.strip())
+    return model
+
+
+def detect_all(args, precision, data, model=MODEL):
     work = os.path.join(args.work, precision)
     result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
-                             MODEL, "--bin", args.bin, "--work", work, "--data", data, "--seeds", "101-103",
+                             model, "--bin", args.bin, "--work", work, "--data", data, "--seeds", "101-103",
                              "--sweeps", "20", "--precision", precision, "--detect-only"],
                             capture_output=True, text=True)
     if result.returncode != 0:
@@ -118,17 +140,20 @@ def main():
     parser.add_argument("--work", required=True)
     parser.add_argument("--precision", default="bf16")
     parser.add_argument("--max-ap-points", type=float, default=0.5)
+    parser.add_argument("--min-matched", type=float, default=MIN_MATCHED)
+    parser.add_argument("--method", default="")
     args = parser.parse_args()
     self_check()
     data = os.path.join(args.work, "heldout")
     reference = detect_all(args, "fp32", data)
-    probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", MODEL, "--input",
+    model = calibrated_model(args) if args.precision == "int8" else MODEL
+    probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",
                             os.path.join(ROOT, "models", "sample", "000000.bin"), "--precision", args.precision],
                            capture_output=True, text=True)
     if probe.returncode != 0 and "needs" in probe.stderr:
         print(f"skipped: {probe.stderr.strip()}")
         return SKIP
-    low = detect_all(args, args.precision, data)
+    low = detect_all(args, args.precision, data, model)
 
     failures = []
     for name, thresholds in THRESHOLDS.items():
@@ -157,9 +182,9 @@ def main():
                 matched += 1
                 displacements.append(float(np.linalg.norm(np.subtract(d["corners"], best["corners"]), axis=1).mean()))
     share = matched / total if total else 1.0
-    ok = share >= MIN_MATCHED
+    ok = share >= args.min_matched
     print(f"{'ok  ' if ok else 'FAIL'}  {matched} of {total} fp32 detections ({100 * share:.2f} %) matched by a "
-          f"{args.precision} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * MIN_MATCHED:.0f} %, "
+          f"{args.precision} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * args.min_matched:.0f} %, "
           f"the issue asks 98 %); "
           f"median corner displacement {1000 * float(np.median(displacements)) if displacements else 0:.1f} mm")
     failures += [] if ok else ["matched"]

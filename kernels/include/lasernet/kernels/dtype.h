@@ -3,8 +3,6 @@
 // than by switches spread over the code, and the conversions (fp32 <-> bf16, fp32 <-> u8/s8 with a
 // scale) every low-precision kernel and its reference share.
 
-#include <algorithm>
-#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -53,23 +51,34 @@ inline Bf16 float_to_bf16(float value) {
 inline float round_to_bf16(float value) { return bf16_to_float(float_to_bf16(value)); }
 
 // The quantized value of `value` for a tensor of scale 1 / inverse_scale: value * inverse_scale
-// clamped to the type's range, then rounded to nearest even, which is what the int8 kernels'
-// vcvtps2dq does after their clamp (the clamp first keeps a huge value from the instruction's
+// clamped to [lowest, highest], then rounded to nearest even, which is what the int8 kernels do
+// (vmaxps, vminps, vcvtps2dq; the clamp first keeps a huge value from the instruction's
 // out-of-range result). Every quantizing kernel multiplies by the inverse rather than dividing by
 // the scale, so that all of them, and the references, round the same product. NaN becomes the
-// type's lowest value, as vmaxps(x, lowest) makes it.
-inline float quantize(float value, float inverse_scale, DType type) {
-  const DTypeTraits& t = dtype_traits(type);
-  const float x = value * inverse_scale;
-  if (!(x == x)) return t.lowest;
-  return std::nearbyint(std::min(std::max(x, t.lowest), t.highest));
+// lowest value, as vmaxps(x, lowest) makes it. Inline and branch-free so that a loop of it
+// vectorizes.
+inline float quantize_clamped(float value, float inverse_scale, float lowest, float highest) {
+  float x = value * inverse_scale;
+  x = x > lowest ? x : lowest;
+  x = x < highest ? x : highest;
+  // Adding and removing 1.5 * 2^23 leaves no bits below the units: the sum is rounded to nearest
+  // even (the default mode), exactly, for any |x| < 2^22.
+  constexpr float kRounder = 12582912.0f;
+  return (x + kRounder) - kRounder;
 }
 
+// Through int32: a float-to-unsigned conversion has no SSE2 instruction and keeps the loop scalar.
 inline std::uint8_t quantize_u8(float value, float inverse_scale) {
-  return static_cast<std::uint8_t>(quantize(value, inverse_scale, DType::kU8));
+  return static_cast<std::uint8_t>(static_cast<std::int32_t>(quantize_clamped(value, inverse_scale, 0.0f, 255.0f)));
 }
 inline std::int8_t quantize_s8(float value, float inverse_scale) {
-  return static_cast<std::int8_t>(quantize(value, inverse_scale, DType::kS8));
+  return static_cast<std::int8_t>(static_cast<std::int32_t>(quantize_clamped(value, inverse_scale, -128.0f, 127.0f)));
+}
+
+// The same for u8 or s8 by type.
+inline float quantize(float value, float inverse_scale, DType type) {
+  const DTypeTraits& t = dtype_traits(type);
+  return quantize_clamped(value, inverse_scale, t.lowest, t.highest);
 }
 
 }  // namespace lasernet::kernels
