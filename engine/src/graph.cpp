@@ -128,4 +128,22 @@ std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::in
   return shapes;
 }
 
+std::int64_t Graph::channels(int v) const {
+  const Node& n = nodes[v];
+  switch (n.kind) {
+    case NodeKind::kInput:
+      return input_channels;
+    case NodeKind::kConv:
+    case NodeKind::kConvTranspose:
+      return n.window.out_channels;
+    case NodeKind::kConcat: {
+      std::int64_t sum = 0;
+      for (int input : n.inputs) sum += channels(input);
+      return sum;
+    }
+    default:
+      return channels(n.inputs[0]);
+  }
+}
+
 }  // namespace lasernet::engine

@@ -28,7 +28,7 @@ struct Node {
   // are NCHW fp32.
   kernels::Layout layout = kernels::Layout::kNchw;
   kernels::DType dtype = kernels::DType::kF32;
-  float scale = 0.0f;  // u8, s8: what one unit of the value is worth
+  const float* scales = nullptr;  // u8, s8: what one unit of each channel is worth (Graph::owned)
 
   // kConv, kConvTranspose: window of a 1-sample input; in_h, in_w are filled in per input size.
   kernels::ConvTranspose2dShape window;
@@ -69,6 +69,8 @@ struct Graph {
   void replace_uses(int from, int to);
   // Live nodes ordered so each comes after everything it reads, keeping the build order otherwise.
   std::vector<int> execution_order() const;
+  // The channels of value v, whatever the input size.
+  std::int64_t channels(int v) const;
 };
 
 struct Shape {
@@ -81,7 +83,6 @@ struct ValueDesc {
   kernels::DType dtype = kernels::DType::kF32;
   kernels::Layout layout = kernels::Layout::kNchw;
   Shape dims;
-  float scale = 0.0f;  // u8, s8 only
   std::size_t bytes() const { return static_cast<std::size_t>(dims.elements()) * kernels::dtype_bytes(dtype); }
 };
 

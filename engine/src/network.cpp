@@ -122,9 +122,7 @@ struct Network::Impl {
     report.weight_bytes = weights.size_bytes() + owned;
   }
 
-  ValueDesc value(int v) const {
-    return {graph.nodes[v].dtype, graph.nodes[v].layout, shapes[v], graph.nodes[v].scale};
-  }
+  ValueDesc value(int v) const { return {graph.nodes[v].dtype, graph.nodes[v].layout, shapes[v]}; }
 
   bool external(int v) const { return v == graph.input || v == graph.output; }
 
@@ -432,9 +430,9 @@ struct Network::Impl {
       }
       case NodeKind::kReorder: {
         const Node& source = graph.nodes[s.in0];
-        kernels::reorder(in, {source.layout, source.dtype, s.in0_stride, source.scale}, out,
-                         {node.layout, node.dtype, s.out_stride, node.scale}, shape.channels, shape.height, shape.width,
-                         threads);
+        kernels::reorder(in, {source.layout, source.dtype, s.in0_stride, source.scales}, out,
+                         {node.layout, node.dtype, s.out_stride, node.scales}, shape.channels, shape.height,
+                         shape.width, threads);
         break;
       }
       case NodeKind::kInput:
@@ -461,28 +459,11 @@ struct Network::Impl {
 
   std::vector<QuantizableValue> quantizable_values(std::vector<int>* nodes = nullptr) const {
     const std::vector<bool> never_negative = never_negative_values(graph);
-    std::vector<int> group(graph.nodes.size());
-    for (std::size_t v = 0; v < group.size(); ++v) group[v] = static_cast<int>(v);
-    const std::function<int(int)> find = [&](int v) { return group[v] == v ? v : group[v] = find(group[v]); };
-    // What writes a value: a crop or reorder stands for its source.
-    const auto producer = [&](int v) {
-      while (graph.nodes[v].kind == NodeKind::kCrop || graph.nodes[v].kind == NodeKind::kReorder)
-        v = graph.nodes[v].inputs[0];
-      return v;
-    };
-    const std::vector<int> order = graph.execution_order();
-    for (int id : order)
-      if (graph.nodes[id].kind == NodeKind::kConcat)
-        for (int v : graph.nodes[id].inputs) group[find(producer(v))] = find(id);
     std::vector<QuantizableValue> values;
-    std::map<int, int> group_index;
-    for (int id : order) {
+    for (int id : graph.execution_order()) {
       const Node& n = graph.nodes[id];
-      const bool conv = n.kind == NodeKind::kConv || n.kind == NodeKind::kConvTranspose;
-      if ((!conv && n.kind != NodeKind::kConcat) || id == head()) continue;
-      const int root_value = find(id);
-      const int index = group_index.emplace(root_value, static_cast<int>(group_index.size())).first->second;
-      values.push_back({n.name, never_negative[id], index});
+      if ((n.kind != NodeKind::kConv && n.kind != NodeKind::kConvTranspose) || id == head()) continue;
+      values.push_back({n.name, never_negative[id], n.window.out_channels});
       if (nodes != nullptr) nodes->push_back(id);
     }
     return values;

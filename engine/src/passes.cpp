@@ -28,7 +28,9 @@ float* own(Graph& g, const float* source, std::size_t count) {
 void release_unreferenced(Graph& g) {
   std::vector<const float*> referenced;
   for (const Node& node : g.nodes)
-    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var})
+    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var,
+                           node.scales, node.quantization.input, node.quantization.residual,
+                           node.quantization.output})
       if (p != nullptr) referenced.push_back(p);
   std::sort(referenced.begin(), referenced.end(), std::less<const float*>());
   g.owned.erase(std::remove_if(g.owned.begin(), g.owned.end(),
@@ -180,18 +182,43 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
       throw std::invalid_argument("activation scale '" + a.value +
                                   "' names no value of this model's graph (was it calibrated on another model, or "
                                   "with other graph rewrites?)");
-  // The scale of value v, from its record or its crop's source.
-  const std::function<float(int)> scale_of = [&](int v) -> float {
+  // The per-channel scales of value v: its record's (a single one spread over every channel), a
+  // crop's or reorder's source's, or a concatenation's inputs' one after the other.
+  std::map<int, const float*> known;
+  const std::function<const float*(int)> scale_of = [&](int v) -> const float* {
+    const auto done = known.find(v);
+    if (done != known.end()) return done->second;
     const Node& n = g.nodes[v];
-    if (n.kind == NodeKind::kCrop) return scale_of(n.inputs[0]);
-    const auto found = records.find(n.name);
-    if (found == records.end())
-      throw std::invalid_argument("value '" + n.name + "' has no activation scale: int8 needs the scales of every "
-                                  "value an int8 convolution reads or writes (lasernet-quantize records them)");
-    const bool unsigned_record = found->second->type == model_io::QuantizedType::kU8;
-    if (unsigned_record && !never_negative[v])
-      throw std::invalid_argument("activation scale '" + n.name + "' is recorded as u8, but the value can be negative");
-    return found->second->scale;
+    const std::int64_t channels = g.channels(v);
+    const float* result = nullptr;
+    if (n.kind == NodeKind::kCrop || n.kind == NodeKind::kReorder) {
+      result = scale_of(n.inputs[0]);
+    } else if (n.kind == NodeKind::kConcat) {
+      std::vector<float> joined;
+      for (int input : n.inputs) {
+        const float* part = scale_of(input);
+        joined.insert(joined.end(), part, part + g.channels(input));
+      }
+      result = own(g, joined.data(), joined.size());
+    } else {
+      const auto found = records.find(n.name);
+      if (found == records.end())
+        throw std::invalid_argument("value '" + n.name + "' has no activation scale: int8 needs the scales of every "
+                                    "value an int8 convolution reads or writes (lasernet-quantize records them)");
+      const model_io::ActivationScale& record = *found->second;
+      if (record.type == model_io::QuantizedType::kU8 && !never_negative[v])
+        throw std::invalid_argument("activation scale '" + n.name + "' is recorded as u8, but the value can be negative");
+      const std::size_t count = record.scales.size();
+      if (count != 1 && count != static_cast<std::size_t>(channels))
+        throw std::invalid_argument("activation scale '" + n.name + "' has " + std::to_string(count) +
+                                    " scales, the value has " + std::to_string(channels) + " channels (expected " +
+                                    std::to_string(channels) + " or 1)");
+      std::vector<float> spread(static_cast<std::size_t>(channels), record.scales[0]);
+      if (count > 1) spread = record.scales;
+      result = own(g, spread.data(), spread.size());
+    }
+    known[v] = result;
+    return result;
   };
   int planned = 0;
   for (int id : order) {
@@ -201,9 +228,7 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     layer.transposed = node.kind == NodeKind::kConvTranspose;
     layer.window = node.window;
     const bool produces_output = id == g.output;
-    bool excluded = false;
-    if (const char* ex = getenv("FP32_LAYERS")) { std::string list = ex; std::size_t a = 0; while (a <= list.size()) { std::size_t b = list.find(',', a); if (b == std::string::npos) b = list.size(); std::string item = list.substr(a, b - a); if (!item.empty() && node.name.find(item) != std::string::npos) excluded = true; a = b + 1; } }
-    const bool int8 = never_negative[node.inputs[0]] && !(produces_output && getenv("HEAD_FP32")) && !excluded;
+    const bool int8 = never_negative[node.inputs[0]];
     if (int8) {
       layer.quantization.input = scale_of(node.inputs[0]);
       if (node.residual >= 0) {
@@ -228,14 +253,14 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
       node.dtype = DType::kF32;
     } else {
       node.dtype = node.relu ? DType::kU8 : DType::kS8;
-      node.scale = layer.quantization.output;
+      node.scales = layer.quantization.output;
     }
     node.weight = node.bias = nullptr;
     planned += int8 ? 1 : 0;
   }
-  // A concatenation is written in place by its inputs' producers: its scale is theirs.
+  // A concatenation is written in place by its inputs' producers: its scales are theirs.
   for (int id : order)
-    if (g.nodes[id].kind == NodeKind::kConcat && never_negative[id]) g.nodes[id].scale = scale_of(id);
+    if (g.nodes[id].kind == NodeKind::kConcat && never_negative[id]) g.nodes[id].scales = scale_of(id);
   release_unreferenced(g);
   return planned;
 }
@@ -244,14 +269,16 @@ int assign_layouts(Graph& g) {
   using kernels::DType;
   using kernels::Layout;
   const std::vector<int> order = g.execution_order();
-  std::map<std::tuple<int, Layout, DType, float>, int> reorders;
-  // `value` as a reader needs it: of `layout` and `dtype`, and for u8 or s8 of `scale`.
-  const auto convert = [&](int value, Layout layout, DType dtype, float scale) {
-    if (!kernels::dtype_quantized(dtype)) scale = 0.0f;
+  std::map<std::tuple<int, Layout, DType, const float*>, int> reorders;
+  // `value` as a reader needs it: of `layout` and `dtype`, and for u8 or s8 of per-channel `scales`.
+  const auto convert = [&](int value, Layout layout, DType dtype, const float* scales) {
+    if (!kernels::dtype_quantized(dtype)) scales = nullptr;
     const Node& from = g.nodes[value];
-    if (from.layout == layout && from.dtype == dtype && (!kernels::dtype_quantized(dtype) || from.scale == scale))
-      return value;
-    const auto key = std::make_tuple(value, layout, dtype, scale);
+    const std::size_t scale_bytes = static_cast<std::size_t>(g.channels(value)) * sizeof(float);
+    const bool same_scales =
+        scales == nullptr || (from.scales != nullptr && std::memcmp(from.scales, scales, scale_bytes) == 0);
+    if (from.layout == layout && from.dtype == dtype && same_scales) return value;
+    const auto key = std::make_tuple(value, layout, dtype, scales);
     const auto found = reorders.find(key);
     if (found != reorders.end()) return found->second;
     Node reorder;
@@ -261,7 +288,7 @@ int assign_layouts(Graph& g) {
     reorder.inputs = {value};
     reorder.layout = layout;
     reorder.dtype = dtype;
-    reorder.scale = scale;
+    reorder.scales = scales;
     const int id = g.add(std::move(reorder));
     reorders.emplace(key, id);
     return id;
@@ -292,24 +319,29 @@ int assign_layouts(Graph& g) {
     const Layout layout = g.nodes[first].layout;
     const bool moves_data_only = kind == NodeKind::kConcat || kind == NodeKind::kCrop;
     const DType dtype = moves_data_only ? g.nodes[first].dtype : DType::kF32;
-    // A concatenation's inputs take its scale (plan_int8_convolutions set it); a crop keeps its
-    // source's.
-    float scale = 0.0f;
-    if (kernels::dtype_quantized(dtype)) scale = kind == NodeKind::kConcat ? g.nodes[id].scale : g.nodes[first].scale;
-    const std::size_t converted_from = kind == NodeKind::kConcat && kernels::dtype_quantized(dtype) ? 0
-                                       : moves_data_only                                        ? 1
-                                                                                                : 0;
+    // A concatenation's inputs take their slices of its scales (plan_int8_convolutions set
+    // them); a crop keeps its source's.
+    const bool quantized = kernels::dtype_quantized(dtype);
+    const float* scales = nullptr;
+    if (quantized) scales = kind == NodeKind::kConcat ? g.nodes[id].scales : g.nodes[first].scales;
+    const std::size_t converted_from = kind == NodeKind::kConcat && quantized ? 0 : moves_data_only ? 1 : 0;
     // A crop's second input gives only its size.
     const std::size_t inputs = kind == NodeKind::kCrop ? 1 : g.nodes[id].inputs.size();
-    for (std::size_t k = converted_from; k < inputs; ++k) {
-      const int input = convert(g.nodes[id].inputs[k], layout, dtype, scale);
-      g.nodes[id].inputs[k] = input;
+    std::int64_t channel = 0;
+    for (std::size_t k = 0; k < inputs; ++k) {
+      const int source = g.nodes[id].inputs[k];
+      const std::int64_t source_channels = g.channels(source);
+      if (k >= converted_from) {
+        const int input = convert(source, layout, dtype, scales != nullptr ? scales + channel : nullptr);
+        g.nodes[id].inputs[k] = input;
+      }
+      channel += source_channels;
     }
     g.nodes[id].layout = layout;
     g.nodes[id].dtype = dtype;
-    g.nodes[id].scale = scale;
+    g.nodes[id].scales = scales;
   }
-  g.output = convert(g.output, Layout::kNchw, DType::kF32, 0.0f);
+  g.output = convert(g.output, Layout::kNchw, DType::kF32, nullptr);
   return static_cast<int>(reorders.size());
 }
 

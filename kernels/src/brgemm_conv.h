@@ -30,10 +30,8 @@ struct BrgemmConvArgs {
   void* output = nullptr;
   std::int64_t output_stride = 0;
   DType output_dtype = DType::kF32;
-  // int8 only: the residual's type (u8 or s8) and scale, and the output's scale when it is u8 or s8.
+  // int8 only: the residual's type, u8 or s8 (its scales, and the output's, are packed).
   DType residual_dtype = DType::kU8;
-  float residual_scale = 0.0f;
-  float output_scale = 1.0f;
 };
 
 // The most taps (kernel_h * kernel_w) a problem may have: the tile's tap list lives on the stack.
@@ -57,10 +55,11 @@ LASERNET_DECLARE_BRGEMM_ISA(avx512_bf16)
 namespace lasernet::kernels::detail::avx512_vnni {
 std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);
 // weight: the quantized weights, integers in [-127, 127] held as floats, laid out as brgemm_pack's;
-// channel_scale: per output channel, what one unit of the s32 accumulator is worth (the input's
-// scale times the channel's weight scale).
+// channel_scale: per output channel, what one unit of the s32 accumulator is worth;
+// residual_scale, output_scale: per output channel, or null where the layer has no residual or
+// no quantized output.
 void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias,
-                 const float* channel_scale, float* packed);
+                 const float* channel_scale, const float* residual_scale, const float* output_scale, float* packed);
 void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);
 }  // namespace lasernet::kernels::detail::avx512_vnni
 

@@ -135,8 +135,6 @@ template <int Rows, int Vecs, Output Out>
     }
   }
   const __m512 zero = _mm512_setzero_ps();
-  const __m512 residual_scale = _mm512_set1_ps(e.residual_scale);
-  const __m512 inverse_scale = _mm512_set1_ps(e.output_inverse_scale);
   const __m512 lowest = _mm512_set1_ps(Out == Output::kS8 ? -128.0f : 0.0f);
   const __m512 highest = _mm512_set1_ps(Out == Output::kS8 ? 127.0f : 255.0f);
 #pragma GCC unroll 16
@@ -154,7 +152,7 @@ template <int Rows, int Vecs, Output Out>
       if (res != nullptr) {
         const __m128i q = _mm_maskz_loadu_epi8(mask, res + v * kLanes);
         const __m512i wide = e.residual_signed ? _mm512_maskz_cvtepi8_epi32(kAll, q) : _mm512_maskz_cvtepu8_epi32(kAll, q);
-        value = _mm512_fmadd_ps(to_float(wide), residual_scale, value);
+        value = _mm512_fmadd_ps(to_float(wide), _mm512_load_ps(e.residual_scale + v * kLanes), value);
       }
       if (e.relu) value = _mm512_mask_mov_ps(value, _mm512_cmp_ps_mask(value, zero, _CMP_LT_OQ), zero);
       if constexpr (Out == Output::kF32) {
@@ -167,7 +165,8 @@ template <int Rows, int Vecs, Output Out>
       } else {
         // As kernels::quantize: clamp (a NaN to the lowest), then round to nearest even; the
         // clamped value fits, so the truncating narrowing loses nothing.
-        const __m512 clamped = clamp(_mm512_mul_ps(value, inverse_scale), lowest, highest);
+        const __m512 clamped =
+            clamp(_mm512_mul_ps(value, _mm512_load_ps(e.output_inverse_scale + v * kLanes)), lowest, highest);
         const __m512i rounded = _mm512_maskz_cvtps_epi32(kAll, clamped);
         _mm512_mask_cvtepi32_storeu_epi8(out + v * kLanes, mask, rounded);
       }
@@ -199,7 +198,7 @@ struct Kernel {
   static constexpr int kVecs = avx512_vnni::kVecs;
   static constexpr Index kLanes = avx512_vnni::kLanes;
   static constexpr Index kBlock = kLanes * kVecs;
-  static constexpr int kChannelParameters = 2;
+  static constexpr int kChannelParameters = 4;
   static Index units(Index channels) { return (channels + 3) / 4; }
   // A merged run of kernel_w * in_c channels groups across taps only if every tap's channels fill
   // whole quadruples.
@@ -217,13 +216,18 @@ std::size_t brgemm_packed_floats(const BrgemmConvProblem& p) {
 }
 
 void brgemm_pack(const BrgemmConvProblem& p, const float* weight, const float* bias, const float* channel_scale,
-                 float* packed) {
+                 const float* residual_scale, const float* output_scale, float* packed) {
   brgemm::pack<Kernel>(p, weight, bias, packed, [](float* row, Index n, Index ci, float w) {
     const auto q = static_cast<std::int8_t>(w);
     std::memcpy(reinterpret_cast<char*>(row) + n * 4 + ci % 4, &q, 1);
   });
   const brgemm::PackedLayout<Kernel> layout{p};
-  std::copy(channel_scale, channel_scale + p.out_c, packed + layout.scale_offset());
+  std::copy(channel_scale, channel_scale + p.out_c, packed + layout.parameter_offset(1));
+  if (residual_scale != nullptr) std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
+  // The inverse once here, as kernels::quantize's callers compute it, so that every quantizing
+  // step rounds the same product.
+  if (output_scale != nullptr)
+    for (Index c = 0; c < p.out_c; ++c) packed[layout.parameter_offset(3) + c] = 1.0f / output_scale[c];
 }
 
 void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {

@@ -9,7 +9,8 @@
 //   Index units(Index channels)          4-byte packed units of `channels` input channels
 //   bool merges_columns(Index in_c)      whether kernel_w * in_c channels may be one deep tap
 //   kChannelParameters                   fp32 arrays per output channel after the weights: 1, the
-//                                        bias; 2 for int8, the bias then the dequantizing scale
+//                                        bias; 4 for int8, the bias, the accumulator's scale, the
+//                                        residual's scale and the output's inverse scale
 //   Tile tile(int vecs, int rows, DType output)
 //
 // Packed weights, in 4-byte units: per block of kBlock output channels, per tap, per unit of input
@@ -39,12 +40,12 @@ struct TileEpilogue {
   Index residual_step;    // elements between the tile's pixels in the residual
   bool relu;
   Index tail;  // valid lanes of the last vector
-  // int8 only: each channel's accumulator scale (input scale x weight scale), the residual's
-  // scale and type (s8 rather than u8), and the output's inverse scale.
+  // int8 only, per channel: the accumulator's scale, the residual's scale and the output's
+  // inverse scale; and whether the residual is s8 rather than u8.
   const float* scale = nullptr;
-  float residual_scale = 0.0f;
+  const float* residual_scale = nullptr;
+  const float* output_inverse_scale = nullptr;
   bool residual_signed = false;
-  float output_inverse_scale = 0.0f;
 };
 
 // The tile's taps: A of tap t starts at a_base + a_offset[t] (its pixels a_step elements apart,
@@ -63,7 +64,8 @@ struct PackedLayout {
   Index tap_units() const { return Kernel::units(p.in_c); }
   Index block_offset(Index block) const { return block * Kernel::kBlock * taps() * tap_units(); }
   Index bias_offset() const { return taps() * tap_units() * padded_channels(); }
-  Index scale_offset() const { return bias_offset() + padded_channels(); }
+  // The k-th per-channel fp32 array after the weights (0: the bias).
+  Index parameter_offset(int k) const { return bias_offset() + k * padded_channels(); }
   Index packed_units() const { return bias_offset() + Kernel::kChannelParameters * padded_channels(); }
   Index block_width(Index block) const { return std::min(Kernel::kBlock, padded_channels() - block * Kernel::kBlock); }
 };
@@ -155,10 +157,10 @@ class RowRunner {
     TileEpilogue<Input> e{args_.packed + layout_.bias_offset() + channel0_, nullptr, 0, args_.relu, tail_};
     if (residual_ != nullptr) e.residual = residual_ + (oy * p_.out_w + ox) * args_.residual_stride + channel0_;
     if constexpr (Kernel::kChannelParameters > 1) {
-      e.scale = args_.packed + layout_.scale_offset() + channel0_;
-      e.residual_scale = args_.residual_scale;
+      e.scale = args_.packed + layout_.parameter_offset(1) + channel0_;
+      e.residual_scale = args_.packed + layout_.parameter_offset(2) + channel0_;
+      e.output_inverse_scale = args_.packed + layout_.parameter_offset(3) + channel0_;
       e.residual_signed = args_.residual_dtype == DType::kS8;
-      e.output_inverse_scale = 1.0f / args_.output_scale;
     }
     return e;
   }

@@ -114,24 +114,28 @@ void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& 
 
 // --- the int8 batch-reduce GEMM over NHWC (brgemm_conv_int8.cpp) ---
 
-bool usable_scale(float scale) { return std::isfinite(scale) && scale > 0.0f; }
-
-void require_scale(float scale, const char* which) {
-  detail::require(usable_scale(scale), "brgemm int8", [&] {
-    return std::string("the ") + which + " scale is " + std::to_string(scale) + ": a quantized tensor's scale must be "
-           "finite and positive";
-  });
+// Every one of `count` scales finite and positive, or an error naming the first that is not.
+void require_scales(const float* scales, std::int64_t count, const char* which) {
+  detail::require(scales != nullptr, "brgemm int8", [&] { return std::string("the ") + which + " scales are missing"; });
+  for (std::int64_t i = 0; i < count; ++i)
+    detail::require(std::isfinite(scales[i]) && scales[i] > 0.0f, "brgemm int8", [&] {
+      return std::string("the ") + which + " scale of channel " + std::to_string(i) + " is " +
+             std::to_string(scales[i]) + ": a quantized tensor's scale must be finite and positive";
+    });
 }
 
 std::size_t int8_packed(const ConvLayer& layer) { return detail::avx512_vnni::brgemm_packed_floats(problem_of(layer)); }
 
 void int8_pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
-  require_scale(layer.quantization.input, "input");
+  const ConvQuantization& q = layer.quantization;
+  const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
+  require_scales(q.input, in_c, "input");
+  if (q.residual != nullptr) require_scales(q.residual, out_c, "residual");
+  if (q.output != nullptr) require_scales(q.output, out_c, "output");
   std::vector<float> integers(layer.weight_floats());
-  std::vector<float> scales(static_cast<std::size_t>(layer.window.out_channels));
-  quantize_conv_weights(layer, weight, integers.data(), scales.data());
-  for (float& s : scales) s *= layer.quantization.input;
-  detail::avx512_vnni::brgemm_pack(problem_of(layer), integers.data(), bias, scales.data(), packed);
+  std::vector<float> scales(static_cast<std::size_t>(out_c));
+  quantize_conv_weights(layer, weight, q.input, integers.data(), scales.data());
+  detail::avx512_vnni::brgemm_pack(problem_of(layer), integers.data(), bias, scales.data(), q.residual, q.output, packed);
 }
 
 void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
@@ -145,19 +149,19 @@ void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t,
     detail::require(t.residual_dtype == DType::kU8 || t.residual_dtype == DType::kS8, "brgemm int8", [&] {
       return std::string("the residual is ") + dtype_name(t.residual_dtype) + ", expected u8 or s8";
     });
-    require_scale(layer.quantization.residual, "residual");
+    detail::require(layer.quantization.residual != nullptr, "brgemm int8",
+                    "a residual is given but the layer was packed without residual scales");
   }
-  if (t.output_dtype != DType::kF32) require_scale(layer.quantization.output, "output");
+  detail::require(t.output_dtype == DType::kF32 || layer.quantization.output != nullptr, "brgemm int8",
+                  "a quantized output is asked for but the layer was packed without output scales");
   detail::BrgemmConvArgs args;
   args.input = t.input, args.input_stride = t.input_stride;
   args.packed = packed;
   args.residual = t.residual, args.residual_stride = t.residual_stride;
   args.residual_dtype = t.residual_dtype;
-  args.residual_scale = layer.quantization.residual;
   args.relu = t.relu;
   args.output = t.output, args.output_stride = t.output_stride;
   args.output_dtype = t.output_dtype;
-  args.output_scale = t.output_dtype == DType::kF32 ? 1.0f : layer.quantization.output;
   detail::avx512_vnni::brgemm_conv(problem_of(layer), args, num_threads);
 }
 
@@ -245,23 +249,26 @@ void ConvLayer::validate() const {
 
 const std::vector<ConvImplementation>& conv_implementations() { return kImplementations; }
 
-void quantize_conv_weights(const ConvLayer& layer, const float* weight, float* integers, float* scales) {
+void quantize_conv_weights(const ConvLayer& layer, const float* weight, const float* input_scales, float* integers,
+                           float* scales) {
   const ConvTranspose2dShape& w = layer.window;
   const Index taps = w.kernel_h * w.kernel_w;
   // Weight (co, ci, tap) of either layout.
   const auto at = [&](Index co, Index ci, Index tap) {
     return layer.transposed ? (ci * w.out_channels + co) * taps + tap : (co * w.in_channels + ci) * taps + tap;
   };
+  const auto scaled = [&](Index co, Index ci, Index tap) {
+    return weight[at(co, ci, tap)] * (input_scales != nullptr ? input_scales[ci] : 1.0f);
+  };
   for (Index co = 0; co < w.out_channels; ++co) {
     float largest = 0.0f;
     for (Index ci = 0; ci < w.in_channels; ++ci)
-      for (Index tap = 0; tap < taps; ++tap) largest = std::max(largest, std::fabs(weight[at(co, ci, tap)]));
+      for (Index tap = 0; tap < taps; ++tap) largest = std::max(largest, std::fabs(scaled(co, ci, tap)));
     const float scale = largest > 0.0f ? largest / 127.0f : 1.0f;
     scales[co] = scale;
     const float inverse = 1.0f / scale;
     for (Index ci = 0; ci < w.in_channels; ++ci)
-      for (Index tap = 0; tap < taps; ++tap)
-        integers[at(co, ci, tap)] = quantize(weight[at(co, ci, tap)], inverse, DType::kS8);
+      for (Index tap = 0; tap < taps; ++tap) integers[at(co, ci, tap)] = quantize(scaled(co, ci, tap), inverse, DType::kS8);
   }
 }
 

@@ -17,42 +17,45 @@ namespace {
 
 using Index = std::int64_t;
 
-// Element conversions through fp32; a quantized type's carry its scale (an inverse one to store).
+// Element conversions through fp32, of element p of channel c; a quantized type's carry the
+// channels' scales.
 struct F32 {
   using T = float;
-  float load(const float* p) const { return *p; }
-  void store(float* p, float v) const { *p = v; }
+  float load(const float* p, Index) const { return *p; }
+  void store(float* p, float v, Index) const { *p = v; }
 };
 struct BF16 {
   using T = Bf16;
-  float load(const Bf16* p) const { return bf16_to_float(*p); }
-  void store(Bf16* p, float v) const { *p = float_to_bf16(v); }
+  float load(const Bf16* p, Index) const { return bf16_to_float(*p); }
+  void store(Bf16* p, float v, Index) const { *p = float_to_bf16(v); }
 };
 struct U8 {
   using T = std::uint8_t;
-  float scale, inverse;
-  float load(const std::uint8_t* p) const { return static_cast<float>(*p) * scale; }
-  void store(std::uint8_t* p, float v) const { *p = quantize_u8(v, inverse); }
+  const float* scales;
+  float load(const std::uint8_t* p, Index c) const { return static_cast<float>(*p) * scales[c]; }
+  void store(std::uint8_t* p, float v, Index c) const { *p = quantize_u8(v, 1.0f / scales[c]); }
 };
 struct S8 {
   using T = std::int8_t;
-  float scale, inverse;
-  float load(const std::int8_t* p) const { return static_cast<float>(*p) * scale; }
-  void store(std::int8_t* p, float v) const { *p = quantize_s8(v, inverse); }
+  const float* scales;
+  float load(const std::int8_t* p, Index c) const { return static_cast<float>(*p) * scales[c]; }
+  void store(std::int8_t* p, float v, Index c) const { *p = quantize_s8(v, 1.0f / scales[c]); }
 };
 
-// `count` fp32 values quantized as kernels::quantize does (clamp, a NaN to the lowest, then round
-// to nearest even), 16 at a time with SSE2, which every x86-64 CPU has: written as plain code,
-// GCC turns the clamps into branches on the data and the loop runs at a mispredict per element.
+// One pixel's `count` channels of fp32 quantized as kernels::quantize does (clamp, a NaN to the
+// lowest, then round to nearest even) with the channels' inverse scales, 16 at a time with SSE2,
+// which every x86-64 CPU has: written as plain code, GCC turns the clamps into branches on the
+// data and the loop runs at a mispredict per element.
 template <typename Out>
-void quantize_run(const float* in, Out* out, Index count, float inverse_scale) {
+void quantize_run(const float* in, Out* out, Index count, const float* inverse_scales) {
   constexpr bool is_unsigned = std::is_same_v<Out, std::uint8_t>;
   constexpr float lowest = is_unsigned ? 0.0f : -128.0f, highest = is_unsigned ? 255.0f : 127.0f;
   Index i = 0;
 #if defined(__SSE2__)
-  const __m128 scale = _mm_set1_ps(inverse_scale), lo = _mm_set1_ps(lowest), hi = _mm_set1_ps(highest);
+  const __m128 lo = _mm_set1_ps(lowest), hi = _mm_set1_ps(highest);
   const auto quarter = [&](Index at) {
-    return _mm_cvtps_epi32(_mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_loadu_ps(in + at), scale), lo), hi));
+    const __m128 x = _mm_mul_ps(_mm_loadu_ps(in + at), _mm_loadu_ps(inverse_scales + at));
+    return _mm_cvtps_epi32(_mm_min_ps(_mm_max_ps(x, lo), hi));
   };
   for (; i + 16 <= count; i += 16) {
     const __m128i low = _mm_packs_epi32(quarter(i), quarter(i + 4));
@@ -61,7 +64,8 @@ void quantize_run(const float* in, Out* out, Index count, float inverse_scale) {
     _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i), bytes);
   }
 #endif
-  for (; i < count; ++i) out[i] = static_cast<Out>(static_cast<std::int32_t>(quantize_clamped(in[i], inverse_scale, lowest, highest)));
+  for (; i < count; ++i)
+    out[i] = static_cast<Out>(static_cast<std::int32_t>(quantize_clamped(in[i], inverse_scales[i], lowest, highest)));
 }
 
 template <typename Src, typename Dst>
@@ -86,6 +90,15 @@ void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& fro
                    int num_threads) {
   // Rows in parallel; within a row, the loop order walks the destination contiguously.
   const Index from_step = from.x_step(), to_step = to.x_step();
+  // The quantizing path multiplies by inverse scales, computed once as kernels::quantize's
+  // callers compute them (at most a slice of 4096 channels: wider tensors take the plain loop).
+  constexpr Index kMaxQuantizedChannels = 4096;
+  float inverse[kMaxQuantizedChannels];
+  bool vector_quantize = false;
+  if constexpr (kQuantizesF32<Src, Dst>) {
+    vector_quantize = to.nhwc && from.nhwc && channels <= kMaxQuantizedChannels;
+    for (Index c = 0; vector_quantize && c < channels; ++c) inverse[c] = 1.0f / dc.scales[c];
+  }
   detail::parallel_for(num_threads, height, [&](Index y) {
     if (to.nhwc && from.nhwc) {
       // A type change within NHWC (the quantizing reorders of the int8 plan): each pixel's
@@ -94,17 +107,19 @@ void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& fro
         const typename Src::T* in = src + from.at(0, y) + x * from_step;
         typename Dst::T* out = dst + to.at(0, y) + x * to_step;
         if constexpr (kQuantizesF32<Src, Dst>) {
-          quantize_run(in, out, channels, dc.inverse);
-        } else {
-          for (Index c = 0; c < channels; ++c) dc.store(out + c, sc.load(in + c));
+          if (vector_quantize) {
+            quantize_run(in, out, channels, inverse);
+            continue;
+          }
         }
+        for (Index c = 0; c < channels; ++c) dc.store(out + c, sc.load(in + c, c), c);
       }
       return;
     }
     if (to.nhwc) {
       for (Index x = 0; x < width; ++x)
         for (Index c = 0; c < channels; ++c)
-          dc.store(dst + to.at(c, y) + x * to_step, sc.load(src + from.at(c, y) + x * from_step));
+          dc.store(dst + to.at(c, y) + x * to_step, sc.load(src + from.at(c, y) + x * from_step, c), c);
       return;
     }
     for (Index x0 = 0; x0 < width; x0 += kColumnBlock) {
@@ -112,7 +127,7 @@ void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& fro
       for (Index c = 0; c < channels; ++c) {
         const typename Src::T* in = src + from.at(c, y) + x0 * from_step;
         typename Dst::T* out = dst + to.at(c, y) + x0;
-        for (Index x = 0; x < n; ++x) dc.store(out + x, sc.load(in + x * from_step));
+        for (Index x = 0; x < n; ++x) dc.store(out + x, sc.load(in + x * from_step, c), c);
       }
     }
   });
@@ -127,9 +142,9 @@ void with_conversion(const ActivationView& view, F&& f) {
     case DType::kBf16:
       return f(BF16{});
     case DType::kU8:
-      return f(U8{view.scale, 1.0f / view.scale});
+      return f(U8{view.scales});
     case DType::kS8:
-      return f(S8{view.scale, 1.0f / view.scale});
+      return f(S8{view.scales});
   }
 }
 
@@ -148,11 +163,16 @@ void reorder(const void* src, const ActivationView& src_view, void* dst, const A
              std::int64_t channels, std::int64_t height, std::int64_t width, int num_threads) {
   const Indexer from = indexer_of(src_view, channels, height, width);
   const Indexer to = indexer_of(dst_view, channels, height, width);
-  for (const ActivationView* view : {&src_view, &dst_view})
-    detail::require(!dtype_quantized(view->dtype) || (std::isfinite(view->scale) && view->scale > 0.0f), "reorder", [&] {
-      return std::string("the ") + dtype_name(view->dtype) + " scale is " + std::to_string(view->scale) +
-             ": a quantized tensor's scale must be finite and positive";
-    });
+  for (const ActivationView* view : {&src_view, &dst_view}) {
+    if (!dtype_quantized(view->dtype)) continue;
+    detail::require(view->scales != nullptr, "reorder",
+                    [&] { return std::string("a ") + dtype_name(view->dtype) + " view without scales"; });
+    for (Index c = 0; c < channels; ++c)
+      detail::require(std::isfinite(view->scales[c]) && view->scales[c] > 0.0f, "reorder", [&] {
+        return std::string("the ") + dtype_name(view->dtype) + " scale of channel " + std::to_string(c) + " is " +
+               std::to_string(view->scales[c]) + ": a quantized tensor's scale must be finite and positive";
+      });
+  }
   with_conversion(src_view, [&](auto sc) {
     using Src = decltype(sc);
     with_conversion(dst_view, [&](auto dc) {

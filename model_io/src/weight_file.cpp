@@ -163,11 +163,18 @@ namespace {
 // Why a scale cannot be used, or an empty string: the engine divides by it and multiplies every
 // quantized value by it, so 0, a negative, a NaN or an infinity would make every value it
 // reaches 0, NaN or infinite.
-std::string scale_problem(const std::string& value, float scale) {
-  if (std::isfinite(scale) && scale > 0.0f) return {};
-  char text[64];
-  std::snprintf(text, sizeof text, "%g", static_cast<double>(scale));
-  return "activation scale '" + value + "' is " + text + ": a scale must be finite and positive";
+std::string scale_problem(const std::string& value, const float* scales, std::uint64_t count) {
+  if (count == 0) return "activation scale '" + value + "' has no scales";
+  for (std::uint64_t i = 0; i < count; ++i) {
+    float scale;
+    std::memcpy(&scale, scales + i, sizeof scale);
+    if (std::isfinite(scale) && scale > 0.0f) continue;
+    char text[64];
+    std::snprintf(text, sizeof text, "%g", static_cast<double>(scale));
+    return "activation scale '" + value + "' element " + std::to_string(i) + " (of " + std::to_string(count) +
+           ") is " + text + ": a scale must be finite and positive";
+  }
+  return {};
 }
 
 // One table entry to lay out: a parameter or an activation scale record.
@@ -205,15 +212,15 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
       throw FormatError("weight file to write: an activation name must have 1 to 4096 bytes");
     if (!scaled.insert(a.value).second)
       throw FormatError("weight file to write: activation scale '" + a.value + "' appears twice");
-    const std::string problem = scale_problem(a.value, a.scale);
+    const std::string problem = scale_problem(a.value, a.scales.data(), a.scales.size());
     if (!problem.empty()) throw FormatError("weight file to write: " + problem);
   }
 
   std::vector<EntryToWrite> entries;
   for (const TensorToWrite& t : tensors) entries.push_back({&t.name, kDtypeFloat32, t.shape, t.data});
   for (const ActivationScale& a : scales)
-    entries.push_back({&a.value, a.type == QuantizedType::kS8 ? kDtypeActivationScaleS8 : kDtypeActivationScaleU8, {1},
-                       &a.scale});
+    entries.push_back({&a.value, a.type == QuantizedType::kS8 ? kDtypeActivationScaleS8 : kDtypeActivationScaleU8,
+                       {static_cast<std::int64_t>(a.scales.size())}, a.scales.data()});
 
   const std::uint64_t table_offset = align_up(kHeaderBytes + config_json.size(), 8);
   std::uint64_t names_end = table_offset + kTableEntryBytes * entries.size();
@@ -366,7 +373,8 @@ Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string&
 
 // One table entry as a view into the file, checked: dtype, rank, sizes, alignment, order (data
 // never overlaps what precedes it, `data_floor`), bounds, checksum, finiteness. An activation scale
-// record (version 2) is checked as a float32 tensor of shape [1]; `dtype` returns its code.
+// record (version 2) is checked as a float32 tensor of shape [channels] or [1]; `dtype` returns
+// its code.
 TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint8_t* e, std::uint64_t& data_floor,
                       std::uint32_t version, std::uint32_t& dtype, const std::string& source) {
   TensorView view;
@@ -408,11 +416,9 @@ TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint
   if (crc32(b + data_offset, byte_length) != load<std::uint32_t>(e + kDataCrcAt))
     refuse(source, which + ": data checksum mismatch (corrupt data)");
   if (scale_record) {
-    if (view.shape != std::vector<std::int64_t>{1})
-      refuse(source, which + ": shape " + shape_to_string(view.shape) + ", expected [1]");
-    float scale;
-    std::memcpy(&scale, b + data_offset, sizeof scale);
-    const std::string problem = scale_problem(view.name, scale);
+    if (view.shape.size() != 1)
+      refuse(source, which + ": shape " + shape_to_string(view.shape) + ", expected [channels] or [1]");
+    const std::string problem = scale_problem(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
     if (!problem.empty()) refuse(source, problem);
   } else {
     const std::string problem = non_finite_element(view.name, reinterpret_cast<const float*>(b + data_offset), numel);
@@ -441,9 +447,10 @@ WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string
         read_entry(b, size_, b + layout.table_offset + i * kTableEntryBytes, data_floor, version, dtype, source_);
     if (dtype != kDtypeFloat32) {
       if (!scaled.insert(view.name).second) refuse(source_, "activation scale '" + view.name + "' appears twice");
-      float scale;
-      std::memcpy(&scale, view.data, sizeof scale);
-      scales_.push_back({view.name, dtype == kDtypeActivationScaleS8 ? QuantizedType::kS8 : QuantizedType::kU8, scale});
+      std::vector<float> values(static_cast<std::size_t>(view.numel()));
+      std::memcpy(values.data(), view.data, values.size() * sizeof(float));
+      scales_.push_back(
+          {view.name, dtype == kDtypeActivationScaleS8 ? QuantizedType::kS8 : QuantizedType::kU8, std::move(values)});
       continue;
     }
     listing.emplace_back(view.name, view.shape);

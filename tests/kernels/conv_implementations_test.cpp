@@ -379,23 +379,30 @@ TEST(ConvImplementations, Int8IsChosenOnlyWhereAvx512VnniIsActiveAndOtherwiseRef
 }
 
 // Per output channel, the largest weight maps to +-127 and every weight to the nearest multiple
-// of the scale, by hand on a 2-channel layer.
+// of the scale, by hand on a 2-channel layer; an input channel's scale multiplies its weights
+// first.
 TEST(ConvImplementations, QuantizeConvWeightsIsSymmetricPerOutputChannel) {
   ConvLayer layer;
   layer.window.in_channels = 2, layer.window.out_channels = 2;
   layer.window.in_h = layer.window.in_w = 1;
   const std::vector<float> weight = {0.5f, -1.27f, 0.0f, 0.0f};  // [out][in]: channel 1 is all zeros
   std::vector<float> integers(4), scales(2);
-  kernels::quantize_conv_weights(layer, weight.data(), integers.data(), scales.data());
+  kernels::quantize_conv_weights(layer, weight.data(), nullptr, integers.data(), scales.data());
   EXPECT_FLOAT_EQ(scales[0], 0.01f);
   EXPECT_EQ(integers[0], 50.0f);
   EXPECT_EQ(integers[1], -127.0f);
   EXPECT_EQ(scales[1], 1.0f);
   EXPECT_EQ(integers[2], 0.0f);
+  // Input channel 0 worth 4 units: its weight 0.5 becomes 2.0, now the largest of the row.
+  const std::vector<float> input_scales = {4.0f, 1.0f};
+  kernels::quantize_conv_weights(layer, weight.data(), input_scales.data(), integers.data(), scales.data());
+  EXPECT_FLOAT_EQ(scales[0], 2.0f / 127.0f);
+  EXPECT_EQ(integers[0], 127.0f);
+  EXPECT_EQ(integers[1], -81.0f);  // -1.27 / (2 / 127) = -80.6
   // Transposed weights are [in][out]: the scale follows the output channel, the second index.
   layer.transposed = true;
   const std::vector<float> transposed = {0.5f, 0.0f, -1.27f, 2.54f};
-  kernels::quantize_conv_weights(layer, transposed.data(), integers.data(), scales.data());
+  kernels::quantize_conv_weights(layer, transposed.data(), nullptr, integers.data(), scales.data());
   EXPECT_FLOAT_EQ(scales[0], 0.01f);
   EXPECT_FLOAT_EQ(scales[1], 0.02f);
   EXPECT_EQ(integers[2], -127.0f);
@@ -421,11 +428,12 @@ std::vector<T> integers_nhwc(const std::vector<T>& nchw, std::int64_t c, std::in
 }
 
 // The int8 implementation against its twin, reference::conv_nhwc_int8, writing u8, s8 and fp32
-// with u8 and s8 residuals: the sums are exact integers in both and the epilogues perform the
-// same fp32 operations, so the outputs must be equal, bit for bit. The twin itself is checked
-// against the fp32 definition (reference::conv_nhwc in double over the dequantized input,
-// weights and residual): its fp32 output differs from that only by the epilogue's roundings, the
-// sum to fp32, the product of the two scales and two FMAs, each at most 2^-24 of the magnitude
+// with u8 and s8 residuals and per-channel scales: the sums are exact integers in both and the
+// epilogues perform the same fp32 operations, so the outputs must be equal, bit for bit. The twin
+// itself is checked against the fp32 definition (reference::conv_nhwc in double over the input's
+// integers, the dequantized weights, integers x channel scale, and the dequantized residual): its
+// fp32 output differs from that only by the epilogue's roundings, the sum to fp32, two FMAs and
+// the dequantized weights' and residual's own rounding, each at most 2^-24 of the magnitude
 // reached (4 units in all, doubled for the magnitudes the absolute-value basis adds).
 TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32DefinitionWithinItsRoundings) {
   const bool runs_int8 = (kernels::active_features() & kernels::kFeatureAvx512Vnni) == (kernels::kFeatureAvx512Vnni);
@@ -436,14 +444,16 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
     const std::int64_t oh = c.layer.out_h(), ow = c.layer.out_w();
     const std::int64_t in_stride = s.in_channels + c.input_extra, out_stride = s.out_channels + c.output_extra;
     const std::size_t outputs = static_cast<std::size_t>(oh * ow * out_stride);
-    c.layer.quantization = {0.05f, 0.03f, 0.02f};
+    // Scales of a few orders of magnitude apart, per channel.
+    const auto input_scale = test::random_floats(static_cast<std::size_t>(s.in_channels), rng, 0.002f, 0.2f);
+    const auto residual_scale = test::random_floats(static_cast<std::size_t>(s.out_channels), rng, 0.002f, 0.2f);
+    const auto output_scale = test::random_floats(static_cast<std::size_t>(s.out_channels), rng, 0.005f, 0.05f);
+    c.layer.quantization = {input_scale.data(), residual_scale.data(), output_scale.data()};
     const auto x = random_integers<std::uint8_t>(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), 0, 255, rng);
     const auto weight = test::random_floats(c.layer.weight_floats(), rng);
     const auto bias = test::random_floats(static_cast<std::size_t>(s.out_channels), rng);
-    std::vector<float> integers(weight.size()), weight_scale(static_cast<std::size_t>(s.out_channels));
-    kernels::quantize_conv_weights(c.layer, weight.data(), integers.data(), weight_scale.data());
-    std::vector<float> channel_scale(weight_scale);
-    for (float& v : channel_scale) v *= c.layer.quantization.input;
+    std::vector<float> integers(weight.size()), channel_scale(static_cast<std::size_t>(s.out_channels));
+    kernels::quantize_conv_weights(c.layer, weight.data(), input_scale.data(), integers.data(), channel_scale.data());
     const std::vector<std::uint8_t> x_nhwc = integers_nhwc(x, s.in_channels, s.in_h, s.in_w, in_stride, std::uint8_t{77});
 
     for (DType residual_type : {DType::kU8, DType::kS8}) {
@@ -468,16 +478,18 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
       kernels::reference::conv_nhwc_int8(c.layer, integers.data(), channel_scale.data(), bias_or_null, t);
       {
         std::vector<float> x_real(x_nhwc.size()), res_real(res_nhwc.size(), 0.0f), w_real(weight.size());
-        for (std::size_t i = 0; i < x_nhwc.size(); ++i) x_real[i] = x_nhwc[i] * c.layer.quantization.input;
-        for (std::size_t i = 0; i < res_nhwc.size(); ++i)
+        for (std::size_t i = 0; i < x_nhwc.size(); ++i) x_real[i] = x_nhwc[i];
+        for (std::size_t i = 0; i < res_nhwc.size(); ++i) {
+          const std::int64_t ch = static_cast<std::int64_t>(i) % out_stride;
           res_real[i] = (residual_type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(res_nhwc[i]))
                                                      : static_cast<float>(res_nhwc[i])) *
-                        c.layer.quantization.residual;
+                        (ch < s.out_channels ? residual_scale[ch] : 0.0f);
+        }
         const std::int64_t per_channel = static_cast<std::int64_t>(weight.size()) / std::max<std::int64_t>(s.out_channels, 1);
         for (std::size_t i = 0; i < weight.size(); ++i) {
           const std::int64_t co = c.layer.transposed ? (static_cast<std::int64_t>(i) / (s.kernel_h * s.kernel_w)) % s.out_channels
                                                      : static_cast<std::int64_t>(i) / per_channel;
-          w_real[i] = static_cast<float>(static_cast<double>(integers[i]) * weight_scale[co]);
+          w_real[i] = static_cast<float>(static_cast<double>(integers[i]) * channel_scale[co]);
         }
         ConvTensors d = t;
         d.input = x_real.data();
@@ -529,7 +541,8 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
 
 TEST(ConvImplementations, RefuseStridesNarrowerThanTheChannels) {
   Case c = conv_case(8, 8, 2, 4, 3, 1, false);
-  c.layer.quantization = {0.5f, 0.5f, 0.5f};  // what the int8 implementation packs
+  const std::vector<float> scales(8, 0.5f);
+  c.layer.quantization = {scales.data(), scales.data(), scales.data()};  // what the int8 implementation packs
   for (const ConvImplementation& impl : kernels::conv_implementations()) {
     if (impl.layout != Layout::kNhwc || !kernels::usable(impl, c.layer)) continue;
     AlignedBuffer packed(impl.packed_floats(c.layer)), x(64), y(64);

@@ -110,6 +110,8 @@ def calibrated_model(args):
                os.path.join(sweeps, "sweeps"), "--output", model, "--threads", "2"]
     if args.method:
         command += ["--method", args.method]
+    if args.percentile:
+        command += ["--percentile", args.percentile]
     result = subprocess.run(command, check=True, capture_output=True, text=True)
     print(result.stdout.strip())
     return model
@@ -142,6 +144,7 @@ def main():
     parser.add_argument("--max-ap-points", type=float, default=0.5)
     parser.add_argument("--min-matched", type=float, default=MIN_MATCHED)
     parser.add_argument("--method", default="")
+    parser.add_argument("--percentile", default="")
     args = parser.parse_args()
     self_check()
     data = os.path.join(args.work, "heldout")

@@ -218,8 +218,8 @@ TEST(WeightFile, TableEntryErrorsNameTheTensor) {
 TEST(WeightFile, ActivationScalesRoundTripInAVersion2FileAndTheirAbsenceKeepsVersion1) {
   Fixture f;
   EXPECT_EQ(f.bytes[8], 1) << "a file without scales is version 1, as before version 2 existed";
-  const std::vector<ActivationScale> scales = {{"block.conv1+bn1+relu", QuantizedType::kU8, 0.0125f},
-                                               {"block.skip_conv+skip_bn", QuantizedType::kS8, 3.5e-3f}};
+  const std::vector<ActivationScale> scales = {{"block.conv1+bn1+relu", QuantizedType::kU8, {0.0125f, 2.0f, 1e-7f}},
+                                               {"block.skip_conv+skip_bn", QuantizedType::kS8, {3.5e-3f}}};
   const std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, scales);
   EXPECT_EQ(b[8], 2);
   const WeightFile w = WeightFile::from_bytes(b.data(), b.size(), "w.lnw");
@@ -227,7 +227,7 @@ TEST(WeightFile, ActivationScalesRoundTripInAVersion2FileAndTheirAbsenceKeepsVer
   for (std::size_t i = 0; i < scales.size(); ++i) {
     EXPECT_EQ(w.activation_scales()[i].value, scales[i].value);
     EXPECT_EQ(w.activation_scales()[i].type, scales[i].type);
-    EXPECT_EQ(w.activation_scales()[i].scale, scales[i].scale);
+    EXPECT_EQ(w.activation_scales()[i].scales, scales[i].scales);
   }
   // The records are not parameters: the tensors are the same set as without them.
   EXPECT_EQ(w.tensors().size(), f.params.tensors.size());
@@ -236,32 +236,34 @@ TEST(WeightFile, ActivationScalesRoundTripInAVersion2FileAndTheirAbsenceKeepsVer
 TEST(WeightFile, ScalesThatAreZeroNegativeNanOrInfiniteAreRefusedByTheWriterAndTheReader) {
   Fixture f;
   for (float bad : {0.0f, -0.5f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
-    const std::vector<ActivationScale> scales = {{"x+relu", QuantizedType::kU8, bad}};
+    const std::vector<ActivationScale> scales = {{"x+relu", QuantizedType::kU8, {1.0f, bad}}};
     try {
       serialize_weight_file(f.config, f.params.tensors, scales);
       ADD_FAILURE() << "scale " << bad << " was written";
     } catch (const FormatError& e) {
-      EXPECT_THAT(e.what(), HasSubstr("activation scale 'x+relu' is "));
+      EXPECT_THAT(e.what(), HasSubstr("activation scale 'x+relu' element 1 (of 2) is "));
       EXPECT_THAT(e.what(), HasSubstr("a scale must be finite and positive"));
     }
     // Written elsewhere, checksums intact: the reader refuses it too.
-    std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, 1.0f}});
+    std::vector<std::uint8_t> b =
+        serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, {1.0f, 1.0f}}});
     const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
     const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
     const std::uint64_t data_at = u64_at(b, entry + 48);
-    patch<float>(b, static_cast<std::size_t>(data_at), bad);
-    patch<std::uint32_t>(b, entry + 12, crc32(b.data() + data_at, 4));
+    patch<float>(b, static_cast<std::size_t>(data_at) + 4, bad);
+    patch<std::uint32_t>(b, entry + 12, crc32(b.data() + data_at, 8));
     reseal(b, names_end_of(b));
-    EXPECT_THAT(error_of(b), HasSubstr("activation scale 'x+relu' is "));
+    EXPECT_THAT(error_of(b), HasSubstr("activation scale 'x+relu' element 1 (of 2) is "));
   }
   EXPECT_THROW(serialize_weight_file(f.config, f.params.tensors,
-                                     {{"x", QuantizedType::kU8, 1.0f}, {"x", QuantizedType::kS8, 2.0f}}),
+                                     {{"x", QuantizedType::kU8, {1.0f}}, {"x", QuantizedType::kS8, {2.0f}}}),
                FormatError);
+  EXPECT_THROW(serialize_weight_file(f.config, f.params.tensors, {{"x", QuantizedType::kU8, {}}}), FormatError);
 }
 
 TEST(WeightFile, AScaleRecordInAVersion1FileOrOfTheWrongShapeIsRefusedByName) {
   Fixture f;
-  std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, 1.0f}});
+  std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, {1.0f}}});
   const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
   const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
   auto v1 = b;
@@ -272,7 +274,7 @@ TEST(WeightFile, AScaleRecordInAVersion1FileOrOfTheWrongShapeIsRefusedByName) {
   patch<std::uint32_t>(shaped, entry + 8, 0);  // rank 0: no dims, 1 element, 4 bytes
   patch<std::uint64_t>(shaped, entry + 16, 0);
   reseal(shaped, names_end_of(shaped));
-  EXPECT_THAT(error_of(shaped), HasSubstr("activation scale 'x+relu': shape [], expected [1]"));
+  EXPECT_THAT(error_of(shaped), HasSubstr("activation scale 'x+relu': shape [], expected [channels] or [1]"));
 }
 
 TEST(WeightFile, WriterChecksTensorsAgainstTheConfig) {

@@ -23,13 +23,15 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-quantize --model M.lnw --calibration SWEEPS --output M-int8.lnw\n"
-    "                         [--method percentile|mse|max] [--percentile P] [--max-sweeps N] [--threads N]\n"
+    "                         [--method percentile|mse|max] [--percentile P] [--granularity channel|tensor]\n"
+    "                         [--max-sweeps N] [--threads N]\n"
     "  SWEEPS: a folder of sweeps (.bin KITTI or .pcd, read in name order) or one sweep file, projected\n"
     "          with M's projection configuration at its input size\n"
-    "  --method      how each activation's clipping threshold is chosen (default percentile):\n"
+    "  --method      how each activation's clipping threshold is chosen (default mse):\n"
     "                percentile: that percentile of its magnitudes; mse: least squared quantization\n"
     "                error; max: the largest magnitude\n"
     "  --percentile  for --method percentile, in (0, 100] (default 99.99)\n"
+    "  --granularity one scale per tensor (default) or one per channel of each activation\n"
     "  --max-sweeps  use at most the first N sweeps (default all)\n"
     "  --threads     OpenMP threads for the fp32 runs (default 1)\n"
     "  The output holds M's configuration and weights unchanged, plus one scale per quantized\n"
@@ -74,6 +76,8 @@ int main(int argc, char** argv) {
         options.method = lasernet::engine::parse_scale_method(arg.value());
       else if (arg.is("--percentile"))
         options.percentile = arg.as_positive_double();
+      else if (arg.is("--granularity"))
+        options.granularity = lasernet::engine::parse_scale_granularity(arg.value());
       else if (arg.is("--max-sweeps"))
         max_sweeps = arg.as_positive_int();
       else if (arg.is("--threads"))
@@ -112,7 +116,8 @@ int main(int argc, char** argv) {
     std::vector<lasernet::model_io::TensorToWrite> tensors;
     for (const lasernet::model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
     lasernet::model_io::write_weight_file(output_path, weights.config().json, tensors, scales);
-    std::printf("%s: %zu activation scales (method %s", output_path.c_str(), scales.size(),
+    std::printf("%s: scales of %zu activations, one per %s (method %s", output_path.c_str(), scales.size(),
+                lasernet::engine::scale_granularity_name(options.granularity),
                 lasernet::engine::scale_method_name(options.method));
     if (options.method == lasernet::engine::ScaleMethod::kPercentile) std::printf(" %g", options.percentile);
     std::printf(") from %lld sweeps of %s\n", static_cast<long long>(calibration.samples()), calibration_path.c_str());

@@ -175,7 +175,6 @@ void conv_nhwc_int8(const ConvLayer& layer, const float* weight, const float* ch
     }
     return i >= 0 && i < size ? i : std::int64_t{-1};
   };
-  const float inverse_output_scale = 1.0f / layer.quantization.output;
   for (std::int64_t oy = 0; oy < oh; ++oy) {
     for (std::int64_t ox = 0; ox < ow; ++ox) {
       for (std::int64_t co = 0; co < s.out_channels; ++co) {
@@ -200,16 +199,16 @@ void conv_nhwc_int8(const ConvLayer& layer, const float* weight, const float* ch
           const std::int64_t r = at * t.residual_stride + co;
           const float q = t.residual_dtype == DType::kS8 ? static_cast<const std::int8_t*>(t.residual)[r]
                                                          : static_cast<const std::uint8_t*>(t.residual)[r];
-          value = std::fma(q, layer.quantization.residual, value);
+          value = std::fma(q, layer.quantization.residual[co], value);
         }
         if (t.relu && value < 0.0f) value = 0.0f;
         const std::int64_t o = at * t.output_stride + co;
         switch (t.output_dtype) {
           case DType::kU8:
-            static_cast<std::uint8_t*>(t.output)[o] = quantize_u8(value, inverse_output_scale);
+            static_cast<std::uint8_t*>(t.output)[o] = quantize_u8(value, 1.0f / layer.quantization.output[co]);
             break;
           case DType::kS8:
-            static_cast<std::int8_t*>(t.output)[o] = quantize_s8(value, inverse_output_scale);
+            static_cast<std::int8_t*>(t.output)[o] = quantize_s8(value, 1.0f / layer.quantization.output[co]);
             break;
           default:
             static_cast<float*>(t.output)[o] = value;

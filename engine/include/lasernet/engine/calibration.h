@@ -1,7 +1,7 @@
 #pragma once
 // Post-training calibration for the int8 plan: the fp32 network runs over calibration inputs,
-// every value that int8 quantizes is observed, and each gets a per-tensor scale chosen by a
-// stated method from the distribution of its magnitudes. The scales go into the weight file
+// every value that int8 quantizes is observed, and each channel of it (or the whole tensor) gets
+// a scale chosen by a stated method from the distribution of its magnitudes. The scales go into the weight file
 // (model_io::ActivationScale records) and the engine reads them when it loads at int8.
 
 #include <array>
@@ -28,19 +28,28 @@ const char* scale_method_name(ScaleMethod method);
 // "max", "percentile", "mse"; throws std::invalid_argument naming the text otherwise.
 ScaleMethod parse_scale_method(const std::string& text);
 
+// One scale per channel (the int8 plan folds an input channel's scale into the weights, so a
+// convolution costs the same either way) or one per tensor, the same for every channel.
+enum class ScaleGranularity { kChannel, kTensor };
+
+const char* scale_granularity_name(ScaleGranularity granularity);
+// "channel", "tensor"; throws std::invalid_argument naming the text otherwise.
+ScaleGranularity parse_scale_granularity(const std::string& text);
+
 struct CalibrationOptions {
-  ScaleMethod method = ScaleMethod::kPercentile;
+  ScaleMethod method = ScaleMethod::kMse;
   double percentile = 99.99;  // for kPercentile, in (0, 100]
+  ScaleGranularity granularity = ScaleGranularity::kTensor;
 };
 
-// Magnitudes in logarithmic bins: 32 per octave (each 2.2% wide) from 2^-40 to 2^40, and zeros
-// counted on their own, so a value of any range is summarised in fixed memory without a first
-// pass for its maximum.
+// Magnitudes in logarithmic bins: 16 per octave (each 4.4% wide) from 2^-32 to 2^32, and zeros
+// counted on their own, so a value of any range is summarised in fixed memory (8 KiB) without a
+// first pass for its maximum.
 class MagnitudeHistogram {
  public:
-  static constexpr int kBinsPerOctave = 32;
-  static constexpr int kLowestOctave = -40;
-  static constexpr int kOctaves = 80;
+  static constexpr int kBinsPerOctave = 16;
+  static constexpr int kLowestOctave = -32;
+  static constexpr int kOctaves = 64;
   static constexpr int kBins = kBinsPerOctave * kOctaves;
 
   void add(float value);
@@ -61,8 +70,7 @@ class MagnitudeHistogram {
 };
 
 // Observes a prepared fp32 Network's quantizable values over the calibration inputs given to
-// observe(), then chooses their scales. Values that share storage (a concatenation and its
-// inputs) share one histogram and so one scale.
+// observe(), then chooses their scales.
 class Calibration {
  public:
   explicit Calibration(Network& network);
@@ -70,15 +78,16 @@ class Calibration {
   // Throws std::logic_error unless the network computes in fp32.
   void observe(const float* input, int threads);
   std::int64_t samples() const { return samples_; }
-  // One record per quantizable value. Throws std::logic_error before any observe(), and
-  // std::invalid_argument for a percentile outside (0, 100]. A value that was zero in every
-  // sample gets the scale 1 (any scale represents it exactly).
+  // One record per quantizable value, with a scale per channel or one for all. Throws
+  // std::logic_error before any observe(), and std::invalid_argument for a percentile outside
+  // (0, 100]. A channel that was zero in every sample gets the scale 1 (any scale represents it
+  // exactly).
   std::vector<model_io::ActivationScale> scales(const CalibrationOptions& options) const;
 
  private:
   Network& network_;
   std::vector<QuantizableValue> values_;
-  std::vector<MagnitudeHistogram> groups_;
+  std::vector<std::vector<MagnitudeHistogram>> histograms_;  // per value, per channel
   std::vector<float> output_;
   std::int64_t samples_ = 0;
 };

@@ -76,14 +76,12 @@ struct StepProfile {
   double milliseconds = 0;  // the median over the runs
 };
 
-// A value that the int8 plan quantizes (every convolution's output and every concatenation),
-// named as describe_steps() and the weight file's scale records name it. Values of one group
-// share storage (a concatenation and the inputs written into it in place), so they must share a
-// scale: calibration gives them one.
+// A value that the int8 plan quantizes (the output of every convolution but the last), named as
+// describe_steps() and the weight file's scale records name it.
 struct QuantizableValue {
   std::string name;
   bool never_negative = false;  // what a ReLU produced: u8; otherwise s8
-  int group = 0;
+  std::int64_t channels = 0;
 };
 
 // One value as the step of an fp32 run that writes it left it, for calibration: element (c, p)

@@ -22,11 +22,15 @@ enum class Layout { kNchw, kNhwc };
 
 const char* layout_name(Layout layout);
 
-// What one unit of each quantized tensor of an int8 convolution is worth: its u8 input, its
-// residual (u8 or s8) and its u8 or s8 output. Read only by int8 implementations, which pack the
-// input's into the weights and refuse a scale they use that is not finite and positive.
+// What one unit of each channel of the quantized tensors of an int8 convolution is worth: its
+// u8 input (in_channels scales), its residual, u8 or s8, and its u8 or s8 output (out_channels
+// each). Per channel, as a convolution lets a scale per input channel be folded into the weights
+// before they are quantized. Read only by int8 implementations, which pack them and refuse one
+// they need that is missing, not finite or not positive.
 struct ConvQuantization {
-  float input = 0.0f, residual = 0.0f, output = 0.0f;
+  const float* input = nullptr;
+  const float* residual = nullptr;
+  const float* output = nullptr;
 };
 
 // A convolution or a transposed convolution of one sample (window.batch must be 1).
@@ -94,10 +98,13 @@ bool usable(const ConvImplementation& impl, const ConvLayer& layer);
 const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations = DType::kF32,
                                                      const Layout* layout = nullptr);
 
-// The symmetric per-output-channel quantization the int8 implementations pack: channel co's scale
-// is max |w| / 127 over its weights (1 for a channel of zeros), and each weight becomes
-// kernels::quantize(w, 1 / scale, s8), an integer in [-127, 127], written as a float into
-// `integers` (laid out as `weight`). scales has window.out_channels entries.
-void quantize_conv_weights(const ConvLayer& layer, const float* weight, float* integers, float* scales);
+// The symmetric per-output-channel quantization the int8 implementations pack, of the weights
+// times the input's per-channel scales (input_scales, in_channels of them; null: 1), which is
+// what the u8 input's integers are multiplied by: channel co's scale is max |w * s_ci| / 127 over
+// its weights (1 for a channel of zeros), and each becomes kernels::quantize(w * s_ci, 1 / scale,
+// s8), an integer in [-127, 127], written as a float into `integers` (laid out as `weight`).
+// scales has window.out_channels entries.
+void quantize_conv_weights(const ConvLayer& layer, const float* weight, const float* input_scales, float* integers,
+                           float* scales);
 
 }  // namespace lasernet::kernels

@@ -35,9 +35,10 @@ void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, c
 
 // The int8 twin: u8 input, the residual u8 or s8 (tensors.residual_dtype), the output u8, s8 or
 // fp32. weight holds integers (quantize_conv_weights), channel_scale what one unit of a channel's
-// sum is worth. The sum is exact (64-bit integers); the epilogue performs the int8 kernels'
-// roundings in their order: the sum to fp32, fma(sum, channel_scale, bias), fma(residual,
-// residual scale, that), the ReLU, then kernels::quantize with the output's inverse scale.
+// sum is worth; the residual and output scales are layer.quantization's, per output channel. The
+// sum is exact (64-bit integers); the epilogue performs the int8 kernels' roundings in their
+// order: the sum to fp32, fma(sum, channel_scale, bias), fma(residual, residual scale, that), the
+// ReLU, then kernels::quantize with the output's inverse scale (1 / scale, in fp32).
 void conv_nhwc_int8(const ConvLayer& layer, const float* weight, const float* channel_scale, const float* bias,
                     const ConvTensors& tensors);
 

@@ -17,14 +17,14 @@ struct ActivationView {
   Layout layout = Layout::kNchw;
   DType dtype = DType::kF32;
   std::int64_t pixel_stride = 0;  // NHWC only
-  float scale = 0.0f;             // u8, s8: what one unit is worth
+  const float* scales = nullptr;  // u8, s8: what one unit of each channel is worth
 };
 
 // Copies `channels` x `height` x `width` elements from src to dst, converting each to dst's type
-// (to bf16 by float_to_bf16: round to nearest even; from u8 or s8 to its value, q * scale, in
-// fp32; to u8 or s8 by kernels::quantize with dst's inverse scale). Throws std::invalid_argument
-// for an NHWC pixel stride smaller than the channels or a quantized type's scale that is not
-// finite and positive.
+// (to bf16 by float_to_bf16: round to nearest even; from u8 or s8 to its value, q * scale of its
+// channel, in fp32; to u8 or s8 by kernels::quantize with 1 / dst's scale of the channel).
+// Throws std::invalid_argument for an NHWC pixel stride smaller than the channels or a quantized
+// type without scales or with one that is not finite and positive.
 void reorder(const void* src, const ActivationView& src_view, void* dst, const ActivationView& dst_view,
              std::int64_t channels, std::int64_t height, std::int64_t width, int num_threads);
 

@@ -20,8 +20,9 @@ inline constexpr char kWeightMagic[8] = {'L', 'N', 'W', 'E', 'I', 'G', 'H', 'T'}
 inline constexpr std::uint32_t kWeightFormatVersion = 2;
 inline constexpr std::uint32_t kEndianMarker = 0x0A0B0C0Du;
 inline constexpr std::uint32_t kDtypeFloat32 = 1;
-// Table entries of version 2 that are not parameters: the float32 scale of one activation
-// quantized to u8 or to s8, named by the engine's name for the value (docs/weight-format.md).
+// Table entries of version 2 that are not parameters: the float32 scales of one activation
+// quantized to u8 or to s8, one per channel or one for all, named by the engine's name for the
+// value (docs/weight-format.md).
 inline constexpr std::uint32_t kDtypeActivationScaleU8 = 3;
 inline constexpr std::uint32_t kDtypeActivationScaleS8 = 4;
 inline constexpr std::size_t kHeaderBytes = 64;
@@ -44,12 +45,12 @@ struct TensorToWrite {
 
 // What one unit of a quantized activation is worth, as int8 calibration chose it: the activation
 // is the engine's value `value` (a name describe_steps shows), held as u8 (it is never negative)
-// or s8.
+// or s8, with one scale per channel or a single one for every channel.
 enum class QuantizedType { kU8, kS8 };
 struct ActivationScale {
   std::string value;
   QuantizedType type = QuantizedType::kU8;
-  float scale = 0.0f;
+  std::vector<float> scales;
 };
 const char* quantized_type_name(QuantizedType type);  // "u8", "s8"
 
