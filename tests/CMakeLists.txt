@@ -24,6 +24,7 @@ gtest_discover_tests(lasernet_model_io_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(lasernet_engine_tests
   engine/network_test.cpp
+  engine/int8_test.cpp
   engine/memory_planner_test.cpp
   engine/graph_test.cpp
   engine/passes_test.cpp

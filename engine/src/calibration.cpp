@@ -152,12 +152,20 @@ std::vector<model_io::ActivationScale> Calibration::scales(const CalibrationOpti
     const int levels = v.never_negative ? 255 : 127;
     model_io::ActivationScale record{v.name, v.never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8,
                                      {}};
+    MagnitudeHistogram all;
+    for (const MagnitudeHistogram& h : histograms_[i]) all.merge(h);
+    const float tensor_scale = scale_of(all.threshold(options, levels), levels);
     if (options.granularity == ScaleGranularity::kTensor) {
-      MagnitudeHistogram all;
-      for (const MagnitudeHistogram& h : histograms_[i]) all.merge(h);
-      record.scales.push_back(scale_of(all.threshold(options, levels), levels));
+      record.scales.push_back(tensor_scale);
     } else {
-      for (const MagnitudeHistogram& h : histograms_[i]) record.scales.push_back(scale_of(h.threshold(options, levels), levels));
+      // A channel that was zero throughout takes the tensor's scale: any scale holds its zeros,
+      // but the int8 plan folds input scales into the weights, and an arbitrary large one (1,
+      // against the others' 1e-2) would make that channel's weights the largest of every row and
+      // round the others' to nothing.
+      for (const MagnitudeHistogram& h : histograms_[i]) {
+        const double t = h.threshold(options, levels);
+        record.scales.push_back(t > 0.0 ? scale_of(t, levels) : tensor_scale);
+      }
     }
     records.push_back(std::move(record));
   }

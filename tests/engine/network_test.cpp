@@ -245,7 +245,7 @@ TEST(Network, Bf16IsRefusedByNameWhereItCannotRun) {
     parse_precision("int4");
     ADD_FAILURE() << "int4 parsed";
   } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), HasSubstr("unknown precision 'int4': expected fp32 or bf16"));
+    EXPECT_THAT(e.what(), HasSubstr("unknown precision 'int4': expected fp32, bf16 or int8"));
   }
 }
 

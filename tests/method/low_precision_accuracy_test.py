@@ -112,6 +112,8 @@ def calibrated_model(args):
         command += ["--method", args.method]
     if args.percentile:
         command += ["--percentile", args.percentile]
+    if args.granularity:
+        command += ["--granularity", args.granularity]
     result = subprocess.run(command, check=True, capture_output=True, text=True)
     print(result.stdout.strip())
     return model
@@ -145,6 +147,7 @@ def main():
     parser.add_argument("--min-matched", type=float, default=MIN_MATCHED)
     parser.add_argument("--method", default="")
     parser.add_argument("--percentile", default="")
+    parser.add_argument("--granularity", default="")
     args = parser.parse_args()
     self_check()
     data = os.path.join(args.work, "heldout")

@@ -80,8 +80,8 @@ class Calibration {
   std::int64_t samples() const { return samples_; }
   // One record per quantizable value, with a scale per channel or one for all. Throws
   // std::logic_error before any observe(), and std::invalid_argument for a percentile outside
-  // (0, 100]. A channel that was zero in every sample gets the scale 1 (any scale represents it
-  // exactly).
+  // (0, 100]. A channel that was zero in every sample gets its tensor's scale, and a tensor that
+  // was zero throughout the scale 1 (any scale represents zeros exactly).
   std::vector<model_io::ActivationScale> scales(const CalibrationOptions& options) const;
 
  private:
