@@ -5,11 +5,13 @@ add_executable(lasernet_bench_kernels
   peak_fma_avx2.cpp
   peak_fma_avx512.cpp
   peak_bf16.cpp
+  peak_vnni.cpp
   eigen_gemm.cpp
 )
 set_source_files_properties(peak_fma_avx2.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX2_FLAGS}")
 set_source_files_properties(peak_fma_avx512.cpp eigen_gemm.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS}")
 set_source_files_properties(peak_bf16.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_BF16_FLAGS}")
+set_source_files_properties(peak_vnni.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_VNNI_FLAGS}")
 target_link_libraries(lasernet_bench_kernels PRIVATE lasernet_kernels benchmark::benchmark_main lasernet_xsimd Eigen3::Eigen OpenMP::OpenMP_CXX)
 # GCC 12's AVX-512 intrinsic headers trip -Wmaybe-uninitialized inside Eigen's kernels.
 set_source_files_properties(eigen_gemm.cpp PROPERTIES COMPILE_OPTIONS "${LASERNET_AVX512_FLAGS};-Wno-maybe-uninitialized")
@@ -38,10 +40,10 @@ target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})
 find_path(LASERNET_DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp)
 find_library(LASERNET_DNNL_LIBRARY dnnl)
 if(LASERNET_DNNL_INCLUDE_DIR AND LASERNET_DNNL_LIBRARY)
-  add_executable(lasernet_conv_layers_vs_onednn conv_layers_vs_onednn.cpp peak_fma.cpp peak_fma_avx2.cpp peak_fma_avx512.cpp peak_bf16.cpp)
+  add_executable(lasernet_conv_layers_vs_onednn conv_layers_vs_onednn.cpp peak_fma.cpp peak_fma_avx2.cpp peak_fma_avx512.cpp peak_bf16.cpp peak_vnni.cpp)
   target_include_directories(lasernet_conv_layers_vs_onednn PRIVATE ${LASERNET_DNNL_INCLUDE_DIR})
   target_link_libraries(lasernet_conv_layers_vs_onednn PRIVATE lasernet_engine ${LASERNET_DNNL_LIBRARY} OpenMP::OpenMP_CXX)
-  add_executable(lasernet_network_onednn network_onednn.cpp peak_fma.cpp peak_fma_avx2.cpp peak_fma_avx512.cpp peak_bf16.cpp)
+  add_executable(lasernet_network_onednn network_onednn.cpp peak_fma.cpp peak_fma_avx2.cpp peak_fma_avx512.cpp peak_bf16.cpp peak_vnni.cpp)
   target_include_directories(lasernet_network_onednn PRIVATE ${LASERNET_DNNL_INCLUDE_DIR})
   target_link_libraries(lasernet_network_onednn PRIVATE lasernet_engine ${LASERNET_DNNL_LIBRARY} OpenMP::OpenMP_CXX)
 else()

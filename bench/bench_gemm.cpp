@@ -70,6 +70,27 @@ void peak_bf16_dot(benchmark::State& state, int threads) {
   state.SetLabel("avx512_bf16");
 }
 
+// The int8 counterpart: what an int8 convolution's GOP/s are measured against.
+void peak_vnni_dot(benchmark::State& state, int threads) {
+  if (lasernet::bench::peak_vnni_dot_ops(1) == 0) {
+    state.SkipWithError("this CPU lacks avx512_vnni (or it is withheld)");
+    return;
+  }
+  constexpr std::int64_t kIterations = 1 << 22;
+  std::int64_t ops = 0;
+  const auto start = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    std::int64_t done = 0;
+#pragma omp parallel num_threads(threads) reduction(+ : done)
+    done += lasernet::bench::peak_vnni_dot_ops(kIterations);
+    ops += done;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  state.counters["GOPS"] = benchmark::Counter(static_cast<double>(ops) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["of_peak"] = static_cast<double>(ops) / seconds * 1e-9 / lasernet::bench::peak_vnni_gops_now(threads);
+  state.SetLabel("avx512_vnni");
+}
+
 void sgemm(benchmark::State& state, Shape s, int threads) {
   AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
   AlignedBuffer ws(lasernet::kernels::sgemm_workspace_floats(s.m, s.n, s.k, threads));
@@ -107,6 +128,8 @@ const bool kRegistered = [] {
   for (int t : kThreads) {
     benchmark::RegisterBenchmark(("PeakFma/threads:" + std::to_string(t)).c_str(), peak_fma, t)->UseRealTime();
     benchmark::RegisterBenchmark(("PeakBf16Dot/threads:" + std::to_string(t)).c_str(), peak_bf16_dot, t)
+        ->UseRealTime();
+    benchmark::RegisterBenchmark(("PeakVnniDot/threads:" + std::to_string(t)).c_str(), peak_vnni_dot, t)
         ->UseRealTime();
   }
   for (const Shape& s : kShapes) {

@@ -8,6 +8,7 @@ namespace lasernet::bench {
 namespace avx512 { std::int64_t peak_fma_flops(std::int64_t iterations); }
 namespace avx2 { std::int64_t peak_fma_flops(std::int64_t iterations); }
 namespace avx512_bf16 { std::int64_t peak_bf16_dot_flops(std::int64_t iterations); }
+namespace avx512_vnni { std::int64_t peak_vnni_dot_ops(std::int64_t iterations); }
 
 namespace {
 
@@ -55,6 +56,16 @@ std::int64_t peak_bf16_dot_flops(std::int64_t iterations) {
 double peak_bf16_gflops_now(int threads) {
   if ((kernels::active_features() & kernels::kFeatureAvx512Bf16) == 0) return 0.0;
   return gflops_over_50_ms(threads, avx512_bf16::peak_bf16_dot_flops);
+}
+
+std::int64_t peak_vnni_dot_ops(std::int64_t iterations) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Vnni) == 0) return 0;
+  return avx512_vnni::peak_vnni_dot_ops(iterations);
+}
+
+double peak_vnni_gops_now(int threads) {
+  if ((kernels::active_features() & kernels::kFeatureAvx512Vnni) == 0) return 0.0;
+  return gflops_over_50_ms(threads, avx512_vnni::peak_vnni_dot_ops);
 }
 
 }  // namespace lasernet::bench

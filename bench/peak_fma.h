@@ -25,4 +25,12 @@ std::int64_t peak_bf16_dot_flops(std::int64_t iterations);
 // measured the same way; 0 where avx512_bf16 is not active.
 double peak_bf16_gflops_now(int threads);
 
+// Runs `iterations` rounds of register-only vpdpbusd and returns the operations done (8 per lane:
+// four products and four additions); 0, running nothing, where avx512_vnni is not active.
+std::int64_t peak_vnni_dot_ops(std::int64_t iterations);
+
+// The vpdpbusd peak of `threads` threads, in GOP/s, measured the same way; 0 where avx512_vnni
+// is not active.
+double peak_vnni_gops_now(int threads);
+
 }  // namespace lasernet::bench

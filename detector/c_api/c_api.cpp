@@ -68,9 +68,13 @@ lasernet::detector::DetectorOptions to_options(const lasernet_options* options) 
     case LASERNET_PRECISION_BF16:
       d.precision = lasernet::engine::Precision::kBf16;
       break;
+    case LASERNET_PRECISION_INT8:
+      d.precision = lasernet::engine::Precision::kInt8;
+      break;
     default:
       throw std::invalid_argument("lasernet_options.precision is " + std::to_string(o.precision) +
-                                  ": expected LASERNET_PRECISION_FP32 (0) or LASERNET_PRECISION_BF16 (1)");
+                                  ": expected LASERNET_PRECISION_FP32 (0), LASERNET_PRECISION_BF16 (1) or "
+                                  "LASERNET_PRECISION_INT8 (2)");
   }
   return d;
 }

@@ -184,6 +184,7 @@ TEST(CApi, PrecisionAndStructSizeAreValidated) {
   EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
             LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("lasernet_options.precision is 7"));
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("or LASERNET_PRECISION_INT8 (2)"));
   options.precision = LASERNET_PRECISION_FP32;
   options.struct_size = 4;
   EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
@@ -227,6 +228,20 @@ TEST(CApi, Bf16IsRefusedByNameWithoutAvx512Bf16AndDetectsWithIt) {
   }
   EXPECT_TRUE(any_differs) << "bf16 gave fp32's detections bit for bit: the precision was not applied";
   EXPECT_GE(near * 10, low.size() * 8) << near << " of " << low.size();
+}
+
+// INT8 is taken as a precision, and a model without activation scales is refused by name at
+// create (lasernet-quantize writes them; method.int8_accuracy runs a calibrated model end to end).
+TEST(CApi, Int8NeedsAModelWithActivationScales) {
+  const auto bytes = model_bytes();
+  lasernet_options options;
+  lasernet_default_options(&options);
+  options.precision = LASERNET_PRECISION_INT8;
+  Handle h;
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("precision int8"));
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("has no activation scales"));
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -600,6 +601,67 @@ TEST(Reorder, ConvertsToBf16ByRoundingAndBackExactly) {
     }
   for (std::int64_t p = 0; p < h * w; ++p)
     for (std::int64_t ch = c; ch < stride; ++ch) ASSERT_EQ(nhwc[p * stride + ch], 7) << "wrote past the channels";
+}
+
+// To u8 and s8 each element is kernels::quantize of it with 1 / its channel's scale (the same
+// function the references use), NaN, halfway cases and out-of-range values included, on the
+// vectorized NHWC path (16 channels at a time and a tail) and the plain one (to NCHW); back to
+// fp32 it is q * scale exactly.
+TEST(Reorder, QuantizesPerChannelExactlyAsQuantizeAndDequantizesExactly) {
+  const std::int64_t c = 37, h = 2, w = 5, stride = 40;
+  std::mt19937 rng(23);
+  std::vector<float> scales = test::random_floats(static_cast<std::size_t>(c), rng, 0.01f, 0.5f);
+  std::vector<float> x = test::random_floats(static_cast<std::size_t>(c * h * w), rng, -150.0f, 150.0f);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  x[3] = nan;
+  x[4] = std::numeric_limits<float>::infinity();
+  x[5] = -std::numeric_limits<float>::infinity();
+  // Halfway between two steps of channel 6 and of channel 7: round to even.
+  x[6 * h * w] = 2.5f * scales[6];
+  x[7 * h * w + 1] = -3.5f * scales[7];
+  const std::vector<float> x_nhwc = to_layout(x, c, h, w, Layout::kNhwc, stride, 0.0f);
+  for (DType type : {DType::kU8, DType::kS8}) {
+    std::vector<std::uint8_t> q(static_cast<std::size_t>(h * w * stride), 0xA5), q_nchw(static_cast<std::size_t>(c * h * w));
+    kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q.data(), {Layout::kNhwc, type, stride, scales.data()},
+                     c, h, w, 2);
+    kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q_nchw.data(),
+                     {Layout::kNchw, type, 0, scales.data()}, c, h, w, 1);
+    for (std::int64_t ch = 0; ch < c; ++ch) {
+      for (std::int64_t p = 0; p < h * w; ++p) {
+        const float v = x[ch * h * w + p];
+        const float expected = kernels::quantize(v, 1.0f / scales[ch], type);
+        const auto as_value = [&](std::uint8_t bits) {
+          return type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(bits)) : static_cast<float>(bits);
+        };
+        ASSERT_EQ(as_value(q[p * stride + ch]), expected) << dtype_name(type) << " channel " << ch << " pixel " << p;
+        ASSERT_EQ(as_value(q_nchw[ch * h * w + p]), expected) << "to NCHW";
+      }
+    }
+    for (std::int64_t p = 0; p < h * w; ++p)
+      for (std::int64_t ch = c; ch < stride; ++ch) ASSERT_EQ(q[p * stride + ch], 0xA5) << "wrote outside the slice";
+    EXPECT_EQ(kernels::quantize(nan, 1.0f, type), type == DType::kU8 ? 0.0f : -128.0f);
+    EXPECT_EQ(kernels::quantize(2.5f, 1.0f, type), 2.0f);
+    EXPECT_EQ(kernels::quantize(3.5f, 1.0f, type), 4.0f);
+    EXPECT_EQ(kernels::quantize(1e30f, 1.0f, type), type == DType::kU8 ? 255.0f : 127.0f);
+    std::vector<float> back(static_cast<std::size_t>(c * h * w));
+    kernels::reorder(q.data(), {Layout::kNhwc, type, stride, scales.data()}, back.data(), {Layout::kNchw, DType::kF32, 0},
+                     c, h, w, 2);
+    for (std::int64_t ch = 0; ch < c; ++ch)
+      for (std::int64_t p = 0; p < h * w; ++p) {
+        const std::uint8_t bits = q[p * stride + ch];
+        const float value = type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(bits)) : static_cast<float>(bits);
+        ASSERT_EQ(back[ch * h * w + p], value * scales[ch]);
+      }
+  }
+  std::vector<float> bad(scales);
+  bad[2] = 0.0f;
+  std::vector<std::uint8_t> q(static_cast<std::size_t>(h * w * stride));
+  EXPECT_THROW(kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q.data(),
+                                {Layout::kNhwc, DType::kU8, stride, bad.data()}, c, h, w, 1),
+               std::invalid_argument);
+  EXPECT_THROW(kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q.data(),
+                                {Layout::kNhwc, DType::kU8, stride, nullptr}, c, h, w, 1),
+               std::invalid_argument);
 }
 
 // A 1x1 convolution of a zero input writes its fp32 bias through the kernel's bf16 store

@@ -16,7 +16,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--format json|kitti] [--threads N]\n"
-    "                       [--precision fp32|bf16] [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
+    "                       [--precision fp32|bf16|int8] [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
     "                       [--intensity-scale S]\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
@@ -25,7 +25,8 @@ constexpr const char* kUsage =
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
     "         is placed in rectified camera 2 coordinates and its 2-D box is the projection of its\n"
     "         corners; without it, KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1\n"
-    "  --precision  what the network computes in (default fp32); bf16 needs avx512_bf16\n"
+    "  --precision  what the network computes in (default fp32); bf16 needs avx512_bf16, int8\n"
+    "             avx512_vnni and a model calibrated by lasernet-quantize\n"
     "  --profile  print the milliseconds of each stage to stderr\n"
     "  --intensity-scale  divide float intensities in the sweep file by S, e.g. 255 for a driver that\n"
     "         writes 0-255 floats (default: the model's projection.intensity_scale, normally 1; 8- and\n"

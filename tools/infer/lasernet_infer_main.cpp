@@ -17,15 +17,17 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: lasernet-infer --model M.lnw --input X.npy --output Y.npy [--threads N] [--repeat R] [--verbose]\n"
-    "                      [--precision fp32|bf16] [--profile [--peak-gflops G]]\n"
+    "                      [--precision fp32|bf16|int8] [--profile [--peak-gflops G]]\n"
     "  X: float32 or float64, [C, H, W] or [N, C, H, W]; Y: float32 head output of the same rank\n"
     "  --threads  OpenMP threads for every layer (default 1)\n"
     "  --repeat   run each sample R times and report the median latency (default 1)\n"
-    "  --precision  what the convolutions compute in (default fp32); bf16 needs avx512_bf16\n"
+    "  --precision  what the convolutions compute in (default fp32); bf16 needs avx512_bf16, int8\n"
+    "             avx512_vnni and a model calibrated by lasernet-quantize\n"
     "  --verbose  print the memory plan and the executed steps\n"
     "  --profile  time every step on its own (median of R runs of the first sample): ms, GFLOP/s, share\n"
     "  --peak-gflops  the peak of these threads at the precision (lasernet_bench_kernels\n"
-    "             --benchmark_filter=Peak: PeakFma for fp32, PeakBf16Dot for bf16),\n"
+    "             --benchmark_filter=Peak: PeakFma for fp32, PeakBf16Dot for bf16, PeakVnniDot for\n"
+    "             int8, in GOP/s),\n"
     "             to add each step's fraction of it to the profile\n";
 
 void print_profile(const std::vector<lasernet::engine::StepProfile>& steps, double peak_gflops) {

@@ -3,7 +3,7 @@
 held-out simulator sequences, then lasernet-eval (AP per class, calibration) over all of them.
 
 usage: evaluate_model.py --model M.lnw --bin BUILD/tools --work DIR [--seeds 101-103] [--sweeps 20]
-                         [--data DIR] [--plots DIR] [--json FILE] [--precision fp32|bf16] [--detect-only]
+                         [--data DIR] [--plots DIR] [--json FILE] [--precision fp32|bf16|int8] [--detect-only]
 
 Without --data the held-out sequences are simulated here (lasernet-sim is deterministic for a
 seed, so the set is fixed). --detect-only stops before lasernet-eval, for a caller that scores the
