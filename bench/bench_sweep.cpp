@@ -1,7 +1,8 @@
 // lasernet_bench_sweep: latency per sweep of the whole detector (projection, network, decoding,
 // clustering, NMS) with the full-size LaserNet of models/, random weights, on a ray-cast synthetic
-// HDL-64E sweep, at each precision (--benchmark_filter=bf16 picks one). Per-stage milliseconds are
-// reported as counters, averaged over the iterations.
+// HDL-64E sweep, at each precision (--benchmark_filter=bf16 picks one; int8 calibrates the model
+// on that sweep first). Per-stage milliseconds are reported as counters, averaged over the
+// iterations.
 #include <benchmark/benchmark.h>
 
 #include <fstream>
@@ -11,17 +12,25 @@
 #include <string>
 
 #include "lasernet/detector/detector.h"
+#include "lasernet/detector/detector_config.h"
+#include "lasernet/detector/range_image.h"
 #include "random_model.h"
 #include "synthetic_sweep.h"
 
 namespace {
 
+// A random model of the configuration, with int8 scales from the benchmark's sweep projected as
+// the configuration projects it (they are ignored at fp32 and bf16).
 std::string random_model(const std::string& config_name) {
   const std::string path = "/tmp/lasernet_bench_" + config_name + ".lnw";
   std::ifstream in(std::string(LASERNET_MODELS_DIR) + "/" + config_name + ".json");
   std::stringstream text;
   text << in.rdbuf();
   lasernet::bench::write_random_model(text.str(), path, 1);
+  const auto sweep = lasernet::detector::testing::synthetic_sweep(4000);
+  lasernet::detector::RangeImage image(lasernet::detector::parse_detector_config(text.str(), config_name).projection);
+  image.project(sweep.data(), sweep.size());
+  lasernet::bench::calibrate_model(path, {image.image()}, 2);
   return path;
 }
 
@@ -63,9 +72,13 @@ BENCHMARK_CAPTURE(Sweep, 64x512/fp32, std::string("lasernet-64x512"), Precision:
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 BENCHMARK_CAPTURE(Sweep, 64x512/bf16, std::string("lasernet-64x512"), Precision::kBf16)
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x512/int8, std::string("lasernet-64x512"), Precision::kInt8)
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 BENCHMARK_CAPTURE(Sweep, 64x2048/fp32, std::string("lasernet-64x2048"), Precision::kFp32)
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
 BENCHMARK_CAPTURE(Sweep, 64x2048/bf16, std::string("lasernet-64x2048"), Precision::kBf16)
+    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048/int8, std::string("lasernet-64x2048"), Precision::kInt8)
     ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
 
 }  // namespace

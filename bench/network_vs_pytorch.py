@@ -3,14 +3,18 @@
 same thread count), side by side in one run on this machine.
 
 usage: network_vs_pytorch.py --convert PATH --infer PATH [--config models/lasernet-64x512.json]
-                             [--width W] [--threads 1,2] [--precisions fp32,bf16] [--repeat R] [--work DIR]
+                             [--width W] [--threads 1,2] [--precisions fp32,bf16,int8] [--repeat R]
+                             [--work DIR] [--sweep models/sample/000000.bin]
 
+The input is a simulator sweep (--sweep, the shipped held-out one), projected by lasernet-project
+with the configuration's projection (at --width, where given), the same for every row. For int8
+the random-weight model is first calibrated by lasernet-quantize (its defaults) on that sweep.
 Each row: the median of R timed runs after one warm-up, for lasernet-infer at each precision (its
 own per-run timer around Network::run) and for torch: the torch.no_grad forward of the float32
 module, and the same under torch.autocast("cpu", dtype=torch.bfloat16), PyTorch's BF16 path.
-A precision the CPU cannot run (bf16 without avx512_bf16) is left out with the engine's message.
-The max rel diff columns compare each output with PyTorch's FP32 one, relative to its largest
-magnitude.
+A precision the CPU cannot run (bf16 without avx512_bf16, int8 without avx512_vnni) is left out
+with the engine's message. The max rel diff columns compare each output with PyTorch's FP32 one,
+relative to its largest magnitude.
 """
 
 import argparse
@@ -39,7 +43,8 @@ def main():
     parser.add_argument("--config", default=os.path.join(ROOT, "models", "lasernet-64x512.json"))
     parser.add_argument("--width", type=int, default=0)
     parser.add_argument("--threads", default="1,2")
-    parser.add_argument("--precisions", default="fp32,bf16")
+    parser.add_argument("--precisions", default="fp32,bf16,int8")
+    parser.add_argument("--sweep", default=os.path.join(ROOT, "models", "sample", "000000.bin"))
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--work")
     args = parser.parse_args()
@@ -49,17 +54,29 @@ def main():
         config = json.load(f)
     width = args.width or config["input"]["width"]
     height = config["input"]["height"]
+    config["input"]["width"] = width
+    tools = os.path.dirname(os.path.dirname(args.infer))
 
     model = randomize(LaserNet(config), seed=1).eval()
     checkpoint, weights = os.path.join(work, "model.pt"), os.path.join(work, "model.lnw")
     torch.save({"state_dict": model.state_dict(), "config": json.dumps(config)}, checkpoint)
     subprocess.run([args.convert, "--checkpoint", checkpoint, "--output", weights], check=True, capture_output=True)
-    x = np.random.default_rng(0).standard_normal((config["input"]["channels"], height, width)).astype(np.float32)
-    input_path, output_path = os.path.join(work, "x.npy"), os.path.join(work, "y.npy")
-    np.save(input_path, x)
+    sweeps, projected = os.path.join(work, "sweeps"), os.path.join(work, "projected")
+    os.makedirs(sweeps, exist_ok=True)
+    with open(args.sweep, "rb") as src, open(os.path.join(sweeps, "000000.bin"), "wb") as dst:
+        dst.write(src.read())
+    subprocess.run([os.path.join(tools, "project", "lasernet-project"), "--config", weights, "--sweeps", sweeps, "--out",
+                    projected], check=True, capture_output=True)
+    input_path, output_path = os.path.join(projected, "000000.image.npy"), os.path.join(work, "y.npy")
+    x = np.load(input_path).astype(np.float32)
+    if "int8" in args.precisions.split(","):
+        calibrated = os.path.join(work, "model-int8.lnw")
+        subprocess.run([os.path.join(tools, "quantize", "lasernet-quantize"), "--model", weights, "--calibration", sweeps,
+                        "--output", calibrated, "--threads", "2"], check=True, capture_output=True)
+        weights = calibrated
 
     print(f"LaserNet {height}x{width}, config {os.path.relpath(args.config, ROOT)}, {os.cpu_count()} CPUs, "
-          f"torch {torch.__version__}")
+          f"torch {torch.__version__}, input {os.path.relpath(args.sweep, ROOT)} projected")
     precisions = args.precisions.split(",")
     verbose = None
     rows = []
@@ -104,7 +121,8 @@ def main():
         scale = float(np.abs(reference).max())
         best = min(ms for ms, _ in peers.values())
         cells = [str(threads)]
-        cells += [f"{engine[p][0]:.1f} ({2e3 * macs / engine[p][0]:.0f} GFLOP/s)" for p in ran]
+        cells += [f"{engine[p][0]:.1f} ({2e3 * macs / engine[p][0]:.0f} G{'OP' if p == 'int8' else 'FLOP'}/s)"
+                  for p in ran]
         cells += [f"{peers[m][0]:.1f}" for m in ("fp32", "bf16 autocast")]
         cells += [f"{best / engine[p][0]:.2f}x" for p in ran]
         cells += [f"{float(np.abs(engine[p][1] - reference).max()) / scale:.1e}" for p in ran]

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "lasernet/engine/calibration.h"
+#include "lasernet/engine/network.h"
 #include "lasernet/model_io/network_spec.h"
 #include "lasernet/model_io/weight_file.h"
 
@@ -35,6 +37,23 @@ inline void write_random_model(const std::string& config_json, const std::string
     tensors.push_back({p.name, p.shape, storage.back().data()});
   }
   model_io::write_weight_file(path, config_json, tensors);
+}
+
+// Rewrites the weight file at `path` with int8 activation scales calibrated (lasernet-quantize's
+// defaults) on `inputs`, range images of the model's input size: what an int8 benchmark of a
+// random-weight model loads. The speed does not depend on where the scales come from, only that
+// they are of the scale the values have.
+inline void calibrate_model(const std::string& path, const std::vector<const float*>& inputs, int threads) {
+  const model_io::WeightFile weights = model_io::WeightFile::open(path);
+  engine::Network network = engine::Network::from_weights(weights);
+  network.prepare(weights.config().input_height, weights.config().input_width, threads);
+  engine::Calibration calibration(network);
+  for (const float* input : inputs) calibration.observe(input, threads);
+  std::vector<model_io::TensorToWrite> tensors;
+  for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
+  const std::string json = weights.config().json;
+  const std::vector<model_io::ActivationScale> scales = calibration.scales({});
+  model_io::write_weight_file(path, json, tensors, scales);
 }
 
 }  // namespace lasernet::bench

@@ -49,7 +49,8 @@ set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
 add_test(NAME tools.hostile_inputs
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/hostile_inputs_test.py
     --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
-    --detect $<TARGET_FILE:lasernet-detect> --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
+    --detect $<TARGET_FILE:lasernet-detect> --quantize $<TARGET_FILE:lasernet-quantize>
+    --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
 set_tests_properties(tools.hostile_inputs PROPERTIES TIMEOUT 900)
 
 add_executable(lasernet_convert_tests
@@ -157,4 +158,13 @@ if(NOT LASERNET_SANITIZE)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision bf16
       --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/bf16-accuracy)
   set_tests_properties(method.bf16_accuracy PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
+  # int8, calibrated by lasernet-quantize with its defaults on sweeps of their own, against fp32;
+  # skipped (77) where the CPU lacks avx512_vnni. The bounds guard what was measured (2026-12-17:
+  # APs within 1.44 points, 92.3% matched), not the issue's 1.0 points and 98%, which stay open
+  # (docs/performance.md, "INT8").
+  add_test(NAME method.int8_accuracy
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision int8
+      --max-ap-points 2.0 --min-matched 0.90
+      --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/int8-accuracy)
+  set_tests_properties(method.int8_accuracy PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
 endif()

@@ -2,7 +2,7 @@
 """Writes the committed seed corpus of the fuzz targets (tests/fuzz/corpus/<target>/): small valid
 inputs of each format, so the fuzzers start from files that reach deep into each parser.
 
-usage: make_seed_corpus.py --convert PATH/lasernet-convert
+usage: make_seed_corpus.py --convert PATH/lasernet-convert --quantize PATH/lasernet-quantize
 """
 
 import argparse
@@ -34,6 +34,7 @@ def write(target, name, data):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--convert", required=True)
+    parser.add_argument("--quantize", required=True)
     args = parser.parse_args()
     tmp = tempfile.mkdtemp()
     config = json.load(open(os.path.join(ROOT, "models", "lasernet-64x512.json")))
@@ -45,6 +46,11 @@ def main():
     subprocess.run([args.convert, "--checkpoint", os.path.join(tmp, "tiny.pt"), "--output", os.path.join(tmp, "tiny.lnw")],
                    check=True, capture_output=True)
     write("weight_file", "tiny.lnw", open(os.path.join(tmp, "tiny.lnw"), "rb").read())
+    # Version 2: the same with int8 activation scale records.
+    subprocess.run([args.quantize, "--model", os.path.join(tmp, "tiny.lnw"), "--calibration",
+                    os.path.join(ROOT, "models", "sample", "000000.bin"), "--output", os.path.join(tmp, "tiny-int8.lnw")],
+                   check=True, capture_output=True)
+    write("weight_file", "tiny-int8.lnw", open(os.path.join(tmp, "tiny-int8.lnw"), "rb").read())
 
     small = {"w": torch.randn(2, 3), "h": torch.randn(4).half(), "t": torch.randn(3, 2).t(), "n": torch.tensor(5)}
     buffer = io.BytesIO()

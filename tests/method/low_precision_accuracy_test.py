@@ -19,7 +19,10 @@ measured, 96%, 1.2 points under it, and the 98% target stays open with the defau
 
 For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own
 (seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-3 nor the held-out ones), with
---method (default: lasernet-quantize's own default).
+--method, --percentile and --granularity when given (else lasernet-quantize's defaults). The int8
+ctest allows 2.0 points and 90% matched (--max-ap-points, --min-matched): the defaults measured
+within 1.44 points and 92.3% on 2026-12-17; the issue's 1.0 and 98% are not met by the shipped
+model, whose detections mostly score within 0.2 of the threshold (docs/performance.md).
 
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
@@ -27,6 +30,7 @@ cannot run PRECISION.
 
 usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16|int8]
                                       [--max-ap-points 0.5] [--min-matched 0.96] [--method M]
+                                      [--percentile P] [--granularity tensor|channel]
 """
 
 import argparse

@@ -3,7 +3,7 @@
 gives them (issue 17): each case either gets a clear error that names the problem, with exit status
 1 or 2 and never a signal or a hang, or gives the right result, checked independently.
 
-usage: hostile_inputs_test.py --convert PATH --infer PATH --detect PATH --work DIR
+usage: hostile_inputs_test.py --convert PATH --infer PATH --detect PATH --quantize PATH --work DIR
 
 Every tool runs under a 60 s timeout: a case that hangs (a FIFO, /dev/zero) fails instead of
 blocking CI. A return code below 0 (a signal such as SIGSEGV) is always a failure.
@@ -354,7 +354,7 @@ class Harness:
                           ["--model", SHIPPED_MODEL, "--input"], "'--input' needs a value")
         self.expect_error("detect: an unknown precision", "detect",
                           ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--precision", "int4"],
-                          "unknown precision 'int4': expected fp32 or bf16")
+                          "unknown precision 'int4': expected fp32, bf16 or int8")
         self.expect_error("infer: an unknown precision", "infer",
                           ["--model", self.path("valid.lnw"), "--input", self.path("x.npy"), "--output",
                            self.path("out.npy"), "--precision", "fp16"], "unknown precision 'fp16'")
@@ -366,12 +366,51 @@ class Harness:
                    "brgemm:avx512_bf16 needs avx512_bf16" in result.stderr and result.stdout == "",
                    f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
 
+    def quantization(self):
+        """lasernet-quantize and int8 against what a careless user gives them."""
+        self.expect_error("detect: int8 with a model that has no scales", "detect",
+                          ["--model", SHIPPED_MODEL, "--input", SAMPLE_SWEEP, "--precision", "int8"],
+                          "has no activation scales: calibrate it with lasernet-quantize first")
+        os.makedirs(self.path("no-sweeps"), exist_ok=True)
+        self.expect_error("quantize: a folder without sweeps", "quantize",
+                          ["--model", SHIPPED_MODEL, "--calibration", self.path("no-sweeps"), "--output",
+                           self.path("q.lnw")], "holds no .bin or .pcd sweep")
+        self.expect_error("quantize: a missing calibration path", "quantize",
+                          ["--model", SHIPPED_MODEL, "--calibration", self.path("nowhere"), "--output",
+                           self.path("q.lnw")], "no such sweep file or folder")
+        self.expect_error("quantize: an unknown method", "quantize",
+                          ["--model", SHIPPED_MODEL, "--calibration", SAMPLE_SWEEP, "--output", self.path("q.lnw"),
+                           "--method", "kl"], "unknown scale method 'kl': expected max, percentile or mse")
+        self.expect_error("quantize: a percentile above 100", "quantize",
+                          ["--model", SHIPPED_MODEL, "--calibration", SAMPLE_SWEEP, "--output", self.path("q.lnw"),
+                           "--percentile", "250"], "--percentile must be in (0, 100], got 250")
+        with open(self.path("torn.bin"), "wb") as f:
+            f.write(b"\0" * 23)
+        os.makedirs(self.path("torn"), exist_ok=True)
+        os.replace(self.path("torn.bin"), self.path(os.path.join("torn", "000000.bin")))
+        self.expect_error("quantize: a torn sweep", "quantize",
+                          ["--model", SHIPPED_MODEL, "--calibration", self.path("torn"), "--output", self.path("q.lnw")],
+                          "not a multiple of 16")
+        # A calibrated model detects at int8 (where the CPU can) and still loads at fp32.
+        result = self.run("quantize", "--model", SHIPPED_MODEL, "--calibration", SAMPLE_SWEEP, "--output",
+                          self.path("q.lnw"))
+        self.check("quantize: the sample sweep", result is not None and result.returncode == 0 and
+                   "scales of" in result.stdout, f"({result.stderr.strip()[:300] if result else 'timeout'})")
+        self.expect_success("detect: the calibrated model at fp32", "detect",
+                            ["--model", self.path("q.lnw"), "--input", SAMPLE_SWEEP])
+        result = subprocess.run([self.args.detect, "--model", self.path("q.lnw"), "--input", SAMPLE_SWEEP, "--precision",
+                                 "int8"], capture_output=True, text=True, timeout=60,
+                                env={**os.environ, "LASERNET_ISA_MASK": "avx512_vnni"})
+        self.check("detect: int8 where avx512_vnni is withheld", result.returncode == 1 and
+                   "brgemm:avx512_vnni needs avx512_vnni" in result.stderr and result.stdout == "",
+                   f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
+
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
         for case in (self.deep_tuple_pickles, self.empty_batch, self.devices_and_fifos, self.full_output,
                      self.misspelt_keys, self.contradicting_config, self.non_finite_weights, self.absurd_normalization,
                      self.pcd_intensity_ranges, self.overlapping_safetensors, self.output_over_input,
-                     self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages):
+                     self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages, self.quantization):
             case()
         print(f"{self.passed} passed, {len(self.failures)} failed")
         return 1 if self.failures else 0
@@ -382,6 +421,7 @@ def main():
     p.add_argument("--convert", required=True)
     p.add_argument("--infer", required=True)
     p.add_argument("--detect", required=True)
+    p.add_argument("--quantize", required=True)
     p.add_argument("--work", required=True)
     args = p.parse_args()
     os.makedirs(args.work, exist_ok=True)

@@ -3,7 +3,7 @@
 # (models/lasernet-small.lnw, trained on lasernet-sim data) on the shipped sample sweep
 # (models/sample/000000.bin, with its labels next to it), printing the detections as JSON and the
 # time of each stage. Arguments replace the defaults: run-main.sh [SWEEP.bin|SWEEP.pcd [MODEL.lnw]].
-# run-main.sh --benchmark [args] instead times the full LaserNet, fp32 and bf16, against PyTorch
+# run-main.sh --benchmark [args] instead times the full LaserNet, fp32, bf16 and int8, against PyTorch
 # fp32 and bf16 autocast side by side (bench/network_vs_pytorch.py: --width, --threads,
 # --precisions, --repeat).
 set -euo pipefail
