@@ -68,6 +68,14 @@ inline __m512 clamp(__m512 v, __m512 lowest, __m512 highest) {
   return _mm512_maskz_min_ps(kAll, _mm512_maskz_max_ps(kAll, v, lowest), highest);
 }
 
+// One quadruple of one pixel against Vecs vectors of weights.
+template <int Vecs>
+inline void single_pixel_step(__m512i (&acc)[Vecs], const std::uint8_t* a, const float* b) {
+  const __m512i av = broadcast_quad(a);
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) dot_accumulate(acc[v], av, _mm512_load_si512(b + v * kLanes));
+}
+
 template <int Rows, int Vecs, Output Out>
 [[gnu::hot]] void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, void* c, Index c_step, const TileEpilogue<std::uint8_t>& e) {
@@ -89,6 +97,10 @@ template <int Rows, int Vecs, Output Out>
   for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_setzero_si512();
+  // The single-pixel tile's extra accumulator sets (see below); unused by the others.
+  __m512i spare[2][Vecs];
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) spare[0][v] = spare[1][v] = _mm512_setzero_si512();
   const Index quads = k / 4, rest = k % 4;
   // The next tile's pixels at this tap are fetched one line per row ahead of their use, as in
   // the fp32 tile.
@@ -99,6 +111,25 @@ template <int Rows, int Vecs, Output Out>
 #pragma GCC unroll 16
       for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       const Index end = i0 + kQuadsPerLine < quads ? i0 + kQuadsPerLine : quads;
+      if constexpr (Rows == 1) {
+        // One pixel (a padding edge's): Vecs chains alone would wait on vpdpbusd's latency, so
+        // consecutive quadruples go to three sets of accumulators, summed at the end (exactly:
+        // integers).
+        Index i = i0;
+        for (; i + 3 <= end; i += 3) {
+          single_pixel_step<Vecs>(acc[0], a, bp);
+          single_pixel_step<Vecs>(spare[0], a + 4, bp + Vecs * kLanes);
+          single_pixel_step<Vecs>(spare[1], a + 8, bp + 2 * Vecs * kLanes);
+          a += 12;
+          bp += 3 * Vecs * kLanes;
+        }
+        for (; i < end; ++i) {
+          single_pixel_step<Vecs>(acc[0], a, bp);
+          a += 4;
+          bp += Vecs * kLanes;
+        }
+        continue;
+      }
       // Two bases (pixels 0 and 3) plus 0, 1 or 2 steps, as in the fp32 tile.
       const std::uint8_t* low = a;
       const std::uint8_t* high = Rows > 3 ? a + 3 * a_step : a;
@@ -133,6 +164,11 @@ template <int Rows, int Vecs, Output Out>
         for (int v = 0; v < Vecs; ++v) dot_accumulate(acc[r][v], av, bv[v]);
       }
     }
+  }
+  if constexpr (Rows == 1) {
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v)
+      acc[0][v] = _mm512_add_epi32(acc[0][v], _mm512_add_epi32(spare[0][v], spare[1][v]));
   }
   const __m512 zero = _mm512_setzero_ps();
   const __m512 lowest = _mm512_set1_ps(Out == Output::kS8 ? -128.0f : 0.0f);
