@@ -43,6 +43,14 @@ inline __m512 bf16_to_f32(__m256i h) {
   return _mm512_castsi512_ps(_mm512_maskz_slli_epi32(all, _mm512_maskz_cvtepu16_epi32(all, h), 16));
 }
 
+// One channel pair of one pixel against Vecs vectors of weight pairs.
+template <int Vecs>
+inline void single_pixel_step(__m512 (&acc)[Vecs], const Bf16* a, const float* b) {
+  const __m512bh av = (__m512bh)broadcast_pair(a);
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) acc[v] = _mm512_dpbf16_ps(acc[v], av, (__m512bh)_mm512_load_si512(b + v * kLanes));
+}
+
 template <int Rows, int Vecs, bool OutputBf16>
 [[gnu::hot]] void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, void* c, Index c_step, const TileEpilogue<Bf16>& e) {
@@ -64,6 +72,10 @@ template <int Rows, int Vecs, bool OutputBf16>
   for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_setzero_ps();
+  // The single-pixel tile's extra accumulator sets (see below); unused by the others.
+  __m512 spare[2][Vecs];
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) spare[0][v] = spare[1][v] = _mm512_setzero_ps();
   const Index pairs = k / 2;
   const bool odd = (k & 1) != 0;
   // The next tile's pixels at this tap are fetched one line per row ahead of their use, as in
@@ -75,6 +87,25 @@ template <int Rows, int Vecs, bool OutputBf16>
 #pragma GCC unroll 16
       for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       const Index end = i0 + kPairsPerLine < pairs ? i0 + kPairsPerLine : pairs;
+      if constexpr (Rows == 1) {
+        // One pixel (a padding edge's): Vecs chains alone would wait on vdpbf16ps's latency, so
+        // consecutive pairs go to three sets of accumulators, summed at the end (a fixed order,
+        // so the result is the same for any thread count).
+        Index i = i0;
+        for (; i + 3 <= end; i += 3) {
+          single_pixel_step<Vecs>(acc[0], a, bp);
+          single_pixel_step<Vecs>(spare[0], a + 2, bp + Vecs * kLanes);
+          single_pixel_step<Vecs>(spare[1], a + 4, bp + 2 * Vecs * kLanes);
+          a += 6;
+          bp += 3 * Vecs * kLanes;
+        }
+        for (; i < end; ++i) {
+          single_pixel_step<Vecs>(acc[0], a, bp);
+          a += 2;
+          bp += Vecs * kLanes;
+        }
+        continue;
+      }
       // Two bases (pixels 0 and 3) plus 0, 1 or 2 steps, as in the fp32 tile.
       const Bf16* low = a;
       const Bf16* high = Rows > 3 ? a + 3 * a_step : a;
@@ -110,6 +141,10 @@ template <int Rows, int Vecs, bool OutputBf16>
         for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_dpbf16_ps(acc[r][v], av, bv[v]);
       }
     }
+  }
+  if constexpr (Rows == 1) {
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v) acc[0][v] = _mm512_add_ps(acc[0][v], _mm512_add_ps(spare[0][v], spare[1][v]));
   }
   const __m512 zero = _mm512_setzero_ps();
 #pragma GCC unroll 16

@@ -43,6 +43,14 @@ using Batch = xsimd::batch<float, Arch>;
 constexpr Index kLanes = static_cast<Index>(Batch::size);
 constexpr Index kLanesPerLine = 16;  // floats in a 64-byte cache line
 
+// One channel of one pixel against Vecs vectors of weights.
+template <int Vecs>
+inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
+  const Batch av(a);
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) acc[v] = xsimd::fma(av, Batch::load_aligned(b + v * kLanes), acc[v]);
+}
+
 // A brgemm::TileFunction: B of a tap is [k][Vecs * kLanes].
 template <int Rows, int Vecs>
 [[gnu::hot]] void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
@@ -63,6 +71,10 @@ template <int Rows, int Vecs>
   for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[r][v] = Batch(0.0f);
+  // The single-pixel tile's extra accumulator sets (see below); unused by the others.
+  Batch spare[2][Vecs];
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) spare[0][v] = spare[1][v] = Batch(0.0f);
   // The next tile's A, the Rows pixels after this tile's at the same tap, is fetched one line per
   // row and 16 channels ahead of its use. The hardware prefetcher does not follow pixels strided
   // apart (a stride-2 convolution, a slice of a concatenation, a 1x1 layer reading from memory):
@@ -74,6 +86,25 @@ template <int Rows, int Vecs>
 #pragma GCC unroll 16
       for (int r = 0; r < Rows; ++r) __builtin_prefetch(a + (Rows + r) * a_step, 0, 3);
       const Index end = i0 + kLanesPerLine < k ? i0 + kLanesPerLine : k;
+      if constexpr (Rows == 1) {
+        // One pixel (a padding edge's): Vecs FMA chains alone would wait on the FMA latency, so
+        // consecutive channels go to three sets of accumulators, summed at the end (a fixed
+        // order, so the result is the same for any thread count).
+        Index i = i0;
+        for (; i + 3 <= end; i += 3) {
+          single_pixel_step<Vecs>(acc[0], a[0], bp);
+          single_pixel_step<Vecs>(spare[0], a[1], bp + Vecs * kLanes);
+          single_pixel_step<Vecs>(spare[1], a[2], bp + 2 * Vecs * kLanes);
+          a += 3;
+          bp += 3 * Vecs * kLanes;
+        }
+        for (; i < end; ++i) {
+          single_pixel_step<Vecs>(acc[0], *a, bp);
+          ++a;
+          bp += Vecs * kLanes;
+        }
+        continue;
+      }
       // The pixels' addresses as two bases (pixels 0 and 3) plus 0, 1 or 2 steps: four general
       // registers instead of one per pixel, which left GCC reloading an offset from the stack
       // on every k step of the AVX2 tile.
@@ -99,6 +130,10 @@ template <int Rows, int Vecs>
       }
       a = low;
     }
+  }
+  if constexpr (Rows == 1) {
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v) acc[0][v] = acc[0][v] + (spare[0][v] + spare[1][v]);
   }
   const Batch zero(0.0f);
 #pragma GCC unroll 16
