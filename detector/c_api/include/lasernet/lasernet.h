@@ -37,8 +37,8 @@ typedef struct lasernet_detector lasernet_detector;
 /* What the network computes in. BF16 (bf16 activations and weights, fp32 accumulation) about
  * halves its latency on a CPU with AVX512-BF16; INT8 (since 0.4: u8 activations, s8 weights, s32
  * accumulation, with the activation scales that lasernet-quantize records in the model file)
- * takes about 30% of FP32's on a CPU with AVX512-VNNI. create refuses either where it cannot run
- * (the CPU lacks the feature, or an INT8 model file has no scales), with
+ * takes about a quarter of FP32's time on a CPU with AVX512-VNNI. create refuses either where it
+ * cannot run (the CPU lacks the feature, or an INT8 model file has no scales), with
  * LASERNET_ERROR_INVALID_ARGUMENT and a message naming the reason, so a caller may retry FP32. */
 typedef enum lasernet_precision {
   LASERNET_PRECISION_FP32 = 0,
