@@ -49,46 +49,38 @@ void peak_fma(benchmark::State& state, int threads) {
                                         lasernet::kernels::isa_name(isa), run);
 }
 
-// The bf16 counterpart: what a bf16 convolution's GFLOPS are measured against.
-void peak_bf16_dot(benchmark::State& state, int threads) {
-  if (lasernet::bench::peak_bf16_dot_flops(1) == 0) {
-    state.SkipWithError("this CPU lacks avx512_bf16 (or it is withheld)");
+// A dot-product instruction's peak: vdpbf16ps, what a bf16 convolution's GFLOPS are measured
+// against, or vpdpbusd, what an int8 convolution's GOP/s are. `ops` runs register-only rounds
+// (0 where the feature is not active), `peak_now` measures the same for 50 ms.
+void peak_dot(benchmark::State& state, int threads, std::int64_t (*ops)(std::int64_t), double (*peak_now)(int),
+              const char* feature, const char* counter) {
+  if (ops(1) == 0) {
+    state.SkipWithError((std::string("this CPU lacks ") + feature + " (or it is withheld)").c_str());
     return;
   }
   constexpr std::int64_t kIterations = 1 << 22;
-  std::int64_t flops = 0;
+  std::int64_t done_all = 0;
   const auto start = std::chrono::steady_clock::now();
   for (auto _ : state) {
     std::int64_t done = 0;
 #pragma omp parallel num_threads(threads) reduction(+ : done)
-    done += lasernet::bench::peak_bf16_dot_flops(kIterations);
-    flops += done;
+    done += ops(kIterations);
+    done_all += done;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  state.counters["GFLOPS"] = benchmark::Counter(static_cast<double>(flops) * 1e-9, benchmark::Counter::kIsRate);
-  state.counters["of_peak"] = static_cast<double>(flops) / seconds * 1e-9 / lasernet::bench::peak_bf16_gflops_now(threads);
-  state.SetLabel("avx512_bf16");
+  state.counters[counter] = benchmark::Counter(static_cast<double>(done_all) * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["of_peak"] = static_cast<double>(done_all) / seconds * 1e-9 / peak_now(threads);
+  state.SetLabel(feature);
 }
 
-// The int8 counterpart: what an int8 convolution's GOP/s are measured against.
+void peak_bf16_dot(benchmark::State& state, int threads) {
+  peak_dot(state, threads, lasernet::bench::peak_bf16_dot_flops, lasernet::bench::peak_bf16_gflops_now, "avx512_bf16",
+           "GFLOPS");
+}
+
 void peak_vnni_dot(benchmark::State& state, int threads) {
-  if (lasernet::bench::peak_vnni_dot_ops(1) == 0) {
-    state.SkipWithError("this CPU lacks avx512_vnni (or it is withheld)");
-    return;
-  }
-  constexpr std::int64_t kIterations = 1 << 22;
-  std::int64_t ops = 0;
-  const auto start = std::chrono::steady_clock::now();
-  for (auto _ : state) {
-    std::int64_t done = 0;
-#pragma omp parallel num_threads(threads) reduction(+ : done)
-    done += lasernet::bench::peak_vnni_dot_ops(kIterations);
-    ops += done;
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  state.counters["GOPS"] = benchmark::Counter(static_cast<double>(ops) * 1e-9, benchmark::Counter::kIsRate);
-  state.counters["of_peak"] = static_cast<double>(ops) / seconds * 1e-9 / lasernet::bench::peak_vnni_gops_now(threads);
-  state.SetLabel("avx512_vnni");
+  peak_dot(state, threads, lasernet::bench::peak_vnni_dot_ops, lasernet::bench::peak_vnni_gops_now, "avx512_vnni",
+           "GOPS");
 }
 
 void sgemm(benchmark::State& state, Shape s, int threads) {

@@ -49,11 +49,8 @@ inline void calibrate_model(const std::string& path, const std::vector<const flo
   network.prepare(weights.config().input_height, weights.config().input_width, threads);
   engine::Calibration calibration(network);
   for (const float* input : inputs) calibration.observe(input, threads);
-  std::vector<model_io::TensorToWrite> tensors;
-  for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
-  const std::string json = weights.config().json;
-  const std::vector<model_io::ActivationScale> scales = calibration.scales({});
-  model_io::write_weight_file(path, json, tensors, scales);
+  // The file is replaced through a rename, so the mapping the tensors point into stays valid.
+  model_io::write_weight_file(path, weights.config().json, model_io::tensors_to_write(weights), calibration.scales({}));
 }
 
 }  // namespace lasernet::bench

@@ -42,6 +42,35 @@ void release_unreferenced(Graph& g) {
                 g.owned.end());
 }
 
+// The layer a convolution node computes, at the size of a 1-sample input not yet known.
+kernels::ConvLayer layer_of(const Node& node) {
+  kernels::ConvLayer layer;
+  layer.transposed = node.kind == NodeKind::kConvTranspose;
+  layer.window = node.window;
+  return layer;
+}
+
+// Gives `node` the first implementation of `activations` and `layout` that takes `layer` (its
+// quantization included), and packs its weights and bias once for it; the packed copy is all a
+// step reads, so the folded weights it came from are let go.
+const kernels::ConvImplementation& choose_and_pack(Graph& g, Node& node, const kernels::ConvLayer& layer,
+                                                   kernels::DType activations, const kernels::Layout* layout) {
+  const kernels::ConvImplementation* chosen = nullptr;
+  try {
+    chosen = &kernels::choose_conv_implementation(layer, activations, layout);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(node.name + ": " + e.what());
+  }
+  float* packed = own(g, nullptr, chosen->packed_floats(layer));
+  chosen->pack(layer, node.weight, node.bias, packed);
+  node.implementation = chosen;
+  node.packed = packed;
+  node.layout = chosen->layout;
+  node.quantization = layer.quantization;
+  node.weight = node.bias = nullptr;
+  return *chosen;
+}
+
 }  // namespace
 
 int fold_batch_norms(Graph& g) {
@@ -116,23 +145,8 @@ int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layou
   int planned = 0;
   for (Node& node : g.nodes) {
     if (node.removed || !is_conv(node)) continue;
-    kernels::ConvLayer layer;
-    layer.transposed = node.kind == NodeKind::kConvTranspose;
-    layer.window = node.window;
-    const kernels::ConvImplementation* chosen = nullptr;
-    try {
-      chosen = &kernels::choose_conv_implementation(layer, activations, layout);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(node.name + ": " + e.what());
-    }
-    float* packed = own(g, nullptr, chosen->packed_floats(layer));
-    chosen->pack(layer, node.weight, node.bias, packed);
-    node.implementation = chosen;
-    node.packed = packed;
-    node.layout = chosen->layout;
-    node.dtype = &node == &g.nodes[g.output] ? kernels::DType::kF32 : chosen->activations;
-    // The packed copy is all a step reads: the folded weights it came from can go.
-    node.weight = node.bias = nullptr;
+    const kernels::ConvImplementation& chosen = choose_and_pack(g, node, layer_of(node), activations, layout);
+    node.dtype = &node == &g.nodes[g.output] ? kernels::DType::kF32 : chosen.activations;
     ++planned;
   }
   release_unreferenced(g);
@@ -224,9 +238,7 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
   for (int id : order) {
     Node& node = g.nodes[id];
     if (!is_conv(node)) continue;
-    kernels::ConvLayer layer;
-    layer.transposed = node.kind == NodeKind::kConvTranspose;
-    layer.window = node.window;
+    kernels::ConvLayer layer = layer_of(node);
     const bool produces_output = id == g.output;
     const bool int8 = never_negative[node.inputs[0]];
     if (int8) {
@@ -237,25 +249,13 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
       }
       if (!produces_output) layer.quantization.output = scale_of(id);
     }
-    const kernels::ConvImplementation* chosen = nullptr;
-    try {
-      chosen = &kernels::choose_conv_implementation(layer, int8 ? DType::kU8 : DType::kF32, layout);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(node.name + ": " + e.what());
-    }
-    float* packed = own(g, nullptr, chosen->packed_floats(layer));
-    chosen->pack(layer, node.weight, node.bias, packed);
-    node.implementation = chosen;
-    node.packed = packed;
-    node.layout = chosen->layout;
-    node.quantization = layer.quantization;
+    choose_and_pack(g, node, layer, int8 ? DType::kU8 : DType::kF32, layout);
     if (produces_output || !int8) {
       node.dtype = DType::kF32;
     } else {
       node.dtype = node.relu ? DType::kU8 : DType::kS8;
       node.scales = layer.quantization.output;
     }
-    node.weight = node.bias = nullptr;
     planned += int8 ? 1 : 0;
   }
   // A concatenation is written in place by its inputs' producers: its scales are theirs.

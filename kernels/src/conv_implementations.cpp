@@ -94,6 +94,18 @@ void brgemm_pack(const ConvLayer& layer, const float* weight, const float* bias,
   Pack(problem_of(layer), weight, bias, packed);
 }
 
+detail::BrgemmConvArgs brgemm_args(const float* packed, const ConvTensors& t) {
+  detail::BrgemmConvArgs args;
+  args.input = t.input, args.input_stride = t.input_stride;
+  args.packed = packed;
+  args.residual = t.residual, args.residual_stride = t.residual_stride;
+  args.residual_dtype = t.residual_dtype;
+  args.relu = t.relu;
+  args.output = t.output, args.output_stride = t.output_stride;
+  args.output_dtype = t.output_dtype;
+  return args;
+}
+
 template <void (*Conv)(const detail::BrgemmConvProblem&, const detail::BrgemmConvArgs&, int), DType Activations>
 void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
                 int num_threads) {
@@ -102,36 +114,19 @@ void brgemm_run(const ConvLayer& layer, const float* packed, const ConvTensors& 
   check_tensors(layer, t, "brgemm");
   check_strides(layer, t, "brgemm");
   check_output_dtype(t, Activations, "brgemm");
-  detail::BrgemmConvArgs args;
-  args.input = t.input, args.input_stride = t.input_stride;
-  args.packed = packed;
-  args.residual = t.residual, args.residual_stride = t.residual_stride;
-  args.relu = t.relu;
-  args.output = t.output, args.output_stride = t.output_stride;
-  args.output_dtype = t.output_dtype;
-  Conv(problem_of(layer), args, num_threads);
+  Conv(problem_of(layer), brgemm_args(packed, t), num_threads);
 }
 
 // --- the int8 batch-reduce GEMM over NHWC (brgemm_conv_int8.cpp) ---
-
-// Every one of `count` scales finite and positive, or an error naming the first that is not.
-void require_scales(const float* scales, std::int64_t count, const char* which) {
-  detail::require(scales != nullptr, "brgemm int8", [&] { return std::string("the ") + which + " scales are missing"; });
-  for (std::int64_t i = 0; i < count; ++i)
-    detail::require(std::isfinite(scales[i]) && scales[i] > 0.0f, "brgemm int8", [&] {
-      return std::string("the ") + which + " scale of channel " + std::to_string(i) + " is " +
-             std::to_string(scales[i]) + ": a quantized tensor's scale must be finite and positive";
-    });
-}
 
 std::size_t int8_packed(const ConvLayer& layer) { return detail::avx512_vnni::brgemm_packed_floats(problem_of(layer)); }
 
 void int8_pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
   const ConvQuantization& q = layer.quantization;
   const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
-  require_scales(q.input, in_c, "input");
-  if (q.residual != nullptr) require_scales(q.residual, out_c, "residual");
-  if (q.output != nullptr) require_scales(q.output, out_c, "output");
+  detail::require_scales(q.input, in_c, "brgemm int8", "input");
+  if (q.residual != nullptr) detail::require_scales(q.residual, out_c, "brgemm int8", "residual");
+  if (q.output != nullptr) detail::require_scales(q.output, out_c, "brgemm int8", "output");
   std::vector<float> integers(layer.weight_floats());
   std::vector<float> scales(static_cast<std::size_t>(out_c));
   quantize_conv_weights(layer, weight, q.input, integers.data(), scales.data());
@@ -154,15 +149,7 @@ void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t,
   }
   detail::require(t.output_dtype == DType::kF32 || layer.quantization.output != nullptr, "brgemm int8",
                   "a quantized output is asked for but the layer was packed without output scales");
-  detail::BrgemmConvArgs args;
-  args.input = t.input, args.input_stride = t.input_stride;
-  args.packed = packed;
-  args.residual = t.residual, args.residual_stride = t.residual_stride;
-  args.residual_dtype = t.residual_dtype;
-  args.relu = t.relu;
-  args.output = t.output, args.output_stride = t.output_stride;
-  args.output_dtype = t.output_dtype;
-  detail::avx512_vnni::brgemm_conv(problem_of(layer), args, num_threads);
+  detail::avx512_vnni::brgemm_conv(problem_of(layer), brgemm_args(packed, t), num_threads);
 }
 
 // --- the SGEMM over NCHW (conv2d.h, conv_transpose2d.h) ---

@@ -5,9 +5,8 @@
 #endif
 
 #include <algorithm>
-#include <type_traits>
-#include <cmath>
 #include <string>
+#include <type_traits>
 
 #include "parallel.h"
 #include "require.h"
@@ -163,16 +162,8 @@ void reorder(const void* src, const ActivationView& src_view, void* dst, const A
              std::int64_t channels, std::int64_t height, std::int64_t width, int num_threads) {
   const Indexer from = indexer_of(src_view, channels, height, width);
   const Indexer to = indexer_of(dst_view, channels, height, width);
-  for (const ActivationView* view : {&src_view, &dst_view}) {
-    if (!dtype_quantized(view->dtype)) continue;
-    detail::require(view->scales != nullptr, "reorder",
-                    [&] { return std::string("a ") + dtype_name(view->dtype) + " view without scales"; });
-    for (Index c = 0; c < channels; ++c)
-      detail::require(std::isfinite(view->scales[c]) && view->scales[c] > 0.0f, "reorder", [&] {
-        return std::string("the ") + dtype_name(view->dtype) + " scale of channel " + std::to_string(c) + " is " +
-               std::to_string(view->scales[c]) + ": a quantized tensor's scale must be finite and positive";
-      });
-  }
+  for (const ActivationView* view : {&src_view, &dst_view})
+    if (dtype_quantized(view->dtype)) detail::require_scales(view->scales, channels, "reorder", dtype_name(view->dtype));
   with_conversion(src_view, [&](auto sc) {
     using Src = decltype(sc);
     with_conversion(dst_view, [&](auto dc) {

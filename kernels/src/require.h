@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
@@ -25,6 +26,17 @@ inline void require_workspace(const float* workspace, std::size_t workspace_floa
     return "workspace of " + std::to_string(workspace_floats) + " floats, need " + std::to_string(needed);
   });
   require(reinterpret_cast<std::uintptr_t>(workspace) % 64 == 0, kernel, "workspace is not 64-byte aligned");
+}
+
+// A quantized tensor's `count` per-channel scales, present and each finite and positive: a 0, NaN
+// or infinity would make every value it touches 0, NaN or infinite.
+inline void require_scales(const float* scales, std::int64_t count, const char* kernel, const char* which) {
+  require(scales != nullptr, kernel, [&] { return std::string("the ") + which + " scales are missing"; });
+  for (std::int64_t i = 0; i < count; ++i)
+    require(std::isfinite(scales[i]) && scales[i] > 0.0f, kernel, [&] {
+      return std::string("the ") + which + " scale of channel " + std::to_string(i) + " is " +
+             std::to_string(scales[i]) + ": a quantized tensor's scale must be finite and positive";
+    });
 }
 
 }  // namespace lasernet::kernels::detail

@@ -294,6 +294,12 @@ WeightFile WeightFile::from_bytes(const std::uint8_t* bytes, std::size_t size, c
   return WeightFile(Storage::copy(bytes, size), source);
 }
 
+std::vector<TensorToWrite> tensors_to_write(const WeightFile& file) {
+  std::vector<TensorToWrite> tensors;
+  for (const TensorView& t : file.tensors()) tensors.push_back({t.name, t.shape, t.data});
+  return tensors;
+}
+
 const TensorView& WeightFile::tensor(const std::string& name) const {
   const auto it = index_.find(name);
   if (it == index_.end()) throw FormatError(source_ + ": tensor '" + name + "' is missing");

@@ -28,9 +28,7 @@ std::string detector_config_json() {
 std::string write_model(const std::string& name) {
   const std::string path = ::testing::TempDir() + "/" + name + ".lnw";
   const model_io::WeightFile w = engine::testing::random_weights(detector_config_json());
-  std::vector<model_io::TensorToWrite> tensors;
-  for (const model_io::TensorView& t : w.tensors()) tensors.push_back({t.name, t.shape, t.data});
-  model_io::write_weight_file(path, detector_config_json(), tensors);
+  model_io::write_weight_file(path, detector_config_json(), model_io::tensors_to_write(w));
   return path;
 }
 

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "lasernet/engine/network.h"
 #include "lasernet/model_io/model_config.h"
 #include "lasernet/model_io/network_spec.h"
 #include "lasernet/model_io/weight_file.h"
@@ -76,6 +77,23 @@ inline std::vector<float> random_input(std::size_t count, unsigned seed = 3) {
   std::vector<float> v(count);
   for (float& x : v) x = normal(rng);
   return v;
+}
+
+// One run of a prepared network on `input`: its output.
+inline std::vector<float> run_once(Network& net, const std::vector<float>& input, int threads) {
+  std::vector<float> out(static_cast<std::size_t>(net.output_channels() * net.height() * net.width()));
+  net.run(input.data(), out.data(), threads);
+  return out;
+}
+
+// ||got - expected|| / ||expected||, in double.
+inline double relative_rms(const std::vector<float>& got, const std::vector<float>& expected) {
+  double diff = 0, norm = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    diff += (static_cast<double>(got[i]) - expected[i]) * (static_cast<double>(got[i]) - expected[i]);
+    norm += static_cast<double>(expected[i]) * expected[i];
+  }
+  return std::sqrt(diff / norm);
 }
 
 }  // namespace lasernet::engine::testing

@@ -17,23 +17,10 @@ namespace lasernet::engine {
 namespace {
 
 using ::testing::HasSubstr;
+using testing::relative_rms;
+using testing::run_once;
 
 bool int8_runs() { return (kernels::active_features() & kernels::kFeatureAvx512Vnni) != 0; }
-
-std::vector<float> run_once(Network& net, const std::vector<float>& input, int threads) {
-  std::vector<float> out(static_cast<std::size_t>(net.output_channels() * net.height() * net.width()));
-  net.run(input.data(), out.data(), threads);
-  return out;
-}
-
-double relative_rms(const std::vector<float>& got, const std::vector<float>& expected) {
-  double diff = 0, norm = 0;
-  for (std::size_t i = 0; i < got.size(); ++i) {
-    diff += (static_cast<double>(got[i]) - expected[i]) * (static_cast<double>(got[i]) - expected[i]);
-    norm += static_cast<double>(expected[i]) * expected[i];
-  }
-  return std::sqrt(diff / norm);
-}
 
 // `weights` again with the scales a calibration over `samples` random inputs of h x w chose.
 model_io::WeightFile calibrated(const model_io::WeightFile& weights, std::int64_t h, std::int64_t w, int samples,
@@ -43,10 +30,8 @@ model_io::WeightFile calibrated(const model_io::WeightFile& weights, std::int64_
   Calibration calibration(fp32);
   for (int s = 0; s < samples; ++s)
     calibration.observe(testing::random_input(static_cast<std::size_t>(5 * h * w), 100 + s).data(), 2);
-  std::vector<model_io::TensorToWrite> tensors;
-  for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
-  const std::vector<std::uint8_t> bytes =
-      model_io::serialize_weight_file(weights.config().json, tensors, calibration.scales(options));
+  const std::vector<std::uint8_t> bytes = model_io::serialize_weight_file(
+      weights.config().json, model_io::tensors_to_write(weights), calibration.scales(options));
   return model_io::WeightFile::from_bytes(bytes.data(), bytes.size(), "calibrated");
 }
 
@@ -90,7 +75,9 @@ TEST(Int8, AgreesWithFp32WithinItsQuantizationAndRunsEveryLayerButTheFirstInInt8
       }
       EXPECT_THAT(step, HasSubstr("brgemm:avx512_vnni")) << step;
       ++int8_convolutions;
-      if (step.rfind("conv head", 0) == 0) EXPECT_THAT(step, HasSubstr(" nhwc f32 ")) << step;
+      if (step.rfind("conv head", 0) == 0) {
+        EXPECT_THAT(step, HasSubstr(" nhwc f32 ")) << step;
+      }
     }
     EXPECT_GT(int8_convolutions, 10);
     // The input's and the output's layout changes and the first layer's two quantizations; the
@@ -120,10 +107,11 @@ TEST(Int8, IsRefusedByNameWithoutScalesWithoutVnniOrWithScalesThatDoNotFit) {
   // Scales calibrated on the rewritten graph name values that an unrewritten one does not have.
   GraphOptions unfused = int8_options();
   unfused.fuse_epilogue = false;
-  if (int8_runs()) EXPECT_THAT(refusal(with_scales, unfused), HasSubstr("names no value of this model's graph"));
+  if (int8_runs()) {
+    EXPECT_THAT(refusal(with_scales, unfused), HasSubstr("names no value of this model's graph"));
+  }
 
-  std::vector<model_io::TensorToWrite> tensors;
-  for (const model_io::TensorView& t : with_scales.tensors()) tensors.push_back({t.name, t.shape, t.data});
+  const std::vector<model_io::TensorToWrite> tensors = model_io::tensors_to_write(with_scales);
   const auto with = [&](std::vector<model_io::ActivationScale> scales) {
     const std::vector<std::uint8_t> bytes = model_io::serialize_weight_file(config, tensors, scales);
     return model_io::WeightFile::from_bytes(bytes.data(), bytes.size(), "edited");

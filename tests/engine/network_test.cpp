@@ -15,12 +15,8 @@ namespace lasernet::engine {
 namespace {
 
 using ::testing::HasSubstr;
-
-std::vector<float> run_once(Network& net, const std::vector<float>& input, int threads) {
-  std::vector<float> out(static_cast<std::size_t>(net.output_channels() * net.height() * net.width()));
-  net.run(input.data(), out.data(), threads);
-  return out;
-}
+using testing::relative_rms;
+using testing::run_once;
 
 float max_abs(const std::vector<float>& v) {
   float m = 0.0f;
@@ -154,15 +150,6 @@ TEST(Network, NhwcAndNchwAgreeWithAndWithoutRewrites) {
 }
 
 bool bf16_runs() { return (kernels::active_features() & kernels::kFeatureAvx512Bf16) != 0; }
-
-double relative_rms(const std::vector<float>& got, const std::vector<float>& expected) {
-  double diff = 0, norm = 0;
-  for (std::size_t i = 0; i < got.size(); ++i) {
-    diff += (static_cast<double>(got[i]) - expected[i]) * (static_cast<double>(got[i]) - expected[i]);
-    norm += static_cast<double>(expected[i]) * expected[i];
-  }
-  return std::sqrt(diff / norm);
-}
 
 // bf16 with and without the rewrites against fp32. Unrewritten, batch norm, ReLU and add run in
 // fp32 between conversions, so both exercise every conversion the plan can insert. bf16 keeps 8

@@ -110,10 +110,8 @@ TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
 TEST(RunAllocation, DetectAllocatesNothingInSteadyState) {
   const std::string config = testing::one_block_config_json(32, 128, 8, 8, R"("postprocess": {"score_threshold": 0.2})");
   const model_io::WeightFile weights = testing::random_weights(config);
-  std::vector<model_io::TensorToWrite> tensors;
-  for (const model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
   const std::string path = ::testing::TempDir() + "/allocation.lnw";
-  model_io::write_weight_file(path, config, tensors);
+  model_io::write_weight_file(path, config, model_io::tensors_to_write(weights));
   detector::Detector det = detector::Detector::load(path, {2});
   const auto sweep = detector::testing::synthetic_sweep(800);
   ASSERT_TRUE(det.detect(sweep.data(), sweep.size()).ok);

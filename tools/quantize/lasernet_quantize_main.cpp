@@ -113,9 +113,8 @@ int main(int argc, char** argv) {
     }
     const std::vector<lasernet::model_io::ActivationScale> scales = calibration.scales(options);
 
-    std::vector<lasernet::model_io::TensorToWrite> tensors;
-    for (const lasernet::model_io::TensorView& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
-    lasernet::model_io::write_weight_file(output_path, weights.config().json, tensors, scales);
+    lasernet::model_io::write_weight_file(output_path, weights.config().json,
+                                          lasernet::model_io::tensors_to_write(weights), scales);
     std::printf("%s: scales of %zu activations, one per %s (method %s", output_path.c_str(), scales.size(),
                 lasernet::engine::scale_granularity_name(options.granularity),
                 lasernet::engine::scale_method_name(options.method));

@@ -104,6 +104,46 @@ void add(const float* a, const float* b, float* out, std::int64_t count, bool re
 }  // namespace lasernet::kernels::reference
 
 namespace lasernet::kernels::reference {
+namespace {
+
+// The input row (or column) that tap k reads for output row (or column) o, or -1 where it reads
+// none (padding, or a transposed convolution's stride skipping it).
+std::int64_t tap_source(const ConvLayer& layer, std::int64_t o, std::int64_t k, std::int64_t stride, std::int64_t pad,
+                        std::int64_t size) {
+  std::int64_t i;
+  if (layer.transposed) {
+    const std::int64_t d = o + pad - k;
+    if (d < 0 || d % stride != 0) return -1;
+    i = d / stride;
+  } else {
+    i = o * stride - pad + k;
+  }
+  return i >= 0 && i < size ? i : -1;
+}
+
+// Calls term(input element, weight element) for every product output (oy, ox, co) of an NHWC
+// convolution sums, by the gather form of its definition, in one fixed order.
+template <typename Term>
+void for_each_product(const ConvLayer& layer, std::int64_t input_stride, std::int64_t oy, std::int64_t ox,
+                      std::int64_t co, Term&& term) {
+  const ConvTranspose2dShape& s = layer.window;
+  for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
+    const std::int64_t iy = tap_source(layer, oy, ky, s.stride_h, s.pad_h, s.in_h);
+    if (iy < 0) continue;
+    for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
+      const std::int64_t ix = tap_source(layer, ox, kx, s.stride_w, s.pad_w, s.in_w);
+      if (ix < 0) continue;
+      const std::int64_t pixel = (iy * s.in_w + ix) * input_stride;
+      for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
+        const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
+                                                : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
+        term(pixel + ci, w);
+      }
+    }
+  }
+}
+
+}  // namespace
 
 void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, const float* bias,
                const ConvTensors& t) {
@@ -114,36 +154,12 @@ void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, c
   };
   const ConvTranspose2dShape& s = layer.window;
   const std::int64_t oh = layer.out_h(), ow = layer.out_w();
-  // The input row and column a tap reads for an output row or column, or -1 where it reads none.
-  const auto source = [&](std::int64_t o, std::int64_t k, std::int64_t stride, std::int64_t pad, std::int64_t size) {
-    std::int64_t i;
-    if (layer.transposed) {
-      const std::int64_t t = o + pad - k;
-      if (t < 0 || t % stride != 0) return std::int64_t{-1};
-      i = t / stride;
-    } else {
-      i = o * stride - pad + k;
-    }
-    return i >= 0 && i < size ? i : std::int64_t{-1};
-  };
   for (std::int64_t oy = 0; oy < oh; ++oy) {
     for (std::int64_t ox = 0; ox < ow; ++ox) {
       for (std::int64_t co = 0; co < s.out_channels; ++co) {
         double sum = bias != nullptr ? bias[co] : 0.0;
-        for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
-          const std::int64_t iy = source(oy, ky, s.stride_h, s.pad_h, s.in_h);
-          if (iy < 0) continue;
-          for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
-            const std::int64_t ix = source(ox, kx, s.stride_w, s.pad_w, s.in_w);
-            if (ix < 0) continue;
-            const std::int64_t pixel = (iy * s.in_w + ix) * t.input_stride;
-            for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
-              const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
-                                                      : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
-              sum += element(t.input, pixel + ci) * weight[w];
-            }
-          }
-        }
+        for_each_product(layer, t.input_stride, oy, ox, co,
+                         [&](std::int64_t x, std::int64_t w) { sum += element(t.input, x) * weight[w]; });
         const std::int64_t at = oy * ow + ox;
         if (t.residual != nullptr) sum += element(t.residual, at * t.residual_stride + co);
         if (t.relu && sum < 0.0) sum = 0.0;
@@ -164,35 +180,13 @@ void conv_nhwc_int8(const ConvLayer& layer, const float* weight, const float* ch
   const ConvTranspose2dShape& s = layer.window;
   const std::int64_t oh = layer.out_h(), ow = layer.out_w();
   const auto* input = static_cast<const std::uint8_t*>(t.input);
-  const auto source = [&](std::int64_t o, std::int64_t k, std::int64_t stride, std::int64_t pad, std::int64_t size) {
-    std::int64_t i;
-    if (layer.transposed) {
-      const std::int64_t d = o + pad - k;
-      if (d < 0 || d % stride != 0) return std::int64_t{-1};
-      i = d / stride;
-    } else {
-      i = o * stride - pad + k;
-    }
-    return i >= 0 && i < size ? i : std::int64_t{-1};
-  };
   for (std::int64_t oy = 0; oy < oh; ++oy) {
     for (std::int64_t ox = 0; ox < ow; ++ox) {
       for (std::int64_t co = 0; co < s.out_channels; ++co) {
         std::int64_t sum = 0;
-        for (std::int64_t ky = 0; ky < s.kernel_h; ++ky) {
-          const std::int64_t iy = source(oy, ky, s.stride_h, s.pad_h, s.in_h);
-          if (iy < 0) continue;
-          for (std::int64_t kx = 0; kx < s.kernel_w; ++kx) {
-            const std::int64_t ix = source(ox, kx, s.stride_w, s.pad_w, s.in_w);
-            if (ix < 0) continue;
-            const std::int64_t pixel = (iy * s.in_w + ix) * t.input_stride;
-            for (std::int64_t ci = 0; ci < s.in_channels; ++ci) {
-              const std::int64_t w = layer.transposed ? ((ci * s.out_channels + co) * s.kernel_h + ky) * s.kernel_w + kx
-                                                      : ((co * s.in_channels + ci) * s.kernel_h + ky) * s.kernel_w + kx;
-              sum += static_cast<std::int64_t>(input[pixel + ci]) * static_cast<std::int64_t>(weight[w]);
-            }
-          }
-        }
+        for_each_product(layer, t.input_stride, oy, ox, co, [&](std::int64_t x, std::int64_t w) {
+          sum += static_cast<std::int64_t>(input[x]) * static_cast<std::int64_t>(weight[w]);
+        });
         float value = std::fma(static_cast<float>(sum), channel_scale[co], bias != nullptr ? bias[co] : 0.0f);
         const std::int64_t at = oy * ow + ox;
         if (t.residual != nullptr) {

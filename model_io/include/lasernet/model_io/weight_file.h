@@ -94,4 +94,8 @@ class WeightFile {
   std::unordered_map<std::string, std::size_t> index_;
 };
 
+// The parameter tensors of `file` as a writer takes them, pointing into its mapping (which must
+// outlive them): what rewriting a model with other activation scales starts from.
+std::vector<TensorToWrite> tensors_to_write(const WeightFile& file);
+
 }  // namespace lasernet::model_io
