@@ -20,6 +20,23 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(xsimd 8 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+# The ONNX route is optional (issue 19): only it needs libonnx-dev and protobuf, so the library and
+# every other tool build without them. AUTO takes it when both are installed.
+set(LASERNET_ONNX AUTO CACHE STRING "ONNX import in lasernet-convert: AUTO, ON or OFF")
+set(LASERNET_HAVE_ONNX OFF)
+if(NOT LASERNET_ONNX STREQUAL "OFF")
+  find_package(Protobuf QUIET)
+  if(Protobuf_FOUND)
+    find_package(ONNX CONFIG QUIET)
+  endif()
+  if(ONNX_FOUND)
+    set(LASERNET_HAVE_ONNX ON)
+  elseif(LASERNET_ONNX STREQUAL "ON")
+    message(FATAL_ERROR "LASERNET_ONNX=ON, but libonnx-dev and libprotobuf-dev were not found")
+  endif()
+endif()
+message(STATUS "lasernet-convert ONNX import: ${LASERNET_HAVE_ONNX}")
+
 # Debian's xsimd target drags in an xtl link dependency that is only needed for xtl's complex
 # types; the kernels use xsimd as the header-only library it is.
 add_library(lasernet_xsimd INTERFACE)

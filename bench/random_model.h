@@ -16,7 +16,7 @@ namespace lasernet::bench {
 // biases and batch norms at identity statistics, so activations stay in a realistic range however
 // deep the network is. Benchmarks need weights that exercise every layer, not trained ones.
 inline void write_random_model(const std::string& config_json, const std::string& path, unsigned seed) {
-  const auto params = model_io::expected_parameters(model_io::network_spec(model_io::parse_model_config(config_json, path)));
+  const auto params = model_io::expected_parameters(model_io::graph_spec(model_io::parse_model_config(config_json, path)));
   std::mt19937 rng(seed);
   std::normal_distribution<float> normal(0.0f, 1.0f);
   std::vector<std::vector<float>> storage;

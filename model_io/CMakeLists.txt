@@ -4,6 +4,7 @@ add_library(lasernet_model_io STATIC
   src/crc32.cpp
   src/model_config.cpp
   src/network_spec.cpp
+  src/graph_spec.cpp
   src/weight_file.cpp
   src/npy.cpp
   src/file_bytes.cpp

@@ -45,6 +45,15 @@ add_test(NAME parity.pytorch_reference
     --work ${CMAKE_CURRENT_BINARY_DIR}/parity)
 set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
 
+# The ONNX route of lasernet-convert (issue 19), where the build has it.
+if(LASERNET_HAVE_ONNX)
+  add_test(NAME parity.onnx_import
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/onnx_parity_test.py
+      --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
+      --work ${CMAKE_CURRENT_BINARY_DIR}/onnx-parity)
+  set_tests_properties(parity.onnx_import PROPERTIES TIMEOUT 900)
+endif()
+
 # Hostile and careless inputs to the command-line tools, end to end (issue 17's cases).
 add_test(NAME tools.hostile_inputs
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/hostile_inputs_test.py

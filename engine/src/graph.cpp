@@ -1,5 +1,6 @@
 #include "graph.h"
 
+#include <algorithm>
 #include <queue>
 #include <stdexcept>
 
@@ -115,13 +116,28 @@ std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::in
           s.channels += shapes[v].channels;
         }
         break;
-      case NodeKind::kCrop:
-        s = {in(0).channels, in(1).height, in(1).width};
-        if (s.height > in(0).height || s.width > in(0).width)
-          throw std::invalid_argument(n.name + ": cannot crop a " + std::to_string(in(0).height) + "x" +
-                                      std::to_string(in(0).width) + " map to " + std::to_string(s.height) + "x" +
-                                      std::to_string(s.width));
+      case NodeKind::kCrop: {
+        const std::int64_t source[2] = {in(0).height, in(0).width};
+        std::int64_t kept[2];
+        for (int axis = 0; axis < 2; ++axis) {
+          const Node::CropExtent& e = n.crop[axis];
+          if (e.like_input < 0) {
+            kept[axis] = std::min(e.limit, source[axis]);
+            continue;
+          }
+          const Shape& like = in(static_cast<std::size_t>(e.like_input));
+          kept[axis] = axis == 0 ? like.height : like.width;
+          if (kept[axis] > source[axis])
+            throw std::invalid_argument(n.name + ": cannot crop a " + std::to_string(in(0).height) + "x" +
+                                        std::to_string(in(0).width) + " map to the " + (axis == 0 ? "height " : "width ") +
+                                        std::to_string(kept[axis]) + " of " + graph.nodes[n.inputs[e.like_input]].name);
+        }
+        s = {in(0).channels, kept[0], kept[1]};
+        if (s.height < 1 || s.width < 1)
+          throw std::invalid_argument(n.name + ": crops a " + std::to_string(in(0).height) + "x" +
+                                      std::to_string(in(0).width) + " map to nothing");
         break;
+      }
     }
     shapes[id] = s;
   }

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -22,7 +23,7 @@ const char* node_kind_name(NodeKind kind);
 struct Node {
   NodeKind kind = NodeKind::kInput;
   std::string name;
-  std::vector<int> inputs;  // kCrop: {source, value whose height and width it crops to}
+  std::vector<int> inputs;  // kCrop: the source, then the values it takes an extent from
   bool removed = false;
   // The layout and element type of the value this node produces; the graph's input and output
   // are NCHW fp32.
@@ -42,6 +43,14 @@ struct Node {
   const float* packed = nullptr;
   kernels::ConvQuantization quantization;
   kernels::DType residual_dtype = kernels::DType::kF32;
+
+  // kCrop: what it keeps of the height and of the width, from 0: the extent of inputs[like_input],
+  // or when that is -1, at most `limit` (the whole extent by default).
+  struct CropExtent {
+    int like_input = -1;
+    std::int64_t limit = std::numeric_limits<std::int64_t>::max();
+  };
+  CropExtent crop[2];
 
   // kBatchNorm
   const float* gamma = nullptr;

@@ -1,92 +1,77 @@
 #include "graph_builder.h"
 
-#include <map>
+#include <unordered_map>
 
 namespace lasernet::engine {
 namespace {
 
-class Builder {
- public:
-  Builder(Graph& graph, const model_io::WeightFile& weights, float eps) : g_(graph), w_(weights), eps_(eps) {}
-
-  // conv (or transposed conv), then its batch norm when the spec has one.
-  int conv(const model_io::ConvSpec& spec, int input) {
-    Node n;
-    n.kind = spec.transposed ? NodeKind::kConvTranspose : NodeKind::kConv;
-    n.name = spec.name;
-    n.inputs = {input};
-    n.window.in_channels = spec.in_channels;
-    n.window.out_channels = spec.out_channels;
-    n.window.kernel_h = spec.kernel_h;
-    n.window.kernel_w = spec.kernel_w;
-    n.window.stride_h = spec.stride_h;
-    n.window.stride_w = spec.stride_w;
-    n.window.pad_h = spec.pad_h;
-    n.window.pad_w = spec.pad_w;
-    n.window.output_pad_h = spec.output_pad_h;
-    n.window.output_pad_w = spec.output_pad_w;
-    n.weight = w_.tensor(spec.name + ".weight").data;
-    if (spec.has_bias) n.bias = w_.tensor(spec.name + ".bias").data;
-    int out = g_.add(std::move(n));
-    if (spec.batch_norm.empty()) return out;
-    Node bn;
-    bn.kind = NodeKind::kBatchNorm;
-    bn.name = spec.batch_norm;
-    bn.inputs = {out};
-    bn.gamma = w_.tensor(spec.batch_norm + ".weight").data;
-    bn.beta = w_.tensor(spec.batch_norm + ".bias").data;
-    bn.mean = w_.tensor(spec.batch_norm + ".running_mean").data;
-    bn.var = w_.tensor(spec.batch_norm + ".running_var").data;
-    bn.eps = eps_;
-    return g_.add(std::move(bn));
+NodeKind node_kind(model_io::LayerOp op) {
+  switch (op) {
+    case model_io::LayerOp::kConv: return NodeKind::kConv;
+    case model_io::LayerOp::kConvTranspose: return NodeKind::kConvTranspose;
+    case model_io::LayerOp::kBatchNorm: return NodeKind::kBatchNorm;
+    case model_io::LayerOp::kRelu: return NodeKind::kRelu;
+    case model_io::LayerOp::kAdd: return NodeKind::kAdd;
+    case model_io::LayerOp::kConcat: return NodeKind::kConcat;
+    case model_io::LayerOp::kCrop: return NodeKind::kCrop;
   }
-
-  int unary(NodeKind kind, const std::string& name, std::vector<int> inputs) {
-    Node n;
-    n.kind = kind;
-    n.name = name;
-    n.inputs = std::move(inputs);
-    return g_.add(std::move(n));
-  }
-
-  int block(const model_io::ResidualBlockSpec& b, int input) {
-    const std::string name = b.conv1.name.substr(0, b.conv1.name.rfind('.'));
-    const int y = unary(NodeKind::kRelu, name + ".relu1", {conv(b.conv1, input)});
-    const int z = conv(b.conv2, y);
-    const int skip = b.projection ? conv(*b.projection, input) : input;
-    return unary(NodeKind::kRelu, name + ".relu", {unary(NodeKind::kAdd, name + ".add", {z, skip})});
-  }
-
- private:
-  Graph& g_;
-  const model_io::WeightFile& w_;
-  float eps_;
-};
+  return NodeKind::kRelu;
+}
 
 }  // namespace
 
-Graph build_graph(const model_io::NetworkSpec& spec, const model_io::WeightFile& weights) {
+Graph build_graph(const model_io::GraphSpec& spec, const model_io::WeightFile& weights) {
   Graph g;
-  g.input_channels = spec.input_channels;
-  Builder b(g, weights, static_cast<float>(spec.batch_norm_eps));
+  g.input_channels = weights.config().input_channels;
   Node input;
   input.kind = NodeKind::kInput;
-  input.name = "input";
+  input.name = spec.input;
   g.input = g.add(std::move(input));
-  std::map<std::string, int> outputs = {{"input", g.input}};
-  for (const model_io::ModuleSpec& m : spec.modules) {
-    int x = outputs.at(m.input);
-    if (m.upsample) {
-      const std::string prefix = m.upsample->name.substr(0, m.upsample->name.rfind('.'));
-      const int up = b.unary(NodeKind::kRelu, prefix + ".up_relu", {b.conv(*m.upsample, outputs.at(m.coarse))});
-      // An odd fine width has no exact multiple: the up-sampled map is cropped to the fine one.
-      const int cropped = b.unary(NodeKind::kCrop, prefix + ".crop", {up, x});
-      x = b.unary(NodeKind::kConcat, prefix + ".concat", {x, cropped});
+  std::unordered_map<std::string, int> values = {{spec.input, g.input}};
+  for (const model_io::LayerSpec& l : spec.layers) {
+    Node n;
+    n.kind = node_kind(l.op);
+    n.name = l.name;
+    for (const std::string& in : l.inputs) n.inputs.push_back(values.at(in));
+    switch (l.op) {
+      case model_io::LayerOp::kConv:
+      case model_io::LayerOp::kConvTranspose:
+        n.window.in_channels = l.in_channels;
+        n.window.out_channels = l.out_channels;
+        n.window.kernel_h = l.kernel_h;
+        n.window.kernel_w = l.kernel_w;
+        n.window.stride_h = l.stride_h;
+        n.window.stride_w = l.stride_w;
+        n.window.pad_h = l.pad_h;
+        n.window.pad_w = l.pad_w;
+        n.window.output_pad_h = l.output_pad_h;
+        n.window.output_pad_w = l.output_pad_w;
+        n.weight = weights.tensor(l.weight).data;
+        if (!l.bias.empty()) n.bias = weights.tensor(l.bias).data;
+        break;
+      case model_io::LayerOp::kBatchNorm:
+        n.gamma = weights.tensor(l.gamma).data;
+        n.beta = weights.tensor(l.beta).data;
+        n.mean = weights.tensor(l.mean).data;
+        n.var = weights.tensor(l.var).data;
+        n.eps = static_cast<float>(l.eps);
+        break;
+      case model_io::LayerOp::kCrop: {
+        const model_io::CropExtent* extents[2] = {&l.height, &l.width};
+        for (int axis = 0; axis < 2; ++axis) {
+          n.crop[axis].limit = extents[axis]->limit;
+          if (extents[axis]->like.empty()) continue;
+          n.crop[axis].like_input = static_cast<int>(n.inputs.size());
+          n.inputs.push_back(values.at(extents[axis]->like));
+        }
+        break;
+      }
+      default:
+        break;
     }
-    for (const model_io::ResidualBlockSpec& block : m.blocks) x = b.block(block, x);
-    outputs[m.name] = x;
+    values[l.name] = g.add(std::move(n));
   }
-  g.output = b.conv(spec.head, outputs.at(spec.modules.back().name));
+  g.output = values.at(spec.output);
   return g;
 }
 

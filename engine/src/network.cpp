@@ -101,7 +101,7 @@ struct Network::Impl {
   std::int64_t macs = 0;
 
   Impl(model_io::WeightFile w, const GraphOptions& o) : weights(std::move(w)), options(o) {
-    graph = build_graph(model_io::network_spec(weights.config()), weights);
+    graph = build_graph(model_io::graph_spec(weights.config()), weights);
     if (options.fold_batch_norm) fold_batch_norms(graph);
     if (options.fuse_epilogue) fuse_epilogues(graph);
     try {

@@ -1,5 +1,9 @@
 #include "lasernet/model_io/network_spec.h"
 
+#include <map>
+
+#include "lasernet/model_io/format_error.h"
+
 namespace lasernet::model_io {
 namespace {
 
@@ -49,6 +53,8 @@ std::vector<std::int64_t> ConvSpec::weight_shape() const {
 }
 
 NetworkSpec network_spec(const ModelConfig& config) {
+  if (config.graph)
+    throw FormatError("the configuration has a graph section, not the modules of a LaserNet: it has no module layout");
   NetworkSpec spec;
   spec.input_channels = config.input_channels;
   spec.batch_norm_eps = config.batch_norm_eps;
@@ -95,25 +101,100 @@ NetworkSpec network_spec(const ModelConfig& config) {
   return spec;
 }
 
-std::vector<ParameterSpec> expected_parameters(const NetworkSpec& spec) {
-  std::vector<ParameterSpec> params;
-  auto add_conv = [&](const ConvSpec& c) {
-    params.push_back({c.name + ".weight", c.weight_shape()});
-    if (c.has_bias) params.push_back({c.name + ".bias", {c.out_channels}});
-    if (!c.batch_norm.empty())
-      for (const char* field : {".weight", ".bias", ".running_mean", ".running_var"})
-        params.push_back({c.batch_norm + field, {c.out_channels}});
-  };
-  for (const ModuleSpec& m : spec.modules) {
-    if (m.upsample) add_conv(*m.upsample);
-    for (const ResidualBlockSpec& b : m.blocks) {
-      add_conv(b.conv1);
-      add_conv(b.conv2);
-      if (b.projection) add_conv(*b.projection);
-    }
+namespace {
+
+// The layer names are the engine's names of the values (describe_steps, activation scale records):
+// parameter prefixes for convolutions and batch norms, the block's prefix for the rest.
+class Lowering {
+ public:
+  Lowering(GraphSpec& graph, double eps) : g_(graph), eps_(eps) {}
+
+  std::string conv(const ConvSpec& c, const std::string& input) {
+    LayerSpec l;
+    l.op = c.transposed ? LayerOp::kConvTranspose : LayerOp::kConv;
+    l.name = c.name;
+    l.inputs = {input};
+    l.in_channels = c.in_channels;
+    l.out_channels = c.out_channels;
+    l.kernel_h = c.kernel_h, l.kernel_w = c.kernel_w;
+    l.stride_h = c.stride_h, l.stride_w = c.stride_w;
+    l.pad_h = c.pad_h, l.pad_w = c.pad_w;
+    l.output_pad_h = c.output_pad_h, l.output_pad_w = c.output_pad_w;
+    l.weight = c.name + ".weight";
+    if (c.has_bias) l.bias = c.name + ".bias";
+    std::string out = add(std::move(l));
+    if (c.batch_norm.empty()) return out;
+    LayerSpec bn;
+    bn.op = LayerOp::kBatchNorm;
+    bn.name = c.batch_norm;
+    bn.inputs = {out};
+    bn.out_channels = c.out_channels;
+    bn.gamma = c.batch_norm + ".weight";
+    bn.beta = c.batch_norm + ".bias";
+    bn.mean = c.batch_norm + ".running_mean";
+    bn.var = c.batch_norm + ".running_var";
+    bn.eps = eps_;
+    return add(std::move(bn));
   }
-  add_conv(spec.head);
-  return params;
+
+  std::string op(LayerOp kind, const std::string& name, std::vector<std::string> inputs) {
+    LayerSpec l;
+    l.op = kind;
+    l.name = name;
+    l.inputs = std::move(inputs);
+    return add(std::move(l));
+  }
+
+  std::string crop_like(const std::string& name, const std::string& source, const std::string& like) {
+    LayerSpec l;
+    l.op = LayerOp::kCrop;
+    l.name = name;
+    l.inputs = {source};
+    l.height.like = l.width.like = like;
+    return add(std::move(l));
+  }
+
+  std::string block(const ResidualBlockSpec& b, const std::string& input) {
+    const std::string name = b.conv1.name.substr(0, b.conv1.name.rfind('.'));
+    const std::string y = op(LayerOp::kRelu, name + ".relu1", {conv(b.conv1, input)});
+    const std::string z = conv(b.conv2, y);
+    const std::string skip = b.projection ? conv(*b.projection, input) : input;
+    return op(LayerOp::kRelu, name + ".relu", {op(LayerOp::kAdd, name + ".add", {z, skip})});
+  }
+
+ private:
+  std::string add(LayerSpec l) {
+    g_.layers.push_back(std::move(l));
+    return g_.layers.back().name;
+  }
+
+  GraphSpec& g_;
+  double eps_;
+};
+
+}  // namespace
+
+GraphSpec graph_spec(const ModelConfig& config) {
+  if (config.graph) return *config.graph;
+  const NetworkSpec spec = network_spec(config);
+  GraphSpec g;
+  g.input = "input";
+  Lowering b(g, spec.batch_norm_eps);
+  std::map<std::string, std::string> outputs = {{"input", g.input}};
+  for (const ModuleSpec& m : spec.modules) {
+    std::string x = outputs.at(m.input);
+    if (m.upsample) {
+      const std::string prefix = m.upsample->name.substr(0, m.upsample->name.rfind('.'));
+      const std::string up = b.op(LayerOp::kRelu, prefix + ".up_relu", {b.conv(*m.upsample, outputs.at(m.coarse))});
+      // An odd fine width has no exact multiple: the up-sampled map is cropped to the fine one.
+      const std::string cropped = b.crop_like(prefix + ".crop", up, x);
+      x = b.op(LayerOp::kConcat, prefix + ".concat", {x, cropped});
+    }
+    for (const ResidualBlockSpec& block : m.blocks) x = b.block(block, x);
+    outputs[m.name] = x;
+  }
+  g.output = b.conv(spec.head, outputs.at(spec.modules.back().name));
+  return g;
 }
 
 bool is_training_only_parameter(const std::string& name) {

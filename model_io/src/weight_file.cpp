@@ -59,7 +59,7 @@ void check_against_config(const std::string& source, const ModelConfig& config,
   std::set<std::string> seen;
   for (const auto& [name, shape] : tensors)
     if (!seen.insert(name).second) throw FormatError(source + ": tensor '" + name + "' appears twice");
-  const std::vector<ParameterSpec> expected = expected_parameters(network_spec(config));
+  const std::vector<ParameterSpec> expected = expected_parameters(graph_spec(config));
   std::set<std::string> expected_names;
   for (const ParameterSpec& p : expected) expected_names.insert(p.name);
   for (const auto& [name, shape] : tensors)

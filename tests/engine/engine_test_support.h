@@ -44,7 +44,7 @@ inline model_io::WeightFile random_weights(const std::string& config_json, unsig
   std::normal_distribution<float> normal(0.0f, 1.0f);
   std::uniform_real_distribution<float> uniform(0.5f, 1.5f);
   const auto params = model_io::expected_parameters(
-      model_io::network_spec(model_io::parse_model_config(config_json, "test config")));
+      model_io::graph_spec(model_io::parse_model_config(config_json, "test config")));
   std::vector<std::vector<float>> storage;
   std::vector<model_io::TensorToWrite> tensors;
   storage.reserve(params.size());

@@ -94,12 +94,24 @@ TEST(Graph, ShapesFollowEachKindAndMismatchesAreNamed) {
   EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("cat: concatenates maps of different sizes")));
   g.nodes[concat] = node(NodeKind::kCrop, "crop", {1, 4});
+  g.nodes[concat].crop[0].like_input = g.nodes[concat].crop[1].like_input = 1;
   const auto cropped = infer_shapes(g, 8, 16);
   EXPECT_EQ(cropped[concat].channels, 4);
   EXPECT_EQ(cropped[concat].width, 8);
-  g.nodes[concat].inputs = {4, 1};
+  // A fixed end is clamped to the extent, as ONNX's Slice clamps it; the height is kept whole.
+  g.nodes[concat].crop[0].like_input = g.nodes[concat].crop[1].like_input = -1;
+  g.nodes[concat].crop[1].limit = 5;
+  EXPECT_EQ(infer_shapes(g, 8, 16)[concat].width, 5);
+  g.nodes[concat].crop[1].limit = 99;
+  EXPECT_EQ(infer_shapes(g, 8, 16)[concat].width, 16);
+  EXPECT_EQ(infer_shapes(g, 8, 16)[concat].height, 8);
+  g.nodes[concat].crop[1].limit = 0;
   EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("crop: cannot crop a 8x8 map to 8x16")));
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("crop: crops a 8x16 map to nothing")));
+  g.nodes[concat].inputs = {4, 1};
+  g.nodes[concat].crop[1].like_input = 1;
+  EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("crop: cannot crop a 8x8 map to the width 16 of a")));
   g.nodes[1].window.in_channels = 5;
   EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("a: input has 3 channels, expected 5")));

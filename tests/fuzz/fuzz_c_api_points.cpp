@@ -26,7 +26,7 @@ lasernet_detector* make_detector() {
     "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
     "head": {"classes": ["vehicle"], "components": [1]}})";
   const auto params = lasernet::model_io::expected_parameters(
-      lasernet::model_io::network_spec(lasernet::model_io::parse_model_config(config, "fuzz config")));
+      lasernet::model_io::graph_spec(lasernet::model_io::parse_model_config(config, "fuzz config")));
   std::vector<std::vector<float>> storage;
   std::vector<lasernet::model_io::TensorToWrite> tensors;
   storage.reserve(params.size());

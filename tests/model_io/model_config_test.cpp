@@ -102,7 +102,7 @@ TEST(NetworkSpec, ProjectsExactlyWhereTheShapeChanges) {
 }
 
 TEST(NetworkSpec, ParameterCountMatchesAHandCount) {
-  const auto params = expected_parameters(network_spec(parse_model_config(testing::tiny_config_json(), "tiny")));
+  const auto params = expected_parameters(graph_spec(parse_model_config(testing::tiny_config_json(), "tiny")));
   // Per conv: weight + 4 BN tensors. Blocks: 1a 1 (projected), 2a 2 (first projected), 3a 1
   // (projected), 1b/2b/1c 1 each (projected: concat width differs) -> 6 projected blocks, 1 plain
   // = 6 * 3 + 1 * 2 = 20 convs; 3 up-sampling convs; head weight + bias.

@@ -29,7 +29,7 @@ struct RandomParameters {
   explicit RandomParameters(const std::string& config_json, unsigned seed = 1) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-    const auto params = expected_parameters(network_spec(parse_model_config(config_json, "test config")));
+    const auto params = expected_parameters(graph_spec(parse_model_config(config_json, "test config")));
     storage.reserve(params.size());
     for (const ParameterSpec& p : params) {
       std::int64_t n = 1;

@@ -6,7 +6,11 @@ add_library(lasernet_convert STATIC
   src/tensor_decode.cpp
   src/checkpoint.cpp
   src/converter.cpp
+  $<IF:$<BOOL:${LASERNET_HAVE_ONNX}>,src/onnx_import.cpp,src/onnx_unavailable.cpp>
 )
+if(LASERNET_HAVE_ONNX)
+  target_link_libraries(lasernet_convert PRIVATE onnx_proto)
+endif()
 target_include_directories(lasernet_convert PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)

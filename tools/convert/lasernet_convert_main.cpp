@@ -1,4 +1,5 @@
-// lasernet-convert: a PyTorch checkpoint (torch.save zip or safetensors) to a .lnw weight file.
+// lasernet-convert: a PyTorch checkpoint (torch.save zip or safetensors) or an ONNX model to a .lnw
+// weight file.
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -18,6 +19,10 @@ constexpr const char* kUsage =
     "usage: lasernet-convert --checkpoint FILE.pt|FILE.safetensors --output FILE.lnw\n"
     "                        [--config CONFIG.json [--override-config]] [--state-dict-key KEY]\n"
     "                        [--strip-prefix PREFIX]... [--strict]\n"
+    "       lasernet-convert --onnx MODEL.onnx --config CONFIG.json --output FILE.lnw\n"
+    "  --onnx             an ONNX model (any exporter, opset 9 or later); its graph is the network, and\n"
+    "                     --config gives the rest: input, head classes and components, projection,\n"
+    "                     post-processing, and no modules (docs/model-config.md)\n"
     "  --config           model configuration (default: the one stored in the checkpoint)\n"
     "  --override-config  use --config even where it contradicts the checkpoint's own (an error otherwise)\n"
     "  --state-dict-key   the checkpoint entry holding the state dict (default: state_dict, model,\n"
@@ -36,7 +41,7 @@ void refuse_overwriting_input(const std::string& output, const std::string& inpu
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string checkpoint_path, output_path, config_path;
+  std::string checkpoint_path, onnx_path, output_path, config_path;
   lasernet::convert::ConvertOptions options;
   lasernet::convert::CheckpointOptions checkpoint_options;
   try {
@@ -46,6 +51,7 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (arg.is("--checkpoint")) checkpoint_path = arg.value();
+      else if (arg.is("--onnx")) onnx_path = arg.value();
       else if (arg.is("--output")) output_path = arg.value();
       else if (arg.is("--config")) config_path = arg.value();
       else if (arg.is("--strip-prefix")) options.strip_prefixes.push_back(arg.value());
@@ -54,10 +60,17 @@ int main(int argc, char** argv) {
       else if (arg.is("--state-dict-key")) checkpoint_options.state_dict_key = arg.value();
       else arg.reject();
     }
-    if (checkpoint_path.empty() || output_path.empty())
-      throw std::invalid_argument("--checkpoint and --output are required");
+    if (checkpoint_path.empty() == onnx_path.empty() || output_path.empty())
+      throw std::invalid_argument("--output and one of --checkpoint and --onnx are required");
+    if (!onnx_path.empty()) {
+      if (config_path.empty()) throw std::invalid_argument("--onnx needs --config: ONNX carries no classes or projection");
+      if (options.strict || options.override_config || !options.strip_prefixes.empty() ||
+          !checkpoint_options.state_dict_key.empty())
+        throw std::invalid_argument("--strict, --override-config, --strip-prefix and --state-dict-key apply to checkpoints, not --onnx");
+    }
     if (options.override_config && config_path.empty()) throw std::invalid_argument("--override-config needs --config");
     refuse_overwriting_input(output_path, checkpoint_path, "checkpoint");
+    refuse_overwriting_input(output_path, onnx_path, "ONNX model");
     refuse_overwriting_input(output_path, config_path, "--config file");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-convert: %s\n%s", e.what(), kUsage);
@@ -67,6 +80,15 @@ int main(int argc, char** argv) {
     if (!config_path.empty()) {
       options.config_json = lasernet::model_io::read_text_file(config_path);
       options.config_source = config_path;
+    }
+    if (!onnx_path.empty()) {
+      const lasernet::convert::OnnxImport model = lasernet::convert::read_onnx(onnx_path);
+      const lasernet::convert::ConversionReport report = lasernet::convert::convert_onnx(model, options, output_path);
+      std::printf("wrote %s: %zu layers, %zu tensors from %s (ONNX opset %lld, %s), configuration from %s\n",
+                  output_path.c_str(), model.graph.layers.size(), report.tensors_written, onnx_path.c_str(),
+                  static_cast<long long>(model.opset), model.producer.empty() ? "unknown producer" : model.producer.c_str(),
+                  report.config_origin.c_str());
+      return lasernet::tools::finish_stdout("lasernet-convert");
     }
     const lasernet::convert::Checkpoint checkpoint = lasernet::convert::read_checkpoint(checkpoint_path, checkpoint_options);
     const lasernet::convert::ConversionReport report =

@@ -101,14 +101,18 @@ class LaserNet(nn.Module):
                                       modules[name]["blocks"], stride, kernel, eps))
         self.head = nn.Conv2d(modules["1c"]["width"], head_channels(config), 1)
 
-    def forward(self, x):
+    def features(self, x):
+        """The finest extraction level and the last aggregation, (1a, 1c): what a variant with
+        other skip connections into its head builds on."""
         f1a = self.extract_1a(x)
         f2a = self.extract_2a(f1a)
         f3a = self.extract_3a(f2a)
         f1b = self.aggregate_1b(f1a, f2a)
         f2b = self.aggregate_2b(f2a, f3a)
-        f1c = self.aggregate_1c(f1b, f2b)
-        return self.head(f1c)
+        return f1a, self.aggregate_1c(f1b, f2b)
+
+    def forward(self, x):
+        return self.head(self.features(x)[1])
 
 
 def randomize(model, seed):

@@ -11,6 +11,7 @@ packages=(
   python3-torch python3-numpy
   clang libclang-rt-dev valgrind
   libdnnl-dev
+  libonnx-dev libprotobuf-dev python3-onnx
 )
 
 missing=()

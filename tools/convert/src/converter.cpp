@@ -77,7 +77,7 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
       throw FormatError("--config (" + options.config_source + ") contradicts the configuration stored in the checkpoint: " +
                         difference + "; pass --override-config to convert with --config anyway");
   }
-  const std::vector<model_io::ParameterSpec> expected = model_io::expected_parameters(model_io::network_spec(config));
+  const std::vector<model_io::ParameterSpec> expected = model_io::expected_parameters(model_io::graph_spec(config));
 
   bool all_module_prefixed = !checkpoint.tensors.empty();
   for (const CheckpointTensor& t : checkpoint.tensors) all_module_prefixed = all_module_prefixed && starts_with(t.name, "module.");
@@ -129,6 +129,44 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
     throw FormatError("checkpoint entries unused by the network (strict mode):" + join_names(report.unused));
   model_io::write_weight_file(output_path, config_json, tensors);
   report.tensors_written = tensors.size();
+  return report;
+}
+
+ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& options, const std::string& output_path) {
+  if (!options.config_json)
+    throw FormatError("an ONNX model carries no input description, classes or post-processing: pass them with --config");
+  const std::string& source = options.config_source;
+  nlohmann::json config;
+  try {
+    config = nlohmann::json::parse(*options.config_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(source + ": model config is not valid JSON: " + e.what());
+  }
+  if (!config.is_object()) throw FormatError(source + ": model config must be an object");
+  for (const char* key : {"modules", "downsample_stride", "upsample_kernel", "batch_norm_eps", "graph"})
+    if (config.contains(key))
+      throw FormatError(source + ": has a '" + key + "' field; with --onnx the ONNX graph is the network, and the "
+                        "configuration describes only its input, head and detector (docs/model-config.md)");
+  const nlohmann::json* input = config.contains("input") && config["input"].is_object() ? &config["input"] : nullptr;
+  auto declared = [&](const char* key) {
+    return input && (*input).contains(key) && (*input)[key].is_number_integer() ? (*input)[key].get<std::int64_t>() : -1;
+  };
+  const std::pair<const char*, std::int64_t> fixed[] = {
+      {"channels", model.input_channels}, {"height", model.input_height}, {"width", model.input_width}};
+  for (const auto& [key, onnx_value] : fixed)
+    if (onnx_value > 0 && declared(key) >= 0 && declared(key) != onnx_value)
+      throw FormatError(source + ": input." + key + " is " + std::to_string(declared(key)) + ", the ONNX model's input '" +
+                        model.graph.input + "' has " + std::to_string(onnx_value));
+  config["graph"] = nlohmann::json::parse(model_io::graph_section_json(model.graph));
+  const std::string config_json = config.dump(1);
+  model_io::parse_model_config(config_json, source);
+  detector::parse_detector_config(config_json, source);
+  std::vector<model_io::TensorToWrite> tensors;
+  for (const ImportedParameter& p : model.parameters) tensors.push_back({p.name, p.shape, p.values.data()});
+  model_io::write_weight_file(output_path, config_json, tensors);
+  ConversionReport report;
+  report.tensors_written = tensors.size();
+  report.config_origin = source;
   return report;
 }
 

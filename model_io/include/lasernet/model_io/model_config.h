@@ -2,8 +2,11 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "lasernet/model_io/graph_spec.h"
 
 namespace lasernet::model_io {
 
@@ -20,9 +23,12 @@ struct ModelConfig {
   std::int64_t input_channels = 5;
   std::int64_t input_height = 64;  // the shape the model was trained at; the engine accepts others
   std::int64_t input_width = 512;
+  // The network is either the LaserNet topology these three describe, or, when the configuration
+  // has a `graph` section instead (an imported ONNX model), that graph; never both.
   std::array<ModuleConfig, 6> modules;  // in the order 1a, 2a, 3a, 1b, 2b, 1c
   std::array<std::int64_t, 2> downsample_stride{1, 2};
   std::array<std::int64_t, 2> upsample_kernel{1, 4};
+  std::optional<GraphSpec> graph;
   double batch_norm_eps = 1e-5;
   std::vector<std::string> classes;
   std::vector<std::int64_t> components;  // mixture components per class

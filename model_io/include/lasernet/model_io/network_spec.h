@@ -5,13 +5,13 @@
 #include <string>
 #include <vector>
 
+#include "lasernet/model_io/graph_spec.h"
 #include "lasernet/model_io/model_config.h"
 
 namespace lasernet::model_io {
 
-// The layers a configuration implies, with their canonical parameter names (the state_dict names of
-// tools/reference/lasernet_model.py). The weight-file reader checks shapes against it and the engine
-// builds its graph from it, so the two cannot disagree.
+// The LaserNet layers a configuration's `modules` imply, with their canonical parameter names (the
+// state_dict names of tools/reference/lasernet_model.py).
 struct ConvSpec {
   std::string name;  // parameter prefix, e.g. "extract_2a.blocks.0.conv1"
   bool transposed = false;
@@ -48,14 +48,12 @@ struct NetworkSpec {
   double batch_norm_eps = 1e-5;
 };
 
-struct ParameterSpec {
-  std::string name;
-  std::vector<std::int64_t> shape;
-};
-
+// Throws FormatError for a configuration with a `graph` section, which has no modules.
 NetworkSpec network_spec(const ModelConfig& config);
-// Every tensor the network reads, in a fixed order.
-std::vector<ParameterSpec> expected_parameters(const NetworkSpec& spec);
+// The graph of any configuration: its `graph` section, or the one its modules imply. The
+// weight-file reader checks the tensors against it and the engine builds from it, so the two
+// cannot disagree.
+GraphSpec graph_spec(const ModelConfig& config);
 // Bookkeeping buffers of a training framework that inference never reads (BatchNorm's
 // num_batches_tracked); the converter skips them without calling them unused.
 bool is_training_only_parameter(const std::string& name);

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "lasernet/convert/checkpoint.h"
+#include "lasernet/convert/onnx_import.h"
 
 namespace lasernet::convert {
 
@@ -33,5 +34,12 @@ struct ConversionReport {
 // missing configuration, and (with strict) unused entries throw FormatError naming them all.
 ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertOptions& options,
                                     const std::string& output_path);
+
+// An imported ONNX graph plus the configuration ONNX does not carry (options.config_json: input,
+// head classes and components, projection, post-processing; no `modules`, which the graph replaces)
+// to a .lnw whose configuration holds the graph in its `graph` section. Refuses, naming both
+// sides, a configuration with modules, an input channel count or fixed input size that differs
+// from the ONNX input's, and a head whose channels disagree with the classes and components.
+ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& options, const std::string& output_path);
 
 }  // namespace lasernet::convert
