@@ -14,6 +14,7 @@ gtest_discover_tests(lasernet_kernel_tests DISCOVERY_TIMEOUT 60)
 add_executable(lasernet_model_io_tests
   model_io/crc32_test.cpp
   model_io/model_config_test.cpp
+  model_io/graph_spec_test.cpp
   model_io/weight_file_test.cpp
   model_io/npy_test.cpp
   model_io/file_bytes_test.cpp
@@ -29,7 +30,7 @@ add_executable(lasernet_engine_tests
   engine/graph_test.cpp
   engine/passes_test.cpp
 )
-target_link_libraries(lasernet_engine_tests PRIVATE lasernet_engine GTest::gmock GTest::gtest_main)
+target_link_libraries(lasernet_engine_tests PRIVATE lasernet_engine nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_include_directories(lasernet_engine_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src)
 gtest_discover_tests(lasernet_engine_tests DISCOVERY_TIMEOUT 60)
 
@@ -47,10 +48,13 @@ set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
 
 # The ONNX route of lasernet-convert (issue 19), where the build has it.
 if(LASERNET_HAVE_ONNX)
+  add_executable(lasernet_onnx_import_tests tools/onnx_import_test.cpp)
+  target_link_libraries(lasernet_onnx_import_tests PRIVATE lasernet_convert onnx_proto GTest::gmock GTest::gtest_main)
+  gtest_discover_tests(lasernet_onnx_import_tests DISCOVERY_TIMEOUT 60)
   add_test(NAME parity.onnx_import
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/onnx_parity_test.py
       --convert $<TARGET_FILE:lasernet-convert> --infer $<TARGET_FILE:lasernet-infer>
-      --work ${CMAKE_CURRENT_BINARY_DIR}/onnx-parity)
+      --quantize $<TARGET_FILE:lasernet-quantize> --work ${CMAKE_CURRENT_BINARY_DIR}/onnx-parity)
   set_tests_properties(parity.onnx_import PROPERTIES TIMEOUT 900)
 endif()
 

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <nlohmann/json.hpp>
+
 #include "engine_test_support.h"
 #include "lasernet/kernels/isa.h"
 #include "../kernels/test_support.h"
@@ -85,6 +87,29 @@ TEST(Network, RepeatedRunsAreBitIdenticalForEveryThreadCount) {
     const auto first = run_once(net, input, threads);
     for (int repeat = 0; repeat < 3; ++repeat) EXPECT_EQ(run_once(net, input, threads), first) << threads;
   }
+}
+
+// A configuration whose network is its graph section (as an ONNX import writes it) builds the same
+// engine graph as the modules that graph was lowered from: the same steps, and with the same
+// weights the same output, bit for bit (one graph, one plan, one summation order). 37 columns make
+// every crop of the up-sampling path cut a column.
+TEST(Network, AGraphSectionRunsExactlyAsTheModulesItWasLoweredFrom) {
+  const std::string modules_json = testing::small_config_json();
+  const model_io::WeightFile configured = testing::random_weights(modules_json);
+  nlohmann::json graph_config = nlohmann::json::parse(modules_json);
+  for (const char* key : {"modules", "downsample_stride", "upsample_kernel"}) graph_config.erase(key);
+  graph_config["graph"] = nlohmann::json::parse(
+      model_io::graph_section_json(model_io::graph_spec(model_io::parse_model_config(modules_json, "modules"))));
+  const std::vector<std::uint8_t> bytes =
+      model_io::serialize_weight_file(graph_config.dump(), model_io::tensors_to_write(configured));
+  Network from_modules = Network::from_weights(configured);
+  Network from_graph = Network::from_weights(model_io::WeightFile::from_bytes(bytes.data(), bytes.size(), "graph"));
+  ASSERT_TRUE(from_graph.config().graph.has_value());
+  from_modules.prepare(16, 37, 2);
+  from_graph.prepare(16, 37, 2);
+  EXPECT_EQ(from_graph.describe_steps(), from_modules.describe_steps());
+  const auto input = testing::random_input(5 * 16 * 37);
+  EXPECT_EQ(run_once(from_graph, input, 2), run_once(from_modules, input, 2));
 }
 
 // The ISA limit at load decides each convolution's implementation, which the steps name.

@@ -90,6 +90,32 @@ def main():
     points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
     write("kitti_bin", "four.bin", points.tobytes())
     hostile_input_seeds(config, state)
+    onnx_seeds(args.convert, config, tmp)
+
+
+def onnx_seeds(convert, config, tmp):
+    """The tiny LaserNet exported at opsets 11 (fixed size) and 17 (dynamic height and width, so
+    the Shape/Gather/Unsqueeze chains are there), and what the ONNX route writes: a weight file and
+    a configuration with a graph section."""
+    model = randomize(LaserNet(config), 0).eval()
+    x = torch.zeros(1, config["input"]["channels"], 8, 16)
+    dynamic = {"range_image": {2: "h", 3: "w"}, "head": {2: "h", 3: "w"}}
+    for opset, axes in ((11, None), (17, dynamic)):
+        path = os.path.join(tmp, f"tiny-{opset}.onnx")
+        torch.onnx.export(model, x, path, opset_version=opset, input_names=["range_image"], output_names=["head"],
+                          **({"dynamic_axes": axes} if axes else {}))
+        write("onnx", f"tiny-opset{opset}.onnx", open(path, "rb").read())
+    given = {k: v for k, v in config.items() if k not in ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")}
+    given["input"] = dict(given["input"], height=8, width=16)
+    with open(os.path.join(tmp, "onnx.json"), "w", encoding="utf-8") as f:
+        json.dump(given, f)
+    weights = os.path.join(tmp, "tiny-graph.lnw")
+    subprocess.run([convert, "--onnx", os.path.join(tmp, "tiny-17.onnx"), "--config", os.path.join(tmp, "onnx.json"),
+                    "--output", weights], check=True, capture_output=True)
+    data = open(weights, "rb").read()
+    write("weight_file", "tiny-graph.lnw", data)
+    config_bytes = struct.unpack_from("<Q", data, 32)[0]
+    write("config", "tiny-graph.json", data[64:64 + config_bytes])
 
 
 def hostile_input_seeds(config, state):

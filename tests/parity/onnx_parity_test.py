@@ -2,7 +2,7 @@
 """ONNX route end to end: PyTorch modules -> torch.onnx.export -> lasernet-convert --onnx ->
 lasernet-infer, compared with PyTorch's own forward pass; and ONNX models that must be refused.
 
-usage: onnx_parity_test.py --convert PATH --infer PATH [--work DIR] [--skip-full]
+usage: onnx_parity_test.py --convert PATH --infer PATH --quantize PATH [--work DIR] [--skip-full]
 
 Pass criterion: max |engine - reference| <= 1e-4 * max |reference|, the checkpoint parity test's
 (parity_test.py says why 1e-4: the fp32 engine's own error is near 1e-6 of the output, a wrong layer
@@ -16,7 +16,8 @@ feeding each Slice, which the importer evaluates), run at the export size and at
 including an odd one whose up-sampled maps really are cropped; two networks that the configuration
 cannot describe (an extra skip connection into the head, and a different aggregation tree with
 other block counts and a convolution with a bias and no batch norm); and the plan: the imported
-reference LaserNet runs the same steps with the same kernels as the checkpoint-converted one.
+reference LaserNet runs the same steps with the same kernels as the checkpoint-converted one, at
+fp32, bf16 and int8 (both calibrated by lasernet-quantize on the shipped sample sweep).
 """
 
 import argparse
@@ -42,6 +43,7 @@ import parity_test  # noqa: E402
 from parity_test import full_config, run, small_config  # noqa: E402
 
 TOLERANCE = 1e-4
+SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
 NETWORK_KEYS = ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")
 
 
@@ -167,12 +169,19 @@ class Harness(parity_test.Harness):
             self.check(False, f"plan: conversion failed: {converted.stderr.strip()} {converted2.stderr.strip()}")
             return
         x = np.random.default_rng(5).standard_normal((1, config["input"]["channels"], config["input"]["height"], 256)).astype(np.float32)
-        for precision in ("fp32", "bf16"):
+        calibrated = []
+        for weights in (imported, configured):
+            calibrated.append(weights.replace(".lnw", "-int8.lnw"))
+            quantized = run([self.quantize, "--model", weights, "--calibration", SAMPLE_SWEEP, "--output", calibrated[-1]])
+            if quantized.returncode != 0:
+                self.check(False, f"plan: lasernet-quantize {weights} failed: {quantized.stderr.strip()}")
+                return
+        for precision in ("fp32", "bf16", "int8"):
             steps = []
-            for weights in (imported, configured):
+            for weights in calibrated if precision == "int8" else (imported, configured):
                 _, result = self.infer_npy(weights, x, "plan-" + precision, precision)
                 if result.returncode != 0:
-                    if "needs avx512_bf16" in result.stderr:
+                    if "needs avx512_bf16" in result.stderr or "needs avx512_vnni" in result.stderr:
                         print(f"skip  plan at {precision}: {result.stderr.strip()}", flush=True)
                         break
                     self.check(False, f"plan at {precision}: lasernet-infer failed: {result.stderr.strip()}")
@@ -278,6 +287,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--convert", required=True)
     parser.add_argument("--infer", required=True)
+    parser.add_argument("--quantize", required=True)
     parser.add_argument("--work", default=None)
     parser.add_argument("--skip-full", action="store_true")
     args = parser.parse_args()
@@ -286,6 +296,7 @@ def main():
     torch.manual_seed(0)
     torch.set_num_threads(2)
     h = Harness(args.convert, args.infer, work)
+    h.quantize = args.quantize
     small = small_config()
     h.parity("reference-opset11-fixed", LaserNet(small), small, 11, False, 512, [512])
     h.parity("reference-opset17-fixed", LaserNet(small), small, 17, False, 512, [512])

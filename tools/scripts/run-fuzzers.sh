@@ -15,6 +15,10 @@ mkdir -p "$build/artifacts"
 status=0
 for seeds in "$root"/tests/fuzz/corpus/*/; do
   target="$(basename "$seeds")"
+  if [ ! -x "$build/tests/fuzz/fuzz_$target" ]; then
+    echo "fuzz_$target: not built (its optional dependency was not found at configure time)"
+    continue
+  fi
   work="$build/corpus/$target"
   mkdir -p "$work"
   log="$build/fuzz_$target.log"

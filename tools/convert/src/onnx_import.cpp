@@ -46,6 +46,28 @@ constexpr const char* kSupported =
     "Identity, and evaluates Constant, Shape, Gather, Unsqueeze, Squeeze, Concat and Cast where they compute a Slice's "
     "bounds";
 
+constexpr std::size_t kMaxNameBytes = 4096;
+
+// ONNX's protobuf is proto2, which does not check that strings are UTF-8; the names end up in the
+// configuration's JSON, which must be.
+bool valid_utf8(const std::string& s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    const std::size_t length = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+    if (length == 0 || i + length > s.size()) return false;
+    std::uint32_t code = length == 1 ? c : c & (0x7F >> length);
+    for (std::size_t k = 1; k < length; ++k) {
+      const auto next = static_cast<unsigned char>(s[i + k]);
+      if ((next >> 6) != 0x2) return false;
+      code = (code << 6) | (next & 0x3F);
+    }
+    const std::uint32_t shortest[5] = {0, 0, 0x80, 0x800, 0x10000};
+    if (code < shortest[length] || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return false;
+    i += length;
+  }
+  return true;
+}
+
 std::string shape_text(const google::protobuf::RepeatedField<std::int64_t>& dims) {
   std::string s = "[";
   for (int i = 0; i < dims.size(); ++i) s += (i ? ", " : "") + std::to_string(dims[i]);
@@ -99,8 +121,16 @@ class Importer {
          problem);
   }
 
+  void check_name(const std::string& name) const {
+    if (name.empty()) fail("has a value, node or initializer with an empty name");
+    if (name.size() > kMaxNameBytes)
+      fail("has a name of " + std::to_string(name.size()) + " bytes, more than " + std::to_string(kMaxNameBytes) + ": '" +
+           name.substr(0, 80) + "...'");
+    if (!valid_utf8(name)) fail("has a name that is not UTF-8 (a value, node or initializer name)");
+  }
+
   void define(const std::string& name, Value value) {
-    if (name.empty()) fail("has a value or initializer with an empty name");
+    check_name(name);
     if (!values_.emplace(name, std::move(value)).second) fail("defines the value '" + name + "' twice");
   }
 
@@ -304,7 +334,8 @@ class Importer {
 
   std::string layer_name(const onnx::NodeProto& node) {
     std::string name = node.name().empty() || used_names_.count(node.name()) ? node.output(0) : node.name();
-    if (name.empty() || !used_names_.insert(name).second) fail(node, "has no name or output name of its own");
+    check_name(name);
+    if (!used_names_.insert(name).second) fail(node, "has no name or output name of its own");
     return name;
   }
 
@@ -345,13 +376,13 @@ class Importer {
   }
 
   void conv(const onnx::NodeProto& node, bool transposed) {
-    only_attributes(node, {"kernel_shape", "strides", "pads", "dilations", "group", "auto_pad", "output_padding"});
+    only_attributes(node, {"kernel_shape", "strides", "pads", "dilations", "group", "auto_pad", "output_padding", "output_shape"});
     if (!transposed && attribute(node, "output_padding")) fail(node, "has output_padding, which Conv does not take");
     if (const onnx::AttributeProto* a = attribute(node, "auto_pad"); a && a->s() != "NOTSET")
       fail(node, "has auto_pad " + a->s() + "; the engine takes explicit symmetric pads only (auto_pad NOTSET)");
     if (const std::int64_t group = int_attribute(node, "group", 1); group != 1)
       fail(node, "has group " + std::to_string(group) + "; the engine's convolutions are dense (group 1)");
-    if (attribute(node, "output_shape")) fail(node, "has output_shape; give output_padding instead");
+    if (attribute(node, "output_shape")) fail(node, "has output_shape, which the engine does not derive; export with output_padding");
     for (std::int64_t d : ints_attribute(node, "dilations"))
       if (d != 1) fail(node, "has dilations other than 1, which no engine kernel implements");
     const Value& x = activation(node, 0);
