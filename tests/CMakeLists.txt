@@ -162,6 +162,11 @@ add_test(NAME method.trainer_losses
 
 # The shipped model through the C++ pipeline on the fixed held-out set (docs/results.md).
 if(NOT LASERNET_SANITIZE)
+  # Data-parallel training under torchrun (2 gloo processes) against gradient accumulation; Python
+  # only, so the sanitizer build has nothing to add to it.
+  add_test(NAME method.ddp_training
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ddp_test.py --work ${CMAKE_CURRENT_BINARY_DIR}/ddp)
+  set_tests_properties(method.ddp_training PROPERTIES TIMEOUT 600)
   add_test(NAME method.default_model_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py
       --bin ${PROJECT_BINARY_DIR}/tools --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy)

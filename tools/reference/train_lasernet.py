@@ -6,6 +6,8 @@
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
                             [--corner-symmetry none|half-turn|quarter-turn] [--threads T] [--resume]
+                            [--batch B] [--accumulate A] [--device cpu|cuda]
+  torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
@@ -16,9 +18,21 @@ cross-entropy towards that component. Adam; checkpoints (torch.save, with the co
 epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes or once the run has taken
 --steps optimizer steps in all, whichever comes first (a step budget makes runs that share a
 machine comparable).
+
+One optimizer step takes a global batch of B x A x N samples: B per micro-batch, A micro-batches
+accumulated per process (--accumulate), N processes. Started by torchrun (WORLD_SIZE > 1), the
+processes form a torch.distributed group (gloo on CPUs, NCCL with --device cuda) and the model is
+wrapped in DistributedDataParallel, which averages the gradients: process r takes micro-batches
+r A .. r A + A - 1 of each global batch, so N processes compute what one process accumulating
+over N x A micro-batches computes, up to the order of the gradient sums. Batch norm keeps each
+process's statistics (PyTorch 1.13's SyncBatchNorm runs only on GPUs): the running statistics
+saved are rank 0's. Only rank 0 writes the log and checkpoints; a resumed run reads them on every
+rank. Every epoch takes the same whole number of global batches on every process; samples beyond
+the last whole global batch wait for the next epoch's shuffle.
 """
 
 import argparse
+import contextlib
 import glob
 import json
 import math
@@ -29,6 +43,7 @@ import time
 
 import numpy as np
 import torch
+import torch.distributed as dist
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
@@ -119,7 +134,7 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
     cls = batch["cls"][occupied]
     per_pixel = focal_loss(logits, cls, 2.0)
     if class_weights is not None:
-        per_pixel = per_pixel * torch.as_tensor(class_weights, dtype=per_pixel.dtype)[cls]
+        per_pixel = per_pixel * torch.as_tensor(class_weights, dtype=per_pixel.dtype, device=per_pixel.device)[cls]
     focal = per_pixel.mean()
     positive = occupied & (batch["cls"] > 0)
     if not bool(positive.any()):
@@ -150,7 +165,7 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
                                  for shift in CORNER_SHIFTS[corner_symmetry]], 1)  # [n, shifts, 8]
         distance, labeling = (predicted[:, :, None] - labelings[:, None]).abs().sum(-1).min(2)  # [n, k]
         best = distance.argmin(1)
-        rows = torch.arange(len(best))
+        rows = torch.arange(len(best), device=best.device)
         chosen = predicted[rows, best]
         chosen_sigma = sigma[rows, best][:, None].expand_as(chosen)
         y = labelings[rows, labeling[rows, best]]
@@ -171,14 +186,57 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
     return focal, box, mixture
 
 
-def to_batch(samples):
-    return {key: torch.from_numpy(np.stack([s[key] for s in samples])) for key in samples[0]}
+def to_batch(samples, device="cpu"):
+    return {key: torch.from_numpy(np.stack([s[key] for s in samples])).to(device) for key in samples[0]}
+
+
+class Workers:
+    """This process's place in a torchrun group (rank 0 of 1 when started alone)."""
+
+    def __init__(self, device):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+        self.device = torch.device(device if device == "cpu" else f"cuda:{self.local_rank}")
+        if self.world > 1:
+            dist.init_process_group("nccl" if device == "cuda" else "gloo")
+        if device == "cuda":
+            torch.cuda.set_device(self.device)
+        # One tensor for every stop decision. A fresh one per broadcast would have its last
+        # reference dropped on gloo's worker thread, which then waits for the GIL while the main
+        # thread, holding it, joins that thread in the process group's destructor: PyTorch 1.13
+        # deadlocks at exit that way (seen here about one run in three).
+        self.stop_flag = torch.zeros(1)
+
+    def agree_to_stop(self, stop):
+        """Rank 0's decision, on every process, so that all stop after the same step."""
+        if self.world == 1:
+            return stop
+        self.stop_flag.fill_(float(stop))
+        dist.broadcast(self.stop_flag, 0)
+        return bool(self.stop_flag.item())
+
+    @property
+    def main(self):
+        return self.rank == 0
+
+    def wrap(self, model):
+        if self.world == 1:
+            return model
+        # Buffers are not broadcast: each process keeps its own batch-norm statistics (see above).
+        device_ids = [self.local_rank] if self.device.type == "cuda" else None
+        return torch.nn.parallel.DistributedDataParallel(model, device_ids=device_ids, broadcast_buffers=False)
+
+    def close(self):
+        if self.world > 1:
+            dist.destroy_process_group()
 
 
 def command_train(args):
     config = json.load(open(args.config))
     torch.manual_seed(0)
     torch.set_num_threads(args.threads)
+    workers = Workers(args.device)
     samples = load_split(args.data, config, args.uncertainty_file)
     class_weights = None
     if args.class_weights:
@@ -187,7 +245,13 @@ def command_train(args):
         if len(class_weights) != expected or min(class_weights) <= 0:
             sys.exit(f"train_lasernet.py: --class-weights needs {expected} positive weights (background, "
                      f"{', '.join(config['head']['classes'])}), got '{args.class_weights}'")
-    model = randomize(LaserNet(config), 0)
+    if args.accumulate < 1 or args.batch < 1:
+        sys.exit("train_lasernet.py: --batch and --accumulate must be at least 1")
+    global_batch = args.batch * args.accumulate * workers.world
+    if global_batch > len(samples):
+        sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
+                 f"is more than the {len(samples)} samples of {args.data}")
+    model = randomize(LaserNet(config), 0).to(workers.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
     if args.schedule == "cosine" and args.steps is None:
         sys.exit("train_lasernet.py: --schedule cosine needs --steps, the length of the schedule")
@@ -195,55 +259,68 @@ def command_train(args):
     checkpoint_path = os.path.join(args.out, "checkpoint.pt")
     epoch, step = 0, 0
     if args.resume and os.path.exists(checkpoint_path):
-        state = torch.load(checkpoint_path)
+        state = torch.load(checkpoint_path, map_location=workers.device)
         model.load_state_dict(state["state_dict"])
         optimizer.load_state_dict(state["optimizer"])
         epoch, step = state["epoch"], state["step"]
-        print(f"resumed at epoch {epoch}, step {step}")
-    rng = np.random.default_rng(epoch)
+        if workers.main:
+            print(f"resumed at epoch {epoch}, step {step}")
+    trained = workers.wrap(model)
     start, first_step = time.time(), step
     deadline = start + 60 * args.minutes
     max_steps = args.steps if args.steps is not None else math.inf
 
     def out_of_budget():
-        return time.time() > deadline or step >= max_steps
+        return workers.agree_to_stop(time.time() > deadline or step >= max_steps)
 
-    log = open(os.path.join(args.out, "log.txt"), "a")
+    log = open(os.path.join(args.out, "log.txt"), "a") if workers.main else None
     while not out_of_budget():
-        model.train()
-        order = rng.permutation(len(samples))
+        trained.train()
+        # The same shuffle on every process (seeded by the epoch), so the global batches agree.
+        order = np.random.default_rng(epoch).permutation(len(samples))
         totals, seen = np.zeros(3), 0
-        for i in range(0, len(order), args.batch):
-            batch = to_batch([samples[j] for j in order[i: i + args.batch]])
-            out = model(batch["image"])
-            focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
-                                         args.box_average, args.corner_symmetry)
-            loss = focal * args.focal_weight + box * args.box_weight + mixture
+        for i in range(0, len(order) - global_batch + 1, global_batch):
             if args.schedule == "cosine":
                 for group in optimizer.param_groups:
                     group["lr"] = 0.5 * args.lr * (1 + math.cos(math.pi * min(step, args.steps) / args.steps))
             optimizer.zero_grad()
-            loss.backward()
+            for a in range(args.accumulate):
+                first = i + (workers.rank * args.accumulate + a) * args.batch
+                batch = to_batch([samples[j] for j in order[first: first + args.batch]], workers.device)
+                # Gradients are averaged across processes once, after the last micro-batch.
+                synchronise = a == args.accumulate - 1 or workers.world == 1
+                with (contextlib.nullcontext() if synchronise else trained.no_sync()):
+                    out = trained(batch["image"])
+                    focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
+                                                 args.box_average, args.corner_symmetry)
+                    loss = focal * args.focal_weight + box * args.box_weight + mixture
+                    (loss / args.accumulate).backward()
+                totals += [float(focal), float(box), float(mixture)]
+                seen += 1
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             optimizer.step()
             step += 1
-            totals += [float(focal), float(box), float(mixture)]
-            seen += 1
-            rate = (step - first_step) / max(1e-9, time.time() - start)
-            sys.stdout.write(f"\repoch {epoch + 1} [{i + len(batch['image'])}/{len(order)}] focal {totals[0] / seen:.4f} "
-                             f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} steps/s   ")
-            sys.stdout.flush()
+            rate = (step - first_step) * global_batch / max(1e-9, time.time() - start)
+            if workers.main:
+                sys.stdout.write(f"\repoch {epoch + 1} [{i + global_batch}/{len(order)}] focal {totals[0] / seen:.4f} "
+                                 f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} samples/s   ")
+                sys.stdout.flush()
             if out_of_budget():
                 break
         epoch += 1
-        print()
-        log.write(f"epoch {epoch} step {step} focal {totals[0] / seen:.5f} box {totals[1] / seen:.4f} "
-                  f"mix {totals[2] / seen:.4f} elapsed {time.time() - start:.0f}s\n")
-        log.flush()
-        torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch, "step": step,
-                    "config": json.dumps(config)}, checkpoint_path)
-    torch.save({"state_dict": model.state_dict(), "config": json.dumps(config)}, os.path.join(args.out, "model.pt"))
-    print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps")
+        if workers.main:
+            print()
+            log.write(f"epoch {epoch} step {step} focal {totals[0] / max(seen, 1):.5f} box {totals[1] / max(seen, 1):.4f} "
+                      f"mix {totals[2] / max(seen, 1):.4f} elapsed {time.time() - start:.0f}s\n")
+            log.flush()
+            torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
+                        "step": step, "config": json.dumps(config)}, checkpoint_path)
+    if workers.main:
+        cpu_state = {k: v.cpu() for k, v in model.state_dict().items()}
+        torch.save({"state_dict": cpu_state, "config": json.dumps(config)}, os.path.join(args.out, "model.pt"))
+        print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps "
+              f"({workers.world} process(es), {global_batch} samples per step)")
+    workers.close()
 
 
 def main():
@@ -266,7 +343,10 @@ def main():
                    help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)")
     p.add_argument("--minutes", type=float, default=30)
     p.add_argument("--steps", type=int, help="total optimizer steps of the run, counting those before --resume")
-    p.add_argument("--batch", type=int, default=2)
+    p.add_argument("--batch", type=int, default=2, help="samples per micro-batch")
+    p.add_argument("--accumulate", type=int, default=1,
+                   help="micro-batches whose gradients each process sums before a step")
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
                    help="learning rate: constant, or cosine decay from --lr to 0 over --steps")
