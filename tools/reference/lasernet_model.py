@@ -66,7 +66,49 @@ class ExtractionModule(nn.Module):
         return self.blocks(x)
 
 
+def phase_conv_transpose2d(x, weight, stride, padding, output_padding):
+    """conv_transpose2d(x, weight, stride, padding, output_padding) computed as one ordinary
+    convolution with stride_h x stride_w times the output channels, one group per output phase
+    (row mod stride_h, column mod stride_w), whose outputs are interleaved. The same sums, in
+    another order: Debian's PyTorch runs transposed convolutions on a slow reference path
+    (slow_conv_transpose2d, 60% of a training step for 3 of 33 layers) and ordinary ones through
+    oneDNN. Only for the up-sampling here: output exactly stride times the input."""
+    n, _, h, w = x.shape
+    cin, cout, kh, kw = weight.shape
+    axes = []
+    for k, s, p, op, size in ((kh, stride[0], padding[0], output_padding[0], h), (kw, stride[1], padding[1], output_padding[1], w)):
+        if (size - 1) * s - 2 * p + k + op != s * size:
+            raise ValueError("phase_conv_transpose2d needs an output of exactly stride x the input")
+        # Output r + s m takes input m + d from kernel tap k = r + p - s d.
+        taps = [(r, d, r + p - s * d) for r in range(s) for d in range(-k, k + 1) if 0 <= r + p - s * d < k]
+        low, high = min(d for _, d, _ in taps), max(d for _, d, _ in taps)
+        axes.append((s, taps, low, high))
+    (sh, taps_h, low_h, high_h), (sw, taps_w, low_w, high_w) = axes
+    rows, cols = high_h - low_h + 1, high_w - low_w + 1
+    transposed = weight.transpose(0, 1)  # [cout, cin, kh, kw]
+    zero = weight.new_zeros(cout, cin)
+    phases = []
+    for rh in range(sh):
+        for rw in range(sw):
+            grid = [[zero] * cols for _ in range(rows)]
+            for r, d, k in taps_h:
+                if r != rh:
+                    continue
+                for c, e, j in taps_w:
+                    if c == rw:
+                        grid[d - low_h][e - low_w] = transposed[:, :, k, j]
+            phases.append(torch.stack([torch.stack(row, -1) for row in grid], -2))  # [cout, cin, rows, cols]
+    kernel = torch.cat(phases, 0)
+    padded = nn.functional.pad(x, (-low_w, high_w, -low_h, high_h))
+    y = nn.functional.conv2d(padded, kernel)  # [n, sh * sw * cout, h, w]
+    return y.reshape(n, sh, sw, cout, h, w).permute(0, 3, 4, 1, 5, 2).reshape(n, cout, h * sh, w * sw)
+
+
 class AggregationModule(nn.Module):
+    # True: the up-sampling runs as phase_conv_transpose2d (the trainer's choice, for speed);
+    # False: as nn.ConvTranspose2d, which is what torch.onnx.export then writes.
+    phase_upsampling = False
+
     def __init__(self, fine_channels, coarse_channels, width, blocks, stride, kernel, eps):
         super().__init__()
         pad_h, out_pad_h = upsample_padding(kernel[0], stride[0])
@@ -77,7 +119,11 @@ class AggregationModule(nn.Module):
         self.blocks = residual_stack(fine_channels + width, width, blocks, (1, 1), eps)
 
     def forward(self, fine, coarse):
-        up = torch.relu(self.up_bn(self.up(coarse)))
+        if self.phase_upsampling:
+            up = phase_conv_transpose2d(coarse, self.up.weight, self.up.stride, self.up.padding, self.up.output_padding)
+        else:
+            up = self.up(coarse)
+        up = torch.relu(self.up_bn(up))
         # An odd fine size has no exact multiple: the up-sampled map is cropped to the fine one.
         up = up[:, :, : fine.shape[2], : fine.shape[3]]
         return self.blocks(torch.cat([fine, up], dim=1))

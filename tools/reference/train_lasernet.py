@@ -6,7 +6,8 @@
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
                             [--corner-symmetry none|half-turn|quarter-turn] [--threads T] [--resume]
-                            [--batch B] [--accumulate A] [--device cpu|cuda]
+                            [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
+                            [--upsampling phase|transposed]
   torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
@@ -47,7 +48,7 @@ import torch.distributed as dist
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
-from lasernet_model import VALUES_PER_COMPONENT, LaserNet, randomize  # noqa: E402
+from lasernet_model import VALUES_PER_COMPONENT, AggregationModule, LaserNet, randomize  # noqa: E402
 
 
 def seeds_of(text):
@@ -252,6 +253,11 @@ def command_train(args):
         sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
                  f"is more than the {len(samples)} samples of {args.data}")
     model = randomize(LaserNet(config), 0).to(workers.device)
+    for module in model.modules():
+        if isinstance(module, AggregationModule):
+            module.phase_upsampling = args.upsampling == "phase"
+    if args.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
     if args.schedule == "cosine" and args.steps is None:
         sys.exit("train_lasernet.py: --schedule cosine needs --steps, the length of the schedule")
@@ -273,6 +279,11 @@ def command_train(args):
     def out_of_budget():
         return workers.agree_to_stop(time.time() > deadline or step >= max_steps)
 
+    def autocast():
+        if args.autocast == "none":
+            return contextlib.nullcontext()
+        return torch.autocast(workers.device.type, dtype=torch.bfloat16)
+
     log = open(os.path.join(args.out, "log.txt"), "a") if workers.main else None
     while not out_of_budget():
         trained.train()
@@ -290,7 +301,13 @@ def command_train(args):
                 # Gradients are averaged across processes once, after the last micro-batch.
                 synchronise = a == args.accumulate - 1 or workers.world == 1
                 with (contextlib.nullcontext() if synchronise else trained.no_sync()):
-                    out = trained(batch["image"])
+                    image = batch["image"].contiguous(memory_format=torch.channels_last) if args.channels_last else batch["image"]
+                    with autocast():
+                        out = trained(image)
+                    # The losses in fp32 whatever the network computed in; the head's output keeps
+                    # its strides (forcing it contiguous costs a fifth of the step: the losses read
+                    # it channel-last).
+                    out = out.float()
                     focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
                                                  args.box_average, args.corner_symmetry)
                     loss = focal * args.focal_weight + box * args.box_weight + mixture
@@ -316,7 +333,8 @@ def command_train(args):
             torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
                         "step": step, "config": json.dumps(config)}, checkpoint_path)
     if workers.main:
-        cpu_state = {k: v.cpu() for k, v in model.state_dict().items()}
+        # Contiguous: --channels-last leaves the weights strided, and converters expect C order.
+        cpu_state = {k: v.cpu().contiguous() for k, v in model.state_dict().items()}
         torch.save({"state_dict": cpu_state, "config": json.dumps(config)}, os.path.join(args.out, "model.pt"))
         print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps "
               f"({workers.world} process(es), {global_batch} samples per step)")
@@ -347,6 +365,12 @@ def main():
     p.add_argument("--accumulate", type=int, default=1,
                    help="micro-batches whose gradients each process sums before a step")
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    p.add_argument("--autocast", choices=["none", "bf16"], default="none",
+                   help="run the network's forward pass under torch.autocast in bfloat16 (oneDNN's bf16 kernels on CPUs)")
+    p.add_argument("--channels-last", action="store_true", help="keep the network's activations channels-last (NHWC)")
+    p.add_argument("--upsampling", choices=["phase", "transposed"], default="phase",
+                   help="the up-sampling's transposed convolutions as one ordinary convolution per output phase "
+                        "(the same sums, 2x faster training here) or as nn.ConvTranspose2d")
     p.add_argument("--lr", type=float, default=2e-3)
     p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
                    help="learning rate: constant, or cosine decay from --lr to 0 over --steps")
