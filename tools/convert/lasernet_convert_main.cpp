@@ -60,6 +60,8 @@ int main(int argc, char** argv) {
       else if (arg.is("--state-dict-key")) checkpoint_options.state_dict_key = arg.value();
       else arg.reject();
     }
+    if (!checkpoint_path.empty() && !onnx_path.empty())
+      throw std::invalid_argument("--checkpoint and --onnx are two routes: give one of them");
     if (checkpoint_path.empty() == onnx_path.empty() || output_path.empty())
       throw std::invalid_argument("--output and one of --checkpoint and --onnx are required");
     if (!onnx_path.empty()) {

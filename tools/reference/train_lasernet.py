@@ -7,7 +7,7 @@
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
                             [--corner-symmetry none|half-turn|quarter-turn] [--threads T] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
-                            [--upsampling phase|transposed]
+                            [--upsampling phase|transposed] [--keep-epochs]
   torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
@@ -233,6 +233,13 @@ class Workers:
             dist.destroy_process_group()
 
 
+def save_model(model, config, path):
+    """What lasernet-convert takes: the state dict, contiguous (--channels-last leaves the weights
+    strided, and converters expect C order), with the configuration."""
+    state = {k: v.cpu().contiguous() for k, v in model.state_dict().items()}
+    torch.save({"state_dict": state, "config": json.dumps(config)}, path)
+
+
 def command_train(args):
     config = json.load(open(args.config))
     torch.manual_seed(0)
@@ -332,10 +339,10 @@ def command_train(args):
             log.flush()
             torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
                         "step": step, "config": json.dumps(config)}, checkpoint_path)
+            if args.keep_epochs:
+                save_model(model, config, os.path.join(args.out, f"model-step{step:06d}.pt"))
     if workers.main:
-        # Contiguous: --channels-last leaves the weights strided, and converters expect C order.
-        cpu_state = {k: v.cpu().contiguous() for k, v in model.state_dict().items()}
-        torch.save({"state_dict": cpu_state, "config": json.dumps(config)}, os.path.join(args.out, "model.pt"))
+        save_model(model, config, os.path.join(args.out, "model.pt"))
         print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps "
               f"({workers.world} process(es), {global_batch} samples per step)")
     workers.close()
@@ -383,6 +390,8 @@ def main():
     p.add_argument("--corner-symmetry", choices=sorted(CORNER_SHIFTS), default="none",
                    help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS)")
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--keep-epochs", action="store_true",
+                   help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
     p.set_defaults(run=command_train)
     args = parser.parse_args()
     args.run(args)
