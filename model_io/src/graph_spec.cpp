@@ -9,12 +9,6 @@
 namespace lasernet::model_io {
 namespace {
 
-std::string shape_text(const std::vector<std::int64_t>& shape) {
-  std::string s = "[";
-  for (std::size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 std::vector<ParameterSpec> parameters_of(const LayerSpec& layer) {
   switch (layer.op) {
     case LayerOp::kConv:
@@ -34,6 +28,12 @@ std::vector<ParameterSpec> parameters_of(const LayerSpec& layer) {
 }
 
 }  // namespace
+
+std::string shape_to_string(const std::vector<std::int64_t>& shape) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
 
 const char* layer_op_name(LayerOp op) {
   switch (op) {
@@ -115,8 +115,8 @@ std::vector<std::int64_t> check_graph(const GraphSpec& graph, std::int64_t input
       if (p.name.empty()) fail(i, "names no parameter for one of its tensors");
       const auto [it, inserted] = parameter_shapes.emplace(p.name, p.shape);
       if (!inserted && it->second != p.shape)
-        fail(i, "reads parameter '" + p.name + "' as " + shape_text(p.shape) + ", an earlier layer as " +
-                    shape_text(it->second));
+        fail(i, "reads parameter '" + p.name + "' as " + shape_to_string(p.shape) + ", an earlier layer as " +
+                    shape_to_string(it->second));
     }
     if (!channels.emplace(l.name, out).second)
       fail(i, l.name == graph.input ? "has the name of the network's input" : "has the name of an earlier layer");

@@ -19,7 +19,6 @@ using nlohmann::json;
 constexpr const char* kModuleNames[6] = {"1a", "2a", "3a", "1b", "2b", "1c"};
 // Far above any real LaserNet; keeps shape arithmetic far from overflow on hostile input.
 constexpr std::int64_t kMaxBlocks = 1024;
-constexpr std::size_t kMaxNameBytes = 4096;
 
 class Reader {
  public:

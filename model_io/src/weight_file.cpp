@@ -29,7 +29,6 @@ constexpr std::size_t kVersionAt = 8, kEndianAt = 12, kFileLengthAt = 16, kConfi
 // Table entry field offsets.
 constexpr std::size_t kNameLengthAt = 0, kDtypeAt = 4, kRankAt = 8, kDataCrcAt = 12, kDimsAt = 16,
                       kDataOffsetAt = 48, kByteLengthAt = 56, kNameOffsetAt = 64;
-constexpr std::uint64_t kMaxNameLength = 4096;
 
 std::uint64_t align_up(std::uint64_t v, std::uint64_t a) { return (v + a - 1) / a * a; }
 
@@ -195,7 +194,7 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
     if (t.shape.size() > kMaxRank)
       throw FormatError("weight file to write: tensor '" + t.name + "' has rank " + std::to_string(t.shape.size()) +
                         ", at most 4 is supported");
-    if (t.name.empty() || t.name.size() > kMaxNameLength)
+    if (t.name.empty() || t.name.size() > kMaxNameBytes)
       throw FormatError("weight file to write: a tensor name must have 1 to 4096 bytes");
     listing.emplace_back(t.name, t.shape);
   }
@@ -208,7 +207,7 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
   }
   std::set<std::string> scaled;
   for (const ActivationScale& a : scales) {
-    if (a.value.empty() || a.value.size() > kMaxNameLength)
+    if (a.value.empty() || a.value.size() > kMaxNameBytes)
       throw FormatError("weight file to write: an activation name must have 1 to 4096 bytes");
     if (!scaled.insert(a.value).second)
       throw FormatError("weight file to write: activation scale '" + a.value + "' appears twice");
@@ -362,7 +361,7 @@ Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string&
     const auto name_offset = load<std::uint64_t>(e + kNameOffsetAt);
     const std::string which = "tensor table entry " + std::to_string(i) + " (at offset " +
                               std::to_string(l.table_offset + i * kTableEntryBytes) + ")";
-    if (name_length == 0 || name_length > kMaxNameLength)
+    if (name_length == 0 || name_length > kMaxNameBytes)
       refuse(source, which + ": name_length is " + std::to_string(name_length) + ", expected 1 to 4096");
     if (name_offset != l.names_end)
       refuse(source, which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(l.names_end));

@@ -46,8 +46,6 @@ constexpr const char* kSupported =
     "Identity, and evaluates Constant, Shape, Gather, Unsqueeze, Squeeze, Concat and Cast where they compute a Slice's "
     "bounds";
 
-constexpr std::size_t kMaxNameBytes = 4096;
-
 // ONNX's protobuf is proto2, which does not check that strings are UTF-8; the names end up in the
 // configuration's JSON, which must be.
 bool valid_utf8(const std::string& s) {
@@ -69,9 +67,7 @@ bool valid_utf8(const std::string& s) {
 }
 
 std::string shape_text(const google::protobuf::RepeatedField<std::int64_t>& dims) {
-  std::string s = "[";
-  for (int i = 0; i < dims.size(); ++i) s += (i ? ", " : "") + std::to_string(dims[i]);
-  return s + "]";
+  return model_io::shape_to_string({dims.begin(), dims.end()});
 }
 
 class Importer {
@@ -123,8 +119,8 @@ class Importer {
 
   void check_name(const std::string& name) const {
     if (name.empty()) fail("has a value, node or initializer with an empty name");
-    if (name.size() > kMaxNameBytes)
-      fail("has a name of " + std::to_string(name.size()) + " bytes, more than " + std::to_string(kMaxNameBytes) + ": '" +
+    if (name.size() > model_io::kMaxNameBytes)
+      fail("has a name of " + std::to_string(name.size()) + " bytes, more than " + std::to_string(model_io::kMaxNameBytes) + ": '" +
            name.substr(0, 80) + "...'");
     if (!valid_utf8(name)) fail("has a name that is not UTF-8 (a value, node or initializer name)");
   }
@@ -274,6 +270,7 @@ class Importer {
     Value v;
     v.engine_name = input->name();
     v.channels = result.input_channels;
+    channels_[input->name()] = result.input_channels;
     define(input->name(), std::move(v));
   }
 
@@ -343,6 +340,7 @@ class Importer {
     Value v;
     v.engine_name = layer.name;
     v.channels = channels;
+    channels_[layer.name] = channels;
     layers_.push_back(std::move(layer));
     define(node.output(0), std::move(v));
   }
@@ -620,7 +618,7 @@ class Importer {
       const bool whole_constant = end.of.empty() && end.constant >= INT32_MAX;
       if (axis < 2) {
         const bool keeps_all = whole_constant || (end.of.empty() && axis == 1 && end.constant >= x.channels) ||
-                               (!end.of.empty() && end.axis == axis && (axis == 0 || values_channels(end.of) >= x.channels));
+                               (!end.of.empty() && end.axis == axis && (axis == 0 || channels_.at(end.of) >= x.channels));
         if (!keeps_all) fail(node, "slices the " + std::string(axis == 0 ? "batch" : "channel") + " axis, which the engine does not");
         continue;
       }
@@ -645,12 +643,6 @@ class Importer {
     emit(node, std::move(l), x.channels);
   }
 
-  std::int64_t values_channels(const std::string& engine_name) const {
-    for (const auto& [name, v] : values_)
-      if (v.kind == Value::Kind::kActivation && v.engine_name == engine_name) return v.channels;
-    return 0;
-  }
-
   // The layers the output depends on, in order: what an exporter left dangling is not computed.
   std::vector<LayerSpec> live_layers(const std::string& output) const {
     std::set<std::string> needed = {output};
@@ -671,6 +663,7 @@ class Importer {
 
   std::string source_, folder_;
   std::unordered_map<std::string, Value> values_;
+  std::unordered_map<std::string, std::int64_t> channels_;  // of each engine value, by its name
   std::map<std::string, ImportedParameter> parameters_;
   std::vector<LayerSpec> layers_;
   std::set<std::string> used_names_;

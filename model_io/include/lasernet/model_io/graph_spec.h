@@ -63,6 +63,11 @@ inline constexpr std::int64_t kMaxGraphLayers = 1 << 14;
 inline constexpr std::int64_t kMaxChannels = 1 << 16;
 inline constexpr std::int64_t kMaxKernel = 16;
 inline constexpr std::int64_t kMaxStride = 16;
+// Value, layer and parameter names: the weight file's limit on a tensor name.
+inline constexpr std::size_t kMaxNameBytes = 4096;
+
+// "[64, 5, 3, 3]"
+std::string shape_to_string(const std::vector<std::int64_t>& shape);
 
 // Checks the graph as a whole and returns each layer's output channels: unique value names, inputs
 // defined before they are read, channel counts that agree (a convolution's in_channels with its

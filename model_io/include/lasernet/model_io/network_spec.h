@@ -57,6 +57,5 @@ GraphSpec graph_spec(const ModelConfig& config);
 // Bookkeeping buffers of a training framework that inference never reads (BatchNorm's
 // num_batches_tracked); the converter skips them without calling them unused.
 bool is_training_only_parameter(const std::string& name);
-std::string shape_to_string(const std::vector<std::int64_t>& shape);
 
 }  // namespace lasernet::model_io
