@@ -22,9 +22,7 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import LaserNet, randomize  # noqa: E402
-
-NETWORK_KEYS = ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")
+from lasernet_model import LaserNet, detector_config, randomize  # noqa: E402
 
 
 def run(command):
@@ -55,7 +53,7 @@ def main():
                       input_names=["range_image"], output_names=["head"],
                       dynamic_axes={"range_image": {2: "h", 3: "w"}, "head": {2: "h", 3: "w"}})
     with open(path("detector-only.json"), "w", encoding="utf-8") as f:
-        json.dump({k: v for k, v in config.items() if k not in NETWORK_KEYS}, f)
+        json.dump(detector_config(config), f)
     np.save(path("x.npy"), np.random.default_rng(1).standard_normal((config["input"]["channels"], h, w)).astype(np.float32))
     convert = os.path.join(args.bin, "convert", "lasernet-convert")
     run([convert, "--checkpoint", path("model.pt"), "--output", path("checkpoint.lnw")])

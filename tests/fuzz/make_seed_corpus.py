@@ -21,7 +21,7 @@ import torch
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import LaserNet, randomize  # noqa: E402
+from lasernet_model import LaserNet, detector_config, randomize  # noqa: E402
 from safetensors_io import save_safetensors  # noqa: E402
 
 
@@ -105,7 +105,7 @@ def onnx_seeds(convert, config, tmp):
         torch.onnx.export(model, x, path, opset_version=opset, input_names=["range_image"], output_names=["head"],
                           **({"dynamic_axes": axes} if axes else {}))
         write("onnx", f"tiny-opset{opset}.onnx", open(path, "rb").read())
-    given = {k: v for k, v in config.items() if k not in ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")}
+    given = detector_config(config)
     given["input"] = dict(given["input"], height=8, width=16)
     with open(os.path.join(tmp, "onnx.json"), "w", encoding="utf-8") as f:
         json.dump(given, f)

@@ -38,18 +38,12 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 sys.path.insert(0, HERE)
 
-from lasernet_model import AggregationModule, ExtractionModule, LaserNet, head_channels, randomize  # noqa: E402
+from lasernet_model import AggregationModule, ExtractionModule, LaserNet, detector_config, head_channels, randomize  # noqa: E402
 import parity_test  # noqa: E402
 from parity_test import full_config, run, small_config  # noqa: E402
 
 TOLERANCE = 1e-4
 SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
-NETWORK_KEYS = ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")
-
-
-def detector_config(config):
-    """What --config holds for an ONNX model: the configuration without the network's layout."""
-    return {k: v for k, v in config.items() if k not in NETWORK_KEYS}
 
 
 class SkipHeadLaserNet(LaserNet):

@@ -18,6 +18,13 @@ def load_config(path):
         return json.load(f)
 
 
+def detector_config(config):
+    """What `lasernet-convert --onnx --config` takes for this model: the configuration without the
+    network's layout (the ONNX graph replaces it; docs/model-config.md)."""
+    layout = ("modules", "downsample_stride", "upsample_kernel", "batch_norm_eps")
+    return {k: v for k, v in config.items() if k not in layout}
+
+
 def head_channels(config):
     head = config["head"]
     return len(head["classes"]) + 1 + VALUES_PER_COMPONENT * sum(head["components"])
