@@ -30,33 +30,40 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# (name, the object ninja builds, the tile function, accumulators the tile keeps live)
+# (name, the object ninja builds, the tile function, accumulators the tile keeps live, its
+# multiply-accumulate: the inner loop is the one with most of these, not the epilogue's FMLAs)
 KERNELS = [
     ("fp32 brgemm:neon, 5 px x 16 ch", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm_conv_xsimd.cpp.o",
-     "tile<5, 4>(", 20),
+     "tile<5, 4>(", 20, "fmla"),
     ("fp32 NCHW GEMM (neon), 8 x 8", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
-     "micro_kernel<8,", 16),
+     "micro_kernel<8,", 16, "fmla"),
     ("bf16 brgemm:neon_bf16, 4 px x 16 ch", "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
-     "tile<4, 4, true>(", 16),
+     "tile<4, 4, true>(", 16, "bfdot"),
     ("int8 brgemm:neon_dotprod, 4 px x 16 ch",
      "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
-     "tile<4, 4, (lasernet::kernels::detail::neon_dotprod::(anonymous namespace)::Output)0>(", 16),
-    ("int8 brgemm:neon_i8mm, 4 px x 16 ch",
-     "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_dotprod.cpp.o",
-     "tile<4, 4, (lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Output)0>(", 16),
+     "tile<4, 4, (lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 16, "sdot"),
+    ("int8 brgemm:neon_i8mm, 4 px x 24 ch",
+     "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_i8mm.cpp.o",
+     "tile<lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Int8Ops, 4, 6, "
+     "(lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 24, "usmmla"),
 ]
 
-MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|sudot|usdot)\s")
-LOAD = re.compile(r"^\s*(ld1r|ld1|ldr|ldp|ldur)\s+[qdsv]")
+MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|sudot|usdot|bfmmla|smmla|usmmla)\s")
+LOAD = re.compile(r"^\s*(ld1r|ld1|ldr|ldp|ldur)\s+[{qdsv]")
 
 N2_PIPES = 2
+# Scalar multiply-adds of one instruction on 128-bit registers: an MMLA does twice a dot product's.
+WORK = {"fmla": 4, "bfdot": 8, "sdot": 16, "udot": 16, "sudot": 16, "usdot": 16, "bfmmla": 16, "smmla": 32,
+        "usmmla": 32}
 # Arm Cortex-A78 and Neoverse V1 Software Optimization Guides: 128-bit FP/ASIMD pipes, the
-# latency of a dependent multiply-accumulate (FMLA; BFDOT; SDOT), and the load pipes. The
-# latencies are the guides' upper figures, so a tile that covers them covers the others.
+# latency of a dependent multiply-accumulate (FMLA; BFDOT; SDOT; USMMLA), and the load pipes. The
+# latencies are the guides' upper figures, so a tile that covers them covers the others; the
+# count assumes every pipe takes the instruction, the most a tile must cover.
 # None: the core lacks the instruction (Cortex-A78 has neither FEAT_BF16 nor FEAT_I8MM).
 PIPES = {
-    "Cortex-A78": {"pipes": 2, "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "sudot": None}, "loads": 2},
-    "Neoverse V1": {"pipes": 4, "latency": {"fmla": 4, "bfdot": 4, "sdot": 3, "sudot": 3}, "loads": 3},
+    "Cortex-A78": {"pipes": 2, "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "sudot": None, "usmmla": None},
+                   "loads": 2},
+    "Neoverse V1": {"pipes": 4, "latency": {"fmla": 4, "bfdot": 4, "sdot": 3, "sudot": 3, "usmmla": 3}, "loads": 3},
 }
 
 
@@ -101,8 +108,8 @@ def function_body(text, functions, wanted):
 BRANCH = re.compile(r"^\s*(b|b\.?(?:eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)|cbnz|cbz|tbnz|tbz)\s.*?(\.L\w+)\s*$")
 
 
-def hottest_loop(body):
-    """The instructions of the innermost loop with the most multiply-accumulates: from a label to the
+def hottest_loop(body, op):
+    """The instructions of the innermost loop with the most `op`s: from a label to the
     last branch back to it, holding no other such loop. GCC rotates loops, so the region may span
     several basic blocks; llvm-mca runs it as straight-line code, the path of an iteration that
     takes no early exit."""
@@ -123,7 +130,7 @@ def hottest_loop(body):
     best = None
     for a, b in innermost:
         block = instructions[a:b + 1]
-        count = sum(1 for line in block if MULTIPLY_ACCUMULATE.match(line))
+        count = sum(1 for line in block if re.match(rf"^\s*{op}\s", line))
         if best is None or count > best[0]:
             best = (count, block)
     if best is None or best[0] == 0:
@@ -151,20 +158,19 @@ def main():
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as work:
-        for name, obj, wanted, accumulators in KERNELS:
+        for name, obj, wanted, accumulators, op in KERNELS:
             assembly = os.path.join(work, os.path.basename(obj) + ".s")
             compile_to_assembly(args.build, obj, assembly)
             text, functions = demangled_functions(assembly)
             body, _ = function_body(text, functions, wanted)
-            block = hottest_loop(body)
+            block = hottest_loop(body, op)
             macs = sum(1 for line in block if MULTIPLY_ACCUMULATE.match(line))
-            op = MULTIPLY_ACCUMULATE.match(next(line for line in block if MULTIPLY_ACCUMULATE.match(line))).group(1)
             loads = sum(1 for line in block if LOAD.match(line))
             cycles = mca(block, "neoverse-n2")
             fraction = macs / N2_PIPES / cycles
             counts = []
             for core, p in PIPES.items():
-                latency = p["latency"][{"udot": "sdot", "usdot": "sudot"}.get(op, op)]
+                latency = p["latency"][{"udot": "sdot", "usdot": "sudot", "smmla": "usmmla"}.get(op, op)]
                 if latency is None:
                     counts.append(f"{core}: no {op}")
                     continue
@@ -175,11 +181,13 @@ def main():
                               f" {'yes' if ok else 'NO'}")
             rows.append((name, op, len(block), macs, loads, cycles, fraction, counts))
     lines = ["| micro-kernel | inner loop | Neoverse N2 (llvm-mca-16): cycles / iteration | of N2's "
-             "multiply-accumulate issue | Cortex-A78 and Neoverse V1: pipes filled (count) |",
-             "| --- | --- | --- | --- | --- |"]
+             "multiply-accumulate issue | scalar multiply-adds / cycle on N2 | "
+             "Cortex-A78 and Neoverse V1: pipes filled (count) |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for name, op, instructions, macs, loads, cycles, fraction, counts in rows:
         lines.append(f"| {name} | {instructions} instructions: {macs} {op}, {loads} loads (ldp counts once) | {cycles:.2f} "
-                     f"(ideal {macs / N2_PIPES:.1f}) | {100 * fraction:.1f}% | {'; '.join(counts)} |")
+                     f"(ideal {macs / N2_PIPES:.1f}) | {100 * fraction:.1f}% | {macs * WORK[op] / cycles:.1f} "
+                     f"(of {N2_PIPES * WORK[op]}) | {'; '.join(counts)} |")
     table = "\n".join(lines)
     print(table)
     if args.markdown:

@@ -1,8 +1,8 @@
 #pragma once
 // Batch-reduce GEMM convolution over channels-last (NHWC) activations: the per-ISA entry points
 // (brgemm_conv_xsimd.cpp, compiled once per ISA; brgemm_conv_bf16.cpp and brgemm_conv_int8.cpp on
-// x86-64, brgemm_conv_neon_bf16.cpp and brgemm_conv_neon_dotprod.cpp on AArch64) and the problem
-// they share with the dispatcher.
+// x86-64, brgemm_conv_neon_bf16.cpp, brgemm_conv_neon_dotprod.cpp and brgemm_conv_neon_i8mm.cpp
+// on AArch64) and the problem they share with the dispatcher.
 
 #include <cstddef>
 #include <cstdint>
@@ -69,7 +69,7 @@ LASERNET_DECLARE_BRGEMM_ISA(neon)
 LASERNET_DECLARE_BRGEMM_ISA(neon_bf16)
 // SDOT (FEAT_DotProd) over the activations less 128.
 LASERNET_DECLARE_BRGEMM_INT8_ISA(neon_dotprod)
-// SUDOT and USDOT (FEAT_I8MM) over the activations as they are.
+// USMMLA (FEAT_I8MM) over the activations as they are, two pixels by two channels an instruction.
 LASERNET_DECLARE_BRGEMM_INT8_ISA(neon_i8mm)
 #else
 LASERNET_DECLARE_BRGEMM_ISA(avx2)

@@ -2,7 +2,7 @@
 // What every batch-reduce GEMM convolution shares whatever its element type and ISA: the packed
 // weight layout, the walk over output rows, phases, interior tiles and edge pixels, the column
 // strips, and the split over threads. A micro-kernel file (brgemm_conv_xsimd.cpp for fp32,
-// brgemm_conv_bf16.cpp for bf16) supplies a Kernel:
+// brgemm_conv_bf16.cpp for bf16, ...) supplies a Kernel:
 //
 //   using Input = ...;                   activation element of the input and the residual
 //   kRows, kVecs, kLanes, kBlock         tile: kRows pixels x kVecs vectors of kLanes channels
@@ -17,7 +17,9 @@
 //
 // Packed weights, in 4-byte units: per block of kBlock output channels, per tap, per unit of input
 // channels (then kTapExtraRows more), one row of `width` (the block's padded channels) units; then
-// the bias (and the scale), fp32, padded to whole vectors.
+// the bias (and the scale), fp32, padded to whole vectors. The AArch64 MMLA tiles
+// (brgemm_neon_mmla.h) order a tap's rows otherwise, two rows per 8 bytes of input channels as
+// [output channel][8 bytes]; the driver reads only where each tap starts.
 
 #include <algorithm>
 #include <cstdint>
@@ -74,39 +76,45 @@ struct PackedLayout {
   Index block_width(Index block) const { return std::min(Kernel::kBlock, padded_channels() - block * Kernel::kBlock); }
 };
 
-// Calls store(unit_row, n, ci, value) for every weight of every block, where unit_row points at
-// the start of the block's row of the weight's tap and unit, then copies the bias.
-template <typename Kernel, typename Store>
-void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, float* packed, Store&& store) {
+// Calls f(block_base, width, tap, ci, n, value) for every weight of every block: block_base is
+// where the block's packed weights start and width its padded channels; the one place that knows
+// the source layout ([out_c, in_c, kh, kw], or [in_c, out_c, kh, kw] transposed).
+template <typename Kernel, typename F>
+void for_each_weight(const BrgemmConvProblem& p, const float* weight, float* packed, F&& f) {
   const PackedLayout<Kernel> lay{p};
-  const Index taps = lay.taps(), rows = lay.tap_rows();
-  std::fill(packed, packed + lay.packed_units(), 0.0f);
+  const Index taps = lay.taps();
   for (Index block = 0; block < lay.blocks(); ++block) {
     const Index channel0 = block * Kernel::kBlock;
     const Index width = lay.block_width(block);
-    float* out = packed + lay.block_offset(block);
+    float* block_base = packed + lay.block_offset(block);
     for (Index tap = 0; tap < taps; ++tap)
       for (Index ci = 0; ci < p.in_c; ++ci)
         for (Index n = 0; n < width && channel0 + n < p.out_c; ++n) {
           const Index co = channel0 + n;
           const Index source = p.transposed ? (ci * p.out_c + co) * taps + tap : (co * p.in_c + ci) * taps + tap;
-          store(out + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, weight[source]);
+          f(block_base, width, tap, ci, n, weight[source]);
         }
   }
+}
+
+// Calls store(unit_row, n, ci, value) for every weight of every block, where unit_row points at
+// the start of the block's row of the weight's tap and unit, then copies the bias.
+template <typename Kernel, typename Store>
+void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, float* packed, Store&& store) {
+  const PackedLayout<Kernel> lay{p};
+  const Index rows = lay.tap_rows();
+  std::fill(packed, packed + lay.packed_units(), 0.0f);
+  for_each_weight<Kernel>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
+    store(block_base + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, w);
+  });
   if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + lay.bias_offset());
 }
 
-// The int8 tiles' packing (x86's vpdpbusd, AArch64's SDOT and SUDOT): each weight, an integer in
-// [-127, 127] held as a float, is one s8 of its channel's quadruple (row i of a tap is
-// [out channel][4]); then the bias, the accumulator's scale, the residual's scale (or zeros) and
-// the output's inverse scale (or zeros), per output channel.
+// The per-channel fp32 arrays of the int8 tiles after the bias: the accumulator's scale, the
+// residual's scale (or zeros) and the output's inverse scale (or zeros).
 template <typename Kernel>
-void pack_int8(const BrgemmConvProblem& p, const float* weight, const float* bias, const float* channel_scale,
-               const float* residual_scale, const float* output_scale, float* packed) {
-  pack<Kernel>(p, weight, bias, packed, [](float* row, Index n, Index ci, float w) {
-    const auto q = static_cast<std::int8_t>(w);
-    std::memcpy(reinterpret_cast<char*>(row) + n * 4 + ci % 4, &q, 1);
-  });
+void pack_int8_scales(const BrgemmConvProblem& p, const float* channel_scale, const float* residual_scale,
+                      const float* output_scale, float* packed) {
   const PackedLayout<Kernel> layout{p};
   std::copy(channel_scale, channel_scale + p.out_c, packed + layout.parameter_offset(1));
   if (residual_scale != nullptr) std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
@@ -114,6 +122,19 @@ void pack_int8(const BrgemmConvProblem& p, const float* weight, const float* bia
   // step rounds the same product.
   if (output_scale != nullptr)
     for (Index c = 0; c < p.out_c; ++c) packed[layout.parameter_offset(3) + c] = 1.0f / output_scale[c];
+}
+
+// The quadruple int8 tiles' packing (x86's vpdpbusd, AArch64's SDOT): each weight, an integer in
+// [-127, 127] held as a float, is one s8 of its channel's quadruple (row i of a tap is
+// [out channel][4]); then the bias and pack_int8_scales's arrays.
+template <typename Kernel>
+void pack_int8(const BrgemmConvProblem& p, const float* weight, const float* bias, const float* channel_scale,
+               const float* residual_scale, const float* output_scale, float* packed) {
+  pack<Kernel>(p, weight, bias, packed, [](float* row, Index n, Index ci, float w) {
+    const auto q = static_cast<std::int8_t>(w);
+    std::memcpy(reinterpret_cast<char*>(row) + n * 4 + ci % 4, &q, 1);
+  });
+  pack_int8_scales<Kernel>(p, channel_scale, residual_scale, output_scale, packed);
 }
 
 // One output phase of one output row: the output pixels first + j * out_step, j in [0, count), and
