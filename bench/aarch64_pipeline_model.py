@@ -3,9 +3,11 @@
 
 For each micro-kernel this compiles its source for AArch64 exactly as the cross build does (the
 command ninja has for its object, with -S), takes from the assembly the main tile's inner loop (the
-innermost loop with the most multiply-accumulates: FMLA, BFDOT, SDOT), and runs llvm-mca-16 -mcpu=neoverse-n2 over it. The fraction reported is the
-multiply-accumulates per cycle the model sustains over the ones Neoverse N2 can issue (its two
-128-bit FP/ASIMD pipes, V0 and V1, each take one FMLA, BFDOT or SDOT a cycle).
+innermost loop with the most of the tile's multiply-accumulate: FMLA, SDOT, BFMMLA, USMMLA), and
+runs llvm-mca-16 -mcpu=neoverse-n2 over it. The fraction reported is the multiply-accumulates per
+cycle the model sustains over the ones Neoverse N2 can issue (its two 128-bit FP/ASIMD pipes, V0
+and V1, each take one a cycle), and beside it the scalar multiply-adds per cycle that makes: a
+matrix multiply (BFMMLA, USMMLA) does twice a dot product's (BFDOT, SDOT) at the same issue rate.
 
 For Cortex-A78 and Neoverse V1, whose LLVM 16 models are older cores' stand-ins, it counts instead
 against the pipes and latencies of Arm's Software Optimization Guides (tabled in PIPES below): a
@@ -37,8 +39,9 @@ KERNELS = [
      "tile<5, 4>(", 20, "fmla"),
     ("fp32 NCHW GEMM (neon), 8 x 8", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
      "micro_kernel<8,", 16, "fmla"),
-    ("bf16 brgemm:neon_bf16, 4 px x 16 ch", "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
-     "tile<4, 4, true>(", 16, "bfdot"),
+    ("bf16 brgemm:neon_bf16, 4 px x 24 ch", "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
+     "tile<lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Bf16Ops, 4, 6, "
+     "(lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Output)0>(", 24, "bfmmla"),
     ("int8 brgemm:neon_dotprod, 4 px x 16 ch",
      "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
      "tile<4, 4, (lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 16, "sdot"),
@@ -48,22 +51,22 @@ KERNELS = [
      "(lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 24, "usmmla"),
 ]
 
-MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|sudot|usdot|bfmmla|smmla|usmmla)\s")
+MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|bfmmla|smmla|usmmla)\s")
 LOAD = re.compile(r"^\s*(ld1r|ld1|ldr|ldp|ldur)\s+[{qdsv]")
 
 N2_PIPES = 2
 # Scalar multiply-adds of one instruction on 128-bit registers: an MMLA does twice a dot product's.
-WORK = {"fmla": 4, "bfdot": 8, "sdot": 16, "udot": 16, "sudot": 16, "usdot": 16, "bfmmla": 16, "smmla": 32,
-        "usmmla": 32}
+WORK = {"fmla": 4, "bfdot": 8, "sdot": 16, "udot": 16, "bfmmla": 16, "smmla": 32, "usmmla": 32}
 # Arm Cortex-A78 and Neoverse V1 Software Optimization Guides: 128-bit FP/ASIMD pipes, the
-# latency of a dependent multiply-accumulate (FMLA; BFDOT; SDOT; USMMLA), and the load pipes. The
-# latencies are the guides' upper figures, so a tile that covers them covers the others; the
-# count assumes every pipe takes the instruction, the most a tile must cover.
+# latency of a dependent multiply-accumulate (FMLA; BFDOT; SDOT), and the load pipes. The
+# latencies are the guides' upper figures, so a tile that covers them covers the others. For the
+# matrix multiplies (BFMMLA, USMMLA) the latencies are LLVM 16's Neoverse N2 model's, 5 and 3, and
+# the count assumes that every pipe takes them: the most a tile must cover.
 # None: the core lacks the instruction (Cortex-A78 has neither FEAT_BF16 nor FEAT_I8MM).
 PIPES = {
-    "Cortex-A78": {"pipes": 2, "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "sudot": None, "usmmla": None},
+    "Cortex-A78": {"pipes": 2, "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "bfmmla": None, "usmmla": None},
                    "loads": 2},
-    "Neoverse V1": {"pipes": 4, "latency": {"fmla": 4, "bfdot": 4, "sdot": 3, "sudot": 3, "usmmla": 3}, "loads": 3},
+    "Neoverse V1": {"pipes": 4, "latency": {"fmla": 4, "bfdot": 4, "sdot": 3, "bfmmla": 5, "usmmla": 3}, "loads": 3},
 }
 
 
@@ -170,7 +173,7 @@ def main():
             fraction = macs / N2_PIPES / cycles
             counts = []
             for core, p in PIPES.items():
-                latency = p["latency"][{"udot": "sdot", "usdot": "sudot", "smmla": "usmmla"}.get(op, op)]
+                latency = p["latency"][{"udot": "sdot", "smmla": "usmmla"}.get(op, op)]
                 if latency is None:
                     counts.append(f"{core}: no {op}")
                     continue

@@ -65,7 +65,7 @@ inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 
 #if defined(__aarch64__)
 LASERNET_DECLARE_BRGEMM_ISA(neon)
-// bf16 activations and weights (BFDOT, FEAT_BF16), fp32 accumulation; writes bf16 or fp32.
+// bf16 activations and weights (BFMMLA, FEAT_BF16), fp32 accumulation; writes bf16 or fp32.
 LASERNET_DECLARE_BRGEMM_ISA(neon_bf16)
 // SDOT (FEAT_DotProd) over the activations less 128.
 LASERNET_DECLARE_BRGEMM_INT8_ISA(neon_dotprod)

@@ -4,18 +4,18 @@
 // Both multiply a 2 x 8-byte block of one register by the transpose of another's and add the
 // 2 x 2 product to four 32-bit accumulators: for USMMLA 2 x 8 u8 by 8 x 2 s8 (32 multiply-adds,
 // twice SDOT's 16), for BFMMLA 2 x 4 bf16 by 4 x 2 (16, twice BFDOT's 8), at the dot products'
-// issue rate on Neoverse N2 and V1.
+// issue rate on Neoverse N2 (LLVM 16's model of it).
 //
 // Here the two rows of the left operand are two pixels of the tile (8 bytes of each one's
 // channels) and the right operand's are two output channels (8 bytes of each one's weights), so
 // the accumulator holds [pixel 0 x channel 0, 0 x 1, 1 x 0, 1 x 1]. The weights are packed in that
 // order once: per tap, per group of 8 bytes of input channels, [output channel][8 bytes]. The
 // pixels cannot be, since a tap's pixels start at every offset: each pair is gathered as it is
-// read, 16 bytes of each pixel (two groups) and two ZIPs of their 64-bit halves, one FP/ASIMD
-// operation per pair and group beside the 2 * Vecs MMLAs that read it, which is why the tile is 12
-// channel pairs wide (24 channels): 24 of every 25 operations on the pipes multiply. (Gathering
-// with LDR and LD1 to the upper lane costs as many operations, and llvm-mca finds the MMLAs
-// waiting on its longer latency: 75% of the issue rate against the ZIPs' 92%.)
+// read, 16 bytes (two groups) of each of its pixels and a ZIP1 or ZIP2 of their 64-bit halves,
+// one FP/ASIMD operation per pair and group beside the 2 * Vecs MMLAs that read it, which is why
+// the tile is 12 channel pairs wide (24 channels): 12 of every 13 operations on the pipes multiply.
+// (Gathering with LDR and LD1 to the upper lane costs as many operations, and llvm-mca finds the
+// MMLAs waiting on its longer latency: 75% of the issue rate against the ZIPs' 92%.)
 //
 // Everything here has internal linkage: each includer is compiled with its own target flags
 // (+bf16, +i8mm), and a function the linker merged across them could carry one's instructions to a
@@ -25,8 +25,10 @@
 //   using Input, Accumulator         the activation element; int32x4_t or float32x4_t
 //   kGroup                           channels in 8 bytes (8 u8, 4 bf16)
 //   zero(), mmla(acc, pixels, weights), pixel(acc01, acc23, half)
-//   Output, kOutputs, output_bytes(out)
+//   Output, kOutputs, output_bytes(out), output_of(dtype)
+//   kChannelParameters               as brgemm_driver.h's Kernel
 //   store<Vecs, Out>(acc[Vecs], out, residual, epilogue)   one pixel's Vecs x 4 channels
+//   store_weight(at, w)              one weight, converted, at its packed place
 
 #include <arm_neon.h>
 

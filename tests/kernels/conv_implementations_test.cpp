@@ -382,7 +382,7 @@ TEST(ConvImplementations, Int8IsChosenOnlyWhereItsDotProductIsActiveAndOtherwise
     EXPECT_STRNE(kernels::choose_conv_implementation(layer).name, test::int8_implementation());
   }
 #if defined(__aarch64__)
-  // Without I8MM's SUDOT, DotProd's SDOT (with its flipped activations) takes the layer.
+  // Without I8MM's USMMLA, DotProd's SDOT (with its flipped activations) takes the layer.
   if ((kernels::detected_features() & kernels::kFeatureDotProd) != 0) {
     test::ScopedFeatureMask no_i8mm(kernels::kFeatureI8mm);
     EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kU8).name, "brgemm:neon_dotprod");

@@ -41,7 +41,7 @@ class ScopedFeatureMask {
 // implementation runs or that its refusal names the missing feature.
 #if defined(__aarch64__)
 inline constexpr const char* kBf16Implementation = "brgemm:neon_bf16";
-// The int8 tile an unrestricted load picks: SUDOT where I8MM is active, SDOT otherwise; a refusal
+// The int8 tile an unrestricted load picks: USMMLA where I8MM is active, SDOT otherwise; a refusal
 // for want of dotprod names both.
 inline const char* int8_implementation() {
   return (kernels::active_features() & kernels::kFeatureI8mm) != 0 ? "brgemm:neon_i8mm" : "brgemm:neon_dotprod";

@@ -20,7 +20,7 @@ enum class LayoutChoice { kAuto, kNchw, kNhwc };
 
 // What the convolutions compute in. fp32: everything fp32. bf16: activations between layers and
 // weights (packed at load) bf16, rounded to nearest even, products accumulated in fp32, the head's
-// output fp32; it needs AVX512-BF16 (vdpbf16ps) on x86-64, FEAT_BF16 (BFDOT) on AArch64, and
+// output fp32; it needs AVX512-BF16 (vdpbf16ps) on x86-64, FEAT_BF16 (BFMMLA) on AArch64, and
 // load() refuses it by name on a CPU without
 // (or with the feature withheld by LASERNET_ISA / LASERNET_ISA_MASK). int8: post-training
 // quantization with the activation scales the weight file records (lasernet-quantize writes

@@ -25,7 +25,7 @@ enum CpuFeature : CpuFeatures {
   kFeatureAsimd = 1u << 8,     // Advanced SIMD (NEON), fp32 FMA included: every AArch64 CPU
   kFeatureBf16 = 1u << 9,      // FEAT_BF16: BFDOT, BFMMLA (Neoverse N2 and V1; not Cortex-A78)
   kFeatureDotProd = 1u << 10,  // FEAT_DotProd: SDOT, UDOT (Cortex-A76 and later)
-  kFeatureI8mm = 1u << 11,     // FEAT_I8MM: SMMLA, USDOT, SUDOT
+  kFeatureI8mm = 1u << 11,     // FEAT_I8MM: SMMLA, USMMLA, USDOT, SUDOT
 };
 inline constexpr CpuFeatures kAvx2Features = kFeatureAvx2 | kFeatureFma;
 inline constexpr CpuFeatures kAvx512Features =
