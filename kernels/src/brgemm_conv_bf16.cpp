@@ -10,10 +10,8 @@
 
 #include <immintrin.h>
 
-#include <array>
 #include <cstdint>
 #include <cstring>
-#include <utility>
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
@@ -187,20 +185,15 @@ template <int Rows, int Vecs, bool OutputBf16>
 
 using TileFunction = brgemm::TileFunction<Bf16>;
 
-template <int Vecs, bool OutputBf16, int... Rows>
-constexpr auto tiles_of_width(std::integer_sequence<int, Rows...>) {
-  return std::array<TileFunction, sizeof...(Rows)>{&tile<Rows + 1, Vecs, OutputBf16>...};
-}
-
-template <bool OutputBf16, int... Vecs>
-constexpr auto tile_table(std::integer_sequence<int, Vecs...>) {
-  return std::array<std::array<TileFunction, kRows>, sizeof...(Vecs)>{
-      tiles_of_width<Vecs + 1, OutputBf16>(std::make_integer_sequence<int, kRows>{})...};
-}
+template <bool OutputBf16>
+struct Tiles {
+  template <int Rows, int Vecs>
+  static constexpr TileFunction function() { return &tile<Rows, Vecs, OutputBf16>; }
+};
 
 // [vecs - 1][rows - 1], writing bf16 and fp32.
-constexpr auto bf16_tiles = tile_table<true>(std::make_integer_sequence<int, kVecs>{});
-constexpr auto f32_tiles = tile_table<false>(std::make_integer_sequence<int, kVecs>{});
+constexpr auto bf16_tiles = brgemm::tile_table<Tiles<true>, kRows, kVecs>();
+constexpr auto f32_tiles = brgemm::tile_table<Tiles<false>, kRows, kVecs>();
 
 struct Kernel {
   using Input = Bf16;

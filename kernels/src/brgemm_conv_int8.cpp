@@ -16,10 +16,8 @@
 #include <immintrin.h>
 
 #include <algorithm>
-#include <array>
 #include <cstdint>
 #include <cstring>
-#include <utility>
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
@@ -212,21 +210,16 @@ template <int Rows, int Vecs, Output Out>
 
 using TileFunction = brgemm::TileFunction<std::uint8_t>;
 
-template <int Vecs, Output Out, int... Rows>
-constexpr auto tiles_of_width(std::integer_sequence<int, Rows...>) {
-  return std::array<TileFunction, sizeof...(Rows)>{&tile<Rows + 1, Vecs, Out>...};
-}
-
-template <Output Out, int... Vecs>
-constexpr auto tile_table(std::integer_sequence<int, Vecs...>) {
-  return std::array<std::array<TileFunction, kRows>, sizeof...(Vecs)>{
-      tiles_of_width<Vecs + 1, Out>(std::make_integer_sequence<int, kRows>{})...};
-}
+template <Output Out>
+struct Tiles {
+  template <int Rows, int Vecs>
+  static constexpr TileFunction function() { return &tile<Rows, Vecs, Out>; }
+};
 
 // [vecs - 1][rows - 1], writing u8, s8 and fp32.
-constexpr auto u8_tiles = tile_table<Output::kU8>(std::make_integer_sequence<int, kVecs>{});
-constexpr auto s8_tiles = tile_table<Output::kS8>(std::make_integer_sequence<int, kVecs>{});
-constexpr auto f32_tiles = tile_table<Output::kF32>(std::make_integer_sequence<int, kVecs>{});
+constexpr auto u8_tiles = brgemm::tile_table<Tiles<Output::kU8>, kRows, kVecs>();
+constexpr auto s8_tiles = brgemm::tile_table<Tiles<Output::kS8>, kRows, kVecs>();
+constexpr auto f32_tiles = brgemm::tile_table<Tiles<Output::kF32>, kRows, kVecs>();
 
 struct Kernel {
   using Input = std::uint8_t;

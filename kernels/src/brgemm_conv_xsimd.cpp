@@ -9,9 +9,7 @@
 // A transposed convolution is the same reduction per output phase (output pixels x with the same
 // x mod stride), whose taps read input pixels one apart.
 
-#include <array>
 #include <cstdint>
-#include <utility>
 #include <xsimd/xsimd.hpp>
 
 #include "brgemm_conv.h"
@@ -172,19 +170,13 @@ template <int Rows, int Vecs>
 
 using TileFunction = brgemm::TileFunction<float>;
 
-template <int Vecs, int... Rows>
-constexpr auto tiles_of_width(std::integer_sequence<int, Rows...>) {
-  return std::array<TileFunction, sizeof...(Rows)>{&tile<Rows + 1, Vecs>...};
-}
-
-template <int... Vecs>
-constexpr auto tile_table(std::integer_sequence<int, Vecs...>) {
-  return std::array<std::array<TileFunction, kRows>, sizeof...(Vecs)>{
-      tiles_of_width<Vecs + 1>(std::make_integer_sequence<int, kRows>{})...};
-}
+struct Tiles {
+  template <int Rows, int Vecs>
+  static constexpr TileFunction function() { return &tile<Rows, Vecs>; }
+};
 
 // tile_functions[vecs - 1][rows - 1]
-constexpr auto tile_functions = tile_table(std::make_integer_sequence<int, kVecs>{});
+constexpr auto tile_functions = brgemm::tile_table<Tiles, kRows, kVecs>();
 
 struct Kernel {
   using Input = float;

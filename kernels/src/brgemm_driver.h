@@ -22,8 +22,10 @@
 // [output channel][8 bytes]; the driver reads only where each tap starts.
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cstring>
+#include <utility>
 
 #include "brgemm_conv.h"
 #include "lasernet/kernels/dtype.h"
@@ -59,6 +61,25 @@ struct TileEpilogue {
 template <typename Input>
 using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps,
                               Index depth, Index a_step, void* c, Index c_step, const TileEpilogue<Input>& e);
+
+// The table [vecs - 1][rows - 1] of a tile template's instances: Tiles::template function<Rows,
+// Vecs>() for Rows in [1, MaxRows] and Vecs in [1, MaxVecs], which a Kernel's tile() indexes.
+template <typename Tiles, int Vecs, int... Rows>
+constexpr auto tiles_of_width(std::integer_sequence<int, Rows...>) {
+  return std::array<decltype(Tiles::template function<1, 1>()), sizeof...(Rows)>{
+      Tiles::template function<Rows + 1, Vecs>()...};
+}
+
+template <typename Tiles, int MaxRows, int... Vecs>
+constexpr auto tile_table(std::integer_sequence<int, Vecs...>) {
+  return std::array<std::array<decltype(Tiles::template function<1, 1>()), MaxRows>, sizeof...(Vecs)>{
+      tiles_of_width<Tiles, Vecs + 1>(std::make_integer_sequence<int, MaxRows>{})...};
+}
+
+template <typename Tiles, int MaxRows, int MaxVecs>
+constexpr auto tile_table() {
+  return tile_table<Tiles, MaxRows>(std::make_integer_sequence<int, MaxVecs>{});
+}
 
 template <typename Kernel>
 struct PackedLayout {

@@ -179,21 +179,16 @@ template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
   }
 }
 
-template <typename Ops, int Vecs, typename Ops::Output Out, int... Rows>
-constexpr auto tiles_of_width(std::integer_sequence<int, Rows...>) {
-  return std::array<brgemm::TileFunction<typename Ops::Input>, sizeof...(Rows)>{&tile<Ops, Rows + 1, Vecs, Out>...};
-}
-
-template <typename Ops, typename Ops::Output Out, int... Vecs>
-constexpr auto tile_table(std::integer_sequence<int, Vecs...>) {
-  return std::array<std::array<brgemm::TileFunction<typename Ops::Input>, kRows>, sizeof...(Vecs)>{
-      tiles_of_width<Ops, Vecs + 1, Out>(std::make_integer_sequence<int, kRows>{})...};
-}
+template <typename Ops, typename Ops::Output Out>
+struct Tiles {
+  template <int Rows, int Vecs>
+  static constexpr brgemm::TileFunction<typename Ops::Input> function() { return &tile<Ops, Rows, Vecs, Out>; }
+};
 
 template <typename Ops, int... Outs>
 constexpr auto tile_tables(std::integer_sequence<int, Outs...>) {
   return std::array<std::array<std::array<brgemm::TileFunction<typename Ops::Input>, kRows>, kVecs>, sizeof...(Outs)>{
-      tile_table<Ops, static_cast<typename Ops::Output>(Outs)>(std::make_integer_sequence<int, kVecs>{})...};
+      brgemm::tile_table<Tiles<Ops, static_cast<typename Ops::Output>(Outs)>, kRows, kVecs>()...};
 }
 
 template <typename Ops>
