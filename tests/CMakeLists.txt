@@ -26,17 +26,19 @@ endfunction()
 # instead of 63 ms): the scripts' per-tool timeouts stretch, the parity test leaves out the
 # full-size LaserNet (77 GMAC), and the tests that run the detector over many sweeps or many
 # hostile inputs are labelled emulated-slow, which tools/scripts/run-tests.sh leaves out of a cross
-# build's run (ctest -L emulated-slow runs them, in some two hours of emulated CPU time). The tests labelled dispatch are
-# the ones run again on CPUs with fewer extensions (LASERNET_QEMU_CPU=neoverse-n1: dotprod alone;
-# cortex-a57: none).
+# build's run (ctest -L emulated-slow runs them, in some four hours of emulated CPU time). The
+# tests labelled dispatch are the ones run again on CPUs with fewer extensions
+# (LASERNET_QEMU_CPU=neoverse-n1: dotprod alone; cortex-a57: none).
 set(LASERNET_TOOL_TIMEOUT 60)
 set(LASERNET_PARITY_SCOPE "")
 set(LASERNET_LONG_TEST_PROPERTIES TIMEOUT 900)
 if(CMAKE_CROSSCOMPILING_EMULATOR)
   set(LASERNET_TOOL_TIMEOUT 900)
   set(LASERNET_PARITY_SCOPE --skip-full)
-  # 60 sweeps at 23 s each, twice for a low-precision comparison, plus int8's calibration.
-  set(LASERNET_LONG_TEST_PROPERTIES LABELS emulated-slow TIMEOUT 10800)
+  # 60 sweeps at 23 s each (fp32), then 60 more for a low-precision comparison: bf16's at some 75 s,
+  # qemu's BFMMLA being slow, int8's after its calibration. Two such tests sharing the 2 cores
+  # took 1 h 27 min (int8) and some 2 h 30 min (bf16).
+  set(LASERNET_LONG_TEST_PROPERTIES LABELS emulated-slow TIMEOUT 21600)
 endif()
 foreach(tool IN ITEMS lasernet-convert lasernet-detect lasernet-eval lasernet-infer lasernet-label-uncertainty
                       lasernet-quantize lasernet-sim lasernet-train-regression)
