@@ -96,13 +96,7 @@ template <int Rows, int Vecs, Output Out>
                        Index a_step, void* c, Index c_step, const TileEpilogue<std::uint8_t>& e) {
   constexpr Index kOutBytes = neon_int8::output_bytes(Out);
   char* const out_bytes = static_cast<char*>(c);
-  // The residual and the output are touched only after the whole reduction: fetching their lines
-  // now hides a miss to memory behind it.
-#pragma GCC unroll 16
-  for (int r = 0; r < Rows; ++r) {
-    if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step, 0, 3);
-    __builtin_prefetch(out_bytes + r * c_step * kOutBytes, 1, 3);
-  }
+  brgemm::prefetch_output_lines<Rows>(e, out_bytes, c_step * kOutBytes);
   int32x4_t acc[Rows][Vecs];
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r)
@@ -226,8 +220,8 @@ void brgemm_pack(const BrgemmConvProblem& p, const float* weight, const float* b
   brgemm::pack_int8<Kernel>(p, weight, bias, channel_scale, residual_scale, output_scale, packed);
   // Each tap's sums row: 128 * the sum over input channels of the tap's weights, per output
   // channel, as s32 (|sum| <= 128 * 127 * in_c fits for any in_c the engine takes).
-  const Index sums_row = brgemm::PackedLayout<Kernel>{p}.tap_units();
-  const Index rows = sums_row + Kernel::kTapExtraRows;
+  const brgemm::PackedLayout<Kernel> layout{p};
+  const Index sums_row = layout.tap_units(), rows = layout.tap_rows();
   brgemm::for_each_weight<Kernel>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index, Index n, float w) {
     float* sum = block_base + (tap * rows + sums_row) * width + n;
     std::int32_t value;

@@ -55,6 +55,18 @@ struct TileEpilogue {
   bool residual_signed = false;
 };
 
+// Fetches the first line of each of a tile's Rows output pixels (out_step bytes apart) and of
+// its residual: they are touched only after the whole reduction, so fetching them first hides a
+// miss to memory behind it.
+template <int Rows, typename Input>
+inline void prefetch_output_lines(const TileEpilogue<Input>& e, const char* out, Index out_step) {
+#pragma GCC unroll 16
+  for (int r = 0; r < Rows; ++r) {
+    if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step, 0, 3);
+    __builtin_prefetch(out + r * out_step, 1, 3);
+  }
+}
+
 // The tile's taps: A of tap t starts at a_base + a_offset[t] (its pixels a_step elements apart,
 // its channels contiguous), B at b[t] (`depth` channels of rows of vecs * kLanes units). c is the
 // tile's first output pixel; its pixels are c_step elements apart.

@@ -118,13 +118,7 @@ template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
   constexpr Index kOutBytes = Ops::output_bytes(Out);
   constexpr Index kInputBytes = sizeof(Input);
   char* const out_bytes = static_cast<char*>(c);
-  // The residual and the output are touched only after the whole reduction: fetching their lines
-  // now hides a miss to memory behind it.
-#pragma GCC unroll 16
-  for (int r = 0; r < Rows; ++r) {
-    if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step, 0, 3);
-    __builtin_prefetch(out_bytes + r * c_step * kOutBytes, 1, 3);
-  }
+  brgemm::prefetch_output_lines<Rows>(e, out_bytes, c_step * kOutBytes);
   Accumulator acc[kPairs][kCols];
 #pragma GCC unroll 4
   for (int q = 0; q < kPairs; ++q)
