@@ -53,6 +53,11 @@ TEST(AveragePrecision, KnownAnswers) {
   // Other frames, classes and boxes outside the region do not count.
   EXPECT_DOUBLE_EQ(average_precision({box(1, 10, 0)}, {box(0, 10, 0)}, 0, 0.7, kRegion).average_precision, 0.0);
   EXPECT_EQ(average_precision({box(0, 10, 0, 1, 1)}, {box(0, 10, 0), box(0, 80, 0), box(0, -10, 0)}, 0, 0.7, kRegion).ground_truths, 1u);
+  // A tie is one score threshold: with the wrong one and the right one at the same score, the only
+  // point on the curve is recall 1/2 at precision 1/2 (AP 0.25), in either listing order; per
+  // detection, listing the right one first would have scored 0.5.
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.8f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
+  EXPECT_DOUBLE_EQ(average_precision({box(0, 50, 20, 0.8f), box(0, 10, 0, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
   // VOC's 11-point rule on the half-right case: recalls 0, 0.1 .. 0.5 score 1 of 11 points.
   EXPECT_NEAR(average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion, 11, true).average_precision,
               6.0 / 11.0, 1e-12);

@@ -2,7 +2,10 @@
 """lasernet-eval on a seeded lasernet-sim sequence with detections made from the simulator's own
 boxes, where the answers are known: the true boxes as detections score AP 1 against the true
 boxes; against the noisy annotations, detections whose scale is the annotation noise are far
-better calibrated than the same detections claiming a tenth of it.
+better calibrated than the same detections claiming a tenth of it; and the true-box ceiling that
+lasernet-eval reports beside any AP against the labels is the AP of the true boxes at score 1
+scored as detections against the labels (below 1 where the annotation noise moves a label by more
+than the IoU threshold allows).
 
 usage: eval_on_sim_test.py --sim PATH --eval PATH --work DIR
 """
@@ -22,7 +25,7 @@ def corners(box):
     return [[x + c * a - s * b, y + s * a + c * b] for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))]
 
 
-def write_detections(sequence, out, scale_factor):
+def write_detections(sequence, out, scale_factor, constant_score=None):
     os.makedirs(out, exist_ok=True)
     for path in glob.glob(os.path.join(sequence, "labels", "*.json")):
         labels = json.load(open(path))
@@ -30,7 +33,8 @@ def write_detections(sequence, out, scale_factor):
         for o in labels["objects"]:
             box = o["true_sensor"]
             sigma = o["annotation_noise"] * scale_factor
-            detections.append({"class": o["class"], "score": 0.5 + 0.5 / (1 + o["track"]), "center": box["center"],
+            score = constant_score if constant_score is not None else 0.5 + 0.5 / (1 + o["track"])
+            detections.append({"class": o["class"], "score": score, "center": box["center"],
                                "heading": box["heading"], "length": box["length"], "width": box["width"],
                                "corners": corners(box), "corner_scales": [[sigma, sigma]] * 4})
         json.dump({"detections": detections}, open(os.path.join(out, os.path.basename(path)), "w"))
@@ -57,6 +61,7 @@ def main():
                    capture_output=True)
     write_detections(sequence, os.path.join(args.work, "honest"), 1.0)
     write_detections(sequence, os.path.join(args.work, "overconfident"), 0.1)
+    write_detections(sequence, os.path.join(args.work, "score-one"), 1.0, constant_score=1.0)
     failures = []
     perfect = evaluate(args, os.path.join(args.work, "honest"), "true", "perfect", os.path.join(args.work, "plots"))
     for cls, r in perfect["classes"].items():
@@ -64,6 +69,16 @@ def main():
             failures.append(f"{cls}: AP {r['average_precision']} for the true boxes themselves")
     honest = evaluate(args, os.path.join(args.work, "honest"), "label", "honest")
     overconfident = evaluate(args, os.path.join(args.work, "overconfident"), "label", "overconfident")
+    score_one = evaluate(args, os.path.join(args.work, "score-one"), "label", "score-one")
+    for cls, r in honest["classes"].items():
+        if abs(r["true_box_ceiling"] - score_one["classes"][cls]["average_precision"]) > 1e-12:
+            failures.append(f"{cls}: true-box ceiling {r['true_box_ceiling']} against the true boxes' AP "
+                            f"{score_one['classes'][cls]['average_precision']} as detections")
+    if not 0 < honest["classes"]["pedestrian"]["true_box_ceiling"] < 1:
+        failures.append(f"pedestrian ceiling {honest['classes']['pedestrian']['true_box_ceiling']}: the annotation "
+                        "noise should leave the true boxes short of AP 1 against the labels")
+    if any("true_box_ceiling" in r for r in perfect["classes"].values()):
+        failures.append("a ceiling is reported against the true boxes, where it is 1 by definition")
     gap_honest = honest["classes"]["vehicle"]["calibration_gap"]
     gap_over = overconfident["classes"]["vehicle"]["calibration_gap"]
     print(f"vehicle calibration gap: scale = annotation noise {gap_honest:.3f}, a tenth of it {gap_over:.3f}")

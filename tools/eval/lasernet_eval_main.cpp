@@ -30,7 +30,9 @@ constexpr const char* kUsage =
     "  AP: bird's-eye-view rotated IoU >= 0.7 (vehicle) or 0.5 (others), front FOV-DEG (90) within\n"
     "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: standard scores of the truth's corner\n"
     "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
-    "  is the mean |observed - expected| over 99 probability levels.\n";
+    "  is the mean |observed - expected| over 99 probability levels.\n"
+    "  Against the annotated labels, the table adds the true-box ceiling: the AP of the simulator's true\n"
+    "  boxes themselves as detections, the most that annotation noise leaves to any detector.\n";
 
 struct Options {
   std::string labels_dir, detections_dir, truth = "label", plots, json_out;
@@ -82,6 +84,8 @@ bool parse_options(int argc, char** argv, Options& o) {
 struct Sequence {
   std::vector<std::string> names, classes{"vehicle", "bike", "pedestrian"};
   std::vector<ev::ScoredBox> gt, dets;
+  // The simulator's true boxes as detections of score 1, scored against the labels: the ceiling.
+  std::vector<ev::ScoredBox> true_boxes;
   std::vector<std::array<float, 8>> det_scales;
   std::vector<lasernet::detector::Corners> det_corners;
 
@@ -120,10 +124,15 @@ Sequence load_sequence(const Options& o) {
   for (std::size_t f = 0; f < s.names.size(); ++f) {
     const auto frame = static_cast<std::int64_t>(f);
     const nlohmann::json labels = lasernet::tools::read_json_file(o.labels_dir + "/labels/" + s.names[f] + ".json");
-    for (const auto& obj : labels.at("objects"))
-      s.gt.push_back({frame, s.class_index(obj.at("class").get<std::string>()), 1.0f,
+    for (const auto& obj : labels.at("objects")) {
+      const std::int32_t cls = s.class_index(obj.at("class").get<std::string>());
+      s.gt.push_back({frame, cls, 1.0f,
                       lasernet::tools::box_from_json(obj.at(o.truth == "label" ? "label_sensor" : "true_sensor")),
                       s.gt.size()});
+      if (o.truth == "label")
+        s.true_boxes.push_back(
+            {frame, cls, 1.0f, lasernet::tools::box_from_json(obj.at("true_sensor")), s.true_boxes.size()});
+    }
     const std::string det_path = o.detections_dir + "/" + s.names[f] + ".json";
     if (std::filesystem::exists(det_path)) s.add_detections(frame, lasernet::tools::read_json_file(det_path));
   }
@@ -139,9 +148,11 @@ struct Report {
 Report evaluate(const Options& o, const Sequence& s) {
   Report r;
   r.summary = {{"sweeps", s.names.size()}, {"truth", o.truth}, {"classes", nlohmann::json::object()}};
-  std::printf("| class | IoU | ground truths | detections | AP (%%) | calibration gap | matched corners |\n"
-              "| --- | --- | --- | --- | --- | --- | --- |\n");
-  double ap_sum = 0;
+  const bool with_ceiling = o.truth == "label";
+  std::printf("| class | IoU | ground truths | detections | AP (%%) |%s calibration gap | matched corners |\n"
+              "| --- | --- | --- | --- | --- |%s --- | --- |\n",
+              with_ceiling ? " true-box ceiling (%) |" : "", with_ceiling ? " --- |" : "");
+  double ap_sum = 0, ceiling_sum = 0;
   int ap_count = 0;
   for (std::size_t c = 0; c < s.classes.size(); ++c) {
     const auto found = o.thresholds.find(s.classes[c]);
@@ -154,8 +165,19 @@ Report evaluate(const Options& o, const Sequence& s) {
       ev::corner_standard_scores(s.gt[g].box, s.det_corners[d], s.det_scales[d].data(), scores);
     const ev::Calibration cal = ev::calibration(scores);
     const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
-    std::printf("| %s | %.2f | %zu | %zu | %.2f | %s | %zu |\n", s.classes[c].c_str(), threshold, pr.ground_truths,
-                pr.true_positives + pr.false_positives, 100 * pr.average_precision, gap.c_str(), cal.samples);
+    std::string ceiling_cell;
+    double ceiling = 0;
+    if (with_ceiling) {
+      ceiling = ev::average_precision(s.true_boxes, s.gt, static_cast<std::int32_t>(c), threshold, o.region,
+                                      o.recall_points)
+                    .average_precision;
+      char cell[32];
+      std::snprintf(cell, sizeof cell, " %.2f |", 100 * ceiling);
+      ceiling_cell = cell;
+    }
+    std::printf("| %s | %.2f | %zu | %zu | %.2f |%s %s | %zu |\n", s.classes[c].c_str(), threshold, pr.ground_truths,
+                pr.true_positives + pr.false_positives, 100 * pr.average_precision, ceiling_cell.c_str(), gap.c_str(),
+                cal.samples);
     r.summary["classes"][s.classes[c]] = {{"iou_threshold", threshold},
                                           {"ground_truths", pr.ground_truths},
                                           {"true_positives", pr.true_positives},
@@ -163,8 +185,10 @@ Report evaluate(const Options& o, const Sequence& s) {
                                           {"average_precision", pr.average_precision},
                                           {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
                                           {"calibration_samples", cal.samples}};
+    if (with_ceiling) r.summary["classes"][s.classes[c]]["true_box_ceiling"] = ceiling;
     if (pr.ground_truths > 0) {
       ap_sum += pr.average_precision;
+      ceiling_sum += ceiling;
       ++ap_count;
     }
     if (cal.samples > 0) r.calibration_curves.push_back({s.classes[c], cal.expected, cal.observed, false});
@@ -172,8 +196,14 @@ Report evaluate(const Options& o, const Sequence& s) {
   }
   const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
   r.summary["mean_average_precision"] = mean_ap;
-  std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s\n", 100 * mean_ap, ap_count, s.names.size(),
+  std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s", 100 * mean_ap, ap_count, s.names.size(),
               o.truth.c_str());
+  if (with_ceiling) {
+    const double mean_ceiling = ap_count ? ceiling_sum / ap_count : 0.0;
+    r.summary["mean_true_box_ceiling"] = mean_ceiling;
+    std::printf(" (true-box ceiling %.2f %%)", 100 * mean_ceiling);
+  }
+  std::printf("\n");
   return r;
 }
 

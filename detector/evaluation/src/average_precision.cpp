@@ -30,6 +30,12 @@ PrecisionRecall average_precision(const std::vector<ScoredBox>& detections, cons
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t a, std::size_t b) { return detections[a].score > detections[b].score; });
   std::vector<bool> taken(ground_truth.size(), false);
+  // Detections of equal score are kept or dropped together by any score threshold, so only the
+  // point after the last of them is on the precision-recall curve; the points inside would make
+  // AP depend on the order in which ties were listed.
+  std::vector<bool> closes_level(order.size(), true);
+  for (std::size_t k = 0; k + 1 < order.size(); ++k)
+    closes_level[k] = detections[order[k]].score != detections[order[k + 1]].score;
   for (std::size_t d : order) {
     const detector::Corners corners = detector::box_corners(detections[d].box);
     double best = 0;
@@ -65,7 +71,7 @@ PrecisionRecall average_precision(const std::vector<ScoredBox>& detections, cons
     const double r = include_zero ? static_cast<double>(i) / (recall_points - 1) : static_cast<double>(i) / recall_points;
     double best = 0;
     for (std::size_t k = 0; k < pr.recall.size(); ++k)
-      if (pr.recall[k] >= r - 1e-12) best = std::max(best, pr.precision[k]);
+      if (closes_level[k] && pr.recall[k] >= r - 1e-12) best = std::max(best, pr.precision[k]);
     sum += best;
   }
   pr.average_precision = sum / (last - first + 1);

@@ -24,7 +24,7 @@ struct EvaluationRegion {
 };
 
 struct PrecisionRecall {
-  std::vector<double> precision, recall;  // after each detection in descending score
+  std::vector<double> precision, recall;  // after each detection in descending score, ties included
   double average_precision = 0;
   std::size_t true_positives = 0, false_positives = 0, ground_truths = 0;
   // (ground-truth source, detection source) of every true positive.
@@ -36,7 +36,8 @@ struct PrecisionRecall {
 // if that is at least `iou_threshold`; otherwise they are false positives. AP interpolates
 // precision at `recall_points` evenly spaced recalls 1/n .. 1 (KITTI's 40-point rule; 11 gives the
 // VOC 2007 rule with recalls 0 .. 1 when `include_zero` is set), taking at each the best precision
-// at that recall or beyond. Boxes outside `region` are left out on both sides.
+// at that recall or beyond, over the curve's points at each distinct score (a score threshold
+// keeps all of a tie or none of it). Boxes outside `region` are left out on both sides.
 PrecisionRecall average_precision(const std::vector<ScoredBox>& detections, const std::vector<ScoredBox>& ground_truth,
                                   std::int32_t cls, double iou_threshold, const EvaluationRegion& region,
                                   int recall_points = 40, bool include_zero = false);
