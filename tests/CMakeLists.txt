@@ -242,17 +242,19 @@ if(NOT LASERNET_SANITIZE)
       --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy-subset)
   set_tests_properties(method.default_model_accuracy_subset PROPERTIES TIMEOUT 900)
   # bf16 against fp32 on the same held-out sweeps; skipped (77) where the CPU lacks bf16 dot products.
+  # 98% of the detections matched (the issue's figure) and APs within 2.0 points: the script says
+  # why the issue's 0.5 points is below what 60 sweeps resolve.
   add_test(NAME method.bf16_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision bf16
       --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/bf16-accuracy)
   set_tests_properties(method.bf16_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
   # int8, calibrated by lasernet-quantize with its defaults on sweeps of their own, against fp32;
-  # skipped (77) where the CPU lacks int8 dot products. The bounds guard what was measured (2026-12-17:
-  # APs within 1.44 points, 92.3% matched), not the issue's 1.0 points and 98%, which stay open
+  # skipped (77) where the CPU lacks int8 dot products. 2026-12-18: APs within 0.95 points, 94.8%
+  # matched; the bounds are bf16's 2.0 points and 93%, the issue's 98% stays open
   # (docs/performance.md, "INT8").
   add_test(NAME method.int8_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision int8
-      --max-ap-points 2.0 --min-matched 0.90
+      --max-ap-points 2.0 --min-matched 0.93
       --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/int8-accuracy)
   set_tests_properties(method.int8_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endif()

@@ -194,8 +194,10 @@ TEST(Calibration, RecordsEveryQuantizedValueAtItsGranularityAndRefusesMisuse) {
   calibration.observe(testing::random_input(5 * 16 * 64).data(), 1);
   CalibrationOptions per_channel;
   per_channel.granularity = ScaleGranularity::kChannel;
+  CalibrationOptions per_tensor;
+  per_tensor.granularity = ScaleGranularity::kTensor;
   const auto channel_scales = calibration.scales(per_channel);
-  const auto tensor_scales = calibration.scales({});
+  const auto tensor_scales = calibration.scales(per_tensor);
   const std::vector<QuantizableValue> values = fp32.quantizable_values();
   ASSERT_EQ(channel_scales.size(), values.size());
   ASSERT_EQ(tensor_scales.size(), values.size());
@@ -204,12 +206,8 @@ TEST(Calibration, RecordsEveryQuantizedValueAtItsGranularityAndRefusesMisuse) {
     EXPECT_EQ(channel_scales[i].scales.size(), static_cast<std::size_t>(values[i].channels));
     EXPECT_EQ(tensor_scales[i].scales.size(), 1u);
     EXPECT_EQ(channel_scales[i].type, values[i].never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8);
-    // A tensor's threshold covers its largest channel's; nothing is zero, NaN or infinite.
-    float largest = 0.0f;
-    for (float s : channel_scales[i].scales) {
-      EXPECT_TRUE(std::isfinite(s) && s > 0.0f);
-      largest = std::max(largest, s);
-    }
+    // Nothing is zero, NaN or infinite.
+    for (float s : channel_scales[i].scales) EXPECT_TRUE(std::isfinite(s) && s > 0.0f);
     EXPECT_TRUE(std::isfinite(tensor_scales[i].scales[0]) && tensor_scales[i].scales[0] > 0.0f);
   }
   CalibrationOptions bad;

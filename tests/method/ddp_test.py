@@ -19,6 +19,7 @@ under torchrun.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -102,6 +103,10 @@ def main():
     args = parser.parse_args()
     work = args.work or tempfile.mkdtemp(prefix="lasernet-ddp-")
     os.makedirs(work, exist_ok=True)
+    # The trainer appends to a run's log, so runs left by an earlier test in the same --work would
+    # add their lines to the count checked below.
+    for run in ("ddp", "accumulate", "single"):
+        shutil.rmtree(os.path.join(work, run), ignore_errors=True)
     data = os.path.join(work, "data")
     write_data(data)
     config = os.path.join(work, "config.json")

@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """The shipped model still reaches at least 90% of its documented held-out AP (docs/results.md,
-models/lasernet-small-accuracy.json) through the C++ pipeline: lasernet-sim regenerates the fixed
+models/lasernet-small-accuracy.json), against the annotated labels and against the simulator's
+true boxes, through the C++ pipeline: lasernet-sim regenerates the fixed
 held-out sequences (deterministic seeds), lasernet-detect runs the model, lasernet-eval scores it.
 A regression anywhere in projection, engine, decoding or post-processing shows up here.
 
@@ -37,17 +38,18 @@ def main():
                    check=True, capture_output=True)
     merged = os.path.join(args.work, "merged")
     failures = []
-    for key, expected in reference["average_precision"].items():
-        cls, threshold = key.split("@")
-        summary = os.path.join(args.work, f"{cls}-{threshold}.json")
-        subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-                        os.path.join(merged, "detections"), "--iou", f"{cls}={threshold}", "--json", summary],
-                       check=True, capture_output=True)
-        ap = json.load(open(summary))["classes"][cls]["average_precision"]
-        ok = ap >= 0.9 * expected
-        print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold}: AP {100 * ap:.2f} % "
-              f"(documented {100 * expected:.2f} %, floor 90% of it)")
-        failures += [] if ok else [key]
+    for truth, block in (("label", "average_precision"), ("true", "average_precision_true")):
+        for key, expected in reference[block].items():
+            cls, threshold = key.split("@")
+            summary = os.path.join(args.work, f"{truth}-{cls}-{threshold}.json")
+            subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
+                            os.path.join(merged, "detections"), "--truth", truth, "--iou", f"{cls}={threshold}",
+                            "--json", summary], check=True, capture_output=True)
+            ap = json.load(open(summary))["classes"][cls]["average_precision"]
+            ok = ap >= 0.9 * expected
+            print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} against {truth} boxes: AP {100 * ap:.2f} % "
+                  f"(documented {100 * expected:.2f} %, floor 90% of it)")
+            failures += [] if ok else [f"{truth}:{key}"]
     return 1 if failures else 0
 
 

@@ -32,7 +32,9 @@ constexpr const char* kUsage =
     "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
     "  is the mean |observed - expected| over 99 probability levels.\n"
     "  Against the annotated labels, the table adds the true-box ceiling: the AP of the simulator's true\n"
-    "  boxes themselves as detections, the most that annotation noise leaves to any detector.\n";
+    "  boxes themselves as detections of one score, what annotation noise leaves to a detector that\n"
+    "  finds every object exactly but cannot rank them (one that ranks well-labelled objects first can\n"
+    "  pass it).\n";
 
 struct Options {
   std::string labels_dir, detections_dir, truth = "label", plots, json_out;
@@ -84,7 +86,8 @@ bool parse_options(int argc, char** argv, Options& o) {
 struct Sequence {
   std::vector<std::string> names, classes{"vehicle", "bike", "pedestrian"};
   std::vector<ev::ScoredBox> gt, dets;
-  // The simulator's true boxes as detections of score 1, scored against the labels: the ceiling.
+  // The simulator's true boxes as detections of score 1, scored against the labels: what the
+  // annotation noise alone costs.
   std::vector<ev::ScoredBox> true_boxes;
   std::vector<std::array<float, 8>> det_scales;
   std::vector<lasernet::detector::Corners> det_corners;

@@ -31,7 +31,7 @@ constexpr const char* kUsage =
     "                percentile: that percentile of its magnitudes; mse: least squared quantization\n"
     "                error; max: the largest magnitude\n"
     "  --percentile  for --method percentile, in (0, 100] (default 99.99)\n"
-    "  --granularity one scale per tensor (default) or one per channel of each activation\n"
+    "  --granularity one scale per channel of each activation (default) or one per tensor\n"
     "  --max-sweeps  use at most the first N sweeps (default all)\n"
     "  --threads     OpenMP threads for the fp32 runs (default 1)\n"
     "  The output holds M's configuration and weights unchanged, plus one scale per quantized\n"

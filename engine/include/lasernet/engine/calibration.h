@@ -39,7 +39,7 @@ ScaleGranularity parse_scale_granularity(const std::string& text);
 struct CalibrationOptions {
   ScaleMethod method = ScaleMethod::kMse;
   double percentile = 99.99;  // for kPercentile, in (0, 100]
-  ScaleGranularity granularity = ScaleGranularity::kTensor;
+  ScaleGranularity granularity = ScaleGranularity::kChannel;
 };
 
 // Magnitudes in logarithmic bins: 16 per octave (each 4.4% wide) from 2^-32 to 2^32, and zeros
