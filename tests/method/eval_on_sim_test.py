@@ -5,7 +5,8 @@ boxes; against the noisy annotations, detections whose scale is the annotation n
 better calibrated than the same detections claiming a tenth of it; and the true-box ceiling that
 lasernet-eval reports beside any AP against the labels is the AP of the true boxes at score 1
 scored as detections against the labels (below 1 where the annotation noise moves a label by more
-than the IoU threshold allows).
+than the IoU threshold allows), and absent, with the APs unchanged, for labels that carry no true
+boxes (a data set's).
 
 usage: eval_on_sim_test.py --sim PATH --eval PATH --work DIR
 """
@@ -40,9 +41,9 @@ def write_detections(sequence, out, scale_factor, constant_score=None):
         json.dump({"detections": detections}, open(os.path.join(out, os.path.basename(path)), "w"))
 
 
-def evaluate(args, detections, truth, name, plots=None):
+def evaluate(args, detections, truth, name, plots=None, sequence="sequence"):
     summary = os.path.join(args.work, name + ".json")
-    command = [args.eval, "--labels", os.path.join(args.work, "sequence"), "--detections", detections, "--truth", truth,
+    command = [args.eval, "--labels", os.path.join(args.work, sequence), "--detections", detections, "--truth", truth,
                "--json", summary]
     if plots:
         command += ["--plots", plots]
@@ -79,6 +80,17 @@ def main():
                         "noise should leave the true boxes short of AP 1 against the labels")
     if any("true_box_ceiling" in r for r in perfect["classes"].values()):
         failures.append("a ceiling is reported against the true boxes, where it is 1 by definition")
+    os.makedirs(os.path.join(args.work, "labels-only", "labels"), exist_ok=True)
+    for path in glob.glob(os.path.join(sequence, "labels", "*.json")):
+        labels = json.load(open(path))
+        for o in labels["objects"]:
+            del o["true_sensor"]
+        json.dump(labels, open(os.path.join(args.work, "labels-only", "labels", os.path.basename(path)), "w"))
+    labels_only = evaluate(args, os.path.join(args.work, "honest"), "label", "labels-only", sequence="labels-only")
+    for cls, r in honest["classes"].items():
+        if "true_box_ceiling" in labels_only["classes"][cls] or \
+                labels_only["classes"][cls]["average_precision"] != r["average_precision"]:
+            failures.append(f"{cls}: labels without true boxes give {labels_only['classes'][cls]}")
     gap_honest = honest["classes"]["vehicle"]["calibration_gap"]
     gap_over = overconfident["classes"]["vehicle"]["calibration_gap"]
     print(f"vehicle calibration gap: scale = annotation noise {gap_honest:.3f}, a tenth of it {gap_over:.3f}")

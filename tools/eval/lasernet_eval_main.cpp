@@ -31,10 +31,10 @@ constexpr const char* kUsage =
     "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: standard scores of the truth's corner\n"
     "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
     "  is the mean |observed - expected| over 99 probability levels.\n"
-    "  Against the annotated labels, the table adds the true-box ceiling: the AP of the simulator's true\n"
-    "  boxes themselves as detections of one score, what annotation noise leaves to a detector that\n"
-    "  finds every object exactly but cannot rank them (one that ranks well-labelled objects first can\n"
-    "  pass it).\n";
+    "  Against the annotated labels, where every label also has its true box (lasernet-sim's do), the\n"
+    "  table adds the true-box ceiling: the AP of the true boxes themselves as detections of one score,\n"
+    "  what annotation noise leaves to a detector that finds every object exactly but cannot rank them\n"
+    "  (one that ranks well-labelled objects first can pass it).\n";
 
 struct Options {
   std::string labels_dir, detections_dir, truth = "label", plots, json_out;
@@ -87,8 +87,9 @@ struct Sequence {
   std::vector<std::string> names, classes{"vehicle", "bike", "pedestrian"};
   std::vector<ev::ScoredBox> gt, dets;
   // The simulator's true boxes as detections of score 1, scored against the labels: what the
-  // annotation noise alone costs.
+  // annotation noise alone costs. Labels from elsewhere may have no true boxes, and then no ceiling.
   std::vector<ev::ScoredBox> true_boxes;
+  bool every_label_has_a_true_box = true;
   std::vector<std::array<float, 8>> det_scales;
   std::vector<lasernet::detector::Corners> det_corners;
 
@@ -132,7 +133,9 @@ Sequence load_sequence(const Options& o) {
       s.gt.push_back({frame, cls, 1.0f,
                       lasernet::tools::box_from_json(obj.at(o.truth == "label" ? "label_sensor" : "true_sensor")),
                       s.gt.size()});
-      if (o.truth == "label")
+      if (!obj.contains("true_sensor"))
+        s.every_label_has_a_true_box = false;
+      else if (o.truth == "label")
         s.true_boxes.push_back(
             {frame, cls, 1.0f, lasernet::tools::box_from_json(obj.at("true_sensor")), s.true_boxes.size()});
     }
@@ -151,7 +154,7 @@ struct Report {
 Report evaluate(const Options& o, const Sequence& s) {
   Report r;
   r.summary = {{"sweeps", s.names.size()}, {"truth", o.truth}, {"classes", nlohmann::json::object()}};
-  const bool with_ceiling = o.truth == "label";
+  const bool with_ceiling = o.truth == "label" && s.every_label_has_a_true_box;
   std::printf("| class | IoU | ground truths | detections | AP (%%) |%s calibration gap | matched corners |\n"
               "| --- | --- | --- | --- | --- |%s --- | --- |\n",
               with_ceiling ? " true-box ceiling (%) |" : "", with_ceiling ? " --- |" : "");
