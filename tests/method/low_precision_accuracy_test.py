@@ -33,9 +33,19 @@ It prints the matched share, the median corner displacement of the matches and t
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
 cannot run PRECISION.
 
-usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16|int8]
+--seeds and --sweeps measure on another held-out set (docs/performance.md's 600-sweep study: seeds
+601-630). --jitter-mm X compares fp32 against PRECISION on the same sweeps with every point moved
+by a uniform random offset of at most X mm per axis (drawn from --jitter-seed): with --precision
+fp32 that is the noise floor of both criteria, what a change far below the sensor's accuracy
+does to them. --reuse-reference keeps the fp32 detections an earlier run left in DIR (for a study
+of several comparisons on one set; the ctests never pass it, so a changed model or build is
+always detected afresh).
+
+usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16|int8|fp32]
                                       [--max-ap-points 2.0] [--min-matched 0.98] [--method M]
                                       [--percentile P] [--granularity tensor|channel]
+                                      [--seeds 101-103] [--sweeps 20] [--jitter-mm X] [--jitter-seed S]
+                                      [--reuse-reference]
 """
 
 import argparse
@@ -128,11 +138,29 @@ def calibrated_model(args):
     return model
 
 
-def detect_all(args, precision, data, model=MODEL):
-    work = os.path.join(args.work, precision)
+def jittered_copy(args, data):
+    """DATA's sequences with every point moved by at most --jitter-mm per axis; labels shared."""
+    out = os.path.join(args.work, f"heldout-jitter{args.jitter_mm:g}mm-{args.jitter_seed}")
+    rng = np.random.default_rng(args.jitter_seed)
+    lo, _, hi = args.seeds.partition("-")
+    for seed in range(int(lo), int(hi or lo) + 1):
+        sequence = os.path.join(data, f"seq{seed:03d}")
+        target = os.path.join(out, os.path.basename(sequence))
+        os.makedirs(os.path.join(target, "sweeps"), exist_ok=True)
+        if not os.path.exists(os.path.join(target, "labels")):
+            os.symlink(os.path.abspath(os.path.join(sequence, "labels")), os.path.join(target, "labels"))
+        for sweep in sorted(glob.glob(os.path.join(sequence, "sweeps", "*.bin"))):
+            points = np.fromfile(sweep, dtype=np.float32).reshape(-1, 4)
+            points[:, :3] += rng.uniform(-1e-3 * args.jitter_mm, 1e-3 * args.jitter_mm, (len(points), 3)).astype(np.float32)
+            points.tofile(os.path.join(target, "sweeps", os.path.basename(sweep)))
+    return out
+
+
+def detect_all(args, precision, data, model=MODEL, name=None):
+    work = os.path.join(args.work, name or precision)
     result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
-                             model, "--bin", args.bin, "--work", work, "--data", data, "--seeds", "101-103",
-                             "--sweeps", "20", "--precision", precision, "--detect-only"],
+                             model, "--bin", args.bin, "--work", work, "--data", data, "--seeds", args.seeds,
+                             "--sweeps", str(args.sweeps), "--precision", precision, "--detect-only"],
                             capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"{precision}: {result.stderr.strip()}")
@@ -157,10 +185,19 @@ def main():
     parser.add_argument("--method", default="")
     parser.add_argument("--percentile", default="")
     parser.add_argument("--granularity", default="")
+    parser.add_argument("--seeds", default="101-103")
+    parser.add_argument("--sweeps", type=int, default=20)
+    parser.add_argument("--jitter-mm", type=float, default=0.0)
+    parser.add_argument("--jitter-seed", type=int, default=1)
+    parser.add_argument("--reuse-reference", action="store_true")
     args = parser.parse_args()
     self_check()
     data = os.path.join(args.work, "heldout")
-    reference = detect_all(args, "fp32", data)
+    reference = os.path.join(args.work, "fp32", "merged")
+    lo, _, hi = args.seeds.partition("-")
+    finished = [p for p in glob.glob(os.path.join(reference, "detections", "*.json")) if os.path.getsize(p) > 0]
+    if not (args.reuse_reference and len(finished) == (int(hi or lo) - int(lo) + 1) * args.sweeps):
+        reference = detect_all(args, "fp32", data)
     model = calibrated_model(args) if args.precision == "int8" else MODEL
     probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",
                             os.path.join(ROOT, "models", "sample", "000000.bin"), "--precision", args.precision],
@@ -168,8 +205,13 @@ def main():
     if probe.returncode != 0 and "needs" in probe.stderr:
         print(f"skipped: {probe.stderr.strip()}")
         return SKIP
-    low = detect_all(args, args.precision, data, model)
+    if args.jitter_mm > 0:
+        low = detect_all(args, args.precision, jittered_copy(args, data), model,
+                         f"{args.precision}-jitter{args.jitter_mm:g}mm-{args.jitter_seed}")
+    else:
+        low = detect_all(args, args.precision, data, model)
 
+    compared = args.precision + (f" (points moved <= {args.jitter_mm:g} mm)" if args.jitter_mm > 0 else "")
     failures = []
     for name, thresholds in THRESHOLDS.items():
         for cls, threshold in thresholds.items():
@@ -177,7 +219,7 @@ def main():
             b = average_precision(args, low, cls, threshold)
             ok = abs(a - b) * 100 <= args.max_ap_points
             print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} ({name}): AP fp32 {100 * a:.2f} %, "
-                  f"{args.precision} {100 * b:.2f} % (allowed {args.max_ap_points} points)")
+                  f"{compared} {100 * b:.2f} % (allowed {args.max_ap_points} points)")
             failures += [] if ok else [f"{cls}@{threshold}"]
 
     total = matched = 0
@@ -199,7 +241,7 @@ def main():
     share = matched / total if total else 1.0
     ok = share >= args.min_matched
     print(f"{'ok  ' if ok else 'FAIL'}  {matched} of {total} fp32 detections ({100 * share:.2f} %) matched by a "
-          f"{args.precision} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * args.min_matched:.0f} %, "
+          f"{compared} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * args.min_matched:.0f} %, "
           f"the issue asks 98 %); "
           f"median corner displacement {1000 * float(np.median(displacements)) if displacements else 0:.1f} mm")
     failures += [] if ok else ["matched"]
