@@ -3,8 +3,12 @@
 --keep-epochs` wrote, converted and run through the C++ pipeline (evaluate_model.py), scored by
 lasernet-eval against the annotated labels and against the simulator's true boxes.
 
-usage: learning_curve.py --run RUN_DIR --bin BUILD/tools --work DIR [--seeds 101-103,401-403]
-                         [--sweeps 20] [--batch-samples 2] [--markdown FILE] [--threads 2]
+usage: learning_curve.py (--run RUN_DIR | --model M.lnw --steps N) --bin BUILD/tools --work DIR
+                         [--seeds 101-103,401-403] [--sweeps 20] [--batch-samples 2] [--markdown FILE]
+                         [--threads 2]
+
+--model scores one converted model as the row of N steps instead (the end of another run, for a
+curve of final accuracy against run length).
 
 --seeds is a comma-separated list of held-out seed ranges, each scored on its own (simulated once,
 deterministically). --batch-samples is the samples per optimizer step, for the samples column.
@@ -41,7 +45,9 @@ def average_precision(bin_dir, merged, cls, iou, truth, work):
 
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("--run", required=True)
+    parser.add_argument("--run")
+    parser.add_argument("--model")
+    parser.add_argument("--steps", type=int)
     parser.add_argument("--bin", required=True)
     parser.add_argument("--work", required=True)
     parser.add_argument("--seeds", default="101-103,401-403")
@@ -50,17 +56,24 @@ def main():
     parser.add_argument("--markdown")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
-    checkpoints = sorted(glob.glob(os.path.join(args.run, "model-step*.pt")))
-    if not checkpoints:
-        sys.exit(f"learning_curve.py: {args.run} has no model-step*.pt (train with --keep-epochs)")
+    if bool(args.run) == bool(args.model) or bool(args.model) != (args.steps is not None):
+        sys.exit("learning_curve.py: give --run RUN_DIR, or --model M.lnw with --steps N")
     os.makedirs(args.work, exist_ok=True)
+    if args.model:
+        checkpoints = [(args.steps, args.model)]
+    else:
+        checkpoints = [(int(re.search(r"model-step(\d+)\.pt$", c).group(1)), c)
+                       for c in sorted(glob.glob(os.path.join(args.run, "model-step*.pt")))]
+        if not checkpoints:
+            sys.exit(f"learning_curve.py: {args.run} has no model-step*.pt (train with --keep-epochs)")
     header = " | ".join(f"{c} {t}" for c, t in THRESHOLDS)
     lines = [f"| steps | samples | held-out seeds | {header} |", "| --- " * (3 + len(THRESHOLDS)) + "|"]
     data = {}
-    for checkpoint in checkpoints:
-        step = int(re.search(r"model-step(\d+)\.pt$", checkpoint).group(1))
-        weights = os.path.join(args.work, f"step{step:06d}.lnw")
-        run([os.path.join(args.bin, "convert", "lasernet-convert"), "--checkpoint", checkpoint, "--output", weights])
+    for step, checkpoint in checkpoints:
+        weights = checkpoint
+        if not args.model:
+            weights = os.path.join(args.work, f"step{step:06d}.lnw")
+            run([os.path.join(args.bin, "convert", "lasernet-convert"), "--checkpoint", checkpoint, "--output", weights])
         for seeds in args.seeds.split(","):
             work = os.path.join(args.work, f"step{step:06d}-seeds{seeds}")
             command = [sys.executable, os.path.join(HERE, "evaluate_model.py"), "--model", weights, "--bin", args.bin,
