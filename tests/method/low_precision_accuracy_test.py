@@ -138,12 +138,21 @@ def calibrated_model(args):
     return model
 
 
+def seed_range(seeds):
+    """The seeds of "A-B" or "A", as evaluate_model.py reads --seeds."""
+    lo, _, hi = seeds.partition("-")
+    return range(int(lo), int(hi or lo) + 1)
+
+
+def jitter_tag(args):
+    return f"jitter{args.jitter_mm:g}mm-{args.jitter_seed}"
+
+
 def jittered_copy(args, data):
     """DATA's sequences with every point moved by at most --jitter-mm per axis; labels shared."""
-    out = os.path.join(args.work, f"heldout-jitter{args.jitter_mm:g}mm-{args.jitter_seed}")
+    out = os.path.join(args.work, f"heldout-{jitter_tag(args)}")
     rng = np.random.default_rng(args.jitter_seed)
-    lo, _, hi = args.seeds.partition("-")
-    for seed in range(int(lo), int(hi or lo) + 1):
+    for seed in seed_range(args.seeds):
         sequence = os.path.join(data, f"seq{seed:03d}")
         target = os.path.join(out, os.path.basename(sequence))
         os.makedirs(os.path.join(target, "sweeps"), exist_ok=True)
@@ -194,9 +203,8 @@ def main():
     self_check()
     data = os.path.join(args.work, "heldout")
     reference = os.path.join(args.work, "fp32", "merged")
-    lo, _, hi = args.seeds.partition("-")
     finished = [p for p in glob.glob(os.path.join(reference, "detections", "*.json")) if os.path.getsize(p) > 0]
-    if not (args.reuse_reference and len(finished) == (int(hi or lo) - int(lo) + 1) * args.sweeps):
+    if not (args.reuse_reference and len(finished) == len(seed_range(args.seeds)) * args.sweeps):
         reference = detect_all(args, "fp32", data)
     model = calibrated_model(args) if args.precision == "int8" else MODEL
     probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",
@@ -207,7 +215,7 @@ def main():
         return SKIP
     if args.jitter_mm > 0:
         low = detect_all(args, args.precision, jittered_copy(args, data), model,
-                         f"{args.precision}-jitter{args.jitter_mm:g}mm-{args.jitter_seed}")
+                         f"{args.precision}-{jitter_tag(args)}")
     else:
         low = detect_all(args, args.precision, data, model)
 
