@@ -221,6 +221,8 @@ add_test(NAME method.trainer_losses
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/trainer_losses_test.py)
 add_test(NAME method.phase_upsampling
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/phase_upsampling_test.py)
+add_test(NAME method.box_errors
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/box_errors_test.py)
 
 # The shipped model through the C++ pipeline on the fixed held-out set (docs/results.md).
 if(NOT LASERNET_SANITIZE)

@@ -5,7 +5,9 @@ on one hand-placed vehicle pixel.
 A prediction of the label's rectangle listed from another corner (turned by 90 deg with length and
 width swapped) is exact under --corner-symmetry quarter-turn: its KL with label scale b = 0.1 and
 predicted scale 1 is, by hand, 8 (ln(1 / 0.1) + 0.1 - 1) = 11.2207 for the 8 coordinates, as for
-the label's own listing. Under "none" the same prediction is metres off. A focal weight w on the
+the label's own listing. Under "none" the same prediction is metres off. A symmetry given per class
+applies to that class's pixels only, and --corner-symmetry's parser names a wrong class or kind. A
+focal weight w on the
 pixel's class multiplies its focal loss by w. In float64, a tolerance of 1e-9 lies far above round-off
 and far below the metres a wrong listing costs.
 """
@@ -20,7 +22,7 @@ import torch
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 from lasernet_model import VALUES_PER_COMPONENT, head_channels  # noqa: E402
-from train_lasernet import losses  # noqa: E402
+from train_lasernet import losses, parse_corner_symmetry  # noqa: E402
 
 
 def one_pixel(config, heading, length, width):
@@ -59,14 +61,40 @@ def main():
         ("quarter-turned listing, none", box_loss(0.3 - math.pi / 2, 2, 4, "none"), lambda v: v > expected + 5),
         ("quarter-turned listing, half-turn", box_loss(0.3 - math.pi / 2, 2, 4, "half-turn"),
          lambda v: v > expected + 5),
+        # Per class: the vehicle pixel follows the vehicle's entry, whatever the others say.
+        ("quarter-turned listing, vehicle quarter-turn, others half-turn",
+         box_loss(0.3 - math.pi / 2, 2, 4, ["quarter-turn", "half-turn", "half-turn"]),
+         lambda v: abs(v - expected) < 1e-9),
+        ("quarter-turned listing, vehicle half-turn, others quarter-turn",
+         box_loss(0.3 - math.pi / 2, 2, 4, ["half-turn", "quarter-turn", "quarter-turn"]),
+         lambda v: v > expected + 5),
     ]
+    classes = config["head"]["classes"]
+    parsed = parse_corner_symmetry("vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn", classes)
+    checks.append(("parse per class", float(parsed == ["quarter-turn", "half-turn", "quarter-turn"]),
+                   lambda v: v == 1.0))
+    checks.append(("parse one kind", float(parse_corner_symmetry("half-turn", classes) == ["half-turn"] * 3),
+                   lambda v: v == 1.0))
+    for text, named in (("vehicle=half-turn,truck=none,bike=none,pedestrian=none", "'truck'"),
+                        ("vehicle=half-turn,bike=sideways,pedestrian=none", "'sideways'"),
+                        ("vehicle=half-turn,bike=none", "pedestrian"),
+                        ("vehicle=none,vehicle=half-turn,bike=none,pedestrian=none", "twice"),
+                        ("diagonal", "'diagonal'")):
+        try:
+            parse_corner_symmetry(text, classes)
+            message = ""
+        except ValueError as error:
+            message = str(error)
+        checks.append((f"parse error for '{text}' names {named}: {message}", float(named in message),
+                       lambda v: v == 1.0))
     out, batch = one_pixel(config, 0.3, 4, 2)
     plain = float(losses(out, batch, config, "kl-heuristic", 0.0)[0])
     weighted = float(losses(out, batch, config, "kl-heuristic", 0.0, class_weights=[1, 5, 1, 1])[0])
     checks.append(("focal weight 5 on vehicles", weighted,
                    lambda v: plain > 0 and abs(v - 5 * plain) < 1e-12 * (1 + v)))
+    print(f"the box loss of an exact prediction: {expected:.6f}")
     for name, value, ok in checks:
-        print(f"{'ok  ' if ok(value) else 'FAIL'}  {name}: {value:.6f} (expected box loss {expected:.6f})")
+        print(f"{'ok  ' if ok(value) else 'FAIL'}  {name}: {value:.6f}")
         failures += [] if ok(value) else [name]
     return 1 if failures else 0
 

@@ -2,16 +2,19 @@
 """Trains the reference LaserNet on lasernet-sim sequences (CPU, Debian's python3-torch).
 
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
+                            [--vehicles N] [--bikes N] [--pedestrians N]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
-                            [--corner-symmetry none|half-turn|quarter-turn] [--threads T] [--resume]
+                            [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
                             [--upsampling phase|transposed] [--keep-epochs]
   torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
 scales) and lasernet-project (the C++ projection, so training sees the engine's inputs).
+--vehicles/--bikes/--pedestrians set the actors per scene (lasernet-sim's defaults 12/4/6, which
+every held-out set uses); more of a rare class gives its boxes more examples per step.
 train: focal loss (gamma 2) on the classes of occupied pixels; for pixels inside a label, the box
 loss of the component closest to the label (NLL, KL with a constant --label-scale, or KL with
 the heuristic's per-label scale) on the 8 corner coordinates, and the mixture-weight
@@ -61,8 +64,10 @@ def command_prepare(args):
         sequence = os.path.join(args.data, f"seq{seed:03d}")
         if os.path.exists(os.path.join(sequence, "images")):
             continue
+        actors = [item for name in ("vehicles", "bikes", "pedestrians") if getattr(args, name) is not None
+                  for item in (f"--{name}", str(getattr(args, name)))]
         subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
-                        "--seed", str(seed)], check=True)
+                        "--seed", str(seed)] + actors, check=True)
         subprocess.run([os.path.join(args.bin, "label_uncertainty", "lasernet-label-uncertainty"), "--sequence", sequence],
                        check=True, capture_output=True)
         subprocess.run([os.path.join(args.bin, "project", "lasernet-project"), "--config", args.config, "--sweeps",
@@ -119,7 +124,33 @@ def corners(cx, cy, heading, length, width):
 # first), "half-turn" also accepts it turned by 180 deg, "quarter-turn" by any multiple of 90 deg.
 # With the order fixed, a pixel that cannot tell front from back (a pedestrian, a bike seen end-on)
 # lowers its corner loss by shrinking the box towards its centre; with the symmetry it need not.
+# Quarter-turns have a trap of their own for an elongated box whose heading the network has not yet
+# learnt: where the prediction lies near 45 deg off, the closest listing flips between the label's
+# length and its width, and the size that costs least under both is the square between them.
 CORNER_SHIFTS = {"none": (0,), "half-turn": (0, 2), "quarter-turn": (0, 1, 2, 3)}
+
+
+def parse_corner_symmetry(text, classes):
+    """One key of CORNER_SHIFTS for every class, or CLASS=KEY,... naming each class once."""
+    if "=" not in text:
+        if text not in CORNER_SHIFTS:
+            raise ValueError(f"unknown corner symmetry '{text}' (one of {', '.join(sorted(CORNER_SHIFTS))})")
+        return [text] * len(classes)
+    chosen = {}
+    for item in text.split(","):
+        name, _, key = item.partition("=")
+        if name not in classes:
+            raise ValueError(f"corner symmetry for unknown class '{name}' (classes: {', '.join(classes)})")
+        if name in chosen:
+            raise ValueError(f"corner symmetry for class '{name}' given twice")
+        if key not in CORNER_SHIFTS:
+            raise ValueError(f"unknown corner symmetry '{key}' for class '{name}' "
+                             f"(one of {', '.join(sorted(CORNER_SHIFTS))})")
+        chosen[name] = key
+    missing = [c for c in classes if c not in chosen]
+    if missing:
+        raise ValueError(f"no corner symmetry for class(es) {', '.join(missing)}")
+    return [chosen[c] for c in classes]
 
 
 def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels",
@@ -127,9 +158,10 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
     """class_weights: the focal loss's weight per true class (background first), None for 1 each.
     box_average "classes" gives each class present in the batch an equal share of the box and
     mixture losses, so the rare classes' few pixels are not swamped by the vehicles'.
-    corner_symmetry: a key of CORNER_SHIFTS; the box loss takes the label's listing closest to
-    the prediction."""
+    corner_symmetry: a key of CORNER_SHIFTS, or a list of keys, one per class; the box loss takes
+    the label's listing closest to the prediction."""
     classes = len(config["head"]["classes"])
+    symmetry_of_class = [corner_symmetry] * classes if isinstance(corner_symmetry, str) else corner_symmetry
     occupied = batch["occupied"]
     logits = model_out[:, : classes + 1].permute(0, 2, 3, 1)[occupied]
     cls = batch["cls"][occupied]
@@ -163,7 +195,7 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
         sigma = torch.exp(v[..., 6].clamp(-6, 4))
         # The same box, its corners listed from each corner the symmetry allows as the first.
         labelings = torch.stack([target_corners[mine].reshape(-1, 4, 2).roll(-shift, 1).reshape(-1, 8)
-                                 for shift in CORNER_SHIFTS[corner_symmetry]], 1)  # [n, shifts, 8]
+                                 for shift in CORNER_SHIFTS[symmetry_of_class[c]]], 1)  # [n, shifts, 8]
         distance, labeling = (predicted[:, :, None] - labelings[:, None]).abs().sum(-1).min(2)  # [n, k]
         best = distance.argmin(1)
         rows = torch.arange(len(best), device=best.device)
@@ -253,6 +285,10 @@ def command_train(args):
         if len(class_weights) != expected or min(class_weights) <= 0:
             sys.exit(f"train_lasernet.py: --class-weights needs {expected} positive weights (background, "
                      f"{', '.join(config['head']['classes'])}), got '{args.class_weights}'")
+    try:
+        corner_symmetry = parse_corner_symmetry(args.corner_symmetry, config["head"]["classes"])
+    except ValueError as error:
+        sys.exit(f"train_lasernet.py: --corner-symmetry: {error}")
     if args.accumulate < 1 or args.batch < 1:
         sys.exit("train_lasernet.py: --batch and --accumulate must be at least 1")
     global_batch = args.batch * args.accumulate * workers.world
@@ -316,7 +352,7 @@ def command_train(args):
                     # it channel-last).
                     out = out.float()
                     focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
-                                                 args.box_average, args.corner_symmetry)
+                                                 args.box_average, corner_symmetry)
                     loss = focal * args.focal_weight + box * args.box_weight + mixture
                     (loss / args.accumulate).backward()
                 totals += [float(focal), float(box), float(mixture)]
@@ -357,6 +393,8 @@ def main():
     p.add_argument("--config", required=True)
     p.add_argument("--seeds", required=True)
     p.add_argument("--sweeps", type=int, default=30)
+    for name in ("vehicles", "bikes", "pedestrians"):
+        p.add_argument(f"--{name}", type=int, help=f"{name} per scene (lasernet-sim's default when left out)")
     p.set_defaults(run=command_prepare)
     p = sub.add_parser("train")
     p.add_argument("--data", required=True)
@@ -387,8 +425,10 @@ def main():
     p.add_argument("--class-weights", help="focal-loss weight per true class, background first, e.g. 1,2,8,8")
     p.add_argument("--box-average", choices=["pixels", "classes"], default="pixels",
                    help="box and mixture losses: mean over all labelled pixels, or mean of per-class means")
-    p.add_argument("--corner-symmetry", choices=sorted(CORNER_SHIFTS), default="none",
-                   help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS)")
+    p.add_argument("--corner-symmetry", default="none",
+                   help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS): "
+                        "one of " + ", ".join(sorted(CORNER_SHIFTS)) + " for every class, or "
+                        "CLASS=KIND,... for each, e.g. vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--keep-epochs", action="store_true",
                    help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
