@@ -39,13 +39,14 @@ by a uniform random offset of at most X mm per axis (drawn from --jitter-seed): 
 fp32 that is the noise floor of both criteria, what a change far below the sensor's accuracy
 does to them. --reuse-reference keeps the fp32 detections an earlier run left in DIR (for a study
 of several comparisons on one set; the ctests never pass it, so a changed model or build is
-always detected afresh).
+always detected afresh). --model checks another model than the shipped one (a candidate, before
+it is shipped).
 
 usage: low_precision_accuracy_test.py --bin BUILD/tools --work DIR [--precision bf16|int8|fp32]
                                       [--max-ap-points 2.0] [--min-matched 0.98] [--method M]
                                       [--percentile P] [--granularity tensor|channel]
                                       [--seeds 101-103] [--sweeps 20] [--jitter-mm X] [--jitter-seed S]
-                                      [--reuse-reference]
+                                      [--reuse-reference] [--model M.lnw]
 """
 
 import argparse
@@ -119,13 +120,13 @@ def self_check():
 
 
 def calibrated_model(args):
-    """The shipped model with int8 activation scales from simulator sweeps of their own."""
+    """The model with int8 activation scales from simulator sweeps of their own."""
     sweeps = os.path.join(args.work, "calibration")
     if not os.path.isdir(os.path.join(sweeps, "sweeps")):
         subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sweeps, "--sweeps",
                         str(CALIBRATION_SWEEPS), "--seed", str(CALIBRATION_SEED)], check=True, capture_output=True)
     model = os.path.join(args.work, "lasernet-small-int8.lnw")
-    command = [os.path.join(args.bin, "quantize", "lasernet-quantize"), "--model", MODEL, "--calibration",
+    command = [os.path.join(args.bin, "quantize", "lasernet-quantize"), "--model", args.model, "--calibration",
                os.path.join(sweeps, "sweeps"), "--output", model, "--threads", "2"]
     if args.method:
         command += ["--method", args.method]
@@ -165,7 +166,8 @@ def jittered_copy(args, data):
     return out
 
 
-def detect_all(args, precision, data, model=MODEL, name=None):
+def detect_all(args, precision, data, model=None, name=None):
+    model = model or args.model
     work = os.path.join(args.work, name or precision)
     result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
                              model, "--bin", args.bin, "--work", work, "--data", data, "--seeds", args.seeds,
@@ -199,6 +201,7 @@ def main():
     parser.add_argument("--jitter-mm", type=float, default=0.0)
     parser.add_argument("--jitter-seed", type=int, default=1)
     parser.add_argument("--reuse-reference", action="store_true")
+    parser.add_argument("--model", default=MODEL)
     args = parser.parse_args()
     self_check()
     data = os.path.join(args.work, "heldout")
@@ -206,7 +209,7 @@ def main():
     finished = [p for p in glob.glob(os.path.join(reference, "detections", "*.json")) if os.path.getsize(p) > 0]
     if not (args.reuse_reference and len(finished) == len(seed_range(args.seeds)) * args.sweeps):
         reference = detect_all(args, "fp32", data)
-    model = calibrated_model(args) if args.precision == "int8" else MODEL
+    model = calibrated_model(args) if args.precision == "int8" else args.model
     probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",
                             os.path.join(ROOT, "models", "sample", "000000.bin"), "--precision", args.precision],
                            capture_output=True, text=True)
