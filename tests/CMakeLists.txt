@@ -232,6 +232,10 @@ if(NOT LASERNET_SANITIZE)
     add_test(NAME method.ddp_training
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ddp_test.py --work ${CMAKE_CURRENT_BINARY_DIR}/ddp)
     set_tests_properties(method.ddp_training PROPERTIES TIMEOUT 600)
+    # The trainer's prepare step with another scene than the simulator's defaults.
+    add_test(NAME method.prepare_scene
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py
+        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/prepare-scene)
   endif()
   add_test(NAME method.default_model_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py

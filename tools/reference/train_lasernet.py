@@ -62,16 +62,24 @@ def seeds_of(text):
 def command_prepare(args):
     for seed in seeds_of(args.seeds):
         sequence = os.path.join(args.data, f"seq{seed:03d}")
+        scene = {name: getattr(args, name) for name in ("vehicles", "bikes", "pedestrians")}
+        # A sequence prepared before is kept, so it must be the scene asked for now; sequences
+        # without a record were prepared with the simulator's defaults.
+        record = os.path.join(sequence, "scene.json")
         if os.path.exists(os.path.join(sequence, "images")):
+            before = json.load(open(record)) if os.path.exists(record) else {name: None for name in scene}
+            if before != scene:
+                sys.exit(f"train_lasernet.py: {sequence} was prepared with actors {before} (None: the simulator's "
+                         f"default), not {scene}; use another --data folder")
             continue
-        actors = [item for name in ("vehicles", "bikes", "pedestrians") if getattr(args, name) is not None
-                  for item in (f"--{name}", str(getattr(args, name)))]
+        actors = [item for name, count in scene.items() if count is not None for item in (f"--{name}", str(count))]
         subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
                         "--seed", str(seed)] + actors, check=True)
         subprocess.run([os.path.join(args.bin, "label_uncertainty", "lasernet-label-uncertainty"), "--sequence", sequence],
                        check=True, capture_output=True)
         subprocess.run([os.path.join(args.bin, "project", "lasernet-project"), "--config", args.config, "--sweeps",
                         os.path.join(sequence, "sweeps"), "--out", os.path.join(sequence, "images")], check=True)
+        json.dump(scene, open(record, "w"))
 
 
 def pixel_targets(points, labels, scales, classes):
