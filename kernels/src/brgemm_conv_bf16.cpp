@@ -203,6 +203,7 @@ struct Kernel {
   static constexpr Index kBlock = kLanes * kVecs;
   static constexpr int kChannelParameters = 1;
   static constexpr int kTapExtraRows = 0;
+  static int rows(int) { return kRows; }
   static Index units(Index channels) { return (channels + 1) / 2; }
   // A merged run of kernel_w * in_c channels pairs across taps only if every tap's channels fill
   // whole pairs.

@@ -229,6 +229,7 @@ struct Kernel {
   static constexpr Index kBlock = kLanes * kVecs;
   static constexpr int kChannelParameters = 4;
   static constexpr int kTapExtraRows = 0;
+  static int rows(int) { return kRows; }
   static Index units(Index channels) { return (channels + 3) / 4; }
   // A merged run of kernel_w * in_c channels groups across taps only if every tap's channels fill
   // whole quadruples.

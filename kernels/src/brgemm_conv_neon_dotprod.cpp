@@ -200,6 +200,7 @@ struct Kernel {
   static constexpr int kChannelParameters = 4;
   // The row of 128 * the weights' sums after each tap's weights.
   static constexpr int kTapExtraRows = 1;
+  static int rows(int) { return kRows; }
   static Index units(Index channels) { return (channels + 3) / 4; }
   // Each tap's sums row lies between its weights and the next tap's, so taps never merge.
   static bool merges_columns(Index) { return false; }

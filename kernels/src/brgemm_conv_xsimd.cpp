@@ -27,12 +27,20 @@ using Arch = xsimd::avx512f;
 // A element is a broadcast memory operand of the FMA. 64 divides LaserNet's widths.
 constexpr int kRows = 6;
 constexpr int kVecs = 4;
+constexpr int rows_for(int) { return kRows; }
+constexpr int kRegisters = 32;
 #elif defined(LASERNET_GEMM_AVX2)
 using Arch = xsimd::fma3<xsimd::avx2>;
-// 6 pixels x 2 vectors (16 channels): 12 accumulators, 2 B vectors and 1 broadcast of the 16 ymm
-// registers, enough independent FMA chains to cover two pipes of latency 4.
+// 3 pixels x 4 vectors (32 channels), as oneDNN's jit:avx2 convolution holds its tile: 12
+// accumulators, the 3 pixels' broadcasts and one B vector at a time fill the 16 ymm registers,
+// and a k step loads 7 times for 12 FMAs. 6 pixels x 2 vectors (8 loads, 6 of them broadcasts)
+// ran LaserNet's 3x3 layers at 91-98% of the FMA peak, this tile at 96-99%
+// (docs/performance.md). The 2- and 3-vector blocks of a channel count that is not a multiple of
+// 32 take 6 and 4 pixels, so that they too hold 12 accumulators.
 constexpr int kRows = 6;
-constexpr int kVecs = 2;
+constexpr int kVecs = 4;
+constexpr int rows_for(int vecs) { return vecs == 4 ? 3 : vecs == 3 ? 4 : 6; }
+constexpr int kRegisters = 16;
 #elif defined(LASERNET_GEMM_NEON)
 using Arch = xsimd::neon64;
 // 5 pixels x 4 vectors (16 channels): 20 accumulators, 4 B vectors and 5 A values of the 32 NEON
@@ -41,6 +49,8 @@ using Arch = xsimd::neon64;
 // 20 independent FMA chains cover four pipes of latency 4 (Neoverse V1) and two (N2, Cortex-A78).
 constexpr int kRows = 5;
 constexpr int kVecs = 4;
+constexpr int rows_for(int) { return kRows; }
+constexpr int kRegisters = 32;
 #else
 #error "define LASERNET_GEMM_AVX512, LASERNET_GEMM_AVX2 or LASERNET_GEMM_NEON"
 #endif
@@ -48,6 +58,16 @@ constexpr int kVecs = 4;
 using Batch = xsimd::batch<float, Arch>;
 constexpr Index kLanes = static_cast<Index>(Batch::size);
 constexpr Index kLanesPerLine = 16;  // floats in a 64-byte cache line
+
+// AVX2's FMA has no broadcast memory operand, and it has 16 registers: there a k step broadcasts
+// its Rows pixels into registers first and streams the B vectors past them one at a time, wherever
+// Rows * Vecs accumulators, Rows broadcasts and one B vector fit. Otherwise (and on AVX-512, whose
+// FMA broadcasts from memory, and NEON, whose FMLA reads a lane) it holds the Vecs B vectors and
+// takes one pixel at a time.
+template <int Rows, int Vecs>
+constexpr bool broadcast_first() {
+  return kRegisters == 16 && Rows * Vecs + Rows + 1 <= kRegisters;
+}
 
 // One channel of one pixel against Vecs vectors of weights.
 template <int Vecs>
@@ -117,22 +137,44 @@ template <int Rows, int Vecs>
       const float* low = a;
       const float* high = Rows > 3 ? a + 3 * a_step : a;
       const Index step1 = a_step, step2 = 2 * a_step;
+      if constexpr (broadcast_first<Rows, Vecs>()) {
 #pragma GCC unroll 2
-      for (Index i = i0; i < end; ++i) {
-        Batch bv[Vecs];
-#pragma GCC unroll 4
-        for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
+        for (Index i = i0; i < end; ++i) {
+          Batch av[Rows];
 #pragma GCC unroll 16
-        for (int r = 0; r < Rows; ++r) {
-          const float* base = r < 3 ? low : high;
-          const int within = r % 3;
-          const Batch av(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
+          for (int r = 0; r < Rows; ++r) {
+            const float* base = r < 3 ? low : high;
+            const int within = r % 3;
+            av[r] = Batch(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
+          }
 #pragma GCC unroll 4
-          for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
+          for (int v = 0; v < Vecs; ++v) {
+            const Batch bv = Batch::load_aligned(bp + v * kLanes);
+#pragma GCC unroll 16
+            for (int r = 0; r < Rows; ++r) acc[r][v] = xsimd::fma(av[r], bv, acc[r][v]);
+          }
+          ++low;
+          ++high;
+          bp += Vecs * kLanes;
         }
-        ++low;
-        ++high;
-        bp += Vecs * kLanes;
+      } else {
+#pragma GCC unroll 2
+        for (Index i = i0; i < end; ++i) {
+          Batch bv[Vecs];
+#pragma GCC unroll 4
+          for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
+#pragma GCC unroll 16
+          for (int r = 0; r < Rows; ++r) {
+            const float* base = r < 3 ? low : high;
+            const int within = r % 3;
+            const Batch av(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
+#pragma GCC unroll 4
+            for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
+          }
+          ++low;
+          ++high;
+          bp += Vecs * kLanes;
+        }
       }
       a = low;
     }
@@ -170,9 +212,15 @@ template <int Rows, int Vecs>
 
 using TileFunction = brgemm::TileFunction<float>;
 
+// Only the tiles the driver calls (rows_for) are instantiated: the others would spill.
 struct Tiles {
   template <int Rows, int Vecs>
-  static constexpr TileFunction function() { return &tile<Rows, Vecs>; }
+  static constexpr TileFunction function() {
+    if constexpr (Rows <= rows_for(Vecs))
+      return &tile<Rows, Vecs>;
+    else
+      return nullptr;
+  }
 };
 
 // tile_functions[vecs - 1][rows - 1]
@@ -188,6 +236,7 @@ struct Kernel {
   static constexpr int kTapExtraRows = 0;
   static Index units(Index channels) { return channels; }
   static bool merges_columns(Index) { return true; }
+  static int rows(int vecs) { return rows_for(vecs); }
   // fp32 in, fp32 out: the implementation list offers nothing else.
   static TileFunction tile(int vecs, int rows, DType) { return tile_functions[vecs - 1][rows - 1]; }
 };

@@ -195,6 +195,7 @@ struct Kernel {
   static constexpr int kChannelParameters = Ops::kChannelParameters;
   static constexpr int kTapExtraRows = 0;
   // Two 4-byte units per group: a group of every output channel takes two rows' room.
+  static int rows(int) { return kRows; }
   static Index units(Index channels) { return 2 * ((channels + Ops::kGroup - 1) / Ops::kGroup); }
   // A merged run of kernel_w * in_c channels groups across taps only if every tap's channels fill
   // whole groups.

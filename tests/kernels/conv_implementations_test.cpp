@@ -73,7 +73,7 @@ Case upsample_case(std::int64_t cin, std::int64_t cout, std::int64_t h, std::int
 std::vector<Case> cases() {
   std::vector<Case> out = {
       // Each of LaserNet's kinds of convolution, at a reduced width, with channel counts that are
-      // and are not whole vectors (8 on AVX2, 16 on AVX-512) and blocks (16 / 64).
+      // and are not whole vectors (8 on AVX2, 16 on AVX-512) and blocks (32 / 64).
       conv_case(64, 64, 3, 37, 3, 1, true),    conv_case(64, 128, 2, 40, 3, 2, false),
       conv_case(192, 128, 2, 19, 3, 1, false), conv_case(64, 128, 3, 21, 1, 2, false),
       conv_case(5, 64, 4, 23, 3, 1, false),    conv_case(128, 43, 2, 30, 1, 1, false),
