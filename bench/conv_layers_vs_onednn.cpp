@@ -5,7 +5,10 @@
 // would; it is a benchmark-only peer and nothing of the library links it.
 //
 //   conv_layers_vs_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--seconds 2]
-//                         [--precision fp32|bf16]
+//                         [--precision fp32|bf16] [--layers SUBSTRING]
+//
+// --layers keeps the layers whose row label (as printed, e.g. "k1x1" or "conv 5->64") contains
+// SUBSTRING; the total row then sums those alone.
 //
 // bf16: bf16 activations and weights on both sides (oneDNN's bf16 primitive), f32 bias, measured
 // against the vdpbf16ps peak instead of the FMA one. Prints a Markdown table per thread count;
@@ -41,6 +44,7 @@ struct Options {
   std::vector<int> threads = {1, 2};
   double seconds = 2.0;  // per layer, per side, split over the rounds
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
+  std::string layers;  // empty: all
 };
 
 std::string key_of(const ConvolutionStep& s) {
@@ -158,6 +162,8 @@ Options parse(int argc, char** argv) {
       o.seconds = std::stod(value);
     else if (name == "--precision")
       o.precision = lasernet::engine::parse_precision(value);
+    else if (name == "--layers")
+      o.layers = value;
     else
       throw std::invalid_argument("unknown argument '" + name + "'");
   }
@@ -178,8 +184,14 @@ int main(int argc, char** argv) {
     net.prepare(config.input_height, config.input_width, 1);
     std::vector<ConvolutionStep> distinct;
     std::map<std::string, int> count;
-    for (const ConvolutionStep& s : net.convolution_steps())
+    std::size_t selected = 0;
+    for (const ConvolutionStep& s : net.convolution_steps()) {
+      if (key_of(s).find(o.layers) == std::string::npos) continue;
+      ++selected;
       if (count[key_of(s)]++ == 0) distinct.push_back(s);
+    }
+    if (distinct.empty())
+      throw std::invalid_argument("no layer of " + o.config + " matches --layers '" + o.layers + "'");
     const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
     const bool bf16 = o.precision == lasernet::engine::Precision::kBf16;
     std::printf("%s: %zu convolutions, %zu distinct; %s, %s, oneDNN %d.%d\n", o.config.c_str(),
@@ -229,12 +241,12 @@ int main(int argc, char** argv) {
                     r.count, r.macs * 1e-9, r.ours.c_str(), r.ours_s * 1e3, ours_gflops, 100.0 * ours_gflops / peak,
                     r.theirs.c_str(), r.theirs_s * 1e3, 2 * r.macs / r.theirs_s * 1e-9, r.theirs_s / r.ours_s);
       }
-      std::printf("| all %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | | %.1f | %.1f | %.3f |\n",
-                  net.convolution_steps().size(), macs_total * 1e-9, ours_total * 1e3,
+      std::printf("| %s %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | | %.1f | %.1f | %.3f |\n",
+                  o.layers.empty() ? "all" : "selected", selected, macs_total * 1e-9, ours_total * 1e3,
                   2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak,
                   theirs_total * 1e3, 2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);
-      std::printf("\n%s peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n",
-                  bf16 ? "vdpbf16ps" : "FMA", lasernet::kernels::isa_name(isa), threads, peak);
+      std::printf("\n%s peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n", bf16 ? "vdpbf16ps" : "FMA",
+                  lasernet::kernels::isa_name(isa), threads, peak);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "conv_layers_vs_onednn: %s\n", e.what());

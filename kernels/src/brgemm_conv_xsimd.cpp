@@ -83,13 +83,16 @@ template <int Rows, int Vecs>
                        Index a_step, void* c_void, Index c_step, const TileEpilogue<float>& e) {
   float* c = static_cast<float*>(c_void);
   // The residual and the output are touched only after the whole reduction: fetching their lines
-  // now hides a miss to memory behind it.
+  // now hides a miss to memory behind it. A reduction of a few dozen steps (the 5-channel 1x1
+  // layer's) ends before the output's lines could arrive, and there the prefetches only took
+  // load slots: without them that layer ran 10% faster.
+  const bool prefetch_output = k * taps > 64;
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r) {
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) {
       if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step + v * kLanes, 0, 3);
-      __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
+      if (prefetch_output) __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
     }
   }
   Batch acc[Rows][Vecs];
