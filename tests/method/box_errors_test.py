@@ -13,6 +13,10 @@ One sweep, four bikes and a vehicle:
 - the vehicle is not a bike.
 So: 2 objects, 1 found; the label's errors for A -0.1 m, 0 m, 0.05 rad, 0 m. Exact up to float
 round-off of the JSON values (1e-9).
+
+--confusion on the same sweep: of the 2 bikes in the region A is found as a bike and B only as a
+vehicle (the bike detection 1.2 m off is outside the radius); the vehicle at (20, 5) has no
+detection within 1 m. Counts, so exact.
 """
 
 import json
@@ -23,7 +27,7 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from box_errors import collect  # noqa: E402
+from box_errors import collect, confusion  # noqa: E402
 
 
 def box(x, y, heading, length, width):
@@ -57,6 +61,7 @@ def main():
                  detection("vehicle", 30.5, -2, 0.0, 1.8, 0.6, 0.9)]
         json.dump({"detections": found}, open(os.path.join(detections, "s101_000000.json"), "w"))
         sweeps, labelled, matched, points = collect(detections, os.path.join(work, "heldout"), "bike", 1.0)
+        table, confusion_sweeps = confusion(detections, os.path.join(work, "heldout"), 1.0)
 
     failures = []
 
@@ -73,6 +78,11 @@ def main():
     check(f"bike A's label errors: {labelled[0]}", close(labelled[0], (-0.1, 0.0, 0.05, 0.0)))
     check(f"bike B's label is exact: {labelled[1]}", close(labelled[1], (0.0, 0.0, 0.0, 0.0)))
     check(f"points carried: {points}", points == [40])
+    check(f"confusion read one sweep: {confusion_sweeps}", confusion_sweeps == 1)
+    check(f"confusion of the bikes: {table.get('bike')}",
+          table.get("bike") == {"objects": 2, "own": 1, "none": 0, "only": {"vehicle": 1}})
+    check(f"confusion of the vehicle: {table.get('vehicle')}",
+          table.get("vehicle") == {"objects": 1, "own": 0, "none": 1, "only": {}})
     try:
         collect(os.path.join(ROOT, "no-such-folder"), ROOT, "bike", 1.0)
         check("a folder without detections is an error", False)

@@ -5,6 +5,7 @@ lies within --radius of the true centre, compared with the simulator's true box;
 label's own error beside it, which is what training was shown.
 
 usage: box_errors.py --detections DIR --heldout DIR --class bike [--radius 1.0]
+       box_errors.py --detections DIR --heldout DIR --confusion [--radius 1.0]
 
 --detections: lasernet-detect's per-sweep JSON files, named sSEQ_NNNNNN.json (evaluate_model.py's
 and low_precision_accuracy_test.py's merged/detections); --heldout: the folder holding seqSEQ/
@@ -12,6 +13,11 @@ labels/NNNNNN.json (lasernet-sim's output). Length and width are compared long s
 side (the detector's fusion lists a box long side first) and heading modulo 180 deg, since a box
 turned by a half-turn is the same rectangle. Prints medians and 90th percentiles, and the heading
 error by the number of LiDAR points on the object.
+
+--confusion: for every class, how many of its objects in the region have a detection of their own
+class within --radius, how many only detections of another class (which), and how many none. An
+object the detector found but named wrongly costs its class's AP as surely as one it missed, and
+only this table tells the two apart.
 """
 
 import argparse
@@ -46,39 +52,92 @@ def errors(box, truth):
             math.dist(box["center"], truth["center"]))
 
 
-def collect(detections_dir, heldout_dir, cls, radius):
-    """Per object of cls in the region: the label's errors, and those of the best detection within
-    radius where there is one, with the object's LiDAR points. Raises ValueError naming a missing
+def sweeps(detections_dir, heldout_dir):
+    """(detections, objects in the evaluated region) per sweep. Raises ValueError naming a missing
     file."""
     files = sorted(glob.glob(os.path.join(detections_dir, "s*_*.json")))
     if not files:
         raise ValueError(f"no sSEQ_NNNNNN.json detection files in {detections_dir}")
-    found, labelled, points_of_found = [], [], []
     for path in files:
         sequence, sweep = os.path.basename(path)[1:-len(".json")].split("_")
         label_path = os.path.join(heldout_dir, f"seq{sequence}", "labels", f"{sweep}.json")
         if not os.path.exists(label_path):
             raise ValueError(f"{path} has no labels at {label_path}")
-        detections = [d for d in json.load(open(path))["detections"] if d["class"] == cls]
-        for o in json.load(open(label_path))["objects"]:
-            truth = o["true_sensor"]
-            if o["class"] != cls or not in_region(truth["center"]):
+        objects = [o for o in json.load(open(label_path))["objects"] if in_region(o["true_sensor"]["center"])]
+        yield json.load(open(path))["detections"], objects
+
+
+def collect(detections_dir, heldout_dir, cls, radius):
+    """Per object of cls in the region: the label's errors, and those of the best detection within
+    radius where there is one, with the object's LiDAR points. Raises ValueError naming a missing
+    file."""
+    found, labelled, points_of_found = [], [], []
+    count = 0
+    for all_detections, objects in sweeps(detections_dir, heldout_dir):
+        count += 1
+        detections = [d for d in all_detections if d["class"] == cls]
+        for o in objects:
+            if o["class"] != cls:
                 continue
+            truth = o["true_sensor"]
             labelled.append(errors(o["label_sensor"], truth))
             near = [d for d in detections if math.dist(d["center"], truth["center"]) < radius]
             if near:
                 found.append(errors(max(near, key=lambda d: d["score"]), truth))
                 points_of_found.append(o["points"])
-    return len(files), labelled, found, points_of_found
+    return count, labelled, found, points_of_found
+
+
+def confusion(detections_dir, heldout_dir, radius):
+    """{true class: {"objects": n, "own": n, "none": n, "only": {other class: n}}} over the objects
+    in the region: "own" where a detection of the object's class lies within radius, "only" where
+    detections lie within radius but none of its class (counted once per other class present),
+    "none" where no detection does; and the number of sweeps."""
+    table, count = {}, 0
+    for detections, objects in sweeps(detections_dir, heldout_dir):
+        count += 1
+        for o in objects:
+            row = table.setdefault(o["class"], {"objects": 0, "own": 0, "none": 0, "only": {}})
+            row["objects"] += 1
+            near = {d["class"] for d in detections if math.dist(d["center"], o["true_sensor"]["center"]) < radius}
+            if o["class"] in near:
+                row["own"] += 1
+            elif near:
+                for other in near:
+                    row["only"][other] = row["only"].get(other, 0) + 1
+            else:
+                row["none"] += 1
+    return table, count
+
+
+def print_confusion(table, count, radius):
+    others = sorted({c for row in table.values() for c in row["only"]} | set(table))
+    print(f"{count} sweeps; each object in the region against the detections within {radius} m")
+    print("| class | objects | found as itself | " + " | ".join(f"only as {c}" for c in others) + " | none |")
+    print("| --- " * (4 + len(others)) + "|")
+    for cls in sorted(table):
+        row = table[cls]
+        cells = [str(row["only"].get(c, 0)) if c != cls else "-" for c in others]
+        print(f"| {cls} | {row['objects']} | {row['own']} | " + " | ".join(cells) + f" | {row['none']} |")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--detections", required=True)
     parser.add_argument("--heldout", required=True)
-    parser.add_argument("--class", dest="cls", required=True)
+    parser.add_argument("--class", dest="cls")
+    parser.add_argument("--confusion", action="store_true")
     parser.add_argument("--radius", type=float, default=1.0)
     args = parser.parse_args()
+    if args.confusion == (args.cls is not None):
+        sys.exit("box_errors.py: give --class CLASS or --confusion")
+    if args.confusion:
+        try:
+            table, count = confusion(args.detections, args.heldout, args.radius)
+        except ValueError as error:
+            sys.exit(f"box_errors.py: {error}")
+        print_confusion(table, count, args.radius)
+        return
     try:
         sweeps, labelled, found, points_of_found = collect(args.detections, args.heldout, args.cls, args.radius)
     except ValueError as error:
