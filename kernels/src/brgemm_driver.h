@@ -72,8 +72,8 @@ inline void prefetch_output_lines(const TileEpilogue<Input>& e, const char* out,
 // its channels contiguous), B at b[t] (`depth` channels of rows of vecs * kLanes units). c is the
 // tile's first output pixel; its pixels are c_step elements apart.
 template <typename Input>
-using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps, Index depth,
-                              Index a_step, void* c, Index c_step, const TileEpilogue<Input>& e);
+using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps,
+                              Index depth, Index a_step, void* c, Index c_step, const TileEpilogue<Input>& e);
 
 // The table [vecs - 1][rows - 1] of a tile template's instances: Tiles::template function<Rows,
 // Vecs>() for Rows in [1, MaxRows] and Vecs in [1, MaxVecs], which a Kernel's tile() indexes.
@@ -138,10 +138,9 @@ void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, fl
   const PackedLayout<Kernel> lay{p};
   const Index rows = lay.tap_rows();
   std::fill(packed, packed + lay.packed_units(), 0.0f);
-  for_each_weight<Kernel>(p, weight, packed,
-                          [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
-                            store(block_base + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, w);
-                          });
+  for_each_weight<Kernel>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
+    store(block_base + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, w);
+  });
   if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + lay.bias_offset());
 }
 
@@ -152,8 +151,7 @@ void pack_int8_scales(const BrgemmConvProblem& p, const float* channel_scale, co
                       const float* output_scale, float* packed) {
   const PackedLayout<Kernel> layout{p};
   std::copy(channel_scale, channel_scale + p.out_c, packed + layout.parameter_offset(1));
-  if (residual_scale != nullptr)
-    std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
+  if (residual_scale != nullptr) std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
   // The inverse once here, as kernels::quantize's callers compute it, so that every quantizing
   // step rounds the same product.
   if (output_scale != nullptr)
@@ -250,7 +248,9 @@ class RowRunner {
     return static_cast<char*>(args_.output) + ((oy * p_.out_w + ox) * args_.output_stride + channel0_) * output_bytes_;
   }
 
-  TileFunction<Input> tile(Index rows) const { return Kernel::tile(vecs_, static_cast<int>(rows), args_.output_dtype); }
+  TileFunction<Input> tile(Index rows) const {
+    return Kernel::tile(vecs_, static_cast<int>(rows), args_.output_dtype);
+  }
 
   const float* b_of(Index ky, Index kx) const {
     return b_block_ + (ky * p_.kernel_w + kx) * layout_.tap_rows() * vecs_ * kLanes;
@@ -375,7 +375,8 @@ inline constexpr Index kStripInputBytes = 512 * 1024;
 template <typename Kernel>
 Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
   const Index bytes_per_column = p.kernel_h * std::max(p.in_c, args.input_stride) *
-                                 static_cast<Index>(sizeof(typename Kernel::Input)) * (p.transposed ? 1 : p.stride_w);
+                                 static_cast<Index>(sizeof(typename Kernel::Input)) *
+                                 (p.transposed ? 1 : p.stride_w);
   const Index widest = std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1));
   const Index strips = ceil_div(p.out_w, widest);
   return round_up(ceil_div(p.out_w, strips), Kernel::kRows);
