@@ -186,9 +186,10 @@ int main(int argc, char** argv) {
     std::map<std::string, int> count;
     std::size_t selected = 0;
     for (const ConvolutionStep& s : net.convolution_steps()) {
-      if (key_of(s).find(o.layers) == std::string::npos) continue;
+      const std::string key = key_of(s);
+      if (key.find(o.layers) == std::string::npos) continue;
       ++selected;
-      if (count[key_of(s)]++ == 0) distinct.push_back(s);
+      if (count[key]++ == 0) distinct.push_back(s);
     }
     if (distinct.empty())
       throw std::invalid_argument("no layer of " + o.config + " matches --layers '" + o.layers + "'");

@@ -139,13 +139,13 @@ def main():
         print_confusion(table, count, args.radius)
         return
     try:
-        sweeps, labelled, found, points_of_found = collect(args.detections, args.heldout, args.cls, args.radius)
+        count, labelled, found, points_of_found = collect(args.detections, args.heldout, args.cls, args.radius)
     except ValueError as error:
         sys.exit(f"box_errors.py: {error}")
     objects = len(labelled)
     if not objects:
-        sys.exit(f"box_errors.py: no '{args.cls}' object in the evaluated region of {sweeps} sweeps")
-    print(f"{args.cls}: {objects} objects in the region of {sweeps} sweeps, {len(found)} with a detection "
+        sys.exit(f"box_errors.py: no '{args.cls}' object in the evaluated region of {count} sweeps")
+    print(f"{args.cls}: {objects} objects in the region of {count} sweeps, {len(found)} with a detection "
           f"within {args.radius} m")
     print("| boxes | length error, median | width error, median | heading error, median / 90th pct. | "
           "centre error, median / 90th pct. |")

@@ -60,9 +60,9 @@ def seeds_of(text):
 
 
 def command_prepare(args):
+    scene = {name: getattr(args, name) for name in ("vehicles", "bikes", "pedestrians")}
     for seed in seeds_of(args.seeds):
         sequence = os.path.join(args.data, f"seq{seed:03d}")
-        scene = {name: getattr(args, name) for name in ("vehicles", "bikes", "pedestrians")}
         # A sequence prepared before is kept, so it must be the scene asked for now; sequences
         # without a record were prepared with the simulator's defaults.
         record = os.path.join(sequence, "scene.json")
