@@ -50,7 +50,7 @@ inline void single_pixel_step(__m512 (&acc)[Vecs], const Bf16* a, const float* b
 }
 
 template <int Rows, int Vecs, bool OutputBf16>
-[[gnu::hot]] void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
+[[gnu::always_inline]] inline void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, void* c, Index c_step, const TileEpilogue<Bf16>& e) {
   constexpr Index kOutBytes = OutputBf16 ? 2 : 4;
   char* const out_bytes = static_cast<char*>(c);
@@ -188,7 +188,9 @@ using TileFunction = brgemm::TileFunction<Bf16>;
 template <bool OutputBf16>
 struct Tiles {
   template <int Rows, int Vecs>
-  static constexpr TileFunction function() { return &tile<Rows, Vecs, OutputBf16>; }
+  static constexpr TileFunction function() {
+    return &brgemm::grouped_tile<Bf16, Rows, OutputBf16 ? 2 : 4, &tile<Rows, Vecs, OutputBf16>>;
+  }
 };
 
 // [vecs - 1][rows - 1], writing bf16 and fp32.

@@ -75,7 +75,7 @@ inline void single_pixel_step(__m512i (&acc)[Vecs], const std::uint8_t* a, const
 }
 
 template <int Rows, int Vecs, Output Out>
-[[gnu::hot]] void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
+[[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, void* c, Index c_step, const TileEpilogue<std::uint8_t>& e) {
   constexpr Index kOutBytes = Out == Output::kF32 ? 4 : 1;
   char* const out_bytes = static_cast<char*>(c);
@@ -213,7 +213,9 @@ using TileFunction = brgemm::TileFunction<std::uint8_t>;
 template <Output Out>
 struct Tiles {
   template <int Rows, int Vecs>
-  static constexpr TileFunction function() { return &tile<Rows, Vecs, Out>; }
+  static constexpr TileFunction function() {
+    return &brgemm::grouped_tile<std::uint8_t, Rows, Out == Output::kF32 ? 4 : 1, &tile<Rows, Vecs, Out>>;
+  }
 };
 
 // [vecs - 1][rows - 1], writing u8, s8 and fp32.

@@ -5,7 +5,8 @@
 // registers through the whole reduction: over the kernel taps that fall inside the input, and over
 // the input channels of each. The rows of a tap's A are the input itself (its pixels are
 // input_stride floats apart, or stride_w of them for a strided convolution), so nothing is copied;
-// B is the tap's weights, packed once. Bias, residual and ReLU are applied before the one store.
+// B is the tap's weights, packed once. The accumulators start at the bias; residual and ReLU are
+// applied before the one store.
 // A transposed convolution is the same reduction per output phase (output pixels x with the same
 // x mod stride), whose taps read input pixels one apart.
 
@@ -79,7 +80,7 @@ inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
 
 // A brgemm::TileFunction: B of a tap is [k][Vecs * kLanes].
 template <int Rows, int Vecs>
-[[gnu::hot]] void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
+[[gnu::always_inline]] inline void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
                        Index a_step, void* c_void, Index c_step, const TileEpilogue<float>& e) {
   float* c = static_cast<float*>(c_void);
   // The residual and the output are touched only after the whole reduction: fetching their lines
@@ -95,11 +96,15 @@ template <int Rows, int Vecs>
       if (prefetch_output) __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
     }
   }
+  // The accumulators start at the bias, which spares the epilogue an add per vector: a fifth of
+  // the FMA unit's work where the reduction is 5 channels deep (the first layer's 1x1).
   Batch acc[Rows][Vecs];
-#pragma GCC unroll 16
-  for (int r = 0; r < Rows; ++r)
 #pragma GCC unroll 4
-    for (int v = 0; v < Vecs; ++v) acc[r][v] = Batch(0.0f);
+  for (int v = 0; v < Vecs; ++v) {
+    const Batch bias = Batch::load_aligned(e.bias + v * kLanes);
+#pragma GCC unroll 16
+    for (int r = 0; r < Rows; ++r) acc[r][v] = bias;
+  }
   // The single-pixel tile's extra accumulator sets (see below); unused by the others.
   Batch spare[2][Vecs];
 #pragma GCC unroll 4
@@ -193,7 +198,7 @@ template <int Rows, int Vecs>
     const float* res = e.residual != nullptr ? e.residual + r * e.residual_step : nullptr;
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) {
-      Batch value = acc[r][v] + Batch::load_aligned(e.bias + v * kLanes);
+      Batch value = acc[r][v];
       if (v < Vecs - 1 || e.tail == kLanes) {
         if (res != nullptr) value += Batch::load_unaligned(res + v * kLanes);
         if (e.relu) value = xsimd::select(value < zero, zero, value);  // NaN stays NaN, as in PyTorch
@@ -220,7 +225,7 @@ struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
     if constexpr (Rows <= rows_for(Vecs))
-      return &tile<Rows, Vecs>;
+      return &brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs>>;
     else
       return nullptr;
   }

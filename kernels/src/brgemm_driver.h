@@ -70,10 +70,31 @@ inline void prefetch_output_lines(const TileEpilogue<Input>& e, const char* out,
 
 // The tile's taps: A of tap t starts at a_base + a_offset[t] (its pixels a_step elements apart,
 // its channels contiguous), B at b[t] (`depth` channels of rows of vecs * kLanes units). c is the
-// tile's first output pixel; its pixels are c_step elements apart.
+// tile's first output pixel; its pixels are c_step elements apart. A TileFunction runs `groups`
+// such tiles, each Rows pixels after the one before in A, the output and the residual.
 template <typename Input>
 using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps,
-                              Index depth, Index a_step, void* c, Index c_step, const TileEpilogue<Input>& e);
+                              Index depth, Index a_step, void* c, Index c_step, Index groups,
+                              const TileEpilogue<Input>& e);
+
+// A kernel's TileFunction: its one-tile body Tile (always inlined) in a loop over the groups. One
+// call per run of tiles, as oneDNN's brgemm loops over its M blocks, rather than one per tile:
+// where the reduction is a few channels deep (the first layer and its 1x1 projection) the call,
+// its prologue and the driver's step took as long as a fifth of the tile's work.
+template <typename Input, int Rows, Index OutputBytes,
+          void (*Tile)(const Input*, const Index*, const float* const*, int, Index, Index, void*, Index,
+                       const TileEpilogue<Input>&)>
+[[gnu::hot]] void grouped_tile(const Input* a_base, const Index* a_offset, const float* const* b, int taps, Index depth,
+                               Index a_step, void* c, Index c_step, Index groups, const TileEpilogue<Input>& e) {
+  TileEpilogue<Input> at = e;
+  char* out = static_cast<char*>(c);
+  for (Index g = 0; g < groups; ++g) {
+    Tile(a_base, a_offset, b, taps, depth, a_step, out, c_step, at);
+    a_base += Rows * a_step;
+    out += Rows * c_step * OutputBytes;
+    if (at.residual != nullptr) at.residual += Rows * e.residual_step;
+  }
+}
 
 // The table [vecs - 1][rows - 1] of a tile template's instances: Tiles::template function<Rows,
 // Vecs>() for Rows in [1, MaxRows] and Vecs in [1, MaxVecs], which a Kernel's tile() indexes.
@@ -260,7 +281,7 @@ class RowRunner {
   void run_without_taps(Index oy) {
     for (Index ox = x_begin_; ox < x_end_; ++ox) {
       const TileEpilogue<Input> e = epilogue_at(oy, ox);
-      tile(1)(input_, nullptr, nullptr, 0, 0, 0, output_at(oy, ox), 0, e);
+      tile(1)(input_, nullptr, nullptr, 0, 0, 0, output_at(oy, ox), 0, 1, e);
     }
   }
 
@@ -316,13 +337,22 @@ class RowRunner {
     const Index depth = merge_columns ? p_.kernel_w * p_.in_c : p_.in_c;
     const Index a_step = ph.in_step * ps;
     const Index c_step = ph.out_step * args_.output_stride;
-    const Index tile_rows = Kernel::rows(vecs_);
-    for (Index j = interior_begin; j < interior_end; j += tile_rows) {
-      const Index rows = std::min<Index>(tile_rows, interior_end - j);
-      const Index ox = ph.first + j * ph.out_step;
+    // The interior's whole tiles are one call (grouped_tile), then the rest of them one more.
+    if (interior_begin < interior_end) {
+      const Index tile_rows = Kernel::rows(vecs_);
+      const Index ox = ph.first + interior_begin * ph.out_step;
       TileEpilogue<Input> e = epilogue_at(oy, ox);
       e.residual_step = ph.out_step * args_.residual_stride;
-      tile(rows)(input_ + j * a_step, a_offset_, b_, taps, depth, a_step, output_at(oy, ox), c_step, e);
+      const Index groups = (interior_end - interior_begin) / tile_rows;
+      const Input* a = input_ + interior_begin * a_step;
+      char* c = static_cast<char*>(output_at(oy, ox));
+      if (groups > 0) tile(tile_rows)(a, a_offset_, b_, taps, depth, a_step, c, c_step, groups, e);
+      const Index rest = interior_end - interior_begin - groups * tile_rows;
+      if (rest > 0) {
+        if (e.residual != nullptr) e.residual += groups * tile_rows * e.residual_step;
+        tile(rest)(a + groups * tile_rows * a_step, a_offset_, b_, taps, depth, a_step,
+                   c + groups * tile_rows * c_step * output_bytes_, c_step, 1, e);
+      }
     }
     for (Index j = strip_begin; j < strip_end; ++j) {
       if (j >= interior_begin && j < interior_end) continue;
@@ -346,7 +376,7 @@ class RowRunner {
       }
     const Index ox = ph.first + j * ph.out_step;
     const TileEpilogue<Input> e = epilogue_at(oy, ox);
-    tile(1)(input_, offsets, b, taps, p_.in_c, 0, output_at(oy, ox), 0, e);
+    tile(1)(input_, offsets, b, taps, p_.in_c, 0, output_at(oy, ox), 0, 1, e);
   }
 
   const BrgemmConvProblem& p_;

@@ -109,7 +109,7 @@ inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std
 }
 
 template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
-[[gnu::hot]] void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b, int taps,
+[[gnu::always_inline]] inline void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b, int taps,
                        Index k, Index a_step, void* c, Index c_step, const TileEpilogue<typename Ops::Input>& e) {
   using Input = typename Ops::Input;
   using Accumulator = typename Ops::Accumulator;
@@ -176,7 +176,9 @@ template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
 template <typename Ops, typename Ops::Output Out>
 struct Tiles {
   template <int Rows, int Vecs>
-  static constexpr brgemm::TileFunction<typename Ops::Input> function() { return &tile<Ops, Rows, Vecs, Out>; }
+  static constexpr brgemm::TileFunction<typename Ops::Input> function() {
+    return &brgemm::grouped_tile<typename Ops::Input, Rows, Ops::output_bytes(Out), &tile<Ops, Rows, Vecs, Out>>;
+  }
 };
 
 template <typename Ops, int... Outs>
