@@ -50,8 +50,8 @@ inline void single_pixel_step(__m512 (&acc)[Vecs], const Bf16* a, const float* b
 }
 
 template <int Rows, int Vecs, bool OutputBf16>
-[[gnu::always_inline]] inline void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
-                       Index a_step, void* c, Index c_step, const TileEpilogue<Bf16>& e) {
+[[gnu::always_inline]] inline void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps,
+                                        Index k, Index a_step, void* c, Index c_step, const TileEpilogue<Bf16>& e) {
   constexpr Index kOutBytes = OutputBf16 ? 2 : 4;
   char* const out_bytes = static_cast<char*>(c);
   // The residual and the output are touched only after the whole reduction: fetching their lines
@@ -189,7 +189,8 @@ template <bool OutputBf16>
 struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
-    return &brgemm::grouped_tile<Bf16, Rows, OutputBf16 ? 2 : 4, &tile<Rows, Vecs, OutputBf16>>;
+    constexpr Index kOutputBytes = OutputBf16 ? 2 : 4;
+    return &brgemm::grouped_tile<Bf16, Rows, kOutputBytes, &tile<Rows, Vecs, OutputBf16>>;
   }
 };
 

@@ -75,8 +75,9 @@ inline void single_pixel_step(__m512i (&acc)[Vecs], const std::uint8_t* a, const
 }
 
 template <int Rows, int Vecs, Output Out>
-[[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
-                       Index a_step, void* c, Index c_step, const TileEpilogue<std::uint8_t>& e) {
+[[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b,
+                                        int taps, Index k, Index a_step, void* c, Index c_step,
+                                        const TileEpilogue<std::uint8_t>& e) {
   constexpr Index kOutBytes = Out == Output::kF32 ? 4 : 1;
   char* const out_bytes = static_cast<char*>(c);
   // The residual and the output are touched only after the whole reduction: fetching their lines
@@ -214,7 +215,8 @@ template <Output Out>
 struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
-    return &brgemm::grouped_tile<std::uint8_t, Rows, Out == Output::kF32 ? 4 : 1, &tile<Rows, Vecs, Out>>;
+    constexpr Index kOutputBytes = Out == Output::kF32 ? 4 : 1;
+    return &brgemm::grouped_tile<std::uint8_t, Rows, kOutputBytes, &tile<Rows, Vecs, Out>>;
   }
 };
 

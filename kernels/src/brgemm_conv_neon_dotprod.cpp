@@ -92,8 +92,9 @@ inline void lane_step(int32x4_t (&acc)[Rows][Vecs], const Activations (&av)[Rows
 }
 
 template <int Rows, int Vecs, Output Out>
-[[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
-                       Index a_step, void* c, Index c_step, const TileEpilogue<std::uint8_t>& e) {
+[[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b,
+                                        int taps, Index k, Index a_step, void* c, Index c_step,
+                                        const TileEpilogue<std::uint8_t>& e) {
   constexpr Index kOutBytes = neon_int8::output_bytes(Out);
   char* const out_bytes = static_cast<char*>(c);
   brgemm::prefetch_output_lines<Rows>(e, out_bytes, c_step * kOutBytes);

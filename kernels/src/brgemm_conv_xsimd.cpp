@@ -80,8 +80,9 @@ inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
 
 // A brgemm::TileFunction: B of a tap is [k][Vecs * kLanes].
 template <int Rows, int Vecs>
-[[gnu::always_inline]] inline void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index k,
-                       Index a_step, void* c_void, Index c_step, const TileEpilogue<float>& e) {
+[[gnu::always_inline]] inline void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps,
+                                        Index k, Index a_step, void* c_void, Index c_step,
+                                        const TileEpilogue<float>& e) {
   float* c = static_cast<float*>(c_void);
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it. A reduction of a few dozen steps (the 5-channel 1x1

@@ -73,9 +73,8 @@ inline void prefetch_output_lines(const TileEpilogue<Input>& e, const char* out,
 // tile's first output pixel; its pixels are c_step elements apart. A TileFunction runs `groups`
 // such tiles, each Rows pixels after the one before in A, the output and the residual.
 template <typename Input>
-using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps,
-                              Index depth, Index a_step, void* c, Index c_step, Index groups,
-                              const TileEpilogue<Input>& e);
+using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps, Index depth,
+                              Index a_step, void* c, Index c_step, Index groups, const TileEpilogue<Input>& e);
 
 // A kernel's TileFunction: its one-tile body Tile (always inlined) in a loop over the groups. One
 // call per run of tiles, as oneDNN's brgemm loops over its M blocks, rather than one per tile:

@@ -109,8 +109,9 @@ inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std
 }
 
 template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
-[[gnu::always_inline]] inline void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b, int taps,
-                       Index k, Index a_step, void* c, Index c_step, const TileEpilogue<typename Ops::Input>& e) {
+[[gnu::always_inline]] inline void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b,
+                                        int taps, Index k, Index a_step, void* c, Index c_step,
+                                        const TileEpilogue<typename Ops::Input>& e) {
   using Input = typename Ops::Input;
   using Accumulator = typename Ops::Accumulator;
   constexpr int kPairs = (Rows + 1) / 2;
