@@ -108,10 +108,13 @@ inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std
   group_step<Ops>(acc, high, b + kGroupBytes * Cols * 2);
 }
 
+// Not inlined into brgemm::grouped_tile: there GCC ran out of registers and the USMMLA loop took
+// 80 loads an iteration instead of the planned ones (aarch64.pipeline_model, llvm-mca: 47% of N2's
+// issue rate).
 template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
-[[gnu::always_inline]] inline void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b,
-                                        int taps, Index k, Index a_step, void* c, Index c_step,
-                                        const TileEpilogue<typename Ops::Input>& e) {
+[[gnu::hot, gnu::noinline]] void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b,
+                                      int taps, Index k, Index a_step, void* c, Index c_step,
+                                      const TileEpilogue<typename Ops::Input>& e) {
   using Input = typename Ops::Input;
   using Accumulator = typename Ops::Accumulator;
   constexpr int kPairs = (Rows + 1) / 2;
