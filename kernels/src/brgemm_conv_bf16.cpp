@@ -49,10 +49,12 @@ inline void single_pixel_step(__m512 (&acc)[Vecs], const Bf16* a, const float* b
   for (int v = 0; v < Vecs; ++v) acc[v] = _mm512_dpbf16_ps(acc[v], av, (__m512bh)_mm512_load_si512(b + v * kLanes));
 }
 
+constexpr Index output_bytes(bool output_bf16) { return output_bf16 ? 2 : 4; }
+
 template <int Rows, int Vecs, bool OutputBf16>
 [[gnu::always_inline]] inline void tile(const Bf16* a_base, const Index* a_offset, const float* const* b, int taps,
                                         Index k, Index a_step, void* c, Index c_step, const TileEpilogue<Bf16>& e) {
-  constexpr Index kOutBytes = OutputBf16 ? 2 : 4;
+  constexpr Index kOutBytes = output_bytes(OutputBf16);
   char* const out_bytes = static_cast<char*>(c);
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it.
@@ -189,8 +191,7 @@ template <bool OutputBf16>
 struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
-    constexpr Index kOutputBytes = OutputBf16 ? 2 : 4;
-    return &brgemm::grouped_tile<Bf16, Rows, kOutputBytes, &tile<Rows, Vecs, OutputBf16>>;
+    return &brgemm::grouped_tile<Bf16, Rows, output_bytes(OutputBf16), &tile<Rows, Vecs, OutputBf16>>;
   }
 };
 

@@ -50,6 +50,8 @@ inline __m512i broadcast_partial_quad(const std::uint8_t* a, Index count) {
 
 enum class Output { kU8, kS8, kF32 };
 
+constexpr Index output_bytes(Output out) { return out == Output::kF32 ? 4 : 1; }
+
 // acc += the four-byte dot products of u8 `a` and s8 `b`, in place. GCC 12's _mm512_dpbusd_epi32
 // does not keep the accumulator in its register: it copies it and, with 24 of them live, spills
 // them to the stack on every step (half the instruction's throughput measured). The asm ties
@@ -78,7 +80,7 @@ template <int Rows, int Vecs, Output Out>
 [[gnu::always_inline]] inline void tile(const std::uint8_t* a_base, const Index* a_offset, const float* const* b,
                                         int taps, Index k, Index a_step, void* c, Index c_step,
                                         const TileEpilogue<std::uint8_t>& e) {
-  constexpr Index kOutBytes = Out == Output::kF32 ? 4 : 1;
+  constexpr Index kOutBytes = output_bytes(Out);
   char* const out_bytes = static_cast<char*>(c);
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it. A pixel's 64 u8 channels are one line.
@@ -215,8 +217,7 @@ template <Output Out>
 struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
-    constexpr Index kOutputBytes = Out == Output::kF32 ? 4 : 1;
-    return &brgemm::grouped_tile<std::uint8_t, Rows, kOutputBytes, &tile<Rows, Vecs, Out>>;
+    return &brgemm::grouped_tile<std::uint8_t, Rows, output_bytes(Out), &tile<Rows, Vecs, Out>>;
   }
 };
 

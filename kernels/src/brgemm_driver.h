@@ -76,10 +76,11 @@ template <typename Input>
 using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const float* const* b, int taps, Index depth,
                               Index a_step, void* c, Index c_step, Index groups, const TileEpilogue<Input>& e);
 
-// A kernel's TileFunction: its one-tile body Tile (inlined, but for the MMLA tiles) in a loop over the groups. One
-// call per run of tiles, as oneDNN's brgemm loops over its M blocks, rather than one per tile:
-// where the reduction is a few channels deep (the first layer and its 1x1 projection) the call,
-// its prologue and the driver's step took as long as a fifth of the tile's work.
+// A kernel's TileFunction: its one-tile body Tile (inlined, but for the MMLA tiles) in a loop over
+// the groups. One call per run of tiles, as oneDNN's brgemm loops over its M blocks, rather than
+// one per tile: where the reduction is a few channels deep (the first layer and its 1x1
+// projection) the call, its prologue and the driver's step took as long as a fifth of the tile's
+// work.
 template <typename Input, int Rows, Index OutputBytes,
           void (*Tile)(const Input*, const Index*, const float* const*, int, Index, Index, void*, Index,
                        const TileEpilogue<Input>&)>
