@@ -232,6 +232,12 @@ if(NOT LASERNET_SANITIZE)
     add_test(NAME method.ddp_training
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ddp_test.py --work ${CMAKE_CURRENT_BINARY_DIR}/ddp)
     set_tests_properties(method.ddp_training PROPERTIES TIMEOUT 600)
+    # The fake-quantized network of quantization-aware training against the engine's int8, and the
+    # trainer's --quantization-aware path.
+    add_test(NAME method.quantization_aware
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/quantization_aware_test.py
+        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/quantization-aware)
+    set_tests_properties(method.quantization_aware PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
     # The trainer's prepare step with another scene than the simulator's defaults.
     add_test(NAME method.prepare_scene
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py

@@ -8,7 +8,7 @@
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
                             [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
-                            [--upsampling phase|transposed] [--keep-epochs]
+                            [--upsampling phase|transposed] [--keep-epochs] [--quantization-aware M-int8.lnw]
   torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
@@ -22,6 +22,10 @@ cross-entropy towards that component. Adam; checkpoints (torch.save, with the co
 epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes or once the run has taken
 --steps optimizer steps in all, whichever comes first (a step budget makes runs that share a
 machine comparable).
+--quantization-aware M-int8.lnw starts from that file's weights and trains the network as the
+engine's int8 plan computes it with the file's activation scales (quantization_aware.py: fake
+quantization, straight-through rounding, batch norm frozen), so that the int8 network keeps more
+of the fp32 network's detections; convert the result and calibrate it again with lasernet-quantize.
 
 One optimizer step takes a global batch of B x A x N samples: B per micro-batch, A micro-batches
 accumulated per process (--accumulate), N processes. Started by torchrun (WORLD_SIZE > 1), the
@@ -52,6 +56,7 @@ import torch.distributed as dist
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
 from lasernet_model import VALUES_PER_COMPONENT, AggregationModule, LaserNet, randomize  # noqa: E402
+from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file  # noqa: E402
 
 
 def seeds_of(text):
@@ -303,7 +308,18 @@ def command_train(args):
     if global_batch > len(samples):
         sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
                  f"is more than the {len(samples)} samples of {args.data}")
-    model = randomize(LaserNet(config), 0).to(workers.device)
+    model = randomize(LaserNet(config), 0)
+    activation_scales = None
+    if args.quantization_aware:
+        try:
+            _, parameters, activation_scales = read_weight_file(args.quantization_aware)
+            load_weights(model, parameters, args.quantization_aware)
+        except (OSError, ValueError) as error:
+            sys.exit(f"train_lasernet.py: --quantization-aware: {error}")
+        if not activation_scales:
+            sys.exit(f"train_lasernet.py: --quantization-aware: {args.quantization_aware} has no activation scales "
+                     "(calibrate it with lasernet-quantize first)")
+    model = model.to(workers.device)
     for module in model.modules():
         if isinstance(module, AggregationModule):
             module.phase_upsampling = args.upsampling == "phase"
@@ -322,7 +338,16 @@ def command_train(args):
         epoch, step = state["epoch"], state["step"]
         if workers.main:
             print(f"resumed at epoch {epoch}, step {step}")
-    trained = workers.wrap(model)
+    network = model
+    if activation_scales is not None:
+        try:
+            network = FakeQuantLaserNet(model, activation_scales)
+            with torch.no_grad():
+                network(torch.zeros(1, config["input"]["channels"], config["input"]["height"], config["input"]["width"],
+                                    device=workers.device))
+        except ValueError as error:
+            sys.exit(f"train_lasernet.py: --quantization-aware {args.quantization_aware}: {error}")
+    trained = workers.wrap(network)
     start, first_step = time.time(), step
     deadline = start + 60 * args.minutes
     max_steps = args.steps if args.steps is not None else math.inf
@@ -437,6 +462,10 @@ def main():
                    help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS): "
                         "one of " + ", ".join(sorted(CORNER_SHIFTS)) + " for every class, or "
                         "CLASS=KIND,... for each, e.g. vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn")
+    p.add_argument("--quantization-aware", metavar="M-int8.lnw",
+                   help="fine-tune the network of M-int8.lnw (a lasernet-quantize output) as the engine's int8 "
+                        "plan computes it with that file's activation scales (quantization_aware.py); "
+                        "float32, batch norm frozen")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--keep-epochs", action="store_true",
                    help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
