@@ -15,7 +15,10 @@ Rounding is the straight-through estimator: the forward pass rounds, the backwar
 gradient of the identity inside the type's range and 0 where the value was clamped. The scales are
 those lasernet-quantize recorded and stay fixed; the weight scales follow the weights, as the
 engine derives them at load. Batch norm's statistics stay frozen (the engine folds them), so a
-fine-tuned model is the same network at fp32 and bf16.
+fine-tuned model is the same network at fp32 and bf16. Under torch.autocast (the trainer's
+--autocast bf16) the convolutions read bf16: each integer times its scale is rounded to 8
+significant bits (within 2^-9 of itself, half a step of a u8 value near 255), and their outputs
+too; the rounding to the activation scales is float32.
 """
 
 import json
