@@ -59,6 +59,8 @@ import sys
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
+from seed_ranges import seeds_of  # noqa: E402
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 THRESHOLDS = {"paper": {"vehicle": 0.7, "bike": 0.5, "pedestrian": 0.5},
               "relaxed": {"vehicle": 0.5, "bike": 0.3, "pedestrian": 0.3}}
@@ -139,12 +141,6 @@ def calibrated_model(args):
     return model
 
 
-def seed_range(seeds):
-    """The seeds of "A-B" or "A", as evaluate_model.py reads --seeds."""
-    lo, _, hi = seeds.partition("-")
-    return range(int(lo), int(hi or lo) + 1)
-
-
 def jitter_tag(args):
     return f"jitter{args.jitter_mm:g}mm-{args.jitter_seed}"
 
@@ -153,7 +149,7 @@ def jittered_copy(args, data):
     """DATA's sequences with every point moved by at most --jitter-mm per axis; labels shared."""
     out = os.path.join(args.work, f"heldout-{jitter_tag(args)}")
     rng = np.random.default_rng(args.jitter_seed)
-    for seed in seed_range(args.seeds):
+    for seed in seeds_of(args.seeds):
         sequence = os.path.join(data, f"seq{seed:03d}")
         target = os.path.join(out, os.path.basename(sequence))
         os.makedirs(os.path.join(target, "sweeps"), exist_ok=True)
@@ -207,7 +203,7 @@ def main():
     data = os.path.join(args.work, "heldout")
     reference = os.path.join(args.work, "fp32", "merged")
     finished = [p for p in glob.glob(os.path.join(reference, "detections", "*.json")) if os.path.getsize(p) > 0]
-    if not (args.reuse_reference and len(finished) == len(seed_range(args.seeds)) * args.sweeps):
+    if not (args.reuse_reference and len(finished) == len(seeds_of(args.seeds)) * args.sweeps):
         reference = detect_all(args, "fp32", data)
     model = calibrated_model(args) if args.precision == "int8" else args.model
     probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",

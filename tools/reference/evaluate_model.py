@@ -12,10 +12,11 @@ detections (in WORK/merged) at thresholds of its own.
 
 import argparse
 import glob
-import json
 import os
 import subprocess
 import sys
+
+from seed_ranges import seeds_of
 
 
 def main():
@@ -32,12 +33,15 @@ def main():
     parser.add_argument("--precision", default="fp32")
     parser.add_argument("--detect-only", action="store_true")
     args = parser.parse_args()
-    lo, _, hi = args.seeds.partition("-")
+    try:
+        seeds = seeds_of(args.seeds)
+    except ValueError as error:
+        sys.exit(f"evaluate_model.py: --seeds: {error}")
     data = args.data or os.path.join(args.work, "heldout")
     merged = os.path.join(args.work, "merged")
     for sub in ("labels", "sweeps", "detections"):
         os.makedirs(os.path.join(merged, sub), exist_ok=True)
-    for seed in range(int(lo), int(hi or lo) + 1):
+    for seed in seeds:
         sequence = os.path.join(data, f"seq{seed:03d}")
         if not os.path.exists(os.path.join(sequence, "labels")):
             subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),

@@ -57,11 +57,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
 from lasernet_model import VALUES_PER_COMPONENT, AggregationModule, LaserNet, randomize  # noqa: E402
 from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file  # noqa: E402
-
-
-def seeds_of(text):
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
+from seed_ranges import seeds_of  # noqa: E402
 
 
 def command_prepare(args):
