@@ -338,6 +338,7 @@ def command_train(args):
     if activation_scales is not None:
         try:
             network = FakeQuantLaserNet(model, activation_scales)
+            # One pass now, so that a convolution without a record is named before training starts.
             with torch.no_grad():
                 network(torch.zeros(1, config["input"]["channels"], config["input"]["height"], config["input"]["width"],
                                     device=workers.device))
@@ -460,8 +461,8 @@ def main():
                         "CLASS=KIND,... for each, e.g. vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn")
     p.add_argument("--quantization-aware", metavar="M-int8.lnw",
                    help="fine-tune the network of M-int8.lnw (a lasernet-quantize output) as the engine's int8 "
-                        "plan computes it with that file's activation scales (quantization_aware.py); "
-                        "float32, batch norm frozen")
+                        "plan computes it with that file's activation scales (quantization_aware.py): rounding "
+                        "in float32, batch norm frozen")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--keep-epochs", action="store_true",
                    help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
