@@ -145,7 +145,12 @@ int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layou
   int planned = 0;
   for (Node& node : g.nodes) {
     if (node.removed || !is_conv(node)) continue;
-    const kernels::ConvImplementation& chosen = choose_and_pack(g, node, layer_of(node), activations, layout);
+    // A convolution over the raw range image stays fp32 (as in the int8 plan): bf16's 8 significant
+    // bits round a 50 m range by up to 12 cm, which moved the 28,800-step model's bf16 boxes by a
+    // median 8.5 mm against 3.6 mm with these layers in fp32 (docs/performance.md, "BF16").
+    const bool reads_input = g.nodes[node.inputs[0]].kind == NodeKind::kInput;
+    const kernels::ConvImplementation& chosen =
+        choose_and_pack(g, node, layer_of(node), reads_input ? kernels::DType::kF32 : activations, layout);
     node.dtype = &node == &g.nodes[g.output] ? kernels::DType::kF32 : chosen.activations;
     ++planned;
   }

@@ -19,8 +19,9 @@ int fuse_epilogues(Graph& graph);
 // Chooses each convolution's implementation, the first of kernels::conv_implementations() that the
 // CPU and ISA limit allow, that applies, that computes in `activations` and that is of `layout`
 // (any layout when null), and packs its weights and bias once, in the layout that implementation
-// reads. A convolution writes its implementation's activation type, except the one that produces
-// the graph's output, which writes fp32. Returns how many it planned.
+// reads. A convolution that reads the graph's input takes fp32 whatever `activations` is (the raw
+// range image loses too much in bf16). A convolution writes its implementation's activation type,
+// except the one that produces the graph's output, which writes fp32. Returns how many it planned.
 int plan_convolutions(Graph& graph, kernels::DType activations, const kernels::Layout* layout);
 
 // Per value, whether it is never negative: a ReLU's output (fused or not), or a crop or a

@@ -203,13 +203,19 @@ TEST(Network, Bf16AgreesWithFp32WithinItsRoundingWithAndWithoutRewrites) {
     const std::vector<std::string> steps = net.describe_steps();
     for (const std::string& step : steps) {
       reorders += step.rfind("reorder", 0) == 0;
-      if (step.rfind("conv", 0) == 0 && step.find("head") == std::string::npos) {
+      if (step.rfind("conv", 0) != 0 || step.find("head") != std::string::npos) continue;
+      // The first block's two convolutions read the raw input and stay fp32; every other one is bf16.
+      if (step.find("extract_1a.blocks.0.conv1") != std::string::npos ||
+          step.find("extract_1a.blocks.0.skip_conv") != std::string::npos) {
+        EXPECT_THAT(step, HasSubstr(" nhwc f32 ")) << step;
+      } else {
         EXPECT_THAT(step, HasSubstr(std::string(" nhwc bf16 ") + test::kBf16Implementation)) << step;
       }
     }
     if (rewrite) {
-      // Only the fp32 NCHW input's conversion and the head's fp32 NHWC -> NCHW output.
-      EXPECT_EQ(reorders, 2);
+      // Only the fp32 NCHW input's conversion to NHWC, the first block's two fp32 outputs to bf16,
+      // and the head's fp32 NHWC -> NCHW output.
+      EXPECT_EQ(reorders, 4);
       bool head_writes_f32 = false;
       for (const std::string& step : steps)
         head_writes_f32 = head_writes_f32 || (step.rfind("conv head", 0) == 0 && step.find(" nhwc f32 ") != std::string::npos);

@@ -12,7 +12,8 @@ a missed batch-norm fold or a misplaced channel slice moves the output by O(1) o
 The bf16 cases (lasernet-infer --precision bf16) are held to an emulation of what the engine
 computes, written here in PyTorch from the model's own modules: batch norm folded in double,
 weights and every convolution's output (after its bias, residual and ReLU) rounded to bf16, the
-input too, the head's output left fp32. No fixed tolerance fits: with 8 significant bits, any
+head's output left fp32, except that the convolutions reading the input (the first block's, over
+the raw range image) keep the input and their weights fp32, as the engine's bf16 plan has them. No fixed tolerance fits: with 8 significant bits, any
 change of summation order moves some sums across a rounding boundary, and a random-weight network
 carries those flips on to the output (the emulation summed in fp32 instead of double moves the
 full LaserNet's output by 0.8% RMS, as much as bf16 itself moves it from fp32). So the emulation
@@ -51,9 +52,9 @@ def bf16(t):
     return t.float().to(torch.bfloat16).to(torch.float64)
 
 
-def folded(conv, bn):
+def folded(conv, bn, fp32=False):
     """The engine's batch-norm fold (kernels::fold_batch_norm): in double, rounded to float, then
-    the weights to bf16 as the bf16 kernels pack them; the bias stays fp32."""
+    the weights to bf16 as the bf16 kernels pack them (unless `fp32`); the bias stays fp32."""
     w = conv.weight.double()
     b = conv.bias.double() if conv.bias is not None else torch.zeros(w.shape[1 if isinstance(conv, torch.nn.ConvTranspose2d) else 0], dtype=torch.float64)
     if bn is not None:
@@ -61,7 +62,7 @@ def folded(conv, bn):
         shape = (1, -1, 1, 1) if isinstance(conv, torch.nn.ConvTranspose2d) else (-1, 1, 1, 1)
         w = (w * scale.reshape(shape)).float().double()
         b = ((b - bn.running_mean.double()) * scale + bn.bias.double()).float().double()
-    return bf16(w), b
+    return (w.float().double() if fp32 else bf16(w)), b
 
 
 def bf16_reference(model, x, sums=torch.float64):
@@ -74,18 +75,18 @@ def bf16_reference(model, x, sums=torch.float64):
     def conv_transpose2d(t, w, b, **kw):
         return F.conv_transpose2d(t.to(sums), w.to(sums), b.to(sums), **kw).double()
 
-    def conv(c, bn, t):
-        w, b = folded(c, bn)
+    def conv(c, bn, t, fp32=False):
+        w, b = folded(c, bn, fp32)
         return conv2d(t, w, b, stride=c.stride, padding=c.padding)
 
-    def block(blk, t):
-        y = bf16(torch.relu(conv(blk.conv1, blk.bn1, t)))
-        skip = bf16(conv(blk.skip_conv, blk.skip_bn, t)) if blk.has_projection else t
+    def block(blk, t, reads_input=False):
+        y = bf16(torch.relu(conv(blk.conv1, blk.bn1, t, reads_input)))
+        skip = bf16(conv(blk.skip_conv, blk.skip_bn, t, reads_input)) if blk.has_projection else bf16(t)
         return bf16(torch.relu(conv(blk.conv2, blk.bn2, y) + skip))
 
-    def stack(module, t):
-        for blk in module.blocks:
-            t = block(blk, t)
+    def stack(module, t, reads_input=False):
+        for k, blk in enumerate(module.blocks):
+            t = block(blk, t, reads_input and k == 0)
         return t
 
     def aggregate(module, fine, coarse):
@@ -96,8 +97,8 @@ def bf16_reference(model, x, sums=torch.float64):
         return stack(module, torch.cat([fine, up], dim=1))
 
     with torch.no_grad():
-        t = bf16(torch.from_numpy(x))
-        f1a = stack(model.extract_1a, t)
+        t = torch.from_numpy(x).float().double()
+        f1a = stack(model.extract_1a, t, reads_input=True)
         f2a = stack(model.extract_2a, f1a)
         f3a = stack(model.extract_3a, f2a)
         f1b = aggregate(model.aggregate_1b, f1a, f2a)
