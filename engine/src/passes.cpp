@@ -245,17 +245,21 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     if (!is_conv(node)) continue;
     kernels::ConvLayer layer = layer_of(node);
     const bool produces_output = id == g.output;
-    const bool int8 = never_negative[node.inputs[0]];
+    // The head stays fp32, reading its u8 input dequantized: its weights quantized per output
+    // channel over input scales folded in moved the 28,800-step model's pedestrian AP by -4.1
+    // points on 600 sweeps, and fp32 weights cost 2-4% of the network's time (docs/performance.md,
+    // "INT8: the head in fp32").
+    const bool int8 = never_negative[node.inputs[0]] && !produces_output;
     if (int8) {
       layer.quantization.input = scale_of(node.inputs[0]);
       if (node.residual >= 0) {
         layer.quantization.residual = scale_of(node.residual);
         node.residual_dtype = never_negative[node.residual] ? DType::kU8 : DType::kS8;
       }
-      if (!produces_output) layer.quantization.output = scale_of(id);
+      layer.quantization.output = scale_of(id);
     }
     choose_and_pack(g, node, layer, int8 ? DType::kU8 : DType::kF32, layout);
-    if (produces_output || !int8) {
+    if (!int8) {
       node.dtype = DType::kF32;
     } else {
       node.dtype = node.relu ? DType::kU8 : DType::kS8;

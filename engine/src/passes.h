@@ -30,9 +30,10 @@ std::vector<bool> never_negative_values(const Graph& graph);
 
 // The int8 plan. A convolution whose input is never negative (what a ReLU produced, or a
 // concatenation or crop of such) takes the first usable u8 implementation of `layout` (any when
-// null); the others (the first layer's, over the raw range image) take fp32. An int8 convolution
-// reads its input and residual with those values' recorded scales and writes u8 after a ReLU, s8
-// otherwise, with its own recorded scale; the one producing the graph's output writes fp32. The
+// null); the others (the first layer's, over the raw range image) and the one producing the graph's
+// output (the head, reading its u8 input dequantized) take fp32. An int8 convolution reads its
+// input and residual with those values' recorded scales and writes u8 after a ReLU, s8 otherwise,
+// with its own recorded scale. The
 // scale of a convolution's or concatenation's value is the record of its name in `scales`; a
 // crop's is its source's. Throws std::invalid_argument naming the value whose record is missing,
 // of the wrong type, or naming no value. Returns how many convolutions it planned in int8.

@@ -46,7 +46,7 @@ GraphOptions int8_options() {
 // measured (2026-12-17, both granularities) is held to 5%, while a wrong scale, a slice of the
 // wrong channels or a dequantization left out is O(1) (a dead channel's scale poisoning the
 // weights it was folded into measured 72%).
-TEST(Int8, AgreesWithFp32WithinItsQuantizationAndRunsEveryLayerButTheFirstInInt8) {
+TEST(Int8, AgreesWithFp32WithinItsQuantizationAndRunsEveryLayerButTheFirstAndTheHeadInInt8) {
   if (!int8_runs()) GTEST_SKIP() << "this CPU lacks int8 dot products (or they are withheld)";
   const std::string config = testing::small_config_json("[1, 2]", "[1, 4]");
   const model_io::WeightFile weights = testing::random_weights(config);
@@ -73,16 +73,18 @@ TEST(Int8, AgreesWithFp32WithinItsQuantizationAndRunsEveryLayerButTheFirstInInt8
         EXPECT_THAT(step, HasSubstr(" nhwc f32 " + test::best_f32_implementation())) << step;
         continue;
       }
+      if (step.rfind("conv head", 0) == 0) {
+        // The head keeps fp32 weights and reads its u8 input dequantized.
+        EXPECT_THAT(step, HasSubstr(" nhwc f32 " + test::best_f32_implementation())) << step;
+        continue;
+      }
       EXPECT_THAT(step, HasSubstr(test::int8_implementation())) << step;
       ++int8_convolutions;
-      if (step.rfind("conv head", 0) == 0) {
-        EXPECT_THAT(step, HasSubstr(" nhwc f32 ")) << step;
-      }
     }
     EXPECT_GT(int8_convolutions, 10);
-    // The input's and the output's layout changes and the first layer's two quantizations; the
-    // concatenations are written in place, without requantizing.
-    EXPECT_EQ(reorders, 4);
+    // The input's and the output's layout changes, the first layer's two quantizations and the
+    // head input's dequantization; the concatenations are written in place, without requantizing.
+    EXPECT_EQ(reorders, 5);
   }
 }
 

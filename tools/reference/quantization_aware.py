@@ -9,8 +9,8 @@ running statistics, as the engine folds them at load):
 - its weights times the input's per-channel scales are quantized symmetrically per output channel
   (scale max |w s| / 127, round to nearest, [-127, 127]; kernels::quantize_conv_weights);
 - bias, residual and ReLU in fp32, then the output is quantized to its own scales: u8 after a ReLU,
-  s8 otherwise (the 1x1 projections), round to nearest even, clamped to the type; the head's output
-  stays fp32.
+  s8 otherwise (the 1x1 projections), round to nearest even, clamped to the type;
+- except the head: it reads its u8 input dequantized, with fp32 weights, and its output stays fp32.
 Rounding is the straight-through estimator: the forward pass rounds, the backward pass takes the
 gradient of the identity inside the type's range and 0 where the value was clamped. The scales are
 those lasernet-quantize recorded and stay fixed; the weight scales follow the weights, as the
@@ -185,4 +185,4 @@ class FakeQuantLaserNet(nn.Module):
         levels["3a"] = self.stack("extract_3a", m.extract_3a.blocks, *levels["2a"])
         for name, fine, coarse in AGGREGATION_MODULES:
             levels[name] = self.aggregate(name, getattr(m, "aggregate_" + name), levels[fine], levels[coarse])
-        return self.conv("head", m.head, None, *levels["1c"], False, quantize_output=False)[0]
+        return self.conv("head", m.head, None, levels["1c"][0], None, False, quantize_output=False)[0]
