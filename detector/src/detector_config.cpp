@@ -125,17 +125,35 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
   }
 }
 
-void parse_postprocess(const Fields& f, PostprocessConfig& p) {
+MeanShiftConfig parse_mean_shift(const Fields& f, const MeanShiftConfig& base, bool section) {
+  const std::vector<std::string> fields = {"bin_size", "bandwidth", "iterations", "merge_distance"};
+  std::vector<std::string> known = fields;
+  if (section) known.push_back("classes");
+  f.only(known);
+  MeanShiftConfig m;
+  m.bin_size = f.number("bin_size", base.bin_size, 0.01, 100.0);
+  // A class that sets bin_size without bandwidth or merge_distance gets the ones that size implies
+  // (the size and half of it), as the section does, not the section's, which suit its own size.
+  const bool sized = f.has("bin_size");
+  m.bandwidth = f.number("bandwidth", sized ? m.bin_size : base.bandwidth, 0.01, 100.0);
+  m.iterations = static_cast<int>(f.number("iterations", base.iterations, 0, 100));
+  m.merge_distance = f.number("merge_distance", sized ? 0.5 * m.bin_size : base.merge_distance, 0.0, 100.0);
+  return m;
+}
+
+void parse_postprocess(const Fields& f, const std::vector<std::string>& classes, PostprocessConfig& p) {
   f.only({"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms"});
   p.score_threshold = f.number("score_threshold", p.score_threshold, 0.0, 1.0);
   p.min_detection_score = f.number("min_detection_score", p.min_detection_score, 0.0, 1.0);
   p.max_detections = static_cast<std::int64_t>(f.number("max_detections", 200, 1, 100000));
   const Fields ms = f.child("mean_shift");
-  ms.only({"bin_size", "bandwidth", "iterations", "merge_distance"});
-  p.mean_shift.bin_size = ms.number("bin_size", 0.5, 0.01, 100.0);
-  p.mean_shift.bandwidth = ms.number("bandwidth", p.mean_shift.bin_size, 0.01, 100.0);
-  p.mean_shift.iterations = static_cast<int>(ms.number("iterations", 3, 0, 100));
-  p.mean_shift.merge_distance = ms.number("merge_distance", 0.5 * p.mean_shift.bin_size, 0.0, 100.0);
+  p.mean_shift = parse_mean_shift(ms, MeanShiftConfig{}, true);
+  const Fields per_class = ms.child("classes");
+  per_class.only(classes);
+  p.class_mean_shift.clear();
+  for (const std::string& name : classes)
+    p.class_mean_shift.push_back(per_class.has(name.c_str()) ? parse_mean_shift(per_class.child(name.c_str()), p.mean_shift, false)
+                                                              : p.mean_shift);
   const Fields nms = f.child("nms");
   nms.only({"iou_threshold", "adaptive"});
   p.nms.iou_threshold = nms.number("iou_threshold", 0.1, 0.0, 1.0);
@@ -155,7 +173,7 @@ DetectorConfig parse_detector_config(const std::string& json_text, const std::st
   config.components = model.components;
   const Fields top(root, "", source);
   parse_projection(top.child(model_io::kProjectionSection), model, config.projection);
-  parse_postprocess(top.child(model_io::kPostprocessSection), config.postprocess);
+  parse_postprocess(top.child(model_io::kPostprocessSection), config.classes, config.postprocess);
   return config;
 }
 

@@ -68,5 +68,46 @@ TEST(DetectorConfig, IntensityScaleAndElevationsAreRead) {
   EXPECT_THAT(error_of(with("/projection/elevation/table_deg", table)), HasSubstr("holds 95.0, not an elevation within +-90 degrees"));
 }
 
+TEST(DetectorConfig, MeanShiftSettingsArePerClassWithTheSectionAsDefault) {
+  nlohmann::json j = nlohmann::json::parse(with("/postprocess/mean_shift",
+                                                {{"bin_size", 1.5}, {"bandwidth", 1.2}, {"iterations", 10}, {"merge_distance", 0.6}}));
+  j["postprocess"]["mean_shift"]["classes"] = {{"pedestrian", {{"bin_size", 0.5}}}, {"bike", {{"iterations", 4}}}};
+  const PostprocessConfig p = parse_detector_config(j.dump(), "m").postprocess;
+  ASSERT_EQ(p.class_mean_shift.size(), 3u);
+  // vehicle: no override, the section's settings.
+  EXPECT_EQ(p.class_mean_shift[0].bin_size, 1.5);
+  EXPECT_EQ(p.class_mean_shift[0].bandwidth, 1.2);
+  EXPECT_EQ(p.class_mean_shift[0].iterations, 10);
+  EXPECT_EQ(p.class_mean_shift[0].merge_distance, 0.6);
+  // bike: one field overridden, the rest the section's.
+  EXPECT_EQ(p.class_mean_shift[1].iterations, 4);
+  EXPECT_EQ(p.class_mean_shift[1].bin_size, 1.5);
+  EXPECT_EQ(p.class_mean_shift[1].bandwidth, 1.2);
+  // pedestrian: a bin size alone brings the bandwidth and merge distance it implies, as in the section.
+  EXPECT_EQ(p.class_mean_shift[2].bin_size, 0.5);
+  EXPECT_EQ(p.class_mean_shift[2].bandwidth, 0.5);
+  EXPECT_EQ(p.class_mean_shift[2].merge_distance, 0.25);
+  EXPECT_EQ(p.class_mean_shift[2].iterations, 10);
+
+  const PostprocessConfig plain = parse_detector_config(with("/postprocess/score_threshold", 0.3), "m").postprocess;
+  ASSERT_EQ(plain.class_mean_shift.size(), 3u);
+  for (const MeanShiftConfig& m : plain.class_mean_shift) {
+    EXPECT_EQ(m.bin_size, 0.5);
+    EXPECT_EQ(m.iterations, 3);
+  }
+}
+
+TEST(DetectorConfig, MeanShiftClassesMustBeTheHeadsAndTheirFieldsKnown) {
+  EXPECT_THAT(error_of(with("/postprocess/mean_shift/classes", {{"pedestrain", {{"bin_size", 0.5}}}})),
+              HasSubstr("'postprocess.mean_shift.classes.pedestrain' is not a known field; did you mean 'pedestrian'? "
+                        "(known here: vehicle, bike, pedestrian)"));
+  EXPECT_THAT(error_of(with("/postprocess/mean_shift/classes", {{"bike", {{"classes", nlohmann::json::object()}}}})),
+              HasSubstr("'postprocess.mean_shift.classes.bike.classes' is not a known field"));
+  EXPECT_THAT(error_of(with("/postprocess/mean_shift/classes", {{"bike", {{"bin_size", 0.0}}}})),
+              HasSubstr("'postprocess.mean_shift.classes.bike.bin_size' must be in [0.010000, 100.000000], found 0"));
+  EXPECT_THAT(error_of(with("/postprocess/mean_shift/classes", {{"bike", 1.0}})),
+              HasSubstr("'postprocess.mean_shift.classes.bike' must be an object"));
+}
+
 }  // namespace
 }  // namespace lasernet::detector

@@ -44,6 +44,9 @@ struct PostprocessConfig {
   double min_detection_score = 0.0;
   std::int64_t max_detections = 200;
   MeanShiftConfig mean_shift;
+  // One per head class, in the head's order: `mean_shift` with that class's overrides from the
+  // section's "classes" object (a car's centres spread over metres, a pedestrian's over decimetres).
+  std::vector<MeanShiftConfig> class_mean_shift;
   NmsConfig nms;
 };
 
