@@ -10,24 +10,23 @@ lasernet-detect runs models/lasernet-small.lnw over the fixed held-out simulator
   same sweep whose bird's-eye-view box overlaps it with IoU >= 0.5 (the relaxed vehicle threshold:
   the match would score as the same hit there).
 
-The matched share is the strict guard: bf16 matches 98.6% of the shipped model's fp32 detections
-(2026-12-18, the issue's 98%), and a wrong rounding or kernel would unmatch far more. The AP
-bound cannot be the issue's 0.5 points: on these 60 sweeps the shipped model's own fp32 AP moves by
-up to 1.4 points when every point of the sweeps is moved by a uniform random offset of at most
-1 mm per axis (six draws, vehicle at 0.7: 28.61-30.37 against 29.96 unjittered; pedestrian at 0.5:
-73.01-74.33 against 74.29), a twentieth of the HDL-64E's 2 cm range accuracy. Vehicles at IoU 0.7 sit at
-the threshold's edge, so millimetres move matches across it. bf16 scores vehicles 1.55 (0.7) and
-1.63 (0.5) points above fp32 there, and the same detections with bf16's scores but fp32's boxes
-score fp32's AP within 0.02: the boxes, not the scores, move it. So the bf16 ctest allows 2.0
+The matched share is the strict guard: bf16 matches 98.99% of the shipped model's fp32 detections
+(2026-12-21, the 28,800-step model; the issue's 98%), and a wrong rounding or kernel would unmatch
+far more. The AP bound cannot be the issue's 0.5 points: on these 60 sweeps fp32's own AP moves by
+up to 1.27 points (bike at 0.3; vehicle at 0.7 by 1.07) when every point of the sweeps is moved by
+a uniform random offset of at most 1 mm per axis (three draws), a twentieth of the HDL-64E's 2 cm
+range accuracy; the model before moved by up to 1.4 (six draws). Boxes at the IoU threshold's edge
+cross it for millimetres. bf16 measured APs within 0.47 points. So the bf16 ctest allows 2.0
 points and needs 98% matched.
 
 For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own
 (seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-40 nor the held-out ones), with
 --method, --percentile and --granularity when given (else lasernet-quantize's defaults: mse, per
 channel). The int8 ctest allows 2.0 points, as bf16 for the same reason, and needs 93% matched
-(--max-ap-points, --min-matched): the defaults measured APs within 0.95 points and 94.8% matched
-on 2026-12-18, with a median corner displacement of 30 mm against bf16's 3.6; the issue's 98% is
-not met (docs/performance.md, "INT8").
+(--max-ap-points, --min-matched): the defaults measured APs within 1.14 points and 93.74% matched
+on 2026-12-21 (the head in fp32; with an int8 head this network, with 1.0 m bins, matched 92.51%
+and moved pedestrians at 0.5 by 5.67 points), with a median corner displacement of 35.5 mm
+against bf16's 3.5; the issue's 98% is not met (docs/performance.md, "INT8").
 
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
