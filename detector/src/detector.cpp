@@ -94,8 +94,8 @@ struct Detector::Impl {
           ++m;
         }
       if (m == 0) continue;
-      const std::size_t clusters = mean_shift[static_cast<std::size_t>(cls)].cluster(centre_x.data(), centre_y.data(), m,
-                                                                            cluster_of.data());
+      const std::size_t clusters =
+          mean_shift[static_cast<std::size_t>(cls)].cluster(centre_x.data(), centre_y.data(), m, cluster_of.data());
       // Counting sort of the class's proposals by cluster.
       std::fill(cluster_start.begin(), cluster_start.begin() + static_cast<std::ptrdiff_t>(clusters + 1), 0);
       for (std::size_t i = 0; i < m; ++i) ++cluster_start[static_cast<std::size_t>(cluster_of[i]) + 1];

@@ -126,8 +126,7 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
 }
 
 MeanShiftConfig parse_mean_shift(const Fields& f, const MeanShiftConfig& base, bool section) {
-  const std::vector<std::string> fields = {"bin_size", "bandwidth", "iterations", "merge_distance"};
-  std::vector<std::string> known = fields;
+  std::vector<std::string> known = {"bin_size", "bandwidth", "iterations", "merge_distance"};
   if (section) known.push_back("classes");
   f.only(known);
   MeanShiftConfig m;
@@ -151,9 +150,11 @@ void parse_postprocess(const Fields& f, const std::vector<std::string>& classes,
   const Fields per_class = ms.child("classes");
   per_class.only(classes);
   p.class_mean_shift.clear();
-  for (const std::string& name : classes)
-    p.class_mean_shift.push_back(per_class.has(name.c_str()) ? parse_mean_shift(per_class.child(name.c_str()), p.mean_shift, false)
-                                                              : p.mean_shift);
+  for (const std::string& name : classes) {
+    const bool overridden = per_class.has(name.c_str());
+    p.class_mean_shift.push_back(overridden ? parse_mean_shift(per_class.child(name.c_str()), p.mean_shift, false)
+                                            : p.mean_shift);
+  }
   const Fields nms = f.child("nms");
   nms.only({"iou_threshold", "adaptive"});
   p.nms.iou_threshold = nms.number("iou_threshold", 0.1, 0.0, 1.0);

@@ -13,8 +13,9 @@ The bf16 cases (lasernet-infer --precision bf16) are held to an emulation of wha
 computes, written here in PyTorch from the model's own modules: batch norm folded in double,
 weights and every convolution's output (after its bias, residual and ReLU) rounded to bf16, the
 head's output left fp32, except that the convolutions reading the input (the first block's, over
-the raw range image) keep the input and their weights fp32, as the engine's bf16 plan has them. No fixed tolerance fits: with 8 significant bits, any
-change of summation order moves some sums across a rounding boundary, and a random-weight network
+the raw range image) keep the input and their weights fp32, as the engine's bf16 plan has them.
+No fixed tolerance fits: with 8 significant bits, any change of summation order moves some sums
+across a rounding boundary, and a random-weight network
 carries those flips on to the output (the emulation summed in fp32 instead of double moves the
 full LaserNet's output by 0.8% RMS, as much as bf16 itself moves it from fp32). So the emulation
 is run twice, summing in double and in fp32, and the engine (fp32 sums in its own order) must
