@@ -28,7 +28,7 @@ struct Detector::Impl {
   DetectorConfig config;
   HeadLayout layout;
   RangeImage image;
-  std::vector<MeanShift> mean_shift;  // one per class, with its class's settings
+  MeanShift mean_shift;
   std::vector<float> head;
   std::vector<Proposal> proposals;
   // Per class: the proposals' centres and cluster ids; then members grouped by cluster.
@@ -44,10 +44,9 @@ struct Detector::Impl {
         network(prepared(std::move(net), o.threads)),
         config(parse_detector_config(network.config().json, "model")),
         layout(config.components),
-        image(config.projection) {
+        image(config.projection),
+        mean_shift(cells()) {
     const std::size_t n = cells();
-    mean_shift.reserve(config.postprocess.class_mean_shift.size());
-    for (const MeanShiftConfig& settings : config.postprocess.class_mean_shift) mean_shift.emplace_back(settings, n);
     head.resize(static_cast<std::size_t>(network.output_channels()) * n);
     proposals.resize(n);
     centre_x.resize(n);
@@ -94,8 +93,8 @@ struct Detector::Impl {
           ++m;
         }
       if (m == 0) continue;
-      const std::size_t clusters =
-          mean_shift[static_cast<std::size_t>(cls)].cluster(centre_x.data(), centre_y.data(), m, cluster_of.data());
+      const std::size_t clusters = mean_shift.cluster(config.postprocess.class_mean_shift[static_cast<std::size_t>(cls)],
+                                                      centre_x.data(), centre_y.data(), m, cluster_of.data());
       // Counting sort of the class's proposals by cluster.
       std::fill(cluster_start.begin(), cluster_start.begin() + static_cast<std::ptrdiff_t>(clusters + 1), 0);
       for (std::size_t i = 0; i < m; ++i) ++cluster_start[static_cast<std::size_t>(cluster_of[i]) + 1];

@@ -20,9 +20,8 @@ std::int64_t bin_key(float x, float y, double bin_size) {
   return pack(static_cast<std::int64_t>(std::floor(x / bin_size)), static_cast<std::int64_t>(std::floor(y / bin_size)));
 }
 
-MeanShift::MeanShift(const MeanShiftConfig& config, std::size_t capacity)
-    : config_(config),
-      key_of_centre_(capacity),
+MeanShift::MeanShift(std::size_t capacity)
+    : key_of_centre_(capacity),
       order_(capacity),
       bin_key_(capacity),
       mean_x_(capacity),
@@ -48,9 +47,10 @@ std::int32_t MeanShift::root(std::int32_t b) {
   return b;
 }
 
-std::size_t MeanShift::cluster(const float* x, const float* y, std::size_t count, std::int32_t* cluster_of) {
+std::size_t MeanShift::cluster(const MeanShiftConfig& config, const float* x, const float* y, std::size_t count,
+                               std::int32_t* cluster_of) {
   if (count > key_of_centre_.size()) count = key_of_centre_.size();
-  for (std::size_t i = 0; i < count; ++i) key_of_centre_[i] = bin_key(x[i], y[i], config_.bin_size);
+  for (std::size_t i = 0; i < count; ++i) key_of_centre_[i] = bin_key(x[i], y[i], config.bin_size);
   std::iota(order_.begin(), order_.begin() + static_cast<std::ptrdiff_t>(count), 0);
   std::sort(order_.begin(), order_.begin() + static_cast<std::ptrdiff_t>(count), [&](std::int32_t a, std::int32_t b) {
     return key_of_centre_[a] != key_of_centre_[b] ? key_of_centre_[a] < key_of_centre_[b] : a < b;
@@ -73,8 +73,8 @@ std::size_t MeanShift::cluster(const float* x, const float* y, std::size_t count
     mean_x_[b] /= weight_[b];
     mean_y_[b] /= weight_[b];
   }
-  const double denominator = 2.0 * config_.bandwidth * config_.bandwidth;
-  for (int iteration = 0; iteration < config_.iterations; ++iteration) {
+  const double denominator = 2.0 * config.bandwidth * config.bandwidth;
+  for (int iteration = 0; iteration < config.iterations; ++iteration) {
     for (std::size_t b = 0; b < bin_count_; ++b) {
       const std::int64_t bx = key_x(bin_key_[b]), by = key_y(bin_key_[b]);
       double sx = 0, sy = 0, sw = 0;
@@ -95,7 +95,7 @@ std::size_t MeanShift::cluster(const float* x, const float* y, std::size_t count
     std::swap(mean_y_, next_y_);
   }
   for (std::size_t b = 0; b < bin_count_; ++b) parent_[b] = static_cast<std::int32_t>(b);
-  const double merge2 = config_.merge_distance * config_.merge_distance;
+  const double merge2 = config.merge_distance * config.merge_distance;
   for (std::size_t b = 0; b < bin_count_; ++b) {
     const std::int64_t bx = key_x(bin_key_[b]), by = key_y(bin_key_[b]);
     for (std::int64_t dx = -1; dx <= 1; ++dx)

@@ -27,9 +27,9 @@ TEST(MeanShift, MatchesTheBruteForceDefinition) {
       x.push_back(where(rng));
       y.push_back(where(rng));
     }
-    MeanShift fast(config, x.size());
+    MeanShift fast(x.size());
     std::vector<std::int32_t> got(x.size()), expected(x.size());
-    const std::size_t clusters = fast.cluster(x.data(), y.data(), x.size(), got.data());
+    const std::size_t clusters = fast.cluster(config, x.data(), y.data(), x.size(), got.data());
     EXPECT_EQ(clusters, mean_shift_reference(config, x.data(), y.data(), x.size(), expected.data())) << trial;
     EXPECT_EQ(got, expected) << trial;
   }
@@ -38,9 +38,9 @@ TEST(MeanShift, MatchesTheBruteForceDefinition) {
 TEST(MeanShift, OneTightBlobIsOneClusterAndFarBlobsStayApart) {
   MeanShiftConfig config;
   const std::vector<float> x = {1.0f, 1.3f, 1.6f, 1.2f, 20.0f, 20.2f}, y = {1.0f, 1.2f, 0.8f, 1.4f, 5.0f, 5.1f};
-  MeanShift ms(config, x.size());
+  MeanShift ms(x.size());
   std::vector<std::int32_t> ids(x.size());
-  EXPECT_EQ(ms.cluster(x.data(), y.data(), x.size(), ids.data()), 2u);
+  EXPECT_EQ(ms.cluster(config, x.data(), y.data(), x.size(), ids.data()), 2u);
   EXPECT_EQ(ids, (std::vector<std::int32_t>{0, 0, 0, 0, 1, 1}));
 }
 

@@ -12,15 +12,17 @@ namespace lasernet::detector {
 //   m_i <- sum_j K_ij m_j |S_j| / sum_j K_ij |S_j|,  K_ij = exp(-|m_i - m_j|^2 / (dx^2 + dy^2)),
 // j over bin i and its 8 neighbouring bins, |S_j| the bin's centre count, dx = dy = bandwidth;
 // afterwards neighbouring bins whose means are closer than merge_distance join one cluster
-// (transitively). Buffers are sized for `capacity` centres once; cluster() allocates nothing.
+// (transitively). Buffers are sized for `capacity` centres once and shared by every call, whatever
+// its settings (one object serves every class); cluster() allocates nothing.
 class MeanShift {
  public:
-  MeanShift(const MeanShiftConfig& config, std::size_t capacity);
+  explicit MeanShift(std::size_t capacity);
 
   // Writes each centre's cluster id (0 .. clusters - 1, numbered by first appearance) to
   // `cluster_of` and returns the number of clusters. Centres must be finite and within 2^29 bins of
   // the origin, as decode_proposals guarantees (kMaxBoxReach).
-  std::size_t cluster(const float* x, const float* y, std::size_t count, std::int32_t* cluster_of);
+  std::size_t cluster(const MeanShiftConfig& config, const float* x, const float* y, std::size_t count,
+                      std::int32_t* cluster_of);
 
   // Final means of the bins of the last call (for tests): bin keys, means and counts.
   std::size_t bins() const { return bin_count_; }
@@ -31,7 +33,6 @@ class MeanShift {
   std::int64_t find_bin(std::int64_t key) const;
   std::int32_t root(std::int32_t b);
 
-  MeanShiftConfig config_;
   std::vector<std::int64_t> key_of_centre_;
   std::vector<std::int32_t> order_;
   std::vector<std::int64_t> bin_key_;
