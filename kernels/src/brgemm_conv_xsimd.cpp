@@ -146,16 +146,17 @@ template <int Rows, int Vecs>
       const float* low = a;
       const float* high = Rows > 3 ? a + 3 * a_step : a;
       const Index step1 = a_step, step2 = 2 * a_step;
+      const auto pixel_channel = [&](int r) {
+        const float* base = r < 3 ? low : high;
+        const int within = r % 3;
+        return within == 0 ? *base : within == 1 ? base[step1] : base[step2];
+      };
       if constexpr (broadcast_first<Rows, Vecs>()) {
 #pragma GCC unroll 2
         for (Index i = i0; i < end; ++i) {
           Batch av[Rows];
 #pragma GCC unroll 16
-          for (int r = 0; r < Rows; ++r) {
-            const float* base = r < 3 ? low : high;
-            const int within = r % 3;
-            av[r] = Batch(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
-          }
+          for (int r = 0; r < Rows; ++r) av[r] = Batch(pixel_channel(r));
 #pragma GCC unroll 4
           for (int v = 0; v < Vecs; ++v) {
             const Batch bv = Batch::load_aligned(bp + v * kLanes);
@@ -174,9 +175,7 @@ template <int Rows, int Vecs>
           for (int v = 0; v < Vecs; ++v) bv[v] = Batch::load_aligned(bp + v * kLanes);
 #pragma GCC unroll 16
           for (int r = 0; r < Rows; ++r) {
-            const float* base = r < 3 ? low : high;
-            const int within = r % 3;
-            const Batch av(within == 0 ? *base : within == 1 ? base[step1] : base[step2]);
+            const Batch av(pixel_channel(r));
 #pragma GCC unroll 4
             for (int v = 0; v < Vecs; ++v) acc[r][v] = xsimd::fma(av, bv[v], acc[r][v]);
           }
