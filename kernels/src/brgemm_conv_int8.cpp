@@ -48,9 +48,8 @@ inline __m512i broadcast_partial_quad(const std::uint8_t* a, Index count) {
   return _mm512_set1_epi32(quad);
 }
 
-enum class Output { kU8, kS8, kF32 };
-
-constexpr Index output_bytes(Output out) { return out == Output::kF32 ? 4 : 1; }
+using Output = brgemm::Int8Output;
+using brgemm::output_bytes;
 
 // acc += the four-byte dot products of u8 `a` and s8 `b`, in place. GCC 12's _mm512_dpbusd_epi32
 // does not keep the accumulator in its register: it copies it and, with 24 of them live, spills

@@ -41,6 +41,12 @@ inline Index round_up(Index a, Index b) { return ceil_div(a, b) * b; }
 // Division rounding toward negative infinity, for tap offsets left of the row's first pixel.
 inline Index floor_div(Index a, Index b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
+// What an int8 tile stores (x86's vpdpbusd and AArch64's SDOT / SMMLA tiles): u8 after a ReLU,
+// s8 where the value can be negative, fp32 where the network's output or a non-int8 layer reads it.
+enum class Int8Output { kU8, kS8, kF32 };
+
+constexpr Index output_bytes(Int8Output out) { return out == Int8Output::kF32 ? 4 : 1; }
+
 template <typename Input>
 struct TileEpilogue {
   const float* bias;      // padded to whole vectors

@@ -23,9 +23,8 @@ using brgemm::TileEpilogue;
 
 constexpr Index kLanes = 4;
 
-enum class Output { kU8, kS8, kF32 };
-
-constexpr Index output_bytes(Output out) { return out == Output::kF32 ? 4 : 1; }
+using Output = brgemm::Int8Output;
+using brgemm::output_bytes;
 
 inline float32x4_t load_residual(const std::uint8_t* res, Index count, bool is_signed) {
   std::uint32_t word = 0;
