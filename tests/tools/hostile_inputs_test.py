@@ -35,6 +35,22 @@ SHIPPED_MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
 
 
+def read_lnw(path):
+    """A .lnw file's configuration text and {name: (dtype, dims, data bytes)} of its table, read by
+    docs/weight-format.md's layout, independently of the C++ reader."""
+    with open(path, "rb") as f:
+        data = f.read()
+    config_bytes, table, count = struct.unpack_from("<QQQ", data, 32)
+    entries = {}
+    for i in range(count):
+        name_length, dtype, rank, _ = struct.unpack_from("<IIII", data, table + 80 * i)
+        dims = struct.unpack_from("<4Q", data, table + 80 * i + 16)[:rank]
+        offset, length, name_offset = struct.unpack_from("<3Q", data, table + 80 * i + 48)
+        name = data[name_offset:name_offset + name_length].decode()
+        entries[name] = (dtype, dims, data[offset:offset + length])
+    return {"config": data[64:64 + config_bytes].decode(), "entries": entries}
+
+
 def tiny_config():
     with open(os.path.join(ROOT, "models", "lasernet-64x512.json"), encoding="utf-8") as f:
         config = json.load(f)
@@ -411,12 +427,57 @@ class Harness:
                    result.stdout == "",
                    f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
 
+    def reconfigured_model(self):
+        """--model swaps a converted model's post-processing without its checkpoint: the tensors and
+        activation scales come through byte for byte (read back here from the file's own table), and a
+        configuration that changes the network is refused unless asked for."""
+        self.convert_valid()
+        calibrated = self.path("q.lnw")  # from quantization(): it has activation scales to keep
+        stored = read_lnw(calibrated)
+        config = json.loads(stored["config"])
+        config["postprocess"].update(score_threshold=0.5, min_detection_score=0.5, max_detections=3)
+        given = self.write_json("post.json", config)
+        out = self.path("reconfigured.lnw")
+        self.expect_success("convert: --model with new post-processing", "convert",
+                            ["--model", calibrated, "--config", given, "--output", out])
+        written = read_lnw(out)
+        self.check("convert: --model keeps every tensor and scale record byte for byte",
+                   written["entries"] == stored["entries"] and
+                   any(dtype in (3, 4) for dtype, _, _ in stored["entries"].values()),
+                   f"({len(written['entries'])} entries against {len(stored['entries'])})")
+        self.check("convert: --model writes the configuration given", json.loads(written["config"]) == config)
+        result = self.run("detect", "--model", out, "--input", SAMPLE_SWEEP)
+        scores = [d["score"] for d in json.loads(result.stdout)["detections"]] if result and result.returncode == 0 else None
+        self.check("detect: the reconfigured model applies its post-processing", scores is not None and
+                   0 < len(scores) <= 3 and min(scores) >= 0.5, f"(scores {scores})")
+        network = json.loads(stored["config"])
+        network["batch_norm_eps"] = 0.1
+        changed = self.write_json("network.json", network)
+        self.expect_error("convert: --model with a configuration that changes the network", "convert",
+                          ["--model", calibrated, "--config", changed, "--output", self.path("r2.lnw")],
+                          "changes more than the post-processing of " + calibrated + ": 'batch_norm_eps' is 0.1 in "
+                          "--config and 1e-05 in the model; pass --override-config")
+        wider = json.loads(stored["config"])
+        first = next(iter(wider["modules"]))
+        wider["modules"][first]["width"] = 2 * wider["modules"][first]["width"]
+        self.expect_error("convert: --model --override-config with tensors the configuration does not fit",
+                          "convert", ["--model", calibrated, "--config", self.write_json("wider.json", wider),
+                                      "--override-config", "--output", self.path("r3.lnw")], "has shape")
+        self.expect_error("convert: --model without --config", "convert",
+                          ["--model", calibrated, "--output", self.path("r4.lnw")], "--model needs --config")
+        self.expect_error("convert: --model beside --checkpoint", "convert",
+                          ["--model", calibrated, "--checkpoint", self.path("valid.pt"), "--config", given,
+                           "--output", self.path("r5.lnw")], "three routes: give one of them")
+        self.expect_error("convert: --model over itself", "convert",
+                          ["--model", out, "--config", given, "--output", out], "is the --model file itself")
+
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
         for case in (self.deep_tuple_pickles, self.empty_batch, self.devices_and_fifos, self.full_output,
                      self.misspelt_keys, self.contradicting_config, self.non_finite_weights, self.absurd_normalization,
                      self.pcd_intensity_ranges, self.overlapping_safetensors, self.output_over_input,
-                     self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages, self.quantization):
+                     self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages, self.quantization,
+                     self.reconfigured_model):
             case()
         print(f"{self.passed} passed, {len(self.failures)} failed")
         return 1 if self.failures else 0

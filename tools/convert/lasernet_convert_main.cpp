@@ -1,5 +1,5 @@
 // lasernet-convert: a PyTorch checkpoint (torch.save zip or safetensors) or an ONNX model to a .lnw
-// weight file.
+// weight file, or a .lnw weight file to one with another configuration.
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -20,11 +20,16 @@ constexpr const char* kUsage =
     "                        [--config CONFIG.json [--override-config]] [--state-dict-key KEY]\n"
     "                        [--strip-prefix PREFIX]... [--strict]\n"
     "       lasernet-convert --onnx MODEL.onnx --config CONFIG.json --output FILE.lnw\n"
+    "       lasernet-convert --model MODEL.lnw --config CONFIG.json [--override-config] --output FILE.lnw\n"
     "  --onnx             an ONNX model (any exporter, opset 9 or later); its graph is the network, and\n"
     "                     --config gives the rest: input, head classes and components, projection,\n"
     "                     post-processing, and no modules (docs/model-config.md)\n"
+    "  --model            a converted model whose configuration --config replaces, its weights and\n"
+    "                     int8 activation scales kept: post-processing tuned after conversion.\n"
+    "                     Anything else that differs from the model's own needs --override-config\n"
     "  --config           model configuration (default: the one stored in the checkpoint)\n"
-    "  --override-config  use --config even where it contradicts the checkpoint's own (an error otherwise)\n"
+    "  --override-config  use --config even where it contradicts the checkpoint's or model's own (an\n"
+    "                     error otherwise)\n"
     "  --state-dict-key   the checkpoint entry holding the state dict (default: state_dict, model,\n"
     "                     model_state_dict, net, else the top level)\n"
     "  --strip-prefix     remove PREFIX from the front of parameter names (repeatable)\n"
@@ -41,7 +46,7 @@ void refuse_overwriting_input(const std::string& output, const std::string& inpu
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string checkpoint_path, onnx_path, output_path, config_path;
+  std::string checkpoint_path, onnx_path, model_path, output_path, config_path;
   lasernet::convert::ConvertOptions options;
   lasernet::convert::CheckpointOptions checkpoint_options;
   try {
@@ -52,6 +57,7 @@ int main(int argc, char** argv) {
       }
       if (arg.is("--checkpoint")) checkpoint_path = arg.value();
       else if (arg.is("--onnx")) onnx_path = arg.value();
+      else if (arg.is("--model")) model_path = arg.value();
       else if (arg.is("--output")) output_path = arg.value();
       else if (arg.is("--config")) config_path = arg.value();
       else if (arg.is("--strip-prefix")) options.strip_prefixes.push_back(arg.value());
@@ -60,19 +66,26 @@ int main(int argc, char** argv) {
       else if (arg.is("--state-dict-key")) checkpoint_options.state_dict_key = arg.value();
       else arg.reject();
     }
-    if (!checkpoint_path.empty() && !onnx_path.empty())
-      throw std::invalid_argument("--checkpoint and --onnx are two routes: give one of them");
-    if (checkpoint_path.empty() == onnx_path.empty() || output_path.empty())
-      throw std::invalid_argument("--output and one of --checkpoint and --onnx are required");
+    int routes = 0;
+    for (const std::string* route : {&checkpoint_path, &onnx_path, &model_path}) routes += route->empty() ? 0 : 1;
+    if (routes > 1) throw std::invalid_argument("--checkpoint, --onnx and --model are three routes: give one of them");
+    if (routes == 0 || output_path.empty())
+      throw std::invalid_argument("--output and one of --checkpoint, --onnx and --model are required");
     if (!onnx_path.empty()) {
       if (config_path.empty()) throw std::invalid_argument("--onnx needs --config: ONNX carries no classes or projection");
       if (options.strict || options.override_config || !options.strip_prefixes.empty() ||
           !checkpoint_options.state_dict_key.empty())
         throw std::invalid_argument("--strict, --override-config, --strip-prefix and --state-dict-key apply to checkpoints, not --onnx");
     }
+    if (!model_path.empty()) {
+      if (config_path.empty()) throw std::invalid_argument("--model needs --config: the configuration to write");
+      if (options.strict || !options.strip_prefixes.empty() || !checkpoint_options.state_dict_key.empty())
+        throw std::invalid_argument("--strict, --strip-prefix and --state-dict-key apply to checkpoints, not --model");
+    }
     if (options.override_config && config_path.empty()) throw std::invalid_argument("--override-config needs --config");
     refuse_overwriting_input(output_path, checkpoint_path, "checkpoint");
     refuse_overwriting_input(output_path, onnx_path, "ONNX model");
+    refuse_overwriting_input(output_path, model_path, "--model file");
     refuse_overwriting_input(output_path, config_path, "--config file");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-convert: %s\n%s", e.what(), kUsage);
@@ -82,6 +95,13 @@ int main(int argc, char** argv) {
     if (!config_path.empty()) {
       options.config_json = lasernet::model_io::read_text_file(config_path);
       options.config_source = config_path;
+    }
+    if (!model_path.empty()) {
+      const lasernet::convert::ConversionReport report =
+          lasernet::convert::reconfigure_model(model_path, options, output_path);
+      std::printf("wrote %s: %zu tensors and the activation scales of %s, configuration from %s\n", output_path.c_str(),
+                  report.tensors_written, model_path.c_str(), report.config_origin.c_str());
+      return lasernet::tools::finish_stdout("lasernet-convert");
     }
     if (!onnx_path.empty()) {
       const lasernet::convert::OnnxImport model = lasernet::convert::read_onnx(onnx_path);

@@ -16,30 +16,32 @@ using model_io::FormatError;
 bool starts_with(const std::string& s, const std::string& prefix) { return s.compare(0, prefix.size(), prefix) == 0; }
 
 // The first field at which `given` and `stored` differ ("batch_norm_eps: 0.1 here, 1e-05 stored"),
-// or "" when they are the same document. JSON numbers compare by value, so 1e-5 equals 1e-05.
-std::string first_difference(const nlohmann::json& given, const nlohmann::json& stored, const std::string& path) {
+// or "" when they are the same document; `holder` names where `stored` came from ("checkpoint").
+// JSON numbers compare by value, so 1e-5 equals 1e-05.
+std::string first_difference(const nlohmann::json& given, const nlohmann::json& stored, const std::string& path,
+                             const std::string& holder) {
   const std::string here = path.empty() ? "(the document)" : path;
   if (given.is_object() && stored.is_object()) {
     for (const auto& [key, value] : given.items()) {
       const std::string field = path.empty() ? key : path + "." + key;
-      if (!stored.contains(key)) return "'" + field + "' is set in --config and absent from the checkpoint's";
-      const std::string inner = first_difference(value, stored[key], field);
+      if (!stored.contains(key)) return "'" + field + "' is set in --config and absent from the " + holder + "'s";
+      const std::string inner = first_difference(value, stored[key], field, holder);
       if (!inner.empty()) return inner;
     }
     for (const auto& [key, value] : stored.items())
       if (!given.contains(key))
-        return "'" + (path.empty() ? key : path + "." + key) + "' is in the checkpoint's and absent from --config";
+        return "'" + (path.empty() ? key : path + "." + key) + "' is in the " + holder + "'s and absent from --config";
     return "";
   }
   if (given.is_array() && stored.is_array() && given.size() == stored.size()) {
     for (std::size_t i = 0; i < given.size(); ++i) {
-      const std::string inner = first_difference(given[i], stored[i], path + "[" + std::to_string(i) + "]");
+      const std::string inner = first_difference(given[i], stored[i], path + "[" + std::to_string(i) + "]", holder);
       if (!inner.empty()) return inner;
     }
     return "";
   }
   if (given == stored) return "";
-  return "'" + here + "' is " + given.dump() + " in --config and " + stored.dump() + " in the checkpoint";
+  return "'" + here + "' is " + given.dump() + " in --config and " + stored.dump() + " in the " + holder;
 }
 
 std::string join_names(const std::vector<std::string>& names) {
@@ -72,7 +74,7 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
     } catch (const nlohmann::json::exception&) {
       // An unreadable stored configuration contradicts nothing: --config replaces it.
     }
-    const std::string difference = stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "");
+    const std::string difference = stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "", "checkpoint");
     if (!difference.empty())
       throw FormatError("--config (" + options.config_source + ") contradicts the configuration stored in the checkpoint: " +
                         difference + "; pass --override-config to convert with --config anyway");
@@ -167,6 +169,31 @@ ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& opt
   ConversionReport report;
   report.tensors_written = tensors.size();
   report.config_origin = source;
+  return report;
+}
+
+ConversionReport reconfigure_model(const std::string& model_path, const ConvertOptions& options,
+                                   const std::string& output_path) {
+  if (!options.config_json) throw FormatError("--model needs --config: the configuration to write in place of the model's");
+  const model_io::WeightFile model = model_io::WeightFile::open(model_path);
+  const std::string& config_json = *options.config_json;
+  model_io::parse_model_config(config_json, options.config_source);
+  detector::parse_detector_config(config_json, options.config_source);
+  if (!options.override_config) {
+    nlohmann::json given = nlohmann::json::parse(config_json);
+    nlohmann::json stored = nlohmann::json::parse(model.config().json);
+    given.erase("postprocess");
+    stored.erase("postprocess");
+    const std::string difference = first_difference(given, stored, "", "model");
+    if (!difference.empty())
+      throw FormatError("--config (" + options.config_source + ") changes more than the post-processing of " +
+                        model_path + ": " + difference + "; pass --override-config to write it anyway");
+  }
+  const std::vector<model_io::TensorToWrite> tensors = model_io::tensors_to_write(model);
+  model_io::write_weight_file(output_path, config_json, tensors, model.activation_scales());
+  ConversionReport report;
+  report.tensors_written = tensors.size();
+  report.config_origin = options.config_source;
   return report;
 }
 

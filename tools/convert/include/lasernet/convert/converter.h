@@ -42,4 +42,12 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
 // from the ONNX input's, and a head whose channels disagree with the classes and components.
 ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& options, const std::string& output_path);
 
+// The converted model at model_path with options.config_json in place of its configuration: its
+// tensors and activation scales as they are, the configuration checked against them as a
+// conversion checks it. For post-processing settings tuned after conversion, without the
+// checkpoint: a configuration that differs from the model's outside `postprocess` throws
+// FormatError naming the first difference, unless options.override_config is set.
+ConversionReport reconfigure_model(const std::string& model_path, const ConvertOptions& options,
+                                   const std::string& output_path);
+
 }  // namespace lasernet::convert
