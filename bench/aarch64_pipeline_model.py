@@ -44,11 +44,11 @@ KERNELS = [
      "(lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Output)0>(", 24, "bfmmla"),
     ("int8 brgemm:neon_dotprod, 4 px x 16 ch",
      "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
-     "tile<4, 4, (lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 16, "sdot"),
+     "tile<4, 4, (lasernet::kernels::detail::brgemm::Int8Output)0>(", 16, "sdot"),
     ("int8 brgemm:neon_i8mm, 4 px x 24 ch",
      "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_i8mm.cpp.o",
      "tile<lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Int8Ops, 4, 6, "
-     "(lasernet::kernels::detail::neon_int8::(anonymous namespace)::Output)0>(", 24, "usmmla"),
+     "(lasernet::kernels::detail::brgemm::Int8Output)0>(", 24, "usmmla"),
 ]
 
 MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|bfmmla|smmla|usmmla)\s")
