@@ -29,26 +29,11 @@ sys.path.insert(0, os.path.join(ROOT, "tests", "support"))
 
 import build_arch  # noqa: E402
 from lasernet_model import LaserNet, randomize  # noqa: E402
+from quantization_aware import read_weight_file  # noqa: E402
 from safetensors_io import save_safetensors  # noqa: E402
 
 SHIPPED_MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
-
-
-def read_lnw(path):
-    """A .lnw file's configuration text and {name: (dtype, dims, data bytes)} of its table, read by
-    docs/weight-format.md's layout, independently of the C++ reader."""
-    with open(path, "rb") as f:
-        data = f.read()
-    config_bytes, table, count = struct.unpack_from("<QQQ", data, 32)
-    entries = {}
-    for i in range(count):
-        name_length, dtype, rank, _ = struct.unpack_from("<IIII", data, table + 80 * i)
-        dims = struct.unpack_from("<4Q", data, table + 80 * i + 16)[:rank]
-        offset, length, name_offset = struct.unpack_from("<3Q", data, table + 80 * i + 48)
-        name = data[name_offset:name_offset + name_length].decode()
-        entries[name] = (dtype, dims, data[offset:offset + length])
-    return {"config": data[64:64 + config_bytes].decode(), "entries": entries}
 
 
 def tiny_config():
@@ -429,35 +414,41 @@ class Harness:
 
     def reconfigured_model(self):
         """--model swaps a converted model's post-processing without its checkpoint: the tensors and
-        activation scales come through byte for byte (read back here from the file's own table), and a
-        configuration that changes the network is refused unless asked for."""
+        activation scales come through byte for byte (read back by the Python reader of the file's
+        table, not the C++ one), and a configuration that changes the network is refused unless asked for."""
         self.convert_valid()
         calibrated = self.path("q.lnw")  # from quantization(): it has activation scales to keep
-        stored = read_lnw(calibrated)
-        config = json.loads(stored["config"])
+        stored_config, stored_parameters, stored_scales = read_weight_file(calibrated)
+        config = json.loads(json.dumps(stored_config))
         config["postprocess"].update(score_threshold=0.5, min_detection_score=0.5, max_detections=3)
         given = self.write_json("post.json", config)
         out = self.path("reconfigured.lnw")
         self.expect_success("convert: --model with new post-processing", "convert",
                             ["--model", calibrated, "--config", given, "--output", out])
-        written = read_lnw(out)
+        written_config, written_parameters, written_scales = read_weight_file(out)
+
+        def raw(parameters, scales):
+            return ({name: (tuple(t.shape), t.numpy().tobytes()) for name, t in parameters.items()},
+                    {name: (kind, values.shape, values.tobytes()) for name, (kind, values) in scales.items()})
+
         self.check("convert: --model keeps every tensor and scale record byte for byte",
-                   written["entries"] == stored["entries"] and
-                   any(dtype in (3, 4) for dtype, _, _ in stored["entries"].values()),
-                   f"({len(written['entries'])} entries against {len(stored['entries'])})")
-        self.check("convert: --model writes the configuration given", json.loads(written["config"]) == config)
+                   raw(written_parameters, written_scales) == raw(stored_parameters, stored_scales) and
+                   len(stored_scales) > 0,
+                   f"({len(written_parameters)} tensors and {len(written_scales)} scale records against "
+                   f"{len(stored_parameters)} and {len(stored_scales)})")
+        self.check("convert: --model writes the configuration given", written_config == config)
         result = self.run("detect", "--model", out, "--input", SAMPLE_SWEEP)
         scores = [d["score"] for d in json.loads(result.stdout)["detections"]] if result and result.returncode == 0 else None
         self.check("detect: the reconfigured model applies its post-processing", scores is not None and
                    0 < len(scores) <= 3 and min(scores) >= 0.5, f"(scores {scores})")
-        network = json.loads(stored["config"])
+        network = json.loads(json.dumps(stored_config))
         network["batch_norm_eps"] = 0.1
         changed = self.write_json("network.json", network)
         self.expect_error("convert: --model with a configuration that changes the network", "convert",
                           ["--model", calibrated, "--config", changed, "--output", self.path("r2.lnw")],
                           "changes more than the post-processing of " + calibrated + ": 'batch_norm_eps' is 0.1 in "
                           "--config and 1e-05 in the model; pass --override-config")
-        wider = json.loads(stored["config"])
+        wider = json.loads(json.dumps(stored_config))
         first = next(iter(wider["modules"]))
         wider["modules"][first]["width"] = 2 * wider["modules"][first]["width"]
         self.expect_error("convert: --model --override-config with tensors the configuration does not fit",
