@@ -242,6 +242,10 @@ if(NOT LASERNET_SANITIZE)
     add_test(NAME method.prepare_scene
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py
         --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/prepare-scene)
+    # The trainer started from a converted model (--init-weights), its learning rate ramped (--warmup).
+    add_test(NAME method.init_weights
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/init_weights_test.py
+        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/init-weights)
   endif()
   add_test(NAME method.default_model_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py

@@ -9,6 +9,7 @@
                             [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
                             [--upsampling phase|transposed] [--keep-epochs] [--quantization-aware M-int8.lnw]
+                            [--init-weights M.lnw] [--warmup N] [--lr R]
   torchrun --nproc_per_node N train_lasernet.py train ...   (the same, data-parallel over N processes)
 
 prepare: simulates each seed's sequence, runs lasernet-label-uncertainty (the heuristic label
@@ -26,6 +27,10 @@ machine comparable).
 engine's int8 plan computes it with the file's activation scales (quantization_aware.py: fake
 quantization, straight-through rounding, batch norm frozen), so that the int8 network keeps more
 of the fp32 network's detections; convert the result and calibrate it again with lasernet-quantize.
+--init-weights M.lnw starts plain training from a converted model's network with a fresh
+optimizer (a shipped model whose checkpoint is gone can go on training); --warmup N ramps the
+rate over the first N steps, since a fresh Adam's first updates move every weight by about the
+full rate.
 
 One optimizer step takes a global batch of B x A x N samples: B per micro-batch, A micro-batches
 accumulated per process (--accumulate), N processes. Started by torchrun (WORLD_SIZE > 1), the
@@ -306,6 +311,24 @@ def command_train(args):
                  f"is more than the {len(samples)} samples of {args.data}")
     model = randomize(LaserNet(config), 0)
     activation_scales = None
+    if args.init_weights and args.quantization_aware:
+        sys.exit("train_lasernet.py: --init-weights and --quantization-aware both name the weights to start from; "
+                 "give one")
+    if args.init_weights:
+        try:
+            weight_config, parameters, _ = read_weight_file(args.init_weights)
+        except (OSError, ValueError) as error:
+            sys.exit(f"train_lasernet.py: --init-weights: {error}")
+        differing = sorted(key for key in set(weight_config) | set(config)
+                           if key != "postprocess" and weight_config.get(key) != config.get(key))
+        if differing:
+            sys.exit(f"train_lasernet.py: --init-weights: {args.init_weights} was converted with another "
+                     f"configuration than {args.config}: they differ in {', '.join(differing)} (only "
+                     "'postprocess' may differ)")
+        try:
+            load_weights(model, parameters, args.init_weights)
+        except (RuntimeError, ValueError) as error:
+            sys.exit(f"train_lasernet.py: --init-weights: {error}")
     if args.quantization_aware:
         try:
             _, parameters, activation_scales = read_weight_file(args.quantization_aware)
@@ -364,9 +387,13 @@ def command_train(args):
         order = np.random.default_rng(epoch).permutation(len(samples))
         totals, seen = np.zeros(3), 0
         for i in range(0, len(order) - global_batch + 1, global_batch):
+            rate_now = args.lr
             if args.schedule == "cosine":
-                for group in optimizer.param_groups:
-                    group["lr"] = 0.5 * args.lr * (1 + math.cos(math.pi * min(step, args.steps) / args.steps))
+                rate_now = 0.5 * args.lr * (1 + math.cos(math.pi * min(step, args.steps) / args.steps))
+            if step < args.warmup:
+                rate_now *= (step + 1) / args.warmup
+            for group in optimizer.param_groups:
+                group["lr"] = rate_now
             optimizer.zero_grad()
             for a in range(args.accumulate):
                 first = i + (workers.rank * args.accumulate + a) * args.batch
@@ -463,6 +490,14 @@ def main():
                    help="fine-tune the network of M-int8.lnw (a lasernet-quantize output) as the engine's int8 "
                         "plan computes it with that file's activation scales (quantization_aware.py): rounding "
                         "in float32, batch norm frozen")
+    p.add_argument("--init-weights", metavar="M.lnw",
+                   help="start from the network of a converted model (lasernet-convert's output, batch norm "
+                        "statistics included) with a fresh optimizer, e.g. to go on training a shipped model "
+                        "whose checkpoint is gone; its configuration must be --config's but for 'postprocess'")
+    p.add_argument("--warmup", type=int, default=0,
+                   help="ramp the learning rate linearly from 0 over the run's first N steps: a fresh Adam's "
+                        "first updates are about --lr per weight whatever the gradient, which throws a "
+                        "trained network off (--init-weights)")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--keep-epochs", action="store_true",
                    help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
