@@ -14,6 +14,7 @@ import argparse
 import io
 import json
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -462,13 +463,86 @@ class Harness:
         self.expect_error("convert: --model over itself", "convert",
                           ["--model", out, "--config", given, "--output", out], "is the --model file itself")
 
+    def sweep_folders(self):
+        """A folder --input runs every sweep through one detector: each output is byte for byte what
+        the same sweep detected alone writes; a sweep that cannot be read is named, skipped and makes
+        the exit status 1 while the others are written; a folder without --output, a folder with no
+        sweeps and a --calib folder for one sweep are refused by name."""
+        self.convert_valid()
+        model = self.path("valid.lnw")
+        folder, out = self.path("sweeps"), self.path("detected")
+        shutil.rmtree(folder, ignore_errors=True)
+        shutil.rmtree(out, ignore_errors=True)
+        os.makedirs(folder)
+        points = np.fromfile(SAMPLE_SWEEP, np.float32).reshape(-1, 4)
+        points[::2].tofile(os.path.join(folder, "000000.bin"))
+        points[1::2].tofile(os.path.join(folder, "000001.bin"))
+        with open(os.path.join(folder, "broken.bin"), "wb") as f:
+            f.write(points.tobytes()[:5])
+        with open(os.path.join(folder, "notes.txt"), "w", encoding="utf-8") as f:
+            f.write("not a sweep\n")
+        for fmt, extension in (("json", ".json"), ("kitti", ".txt")):
+            result = self.run("detect", "--model", model, "--input", folder, "--output", out, "--format", fmt)
+            self.check(f"detect: folder ({fmt}) with a broken sweep: rc 1, the sweep named",
+                       result is not None and result.returncode == 1 and "broken.bin: KITTI .bin size 5" in result.stderr
+                       and "1 of 3 sweeps" in result.stderr,
+                       "(hung)" if result is None else f"(rc {result.returncode}: {result.stderr.strip()[:400]})")
+            written = sorted(os.listdir(out)) if os.path.isdir(out) else []
+            self.check(f"detect: folder ({fmt}) wrote the two good sweeps, nothing for the others",
+                       [n for n in written if n.endswith(extension)] == ["000000" + extension, "000001" + extension],
+                       f"({written})")
+            for stem in ("000000", "000001"):
+                alone = self.run("detect", "--model", model, "--input", os.path.join(folder, stem + ".bin"),
+                                 "--format", fmt)
+                path = os.path.join(out, stem + extension)
+                folder_text = open(path, encoding="utf-8").read() if os.path.exists(path) else None
+                self.check(f"detect: folder ({fmt}) output of {stem} is the single sweep's",
+                           alone is not None and alone.returncode == 0 and folder_text == alone.stdout,
+                           f"({len(folder_text or '')} against {len(alone.stdout) if alone else None} characters)")
+        single = self.path("single.json")
+        written = self.run("detect", "--model", model, "--input", os.path.join(folder, "000000.bin"), "--output", single)
+        alone = self.run("detect", "--model", model, "--input", os.path.join(folder, "000000.bin"))
+        self.check("detect: one sweep with --output FILE writes what standard output gets",
+                   written is not None and written.returncode == 0 and written.stdout == "" and alone is not None
+                   and os.path.exists(single) and open(single, encoding="utf-8").read() == alone.stdout)
+        # KITTI's layout, a calib file per frame: two that differ in the camera's offset, so that a
+        # folder run that took one file for both would write the other's boxes.
+        calibrations = self.path("calib")
+        os.makedirs(calibrations, exist_ok=True)
+        for stem, offset in (("000000", 0.0), ("000001", 0.5)):
+            with open(os.path.join(calibrations, stem + ".txt"), "w", encoding="utf-8") as f:
+                f.write("P2: 700 0 600 0 0 700 180 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n"
+                        f"Tr_velo_to_cam: 0 -1 0 {offset} 0 0 -1 0 1 0 0 0\n")
+        calibrated = self.path("detected-calib")
+        shutil.rmtree(calibrated, ignore_errors=True)
+        self.run("detect", "--model", model, "--input", folder, "--output", calibrated, "--format", "kitti",
+                 "--calib", calibrations)
+        outputs = []
+        for stem in ("000000", "000001"):
+            alone = self.run("detect", "--model", model, "--input", os.path.join(folder, stem + ".bin"), "--format",
+                             "kitti", "--calib", os.path.join(calibrations, stem + ".txt"))
+            path = os.path.join(calibrated, stem + ".txt")
+            outputs.append(open(path, encoding="utf-8").read() if os.path.exists(path) else None)
+            self.check(f"detect: folder with a calib folder: {stem} placed by its own calib file",
+                       alone is not None and alone.returncode == 0 and outputs[-1] == alone.stdout and alone.stdout,
+                       f"({len(outputs[-1] or '')} against {len(alone.stdout) if alone else None} characters)")
+        self.expect_error("detect: a folder without --output", "detect", ["--model", model, "--input", folder],
+                          "is a folder: name the folder for the detections with --output")
+        empty = self.path("no-sweeps")
+        os.makedirs(empty, exist_ok=True)
+        self.expect_error("detect: a folder without sweeps", "detect",
+                          ["--model", model, "--input", empty, "--output", out], "no .bin or .pcd sweeps")
+        self.expect_error("detect: a --calib folder for one sweep", "detect",
+                          ["--model", model, "--input", SAMPLE_SWEEP, "--format", "kitti", "--calib", empty],
+                          "which only a folder --input takes")
+
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
         for case in (self.deep_tuple_pickles, self.empty_batch, self.devices_and_fifos, self.full_output,
                      self.misspelt_keys, self.contradicting_config, self.non_finite_weights, self.absurd_normalization,
                      self.pcd_intensity_ranges, self.overlapping_safetensors, self.output_over_input,
                      self.real_checkpoint_layouts, self.pcd_variants, self.clear_messages, self.quantization,
-                     self.reconfigured_model):
+                     self.reconfigured_model, self.sweep_folders):
             case()
         print(f"{self.passed} passed, {len(self.failures)} failed")
         return 1 if self.failures else 0

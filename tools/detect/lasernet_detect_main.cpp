@@ -1,10 +1,15 @@
-// lasernet-detect: one sweep in, objects with Laplace-distributed corners out (JSON or KITTI labels).
+// lasernet-detect: one sweep (or a folder of them) in, objects with Laplace-distributed corners out
+// (JSON or KITTI labels).
+#include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <system_error>
+#include <vector>
 
 #include "argument_reader.h"
 #include "checked_output.h"
@@ -15,9 +20,14 @@
 namespace {
 
 constexpr const char* kUsage =
-    "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--format json|kitti] [--threads N]\n"
-    "                       [--precision fp32|bf16|int8] [--profile] [--sensor-height H] [--calib CALIB.txt]\n"
-    "                       [--intensity-scale S]\n"
+    "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--output FILE] [--format json|kitti]\n"
+    "                       [--threads N] [--precision fp32|bf16|int8] [--profile] [--sensor-height H]\n"
+    "                       [--calib CALIB.txt] [--intensity-scale S]\n"
+    "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR] ...\n"
+    "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
+    "         a folder, every .bin and .pcd in it run through one loaded detector, the detections of\n"
+    "         NAME.bin in OUT_DIR/NAME.json (kitti: NAME.txt, KITTI's label_2 layout). A sweep that\n"
+    "         cannot be read or run is named on stderr and skipped; the exit status is then 1\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
@@ -28,6 +38,7 @@ constexpr const char* kUsage =
     "  --precision  what the network computes in (default fp32); bf16 needs avx512_bf16 (AArch64:\n"
     "             bf16), int8 avx512_vnni (AArch64: dotprod) and a model calibrated by\n"
     "             lasernet-quantize\n"
+    "  --calib  in folder mode a file for every sweep or a folder with NAME.txt for each (KITTI's calib)\n"
     "  --profile  print the milliseconds of each stage to stderr\n"
     "  --intensity-scale  divide float intensities in the sweep file by S, e.g. 255 for a driver that\n"
     "         writes 0-255 floats (default: the model's projection.intensity_scale, normally 1; 8- and\n"
@@ -38,7 +49,7 @@ int usage_error(const std::string& message) {
   return 2;
 }
 
-void print_json(const lasernet::detector::Detector& detector, std::size_t without_intensity) {
+std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity) {
   nlohmann::json out;
   out["detections"] = nlohmann::json::array();
   for (const auto& d : detector.detections()) {
@@ -66,20 +77,20 @@ void print_json(const lasernet::detector::Detector& detector, std::size_t withou
                    {"dropped_range", s.dropped_range},
                    {"dropped_outside_view", s.dropped_outside_view},
                    {"without_intensity", without_intensity}};
-  std::printf("%s\n", out.dump(2).c_str());
+  return out.dump(2) + "\n";
 }
 
-void print_kitti(const lasernet::detector::Detector& detector, double sensor_height,
-                 const lasernet::tools::KittiCalibration* calibration) {
-  for (const auto& d : detector.detections()) {
-    std::printf("%s\n",
-                lasernet::tools::kitti_label_line(detector.class_name(d.cls), d.score, d.box, sensor_height, calibration)
-                    .c_str());
-  }
+std::string kitti_text(const lasernet::detector::Detector& detector, double sensor_height,
+                       const lasernet::tools::KittiCalibration* calibration) {
+  std::string text;
+  for (const auto& d : detector.detections())
+    text += lasernet::tools::kitti_label_line(detector.class_name(d.cls), d.score, d.box, sensor_height, calibration) +
+            "\n";
+  return text;
 }
 
 struct Options {
-  std::string model, input, format = "json", calibration_path;
+  std::string model, input, output, format = "json", calibration_path;
   int threads = 1;
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
@@ -98,6 +109,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.model = arg.value();
     } else if (arg.is("--input")) {
       o.input = arg.value();
+    } else if (arg.is("--output")) {
+      o.output = arg.value();
     } else if (arg.is("--format")) {
       o.format = arg.value();
       if (o.format != "json" && o.format != "kitti") throw std::invalid_argument("--format is json or kitti, not " + o.format);
@@ -121,36 +134,101 @@ bool parse_options(int argc, char** argv, Options& o) {
   }
   if (o.model.empty() || o.input.empty()) throw std::invalid_argument("--model and --input are required");
   if (!o.calibration_path.empty() && o.format != "kitti") throw std::invalid_argument("--calib needs --format kitti");
+  std::error_code ec;
+  if (std::filesystem::is_directory(o.input, ec)) {
+    if (o.output.empty()) throw std::invalid_argument("--input " + o.input + " is a folder: name the folder for the detections with --output");
+  } else if (!o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path, ec)) {
+    throw std::invalid_argument("--calib " + o.calibration_path + " is a folder, which only a folder --input takes");
+  }
   return true;
 }
 
-// Loads, reads, detects and prints; a failure is an exception with the message to show.
-void detect_and_print(const Options& o) {
-  lasernet::tools::KittiCalibration calibration;
-  if (!o.calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
-  std::unique_ptr<lasernet::detector::Detector> detector;
-  lasernet::detector::DetectorOptions detector_options;
-  detector_options.threads = o.threads;
-  detector_options.precision = o.precision;
-  lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, detector_options, detector);
-  if (!status.ok) throw std::runtime_error(status.message);
-  lasernet::detector::PointCloudOptions read_options;
-  read_options.float_intensity_scale =
-      o.intensity_scale > 0.0 ? o.intensity_scale : detector->config().projection.intensity_scale;
-  const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(o.input, read_options);
-  status = detector->detect(cloud.points.data(), cloud.points.size());
-  if (!status.ok) throw std::runtime_error(status.message);
-  if (o.format == "json")
-    print_json(*detector, cloud.without_intensity);
-  else
-    print_kitti(*detector, o.sensor_height, o.calibration_path.empty() ? nullptr : &calibration);
-  if (o.profile) {
-    const auto& t = detector->times();
-    std::fprintf(stderr,
-                 "projection %.2f ms, network %.2f ms, decoding %.2f ms, clustering %.2f ms, nms %.2f ms, total %.2f ms "
-                 "(%d thread(s))\n",
-                 t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), o.threads);
+// The sweeps of a folder --input, sorted by name so runs list them alike.
+std::vector<std::filesystem::path> sweeps_in(const std::string& folder) {
+  std::vector<std::filesystem::path> sweeps;
+  for (const auto& entry : std::filesystem::directory_iterator(folder)) {
+    const std::string extension = entry.path().extension().string();
+    if ((extension == ".bin" || extension == ".pcd") && entry.is_regular_file()) sweeps.push_back(entry.path());
   }
+  std::sort(sweeps.begin(), sweeps.end());
+  if (sweeps.empty()) throw std::runtime_error(folder + ": no .bin or .pcd sweeps in this folder");
+  return sweeps;
+}
+
+class SweepRunner {
+ public:
+  // `name_sweeps`: a folder's profile lines say which sweep they time.
+  SweepRunner(const Options& o, bool name_sweeps) : options_(o), name_sweeps_(name_sweeps) {
+    lasernet::detector::DetectorOptions detector_options;
+    detector_options.threads = o.threads;
+    detector_options.precision = o.precision;
+    const lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, detector_options, detector_);
+    if (!status.ok) throw std::runtime_error(status.message);
+    read_options_.float_intensity_scale =
+        o.intensity_scale > 0.0 ? o.intensity_scale : detector_->config().projection.intensity_scale;
+  }
+
+  // The detections of one sweep as the chosen format's text; throws naming the problem.
+  std::string detect(const std::string& sweep, const std::string& calibration_path) {
+    lasernet::tools::KittiCalibration calibration;
+    if (!calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(calibration_path);
+    const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(sweep, read_options_);
+    const lasernet::detector::Status status = detector_->detect(cloud.points.data(), cloud.points.size());
+    if (!status.ok) throw std::runtime_error(sweep + ": " + status.message);
+    if (options_.profile) {
+      const auto& t = detector_->times();
+      std::fprintf(stderr,
+                   "%s%sprojection %.2f ms, network %.2f ms, decoding %.2f ms, clustering %.2f ms, nms %.2f ms, "
+                   "total %.2f ms (%d thread(s))\n",
+                   name_sweeps_ ? sweep.c_str() : "", name_sweeps_ ? ": " : "", t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
+    }
+    if (options_.format == "json") return json_text(*detector_, cloud.without_intensity);
+    return kitti_text(*detector_, options_.sensor_height, calibration_path.empty() ? nullptr : &calibration);
+  }
+
+ private:
+  const Options& options_;
+  const bool name_sweeps_;
+  std::unique_ptr<lasernet::detector::Detector> detector_;
+  lasernet::detector::PointCloudOptions read_options_;
+};
+
+// One sweep: its detections to standard output or --output. Throws the message to show.
+void detect_one(const Options& o) {
+  SweepRunner runner(o, false);
+  const std::string text = runner.detect(o.input, o.calibration_path);
+  if (o.output.empty())
+    std::fputs(text.c_str(), stdout);
+  else
+    lasernet::tools::write_text_file(o.output, text);
+}
+
+// Every sweep of a folder through one detector (loaded and planned once, which is most of a single
+// sweep's time); a sweep that fails is reported and skipped. Returns how many failed.
+int detect_folder(const Options& o) {
+  const std::vector<std::filesystem::path> sweeps = sweeps_in(o.input);
+  std::filesystem::create_directories(o.output);
+  const bool calibration_per_sweep = !o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path);
+  SweepRunner runner(o, true);
+  int failed = 0;
+  for (const auto& sweep : sweeps) {
+    const std::string stem = sweep.stem().string();
+    try {
+      const std::string calibration =
+          calibration_per_sweep ? (std::filesystem::path(o.calibration_path) / (stem + ".txt")).string()
+                                : o.calibration_path;
+      const std::string text = runner.detect(sweep.string(), calibration);
+      lasernet::tools::write_text_file((std::filesystem::path(o.output) / (stem + (o.format == "json" ? ".json" : ".txt"))).string(),
+                                       text);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
+      ++failed;
+    }
+  }
+  if (failed > 0)
+    std::fprintf(stderr, "lasernet-detect: %d of %zu sweeps in %s failed; the others' detections are in %s\n", failed,
+                 sweeps.size(), o.input.c_str(), o.output.c_str());
+  return failed;
 }
 
 }  // namespace
@@ -163,7 +241,9 @@ int main(int argc, char** argv) {
     return usage_error(e.what());
   }
   try {
-    detect_and_print(options);
+    std::error_code ec;
+    if (std::filesystem::is_directory(options.input, ec)) return detect_folder(options) > 0 ? 1 : 0;
+    detect_one(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
     return 1;
