@@ -265,12 +265,13 @@ if(NOT LASERNET_SANITIZE)
       --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/bf16-accuracy)
   set_tests_properties(method.bf16_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
   # int8, calibrated by lasernet-quantize with its defaults on sweeps of their own, against fp32;
-  # skipped (77) where the CPU lacks int8 dot products. 2026-12-18: APs within 0.95 points, 94.8%
-  # matched; the bounds are bf16's 2.0 points and 93%, the issue's 98% stays open
-  # (docs/performance.md, "INT8").
+  # skipped (77) where the CPU lacks int8 dot products. 93% matched (the issue's 98% stays open,
+  # docs/performance.md, "INT8") and APs within 4.0 points: int8's 3 cm corner moves swing a
+  # 60-sweep AP by 1.0-2.7 points (one standard deviation, the script says where measured) with no
+  # bias on 600 sweeps.
   add_test(NAME method.int8_accuracy
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision int8
-      --max-ap-points 2.0 --min-matched 0.93
+      --max-ap-points 4.0 --min-matched 0.93
       --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/int8-accuracy)
   set_tests_properties(method.int8_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endif()

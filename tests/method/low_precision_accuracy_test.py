@@ -10,23 +10,26 @@ lasernet-detect runs models/lasernet-small.lnw over the fixed held-out simulator
   same sweep whose bird's-eye-view box overlaps it with IoU >= 0.5 (the relaxed vehicle threshold:
   the match would score as the same hit there).
 
-The matched share is the strict guard: bf16 matches 98.99% of the shipped model's fp32 detections
-(2026-12-21, the 28,800-step model; the issue's 98%), and a wrong rounding or kernel would unmatch
+The matched share is the strict guard: bf16 matches 99.00% of the shipped model's fp32 detections
+(2026-12-22, the 43,200-step model; the issue's 98%), and a wrong rounding or kernel would unmatch
 far more. The AP bound cannot be the issue's 0.5 points: on these 60 sweeps fp32's own AP moves by
-up to 1.27 points (bike at 0.3; vehicle at 0.7 by 1.07) when every point of the sweeps is moved by
-a uniform random offset of at most 1 mm per axis (three draws), a twentieth of the HDL-64E's 2 cm
-range accuracy; the model before moved by up to 1.4 (six draws). Boxes at the IoU threshold's edge
-cross it for millimetres. bf16 measured APs within 0.47 points. So the bf16 ctest allows 2.0
-points and needs 98% matched.
+up to 1.32 points (pedestrian at 0.5; vehicle at 0.7 by 0.63) when every point of the sweeps is
+moved by a uniform random offset of at most 1 mm per axis (three draws), a twentieth of the
+HDL-64E's 2 cm range accuracy; the models before moved by up to 1.27 and 1.4. Boxes at the IoU
+threshold's edge cross it for millimetres. bf16 measured APs within 0.46 points. So the bf16
+ctest allows 2.0 points and needs 98% matched.
 
 For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own
-(seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-40 nor the held-out ones), with
+(seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-80 nor the held-out ones), with
 --method, --percentile and --granularity when given (else lasernet-quantize's defaults: mse, per
-channel). The int8 ctest allows 2.0 points, as bf16 for the same reason, and needs 93% matched
-(--max-ap-points, --min-matched): the defaults measured APs within 1.14 points and 93.74% matched
-on 2026-12-21 (the head in fp32; with an int8 head this network, with 1.0 m bins, matched 92.51%
-and moved pedestrians at 0.5 by 5.67 points), with a median corner displacement of 35.5 mm
-against bf16's 3.5; the issue's 98% is not met (docs/performance.md, "INT8").
+channel). int8 moves a corner by 32-36 mm (median; bf16 3.4), thirty times the jitter above, and
+boxes near an IoU threshold cross it both ways: over the ten 60-sweep thirds of seeds 901-930
+(3 seeds each, 2026-12-22), int8's AP minus fp32's has a standard deviation of 1.35 points for
+vehicles at 0.7, 2.69 for bikes and 1.01 for pedestrians at 0.5 (largest 3.13, 6.16, 3.23), while
+over all 600 sweeps it is +0.33, +0.07 and +0.83: spread, no bias. So the int8 ctest allows 4.0
+points (these 60 sweeps read +2.89 for vehicles, within 1.62 for the rest) and needs 93% matched
+(--max-ap-points, --min-matched; measured 93.82%, 93.01% on the 600 sweeps); the issue's 98% is
+not met (docs/performance.md, "INT8").
 
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
