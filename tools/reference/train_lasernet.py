@@ -305,6 +305,8 @@ def command_train(args):
         sys.exit(f"train_lasernet.py: --corner-symmetry: {error}")
     if args.accumulate < 1 or args.batch < 1:
         sys.exit("train_lasernet.py: --batch and --accumulate must be at least 1")
+    if args.warmup < 0:
+        sys.exit(f"train_lasernet.py: --warmup is a number of steps, at least 0, not {args.warmup}")
     global_batch = args.batch * args.accumulate * workers.world
     if global_batch > len(samples):
         sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
