@@ -91,6 +91,7 @@ std::string kitti_text(const lasernet::detector::Detector& detector, double sens
 
 struct Options {
   std::string model, input, output, format = "json", calibration_path;
+  bool input_is_folder = false;
   int threads = 1;
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
@@ -135,8 +136,11 @@ bool parse_options(int argc, char** argv, Options& o) {
   if (o.model.empty() || o.input.empty()) throw std::invalid_argument("--model and --input are required");
   if (!o.calibration_path.empty() && o.format != "kitti") throw std::invalid_argument("--calib needs --format kitti");
   std::error_code ec;
-  if (std::filesystem::is_directory(o.input, ec)) {
-    if (o.output.empty()) throw std::invalid_argument("--input " + o.input + " is a folder: name the folder for the detections with --output");
+  o.input_is_folder = std::filesystem::is_directory(o.input, ec);
+  if (o.input_is_folder) {
+    if (o.output.empty())
+      throw std::invalid_argument("--input " + o.input +
+                                  " is a folder: name the folder for the detections with --output");
   } else if (!o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path, ec)) {
     throw std::invalid_argument("--calib " + o.calibration_path + " is a folder, which only a folder --input takes");
   }
@@ -157,8 +161,7 @@ std::vector<std::filesystem::path> sweeps_in(const std::string& folder) {
 
 class SweepRunner {
  public:
-  // `name_sweeps`: a folder's profile lines say which sweep they time.
-  SweepRunner(const Options& o, bool name_sweeps) : options_(o), name_sweeps_(name_sweeps) {
+  explicit SweepRunner(const Options& o) : options_(o) {
     lasernet::detector::DetectorOptions detector_options;
     detector_options.threads = o.threads;
     detector_options.precision = o.precision;
@@ -168,10 +171,9 @@ class SweepRunner {
         o.intensity_scale > 0.0 ? o.intensity_scale : detector_->config().projection.intensity_scale;
   }
 
-  // The detections of one sweep as the chosen format's text; throws naming the problem.
-  std::string detect(const std::string& sweep, const std::string& calibration_path) {
-    lasernet::tools::KittiCalibration calibration;
-    if (!calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(calibration_path);
+  // The detections of one sweep as the chosen format's text (KITTI boxes placed by `calibration`
+  // where given); throws naming the problem.
+  std::string detect(const std::string& sweep, const lasernet::tools::KittiCalibration* calibration) {
     const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(sweep, read_options_);
     const lasernet::detector::Status status = detector_->detect(cloud.points.data(), cloud.points.size());
     if (!status.ok) throw std::runtime_error(sweep + ": " + status.message);
@@ -180,23 +182,26 @@ class SweepRunner {
       std::fprintf(stderr,
                    "%s%sprojection %.2f ms, network %.2f ms, decoding %.2f ms, clustering %.2f ms, nms %.2f ms, "
                    "total %.2f ms (%d thread(s))\n",
-                   name_sweeps_ ? sweep.c_str() : "", name_sweeps_ ? ": " : "", t.projection, t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
+                   // A folder's profile lines say which sweep they time.
+                   options_.input_is_folder ? sweep.c_str() : "", options_.input_is_folder ? ": " : "", t.projection,
+                   t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
     }
     if (options_.format == "json") return json_text(*detector_, cloud.without_intensity);
-    return kitti_text(*detector_, options_.sensor_height, calibration_path.empty() ? nullptr : &calibration);
+    return kitti_text(*detector_, options_.sensor_height, calibration);
   }
 
  private:
   const Options& options_;
-  const bool name_sweeps_;
   std::unique_ptr<lasernet::detector::Detector> detector_;
   lasernet::detector::PointCloudOptions read_options_;
 };
 
 // One sweep: its detections to standard output or --output. Throws the message to show.
 void detect_one(const Options& o) {
-  SweepRunner runner(o, false);
-  const std::string text = runner.detect(o.input, o.calibration_path);
+  lasernet::tools::KittiCalibration calibration;
+  if (!o.calibration_path.empty()) calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
+  SweepRunner runner(o);
+  const std::string text = runner.detect(o.input, o.calibration_path.empty() ? nullptr : &calibration);
   if (o.output.empty())
     std::fputs(text.c_str(), stdout);
   else
@@ -209,17 +214,25 @@ int detect_folder(const Options& o) {
   const std::vector<std::filesystem::path> sweeps = sweeps_in(o.input);
   std::filesystem::create_directories(o.output);
   const bool calibration_per_sweep = !o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path);
-  SweepRunner runner(o, true);
+  // One calibration file for every sweep is read once.
+  lasernet::tools::KittiCalibration shared_calibration;
+  if (!o.calibration_path.empty() && !calibration_per_sweep)
+    shared_calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
+  SweepRunner runner(o);
+  const char* extension = o.format == "json" ? ".json" : ".txt";
   int failed = 0;
   for (const auto& sweep : sweeps) {
     const std::string stem = sweep.stem().string();
     try {
-      const std::string calibration =
-          calibration_per_sweep ? (std::filesystem::path(o.calibration_path) / (stem + ".txt")).string()
-                                : o.calibration_path;
+      lasernet::tools::KittiCalibration own_calibration;
+      const lasernet::tools::KittiCalibration* calibration = o.calibration_path.empty() ? nullptr : &shared_calibration;
+      if (calibration_per_sweep) {
+        const std::filesystem::path own_path = std::filesystem::path(o.calibration_path) / (stem + ".txt");
+        own_calibration = lasernet::tools::read_kitti_calibration(own_path.string());
+        calibration = &own_calibration;
+      }
       const std::string text = runner.detect(sweep.string(), calibration);
-      lasernet::tools::write_text_file((std::filesystem::path(o.output) / (stem + (o.format == "json" ? ".json" : ".txt"))).string(),
-                                       text);
+      lasernet::tools::write_text_file((std::filesystem::path(o.output) / (stem + extension)).string(), text);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
       ++failed;
@@ -241,8 +254,7 @@ int main(int argc, char** argv) {
     return usage_error(e.what());
   }
   try {
-    std::error_code ec;
-    if (std::filesystem::is_directory(options.input, ec)) return detect_folder(options) > 0 ? 1 : 0;
+    if (options.input_is_folder) return detect_folder(options) > 0 ? 1 : 0;
     detect_one(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
