@@ -19,17 +19,17 @@ HDL-64E's 2 cm range accuracy; the models before moved by up to 1.27 and 1.4. Bo
 threshold's edge cross it for millimetres. bf16 measured APs within 0.46 points. So the bf16
 ctest allows 2.0 points and needs 98% matched.
 
-For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own
-(seed 301, CALIBRATION_SWEEPS of them: neither the training seeds 1-80 nor the held-out ones), with
+For int8 the model is first calibrated by lasernet-quantize on simulator sweeps of their own (seed
+301, CALIBRATION_SWEEPS of them: neither the training seeds 1-80 nor the held-out ones), with
 --method, --percentile and --granularity when given (else lasernet-quantize's defaults: mse, per
 channel). int8 moves a corner by 32-36 mm (median; bf16 3.4), thirty times the jitter above, and
-boxes near an IoU threshold cross it both ways: over the ten 60-sweep tenths of seeds 901-930
-(3 seeds each, 2026-12-22; tools/reference/ap_spread.py on a --seeds 901-930 run), int8's AP
-minus fp32's has a standard deviation of 1.35 points for vehicles at 0.7, 2.69 for bikes and 1.01 for pedestrians at 0.5 (largest 3.13, 6.16, 3.23), while
-over all 600 sweeps it is +0.33, +0.07 and +0.83: spread, no bias. So the int8 ctest allows 4.0
-points (these 60 sweeps read +2.89 for vehicles, within 1.62 for the rest) and needs 93% matched
-(--max-ap-points, --min-matched; measured 93.82%, 93.01% on the 600 sweeps); the issue's 98% is
-not met (docs/performance.md, "INT8").
+boxes near an IoU threshold cross it both ways: over the ten 60-sweep tenths of seeds 901-930 (3
+seeds each, 2026-12-22; tools/reference/ap_spread.py on a --seeds 901-930 run), int8's AP minus
+fp32's has a standard deviation of 1.35 points for vehicles at 0.7, 2.69 for bikes and 1.01 for
+pedestrians at 0.5 (largest 3.13, 6.16, 3.23), while over all 600 sweeps it is +0.33, +0.07 and
++0.83: spread, no bias. So the int8 ctest allows 4.0 points (these 60 sweeps read +2.89 for
+vehicles, within 1.62 for the rest) and needs 93% matched (--max-ap-points, --min-matched; measured
+93.82%, 93.01% on the 600 sweeps); the issue's 98% is not met (docs/performance.md, "INT8").
 
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
