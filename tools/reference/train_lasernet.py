@@ -286,6 +286,27 @@ def save_model(model, config, path):
     torch.save({"state_dict": state, "config": json.dumps(config)}, path)
 
 
+def start_from_converted(model, path, option, config=None, config_path=None):
+    """Loads the network of the converted model `path` (named by `option` in errors) into `model`
+    and returns its activation scale records. With `config`, the file's configuration must be it
+    but for 'postprocess', checked first so that another network is named rather than a tensor."""
+    try:
+        weight_config, parameters, activation_scales = read_weight_file(path)
+    except (OSError, ValueError) as error:
+        sys.exit(f"train_lasernet.py: {option}: {error}")
+    if config is not None:
+        differing = sorted(key for key in set(weight_config) | set(config)
+                           if key != "postprocess" and weight_config.get(key) != config.get(key))
+        if differing:
+            sys.exit(f"train_lasernet.py: {option}: {path} was converted with another configuration than "
+                     f"{config_path}: they differ in {', '.join(differing)} (only 'postprocess' may differ)")
+    try:
+        load_weights(model, parameters, path)
+    except (RuntimeError, ValueError) as error:
+        sys.exit(f"train_lasernet.py: {option}: {error}")
+    return activation_scales
+
+
 def command_train(args):
     config = json.load(open(args.config))
     torch.manual_seed(0)
@@ -317,26 +338,9 @@ def command_train(args):
         sys.exit("train_lasernet.py: --init-weights and --quantization-aware both name the weights to start from; "
                  "give one")
     if args.init_weights:
-        try:
-            weight_config, parameters, _ = read_weight_file(args.init_weights)
-        except (OSError, ValueError) as error:
-            sys.exit(f"train_lasernet.py: --init-weights: {error}")
-        differing = sorted(key for key in set(weight_config) | set(config)
-                           if key != "postprocess" and weight_config.get(key) != config.get(key))
-        if differing:
-            sys.exit(f"train_lasernet.py: --init-weights: {args.init_weights} was converted with another "
-                     f"configuration than {args.config}: they differ in {', '.join(differing)} (only "
-                     "'postprocess' may differ)")
-        try:
-            load_weights(model, parameters, args.init_weights)
-        except (RuntimeError, ValueError) as error:
-            sys.exit(f"train_lasernet.py: --init-weights: {error}")
+        start_from_converted(model, args.init_weights, "--init-weights", config, args.config)
     if args.quantization_aware:
-        try:
-            _, parameters, activation_scales = read_weight_file(args.quantization_aware)
-            load_weights(model, parameters, args.quantization_aware)
-        except (OSError, ValueError) as error:
-            sys.exit(f"train_lasernet.py: --quantization-aware: {error}")
+        activation_scales = start_from_converted(model, args.quantization_aware, "--quantization-aware")
         if not activation_scales:
             sys.exit(f"train_lasernet.py: --quantization-aware: {args.quantization_aware} has no activation scales "
                      "(calibrate it with lasernet-quantize first)")
