@@ -30,6 +30,9 @@ constexpr int kRows = 6;
 constexpr int kVecs = 4;
 constexpr int rows_for(int) { return kRows; }
 constexpr int kRegisters = 32;
+// A one-tap reduction this deep or shallower keeps its weights in registers (resident_weights_run):
+// 6 x 4 of them, 4 accumulators and a broadcast.
+constexpr Index kResidentDepth = 6;
 #elif defined(LASERNET_GEMM_AVX2)
 using Arch = xsimd::fma3<xsimd::avx2>;
 // 3 pixels x 4 vectors (32 channels), as oneDNN's jit:avx2 convolution holds its tile: 12
@@ -42,6 +45,8 @@ constexpr int kRows = 6;
 constexpr int kVecs = 4;
 constexpr int rows_for(int vecs) { return vecs == 4 ? 3 : vecs == 3 ? 4 : 6; }
 constexpr int kRegisters = 16;
+// 16 registers hold no 5-channel tap's 20 weight vectors.
+constexpr Index kResidentDepth = 0;
 #elif defined(LASERNET_GEMM_NEON)
 using Arch = xsimd::neon64;
 // 5 pixels x 4 vectors (16 channels): 20 accumulators, 4 B vectors and 5 A values of the 32 NEON
@@ -52,6 +57,8 @@ constexpr int kRows = 5;
 constexpr int kVecs = 4;
 constexpr int rows_for(int) { return kRows; }
 constexpr int kRegisters = 32;
+// The registers would hold them as on AVX-512, but no AArch64 machine here could measure it.
+constexpr Index kResidentDepth = 0;
 #else
 #error "define LASERNET_GEMM_AVX512, LASERNET_GEMM_AVX2 or LASERNET_GEMM_NEON"
 #endif
@@ -78,27 +85,55 @@ inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
   for (int v = 0; v < Vecs; ++v) acc[v] = xsimd::fma(av, Batch::load_aligned(b + v * kLanes), acc[v]);
 }
 
+// One output pixel's epilogue: the residual, the ReLU, the one store.
+template <int Vecs, bool HasResidual>
+[[gnu::always_inline]] inline void store_pixel(const Batch (&acc)[Vecs], float* out, const float* res,
+                                               const TileEpilogue<float>& e) {
+  const Batch zero(0.0f);
+#pragma GCC unroll 4
+  for (int v = 0; v < Vecs; ++v) {
+    Batch value = acc[v];
+    if (v < Vecs - 1 || e.tail == kLanes) {
+      if (HasResidual) value += Batch::load_unaligned(res + v * kLanes);
+      if (e.relu) value = xsimd::select(value < zero, zero, value);  // NaN stays NaN, as in PyTorch
+      value.store_unaligned(out + v * kLanes);
+    } else {
+      // The last vector of a channel count that is not a whole number of vectors: the lanes past
+      // it belong to the next pixel (or the neighbouring slice of a concatenation).
+      alignas(64) float lanes[kLanes];
+      value.store_aligned(lanes);
+      for (Index l = 0; l < e.tail; ++l) {
+        float x = lanes[l] + (HasResidual ? res[v * kLanes + l] : 0.0f);
+        if (e.relu && x < 0.0f) x = 0.0f;
+        out[v * kLanes + l] = x;
+      }
+    }
+  }
+}
+
 // A brgemm::TileFunction: B of a tap is [k][Vecs * kLanes].
-template <int Rows, int Vecs>
+template <int Rows, int Vecs, bool HasResidual>
 [[gnu::always_inline]] inline void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps,
                                         Index k, Index a_step, void* c_void, Index c_step,
                                         const TileEpilogue<float>& e) {
   float* c = static_cast<float*>(c_void);
+  const float* residual = HasResidual ? e.residual : nullptr;
   // The residual and the output are touched only after the whole reduction: fetching their lines
-  // now hides a miss to memory behind it. A reduction of a few dozen steps (the 5-channel 1x1
-  // layer's) ends before the output's lines could arrive, and there the prefetches only took
-  // load slots: without them that layer ran 10% faster.
+  // now hides a miss to memory behind it. A reduction of a few dozen steps ends before the
+  // output's lines could arrive, and there the prefetches only took load slots: without them the
+  // 5-channel 1x1 layer ran 10% faster when this tile ran it (it now keeps its weights in
+  // registers, resident_weights_run).
   const bool prefetch_output = k * taps > 64;
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r) {
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) {
-      if (e.residual != nullptr) __builtin_prefetch(e.residual + r * e.residual_step + v * kLanes, 0, 3);
+      if (HasResidual) __builtin_prefetch(residual + r * e.residual_step + v * kLanes, 0, 3);
       if (prefetch_output) __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
     }
   }
   // The accumulators start at the bias, which spares the epilogue an add per vector: a fifth of
-  // the FMA unit's work where the reduction is 5 channels deep (the first layer's 1x1).
+  // the FMA unit's work where the reduction is a few channels deep.
   Batch acc[Rows][Vecs];
 #pragma GCC unroll 4
   for (int v = 0; v < Vecs; ++v) {
@@ -191,41 +226,90 @@ template <int Rows, int Vecs>
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) acc[0][v] = acc[0][v] + (spare[0][v] + spare[1][v]);
   }
-  const Batch zero(0.0f);
 #pragma GCC unroll 16
-  for (int r = 0; r < Rows; ++r) {
-    float* out = c + r * c_step;
-    const float* res = e.residual != nullptr ? e.residual + r * e.residual_step : nullptr;
-#pragma GCC unroll 4
-    for (int v = 0; v < Vecs; ++v) {
-      Batch value = acc[r][v];
-      if (v < Vecs - 1 || e.tail == kLanes) {
-        if (res != nullptr) value += Batch::load_unaligned(res + v * kLanes);
-        if (e.relu) value = xsimd::select(value < zero, zero, value);  // NaN stays NaN, as in PyTorch
-        value.store_unaligned(out + v * kLanes);
-      } else {
-        // The last vector of a channel count that is not a whole number of vectors: the lanes past
-        // it belong to the next pixel (or the neighbouring slice of a concatenation).
-        alignas(64) float lanes[kLanes];
-        value.store_aligned(lanes);
-        for (Index l = 0; l < e.tail; ++l) {
-          float x = lanes[l] + (res != nullptr ? res[v * kLanes + l] : 0.0f);
-          if (e.relu && x < 0.0f) x = 0.0f;
-          out[v * kLanes + l] = x;
-        }
-      }
-    }
-  }
+  for (int r = 0; r < Rows; ++r)
+    store_pixel<Vecs, HasResidual>(acc[r], c + r * c_step, HasResidual ? residual + r * e.residual_step : nullptr, e);
 }
 
 using TileFunction = brgemm::TileFunction<float>;
+
+// Where the whole reduction is one tap of at most kResidentDepth channels (the 5-channel first
+// layer's 1x1 projection), the tap's weights fit in registers beside one pixel's accumulators and
+// stay there for the whole run of pixels: a pixel is then its bias, Depth x Vecs FMAs against
+// registers and its store. The tiles reload the weights at every k step of every tile: timed
+// outside the engine (64 x 512, 1 thread, each form's loop alone) the 6 x 4 tile took 0.125 ms on
+// that layer and this 0.088 ms, its FMA floor. The sums run in the tiles' order (from the bias,
+// channel by channel), so a pixel's result does not depend on which path took it.
+template <int Depth, int Vecs, bool HasResidual>
+[[gnu::noinline]] void resident_weights_run(const float* a, const float* b, Index pixels, Index a_step, float* c,
+                                            Index c_step, const TileEpilogue<float>& epilogue) {
+  // A copy whose address does not escape: otherwise the stores might alias its fields, and GCC
+  // reloaded the ReLU flag for every vector.
+  const TileEpilogue<float> e = epilogue;
+  Batch weights[Depth][Vecs];
+#pragma GCC unroll 8
+  for (int i = 0; i < Depth; ++i)
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v) weights[i][v] = Batch::load_aligned(b + (i * Vecs + v) * kLanes);
+  const float* res = HasResidual ? e.residual : nullptr;
+  for (Index j = 0; j < pixels; ++j) {
+    Batch acc[Vecs];
+#pragma GCC unroll 4
+    for (int v = 0; v < Vecs; ++v) acc[v] = Batch::load_aligned(e.bias + v * kLanes);
+#pragma GCC unroll 8
+    for (int i = 0; i < Depth; ++i) {
+      const Batch av(a[i]);
+#pragma GCC unroll 4
+      for (int v = 0; v < Vecs; ++v) acc[v] = xsimd::fma(av, weights[i][v], acc[v]);
+    }
+    store_pixel<Vecs, HasResidual>(acc, c, res, e);
+    a += a_step;
+    c += c_step;
+    if (HasResidual) res += e.residual_step;
+  }
+}
+
+// resident_weights_run for a depth known only at run time, 1 to kResidentDepth.
+template <int Vecs, bool HasResidual, int Depth = 1>
+void run_resident(Index depth, const float* a, const float* b, Index pixels, Index a_step, float* c, Index c_step,
+                  const TileEpilogue<float>& e) {
+  if constexpr (Depth < kResidentDepth) {
+    if (depth != Depth) return run_resident<Vecs, HasResidual, Depth + 1>(depth, a, b, pixels, a_step, c, c_step, e);
+  }
+  resident_weights_run<Depth, Vecs, HasResidual>(a, b, pixels, a_step, c, c_step, e);
+}
+
+// The kernel's brgemm::TileFunction. Whether there is a residual is decided once per run of
+// tiles, not in every tile: with the test inside, GCC kept the residual's addresses live through
+// the tile and spilled them, which cost the 5-channel 1x1 layer 6% (0.153 -> 0.144 ms).
+template <int Rows, int Vecs>
+void grouped(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index depth, Index a_step,
+             void* c, Index c_step, Index groups, const TileEpilogue<float>& e) {
+  if constexpr (kResidentDepth > 0) {
+    if (taps == 1 && depth <= kResidentDepth) {
+      auto* out = static_cast<float*>(c);
+      const float* a = a_base + a_offset[0];
+      if (e.residual != nullptr)
+        run_resident<Vecs, true>(depth, a, b[0], groups * Rows, a_step, out, c_step, e);
+      else
+        run_resident<Vecs, false>(depth, a, b[0], groups * Rows, a_step, out, c_step, e);
+      return;
+    }
+  }
+  if (e.residual != nullptr)
+    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, true>>(a_base, a_offset, b, taps, depth, a_step, c, c_step,
+                                                                  groups, e);
+  else
+    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, false>>(a_base, a_offset, b, taps, depth, a_step, c, c_step,
+                                                                   groups, e);
+}
 
 // Only the tiles the driver calls (rows_for) are instantiated: the others would spill.
 struct Tiles {
   template <int Rows, int Vecs>
   static constexpr TileFunction function() {
     if constexpr (Rows <= rows_for(Vecs))
-      return &brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs>>;
+      return &grouped<Rows, Vecs>;
     else
       return nullptr;
   }

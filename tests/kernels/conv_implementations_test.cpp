@@ -55,6 +55,12 @@ Case conv_case(std::int64_t cin, std::int64_t cout, std::int64_t h, std::int64_t
   return c;
 }
 
+// The case reading and writing channel slices of wider tensors, as a concatenation's are.
+Case sliced(Case c, std::int64_t input_extra, std::int64_t output_extra) {
+  c.input_extra = input_extra, c.output_extra = output_extra;
+  return c;
+}
+
 // LaserNet's up-sampling: kernel (1, 2s), stride (1, s), padding as network_spec sets it.
 Case upsample_case(std::int64_t cin, std::int64_t cout, std::int64_t h, std::int64_t w, std::int64_t kernel_w,
                    std::int64_t stride_w) {
@@ -79,6 +85,10 @@ std::vector<Case> cases() {
       conv_case(5, 64, 4, 23, 3, 1, false),    conv_case(128, 43, 2, 30, 1, 1, false),
       conv_case(17, 9, 3, 11, 3, 1, true),     conv_case(3, 70, 5, 7, 5, 2, true),
       conv_case(1, 1, 1, 1, 3, 1, false),      upsample_case(128, 64, 2, 15, 4, 2),
+      // 1x1 layers without padding run as one row of every pixel; those of 6 channels or fewer
+      // keep their weights in registers on AVX-512 (the first layer's projection is 5 -> 64).
+      conv_case(5, 64, 4, 23, 1, 1, true),     sliced(conv_case(6, 70, 3, 9, 1, 1, false), 3, 5),
+      sliced(conv_case(3, 44, 2, 13, 1, 1, true), 2, 1), conv_case(7, 40, 3, 22, 1, 2, true),
       upsample_case(64, 128, 2, 9, 8, 4),      upsample_case(13, 21, 3, 5, 3, 2),
   };
   std::mt19937 rng(7);
