@@ -409,27 +409,60 @@ class RowRunner {
 // a slice of a concatenation (LaserNet's extraction outputs are: 64 of 192 channels).
 inline constexpr Index kStripInputBytes = 512 * 1024;
 
+// And at most this many: a 1x1 layer seen as one row of every pixel (as_one_row) would otherwise be
+// one or two strips, which are the work items the threads share.
+inline constexpr Index kStripMaxColumns = 2048;
+
 template <typename Kernel>
 Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
   const Index bytes_per_column = p.kernel_h * std::max(p.in_c, args.input_stride) *
                                  static_cast<Index>(sizeof(typename Kernel::Input)) *
                                  (p.transposed ? 1 : p.stride_w);
-  const Index widest = std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1));
+  const Index widest = std::min(
+      kStripMaxColumns, std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1)));
   const Index strips = ceil_div(p.out_w, widest);
   return round_up(ceil_div(p.out_w, strips), Kernel::kRows);
 }
 
+// A 1x1 convolution without padding whose rows map to rows (stride 1 down, in_w = out_w * stride_w
+// across) reads input pixel stride_w * j for output pixel j of the whole image, row after row, as
+// the layout puts each row right after the one before: so it is one row of out_h * out_w pixels.
+// There its tiles run on across the image rows, and a row of 512 pixels no longer ends in a
+// remainder tile of 2 nor costs a row's setup, which was a tenth of the 5-channel 1x1 layer.
+inline BrgemmConvProblem as_one_row(const BrgemmConvProblem& p) {
+  const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 &&
+                                p.pad_w == 0 && p.stride_h == 1 && p.in_h == p.out_h &&
+                                p.in_w == p.out_w * p.stride_w;
+  if (!rows_are_one_run) return p;
+  BrgemmConvProblem row = p;
+  row.in_h = row.out_h = 1;
+  row.out_w = p.out_h * p.out_w;
+  row.in_w = row.out_w * p.stride_w;
+  return row;
+}
+
 template <typename Kernel>
-void run(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {
+void run(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads) {
+  const BrgemmConvProblem p = as_one_row(problem);
   const Index blocks = PackedLayout<Kernel>{p}.blocks();
   const Index strip = strip_width<Kernel>(p, args), strips = ceil_div(p.out_w, strip);
   // Strips, then rows, then channel blocks, in contiguous ranges per thread: each thread streams
   // its own input rows, and every output element is reduced in the same order whatever the thread
-  // count.
+  // count. The ranges share the columns evenly rather than the items: the last strip is
+  // narrower (the 192-channel 3x3 layer at 64 x 256 is strips of 132 and 124 columns), and an
+  // equal count of items gave one of two threads 3% more work than the other.
+  const Index items_per_strip = p.out_h * blocks;
+  const Index items = strips * items_per_strip;
+  const Index columns = p.out_w * items_per_strip;  // the items' widths summed
+  const auto first_item_from = [&](Index column) {
+    const Index s = std::min(column / (strip * items_per_strip), strips - 1);
+    const Index width = std::min(p.out_w, (s + 1) * strip) - s * strip;
+    return s * items_per_strip + ceil_div(column - s * strip * items_per_strip, width);
+  };
   detail::parallel_region(threads, [&](int t, int nt) {
     RowRunner<Kernel> runner(p, args);
-    const Index items = strips * p.out_h * blocks;
-    const Index begin = items * t / nt, end = items * (t + 1) / nt;
+    const Index begin = t == 0 ? 0 : first_item_from(columns * t / nt);
+    const Index end = t + 1 == nt ? items : first_item_from(columns * (t + 1) / nt);
     for (Index item = begin; item < end; ++item) {
       const Index s = item / (p.out_h * blocks), oy = item / blocks % p.out_h;
       runner.run(oy, item % blocks, s * strip, std::min(p.out_w, (s + 1) * strip));
