@@ -36,7 +36,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # multiply-accumulate: the inner loop is the one with most of these, not the epilogue's FMLAs)
 KERNELS = [
     ("fp32 brgemm:neon, 5 px x 16 ch", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm_conv_xsimd.cpp.o",
-     "tile<5, 4>(", 20, "fmla"),
+     "tile<5, 4, (lasernet::kernels::detail::neon::(anonymous namespace)::Residual)2>(", 20, "fmla"),
     ("fp32 NCHW GEMM (neon), 8 x 8", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
      "micro_kernel<8,", 16, "fmla"),
     ("bf16 brgemm:neon_bf16, 4 px x 24 ch", "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",

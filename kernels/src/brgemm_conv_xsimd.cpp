@@ -11,6 +11,7 @@
 // x mod stride), whose taps read input pixels one apart.
 
 #include <cstdint>
+#include <type_traits>
 #include <xsimd/xsimd.hpp>
 
 #include "brgemm_conv.h"
@@ -85,16 +86,16 @@ inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
   for (int v = 0; v < Vecs; ++v) acc[v] = xsimd::fma(av, Batch::load_aligned(b + v * kLanes), acc[v]);
 }
 
-// One output pixel's epilogue: the residual, the ReLU, the one store.
-template <int Vecs, bool HasResidual>
-[[gnu::always_inline]] inline void store_pixel(const Batch (&acc)[Vecs], float* out, const float* res,
+// One output pixel's epilogue: the residual (where add_residual), the ReLU, the one store.
+template <int Vecs>
+[[gnu::always_inline]] inline void store_pixel(const Batch (&acc)[Vecs], float* out, bool add_residual, const float* res,
                                                const TileEpilogue<float>& e) {
   const Batch zero(0.0f);
 #pragma GCC unroll 4
   for (int v = 0; v < Vecs; ++v) {
     Batch value = acc[v];
     if (v < Vecs - 1 || e.tail == kLanes) {
-      if (HasResidual) value += Batch::load_unaligned(res + v * kLanes);
+      if (add_residual) value += Batch::load_unaligned(res + v * kLanes);
       if (e.relu) value = xsimd::select(value < zero, zero, value);  // NaN stays NaN, as in PyTorch
       value.store_unaligned(out + v * kLanes);
     } else {
@@ -103,7 +104,7 @@ template <int Vecs, bool HasResidual>
       alignas(64) float lanes[kLanes];
       value.store_aligned(lanes);
       for (Index l = 0; l < e.tail; ++l) {
-        float x = lanes[l] + (HasResidual ? res[v * kLanes + l] : 0.0f);
+        float x = lanes[l] + (add_residual ? res[v * kLanes + l] : 0.0f);
         if (e.relu && x < 0.0f) x = 0.0f;
         out[v * kLanes + l] = x;
       }
@@ -111,13 +112,18 @@ template <int Vecs, bool HasResidual>
   }
 }
 
+// Whether a tile adds a residual: known where its run of tiles is dispatched, or tested in the
+// tile (kTested, as on NEON: see grouped).
+enum class Residual { kAbsent, kPresent, kTested };
+
 // A brgemm::TileFunction: B of a tap is [k][Vecs * kLanes].
-template <int Rows, int Vecs, bool HasResidual>
+template <int Rows, int Vecs, Residual R>
 [[gnu::always_inline]] inline void tile(const float* a_base, const Index* a_offset, const float* const* b, int taps,
                                         Index k, Index a_step, void* c_void, Index c_step,
                                         const TileEpilogue<float>& e) {
   float* c = static_cast<float*>(c_void);
-  const float* residual = HasResidual ? e.residual : nullptr;
+  const float* residual = R == Residual::kAbsent ? nullptr : e.residual;
+  const bool add_residual = R == Residual::kPresent || (R == Residual::kTested && residual != nullptr);
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it. A reduction of a few dozen steps ends before the
   // output's lines could arrive, and there the prefetches only took load slots: without them the
@@ -128,7 +134,7 @@ template <int Rows, int Vecs, bool HasResidual>
   for (int r = 0; r < Rows; ++r) {
 #pragma GCC unroll 4
     for (int v = 0; v < Vecs; ++v) {
-      if (HasResidual) __builtin_prefetch(residual + r * e.residual_step + v * kLanes, 0, 3);
+      if (add_residual) __builtin_prefetch(residual + r * e.residual_step + v * kLanes, 0, 3);
       if (prefetch_output) __builtin_prefetch(c + r * c_step + v * kLanes, 1, 3);
     }
   }
@@ -228,7 +234,7 @@ template <int Rows, int Vecs, bool HasResidual>
   }
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r)
-    store_pixel<Vecs, HasResidual>(acc[r], c + r * c_step, HasResidual ? residual + r * e.residual_step : nullptr, e);
+    store_pixel<Vecs>(acc[r], c + r * c_step, add_residual, add_residual ? residual + r * e.residual_step : nullptr, e);
 }
 
 using TileFunction = brgemm::TileFunction<float>;
@@ -262,7 +268,7 @@ template <int Depth, int Vecs, bool HasResidual>
 #pragma GCC unroll 4
       for (int v = 0; v < Vecs; ++v) acc[v] = xsimd::fma(av, weights[i][v], acc[v]);
     }
-    store_pixel<Vecs, HasResidual>(acc, c, res, e);
+    store_pixel<Vecs>(acc, c, HasResidual, res, e);
     a += a_step;
     c += c_step;
     if (HasResidual) res += e.residual_step;
@@ -281,7 +287,10 @@ void run_resident(Index depth, const float* a, const float* b, Index pixels, Ind
 
 // The kernel's brgemm::TileFunction. Whether there is a residual is decided once per run of
 // tiles, not in every tile: with the test inside, GCC kept the residual's addresses live through
-// the tile and spilled them, which cost the 5-channel 1x1 layer 6% (0.153 -> 0.144 ms).
+// the tile on x86 and spilled them, which cost the 5-channel 1x1 layer 6% (0.153 -> 0.144 ms on
+// AVX-512). On NEON the other way round: GCC 12 spilled two accumulators of the 5 x 4 tile
+// without a residual (bench/aarch64_pipeline_model.py: 86.8% of Neoverse N2's FMLA issue against
+// 95.1% with the test), so there the tile keeps it.
 template <int Rows, int Vecs>
 void grouped(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index depth, Index a_step,
              void* c, Index c_step, Index groups, const TileEpilogue<float>& e) {
@@ -296,12 +305,16 @@ void grouped(const float* a_base, const Index* a_offset, const float* const* b, 
       return;
     }
   }
-  if (e.residual != nullptr)
-    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, true>>(a_base, a_offset, b, taps, depth, a_step, c, c_step,
-                                                                  groups, e);
-  else
-    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, false>>(a_base, a_offset, b, taps, depth, a_step, c, c_step,
-                                                                   groups, e);
+  if constexpr (std::is_same_v<Arch, xsimd::neon64>) {
+    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, Residual::kTested>>(a_base, a_offset, b, taps, depth, a_step,
+                                                                               c, c_step, groups, e);
+  } else if (e.residual != nullptr) {
+    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, Residual::kPresent>>(a_base, a_offset, b, taps, depth,
+                                                                                a_step, c, c_step, groups, e);
+  } else {
+    brgemm::grouped_tile<float, Rows, 4, &tile<Rows, Vecs, Residual::kAbsent>>(a_base, a_offset, b, taps, depth, a_step,
+                                                                               c, c_step, groups, e);
+  }
 }
 
 // Only the tiles the driver calls (rows_for) are instantiated: the others would spill.
