@@ -428,7 +428,8 @@ Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
 // across) reads input pixel stride_w * j for output pixel j of the whole image, row after row, as
 // the layout puts each row right after the one before: so it is one row of out_h * out_w pixels.
 // There its tiles run on across the image rows, and a row of 512 pixels no longer ends in a
-// remainder tile of 2 nor costs a row's setup, which was a tenth of the 5-channel 1x1 layer.
+// remainder tile of 2 nor costs a row's setup: 3-5% of the 5-channel 1x1 layer when its 6 x 4
+// tile ran it (0.144 -> 0.137-0.140 ms, one AVX-512 thread).
 inline BrgemmConvProblem as_one_row(const BrgemmConvProblem& p) {
   const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 &&
                                 p.pad_w == 0 && p.stride_h == 1 && p.in_h == p.out_h &&
