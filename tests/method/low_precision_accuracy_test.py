@@ -62,6 +62,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
+from eval_scores import average_precision  # noqa: E402
 from seed_ranges import seeds_of  # noqa: E402
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 THRESHOLDS = {"paper": {"vehicle": 0.7, "bike": 0.5, "pedestrian": 0.5},
@@ -176,14 +177,6 @@ def detect_all(args, precision, data, model=None, name=None):
     return os.path.join(work, "merged")
 
 
-def average_precision(args, merged, cls, threshold):
-    summary = os.path.join(merged, f"{cls}-{threshold}.json")
-    subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-                    os.path.join(merged, "detections"), "--truth", "true", "--iou", f"{cls}={threshold}", "--json",
-                    summary], check=True, capture_output=True)
-    return json.load(open(summary))["classes"][cls]["average_precision"]
-
-
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--bin", required=True)
@@ -224,8 +217,8 @@ def main():
     failures = []
     for name, thresholds in THRESHOLDS.items():
         for cls, threshold in thresholds.items():
-            a = average_precision(args, reference, cls, threshold)
-            b = average_precision(args, low, cls, threshold)
+            a = average_precision(args.bin, reference, cls, threshold)
+            b = average_precision(args.bin, low, cls, threshold)
             ok = abs(a - b) * 100 <= args.max_ap_points
             print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} ({name}): AP fp32 {100 * a:.2f} %, "
                   f"{compared} {100 * b:.2f} % (allowed {args.max_ap_points} points)")

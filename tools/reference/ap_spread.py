@@ -11,26 +11,19 @@ usage: ap_spread.py --bin BUILD/tools --work WORK [--precision int8] [--group 3]
 
 import argparse
 import glob
-import json
 import os
 import re
 import shutil
 import statistics
-import subprocess
 import sys
+
+from eval_scores import average_precision
 
 THRESHOLDS = (("vehicle", 0.7), ("bike", 0.5), ("pedestrian", 0.5))
 
 
 def average_precisions(bin_dir, folder):
-    result = {}
-    for cls, iou in THRESHOLDS:
-        summary = os.path.join(folder, f"{cls}-{iou}.json")
-        subprocess.run([os.path.join(bin_dir, "eval", "lasernet-eval"), "--labels", folder, "--detections",
-                        os.path.join(folder, "detections"), "--truth", "true", "--iou", f"{cls}={iou}", "--json",
-                        summary], check=True, capture_output=True)
-        result[cls] = 100 * json.load(open(summary))["classes"][cls]["average_precision"]
-    return result
+    return {cls: 100 * average_precision(bin_dir, folder, cls, iou) for cls, iou in THRESHOLDS}
 
 
 def group_folder(merged, seeds, folder):
