@@ -465,7 +465,7 @@ void run(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threa
     const Index begin = t == 0 ? 0 : first_item_from(columns * t / nt);
     const Index end = t + 1 == nt ? items : first_item_from(columns * (t + 1) / nt);
     for (Index item = begin; item < end; ++item) {
-      const Index s = item / (p.out_h * blocks), oy = item / blocks % p.out_h;
+      const Index s = item / items_per_strip, oy = item / blocks % p.out_h;
       runner.run(oy, item % blocks, s * strip, std::min(p.out_w, (s + 1) * strip));
     }
   });
