@@ -44,23 +44,30 @@ TEST(AveragePrecision, KnownAnswers) {
   // Half right, by hand: 2 truths; the best-scored detection finds one, the next is wrong: recall
   // reaches 1/2 at precision 1, so 20 of the 40 recall points score 1: AP 0.5.
   const std::vector<ScoredBox> two = {box(0, 10, 0), box(0, 30, 0)};
-  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.5);
+  EXPECT_DOUBLE_EQ(
+      average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.5);
   // The wrong one first: recall 1/2 at precision 1/2: AP 0.25.
-  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.7f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
+  EXPECT_DOUBLE_EQ(
+      average_precision({box(0, 10, 0, 0.7f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
   // A box shifted by 0.5 m along its length has IoU 3.5 / 4.5 = 0.78: a match at 0.7, not at 0.8.
   EXPECT_DOUBLE_EQ(average_precision({box(0, 10.5f, 0)}, {box(0, 10, 0)}, 0, 0.7, kRegion).average_precision, 1.0);
   EXPECT_DOUBLE_EQ(average_precision({box(0, 10.5f, 0)}, {box(0, 10, 0)}, 0, 0.8, kRegion).average_precision, 0.0);
   // Other frames, classes and boxes outside the region do not count.
   EXPECT_DOUBLE_EQ(average_precision({box(1, 10, 0)}, {box(0, 10, 0)}, 0, 0.7, kRegion).average_precision, 0.0);
-  EXPECT_EQ(average_precision({box(0, 10, 0, 1, 1)}, {box(0, 10, 0), box(0, 80, 0), box(0, -10, 0)}, 0, 0.7, kRegion).ground_truths, 1u);
+  EXPECT_EQ(average_precision({box(0, 10, 0, 1, 1)}, {box(0, 10, 0), box(0, 80, 0), box(0, -10, 0)}, 0, 0.7, kRegion)
+                .ground_truths,
+            1u);
   // A tie is one score threshold: with the wrong one and the right one at the same score, the only
   // point on the curve is recall 1/2 at precision 1/2 (AP 0.25), in either listing order; per
   // detection, listing the right one first would have scored 0.5.
-  EXPECT_DOUBLE_EQ(average_precision({box(0, 10, 0, 0.8f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
-  EXPECT_DOUBLE_EQ(average_precision({box(0, 50, 20, 0.8f), box(0, 10, 0, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
+  EXPECT_DOUBLE_EQ(
+      average_precision({box(0, 10, 0, 0.8f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
+  EXPECT_DOUBLE_EQ(
+      average_precision({box(0, 50, 20, 0.8f), box(0, 10, 0, 0.8f)}, two, 0, 0.7, kRegion).average_precision, 0.25);
   // VOC's 11-point rule on the half-right case: recalls 0, 0.1 .. 0.5 score 1 of 11 points.
-  EXPECT_NEAR(average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion, 11, true).average_precision,
-              6.0 / 11.0, 1e-12);
+  EXPECT_NEAR(
+      average_precision({box(0, 10, 0, 0.9f), box(0, 50, 20, 0.8f)}, two, 0, 0.7, kRegion, 11, true).average_precision,
+      6.0 / 11.0, 1e-12);
 }
 
 TEST(RotatedIou, AgreesWithAnIndependentGridCount) {
@@ -113,16 +120,18 @@ TEST(Calibration, CornerScoresUseTheCloserCornerOrder) {
   std::vector<double> scores;
   corner_standard_scores(truth, mean, scales, scores);
   ASSERT_EQ(scores.size(), 8u);
-  // Truth corners are 0.2 m behind the mean along x: each x score -2, each y score 0.
+  // Truth corners are 0.2 m behind the mean along x, which is 0.2 m ahead along the detection's
+  // heading (it faces -x): each along score +2, each across score 0.
   for (int c = 0; c < 4; ++c) {
-    EXPECT_NEAR(scores[2 * c], -2.0, 1e-4);
+    EXPECT_NEAR(scores[2 * c], 2.0, 1e-4);
     EXPECT_NEAR(scores[2 * c + 1], 0.0, 1e-4);
   }
 }
 
 TEST(Calibration, CornerScoresPairCornersOfAQuarterTurnedListing) {
   // The detection lists the truth's 4 x 2 rectangle as 2 x 4 turned by 90 deg, 0.2 m further
-  // along y: once paired corner to corner, each x score is 0 and each y score -2.
+  // along y, which is its heading: once paired corner to corner, each along score is -2 and each
+  // across score 0.
   const detector::Box truth{10, 0, 0, 4, 2};
   const detector::Corners mean = detector::box_corners({10, 0.2f, static_cast<float>(M_PI / 2), 2, 4});
   const float scales[8] = {0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
@@ -130,14 +139,78 @@ TEST(Calibration, CornerScoresPairCornersOfAQuarterTurnedListing) {
   corner_standard_scores(truth, mean, scales, scores);
   ASSERT_EQ(scores.size(), 8u);
   for (int c = 0; c < 4; ++c) {
-    EXPECT_NEAR(scores[2 * c], 0.0, 1e-4);
-    EXPECT_NEAR(scores[2 * c + 1], -2.0, 1e-4);
+    EXPECT_NEAR(scores[2 * c], -2.0, 1e-4);
+    EXPECT_NEAR(scores[2 * c + 1], 0.0, 1e-4);
   }
+}
+
+TEST(Calibration, ResidualsAreInTheBoxFrameWithTheirOwnAxisScale) {
+  // A detection heading 30 deg, the truth shifted 0.3 m along that heading and 0.1 m across it.
+  const float h = static_cast<float>(M_PI / 6);
+  const detector::Box detected{20, 5, h, 4, 2};
+  const detector::Box truth{20 + 0.3f * std::cos(h) - 0.1f * std::sin(h), 5 + 0.3f * std::sin(h) + 0.1f * std::cos(h),
+                            h, 4, 2};
+  const float scales[8] = {0.1f, 0.05f, 0.1f, 0.05f, 0.1f, 0.05f, 0.1f, 0.05f};
+  std::vector<CornerResidual> residuals;
+  corner_residuals(truth, detector::box_corners(detected), scales, 7, residuals);
+  ASSERT_EQ(residuals.size(), 8u);
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_EQ(residuals[2 * c].axis, CornerAxis::kAlong);
+    EXPECT_EQ(residuals[2 * c + 1].axis, CornerAxis::kAcross);
+    EXPECT_EQ(residuals[2 * c].sweep, 7);
+    // float corners of a box 20 m out: about 2e-6 m of rounding.
+    EXPECT_NEAR(residuals[2 * c].error, 0.3, 1e-5);
+    EXPECT_NEAR(residuals[2 * c + 1].error, 0.1, 1e-5);
+    EXPECT_NEAR(residuals[2 * c].standard_score(), 3.0, 1e-4);
+    EXPECT_NEAR(residuals[2 * c + 1].standard_score(), 2.0, 1e-4);
+  }
+}
+
+// Residuals of 200 sweeps of 40 corner coordinates, Laplace errors of scale `truth_scale` that are
+// predicted with scale `predicted_scale`.
+std::vector<CornerResidual> laplace_residuals(double truth_scale, double predicted_scale, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::exponential_distribution<double> exponential(1.0);
+  std::bernoulli_distribution coin(0.5);
+  std::vector<CornerResidual> out;
+  for (int sweep = 0; sweep < 200; ++sweep)
+    for (int i = 0; i < 40; ++i)
+      out.push_back({sweep, i % 2 ? CornerAxis::kAcross : CornerAxis::kAlong,
+                     truth_scale * (coin(rng) ? 1 : -1) * exponential(rng), predicted_scale});
+  return out;
+}
+
+TEST(Calibration, FiguresAndBootstrapIntervalsOfKnownDistributions) {
+  const std::vector<CornerResidual> right = laplace_residuals(0.1, 0.1, 3);
+  const CalibrationReport r = calibration_report(right, 400);
+  // 8000 samples: a binomial share near 0.5 has a standard error of 0.0056, so 0.02 is > 3 of them.
+  EXPECT_EQ(r.figures.samples, 8000u);
+  EXPECT_NEAR(r.figures.coverage_50, 0.5, 0.02);
+  EXPECT_NEAR(r.figures.coverage_90, 0.9, 0.012);  // standard error 0.0034
+  EXPECT_LT(r.figures.gap, 0.015);
+  EXPECT_DOUBLE_EQ(r.figures.median_scale, 0.1);
+  // The interval holds its own estimate, and its width is about 4 standard errors.
+  EXPECT_LE(r.coverage_90.low, r.figures.coverage_90);
+  EXPECT_GE(r.coverage_90.high, r.figures.coverage_90);
+  EXPECT_GT(r.coverage_90.high - r.coverage_90.low, 2 * 0.0034);
+  EXPECT_LT(r.coverage_90.high - r.coverage_90.low, 8 * 0.0034);
+  // The same errors predicted three times too sharp: the central 90% interval |z| <= ln 10 holds
+  // an error of scale 3 with probability 1 - 10^(-1/3) = 0.536, far outside the interval.
+  const CalibrationReport sharp = calibration_report(laplace_residuals(0.3, 0.1, 3), 400);
+  EXPECT_NEAR(sharp.figures.coverage_90, 1 - std::pow(10.0, -1.0 / 3), 0.02);
+  EXPECT_GT(sharp.gap.low, 0.1);
+  EXPECT_LT(sharp.coverage_90.high, 0.6);
+  // Deterministic for a seed; another seed draws other resamples.
+  const CalibrationReport again = calibration_report(right, 400);
+  EXPECT_EQ(again.gap.low, r.gap.low);
+  EXPECT_EQ(again.coverage_50.high, r.coverage_50.high);
+  EXPECT_EQ(of_axis(right, CornerAxis::kAcross).size(), 4000u);
 }
 
 TEST(SvgPlot, WritesWellFormedFiles) {
   const std::string dir = ::testing::TempDir();
-  write_line_plot(dir + "/line.svg", "calibration", "expected", "observed", {{"a <b>", {0, 1}, {0, 1}, false}}, 0, 1, 0, 1);
+  write_line_plot(dir + "/line.svg", "calibration", "expected", "observed", {{"a <b>", {0, 1}, {0, 1}, false}}, 0, 1, 0,
+                  1);
   write_histogram(dir + "/hist.svg", "IoU", "IoU", {0.1, 0.5, 0.55, 0.9}, 10, 0, 1);
   write_bev(dir + "/bev.svg", "sweep", {{{10, 1}}}, {{detector::box_corners({10, 0, 0, 4, 2}), {}, true, "car"}}, 40);
   for (const char* name : {"/line.svg", "/hist.svg", "/bev.svg"}) {

@@ -23,14 +23,18 @@ namespace ev = lasernet::evaluation;
 
 constexpr const char* kUsage =
     "usage: lasernet-eval --labels SEQUENCE_DIR --detections DIR [--truth label|true] [--plots DIR] [--json FILE]\n"
-    "                     [--iou CLASS=T]... [--max-range M] [--fov-deg D] [--recall-points N]\n"
+    "                     [--iou CLASS=T]... [--max-range M] [--fov-deg D] [--recall-points N] [--bootstrap N]\n"
     "  SEQUENCE_DIR/labels/NNNNNN.json as lasernet-sim writes them; DIR/NNNNNN.json as lasernet-detect\n"
     "  writes them (a missing file is a sweep without detections). --truth picks the annotated labels\n"
     "  (default, as a data set gives them) or the simulator's true boxes.\n"
     "  AP: bird's-eye-view rotated IoU >= 0.7 (vehicle) or 0.5 (others), front FOV-DEG (90) within\n"
-    "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: standard scores of the truth's corner\n"
-    "  coordinates under each matched detection's Laplace, against the standard Laplace CDF; the gap\n"
-    "  is the mean |observed - expected| over 99 probability levels.\n"
+    "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: the truth's corners, in the matched\n"
+    "  detection's box frame (along and across its heading), as standard scores under its Laplace\n"
+    "  corner distributions, against the standard Laplace CDF: the gap is the mean |observed - expected|\n"
+    "  over 99 probability levels; the coverages are the shares of truths inside the central 50% and\n"
+    "  90% intervals; sharpness is the median scale. Each comes with a bootstrap 95% interval over\n"
+    "  sweeps (N resamples, 1000), for all coordinates and along and across apart; --plots adds a\n"
+    "  reliability diagram per class.\n"
     "  Against the annotated labels, where every label also has its true box (lasernet-sim's do), the\n"
     "  table adds the true-box ceiling: the AP of the true boxes themselves as detections of one score,\n"
     "  what annotation noise leaves to a detector that finds every object exactly but cannot rank them\n"
@@ -41,6 +45,7 @@ struct Options {
   std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
   ev::EvaluationRegion region;
   int recall_points = 40;
+  int bootstrap = 1000;
 };
 
 // False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
@@ -64,6 +69,9 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.region.max_range = arg.as_double();
     } else if (arg.is("--fov-deg")) {
       o.region.azimuth_left = -(o.region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
+    } else if (arg.is("--bootstrap")) {
+      o.bootstrap = arg.as_int();
+      if (o.bootstrap < 1) throw std::invalid_argument("--bootstrap is a number of resamples, at least 1");
     } else if (arg.is("--recall-points")) {
       o.recall_points = arg.as_int();
     } else if (arg.is("--iou")) {
@@ -77,7 +85,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       arg.reject();
     }
   }
-  if (o.labels_dir.empty() || o.detections_dir.empty()) throw std::invalid_argument("--labels and --detections are required");
+  if (o.labels_dir.empty() || o.detections_dir.empty())
+    throw std::invalid_argument("--labels and --detections are required");
   if (o.truth != "label" && o.truth != "true") throw std::invalid_argument("--truth is label or true");
   return true;
 }
@@ -109,7 +118,9 @@ struct Sequence {
           scales[2 * c + k] = d.at("corner_scales")[c][k].get<float>();
           corners[2 * c + k] = d.at("corners")[c][k].get<float>();
         }
-      dets.push_back({frame, class_index(d.at("class").get<std::string>()), d.at("score").get<float>(),
+      dets.push_back({frame,
+                      class_index(d.at("class").get<std::string>()),
+                      d.at("score").get<float>(),
                       {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
                        d.at("length").get<float>(), d.at("width").get<float>()},
                       dets.size()});
@@ -145,19 +156,61 @@ Sequence load_sequence(const Options& o) {
   return s;
 }
 
+struct ClassResiduals {
+  std::string name;
+  std::vector<ev::CornerResidual> residuals;
+};
+
 struct Report {
   nlohmann::json summary;
   std::vector<ev::Series> calibration_curves, pr_curves;
+  std::vector<ClassResiduals> residuals;
 };
+
+nlohmann::json interval_json(double value, const ev::Interval& interval) {
+  return {{"value", value}, {"interval_95", {interval.low, interval.high}}};
+}
+
+// The corner distributions' calibration per class, all coordinates and along and across the
+// heading apart, each figure with its bootstrap interval over sweeps: printed as a table and added
+// to each class's summary.
+void report_calibration(const Options& o, Report& r) {
+  std::printf(
+      "\ncorner calibration against %s boxes (bootstrap 95%% intervals over sweeps, %d resamples)\n"
+      "| class | coordinates | matched corners | gap | 50%% interval holds | 90%% interval holds | median scale (m) |\n"
+      "| --- | --- | --- | --- | --- | --- | --- |\n",
+      o.truth == "true" ? "the true" : "the labelled", o.bootstrap);
+  const std::pair<const char*, int> axes[] = {{"all", -1}, {"along", 0}, {"across", 1}};
+  for (const ClassResiduals& c : r.residuals) {
+    nlohmann::json cls = nlohmann::json::object();
+    for (const auto& [axis_name, axis] : axes) {
+      const std::vector<ev::CornerResidual> chosen =
+          axis < 0 ? c.residuals : ev::of_axis(c.residuals, static_cast<ev::CornerAxis>(axis));
+      const ev::CalibrationReport cal = ev::calibration_report(chosen, o.bootstrap);
+      const ev::CalibrationFigures& f = cal.figures;
+      std::printf("| %s | %s | %zu | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.4f (%.4f-%.4f) |\n",
+                  c.name.c_str(), axis_name, f.samples, f.gap, cal.gap.low, cal.gap.high, f.coverage_50,
+                  cal.coverage_50.low, cal.coverage_50.high, f.coverage_90, cal.coverage_90.low, cal.coverage_90.high,
+                  f.median_scale, cal.median_scale.low, cal.median_scale.high);
+      cls[axis_name] = {{"samples", f.samples},
+                        {"gap", interval_json(f.gap, cal.gap)},
+                        {"coverage_50", interval_json(f.coverage_50, cal.coverage_50)},
+                        {"coverage_90", interval_json(f.coverage_90, cal.coverage_90)},
+                        {"median_scale", interval_json(f.median_scale, cal.median_scale)}};
+    }
+    r.summary["classes"][c.name]["calibration"] = cls;
+  }
+}
 
 // Prints the per-class table and the mean AP; returns the JSON summary and the plots' curves.
 Report evaluate(const Options& o, const Sequence& s) {
   Report r;
   r.summary = {{"sweeps", s.names.size()}, {"truth", o.truth}, {"classes", nlohmann::json::object()}};
   const bool with_ceiling = o.truth == "label" && s.every_label_has_a_true_box;
-  std::printf("| class | IoU | ground truths | detections | AP (%%) |%s calibration gap | matched corners |\n"
-              "| --- | --- | --- | --- | --- |%s --- | --- |\n",
-              with_ceiling ? " true-box ceiling (%) |" : "", with_ceiling ? " --- |" : "");
+  std::printf(
+      "| class | IoU | ground truths | detections | AP (%%) |%s calibration gap | matched corners |\n"
+      "| --- | --- | --- | --- | --- |%s --- | --- |\n",
+      with_ceiling ? " true-box ceiling (%) |" : "", with_ceiling ? " --- |" : "");
   double ap_sum = 0, ceiling_sum = 0;
   int ap_count = 0;
   for (std::size_t c = 0; c < s.classes.size(); ++c) {
@@ -166,17 +219,20 @@ Report evaluate(const Options& o, const Sequence& s) {
     const ev::PrecisionRecall pr =
         ev::average_precision(s.dets, s.gt, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points);
     if (pr.ground_truths == 0 && pr.precision.empty()) continue;
-    std::vector<double> scores;
+    std::vector<ev::CornerResidual> residuals;
     for (const auto& [g, d] : pr.matches)
-      ev::corner_standard_scores(s.gt[g].box, s.det_corners[d], s.det_scales[d].data(), scores);
+      ev::corner_residuals(s.gt[g].box, s.det_corners[d], s.det_scales[d].data(), s.dets[d].frame, residuals);
+    std::vector<double> scores;
+    for (const ev::CornerResidual& residual : residuals) scores.push_back(residual.standard_score());
     const ev::Calibration cal = ev::calibration(scores);
     const std::string gap = cal.samples ? std::to_string(cal.gap).substr(0, 6) : "n/a (no match)";
+    if (cal.samples > 0) r.residuals.push_back({s.classes[c], std::move(residuals)});
     std::string ceiling_cell;
     double ceiling = 0;
     if (with_ceiling) {
-      ceiling = ev::average_precision(s.true_boxes, s.gt, static_cast<std::int32_t>(c), threshold, o.region,
-                                      o.recall_points)
-                    .average_precision;
+      ceiling =
+          ev::average_precision(s.true_boxes, s.gt, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points)
+              .average_precision;
       char cell[32];
       std::snprintf(cell, sizeof cell, " %.2f |", 100 * ceiling);
       ceiling_cell = cell;
@@ -210,14 +266,36 @@ Report evaluate(const Options& o, const Sequence& s) {
     std::printf(" (true-box ceiling %.2f %%)", 100 * mean_ceiling);
   }
   std::printf("\n");
+  report_calibration(o, r);
   return r;
 }
 
 void write_plots(const Options& o, const Sequence& s, Report& r) {
   std::filesystem::create_directories(o.plots);
-  r.calibration_curves.push_back({"perfect calibration", {0, 1}, {0, 1}, true});
-  ev::write_line_plot(o.plots + "/calibration.svg", "Calibration of corner distributions", "expected CDF",
-                      "observed CDF", r.calibration_curves, 0, 1, 0, 1);
+  const ev::Series perfect{"perfect calibration", {0, 1}, {0, 1}, true};
+  r.calibration_curves.push_back(perfect);
+  const std::string against = o.truth == "true" ? "true boxes" : "labels";
+  ev::write_line_plot(o.plots + "/calibration.svg", "Calibration of corner distributions against " + against,
+                      "expected CDF", "observed CDF", r.calibration_curves, 0, 1, 0, 1);
+  std::string class_plots;
+  for (const ClassResiduals& c : r.residuals) {
+    std::vector<ev::Series> curves;
+    for (const auto& [name, axis] : {std::pair{"along the heading", ev::CornerAxis::kAlong},
+                                     std::pair{"across the heading", ev::CornerAxis::kAcross}}) {
+      std::vector<double> scores;
+      for (const ev::CornerResidual& residual : ev::of_axis(c.residuals, axis))
+        scores.push_back(residual.standard_score());
+      const ev::Calibration cal = ev::calibration(scores);
+      char label[96];
+      std::snprintf(label, sizeof label, "%s (gap %.3f)", name, cal.gap);
+      curves.push_back({label, cal.expected, cal.observed, false});
+    }
+    curves.push_back(perfect);
+    const std::string file = "calibration_" + c.name + ".svg";
+    ev::write_line_plot(o.plots + "/" + file, "Reliability of " + c.name + " corners against " + against,
+                        "expected CDF", "observed CDF", curves, 0, 1, 0, 1);
+    class_plots += ", " + file;
+  }
   ev::write_line_plot(o.plots + "/precision_recall.svg", "Precision-recall (BEV)", "recall", "precision", r.pr_curves,
                       0, 1, 0, 1);
   // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
@@ -230,10 +308,12 @@ void write_plots(const Options& o, const Sequence& s, Report& r) {
   for (const auto& g : s.gt)
     if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, s.classes[g.cls]});
   for (std::size_t d = 0; d < s.dets.size(); ++d)
-    if (s.dets[d].frame == 0 && s.dets[d].score >= 0.3f) boxes.push_back({s.det_corners[d], s.det_scales[d], false, ""});
+    if (s.dets[d].frame == 0 && s.dets[d].score >= 0.3f)
+      boxes.push_back({s.det_corners[d], s.det_scales[d], false, ""});
   ev::write_bev(o.plots + "/bev_" + s.names[0] + ".svg", "Sweep " + s.names[0] + ": truth (green), detections (red)",
                 points, boxes, o.region.max_range);
-  std::printf("plots in %s: calibration.svg, precision_recall.svg, bev_%s.svg\n", o.plots.c_str(), s.names[0].c_str());
+  std::printf("plots in %s: calibration.svg%s, precision_recall.svg, bev_%s.svg\n", o.plots.c_str(),
+              class_plots.c_str(), s.names[0].c_str());
 }
 
 }  // namespace

@@ -1,19 +1,33 @@
 #include "lasernet/evaluation/calibration.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <map>
+#include <random>
 
 namespace lasernet::evaluation {
 
-void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
-                            std::vector<double>& scores) {
+void corner_residuals(const detector::Box& truth, const detector::Corners& mean, const float* scales,
+                      std::int64_t sweep, std::vector<CornerResidual>& out) {
   const detector::Corners t = detector::box_corners(truth);
   const int shift = detector::closest_corner_rotation(mean, t);
+  const detector::Box frame = detector::box_from_corners(mean);
+  const double along_x = std::cos(frame.heading), along_y = std::sin(frame.heading);
   for (int c = 0; c < 4; ++c) {
     const int o = (c + shift) % 4;
-    scores.push_back((static_cast<double>(t[2 * o]) - mean[2 * c]) / scales[2 * c]);
-    scores.push_back((static_cast<double>(t[2 * o + 1]) - mean[2 * c + 1]) / scales[2 * c + 1]);
+    const double ex = static_cast<double>(t[2 * o]) - mean[2 * c];
+    const double ey = static_cast<double>(t[2 * o + 1]) - mean[2 * c + 1];
+    out.push_back({sweep, CornerAxis::kAlong, ex * along_x + ey * along_y, scales[2 * c]});
+    out.push_back({sweep, CornerAxis::kAcross, -ex * along_y + ey * along_x, scales[2 * c + 1]});
   }
+}
+
+void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
+                            std::vector<double>& scores) {
+  std::vector<CornerResidual> residuals;
+  corner_residuals(truth, mean, scales, 0, residuals);
+  for (const CornerResidual& r : residuals) scores.push_back(r.standard_score());
 }
 
 double laplace_cdf(double z) { return z < 0 ? 0.5 * std::exp(z) : 1.0 - 0.5 * std::exp(-z); }
@@ -28,14 +42,129 @@ Calibration calibration(std::vector<double> scores, int levels) {
     const double p = static_cast<double>(i) / (levels + 1);
     const double z = laplace_quantile(p);
     const double observed =
-        scores.empty() ? 0.0
-                       : static_cast<double>(std::upper_bound(scores.begin(), scores.end(), z) - scores.begin()) / scores.size();
+        scores.empty()
+            ? 0.0
+            : static_cast<double>(std::upper_bound(scores.begin(), scores.end(), z) - scores.begin()) / scores.size();
     c.expected.push_back(p);
     c.observed.push_back(observed);
     c.gap += std::fabs(observed - p);
   }
   c.gap /= levels;
   return c;
+}
+
+namespace {
+
+constexpr int kLevels = 99;
+
+// What one sweep contributes to every figure but the median: how many of its standard scores lie
+// at or below each level's quantile, and inside the central 50% and 90% intervals.
+struct SweepCounts {
+  std::array<std::size_t, kLevels> below{};
+  std::size_t inside_50 = 0, inside_90 = 0, samples = 0;
+  std::vector<double> scales;
+};
+
+CalibrationFigures figures_of(const std::vector<const SweepCounts*>& sweeps, std::vector<double>& scales) {
+  CalibrationFigures f;
+  std::array<std::size_t, kLevels> below{};
+  std::size_t inside_50 = 0, inside_90 = 0;
+  scales.clear();
+  for (const SweepCounts* s : sweeps) {
+    for (int i = 0; i < kLevels; ++i) below[static_cast<std::size_t>(i)] += s->below[static_cast<std::size_t>(i)];
+    inside_50 += s->inside_50;
+    inside_90 += s->inside_90;
+    f.samples += s->samples;
+    scales.insert(scales.end(), s->scales.begin(), s->scales.end());
+  }
+  if (f.samples == 0) return f;
+  const double n = static_cast<double>(f.samples);
+  for (int i = 0; i < kLevels; ++i)
+    f.gap += std::fabs(static_cast<double>(below[static_cast<std::size_t>(i)]) / n -
+                       static_cast<double>(i + 1) / (kLevels + 1));
+  f.gap /= kLevels;
+  f.coverage_50 = static_cast<double>(inside_50) / n;
+  f.coverage_90 = static_cast<double>(inside_90) / n;
+  const auto middle = scales.begin() + static_cast<std::ptrdiff_t>(scales.size() / 2);
+  std::nth_element(scales.begin(), middle, scales.end());
+  f.median_scale = *middle;
+  return f;
+}
+
+std::vector<SweepCounts> counts_by_sweep(const std::vector<CornerResidual>& residuals) {
+  std::array<double, kLevels> quantiles{};
+  for (int i = 0; i < kLevels; ++i)
+    quantiles[static_cast<std::size_t>(i)] = laplace_quantile(static_cast<double>(i + 1) / (kLevels + 1));
+  // The central p interval of a standard Laplace is |z| <= -ln(1 - p).
+  const double half_50 = std::log(2.0), half_90 = std::log(10.0);
+  std::map<std::int64_t, SweepCounts> by_sweep;
+  for (const CornerResidual& r : residuals) {
+    SweepCounts& s = by_sweep[r.sweep];
+    const double z = r.standard_score();
+    for (int i = 0; i < kLevels; ++i)
+      s.below[static_cast<std::size_t>(i)] += z <= quantiles[static_cast<std::size_t>(i)];
+    s.inside_50 += std::fabs(z) <= half_50;
+    s.inside_90 += std::fabs(z) <= half_90;
+    ++s.samples;
+    s.scales.push_back(r.scale);
+  }
+  std::vector<SweepCounts> out;
+  out.reserve(by_sweep.size());
+  for (auto& entry : by_sweep) out.push_back(std::move(entry.second));
+  return out;
+}
+
+Interval percentile_interval(std::vector<double> values) {
+  if (values.empty()) return {};
+  std::sort(values.begin(), values.end());
+  const auto at = [&](double q) {
+    return values[static_cast<std::size_t>(std::lround(q * static_cast<double>(values.size() - 1)))];
+  };
+  return {at(0.025), at(0.975)};
+}
+
+}  // namespace
+
+CalibrationFigures calibration_figures(const std::vector<CornerResidual>& residuals) {
+  const std::vector<SweepCounts> sweeps = counts_by_sweep(residuals);
+  std::vector<const SweepCounts*> all;
+  for (const SweepCounts& s : sweeps) all.push_back(&s);
+  std::vector<double> scales;
+  return figures_of(all, scales);
+}
+
+CalibrationReport calibration_report(const std::vector<CornerResidual>& residuals, int resamples, std::uint64_t seed) {
+  const std::vector<SweepCounts> sweeps = counts_by_sweep(residuals);
+  std::vector<const SweepCounts*> drawn;
+  for (const SweepCounts& s : sweeps) drawn.push_back(&s);
+  std::vector<double> scales;
+  CalibrationReport report;
+  report.figures = figures_of(drawn, scales);
+  if (sweeps.empty()) return report;
+  std::mt19937_64 random(seed);
+  std::uniform_int_distribution<std::size_t> pick(0, sweeps.size() - 1);
+  std::vector<double> gap, coverage_50, coverage_90, median_scale;
+  for (int b = 0; b < resamples; ++b) {
+    for (auto& d : drawn) d = &sweeps[pick(random)];
+    const CalibrationFigures f = figures_of(drawn, scales);
+    if (f.samples == 0) continue;
+    gap.push_back(f.gap);
+    coverage_50.push_back(f.coverage_50);
+    coverage_90.push_back(f.coverage_90);
+    median_scale.push_back(f.median_scale);
+  }
+  report.gap = percentile_interval(gap);
+  report.coverage_50 = percentile_interval(coverage_50);
+  report.coverage_90 = percentile_interval(coverage_90);
+  report.median_scale = percentile_interval(median_scale);
+  return report;
+}
+
+std::vector<CornerResidual> of_axis(const std::vector<CornerResidual>& residuals, CornerAxis axis) {
+  std::vector<CornerResidual> out;
+  for (const CornerResidual& r : residuals)
+    if (r.axis == axis) out.push_back(r);
+  return out;
 }
 
 }  // namespace lasernet::evaluation

@@ -1,15 +1,34 @@
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "lasernet/detector/box.h"
 
 namespace lasernet::evaluation {
 
-// Standard scores (y - y_hat) / b_hat of the eight corner coordinates of a ground-truth box under a
-// detection's Laplace distributions. The truth's corners are listed from whichever corner brings
-// them closest to the detection's (detector::closest_corner_rotation), since a rectangle's front is
-// ambiguous.
+// Which component of a corner's error: along the detection's heading or across it (the box frame
+// in which the detector states its corner distributions, detector::Detection::corner_scales).
+enum class CornerAxis : std::uint8_t { kAlong = 0, kAcross = 1 };
+
+// One corner coordinate of a matched detection: the truth minus the predicted mean, in the box
+// frame, and the predicted Laplace scale of that coordinate; `sweep` groups residuals for the
+// bootstrap (the corners of one sweep's objects are not independent draws).
+struct CornerResidual {
+  std::int64_t sweep = 0;
+  CornerAxis axis = CornerAxis::kAlong;
+  double error = 0, scale = 0;
+  double standard_score() const { return error / scale; }
+};
+
+// The eight residuals of a ground-truth box under a detection's corner distributions: `mean` the
+// detection's corners, `scales` its along/across scale per corner (x0 y0 .. order: scale 2c along,
+// 2c + 1 across). The truth's corners are listed from whichever corner brings them closest to the
+// detection's (detector::closest_corner_rotation), since a rectangle's front is ambiguous.
+void corner_residuals(const detector::Box& truth, const detector::Corners& mean, const float* scales,
+                      std::int64_t sweep, std::vector<CornerResidual>& out);
+
+// Standard scores (truth - mean) / scale of those residuals, along and across alternating.
 void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
                             std::vector<double>& scores);
 
@@ -26,5 +45,30 @@ struct Calibration {
   std::size_t samples = 0;
 };
 Calibration calibration(std::vector<double> scores, int levels = 99);
+
+// What a user reads off a set of residuals: the calibration gap, the share of truths inside the
+// predicted central 50% and 90% intervals (|z| <= ln 2 and |z| <= ln 10), the sharpness (median
+// predicted scale, metres) and how many corner coordinates were scored.
+struct CalibrationFigures {
+  double gap = 0, coverage_50 = 0, coverage_90 = 0, median_scale = 0;
+  std::size_t samples = 0;
+};
+CalibrationFigures calibration_figures(const std::vector<CornerResidual>& residuals);
+
+// Each figure with a percentile bootstrap 95% interval over sweeps: `resamples` draws of as many
+// sweeps as there are, with replacement, each sweep bringing all its residuals. Deterministic for
+// a given seed.
+struct Interval {
+  double low = 0, high = 0;
+};
+struct CalibrationReport {
+  CalibrationFigures figures;
+  Interval gap, coverage_50, coverage_90, median_scale;
+};
+CalibrationReport calibration_report(const std::vector<CornerResidual>& residuals, int resamples = 1000,
+                                     std::uint64_t seed = 1);
+
+// The residuals of one axis.
+std::vector<CornerResidual> of_axis(const std::vector<CornerResidual>& residuals, CornerAxis axis);
 
 }  // namespace lasernet::evaluation
