@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -49,7 +50,8 @@ lasernet::detector::DetectorOptions to_options(const lasernet_options* options) 
   lasernet_options o;
   lasernet_default_options(&o);
   if (options != nullptr) o = *options;
-  if (o.threads < 1) throw std::invalid_argument("lasernet_options.threads must be at least 1, got " + std::to_string(o.threads));
+  if (o.threads < 1)
+    throw std::invalid_argument("lasernet_options.threads must be at least 1, got " + std::to_string(o.threads));
   if (o.max_points == 0 || o.max_points > lasernet::detector::kMaxPointsLimit)
     throw std::invalid_argument("lasernet_options.max_points must be 1 to " +
                                 std::to_string(lasernet::detector::kMaxPointsLimit) + ", got " +
@@ -88,8 +90,8 @@ std::string point_layout_problem(const lasernet_point_cloud& cloud) {
   const char* names[4] = {"x_offset", "y_offset", "z_offset", "intensity_offset"};
   for (int f = 0; f < 4; ++f)
     if (offsets[f] > cloud.stride || cloud.stride - offsets[f] < sizeof(float))
-      return std::string("points.") + names[f] + " " + std::to_string(offsets[f]) + " leaves no room for a float in a " +
-             std::to_string(cloud.stride) + "-byte record (points.stride)";
+      return std::string("points.") + names[f] + " " + std::to_string(offsets[f]) +
+             " leaves no room for a float in a " + std::to_string(cloud.stride) + "-byte record (points.stride)";
   std::size_t span = 0;
   if (__builtin_mul_overflow(cloud.count, cloud.stride, &span) || span > static_cast<std::size_t>(PTRDIFF_MAX))
     return std::to_string(cloud.count) + " records of " + std::to_string(cloud.stride) +
@@ -126,7 +128,8 @@ lasernet_status lasernet_detector_create(const char* path, const lasernet_option
   if (out != nullptr) *out = nullptr;
   return guarded(create_error, [&] {
     if (path == nullptr || out == nullptr)
-      return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_detector_create: path and out must not be null");
+      return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT,
+                  "lasernet_detector_create: path and out must not be null");
     const auto o = to_options(options);
     return finish_create(lasernet::detector::Detector::load(path, o), o.max_points, out);
   });
@@ -140,7 +143,8 @@ lasernet_status lasernet_detector_create_from_memory(const void* data, size_t si
       return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT,
                   "lasernet_detector_create_from_memory: data and out must not be null");
     const auto o = to_options(options);
-    auto weights = lasernet::model_io::WeightFile::from_bytes(static_cast<const std::uint8_t*>(data), size, "weight buffer");
+    auto weights =
+        lasernet::model_io::WeightFile::from_bytes(static_cast<const std::uint8_t*>(data), size, "weight buffer");
     return finish_create(lasernet::detector::Detector::from_weights(std::move(weights), o), o.max_points, out);
   });
 }
@@ -189,6 +193,7 @@ lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud
       std::memcpy(out.corners, det.corners.data(), sizeof(out.corners));
       std::memcpy(out.corner_scales, det.corner_scales.data(), sizeof(out.corner_scales));
       out.pixels = det.points;
+      std::memcpy(out.covariance, det.covariance.data(), sizeof(out.covariance));
       d->results.push_back(out);
     }
     d->error.clear();
@@ -196,12 +201,22 @@ lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud
   });
 }
 
+lasernet_status lasernet_pose_covariance(const lasernet_detection* detection, double* out) {
+  if (detection == nullptr || out == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  lasernet::detector::Detection d;
+  std::memcpy(d.covariance.data(), detection->covariance, sizeof(detection->covariance));
+  const std::array<double, 36> pose = lasernet::detector::pose_covariance(d, lasernet::detector::kUnknownPoseVariance);
+  std::memcpy(out, pose.data(), sizeof(double) * pose.size());
+  return LASERNET_OK;
+}
+
 const lasernet_detection* lasernet_detections(const lasernet_detector* d, size_t* count) {
   if (count != nullptr) *count = d == nullptr ? 0 : d->results.size();
   return d == nullptr || d->results.empty() ? nullptr : d->results.data();
 }
 
-lasernet_status lasernet_copy_detections(const lasernet_detector* d, lasernet_detection* out, size_t capacity, size_t* count) {
+lasernet_status lasernet_copy_detections(const lasernet_detector* d, lasernet_detection* out, size_t capacity,
+                                         size_t* count) {
   if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
   if (count == nullptr)
     return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_copy_detections: count must not be null");
@@ -215,7 +230,9 @@ lasernet_status lasernet_copy_detections(const lasernet_detector* d, lasernet_de
   return LASERNET_OK;
 }
 
-size_t lasernet_class_count(const lasernet_detector* d) { return d == nullptr ? 0 : d->detector.config().classes.size(); }
+size_t lasernet_class_count(const lasernet_detector* d) {
+  return d == nullptr ? 0 : d->detector.config().classes.size();
+}
 
 const char* lasernet_class_name(const lasernet_detector* d, int32_t cls) {
   if (d == nullptr || cls < 0 || static_cast<std::size_t>(cls) >= d->detector.config().classes.size()) return nullptr;
@@ -224,7 +241,8 @@ const char* lasernet_class_name(const lasernet_detector* d, int32_t cls) {
 
 lasernet_status lasernet_stage_times_of(const lasernet_detector* d, lasernet_stage_times* times) {
   if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
-  if (times == nullptr) return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_stage_times_of: times is null");
+  if (times == nullptr)
+    return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_stage_times_of: times is null");
   const auto& t = d->detector.times();
   *times = {t.projection, t.network, t.decoding, t.clustering, t.nms};
   return LASERNET_OK;

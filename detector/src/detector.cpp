@@ -93,8 +93,9 @@ struct Detector::Impl {
           ++m;
         }
       if (m == 0) continue;
-      const std::size_t clusters = mean_shift.cluster(config.postprocess.class_mean_shift[static_cast<std::size_t>(cls)],
-                                                      centre_x.data(), centre_y.data(), m, cluster_of.data());
+      const std::size_t clusters =
+          mean_shift.cluster(config.postprocess.class_mean_shift[static_cast<std::size_t>(cls)], centre_x.data(),
+                             centre_y.data(), m, cluster_of.data());
       // Counting sort of the class's proposals by cluster.
       std::fill(cluster_start.begin(), cluster_start.begin() + static_cast<std::ptrdiff_t>(clusters + 1), 0);
       for (std::size_t i = 0; i < m; ++i) ++cluster_start[static_cast<std::size_t>(cluster_of[i]) + 1];
@@ -103,7 +104,10 @@ struct Detector::Impl {
       for (std::size_t i = 0; i < m; ++i) members[static_cast<std::size_t>(fill[cluster_of[i]]++)] = of_class[i];
       for (std::size_t c = 0; c < clusters; ++c) {
         const std::size_t size = static_cast<std::size_t>(cluster_start[c + 1] - cluster_start[c]);
-        candidates[candidate_count++] = fuse_cluster(proposals.data(), members.data() + cluster_start[c], size);
+        Detection& fused = candidates[candidate_count++] =
+            fuse_cluster(proposals.data(), members.data() + cluster_start[c], size, config.postprocess.scale_fusion);
+        if (options.calibrated_scales)
+          calibrate_scales(config.postprocess.class_scale_calibration[static_cast<std::size_t>(cls)], fused);
       }
     }
     times.clustering = ms_since(t);
@@ -111,9 +115,9 @@ struct Detector::Impl {
     std::size_t eligible = 0;
     for (std::size_t i = 0; i < candidate_count; ++i)
       if (candidates[i].score >= config.postprocess.min_detection_score) candidates[eligible++] = candidates[i];
-    const std::size_t survivors = adaptive_nms(config.postprocess.nms, candidates.data(), eligible,
-                                               static_cast<std::size_t>(config.postprocess.max_detections),
-                                               order.data(), kept.data());
+    const std::size_t survivors =
+        adaptive_nms(config.postprocess.nms, candidates.data(), eligible,
+                     static_cast<std::size_t>(config.postprocess.max_detections), order.data(), kept.data());
     for (std::size_t k = 0; k < survivors; ++k) detections.push_back(candidates[kept[k]]);
     times.nms = ms_since(t);
   }
@@ -132,8 +136,7 @@ Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOpti
                                 std::to_string(options.max_points));
   engine::GraphOptions network_options;
   network_options.precision = options.precision;
-  return Detector(
-      std::make_unique<Impl>(engine::Network::from_weights(std::move(weights), network_options), options));
+  return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights), network_options), options));
 }
 
 Status Detector::open(const std::string& model_path, const DetectorOptions& options, std::unique_ptr<Detector>& out) {

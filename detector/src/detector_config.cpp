@@ -12,8 +12,8 @@
 namespace lasernet::detector {
 namespace {
 
-using nlohmann::json;
 using model_io::FormatError;
+using nlohmann::json;
 
 constexpr double kDegree = M_PI / 180.0;
 constexpr double kMinNormalizationScale = 1e-6;
@@ -35,7 +35,8 @@ class Fields {
 
   void only(const std::vector<std::string>& known) const {
     for (const auto& [key, value] : object_.items())
-      if (std::find(known.begin(), known.end(), key) == known.end()) fail(key, model_io::unknown_field_problem(key, known));
+      if (std::find(known.begin(), known.end(), key) == known.end())
+        fail(key, model_io::unknown_field_problem(key, known));
   }
 
   double number(const char* key, double fallback, double low, double high) const {
@@ -81,12 +82,13 @@ void parse_projection(const Fields& f, const model_io::ModelConfig& model, Proje
     const bool degrees = elevation.has("table_deg");
     const json& table = elevation.raw(degrees ? "table_deg" : "table_rad");
     if (!table.is_array() || static_cast<std::int64_t>(table.size()) != p.rows)
-      elevation.fail(degrees ? "table_deg" : "table_rad",
-                     "must list one elevation per image row (" + std::to_string(p.rows) + "), found " +
-                         std::to_string(table.is_array() ? table.size() : 0));
+      elevation.fail(degrees ? "table_deg" : "table_rad", "must list one elevation per image row (" +
+                                                              std::to_string(p.rows) + "), found " +
+                                                              std::to_string(table.is_array() ? table.size() : 0));
     for (const json& v : table) {
       if (!v.is_number() || !(std::fabs(v.get<double>() * (degrees ? kDegree : 1.0)) <= M_PI / 2))
-        elevation.fail(degrees ? "table_deg" : "table_rad", "holds " + v.dump() + ", not an elevation within +-90 degrees");
+        elevation.fail(degrees ? "table_deg" : "table_rad",
+                       "holds " + v.dump() + ", not an elevation within +-90 degrees");
       p.laser_elevations.push_back(v.get<double>() * (degrees ? kDegree : 1.0));
     }
     std::sort(p.laser_elevations.begin(), p.laser_elevations.end(), std::greater<double>());
@@ -141,7 +143,8 @@ MeanShiftConfig parse_mean_shift(const Fields& f, const MeanShiftConfig& base, b
 }
 
 void parse_postprocess(const Fields& f, const std::vector<std::string>& classes, PostprocessConfig& p) {
-  f.only({"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms"});
+  f.only(
+      {"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms", "fusion", "scale_calibration"});
   p.score_threshold = f.number("score_threshold", p.score_threshold, 0.0, 1.0);
   p.min_detection_score = f.number("min_detection_score", p.min_detection_score, 0.0, 1.0);
   p.max_detections = static_cast<std::int64_t>(f.number("max_detections", 200, 1, 100000));
@@ -161,6 +164,36 @@ void parse_postprocess(const Fields& f, const std::vector<std::string>& classes,
   if (nms.has("adaptive")) {
     if (!nms.raw("adaptive").is_boolean()) nms.fail("adaptive", "must be true or false");
     p.nms.adaptive = nms.raw("adaptive").get<bool>();
+  }
+  const Fields fusion = f.child("fusion");
+  fusion.only({"scale"});
+  if (fusion.has("scale")) {
+    const json& v = fusion.raw("scale");
+    if (v == "correlated")
+      p.scale_fusion = ScaleFusion::kCorrelated;
+    else if (v == "independent")
+      p.scale_fusion = ScaleFusion::kIndependent;
+    else
+      fusion.fail("scale", "must be \"correlated\" or \"independent\", found " + v.dump());
+  }
+  const Fields calibration = f.child("scale_calibration");
+  calibration.only(classes);
+  p.class_scale_calibration.assign(classes.size(), ScaleCalibration{});
+  for (std::size_t c = 0; c < classes.size(); ++c) {
+    if (!calibration.has(classes[c].c_str())) continue;
+    const Fields maps = calibration.child(classes[c].c_str());
+    maps.only({"along", "across"});
+    ScaleMap* targets[2] = {&p.class_scale_calibration[c].along, &p.class_scale_calibration[c].across};
+    const char* axes[2] = {"along", "across"};
+    for (int a = 0; a < 2; ++a) {
+      const auto kc = maps.pair(axes[a], {1.0, 0.0});
+      // Bounded so that a scale stays finite and positive: k = 0 with c = 0 would state a certainty
+      // no detector has, and k or c beyond 1e3 (a kilometre of floor) is a fit gone wrong.
+      if (!(kc[0] > 0.0 && kc[0] <= 1e3 && kc[1] >= 0.0 && kc[1] <= 1e3))
+        maps.fail(axes[a], "must be [k, c] with 0 < k <= 1000 and 0 <= c <= 1000, found [" + std::to_string(kc[0]) +
+                               ", " + std::to_string(kc[1]) + "]");
+      *targets[a] = {kc[0], kc[1]};
+    }
   }
 }
 

@@ -50,12 +50,13 @@ void softmax(const float* head, std::int64_t cells, std::int64_t cell, std::int6
 
 }  // namespace
 
-void class_probabilities(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, float* out) {
+void class_probabilities(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell,
+                         float* out) {
   softmax(head, cells, cell, 0, 1, layout.classes() + 1, out);
 }
 
-void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, std::int64_t cls,
-                     float* out) {
+void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell,
+                     std::int64_t cls, float* out) {
   softmax(head, cells, cell, layout.component(cls, 0) + kWeightLogit, model_io::kValuesPerComponent,
           layout.components(cls), out);
 }

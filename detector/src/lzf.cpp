@@ -17,8 +17,10 @@ void lzf_decompress(const std::uint8_t* in, std::size_t in_size, std::uint8_t* o
     const unsigned ctrl = in[ip++];
     if (ctrl < 32) {  // a run of ctrl + 1 literal bytes
       const std::size_t length = ctrl + 1;
-      if (length > in_size - ip) fail(at, "a literal run of " + std::to_string(length) + " bytes passes the end of the input");
-      if (length > out_size - op) fail(at, "a literal run writes past the " + std::to_string(out_size) + " bytes expected");
+      if (length > in_size - ip)
+        fail(at, "a literal run of " + std::to_string(length) + " bytes passes the end of the input");
+      if (length > out_size - op)
+        fail(at, "a literal run writes past the " + std::to_string(out_size) + " bytes expected");
       std::memcpy(out + op, in + ip, length);
       ip += length, op += length;
       continue;
@@ -33,8 +35,11 @@ void lzf_decompress(const std::uint8_t* in, std::size_t in_size, std::uint8_t* o
     if (ip >= in_size) fail(at, "a back-reference's distance byte is missing");
     const std::size_t distance = (static_cast<std::size_t>(ctrl & 31) << 8 | in[ip++]) + 1;
     length += 2;
-    if (distance > op) fail(at, "a back-reference reaches " + std::to_string(distance) + " bytes behind the output's " + std::to_string(op));
-    if (length > out_size - op) fail(at, "a back-reference writes past the " + std::to_string(out_size) + " bytes expected");
+    if (distance > op)
+      fail(at,
+           "a back-reference reaches " + std::to_string(distance) + " bytes behind the output's " + std::to_string(op));
+    if (length > out_size - op)
+      fail(at, "a back-reference writes past the " + std::to_string(out_size) + " bytes expected");
     // Byte by byte: a reference may overlap the bytes it produces (distance < length repeats them).
     for (std::size_t i = 0; i < length; ++i, ++op) out[op] = out[op - distance];
   }

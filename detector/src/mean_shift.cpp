@@ -143,7 +143,9 @@ std::size_t mean_shift_reference(const MeanShiftConfig& config, const float* x, 
     b.mx = static_cast<float>(b.mx / b.n);
     b.my = static_cast<float>(b.my / b.n);
   }
-  auto neighbours = [&](const Bin& a, const Bin& b) { return std::abs(a.bx - b.bx) <= 1 && std::abs(a.by - b.by) <= 1; };
+  auto neighbours = [&](const Bin& a, const Bin& b) {
+    return std::abs(a.bx - b.bx) <= 1 && std::abs(a.by - b.by) <= 1;
+  };
   const double denominator = 2.0 * config.bandwidth * config.bandwidth;
   for (int iteration = 0; iteration < config.iterations; ++iteration) {
     std::vector<Bin> next = bins;
@@ -170,8 +172,8 @@ std::size_t mean_shift_reference(const MeanShiftConfig& config, const float* x, 
     for (std::size_t i = 0; i < bins.size(); ++i)
       for (std::size_t j = 0; j < bins.size(); ++j) {
         const double ex = bins[i].mx - bins[j].mx, ey = bins[i].my - bins[j].my;
-        if (i != j && neighbours(bins[i], bins[j]) && ex * ex + ey * ey < config.merge_distance * config.merge_distance &&
-            group[j] > group[i]) {
+        if (i != j && neighbours(bins[i], bins[j]) &&
+            ex * ex + ey * ey < config.merge_distance * config.merge_distance && group[j] > group[i]) {
           group[j] = group[i];
           changed = true;
         }

@@ -29,9 +29,9 @@ struct PcdField {
 struct PcdHeader {
   std::vector<PcdField> fields;
   std::size_t points = 0;
-  std::string data;        // ascii, binary or binary_compressed
-  std::size_t data_at = 0; // first byte after the DATA line
-  std::size_t record = 0;  // bytes of one binary point
+  std::string data;         // ascii, binary or binary_compressed
+  std::size_t data_at = 0;  // first byte after the DATA line
+  std::size_t record = 0;   // bytes of one binary point
   std::size_t values_per_point = 0;
 };
 
@@ -47,9 +47,12 @@ double scalar(const char* p, const PcdField& f) {
     return static_cast<double>(v);
   };
   switch (f.type) {
-    case 'F': return f.size == 8 ? as(double{}) : as(float{});
-    case 'U': return f.size == 1 ? as(std::uint8_t{}) : f.size == 2 ? as(std::uint16_t{}) : as(std::uint32_t{});
-    default: return f.size == 1 ? as(std::int8_t{}) : f.size == 2 ? as(std::int16_t{}) : as(std::int32_t{});
+    case 'F':
+      return f.size == 8 ? as(double{}) : as(float{});
+    case 'U':
+      return f.size == 1 ? as(std::uint8_t{}) : f.size == 2 ? as(std::uint16_t{}) : as(std::uint32_t{});
+    default:
+      return f.size == 1 ? as(std::int8_t{}) : f.size == 2 ? as(std::int16_t{}) : as(std::int32_t{});
   }
 }
 
@@ -149,13 +152,16 @@ FieldChoice choose_fields(const PcdHeader& h, const PointCloudOptions& options, 
   const char* axes[3] = {"x", "y", "z"};
   for (int a = 0; a < 3; ++a) {
     c.field[a] = find_field(h, {axes[a]});
-    if (c.field[a] == nullptr) throw FormatError(path + std::string(": PCD has no field '") + axes[a] + "' (it needs x y z)");
+    if (c.field[a] == nullptr)
+      throw FormatError(path + std::string(": PCD has no field '") + axes[a] + "' (it needs x y z)");
   }
   c.field[3] = find_field(h, {"intensity", "i", "reflectance"});
   if (const PcdField* f = c.field[3]) {
     const bool narrow_integer = f->type != 'F' && f->size <= 2;
-    if (narrow_integer) c.divisor[3] = f->type == 'U' ? (f->size == 1 ? 255.0 : 65535.0) : (f->size == 1 ? 127.0 : 32767.0);
-    else c.divisor[3] = options.float_intensity_scale;
+    if (narrow_integer)
+      c.divisor[3] = f->type == 'U' ? (f->size == 1 ? 255.0 : 65535.0) : (f->size == 1 ? 127.0 : 32767.0);
+    else
+      c.divisor[3] = options.float_intensity_scale;
   }
   return c;
 }
@@ -171,9 +177,10 @@ class AsciiNumbers {
     if (end == pos_) return false;
     const char* begin = text_.data() + pos_ + (text_[pos_] == '+' ? 1 : 0);
     const auto [stop, error] = std::from_chars(begin, text_.data() + end, v);
-    if (error == std::errc::result_out_of_range) v = *begin == '-' ? -std::numeric_limits<double>::infinity()
-                                                                  : std::numeric_limits<double>::infinity();
-    else if (error != std::errc() || stop != text_.data() + end) return false;
+    if (error == std::errc::result_out_of_range)
+      v = *begin == '-' ? -std::numeric_limits<double>::infinity() : std::numeric_limits<double>::infinity();
+    else if (error != std::errc() || stop != text_.data() + end)
+      return false;
     pos_ = end;
     return true;
   }
@@ -205,8 +212,9 @@ void decode_ascii(std::string_view body, const PcdHeader& h, const FieldChoice& 
       if (!numbers.next(row[k])) {
         const std::string_view token = numbers.token();
         throw FormatError(path + ": PCD ascii data " +
-                          (token.empty() ? "ends at point " + std::to_string(i) + " of " + std::to_string(h.points)
-                                         : "has '" + std::string(token) + "' at point " + std::to_string(i) + ", not a number"));
+                          (token.empty()
+                               ? "ends at point " + std::to_string(i) + " of " + std::to_string(h.points)
+                               : "has '" + std::string(token) + "' at point " + std::to_string(i) + ", not a number"));
       }
     for (int w = 0; w < 4; ++w)
       if (c.field[w] != nullptr) (&out[i].x)[w] = static_cast<float>(row[column[w]] / c.divisor[w]);
@@ -231,20 +239,21 @@ struct CompressedBlock {
 // a forged count must not make a few bytes of file cost gigabytes (found by fuzz_pcd, twice).
 CompressedBlock compressed_block(std::string_view data, const PcdHeader& h, const std::string& path) {
   std::uint32_t sizes[2];
-  if (data.size() < sizeof(sizes)) throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
+  if (data.size() < sizeof(sizes))
+    throw FormatError(path + ": PCD binary_compressed data has no size header (truncated)");
   std::memcpy(sizes, data.data(), sizeof(sizes));
   CompressedBlock b{reinterpret_cast<const std::uint8_t*>(data.data() + sizeof(sizes)), sizes[0], sizes[1]};
   if (b.compressed > data.size() - sizeof(sizes))
-    throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(b.compressed) + " compressed bytes, " +
-                      std::to_string(data.size() - sizeof(sizes)) + " follow (truncated)");
+    throw FormatError(path + ": PCD binary_compressed data says " + std::to_string(b.compressed) +
+                      " compressed bytes, " + std::to_string(data.size() - sizeof(sizes)) + " follow (truncated)");
   if (b.unpacked != h.points * h.record)
     throw FormatError(path + ": PCD binary_compressed data unpacks to " + std::to_string(b.unpacked) + " bytes, but " +
                       std::to_string(h.points) + " points of " + std::to_string(h.record) + " bytes need " +
                       std::to_string(h.points * h.record));
   // An LZF back-reference of 3 bytes yields at most 264, so no stream unpacks more than 88 times its size.
   if (b.unpacked / 88 > b.compressed)
-    throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(b.compressed) + " bytes cannot unpack to " +
-                      std::to_string(b.unpacked));
+    throw FormatError(path + ": PCD binary_compressed data of " + std::to_string(b.compressed) +
+                      " bytes cannot unpack to " + std::to_string(b.unpacked));
   return b;
 }
 

@@ -6,13 +6,69 @@
 
 namespace lasernet::detector {
 
-Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, std::size_t count) {
+std::array<float, 25> box_covariance(const Corners& corners, const std::array<float, 8>& corner_scales) {
+  const Box box = box_from_corners(corners);
+  // Corner i's offsets a_i (along) and r_i (across) move the box-frame parameters (centre along,
+  // centre across, heading, length, width) by these coefficients times the offset.
+  constexpr double kFront[4] = {1, 1, -1, -1}, kLeft[4] = {1, -1, -1, 1};
+  const double length = std::max(static_cast<double>(box.length), 1e-6);
+  double frame[kBoxParameters][kBoxParameters] = {};
+  for (int i = 0; i < 4; ++i) {
+    const double along_variance = 2.0 * corner_scales[2 * i] * corner_scales[2 * i];
+    const double across_variance = 2.0 * corner_scales[2 * i + 1] * corner_scales[2 * i + 1];
+    const double along[kBoxParameters] = {0.25, 0, 0, 0.5 * kFront[i], 0};
+    const double across[kBoxParameters] = {0, 0.25, 0.5 * kFront[i] / length, 0, 0.5 * kLeft[i]};
+    for (int r = 0; r < kBoxParameters; ++r)
+      for (int c = 0; c < kBoxParameters; ++c)
+        frame[r][c] += along_variance * along[r] * along[c] + across_variance * across[r] * across[c];
+  }
+  // Into the sensor frame: the centre's two rows and columns turn by the heading.
+  const double cos_h = std::cos(box.heading), sin_h = std::sin(box.heading);
+  double turn[kBoxParameters][kBoxParameters] = {};
+  turn[0][0] = cos_h;
+  turn[0][1] = -sin_h;
+  turn[1][0] = sin_h;
+  turn[1][1] = cos_h;
+  for (int k = 2; k < kBoxParameters; ++k) turn[k][k] = 1;
+  std::array<float, 25> out{};
+  for (int r = 0; r < kBoxParameters; ++r)
+    for (int c = 0; c < kBoxParameters; ++c) {
+      double sum = 0;
+      for (int i = 0; i < kBoxParameters; ++i)
+        for (int j = 0; j < kBoxParameters; ++j) sum += turn[r][i] * frame[i][j] * turn[c][j];
+      out[static_cast<std::size_t>(r * kBoxParameters + c)] = static_cast<float>(sum);
+    }
+  return out;
+}
+
+std::array<double, 36> pose_covariance(const Detection& d, double unknown_variance) {
+  // Pose (x, y, z, roll, pitch, yaw) index of each box parameter that a pose carries.
+  constexpr int kPoseIndex[3] = {0, 1, 5};
+  constexpr int kBoxIndex[3] = {kBoxCenterX, kBoxCenterY, kBoxHeading};
+  std::array<double, 36> out{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      out[static_cast<std::size_t>(kPoseIndex[r] * 6 + kPoseIndex[c])] =
+          d.covariance[static_cast<std::size_t>(kBoxIndex[r] * kBoxParameters + kBoxIndex[c])];
+  for (int k = 2; k <= 4; ++k) out[static_cast<std::size_t>(k * 6 + k)] = unknown_variance;
+  return out;
+}
+
+void calibrate_scales(const ScaleCalibration& calibration, Detection& d) {
+  for (int c = 0; c < 4; ++c) {
+    d.corner_scales[2 * c] = static_cast<float>(calibration.along.apply(d.corner_scales[2 * c]));
+    d.corner_scales[2 * c + 1] = static_cast<float>(calibration.across.apply(d.corner_scales[2 * c + 1]));
+  }
+  d.covariance = box_covariance(d.corners, d.corner_scales);
+}
+
+Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, std::size_t count, ScaleFusion fusion) {
   std::size_t best = 0;
   for (std::size_t m = 1; m < count; ++m)
     if (proposals[members[m]].score > proposals[members[best]].score) best = m;
   const Corners reference = long_side_first(proposals[members[best]].corners);
   double corner_sum[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  double weight_sum = 0, score_sum = 0;
+  double weight_sum = 0, weighted_sigma_sum = 0, score_sum = 0;
   for (std::size_t m = 0; m < count; ++m) {
     const Proposal& p = proposals[members[m]];
     const double sigma = p.decoded.sigma;
@@ -20,13 +76,17 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
     const Corners aligned = rotate_corner_list(p.corners, closest_corner_rotation(reference, p.corners));
     for (int i = 0; i < 8; ++i) corner_sum[i] += w * aligned[i];
     weight_sum += w;
+    weighted_sigma_sum += w * sigma;
     score_sum += p.score;
   }
   Detection d;
   d.cls = proposals[members[best]].cls;
   for (int i = 0; i < 8; ++i) d.corners[i] = static_cast<float>(corner_sum[i] / weight_sum);
   d.box = box_from_corners(d.corners);
-  d.corner_scales.fill(static_cast<float>(std::sqrt(1.0 / weight_sum)));
+  const double fused_sigma =
+      fusion == ScaleFusion::kCorrelated ? weighted_sigma_sum / weight_sum : std::sqrt(1.0 / weight_sum);
+  d.corner_scales.fill(static_cast<float>(fused_sigma));
+  d.covariance = box_covariance(d.corners, d.corner_scales);
   d.score = static_cast<float>(score_sum / static_cast<double>(count));
   d.points = static_cast<std::int32_t>(count);
   return d;
@@ -35,7 +95,11 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
 float adaptive_nms_threshold(const NmsConfig& config, const Detection& a, const Detection& b) {
   const float base = static_cast<float>(config.iou_threshold);
   if (!config.adaptive) return base;
-  const double overlap = static_cast<double>(a.corner_scales[0]) + b.corner_scales[0];
+  const auto across = [](const Detection& d) {
+    return 0.25 *
+           (static_cast<double>(d.corner_scales[1]) + d.corner_scales[3] + d.corner_scales[5] + d.corner_scales[7]);
+  };
+  const double overlap = across(a) + across(b);
   const double la = a.box.length, wa = a.box.width, lb = b.box.length, wb = b.box.width;
   const double inter = std::min(la, lb) * std::min({overlap, wa, wb});
   const double uni = la * wa + lb * wb - inter;

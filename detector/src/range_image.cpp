@@ -48,7 +48,8 @@ bool RangeImage::cell_of(const Point& p, std::int64_t& row, std::int64_t& column
   const double azimuth = std::atan2(static_cast<double>(p.y), static_cast<double>(p.x));
   const double u = (config_.azimuth_left - azimuth) / (config_.azimuth_left - config_.azimuth_right);
   if (!(u >= 0.0 && u < 1.0)) return false;
-  column = std::min<std::int64_t>(static_cast<std::int64_t>(u * static_cast<double>(config_.columns)), config_.columns - 1);
+  column =
+      std::min<std::int64_t>(static_cast<std::int64_t>(u * static_cast<double>(config_.columns)), config_.columns - 1);
   const double ground = std::hypot(static_cast<double>(p.x), static_cast<double>(p.y));
   row = row_of(std::atan2(static_cast<double>(p.z), ground));
   return row >= 0;
@@ -67,8 +68,8 @@ ProjectionStats RangeImage::project(const Point* points, std::size_t count) {
       ++stats.dropped_not_finite;
       continue;
     }
-    const double range = std::sqrt(static_cast<double>(p.x) * p.x + static_cast<double>(p.y) * p.y +
-                                   static_cast<double>(p.z) * p.z);
+    const double range =
+        std::sqrt(static_cast<double>(p.x) * p.x + static_cast<double>(p.y) * p.y + static_cast<double>(p.z) * p.z);
     if (!(range >= config_.min_range && range <= config_.max_range) || range == 0.0) {
       ++stats.dropped_range;
       continue;
@@ -101,7 +102,8 @@ ProjectionStats RangeImage::project(const Point* points, std::size_t count) {
     const Point& p = points[index];
     range_ch[cell] = (cell_range_[cell] - o[0]) / s[0];
     height_ch[cell] = (p.z - o[1]) / s[1];
-    azimuth_ch[cell] = (static_cast<float>(std::atan2(static_cast<double>(p.y), static_cast<double>(p.x))) - o[2]) / s[2];
+    azimuth_ch[cell] =
+        (static_cast<float>(std::atan2(static_cast<double>(p.y), static_cast<double>(p.x))) - o[2]) / s[2];
     intensity_ch[cell] = (p.intensity - o[3]) / s[3];
     occupancy_ch[cell] = (1.0f - o[4]) / s[4];
   }

@@ -34,7 +34,8 @@ TEST(Box, IouOfKnownConfigurations) {
   // the 2 x 2 and covers a quarter of it.
   EXPECT_NEAR(box_iou(a, box_corners({0.2f, -0.2f, 0.7f, 1, 1})), 0.25f, 1e-6f);
   // A 180-degree turn is the same rectangle.
-  EXPECT_NEAR(box_iou(box_corners({3, 1, 0.3f, 4, 2}), box_corners({3, 1, 0.3f + static_cast<float>(M_PI), 4, 2})), 1.0f, 1e-5f);
+  EXPECT_NEAR(box_iou(box_corners({3, 1, 0.3f, 4, 2}), box_corners({3, 1, 0.3f + static_cast<float>(M_PI), 4, 2})),
+              1.0f, 1e-5f);
   EXPECT_EQ(box_iou(a, box_corners({0, 0, 0, 0, 0})), 0.0f);
 }
 

@@ -34,13 +34,15 @@ int main(int argc, char** argv) {
     std::vector<float> decoded(static_cast<std::size_t>(n * total * 7));
     std::vector<float> weights(64);
     for (std::int64_t i = 0; i < n; ++i) {
-      lasernet::detector::class_probabilities(layout, head.data.data(), n, i, &probabilities[static_cast<std::size_t>(i * (classes + 1))]);
+      lasernet::detector::class_probabilities(layout, head.data.data(), n, i,
+                                              &probabilities[static_cast<std::size_t>(i * (classes + 1))]);
       std::int64_t slot = 0;
       for (std::int64_t c = 0; c < classes; ++c) {
         lasernet::detector::mixture_weights(layout, head.data.data(), n, i, c, weights.data());
         for (std::int64_t k = 0; k < layout.components(c); ++k, ++slot) {
           float values[8];
-          for (int v = 0; v < 8; ++v) values[v] = head.data[static_cast<std::size_t>((layout.component(c, k) + v) * n + i)];
+          for (int v = 0; v < 8; ++v)
+            values[v] = head.data[static_cast<std::size_t>((layout.component(c, k) + v) * n + i)];
           const auto d = lasernet::detector::decode_component(xy.data[2 * i], xy.data[2 * i + 1], values);
           float* out = &decoded[static_cast<std::size_t>((i * total + slot) * 7)];
           out[0] = d.box.center_x, out[1] = d.box.center_y, out[2] = d.box.heading;

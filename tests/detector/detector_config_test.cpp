@@ -65,12 +65,13 @@ TEST(DetectorConfig, IntensityScaleAndElevationsAreRead) {
   both["projection"]["elevation"]["table_deg"] = std::vector<double>(8, 0.0);
   EXPECT_THAT(error_of(both.dump()), HasSubstr("and table_deg are two tables for the same rows"));
   std::vector<double> table = {2, 1, 0, -1, -2, -3, -4, 95};
-  EXPECT_THAT(error_of(with("/projection/elevation/table_deg", table)), HasSubstr("holds 95.0, not an elevation within +-90 degrees"));
+  EXPECT_THAT(error_of(with("/projection/elevation/table_deg", table)),
+              HasSubstr("holds 95.0, not an elevation within +-90 degrees"));
 }
 
 TEST(DetectorConfig, MeanShiftSettingsArePerClassWithTheSectionAsDefault) {
-  nlohmann::json j = nlohmann::json::parse(with("/postprocess/mean_shift",
-                                                {{"bin_size", 1.5}, {"bandwidth", 1.2}, {"iterations", 10}, {"merge_distance", 0.6}}));
+  nlohmann::json j = nlohmann::json::parse(with(
+      "/postprocess/mean_shift", {{"bin_size", 1.5}, {"bandwidth", 1.2}, {"iterations", 10}, {"merge_distance", 0.6}}));
   j["postprocess"]["mean_shift"]["classes"] = {{"pedestrian", {{"bin_size", 0.5}}}, {"bike", {{"iterations", 4}}}};
   const PostprocessConfig p = parse_detector_config(j.dump(), "m").postprocess;
   ASSERT_EQ(p.class_mean_shift.size(), 3u);
@@ -107,6 +108,31 @@ TEST(DetectorConfig, MeanShiftClassesMustBeTheHeadsAndTheirFieldsKnown) {
               HasSubstr("'postprocess.mean_shift.classes.bike.bin_size' must be in [0.010000, 100.000000], found 0"));
   EXPECT_THAT(error_of(with("/postprocess/mean_shift/classes", {{"bike", 1.0}})),
               HasSubstr("'postprocess.mean_shift.classes.bike' must be an object"));
+}
+
+TEST(DetectorConfig, ScaleFusionAndCalibrationAreReadPerClass) {
+  const DetectorConfig plain = parse_detector_config(with("/postprocess/nms/adaptive", true), "test");
+  EXPECT_EQ(plain.postprocess.scale_fusion, ScaleFusion::kCorrelated);
+  ASSERT_EQ(plain.postprocess.class_scale_calibration.size(), 3u);
+  for (const ScaleCalibration& c : plain.postprocess.class_scale_calibration) {
+    EXPECT_EQ(c.along.apply(0.25), 0.25);
+    EXPECT_EQ(c.across.apply(0.25), 0.25);
+  }
+  nlohmann::json j = nlohmann::json::parse(with("/postprocess/scale_calibration", {{"bike", {{"along", {2.0, 0.1}}}}}));
+  j["postprocess"]["fusion"] = {{"scale", "independent"}};
+  const DetectorConfig c = parse_detector_config(j.dump(), "test");
+  EXPECT_EQ(c.postprocess.scale_fusion, ScaleFusion::kIndependent);
+  EXPECT_DOUBLE_EQ(c.postprocess.class_scale_calibration[1].along.apply(0.2), std::sqrt(0.16 + 0.01));
+  EXPECT_EQ(c.postprocess.class_scale_calibration[1].across.apply(0.2), 0.2);
+  EXPECT_EQ(c.postprocess.class_scale_calibration[0].along.apply(0.2), 0.2);
+  EXPECT_THAT(error_of(with("/postprocess/fusion", {{"scale", "mean"}})),
+              HasSubstr("'postprocess.fusion.scale' must be \"correlated\" or \"independent\", found \"mean\""));
+  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bus", {{"along", {1.0, 0.0}}}}})),
+              HasSubstr("'postprocess.scale_calibration.bus' is not a known field"));
+  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bike", {{"along", {0.0, 0.0}}}}})),
+              HasSubstr("'postprocess.scale_calibration.bike.along' must be [k, c] with 0 < k <= 1000"));
+  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bike", {{"sideways", {1.0, 0.0}}}}})),
+              HasSubstr("'postprocess.scale_calibration.bike.sideways' is not a known field"));
 }
 
 }  // namespace

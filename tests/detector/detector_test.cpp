@@ -3,9 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
-#include <array>
 #include <fstream>
 #include <limits>
 
@@ -69,8 +69,8 @@ TEST(Detector, EmptyAndPoisonedSweepsGiveNoDetectionsAndNoCrash) {
 }
 
 TEST(Detector, EnormousFiniteIntensitiesGiveNoImplausibleBoxes) {
-  // Found by fuzz_c_api_points: an intensity of 1e30 drove the head to box centres of 1e30 m (1e20 here does so with these weights), whose
-  // mean-shift bin index overflowed (undefined behaviour, flagged by UBSan). Such boxes are now
+  // Found by fuzz_c_api_points: an intensity of 1e30 drove the head to box centres of 1e30 m (1e20 here does so with
+  // these weights), whose mean-shift bin index overflowed (undefined behaviour, flagged by UBSan). Such boxes are now
   // dropped at decoding; every detection left is finite and within reach.
   Detector detector = Detector::load(write_model("det-huge"));
   std::vector<Point> points = testing::synthetic_sweep(1500);

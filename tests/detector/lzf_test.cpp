@@ -55,7 +55,8 @@ TEST(Lzf, LiteralsAndOverlappingBackReferences) {
 TEST(Lzf, CorruptStreamsAreErrorsNotOverruns) {
   EXPECT_THAT(error_of({5, 'a', 'b'}, 6), HasSubstr("at byte 0: a literal run of 6 bytes passes the end of the input"));
   EXPECT_THAT(error_of({2, 'a', 'b', 'c'}, 2), HasSubstr("literal run writes past the 2 bytes expected"));
-  EXPECT_THAT(error_of({0, 'a', 1 << 5, 4}, 4), HasSubstr("at byte 2: a back-reference reaches 5 bytes behind the output's 1"));
+  EXPECT_THAT(error_of({0, 'a', 1 << 5, 4}, 4),
+              HasSubstr("at byte 2: a back-reference reaches 5 bytes behind the output's 1"));
   EXPECT_THAT(error_of({0, 'a', 7 << 5}, 4), HasSubstr("length byte is missing"));
   EXPECT_THAT(error_of({0, 'a', 1 << 5}, 4), HasSubstr("distance byte is missing"));
   EXPECT_THAT(error_of({0, 'a', 1 << 5, 0}, 3), HasSubstr("back-reference writes past the 3 bytes expected"));

@@ -2,13 +2,12 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
-#include <cstdio>
 #include <cstdint>
+#include <cstdio>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -49,7 +48,8 @@ TEST(PointCloudIo, ReadsAsciiAndBinaryPcdWithExtraFields) {
   const std::string header =
       "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z intensity ring\nSIZE 4 4 4 4 2\nTYPE F F F F U\nCOUNT 1 1 1 1 1\n"
       "WIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\n";
-  const std::vector<Point> ascii = read_point_cloud(write_file("a.pcd", header + "DATA ascii\n1 2 3 4 7\n-1 -2 -3 0.5 9\n")).points;
+  const std::vector<Point> ascii =
+      read_point_cloud(write_file("a.pcd", header + "DATA ascii\n1 2 3 4 7\n-1 -2 -3 0.5 9\n")).points;
   ASSERT_EQ(ascii.size(), 2u);
   EXPECT_EQ(ascii[1].z, -3);
   EXPECT_EQ(ascii[1].intensity, 0.5f);
@@ -63,11 +63,14 @@ TEST(PointCloudIo, ReadsAsciiAndBinaryPcdWithExtraFields) {
   ASSERT_EQ(bin.size(), 2u);
   EXPECT_EQ(bin[1].x, 5);
   EXPECT_EQ(bin[1].intensity, 8);
-  EXPECT_THAT(error_of(write_file("short.pcd", binary.substr(0, binary.size() - 3))), HasSubstr("holds 1 points, the header says 2 (truncated)"));
-  EXPECT_THAT(error_of(write_file("noz.pcd", "FIELDS x y intensity\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 0\nDATA ascii\n")),
+  EXPECT_THAT(error_of(write_file("short.pcd", binary.substr(0, binary.size() - 3))),
+              HasSubstr("holds 1 points, the header says 2 (truncated)"));
+  EXPECT_THAT(error_of(write_file("noz.pcd",
+                                  "FIELDS x y intensity\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 0\nDATA ascii\n")),
               HasSubstr("PCD has no field 'z'"));
   EXPECT_THAT(error_of(write_file("lzf.pcd", header + "DATA binary_compressed\n")), HasSubstr("has no size header"));
-  EXPECT_THAT(error_of(write_file("badsize.pcd", "FIELDS x y z intensity\nSIZE 4 4 4\n")), HasSubstr("3 entries for 4 fields"));
+  EXPECT_THAT(error_of(write_file("badsize.pcd", "FIELDS x y z intensity\nSIZE 4 4 4\n")),
+              HasSubstr("3 entries for 4 fields"));
   EXPECT_THAT(error_of(write_file("noend.pcd", header)), HasSubstr("header ends before its DATA line"));
   // Found by fuzz_pcd: a forged point count used to be allocated before the data was looked at.
   EXPECT_THAT(error_of(write_file("huge.pcd", "FIELDS x y z intensity\nPOINTS 300000000\nDATA ascii\n1 2 3 4\n")),
@@ -95,7 +98,8 @@ TEST(PointCloudIo, ReadsBinaryCompressedPcdFieldByField) {
   std::string fields_data;
   for (const float* column : {x, y, z, intensity}) fields_data.append(reinterpret_cast<const char*>(column), 12);
   fields_data.append(reinterpret_cast<const char*>(ring), 6);
-  const std::vector<Point> points = read_point_cloud(write_file("c.pcd", compressed_pcd(header, fields_data, 54))).points;
+  const std::vector<Point> points =
+      read_point_cloud(write_file("c.pcd", compressed_pcd(header, fields_data, 54))).points;
   ASSERT_EQ(points.size(), 3u);
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(points[i].x, x[i]);
@@ -116,7 +120,6 @@ TEST(PointCloudIo, ReadsBinaryCompressedPcdFieldByField) {
               HasSubstr("cannot unpack to 1600000000"));
 }
 
-
 std::string xyz_pcd(const std::string& intensity_field, const std::string& size, const std::string& type) {
   return "VERSION 0.7\nFIELDS x y z " + intensity_field + "\nSIZE 4 4 4 " + size + "\nTYPE F F F " + type +
          "\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n";
@@ -135,7 +138,8 @@ TEST(PointCloudIo, ScalesIntegerIntensitiesByTheirTypeAndFloatsByTheConfiguredSc
   EXPECT_FLOAT_EQ(bytes.points[0].intensity, 1.0f);
   EXPECT_FLOAT_EQ(bytes.points[1].intensity, 0.2f);
   EXPECT_EQ(bytes.without_intensity, 0u);
-  const PointCloud shorts = read_point_cloud(write_file("u16.pcd", xyz_pcd("intensity", "2", "U") + "DATA ascii\n1 2 3 65535\n1 2 3 13107\n"));
+  const PointCloud shorts = read_point_cloud(
+      write_file("u16.pcd", xyz_pcd("intensity", "2", "U") + "DATA ascii\n1 2 3 65535\n1 2 3 13107\n"));
   EXPECT_FLOAT_EQ(shorts.points[0].intensity, 1.0f);
   EXPECT_FLOAT_EQ(shorts.points[1].intensity, 0.2f);
   // Floats are as written unless a scale is configured: 0-255 floats become 0-1 with 255.
@@ -154,11 +158,13 @@ TEST(PointCloudIo, ScalesIntegerIntensitiesByTheirTypeAndFloatsByTheConfiguredSc
 
 TEST(PointCloudIo, AcceptsOtherIntensityNamesAndCountsPointsWithoutOne) {
   for (const char* name : {"i", "reflectance"}) {
-    const PointCloud cloud = read_point_cloud(write_file(std::string(name) + ".pcd", xyz_pcd(name, "4", "F") + "DATA ascii\n1 2 3 0.5\n4 5 6 0.25\n"));
+    const PointCloud cloud = read_point_cloud(
+        write_file(std::string(name) + ".pcd", xyz_pcd(name, "4", "F") + "DATA ascii\n1 2 3 0.5\n4 5 6 0.25\n"));
     ASSERT_EQ(cloud.points.size(), 2u) << name;
     EXPECT_EQ(cloud.points[1].intensity, 0.25f) << name;
   }
-  const PointCloud none = read_point_cloud(write_file("none.pcd", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n"));
+  const PointCloud none = read_point_cloud(write_file(
+      "none.pcd", "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n"));
   ASSERT_EQ(none.points.size(), 2u);
   EXPECT_EQ(none.points[1].z, 6);
   EXPECT_EQ(none.points[1].intensity, 0);
@@ -166,7 +172,8 @@ TEST(PointCloudIo, AcceptsOtherIntensityNamesAndCountsPointsWithoutOne) {
 }
 
 TEST(PointCloudIo, ReadsNanInAsciiAsPclWritesOrganizedCloudsAndNamesOtherJunk) {
-  const PointCloud cloud = read_point_cloud(write_file("nan.pcd", xyz_pcd("intensity", "4", "F") + "DATA ascii\nnan nan nan 0\n1 -inf +2 0.5\n"));
+  const PointCloud cloud = read_point_cloud(
+      write_file("nan.pcd", xyz_pcd("intensity", "4", "F") + "DATA ascii\nnan nan nan 0\n1 -inf +2 0.5\n"));
   ASSERT_EQ(cloud.points.size(), 2u);
   EXPECT_TRUE(std::isnan(cloud.points[0].x));
   EXPECT_TRUE(std::isinf(cloud.points[1].y) && cloud.points[1].y < 0);
@@ -179,8 +186,9 @@ TEST(PointCloudIo, RefusesNegativeHeaderNumbersInsteadOfWrappingThem) {
   // stoull used to read "-5" as 2^64 - 5 ("PCD claims 18446744073709551611 points").
   EXPECT_THAT(error_of(write_file("negative.pcd", "FIELDS x y z intensity\nWIDTH -5\nDATA ascii\n")),
               HasSubstr("(WIDTH): '-5' is not a non-negative integer"));
-  EXPECT_THAT(error_of(write_file("overflow.pcd", "FIELDS x y z intensity\nWIDTH 4294967296\nHEIGHT 4294967296\nDATA ascii\n")),
-              HasSubstr("overflows a point count"));
+  EXPECT_THAT(
+      error_of(write_file("overflow.pcd", "FIELDS x y z intensity\nWIDTH 4294967296\nHEIGHT 4294967296\nDATA ascii\n")),
+      HasSubstr("overflows a point count"));
 }
 
 TEST(PointCloudIo, InputsThatAreNotRegularFilesAreBoundedAndNeverBlock) {

@@ -54,9 +54,8 @@ double brute_force_intersection(const std::vector<Point2>& a, const std::vector<
   // Order around the centroid; the points are the vertices of a convex polygon.
   Point2 c{0, 0};
   for (const Point2& p : points) c.x += p.x / points.size(), c.y += p.y / points.size();
-  std::sort(points.begin(), points.end(), [c](Point2 p, Point2 q) {
-    return std::atan2(p.y - c.y, p.x - c.x) < std::atan2(q.y - c.y, q.x - c.x);
-  });
+  std::sort(points.begin(), points.end(),
+            [c](Point2 p, Point2 q) { return std::atan2(p.y - c.y, p.x - c.x) < std::atan2(q.y - c.y, q.x - c.x); });
   return std::fabs(polygon_area(points.data(), points.size()));
 }
 

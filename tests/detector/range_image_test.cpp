@@ -53,7 +53,8 @@ TEST(RangeImage, ClosestPointWinsAndChannelsAreNormalised) {
   config.offset = {10, 0, 0, 0, 0};
   config.scale = {2, 1, 1, 100, 1};
   RangeImage image(config);
-  const std::vector<Point> points = {polar(20, 0.001, 0.001, 30), polar(14, 0.001, 0.001, 60), polar(16, 0.001, 0.001, 90)};
+  const std::vector<Point> points = {polar(20, 0.001, 0.001, 30), polar(14, 0.001, 0.001, 60),
+                                     polar(16, 0.001, 0.001, 90)};
   const ProjectionStats stats = image.project(points.data(), points.size());
   EXPECT_EQ(stats.projected, 3u);
   EXPECT_EQ(stats.cells_filled, 1u);

@@ -5,8 +5,8 @@
 #include <exception>
 #include <filesystem>
 #include <memory>
-#include <stdexcept>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -22,14 +22,18 @@ namespace {
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--output FILE] [--format json|kitti]\n"
     "                       [--threads N] [--precision fp32|bf16|int8] [--profile] [--sensor-height H]\n"
-    "                       [--calib CALIB.txt] [--intensity-scale S]\n"
+    "                       [--calib CALIB.txt] [--intensity-scale S] [--uncalibrated-scales]\n"
     "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
     "         a folder, every .bin and .pcd in it run through one loaded detector, the detections of\n"
     "         NAME.bin in OUT_DIR/NAME.json (kitti: NAME.txt, KITTI's label_2 layout). A sweep that\n"
     "         cannot be read or run is named on stderr and skipped; the exit status is then 1\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
-    "         (means) and the Laplace scale of each corner coordinate, plus the sweep's point counts\n"
+    "         (means), each corner's Laplace scales along and across the heading, the 5 x 5 covariance\n"
+    "         of (x, y, heading, length, width) and the 6 x 6 pose covariance in ROS's\n"
+    "         PoseWithCovariance layout (docs/uncertainty.md), plus the sweep's point counts\n"
+    "  --uncalibrated-scales  the fused scales without the model's scale_calibration maps (what\n"
+    "         lasernet-calibrate fits them on)\n"
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
     "         default 1.73, KITTI's) and of a nominal height per class (LaserNet estimates none).\n"
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
@@ -49,7 +53,8 @@ int usage_error(const std::string& message) {
   return 2;
 }
 
-std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity) {
+std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity,
+                      bool calibrated_scales) {
   nlohmann::json out;
   out["detections"] = nlohmann::json::array();
   for (const auto& d : detector.detections()) {
@@ -67,8 +72,17 @@ std::string json_text(const lasernet::detector::Detector& detector, std::size_t 
       j["corner_scales"].push_back({d.corner_scales[2 * c], d.corner_scales[2 * c + 1]});
     }
     j["pixels"] = d.points;
+    j["covariance"] = nlohmann::json::array();
+    for (int r = 0; r < lasernet::detector::kBoxParameters; ++r) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int c = 0; c < lasernet::detector::kBoxParameters; ++c)
+        row.push_back(d.covariance[static_cast<std::size_t>(r * lasernet::detector::kBoxParameters + c)]);
+      j["covariance"].push_back(row);
+    }
+    j["pose_covariance"] = lasernet::detector::pose_covariance(d, lasernet::detector::kUnknownPoseVariance);
     out["detections"].push_back(j);
   }
+  out["corner_scales"] = calibrated_scales ? "calibrated" : "uncalibrated";
   const auto& s = detector.stats();
   out["points"] = {{"total", s.points},
                    {"projected", s.projected},
@@ -95,13 +109,14 @@ struct Options {
   int threads = 1;
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
+  bool calibrated_scales = true;
   double sensor_height = 1.73;
   double intensity_scale = 0.0;  // 0: the model's
 };
 
 // False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
 bool parse_options(int argc, char** argv, Options& o) {
-  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile"}); arg.next();) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated-scales"}); arg.next();) {
     if (arg.help()) {
       std::fputs(kUsage, stdout);
       return false;
@@ -114,7 +129,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.output = arg.value();
     } else if (arg.is("--format")) {
       o.format = arg.value();
-      if (o.format != "json" && o.format != "kitti") throw std::invalid_argument("--format is json or kitti, not " + o.format);
+      if (o.format != "json" && o.format != "kitti")
+        throw std::invalid_argument("--format is json or kitti, not " + o.format);
     } else if (arg.is("--threads")) {
       o.threads = arg.as_positive_int();
     } else if (arg.is("--precision")) {
@@ -129,6 +145,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.calibration_path = arg.value();
     } else if (arg.is("--profile")) {
       o.profile = true;
+    } else if (arg.is("--uncalibrated-scales")) {
+      o.calibrated_scales = false;
     } else {
       arg.reject();
     }
@@ -165,6 +183,7 @@ class SweepRunner {
     lasernet::detector::DetectorOptions detector_options;
     detector_options.threads = o.threads;
     detector_options.precision = o.precision;
+    detector_options.calibrated_scales = o.calibrated_scales;
     const lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, detector_options, detector_);
     if (!status.ok) throw std::runtime_error(status.message);
     read_options_.float_intensity_scale =
@@ -186,7 +205,7 @@ class SweepRunner {
                    options_.input_is_folder ? sweep.c_str() : "", options_.input_is_folder ? ": " : "", t.projection,
                    t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
     }
-    if (options_.format == "json") return json_text(*detector_, cloud.without_intensity);
+    if (options_.format == "json") return json_text(*detector_, cloud.without_intensity, options_.calibrated_scales);
     return kitti_text(*detector_, options_.sensor_height, calibration);
   }
 

@@ -85,8 +85,12 @@ typedef struct lasernet_detection {
   float score;
   float center_x, center_y, heading, length, width; /* sensor frame, metres and radians */
   float corners[8];       /* x0 y0 .. x3 y3: front-left, front-right, rear-right, rear-left */
-  float corner_scales[8]; /* Laplace scale of each corner coordinate */
+  float corner_scales[8]; /* corner c's Laplace scales along (2c) and across (2c + 1) its heading */
   int32_t pixels;         /* range-image pixels fused into it */
+  /* Since 0.5: row-major 5 x 5 covariance of (center_x, center_y, heading, length, width), metres
+   * and radians squared, as the corner distributions imply (docs/uncertainty.md). The struct grew:
+   * code built against 0.4's header must be rebuilt before it indexes lasernet_detections(). */
+  float covariance[25];
 } lasernet_detection;
 
 typedef struct lasernet_stage_times {
@@ -112,6 +116,11 @@ const lasernet_detection* lasernet_detections(const lasernet_detector* detector,
 /* Copies up to `capacity` detections; *count receives how many there are in all. */
 lasernet_status lasernet_copy_detections(const lasernet_detector* detector, lasernet_detection* out, size_t capacity,
                                          size_t* count);
+/* Since 0.5: the detection's pose covariance in the layout of ROS's geometry_msgs/PoseWithCovariance,
+ * 36 doubles row-major over (x, y, z, roll, pitch, yaw); z, roll and pitch, which a bird's-eye-view
+ * box does not estimate, get variance 1e6 and no correlation. LASERNET_ERROR_INVALID_ARGUMENT for a
+ * null argument. */
+lasernet_status lasernet_pose_covariance(const lasernet_detection* detection, double* out);
 size_t lasernet_class_count(const lasernet_detector* detector);
 const char* lasernet_class_name(const lasernet_detector* detector, int32_t class_index); /* null if out of range */
 lasernet_status lasernet_stage_times_of(const lasernet_detector* detector, lasernet_stage_times* times);

@@ -24,9 +24,12 @@ struct DetectorOptions {
   // Larger sweeps are refused with a status naming both counts; at most kMaxPointsLimit.
   std::size_t max_points = kDefaultMaxPoints;
   // What the network computes in (engine::Precision): bf16 about halves its latency where the CPU
-  // has AVX512-BF16 (AArch64: bf16), int8 quarters it where it has AVX512-VNNI (AArch64: dotprod) and the model file carries
-  // activation scales (lasernet-quantize); load() refuses either by name where it cannot run.
+  // has AVX512-BF16 (AArch64: bf16), int8 quarters it where it has AVX512-VNNI (AArch64: dotprod) and the model file
+  // carries activation scales (lasernet-quantize); load() refuses either by name where it cannot run.
   engine::Precision precision = engine::Precision::kFp32;
+  // Whether the corner scales go through the model's postprocess.scale_calibration maps; false
+  // gives the fused scales as they are, which is what lasernet-calibrate fits the maps on.
+  bool calibrated_scales = true;
 };
 
 // Milliseconds of each stage of the last detect().

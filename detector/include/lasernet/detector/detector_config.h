@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -28,8 +29,8 @@ struct ProjectionConfig {
 };
 
 struct MeanShiftConfig {
-  double bin_size = 0.5;     // metres, square bins in bird's-eye view
-  double bandwidth = 0.5;    // K_ij = exp(-|m_i - m_j|^2 / (2 bandwidth^2)): dx = dy = bandwidth
+  double bin_size = 0.5;   // metres, square bins in bird's-eye view
+  double bandwidth = 0.5;  // K_ij = exp(-|m_i - m_j|^2 / (2 bandwidth^2)): dx = dy = bandwidth
   int iterations = 3;
   double merge_distance = 0.25;  // bins whose means end closer than this are one cluster
 };
@@ -37,6 +38,26 @@ struct MeanShiftConfig {
 struct NmsConfig {
   double iou_threshold = 0.1;  // the least overlap that suppresses
   bool adaptive = true;        // raise it by what two adjacent boxes reach when off by sigma_1 + sigma_2
+};
+
+// How the scales of a cluster's pixels make the fused box's scale. The pixels of one object see the
+// same points, so their errors move together: under kCorrelated every member's error is its own
+// scale times one shared standard Laplace variable, which makes the fused corner's error the
+// weighted mean of the members' scales times that variable. kIndependent is LaserNet's rule,
+// sigma^2 = (sum_j 1 / sigma_j^2)^-1, which holds only for independent errors.
+enum class ScaleFusion { kCorrelated, kIndependent };
+
+// A monotone map of a predicted Laplace scale b (metres): sqrt((k b)^2 + c^2). k widens or narrows
+// every scale; c is a floor for errors the network's scale does not see (annotation noise of the
+// labels it learnt from, a corner that fusion placed beside the points). Identity: k = 1, c = 0.
+struct ScaleMap {
+  double k = 1.0, c = 0.0;
+  double apply(double b) const { return std::sqrt(k * k * b * b + c * c); }
+};
+
+// One class's maps for the corner coordinate along the box's heading and across it.
+struct ScaleCalibration {
+  ScaleMap along, across;
 };
 
 struct PostprocessConfig {
@@ -48,6 +69,10 @@ struct PostprocessConfig {
   // section's "classes" object (a car's centres spread over metres, a pedestrian's over decimetres).
   std::vector<MeanShiftConfig> class_mean_shift;
   NmsConfig nms;
+  ScaleFusion scale_fusion = ScaleFusion::kCorrelated;
+  // One per head class, in the head's order, from the section's "scale_calibration" object
+  // (lasernet-calibrate fits it); identity maps for a class it does not name.
+  std::vector<ScaleCalibration> class_scale_calibration;
 };
 
 struct DetectorConfig {

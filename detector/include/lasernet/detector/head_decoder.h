@@ -42,9 +42,10 @@ DecodedBox decode_component(float x, float y, const float* values);
 
 // At one pixel (`cell` of `cells`) of a [channels, cells] head: the softmax over background and
 // classes (classes + 1 values, at most 257), and the softmax over class `cls`'s mixture weights.
-void class_probabilities(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, float* out);
-void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell, std::int64_t cls,
-                     float* out);
+void class_probabilities(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell,
+                         float* out);
+void mixture_weights(const HeadLayout& layout, const float* head, std::int64_t cells, std::int64_t cell,
+                     std::int64_t cls, float* out);
 
 struct Proposal {
   std::int32_t cls = 0;

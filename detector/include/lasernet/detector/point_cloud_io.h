@@ -34,7 +34,8 @@ PointCloud read_pcd(const std::string& path, const PointCloudOptions& options = 
 
 // The same parsers on bytes in memory; `source` names them in errors.
 std::vector<Point> parse_kitti_bin(const char* bytes, std::size_t size, const std::string& source);
-PointCloud parse_pcd(const char* bytes, std::size_t size, const std::string& source, const PointCloudOptions& options = {});
+PointCloud parse_pcd(const char* bytes, std::size_t size, const std::string& source,
+                     const PointCloudOptions& options = {});
 
 // By extension: .bin is KITTI (its reflectance divided by float_intensity_scale), .pcd is PCD.
 // Files are read through model_io's bounded reader (kMaxSweepFileBytes). Throws model_io::FormatError.

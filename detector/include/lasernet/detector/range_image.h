@@ -15,10 +15,10 @@ struct Point {
 // What happened to the points of one sweep.
 struct ProjectionStats {
   std::size_t points = 0;
-  std::size_t projected = 0;        // landed in a cell (possibly replaced later by a closer point)
+  std::size_t projected = 0;  // landed in a cell (possibly replaced later by a closer point)
   std::size_t cells_filled = 0;
-  std::size_t dropped_not_finite = 0;  // NaN or infinite coordinate or intensity
-  std::size_t dropped_range = 0;       // closer than min_range or farther than max_range
+  std::size_t dropped_not_finite = 0;    // NaN or infinite coordinate or intensity
+  std::size_t dropped_range = 0;         // closer than min_range or farther than max_range
   std::size_t dropped_outside_view = 0;  // outside the azimuth or elevation field of view
 };
 
