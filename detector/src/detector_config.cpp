@@ -181,6 +181,7 @@ void parse_postprocess(const Fields& f, const std::vector<std::string>& classes,
   p.class_scale_calibration.assign(classes.size(), ScaleCalibration{});
   for (std::size_t c = 0; c < classes.size(); ++c) {
     if (!calibration.has(classes[c].c_str())) continue;
+    p.has_scale_calibration = true;
     const Fields maps = calibration.child(classes[c].c_str());
     maps.only({"along", "across"});
     ScaleMap* targets[2] = {&p.class_scale_calibration[c].along, &p.class_scale_calibration[c].across};

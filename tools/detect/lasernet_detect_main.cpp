@@ -205,7 +205,9 @@ class SweepRunner {
                    options_.input_is_folder ? sweep.c_str() : "", options_.input_is_folder ? ": " : "", t.projection,
                    t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
     }
-    if (options_.format == "json") return json_text(*detector_, cloud.without_intensity, options_.calibrated_scales);
+    if (options_.format == "json")
+      return json_text(*detector_, cloud.without_intensity,
+                       options_.calibrated_scales && detector_->config().postprocess.has_scale_calibration);
     return kitti_text(*detector_, options_.sensor_height, calibration);
   }
 

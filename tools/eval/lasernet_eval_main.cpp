@@ -15,11 +15,13 @@
 #include "lasernet/evaluation/average_precision.h"
 #include "lasernet/evaluation/calibration.h"
 #include "lasernet/evaluation/svg_plot.h"
-#include "sequence_json.h"
+#include "scored_sequence.h"
 
 namespace {
 
 namespace ev = lasernet::evaluation;
+using lasernet::tools::load_sequence;
+using lasernet::tools::Sequence;
 
 constexpr const char* kUsage =
     "usage: lasernet-eval --labels SEQUENCE_DIR --detections DIR [--truth label|true] [--plots DIR] [--json FILE]\n"
@@ -91,71 +93,6 @@ bool parse_options(int argc, char** argv, Options& o) {
   return true;
 }
 
-// Every sweep's truth and detections, frames numbered by the sorted label file names.
-struct Sequence {
-  std::vector<std::string> names, classes{"vehicle", "bike", "pedestrian"};
-  std::vector<ev::ScoredBox> gt, dets;
-  // The simulator's true boxes as detections of score 1, scored against the labels: what the
-  // annotation noise alone costs. Labels from elsewhere may have no true boxes, and then no ceiling.
-  std::vector<ev::ScoredBox> true_boxes;
-  bool every_label_has_a_true_box = true;
-  std::vector<std::array<float, 8>> det_scales;
-  std::vector<lasernet::detector::Corners> det_corners;
-
-  std::int32_t class_index(const std::string& name) {
-    const auto it = std::find(classes.begin(), classes.end(), name);
-    if (it != classes.end()) return static_cast<std::int32_t>(it - classes.begin());
-    classes.push_back(name);
-    return static_cast<std::int32_t>(classes.size() - 1);
-  }
-
-  void add_detections(std::int64_t frame, const nlohmann::json& detections) {
-    for (const auto& d : detections.at("detections")) {
-      std::array<float, 8> scales{};
-      lasernet::detector::Corners corners{};
-      for (int c = 0; c < 4; ++c)
-        for (int k = 0; k < 2; ++k) {
-          scales[2 * c + k] = d.at("corner_scales")[c][k].get<float>();
-          corners[2 * c + k] = d.at("corners")[c][k].get<float>();
-        }
-      dets.push_back({frame,
-                      class_index(d.at("class").get<std::string>()),
-                      d.at("score").get<float>(),
-                      {d.at("center")[0].get<float>(), d.at("center")[1].get<float>(), d.at("heading").get<float>(),
-                       d.at("length").get<float>(), d.at("width").get<float>()},
-                      dets.size()});
-      det_scales.push_back(scales);
-      det_corners.push_back(corners);
-    }
-  }
-};
-
-Sequence load_sequence(const Options& o) {
-  Sequence s;
-  for (const auto& entry : std::filesystem::directory_iterator(o.labels_dir + "/labels"))
-    if (entry.path().extension() == ".json") s.names.push_back(entry.path().stem().string());
-  std::sort(s.names.begin(), s.names.end());
-  if (s.names.empty()) throw std::runtime_error(o.labels_dir + "/labels: no label files");
-  for (std::size_t f = 0; f < s.names.size(); ++f) {
-    const auto frame = static_cast<std::int64_t>(f);
-    const nlohmann::json labels = lasernet::tools::read_json_file(o.labels_dir + "/labels/" + s.names[f] + ".json");
-    for (const auto& obj : labels.at("objects")) {
-      const std::int32_t cls = s.class_index(obj.at("class").get<std::string>());
-      s.gt.push_back({frame, cls, 1.0f,
-                      lasernet::tools::box_from_json(obj.at(o.truth == "label" ? "label_sensor" : "true_sensor")),
-                      s.gt.size()});
-      if (!obj.contains("true_sensor"))
-        s.every_label_has_a_true_box = false;
-      else if (o.truth == "label")
-        s.true_boxes.push_back(
-            {frame, cls, 1.0f, lasernet::tools::box_from_json(obj.at("true_sensor")), s.true_boxes.size()});
-    }
-    const std::string det_path = o.detections_dir + "/" + s.names[f] + ".json";
-    if (std::filesystem::exists(det_path)) s.add_detections(frame, lasernet::tools::read_json_file(det_path));
-  }
-  return s;
-}
-
 struct ClassResiduals {
   std::string name;
   std::vector<ev::CornerResidual> residuals;
@@ -216,12 +153,10 @@ Report evaluate(const Options& o, const Sequence& s) {
   for (std::size_t c = 0; c < s.classes.size(); ++c) {
     const auto found = o.thresholds.find(s.classes[c]);
     const double threshold = found != o.thresholds.end() ? found->second : 0.5;
-    const ev::PrecisionRecall pr =
-        ev::average_precision(s.dets, s.gt, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points);
+    ev::PrecisionRecall pr;
+    std::vector<ev::CornerResidual> residuals =
+        lasernet::tools::matched_residuals(s, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points, &pr);
     if (pr.ground_truths == 0 && pr.precision.empty()) continue;
-    std::vector<ev::CornerResidual> residuals;
-    for (const auto& [g, d] : pr.matches)
-      ev::corner_residuals(s.gt[g].box, s.det_corners[d], s.det_scales[d].data(), s.dets[d].frame, residuals);
     std::vector<double> scores;
     for (const ev::CornerResidual& residual : residuals) scores.push_back(residual.standard_score());
     const ev::Calibration cal = ev::calibration(scores);
@@ -327,7 +262,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    const Sequence sequence = load_sequence(options);
+    const Sequence sequence = load_sequence(options.labels_dir, options.detections_dir, options.truth);
     Report report = evaluate(options, sequence);
     if (!options.json_out.empty()) lasernet::tools::write_text_file(options.json_out, report.summary.dump(2) + "\n");
     if (!options.plots.empty()) write_plots(options, sequence, report);

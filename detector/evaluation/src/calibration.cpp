@@ -167,4 +167,54 @@ std::vector<CornerResidual> of_axis(const std::vector<CornerResidual>& residuals
   return out;
 }
 
+std::vector<CornerResidual> mapped(std::vector<CornerResidual> residuals, const detector::ScaleMap& map) {
+  for (CornerResidual& r : residuals) r.scale = map.apply(r.scale);
+  return residuals;
+}
+
+namespace {
+
+double gap_under(const std::vector<CornerResidual>& residuals, const detector::ScaleMap& map, std::vector<double>& z) {
+  z.clear();
+  for (const CornerResidual& r : residuals) z.push_back(r.error / map.apply(r.scale));
+  return calibration(z).gap;
+}
+
+}  // namespace
+
+ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals) {
+  ScaleMapFit fit;
+  std::vector<double> z;
+  fit.before = fit.after = gap_under(residuals, fit.map, z);
+  if (residuals.empty()) return fit;
+  const auto consider = [&](double k, double c) {
+    const detector::ScaleMap candidate{k, c};
+    const double gap = gap_under(residuals, candidate, z);
+    if (gap < fit.after) {
+      fit.after = gap;
+      fit.map = candidate;
+    }
+  };
+  constexpr int kSteps = 60;
+  const double k_low = std::log(0.05), k_high = std::log(100.0), c_low = std::log(1e-3), c_high = std::log(2.0);
+  for (int i = 0; i <= kSteps; ++i) {
+    const double k = std::exp(k_low + (k_high - k_low) * i / kSteps);
+    consider(k, 0.0);
+    for (int j = 0; j <= kSteps / 2; ++j) consider(k, std::exp(c_low + (c_high - c_low) * j / (kSteps / 2)));
+  }
+  // Two finer grids, each a tenth of the step before, around the best point in log k and log c
+  // (c = 0 is searched from c_low upwards).
+  double k_step = (k_high - k_low) / kSteps, c_step = (c_high - c_low) / (kSteps / 2);
+  for (int round = 0; round < 2; ++round) {
+    const double k_centre = std::log(fit.map.k);
+    const double c_centre = fit.map.c > 0 ? std::log(fit.map.c) : c_low;
+    for (int i = -10; i <= 10; ++i)
+      for (int j = -10; j <= 10; ++j)
+        consider(std::exp(k_centre + k_step * i / 10), std::exp(c_centre + c_step * j / 10));
+    k_step /= 10;
+    c_step /= 10;
+  }
+  return fit;
+}
+
 }  // namespace lasernet::evaluation

@@ -73,6 +73,7 @@ struct PostprocessConfig {
   // One per head class, in the head's order, from the section's "scale_calibration" object
   // (lasernet-calibrate fits it); identity maps for a class it does not name.
   std::vector<ScaleCalibration> class_scale_calibration;
+  bool has_scale_calibration = false;  // the section names at least one class
 };
 
 struct DetectorConfig {

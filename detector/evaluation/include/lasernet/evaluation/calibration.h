@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "lasernet/detector/box.h"
+#include "lasernet/detector/detector_config.h"
 
 namespace lasernet::evaluation {
 
@@ -70,5 +71,18 @@ CalibrationReport calibration_report(const std::vector<CornerResidual>& residual
 
 // The residuals of one axis.
 std::vector<CornerResidual> of_axis(const std::vector<CornerResidual>& residuals, CornerAxis axis);
+
+// The map b' = sqrt((k b)^2 + c^2) of the residuals' predicted scales that minimises their
+// calibration gap: a grid over k (0.05 to 100, logarithmic) and c (0, and 1 mm to 2 m,
+// logarithmic), then two finer grids around the best point. `before` and `after` are the gaps
+// with the scales as predicted and as mapped.
+struct ScaleMapFit {
+  detector::ScaleMap map;
+  double before = 0, after = 0;
+};
+ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals);
+
+// The residuals with every scale through `map`.
+std::vector<CornerResidual> mapped(std::vector<CornerResidual> residuals, const detector::ScaleMap& map);
 
 }  // namespace lasernet::evaluation

@@ -1,0 +1,2 @@
+add_executable(lasernet-calibrate lasernet_calibrate_main.cpp)
+target_link_libraries(lasernet-calibrate PRIVATE lasernet_evaluation lasernet_model_io nlohmann_json::nlohmann_json)

@@ -1,0 +1,140 @@
+// lasernet-calibrate: fits the per-class maps of the corner scales (postprocess.scale_calibration)
+// on calibration sweeps and writes the model's configuration with them, for lasernet-convert
+// --model M.lnw --config C.json to put into the model.
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "argument_reader.h"
+#include "checked_output.h"
+#include "lasernet/evaluation/calibration.h"
+#include "lasernet/model_io/config_keys.h"
+#include "lasernet/model_io/weight_file.h"
+#include "scored_sequence.h"
+
+namespace {
+
+namespace ev = lasernet::evaluation;
+
+constexpr const char* kUsage =
+    "usage: lasernet-calibrate --model M.lnw --labels SEQUENCE_DIR --detections DIR --output CONFIG.json\n"
+    "                          [--truth label|true] [--iou CLASS=T]... [--max-range M] [--fov-deg D]\n"
+    "  DIR holds lasernet-detect --uncalibrated-scales JSON of M on the sweeps of SEQUENCE_DIR\n"
+    "  (calibration sweeps, not the ones the model is evaluated on). For each class and for the corner\n"
+    "  coordinates along and across the heading apart, the map b' = sqrt((k b)^2 + c^2) of the scales\n"
+    "  that minimises the calibration gap of the matched detections (lasernet-eval's matching: IoU\n"
+    "  0.7 vehicle, 0.5 others). CONFIG.json is M's configuration with postprocess.scale_calibration\n"
+    "  set to the fit; then lasernet-convert --model M.lnw --config CONFIG.json --output M2.lnw.\n"
+    "  --truth: fit against the annotated labels (default, what a data set has) or the simulator's\n"
+    "  true boxes. A class without matches keeps the model's map.\n";
+
+struct Options {
+  std::string model, labels_dir, detections_dir, output, truth = "label";
+  std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
+  ev::EvaluationRegion region;
+};
+
+bool parse_options(int argc, char** argv, Options& o) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv); arg.next();) {
+    if (arg.help()) {
+      std::fputs(kUsage, stdout);
+      return false;
+    }
+    if (arg.is("--model")) {
+      o.model = arg.value();
+    } else if (arg.is("--labels")) {
+      o.labels_dir = arg.value();
+    } else if (arg.is("--detections")) {
+      o.detections_dir = arg.value();
+    } else if (arg.is("--output")) {
+      o.output = arg.value();
+    } else if (arg.is("--truth")) {
+      o.truth = arg.value();
+    } else if (arg.is("--max-range")) {
+      o.region.max_range = arg.as_double();
+    } else if (arg.is("--fov-deg")) {
+      o.region.azimuth_left = -(o.region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
+    } else if (arg.is("--iou")) {
+      const std::string& v = arg.value();
+      const auto eq = v.find('=');
+      double t = 0;
+      if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
+        throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
+      o.thresholds[v.substr(0, eq)] = t;
+    } else {
+      arg.reject();
+    }
+  }
+  if (o.model.empty() || o.labels_dir.empty() || o.detections_dir.empty() || o.output.empty())
+    throw std::invalid_argument("--model, --labels, --detections and --output are required");
+  if (o.truth != "label" && o.truth != "true") throw std::invalid_argument("--truth is label or true");
+  return true;
+}
+
+nlohmann::json fitted_config(const Options& o, const lasernet::tools::Sequence& s, const std::string& model_json) {
+  nlohmann::json config = nlohmann::json::parse(model_json);
+  nlohmann::json& postprocess = config[lasernet::model_io::kPostprocessSection];
+  nlohmann::json calibration =
+      postprocess.contains("scale_calibration") ? postprocess["scale_calibration"] : nlohmann::json::object();
+  const std::vector<std::string> head_classes = config.at("head").at("classes").get<std::vector<std::string>>();
+  std::printf(
+      "| class | coordinates | matched corners | k | c (m) | gap before | gap after | 50%% holds | 90%% holds |\n"
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+  for (const std::string& name : head_classes) {
+    const auto at = std::find(s.classes.begin(), s.classes.end(), name);
+    if (at == s.classes.end()) continue;
+    const auto found = o.thresholds.find(name);
+    const double iou = found != o.thresholds.end() ? found->second : 0.5;
+    const std::vector<ev::CornerResidual> residuals = lasernet::tools::matched_residuals(
+        s, static_cast<std::int32_t>(at - s.classes.begin()), iou, o.region, 40, nullptr);
+    if (residuals.empty()) {
+      std::printf("| %s | - | 0 | kept | kept | | | | |\n", name.c_str());
+      continue;
+    }
+    nlohmann::json maps = nlohmann::json::object();
+    for (const auto& [axis_name, axis] :
+         {std::pair{"along", ev::CornerAxis::kAlong}, std::pair{"across", ev::CornerAxis::kAcross}}) {
+      const std::vector<ev::CornerResidual> chosen = ev::of_axis(residuals, axis);
+      const ev::ScaleMapFit fit = ev::fit_scale_map(chosen);
+      const ev::CalibrationFigures after = ev::calibration_figures(ev::mapped(chosen, fit.map));
+      std::printf("| %s | %s | %zu | %.4f | %.4f | %.3f | %.3f | %.3f | %.3f |\n", name.c_str(), axis_name,
+                  chosen.size(), fit.map.k, fit.map.c, fit.before, fit.after, after.coverage_50, after.coverage_90);
+      maps[axis_name] = {fit.map.k, fit.map.c};
+    }
+    calibration[name] = maps;
+  }
+  postprocess["scale_calibration"] = calibration;
+  return config;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  try {
+    if (!parse_options(argc, argv, options)) return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-calibrate: %s\n%s", e.what(), kUsage);
+    return 2;
+  }
+  try {
+    const lasernet::model_io::WeightFile model = lasernet::model_io::WeightFile::open(options.model);
+    const lasernet::tools::Sequence sequence =
+        lasernet::tools::load_sequence(options.labels_dir, options.detections_dir, options.truth);
+    if (sequence.scale_kinds.count("calibrated"))
+      throw std::runtime_error(options.detections_dir +
+                               ": detections with calibrated corner scales; fit on lasernet-detect "
+                               "--uncalibrated-scales output, or the maps would be fitted on mapped scales");
+    const nlohmann::json config = fitted_config(options, sequence, model.config().json);
+    lasernet::tools::write_text_file(options.output, config.dump(2) + "\n");
+    std::printf("wrote %s: lasernet-convert --model %s --config %s --output MODEL.lnw puts it into a model\n",
+                options.output.c_str(), options.model.c_str(), options.output.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lasernet-calibrate: error: %s\n", e.what());
+    return 1;
+  }
+  return lasernet::tools::finish_stdout("lasernet-calibrate");
+}
