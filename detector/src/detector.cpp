@@ -36,6 +36,11 @@ struct Detector::Impl {
   std::vector<std::int32_t> of_class, cluster_of, cluster_start, members, fill;
   std::vector<Detection> candidates, detections;
   std::vector<std::int32_t> order, kept;
+  // Which candidate each proposal was fused into, which eligible candidate each candidate became
+  // (-1: below min_detection_score), which detection each eligible one became (-1: suppressed),
+  // and so which detection each proposal ended in.
+  std::vector<std::int32_t> candidate_of_proposal, eligible_of_candidate, detection_of_eligible, detection_of_proposal;
+  std::size_t proposal_count = 0;
   ProjectionStats stats;
   StageTimes times;
 
@@ -59,6 +64,10 @@ struct Detector::Impl {
     candidates.resize(n);
     order.resize(n);
     kept.resize(n);
+    candidate_of_proposal.resize(n);
+    eligible_of_candidate.resize(n);
+    detection_of_eligible.resize(n);
+    detection_of_proposal.resize(n);
     detections.reserve(static_cast<std::size_t>(config.postprocess.max_detections));
   }
 
@@ -73,6 +82,7 @@ struct Detector::Impl {
 
   void detect(const Point* points, std::size_t count) {
     detections.clear();
+    proposal_count = 0;
     Clock::time_point t = Clock::now();
     stats = image.project(points, count);
     times.projection = ms_since(t);
@@ -81,6 +91,7 @@ struct Detector::Impl {
     const std::size_t n = decode_proposals(layout, head.data(), image, points,
                                            static_cast<float>(config.postprocess.score_threshold), proposals.data());
     times.decoding = ms_since(t);
+    proposal_count = n;
 
     std::size_t candidate_count = 0;
     for (std::int32_t cls = 0; cls < layout.classes(); ++cls) {
@@ -104,21 +115,35 @@ struct Detector::Impl {
       for (std::size_t i = 0; i < m; ++i) members[static_cast<std::size_t>(fill[cluster_of[i]]++)] = of_class[i];
       for (std::size_t c = 0; c < clusters; ++c) {
         const std::size_t size = static_cast<std::size_t>(cluster_start[c + 1] - cluster_start[c]);
+        for (std::size_t j = 0; j < size; ++j)
+          candidate_of_proposal[static_cast<std::size_t>(members[static_cast<std::size_t>(cluster_start[c]) + j])] =
+              static_cast<std::int32_t>(candidate_count);
         Detection& fused = candidates[candidate_count++] =
             fuse_cluster(proposals.data(), members.data() + cluster_start[c], size, config.postprocess.scale_fusion);
-        if (options.calibrated_scales)
-          calibrate_scales(config.postprocess.class_scale_calibration[static_cast<std::size_t>(cls)], fused);
+        if (options.calibrated)
+          calibrate_detection(config.postprocess.class_calibration[static_cast<std::size_t>(cls)], fused);
       }
     }
     times.clustering = ms_since(t);
 
     std::size_t eligible = 0;
-    for (std::size_t i = 0; i < candidate_count; ++i)
-      if (candidates[i].score >= config.postprocess.min_detection_score) candidates[eligible++] = candidates[i];
+    for (std::size_t i = 0; i < candidate_count; ++i) {
+      const bool keep = candidates[i].score >= config.postprocess.min_detection_score;
+      eligible_of_candidate[i] = keep ? static_cast<std::int32_t>(eligible) : -1;
+      if (keep) candidates[eligible++] = candidates[i];
+    }
     const std::size_t survivors =
         adaptive_nms(config.postprocess.nms, candidates.data(), eligible,
                      static_cast<std::size_t>(config.postprocess.max_detections), order.data(), kept.data());
-    for (std::size_t k = 0; k < survivors; ++k) detections.push_back(candidates[kept[k]]);
+    std::fill(detection_of_eligible.begin(), detection_of_eligible.begin() + static_cast<std::ptrdiff_t>(eligible), -1);
+    for (std::size_t k = 0; k < survivors; ++k) {
+      detections.push_back(candidates[kept[k]]);
+      detection_of_eligible[static_cast<std::size_t>(kept[k])] = static_cast<std::int32_t>(k);
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int32_t e = eligible_of_candidate[static_cast<std::size_t>(candidate_of_proposal[i])];
+      detection_of_proposal[i] = e < 0 ? -1 : detection_of_eligible[static_cast<std::size_t>(e)];
+    }
     times.nms = ms_since(t);
   }
 };
@@ -157,6 +182,7 @@ Status Detector::detect(const Point* points, std::size_t count) {
   if (points == nullptr && count > 0) return {false, "detect: points is null but count is " + std::to_string(count)};
   if (count > impl_->options.max_points) {
     impl_->detections.clear();
+    impl_->proposal_count = 0;
     return {false, "detect: the sweep has " + std::to_string(count) + " points, more than the configured maximum of " +
                        std::to_string(impl_->options.max_points)};
   }
@@ -165,11 +191,15 @@ Status Detector::detect(const Point* points, std::size_t count) {
     return {};
   } catch (const std::exception& e) {
     impl_->detections.clear();
+    impl_->proposal_count = 0;
     return {false, e.what()};
   }
 }
 
 const std::vector<Detection>& Detector::detections() const { return impl_->detections; }
+Detector::Proposals Detector::proposals() const {
+  return {impl_->proposals.data(), impl_->detection_of_proposal.data(), impl_->proposal_count};
+}
 const ProjectionStats& Detector::stats() const { return impl_->stats; }
 const StageTimes& Detector::times() const { return impl_->times; }
 const DetectorConfig& Detector::config() const { return impl_->config; }

@@ -143,8 +143,7 @@ MeanShiftConfig parse_mean_shift(const Fields& f, const MeanShiftConfig& base, b
 }
 
 void parse_postprocess(const Fields& f, const std::vector<std::string>& classes, PostprocessConfig& p) {
-  f.only(
-      {"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms", "fusion", "scale_calibration"});
+  f.only({"score_threshold", "min_detection_score", "max_detections", "mean_shift", "nms", "fusion", "calibration"});
   p.score_threshold = f.number("score_threshold", p.score_threshold, 0.0, 1.0);
   p.min_detection_score = f.number("min_detection_score", p.min_detection_score, 0.0, 1.0);
   p.max_detections = static_cast<std::int64_t>(f.number("max_detections", 200, 1, 100000));
@@ -176,15 +175,17 @@ void parse_postprocess(const Fields& f, const std::vector<std::string>& classes,
     else
       fusion.fail("scale", "must be \"correlated\" or \"independent\", found " + v.dump());
   }
-  const Fields calibration = f.child("scale_calibration");
+  const Fields calibration = f.child("calibration");
   calibration.only(classes);
-  p.class_scale_calibration.assign(classes.size(), ScaleCalibration{});
+  p.class_calibration.assign(classes.size(), ClassCalibration{});
   for (std::size_t c = 0; c < classes.size(); ++c) {
     if (!calibration.has(classes[c].c_str())) continue;
-    p.has_scale_calibration = true;
+    p.has_calibration = true;
     const Fields maps = calibration.child(classes[c].c_str());
-    maps.only({"along", "across"});
-    ScaleMap* targets[2] = {&p.class_scale_calibration[c].along, &p.class_scale_calibration[c].across};
+    maps.only({"range_offset", "along", "across"});
+    // Beyond 5 m a fit has matched the wrong objects: no detector worth calibrating is that far off.
+    p.class_calibration[c].range_offset = maps.number("range_offset", 0.0, -5.0, 5.0);
+    ScaleMap* targets[2] = {&p.class_calibration[c].along, &p.class_calibration[c].across};
     const char* axes[2] = {"along", "across"};
     for (int a = 0; a < 2; ++a) {
       const auto kc = maps.pair(axes[a], {1.0, 0.0});

@@ -54,7 +54,17 @@ std::array<double, 36> pose_covariance(const Detection& d, double unknown_varian
   return out;
 }
 
-void calibrate_scales(const ScaleCalibration& calibration, Detection& d) {
+void calibrate_detection(const ClassCalibration& calibration, Detection& d) {
+  const double range = std::hypot(static_cast<double>(d.box.center_x), static_cast<double>(d.box.center_y));
+  if (calibration.range_offset != 0.0 && range > 0.0) {
+    const double dx = calibration.range_offset * d.box.center_x / range;
+    const double dy = calibration.range_offset * d.box.center_y / range;
+    for (int c = 0; c < 4; ++c) {
+      d.corners[2 * c] = static_cast<float>(d.corners[2 * c] + dx);
+      d.corners[2 * c + 1] = static_cast<float>(d.corners[2 * c + 1] + dy);
+    }
+    d.box = box_from_corners(d.corners);
+  }
   for (int c = 0; c < 4; ++c) {
     d.corner_scales[2 * c] = static_cast<float>(calibration.along.apply(d.corner_scales[2 * c]));
     d.corner_scales[2 * c + 1] = static_cast<float>(calibration.across.apply(d.corner_scales[2 * c + 1]));

@@ -113,26 +113,26 @@ TEST(DetectorConfig, MeanShiftClassesMustBeTheHeadsAndTheirFieldsKnown) {
 TEST(DetectorConfig, ScaleFusionAndCalibrationAreReadPerClass) {
   const DetectorConfig plain = parse_detector_config(with("/postprocess/nms/adaptive", true), "test");
   EXPECT_EQ(plain.postprocess.scale_fusion, ScaleFusion::kCorrelated);
-  ASSERT_EQ(plain.postprocess.class_scale_calibration.size(), 3u);
-  for (const ScaleCalibration& c : plain.postprocess.class_scale_calibration) {
+  ASSERT_EQ(plain.postprocess.class_calibration.size(), 3u);
+  for (const ClassCalibration& c : plain.postprocess.class_calibration) {
     EXPECT_EQ(c.along.apply(0.25), 0.25);
     EXPECT_EQ(c.across.apply(0.25), 0.25);
   }
-  nlohmann::json j = nlohmann::json::parse(with("/postprocess/scale_calibration", {{"bike", {{"along", {2.0, 0.1}}}}}));
+  nlohmann::json j = nlohmann::json::parse(with("/postprocess/calibration", {{"bike", {{"along", {2.0, 0.1}}}}}));
   j["postprocess"]["fusion"] = {{"scale", "independent"}};
   const DetectorConfig c = parse_detector_config(j.dump(), "test");
   EXPECT_EQ(c.postprocess.scale_fusion, ScaleFusion::kIndependent);
-  EXPECT_DOUBLE_EQ(c.postprocess.class_scale_calibration[1].along.apply(0.2), std::sqrt(0.16 + 0.01));
-  EXPECT_EQ(c.postprocess.class_scale_calibration[1].across.apply(0.2), 0.2);
-  EXPECT_EQ(c.postprocess.class_scale_calibration[0].along.apply(0.2), 0.2);
+  EXPECT_DOUBLE_EQ(c.postprocess.class_calibration[1].along.apply(0.2), std::sqrt(0.16 + 0.01));
+  EXPECT_EQ(c.postprocess.class_calibration[1].across.apply(0.2), 0.2);
+  EXPECT_EQ(c.postprocess.class_calibration[0].along.apply(0.2), 0.2);
   EXPECT_THAT(error_of(with("/postprocess/fusion", {{"scale", "mean"}})),
               HasSubstr("'postprocess.fusion.scale' must be \"correlated\" or \"independent\", found \"mean\""));
-  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bus", {{"along", {1.0, 0.0}}}}})),
-              HasSubstr("'postprocess.scale_calibration.bus' is not a known field"));
-  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bike", {{"along", {0.0, 0.0}}}}})),
-              HasSubstr("'postprocess.scale_calibration.bike.along' must be [k, c] with 0 < k <= 1000"));
-  EXPECT_THAT(error_of(with("/postprocess/scale_calibration", {{"bike", {{"sideways", {1.0, 0.0}}}}})),
-              HasSubstr("'postprocess.scale_calibration.bike.sideways' is not a known field"));
+  EXPECT_THAT(error_of(with("/postprocess/calibration", {{"bus", {{"along", {1.0, 0.0}}}}})),
+              HasSubstr("'postprocess.calibration.bus' is not a known field"));
+  EXPECT_THAT(error_of(with("/postprocess/calibration", {{"bike", {{"along", {0.0, 0.0}}}}})),
+              HasSubstr("'postprocess.calibration.bike.along' must be [k, c] with 0 < k <= 1000"));
+  EXPECT_THAT(error_of(with("/postprocess/calibration", {{"bike", {{"sideways", {1.0, 0.0}}}}})),
+              HasSubstr("'postprocess.calibration.bike.sideways' is not a known field"));
 }
 
 }  // namespace

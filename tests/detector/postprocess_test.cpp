@@ -114,10 +114,10 @@ TEST(BoxCovariance, CalibrationMapsAlongAndAcrossApartAndPoseFollowsRosLayout) {
   const Proposal list[1] = {a};
   const std::int32_t members[1] = {0};
   Detection d = fuse_cluster(list, members, 1);
-  ScaleCalibration calibration;
+  ClassCalibration calibration;
   calibration.along = {3.0, 0.04};
   calibration.across = {2.0, 0.0};
-  calibrate_scales(calibration, d);
+  calibrate_detection(calibration, d);
   for (int c = 0; c < 4; ++c) {
     EXPECT_NEAR(d.corner_scales[2 * c], std::sqrt(0.06 * 0.06 + 0.04 * 0.04), 1e-7);
     EXPECT_NEAR(d.corner_scales[2 * c + 1], 0.04, 1e-7);
@@ -139,7 +139,7 @@ TEST(BoxCovariance, CalibrationMapsAlongAndAcrossApartAndPoseFollowsRosLayout) {
   // An identity map changes nothing.
   Detection same = fuse_cluster(list, members, 1);
   const std::array<float, 8> before = same.corner_scales;
-  calibrate_scales(ScaleCalibration{}, same);
+  calibrate_detection(ClassCalibration{}, same);
   EXPECT_EQ(same.corner_scales, before);
 }
 

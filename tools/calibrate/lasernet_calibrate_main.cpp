@@ -1,6 +1,7 @@
-// lasernet-calibrate: fits the per-class maps of the corner scales (postprocess.scale_calibration)
+// lasernet-calibrate: fits each class's range offset and corner-scale maps (postprocess.calibration)
 // on calibration sweeps and writes the model's configuration with them, for lasernet-convert
 // --model M.lnw --config C.json to put into the model.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -10,6 +11,7 @@
 
 #include "argument_reader.h"
 #include "checked_output.h"
+#include "lasernet/detector/postprocess.h"
 #include "lasernet/evaluation/calibration.h"
 #include "lasernet/model_io/config_keys.h"
 #include "lasernet/model_io/weight_file.h"
@@ -22,11 +24,13 @@ namespace ev = lasernet::evaluation;
 constexpr const char* kUsage =
     "usage: lasernet-calibrate --model M.lnw --labels SEQUENCE_DIR --detections DIR --output CONFIG.json\n"
     "                          [--truth label|true] [--iou CLASS=T]... [--max-range M] [--fov-deg D]\n"
-    "  DIR holds lasernet-detect --uncalibrated-scales JSON of M on the sweeps of SEQUENCE_DIR\n"
-    "  (calibration sweeps, not the ones the model is evaluated on). For each class and for the corner\n"
-    "  coordinates along and across the heading apart, the map b' = sqrt((k b)^2 + c^2) of the scales\n"
-    "  that minimises the calibration gap of the matched detections (lasernet-eval's matching: IoU\n"
-    "  0.7 vehicle, 0.5 others). CONFIG.json is M's configuration with postprocess.scale_calibration\n"
+    "  DIR holds lasernet-detect --uncalibrated JSON of M on the sweeps of SEQUENCE_DIR\n"
+    "  (calibration sweeps, not the ones the model is evaluated on). For each class, over its detections\n"
+    "  matched as lasernet-eval matches them (IoU 0.7 vehicle, 0.5 others): the range offset, the median\n"
+    "  distance along the ray from the sensor by which the boxes stand short of the truth; then, with the\n"
+    "  boxes so moved, for the corner coordinates along and across the heading apart, the map\n"
+    "  b' = sqrt((k b)^2 + c^2) of the scales that minimises the calibration gap. CONFIG.json is M's\n"
+    "  configuration with postprocess.calibration\n"
     "  set to the fit; then lasernet-convert --model M.lnw --config CONFIG.json --output M2.lnw.\n"
     "  --truth: fit against the annotated labels (default, what a data set has) or the simulator's\n"
     "  true boxes. A class without matches keeps the model's map.\n";
@@ -74,39 +78,81 @@ bool parse_options(int argc, char** argv, Options& o) {
   return true;
 }
 
-nlohmann::json fitted_config(const Options& o, const lasernet::tools::Sequence& s, const std::string& model_json) {
+// The median over matched pairs of truth - detection along the ray from the sensor to the truth's
+// centre: how far short of its objects the class's boxes stand.
+double fit_range_offset(const lasernet::tools::Sequence& s, std::int32_t cls, double iou, const Options& o) {
+  const ev::PrecisionRecall pr = ev::average_precision(s.dets, s.gt, cls, iou, o.region, 40);
+  std::vector<double> shortfall;
+  for (const auto& [g, d] : pr.matches) {
+    const lasernet::detector::Box& t = s.gt[g].box;
+    const double range = std::hypot(static_cast<double>(t.center_x), static_cast<double>(t.center_y));
+    if (range <= 0) continue;
+    shortfall.push_back(
+        ((t.center_x - s.dets[d].box.center_x) * t.center_x + (t.center_y - s.dets[d].box.center_y) * t.center_y) /
+        range);
+  }
+  if (shortfall.empty()) return 0.0;
+  const auto middle = shortfall.begin() + static_cast<std::ptrdiff_t>(shortfall.size() / 2);
+  std::nth_element(shortfall.begin(), middle, shortfall.end());
+  return *middle;
+}
+
+// The class's detections moved as the detector moves them (detector::calibrate_detection).
+void apply_range_offset(lasernet::tools::Sequence& s, std::int32_t cls, double offset) {
+  lasernet::detector::ClassCalibration shift;
+  shift.range_offset = offset;
+  for (std::size_t i = 0; i < s.dets.size(); ++i) {
+    if (s.dets[i].cls != cls) continue;
+    lasernet::detector::Detection d;
+    d.corners = s.det_corners[i];
+    d.box = s.dets[i].box;
+    d.corner_scales = s.det_scales[i];
+    lasernet::detector::calibrate_detection(shift, d);
+    s.det_corners[i] = d.corners;
+    s.dets[i].box = d.box;
+  }
+}
+
+nlohmann::json fitted_config(const Options& o, lasernet::tools::Sequence& s, const std::string& model_json) {
   nlohmann::json config = nlohmann::json::parse(model_json);
   nlohmann::json& postprocess = config[lasernet::model_io::kPostprocessSection];
   nlohmann::json calibration =
-      postprocess.contains("scale_calibration") ? postprocess["scale_calibration"] : nlohmann::json::object();
+      postprocess.contains("calibration") ? postprocess["calibration"] : nlohmann::json::object();
   const std::vector<std::string> head_classes = config.at("head").at("classes").get<std::vector<std::string>>();
   std::printf(
-      "| class | coordinates | matched corners | k | c (m) | gap before | gap after | 50%% holds | 90%% holds |\n"
-      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+      "| class | range offset (m) | coordinates | matched corners | k | c (m) | gap before | gap after | "
+      "50%% holds | 90%% holds |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
   for (const std::string& name : head_classes) {
     const auto at = std::find(s.classes.begin(), s.classes.end(), name);
     if (at == s.classes.end()) continue;
+    const auto cls = static_cast<std::int32_t>(at - s.classes.begin());
     const auto found = o.thresholds.find(name);
     const double iou = found != o.thresholds.end() ? found->second : 0.5;
-    const std::vector<ev::CornerResidual> residuals = lasernet::tools::matched_residuals(
-        s, static_cast<std::int32_t>(at - s.classes.begin()), iou, o.region, 40, nullptr);
-    if (residuals.empty()) {
-      std::printf("| %s | - | 0 | kept | kept | | | | |\n", name.c_str());
+    const std::vector<ev::CornerResidual> before =
+        lasernet::tools::matched_residuals(s, cls, iou, o.region, 40, nullptr);
+    if (before.empty()) {
+      std::printf("| %s | kept | - | 0 | kept | kept | | | | |\n", name.c_str());
       continue;
     }
-    nlohmann::json maps = nlohmann::json::object();
+    const double offset = fit_range_offset(s, cls, iou, o);
+    apply_range_offset(s, cls, offset);
+    const std::vector<ev::CornerResidual> residuals =
+        lasernet::tools::matched_residuals(s, cls, iou, o.region, 40, nullptr);
+    nlohmann::json maps = {{"range_offset", offset}};
     for (const auto& [axis_name, axis] :
          {std::pair{"along", ev::CornerAxis::kAlong}, std::pair{"across", ev::CornerAxis::kAcross}}) {
       const std::vector<ev::CornerResidual> chosen = ev::of_axis(residuals, axis);
       const ev::ScaleMapFit fit = ev::fit_scale_map(chosen);
+      const ev::CalibrationFigures unshifted = ev::calibration_figures(ev::of_axis(before, axis));
       const ev::CalibrationFigures after = ev::calibration_figures(ev::mapped(chosen, fit.map));
-      std::printf("| %s | %s | %zu | %.4f | %.4f | %.3f | %.3f | %.3f | %.3f |\n", name.c_str(), axis_name,
-                  chosen.size(), fit.map.k, fit.map.c, fit.before, fit.after, after.coverage_50, after.coverage_90);
+      std::printf("| %s | %.4f | %s | %zu | %.4f | %.4f | %.3f | %.3f | %.3f | %.3f |\n", name.c_str(), offset,
+                  axis_name, chosen.size(), fit.map.k, fit.map.c, unshifted.gap, fit.after, after.coverage_50,
+                  after.coverage_90);
       maps[axis_name] = {fit.map.k, fit.map.c};
     }
     calibration[name] = maps;
   }
-  postprocess["scale_calibration"] = calibration;
+  postprocess["calibration"] = calibration;
   return config;
 }
 
@@ -122,12 +168,12 @@ int main(int argc, char** argv) {
   }
   try {
     const lasernet::model_io::WeightFile model = lasernet::model_io::WeightFile::open(options.model);
-    const lasernet::tools::Sequence sequence =
+    lasernet::tools::Sequence sequence =
         lasernet::tools::load_sequence(options.labels_dir, options.detections_dir, options.truth);
-    if (sequence.scale_kinds.count("calibrated"))
+    if (sequence.any_calibrated)
       throw std::runtime_error(options.detections_dir +
-                               ": detections with calibrated corner scales; fit on lasernet-detect "
-                               "--uncalibrated-scales output, or the maps would be fitted on mapped scales");
+                               ": detections that went through a model's calibration; fit on lasernet-detect "
+                               "--uncalibrated output, or the fit would be of a calibration on top of another");
     const nlohmann::json config = fitted_config(options, sequence, model.config().json);
     lasernet::tools::write_text_file(options.output, config.dump(2) + "\n");
     std::printf("wrote %s: lasernet-convert --model %s --config %s --output MODEL.lnw puts it into a model\n",

@@ -40,7 +40,9 @@ class ArgumentReader {
     return value_;
   }
 
-  int as_int() const { return parse<int>("an integer", [](const std::string& s, std::size_t* end) { return std::stoi(s, end); }); }
+  int as_int() const {
+    return parse<int>("an integer", [](const std::string& s, std::size_t* end) { return std::stoi(s, end); });
+  }
   int as_positive_int() const {
     const int v = as_int();
     if (v < 1) throw malformed("a positive integer");

@@ -4,7 +4,6 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
-#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -34,12 +33,12 @@ struct Sequence {
     return static_cast<std::int32_t>(classes.size() - 1);
   }
 
-  // The "corner_scales" markers of the detection files ("calibrated", "uncalibrated"); files
-  // written before lasernet-detect marked them carry none.
-  std::set<std::string> scale_kinds;
+  // Whether any detection file says its boxes went through a model's postprocess.calibration
+  // (lasernet-detect's "calibrated"); files written before lasernet-detect said so are not.
+  bool any_calibrated = false;
 
   void add_detections(std::int64_t frame, const nlohmann::json& detections) {
-    if (detections.contains("corner_scales")) scale_kinds.insert(detections.at("corner_scales").get<std::string>());
+    if (detections.contains("calibrated") && detections.at("calibrated").get<bool>()) any_calibrated = true;
     for (const auto& d : detections.at("detections")) {
       std::array<float, 8> scales{};
       lasernet::detector::Corners corners{};

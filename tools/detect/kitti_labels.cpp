@@ -34,7 +34,8 @@ Vec3 to_camera(const KittiCalibration& c, const Vec3& p, bool translate) {
              (translate ? c.velo_to_cam[4 * r + 3] : 0.0);
   }
   Vec3 rect{};
-  for (int r = 0; r < 3; ++r) rect[r] = c.r0_rect[3 * r] * ref[0] + c.r0_rect[3 * r + 1] * ref[1] + c.r0_rect[3 * r + 2] * ref[2];
+  for (int r = 0; r < 3; ++r)
+    rect[r] = c.r0_rect[3 * r] * ref[0] + c.r0_rect[3 * r + 1] * ref[1] + c.r0_rect[3 * r + 2] * ref[2];
   return rect;
 }
 
@@ -81,8 +82,8 @@ KittiCalibration read_kitti_calibration(const std::string& path) {
   return c;
 }
 
-std::string kitti_label_line(const std::string& class_name, float score, const detector::Box& box,
-                             double sensor_height, const KittiCalibration* calibration) {
+std::string kitti_label_line(const std::string& class_name, float score, const detector::Box& box, double sensor_height,
+                             const KittiCalibration* calibration) {
   const KittiClass k = kitti_class(class_name);
   Vec3 location{}, heading{};
   double left = -1, top = -1, right = -1, bottom = -1;
@@ -117,8 +118,8 @@ std::string kitti_label_line(const std::string& class_name, float score, const d
   const double alpha = wrap(ry - std::atan2(location[0], location[2]));
   char out[256];
   std::snprintf(out, sizeof(out), "%s 0.00 0 %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.2f %.4f", k.name,
-                alpha, left, top, right, bottom, k.height, box.width, box.length, location[0], location[1],
-                location[2], ry, score);
+                alpha, left, top, right, bottom, k.height, box.width, box.length, location[0], location[1], location[2],
+                ry, score);
   return out;
 }
 

@@ -22,7 +22,7 @@ namespace {
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--output FILE] [--format json|kitti]\n"
     "                       [--threads N] [--precision fp32|bf16|int8] [--profile] [--sensor-height H]\n"
-    "                       [--calib CALIB.txt] [--intensity-scale S] [--uncalibrated-scales]\n"
+    "                       [--calib CALIB.txt] [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
     "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
     "         a folder, every .bin and .pcd in it run through one loaded detector, the detections of\n"
@@ -32,8 +32,11 @@ constexpr const char* kUsage =
     "         (means), each corner's Laplace scales along and across the heading, the 5 x 5 covariance\n"
     "         of (x, y, heading, length, width) and the 6 x 6 pose covariance in ROS's\n"
     "         PoseWithCovariance layout (docs/uncertainty.md), plus the sweep's point counts\n"
-    "  --uncalibrated-scales  the fused scales without the model's scale_calibration maps (what\n"
-    "         lasernet-calibrate fits them on)\n"
+    "  --proposals  every pixel's proposal before fusion (class, score, pixel, corners, the network's\n"
+    "         scale, the index of the detection it ended in or -1) as JSON to FILE, or in folder mode\n"
+    "         to FILE/NAME.json: for diagnosing the post-processing\n"
+    "  --uncalibrated  the fused boxes and scales without the model's postprocess.calibration (what\n"
+    "         lasernet-calibrate fits it on)\n"
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
     "         default 1.73, KITTI's) and of a nominal height per class (LaserNet estimates none).\n"
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
@@ -53,8 +56,7 @@ int usage_error(const std::string& message) {
   return 2;
 }
 
-std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity,
-                      bool calibrated_scales) {
+std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity, bool calibrated) {
   nlohmann::json out;
   out["detections"] = nlohmann::json::array();
   for (const auto& d : detector.detections()) {
@@ -82,7 +84,7 @@ std::string json_text(const lasernet::detector::Detector& detector, std::size_t 
     j["pose_covariance"] = lasernet::detector::pose_covariance(d, lasernet::detector::kUnknownPoseVariance);
     out["detections"].push_back(j);
   }
-  out["corner_scales"] = calibrated_scales ? "calibrated" : "uncalibrated";
+  out["calibrated"] = calibrated;
   const auto& s = detector.stats();
   out["points"] = {{"total", s.points},
                    {"projected", s.projected},
@@ -92,6 +94,28 @@ std::string json_text(const lasernet::detector::Detector& detector, std::size_t 
                    {"dropped_outside_view", s.dropped_outside_view},
                    {"without_intensity", without_intensity}};
   return out.dump(2) + "\n";
+}
+
+// Every pixel's proposal of the last sweep, before fusion: what a diagnosis of the post-processing
+// reads (lasernet-detect --proposals).
+std::string proposals_text(const lasernet::detector::Detector& detector) {
+  nlohmann::json out;
+  out["proposals"] = nlohmann::json::array();
+  const auto view = detector.proposals();
+  const std::int64_t columns = detector.config().projection.columns;
+  for (std::size_t i = 0; i < view.count; ++i) {
+    const lasernet::detector::Proposal& p = view.proposals[i];
+    nlohmann::json j;
+    j["class"] = detector.class_name(p.cls);
+    j["score"] = p.score;
+    j["pixel"] = {p.cell / columns, p.cell % columns};
+    j["corners"] = nlohmann::json::array();
+    for (int c = 0; c < 4; ++c) j["corners"].push_back({p.corners[2 * c], p.corners[2 * c + 1]});
+    j["scale"] = p.decoded.sigma;
+    j["detection"] = view.detection[i];
+    out["proposals"].push_back(j);
+  }
+  return out.dump(1) + "\n";
 }
 
 std::string kitti_text(const lasernet::detector::Detector& detector, double sensor_height,
@@ -104,19 +128,19 @@ std::string kitti_text(const lasernet::detector::Detector& detector, double sens
 }
 
 struct Options {
-  std::string model, input, output, format = "json", calibration_path;
+  std::string model, input, output, format = "json", calibration_path, proposals;
   bool input_is_folder = false;
   int threads = 1;
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
-  bool calibrated_scales = true;
+  bool calibrated = true;
   double sensor_height = 1.73;
   double intensity_scale = 0.0;  // 0: the model's
 };
 
 // False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
 bool parse_options(int argc, char** argv, Options& o) {
-  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated-scales"}); arg.next();) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated"}); arg.next();) {
     if (arg.help()) {
       std::fputs(kUsage, stdout);
       return false;
@@ -145,8 +169,10 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.calibration_path = arg.value();
     } else if (arg.is("--profile")) {
       o.profile = true;
-    } else if (arg.is("--uncalibrated-scales")) {
-      o.calibrated_scales = false;
+    } else if (arg.is("--proposals")) {
+      o.proposals = arg.value();
+    } else if (arg.is("--uncalibrated")) {
+      o.calibrated = false;
     } else {
       arg.reject();
     }
@@ -183,7 +209,7 @@ class SweepRunner {
     lasernet::detector::DetectorOptions detector_options;
     detector_options.threads = o.threads;
     detector_options.precision = o.precision;
-    detector_options.calibrated_scales = o.calibrated_scales;
+    detector_options.calibrated = o.calibrated;
     const lasernet::detector::Status status = lasernet::detector::Detector::open(o.model, detector_options, detector_);
     if (!status.ok) throw std::runtime_error(status.message);
     read_options_.float_intensity_scale =
@@ -207,9 +233,11 @@ class SweepRunner {
     }
     if (options_.format == "json")
       return json_text(*detector_, cloud.without_intensity,
-                       options_.calibrated_scales && detector_->config().postprocess.has_scale_calibration);
+                       options_.calibrated && detector_->config().postprocess.has_calibration);
     return kitti_text(*detector_, options_.sensor_height, calibration);
   }
+
+  std::string proposals() const { return proposals_text(*detector_); }
 
  private:
   const Options& options_;
@@ -227,6 +255,7 @@ void detect_one(const Options& o) {
     std::fputs(text.c_str(), stdout);
   else
     lasernet::tools::write_text_file(o.output, text);
+  if (!o.proposals.empty()) lasernet::tools::write_text_file(o.proposals, runner.proposals());
 }
 
 // Every sweep of a folder through one detector (loaded and planned once, which is most of a single
@@ -234,6 +263,7 @@ void detect_one(const Options& o) {
 int detect_folder(const Options& o) {
   const std::vector<std::filesystem::path> sweeps = sweeps_in(o.input);
   std::filesystem::create_directories(o.output);
+  if (!o.proposals.empty()) std::filesystem::create_directories(o.proposals);
   const bool calibration_per_sweep = !o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path);
   // One calibration file for every sweep is read once.
   lasernet::tools::KittiCalibration shared_calibration;
@@ -254,6 +284,9 @@ int detect_folder(const Options& o) {
       }
       const std::string text = runner.detect(sweep.string(), calibration);
       lasernet::tools::write_text_file((std::filesystem::path(o.output) / (stem + extension)).string(), text);
+      if (!o.proposals.empty())
+        lasernet::tools::write_text_file((std::filesystem::path(o.proposals) / (stem + ".json")).string(),
+                                         runner.proposals());
     } catch (const std::exception& e) {
       std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
       ++failed;

@@ -4,10 +4,13 @@ held-out simulator sequences, then lasernet-eval (AP per class, calibration) ove
 
 usage: evaluate_model.py --model M.lnw --bin BUILD/tools --work DIR [--seeds 101-103] [--sweeps 20]
                          [--data DIR] [--plots DIR] [--json FILE] [--precision fp32|bf16|int8] [--detect-only]
+                         [--truth label|true] [--uncalibrated] [--proposals]
 
 Without --data the held-out sequences are simulated here (lasernet-sim is deterministic for a
 seed, so the set is fixed). --detect-only stops before lasernet-eval, for a caller that scores the
-detections (in WORK/merged) at thresholds of its own.
+detections (in WORK/merged) at thresholds of its own. --uncalibrated gives the fused scales
+without the model's scale maps (what lasernet-calibrate fits on); --proposals also keeps every
+pixel's proposal in WORK/merged/proposals (calibration_diagnosis.py reads them).
 """
 
 import argparse
@@ -32,6 +35,9 @@ def main():
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--precision", default="fp32")
     parser.add_argument("--detect-only", action="store_true")
+    parser.add_argument("--truth", default="label", choices=("label", "true"))
+    parser.add_argument("--uncalibrated", action="store_true")
+    parser.add_argument("--proposals", action="store_true")
     args = parser.parse_args()
     try:
         seeds = seeds_of(args.seeds)
@@ -39,7 +45,7 @@ def main():
         sys.exit(f"evaluate_model.py: --seeds: {error}")
     data = args.data or os.path.join(args.work, "heldout")
     merged = os.path.join(args.work, "merged")
-    for sub in ("labels", "sweeps", "detections"):
+    for sub in ("labels", "sweeps", "detections") + (("proposals",) if args.proposals else ()):
         os.makedirs(os.path.join(merged, sub), exist_ok=True)
     for seed in seeds:
         sequence = os.path.join(data, f"seq{seed:03d}")
@@ -49,9 +55,11 @@ def main():
         # One lasernet-detect over the sequence's folder: loading and planning the model once is
         # most of what a run per sweep would take.
         detected = os.path.join(args.work, "detections", f"seq{seed:03d}")
+        proposed = os.path.join(args.work, "proposals", f"seq{seed:03d}")
         subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", args.model, "--input",
                         os.path.join(sequence, "sweeps"), "--output", detected, "--threads", str(args.threads),
-                        "--precision", args.precision], check=True)
+                        "--precision", args.precision] + (["--uncalibrated"] if args.uncalibrated else [])
+                       + (["--proposals", proposed] if args.proposals else []), check=True)
         for label in sorted(glob.glob(os.path.join(sequence, "labels", "*.json"))):
             stem = os.path.basename(label)[:-5]
             name = f"s{seed:03d}_{stem}"
@@ -61,10 +69,12 @@ def main():
                 if not os.path.exists(dst):
                     os.symlink(os.path.abspath(src), dst)
             os.replace(os.path.join(detected, stem + ".json"), os.path.join(merged, "detections", name + ".json"))
+            if args.proposals:
+                os.replace(os.path.join(proposed, stem + ".json"), os.path.join(merged, "proposals", name + ".json"))
     if args.detect_only:
         return 0
     command = [os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-               os.path.join(merged, "detections")]
+               os.path.join(merged, "detections"), "--truth", args.truth]
     if args.plots:
         command += ["--plots", args.plots]
     if args.json:

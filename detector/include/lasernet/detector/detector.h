@@ -27,9 +27,9 @@ struct DetectorOptions {
   // has AVX512-BF16 (AArch64: bf16), int8 quarters it where it has AVX512-VNNI (AArch64: dotprod) and the model file
   // carries activation scales (lasernet-quantize); load() refuses either by name where it cannot run.
   engine::Precision precision = engine::Precision::kFp32;
-  // Whether the corner scales go through the model's postprocess.scale_calibration maps; false
-  // gives the fused scales as they are, which is what lasernet-calibrate fits the maps on.
-  bool calibrated_scales = true;
+  // Whether detections go through the model's postprocess.calibration (range offset and scale
+  // maps); false gives the fused boxes and scales as they are, which lasernet-calibrate fits on.
+  bool calibrated = true;
 };
 
 // Milliseconds of each stage of the last detect().
@@ -65,6 +65,15 @@ class Detector {
   Status detect(const Point* points, std::size_t count);
 
   const std::vector<Detection>& detections() const;
+  // The last sweep's per-pixel proposals, before fusion (their scales are the network's own), and
+  // for each the index into detections() of the detection it was fused into, or -1 where its
+  // cluster fell below min_detection_score or to NMS. What a diagnosis of the fusion reads.
+  struct Proposals {
+    const Proposal* proposals = nullptr;
+    const std::int32_t* detection = nullptr;
+    std::size_t count = 0;
+  };
+  Proposals proposals() const;
   const ProjectionStats& stats() const;
   const StageTimes& times() const;
   const DetectorConfig& config() const;

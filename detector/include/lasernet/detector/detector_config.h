@@ -55,8 +55,12 @@ struct ScaleMap {
   double apply(double b) const { return std::sqrt(k * k * b * b + c * c); }
 };
 
-// One class's maps for the corner coordinate along the box's heading and across it.
-struct ScaleCalibration {
+// One class's calibration of its detections: `range_offset` metres moves every box away from the
+// sensor along the ray to its centre (a network that places boxes short of the truth, towards the
+// surface its points lie on, is corrected by a positive offset); then the maps of the corner scales
+// along the box's heading and across it.
+struct ClassCalibration {
+  double range_offset = 0.0;
   ScaleMap along, across;
 };
 
@@ -70,10 +74,10 @@ struct PostprocessConfig {
   std::vector<MeanShiftConfig> class_mean_shift;
   NmsConfig nms;
   ScaleFusion scale_fusion = ScaleFusion::kCorrelated;
-  // One per head class, in the head's order, from the section's "scale_calibration" object
-  // (lasernet-calibrate fits it); identity maps for a class it does not name.
-  std::vector<ScaleCalibration> class_scale_calibration;
-  bool has_scale_calibration = false;  // the section names at least one class
+  // One per head class, in the head's order, from the section's "calibration" object
+  // (lasernet-calibrate fits it); no offset and identity maps for a class it does not name.
+  std::vector<ClassCalibration> class_calibration;
+  bool has_calibration = false;  // the section names at least one class
 };
 
 struct DetectorConfig {

@@ -38,9 +38,9 @@ enum BoxParameter : int { kBoxCenterX, kBoxCenterY, kBoxHeading, kBoxLength, kBo
 Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, std::size_t count,
                        ScaleFusion fusion = ScaleFusion::kCorrelated);
 
-// The detection's scales through its class's maps (along and across apart), and its covariance
-// recomputed from them.
-void calibrate_scales(const ScaleCalibration& calibration, Detection& detection);
+// The detection moved by its class's range offset along the ray from the sensor to its centre, its
+// scales through the class's maps (along and across apart), and its covariance recomputed.
+void calibrate_detection(const ClassCalibration& calibration, Detection& detection);
 
 // The covariance of (centre x, centre y, heading, length, width) that the corner distributions
 // imply, to first order in the corners' offsets (docs/uncertainty.md derives it): a Laplace of
