@@ -1,8 +1,7 @@
-#include "lasernet/lasernet.h"
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -11,14 +10,15 @@
 #include "../detector/synthetic_sweep.h"
 #include "../engine/engine_test_support.h"
 #include "../kernels/test_support.h"
+#include "lasernet/detector/postprocess.h"
+#include "lasernet/lasernet.h"
 
 namespace {
 
 using ::testing::HasSubstr;
 
-std::vector<std::uint8_t> model_bytes() {
-  const std::string config =
-      lasernet::engine::testing::one_block_config_json(32, 128, 8, 8, R"("postprocess": {"score_threshold": 0.2})");
+std::vector<std::uint8_t> model_bytes(const char* postprocess = R"("postprocess": {"score_threshold": 0.2})") {
+  const std::string config = lasernet::engine::testing::one_block_config_json(32, 128, 8, 8, postprocess);
   const auto weights = lasernet::engine::testing::random_weights(config);
   std::vector<lasernet::model_io::TensorToWrite> tensors;
   for (const auto& t : weights.tensors()) tensors.push_back({t.name, t.shape, t.data});
@@ -91,6 +91,50 @@ TEST(CApi, StridedRecordsGiveTheSameDetectionsAsPackedOnes) {
   EXPECT_GT(times.network_ms, 0.0);
 }
 
+TEST(CApi, CalibratedScalesAndCovariancesReachTheCaller) {
+  // The same weights (random_weights is seeded by the configuration's shapes, which postprocess
+  // does not change) without and with a calibration of every class; NMS without the adaptive
+  // threshold, so that the wider scales cannot change which boxes survive.
+  const auto plain = model_bytes(R"("postprocess": {"score_threshold": 0.2, "nms": {"adaptive": false}})");
+  const auto calibrated = model_bytes(R"("postprocess": {"score_threshold": 0.2, "nms": {"adaptive": false},
+      "calibration": {"vehicle": {"along": [2.0, 0.1], "across": [0.5, 0.0]},
+                      "bike": {"along": [2.0, 0.1], "across": [0.5, 0.0]},
+                      "pedestrian": {"along": [2.0, 0.1], "across": [0.5, 0.0]}}})");
+  lasernet_options options;
+  lasernet_default_options(&options);
+  const std::vector<lasernet_detection> a = detect_synthetic_sweep(plain, options);
+  const std::vector<lasernet_detection> b = detect_synthetic_sweep(calibrated, options);
+  ASSERT_GT(a.size(), 0u);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(std::memcmp(a[i].corners, b[i].corners, sizeof a[i].corners), 0) << i;
+    for (int c = 0; c < 4; ++c) {
+      const double raw = a[i].corner_scales[2 * c];
+      EXPECT_EQ(a[i].corner_scales[2 * c + 1], a[i].corner_scales[2 * c]);  // uncalibrated: one scale
+      // float scales through a double map: rounding of one float.
+      EXPECT_NEAR(b[i].corner_scales[2 * c], std::sqrt(4 * raw * raw + 0.01), 1e-6 * (1 + 2 * raw)) << i;
+      EXPECT_NEAR(b[i].corner_scales[2 * c + 1], 0.5 * raw, 1e-6 * raw) << i;
+    }
+    // The covariance is the one its corners and scales imply (BoxCovariance tests that derivation).
+    lasernet::detector::Corners corners;
+    std::array<float, 8> scales;
+    std::memcpy(corners.data(), b[i].corners, sizeof b[i].corners);
+    std::memcpy(scales.data(), b[i].corner_scales, sizeof b[i].corner_scales);
+    const std::array<float, 25> expected = lasernet::detector::box_covariance(corners, scales);
+    EXPECT_EQ(std::memcmp(b[i].covariance, expected.data(), sizeof b[i].covariance), 0) << i;
+  }
+  double pose[36];
+  ASSERT_EQ(lasernet_pose_covariance(&b[0], pose), LASERNET_OK);
+  EXPECT_EQ(pose[0], b[0].covariance[0]);                  // x x
+  EXPECT_EQ(pose[1], b[0].covariance[1]);                  // x y
+  EXPECT_EQ(pose[5], b[0].covariance[2]);                  // x yaw
+  EXPECT_EQ(pose[5 * 6 + 5], b[0].covariance[2 * 5 + 2]);  // yaw yaw
+  EXPECT_EQ(pose[2 * 6 + 2], 1e6);                         // z: not estimated
+  EXPECT_EQ(pose[2 * 6 + 0], 0.0);
+  EXPECT_EQ(lasernet_pose_covariance(nullptr, pose), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lasernet_pose_covariance(&b[0], nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+}
+
 TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   Handle h;
   EXPECT_EQ(lasernet_detector_create("/nonexistent.lnw", nullptr, &h.d), LASERNET_ERROR_FORMAT);
@@ -104,15 +148,18 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   lasernet_options options;
   lasernet_default_options(&options);
   options.threads = 0;
-  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("threads must be at least 1"));
   options.threads = 1000000;
-  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("threads must be 1 to 256, got 1000000"));
   options.threads = 1;
   // Used to be LASERNET_ERROR_INTERNAL "vector::_M_default_append" from sizing the point buffer.
   options.max_points = SIZE_MAX;
-  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
+            LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_create_error(), HasSubstr("max_points must be 1 to 268435456, got 18446744073709551615"));
   options.max_points = 100;
   ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d), LASERNET_OK);
@@ -123,7 +170,8 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   cloud.count = 100;
   cloud.stride = 12;
   EXPECT_EQ(lasernet_detect(h.d, &cloud), LASERNET_ERROR_INVALID_ARGUMENT);
-  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("intensity_offset 12 leaves no room for a float in a 12-byte record"));
+  EXPECT_THAT(lasernet_last_error(h.d),
+              HasSubstr("intensity_offset 12 leaves no room for a float in a 12-byte record"));
   // Offsets and strides whose sums or products wrap used to pass the check and read outside the
   // buffer (SIGSEGV); each is now refused with nothing read.
   cloud.stride = 16;
@@ -204,8 +252,8 @@ TEST(CApi, Bf16IsRefusedByNameWithoutItsDotProductAndDetectsWithIt) {
     Handle h;
     EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
               LASERNET_ERROR_INVALID_ARGUMENT);
-    EXPECT_THAT(lasernet_last_create_error(),
-                HasSubstr(lasernet::test::needs(lasernet::test::kBf16Implementation, lasernet::kernels::kBf16DotFeature)));
+    EXPECT_THAT(lasernet_last_create_error(), HasSubstr(lasernet::test::needs(lasernet::test::kBf16Implementation,
+                                                                              lasernet::kernels::kBf16DotFeature)));
   }
   if (!lasernet::test::bf16_runs()) GTEST_SKIP() << "this CPU lacks bf16 dot products";
   // The option reaches the network: the same sweep gives detections, not all equal to fp32's
@@ -221,7 +269,8 @@ TEST(CApi, Bf16IsRefusedByNameWithoutItsDotProductAndDetectsWithIt) {
   for (std::size_t i = 0; i < low.size(); ++i) {
     if (i < reference.size()) any_differs = any_differs || std::memcmp(&low[i], &reference[i], sizeof low[i]) != 0;
     for (const lasernet_detection& r : reference)
-      if (r.class_index == low[i].class_index && std::hypot(r.center_x - low[i].center_x, r.center_y - low[i].center_y) < 0.5f) {
+      if (r.class_index == low[i].class_index &&
+          std::hypot(r.center_x - low[i].center_x, r.center_y - low[i].center_y) < 0.5f) {
         ++near;
         break;
       }

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <numeric>
 
 #include "../engine/engine_test_support.h"
 #include "synthetic_sweep.h"
@@ -52,6 +53,47 @@ TEST(Detector, RunsASweepDeterministicallyWithinItsLimits) {
   ASSERT_EQ(detector.detections().size(), first.size());
   for (std::size_t i = 0; i < first.size(); ++i) EXPECT_EQ(detector.detections()[i].corners, first[i].corners);
   EXPECT_GT(detector.times().network, 0.0);
+}
+
+TEST(Detector, ProposalsNameTheDetectionTheyWereFusedInto) {
+  Detector detector = Detector::load(write_model("proposals"), {1});
+  const std::vector<Point> sweep = testing::synthetic_sweep(1500);
+  ASSERT_TRUE(detector.detect(sweep.data(), sweep.size()).ok);
+  const std::vector<Detection>& detections = detector.detections();
+  ASSERT_GT(detections.size(), 0u);
+  const Detector::Proposals view = detector.proposals();
+  ASSERT_GT(view.count, 0u);
+  // Every detection fused exactly its `points` proposals, all of its class, and its corners are
+  // their weighted mean, in some listing of them: its centre is their weighted mean centre.
+  std::vector<std::int32_t> members(detections.size(), 0);
+  std::vector<double> weight(detections.size(), 0), centre_x(detections.size(), 0);
+  std::size_t orphans = 0;
+  for (std::size_t i = 0; i < view.count; ++i) {
+    const std::int32_t d = view.detection[i];
+    ASSERT_GE(d, -1);
+    ASSERT_LT(d, static_cast<std::int32_t>(detections.size()));
+    if (d < 0) {
+      ++orphans;
+      continue;
+    }
+    const Proposal& p = view.proposals[i];
+    EXPECT_EQ(p.cls, detections[static_cast<std::size_t>(d)].cls);
+    ++members[static_cast<std::size_t>(d)];
+    const double w = 1.0 / (static_cast<double>(p.decoded.sigma) * p.decoded.sigma);
+    weight[static_cast<std::size_t>(d)] += w;
+    centre_x[static_cast<std::size_t>(d)] += w * p.decoded.box.center_x;
+  }
+  for (std::size_t d = 0; d < detections.size(); ++d) {
+    EXPECT_EQ(members[d], detections[d].points) << d;
+    // float corners summed in double: a few 1e-6 of metres.
+    EXPECT_NEAR(detections[d].box.center_x, centre_x[d] / weight[d], 1e-4) << d;
+  }
+  // Clusters suppressed by NMS keep their proposals, marked -1: with 50 detections at most of many
+  // more clusters there are some.
+  EXPECT_EQ(orphans + static_cast<std::size_t>(std::accumulate(members.begin(), members.end(), 0)), view.count);
+  const std::vector<Point> nothing;
+  ASSERT_TRUE(detector.detect(nothing.data(), 0).ok);
+  EXPECT_EQ(detector.proposals().count, 0u);
 }
 
 TEST(Detector, EmptyAndPoisonedSweepsGiveNoDetectionsAndNoCrash) {

@@ -136,6 +136,16 @@ TEST(BoxCovariance, CalibrationMapsAlongAndAcrossApartAndPoseFollowsRosLayout) {
   EXPECT_EQ(pose[0 * 6 + 5], d.covariance[kBoxCenterX * 5 + kBoxHeading]);
   for (int k = 2; k <= 4; ++k) EXPECT_EQ(pose[static_cast<std::size_t>(k * 6 + k)], kUnknownPoseVariance);
   EXPECT_EQ(pose[2 * 6 + 0], 0.0);
+  // A range offset moves the box along the ray from the sensor to its centre, and no more.
+  Detection moved = fuse_cluster(list, members, 1);
+  ClassCalibration shift;
+  shift.range_offset = 0.5;
+  calibrate_detection(shift, moved);
+  const double range = std::hypot(20.0, 4.0);
+  EXPECT_NEAR(moved.box.center_x, 20 + 0.5 * 20 / range, 1e-5);
+  EXPECT_NEAR(moved.box.center_y, 4 + 0.5 * 4 / range, 1e-5);
+  EXPECT_NEAR(moved.box.length, 4, 1e-5);
+  EXPECT_NEAR(moved.box.heading, 0, 1e-6);
   // An identity map changes nothing.
   Detection same = fuse_cluster(list, members, 1);
   const std::array<float, 8> before = same.corner_scales;

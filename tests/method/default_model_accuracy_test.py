@@ -5,6 +5,12 @@ true boxes, through the C++ pipeline: lasernet-sim regenerates the fixed
 held-out sequences (deterministic seeds), lasernet-detect runs the model, lasernet-eval scores it.
 A regression anywhere in projection, engine, decoding or post-processing shows up here.
 
+The corner distributions are held too: against the true boxes, each class's calibration gap and
+coverage of the central 50% and 90% intervals (lasernet-eval's, all corner coordinates) must lie
+within the bootstrap 95% interval over sweeps that the accuracy file's "calibration_true" records
+for these sweeps: the spread a resampling of the same 60 sweeps gives, which is what these sweeps
+can tell apart (docs/results.md has the 600-sweep figures and the targets they meet).
+
 --subset holds the model instead to the figures of the accuracy file's "subset": 3 sweeps of one
 held-out seed, measured with the x86-64 build. A cross build runs its tools under an emulator,
 some 370 times slower than natively (23 s a sweep), where the 60 sweeps would take 23 minutes:
@@ -50,6 +56,20 @@ def main():
             print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} against {truth} boxes: AP {100 * ap:.2f} % "
                   f"(documented {100 * expected:.2f} %, floor 90% of it)")
             failures += [] if ok else [f"{truth}:{key}"]
+    if "calibration_true" in reference:
+        summary = os.path.join(args.work, "calibration-true.json")
+        subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
+                        os.path.join(merged, "detections"), "--truth", "true", "--json", summary], check=True,
+                       capture_output=True)
+        classes = json.load(open(summary))["classes"]
+        for cls, figures in reference["calibration_true"].items():
+            measured = classes[cls]["calibration"]["all"]
+            for name, (low, high) in figures.items():
+                value = measured[name]["value"]
+                ok = low <= value <= high
+                print(f"{'ok  ' if ok else 'FAIL'}  {cls} {name} against true boxes: {value:.4f} "
+                      f"(documented interval {low:.4f}-{high:.4f})")
+                failures += [] if ok else [f"calibration:{cls}:{name}"]
     return 1 if failures else 0
 
 
