@@ -40,7 +40,7 @@ if(CMAKE_CROSSCOMPILING_EMULATOR)
   # took 1 h 27 min (int8) and some 2 h 30 min (bf16).
   set(LASERNET_LONG_TEST_PROPERTIES LABELS emulated-slow TIMEOUT 21600)
 endif()
-foreach(tool IN ITEMS lasernet-convert lasernet-detect lasernet-eval lasernet-infer lasernet-label-uncertainty
+foreach(tool IN ITEMS lasernet-calibrate lasernet-convert lasernet-detect lasernet-eval lasernet-infer lasernet-label-uncertainty
                       lasernet-quantize lasernet-sim lasernet-train-regression)
   string(REPLACE "-" "_" variable "${tool}")
   lasernet_runnable(${variable} ${tool})
@@ -213,6 +213,10 @@ add_test(NAME method.label_uncertainty_on_sim
 add_test(NAME method.eval_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py
     --sim ${lasernet_sim} --eval ${lasernet_eval} --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)
+add_test(NAME method.calibrate_on_sim
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/calibrate_on_sim_test.py
+    --sim ${lasernet_sim} --calibrate ${lasernet_calibrate} --eval ${lasernet_eval}
+    --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --work ${CMAKE_CURRENT_BINARY_DIR}/calibrate-on-sim)
 add_test(NAME method.training_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/training_on_sim_test.py
     --sim ${lasernet_sim} --uncertainty ${lasernet_label_uncertainty}
