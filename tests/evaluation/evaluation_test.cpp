@@ -189,6 +189,9 @@ TEST(Calibration, FiguresAndBootstrapIntervalsOfKnownDistributions) {
   EXPECT_NEAR(r.figures.coverage_90, 0.9, 0.012);  // standard error 0.0034
   EXPECT_LT(r.figures.gap, 0.015);
   EXPECT_DOUBLE_EQ(r.figures.median_scale, 0.1);
+  // A Laplace's expected NLL under its own scale b is ln(2 b) + 1; the sample mean of 8000 |z|
+  // (variance 1) is within 4 / sqrt(8000) = 0.045 of 1.
+  EXPECT_NEAR(r.figures.mean_nll, std::log(0.2) + 1, 0.045);
   // The interval holds its own estimate, and its width is about 4 standard errors.
   EXPECT_LE(r.coverage_90.low, r.figures.coverage_90);
   EXPECT_GE(r.coverage_90.high, r.figures.coverage_90);
@@ -200,6 +203,8 @@ TEST(Calibration, FiguresAndBootstrapIntervalsOfKnownDistributions) {
   EXPECT_NEAR(sharp.figures.coverage_90, 1 - std::pow(10.0, -1.0 / 3), 0.02);
   EXPECT_GT(sharp.gap.low, 0.1);
   EXPECT_LT(sharp.coverage_90.high, 0.6);
+  // Over-confident is worse in NLL: ln(0.2) + 3 against ln(0.6) + 1 for the right scale.
+  EXPECT_NEAR(sharp.figures.mean_nll, std::log(0.2) + 3, 0.15);
   // Deterministic for a seed; another seed draws other resamples.
   const CalibrationReport again = calibration_report(right, 400);
   EXPECT_EQ(again.gap.low, r.gap.low);

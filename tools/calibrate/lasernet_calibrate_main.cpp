@@ -37,6 +37,7 @@ constexpr const char* kUsage =
 
 struct Options {
   std::string model, labels_dir, detections_dir, output, truth = "label";
+  ev::FitObjective objective = ev::FitObjective::kGap;
   std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
   ev::EvaluationRegion region;
 };
@@ -57,6 +58,10 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.output = arg.value();
     } else if (arg.is("--truth")) {
       o.truth = arg.value();
+    } else if (arg.is("--objective")) {
+      const std::string& v = arg.value();
+      if (v != "gap" && v != "nll") throw std::invalid_argument("--objective is gap or nll, not " + v);
+      o.objective = v == "gap" ? ev::FitObjective::kGap : ev::FitObjective::kNll;
     } else if (arg.is("--max-range")) {
       o.region.max_range = arg.as_double();
     } else if (arg.is("--fov-deg")) {
@@ -142,11 +147,11 @@ nlohmann::json fitted_config(const Options& o, lasernet::tools::Sequence& s, con
     for (const auto& [axis_name, axis] :
          {std::pair{"along", ev::CornerAxis::kAlong}, std::pair{"across", ev::CornerAxis::kAcross}}) {
       const std::vector<ev::CornerResidual> chosen = ev::of_axis(residuals, axis);
-      const ev::ScaleMapFit fit = ev::fit_scale_map(chosen);
+      const ev::ScaleMapFit fit = ev::fit_scale_map(chosen, o.objective);
       const ev::CalibrationFigures unshifted = ev::calibration_figures(ev::of_axis(before, axis));
       const ev::CalibrationFigures after = ev::calibration_figures(ev::mapped(chosen, fit.map));
       std::printf("| %s | %.4f | %s | %zu | %.4f | %.4f | %.3f | %.3f | %.3f | %.3f |\n", name.c_str(), offset,
-                  axis_name, chosen.size(), fit.map.k, fit.map.c, unshifted.gap, fit.after, after.coverage_50,
+                  axis_name, chosen.size(), fit.map.k, fit.map.c, unshifted.gap, after.gap, after.coverage_50,
                   after.coverage_90);
       maps[axis_name] = {fit.map.k, fit.map.c};
     }

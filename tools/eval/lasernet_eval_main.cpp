@@ -114,8 +114,8 @@ nlohmann::json interval_json(double value, const ev::Interval& interval) {
 void report_calibration(const Options& o, Report& r) {
   std::printf(
       "\ncorner calibration against %s boxes (bootstrap 95%% intervals over sweeps, %d resamples)\n"
-      "| class | coordinates | matched corners | gap | 50%% interval holds | 90%% interval holds | median scale (m) |\n"
-      "| --- | --- | --- | --- | --- | --- | --- |\n",
+      "| class | coordinates | matched corners | gap | 50%% interval holds | 90%% interval holds | median scale (m) "
+      "| mean NLL (nats) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
       o.truth == "true" ? "the true" : "the labelled", o.bootstrap);
   const std::pair<const char*, int> axes[] = {{"all", -1}, {"along", 0}, {"across", 1}};
   for (const ClassResiduals& c : r.residuals) {
@@ -125,15 +125,18 @@ void report_calibration(const Options& o, Report& r) {
           axis < 0 ? c.residuals : ev::of_axis(c.residuals, static_cast<ev::CornerAxis>(axis));
       const ev::CalibrationReport cal = ev::calibration_report(chosen, o.bootstrap);
       const ev::CalibrationFigures& f = cal.figures;
-      std::printf("| %s | %s | %zu | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.4f (%.4f-%.4f) |\n",
-                  c.name.c_str(), axis_name, f.samples, f.gap, cal.gap.low, cal.gap.high, f.coverage_50,
-                  cal.coverage_50.low, cal.coverage_50.high, f.coverage_90, cal.coverage_90.low, cal.coverage_90.high,
-                  f.median_scale, cal.median_scale.low, cal.median_scale.high);
+      std::printf(
+          "| %s | %s | %zu | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.3f (%.3f-%.3f) | %.4f (%.4f-%.4f) | "
+          "%.3f (%.3f-%.3f) |\n",
+          c.name.c_str(), axis_name, f.samples, f.gap, cal.gap.low, cal.gap.high, f.coverage_50, cal.coverage_50.low,
+          cal.coverage_50.high, f.coverage_90, cal.coverage_90.low, cal.coverage_90.high, f.median_scale,
+          cal.median_scale.low, cal.median_scale.high, f.mean_nll, cal.mean_nll.low, cal.mean_nll.high);
       cls[axis_name] = {{"samples", f.samples},
                         {"gap", interval_json(f.gap, cal.gap)},
                         {"coverage_50", interval_json(f.coverage_50, cal.coverage_50)},
                         {"coverage_90", interval_json(f.coverage_90, cal.coverage_90)},
-                        {"median_scale", interval_json(f.median_scale, cal.median_scale)}};
+                        {"median_scale", interval_json(f.median_scale, cal.median_scale)},
+                        {"mean_nll", interval_json(f.mean_nll, cal.mean_nll)}};
     }
     r.summary["classes"][c.name]["calibration"] = cls;
   }

@@ -36,8 +36,8 @@ def main():
     parser.add_argument("--bin", required=True)
     parser.add_argument("folders", nargs="+", metavar="NAME=FOLDER")
     args = parser.parse_args()
-    print("| set | class | truth | AP (%) | gap | 50% interval holds | 90% interval holds | median scale (m) |\n"
-          "| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| set | class | truth | AP (%) | gap | 50% interval holds | 90% interval holds | median scale (m) | "
+          "mean NLL (nats) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for item in args.folders:
         name, _, folder = item.partition("=")
         if not folder:
@@ -50,7 +50,8 @@ def main():
                     continue
                 cal = c["calibration"]["all"]
                 print(f"| {name} | {cls} | {truth} | {100 * c['average_precision']:.2f} | {cell(cal['gap'])} | "
-                      f"{cell(cal['coverage_50'])} | {cell(cal['coverage_90'])} | {cell(cal['median_scale'], 4)} |")
+                      f"{cell(cal['coverage_50'])} | {cell(cal['coverage_90'])} | {cell(cal['median_scale'], 4)} | "
+                      f"{cell(cal['mean_nll'], 2)} |")
     return 0
 
 

@@ -68,7 +68,8 @@ PrecisionRecall average_precision(const std::vector<ScoredBox>& detections, cons
   const int first = include_zero ? 0 : 1;
   const int last = include_zero ? recall_points - 1 : recall_points;
   for (int i = first; i <= last; ++i) {
-    const double r = include_zero ? static_cast<double>(i) / (recall_points - 1) : static_cast<double>(i) / recall_points;
+    const double r =
+        include_zero ? static_cast<double>(i) / (recall_points - 1) : static_cast<double>(i) / recall_points;
     double best = 0;
     for (std::size_t k = 0; k < pr.recall.size(); ++k)
       if (closes_level[k] && pr.recall[k] >= r - 1e-12) best = std::max(best, pr.precision[k]);

@@ -62,6 +62,7 @@ constexpr int kLevels = 99;
 struct SweepCounts {
   std::array<std::size_t, kLevels> below{};
   std::size_t inside_50 = 0, inside_90 = 0, samples = 0;
+  double nll = 0;
   std::vector<double> scales;
 };
 
@@ -69,11 +70,13 @@ CalibrationFigures figures_of(const std::vector<const SweepCounts*>& sweeps, std
   CalibrationFigures f;
   std::array<std::size_t, kLevels> below{};
   std::size_t inside_50 = 0, inside_90 = 0;
+  double nll = 0;
   scales.clear();
   for (const SweepCounts* s : sweeps) {
     for (int i = 0; i < kLevels; ++i) below[static_cast<std::size_t>(i)] += s->below[static_cast<std::size_t>(i)];
     inside_50 += s->inside_50;
     inside_90 += s->inside_90;
+    nll += s->nll;
     f.samples += s->samples;
     scales.insert(scales.end(), s->scales.begin(), s->scales.end());
   }
@@ -85,6 +88,7 @@ CalibrationFigures figures_of(const std::vector<const SweepCounts*>& sweeps, std
   f.gap /= kLevels;
   f.coverage_50 = static_cast<double>(inside_50) / n;
   f.coverage_90 = static_cast<double>(inside_90) / n;
+  f.mean_nll = nll / n;
   const auto middle = scales.begin() + static_cast<std::ptrdiff_t>(scales.size() / 2);
   std::nth_element(scales.begin(), middle, scales.end());
   f.median_scale = *middle;
@@ -106,6 +110,7 @@ std::vector<SweepCounts> counts_by_sweep(const std::vector<CornerResidual>& resi
     s.inside_50 += std::fabs(z) <= half_50;
     s.inside_90 += std::fabs(z) <= half_90;
     ++s.samples;
+    s.nll += std::log(2.0 * r.scale) + std::fabs(r.error) / r.scale;
     s.scales.push_back(r.scale);
   }
   std::vector<SweepCounts> out;
@@ -143,7 +148,7 @@ CalibrationReport calibration_report(const std::vector<CornerResidual>& residual
   if (sweeps.empty()) return report;
   std::mt19937_64 random(seed);
   std::uniform_int_distribution<std::size_t> pick(0, sweeps.size() - 1);
-  std::vector<double> gap, coverage_50, coverage_90, median_scale;
+  std::vector<double> gap, coverage_50, coverage_90, median_scale, mean_nll;
   for (int b = 0; b < resamples; ++b) {
     for (auto& d : drawn) d = &sweeps[pick(random)];
     const CalibrationFigures f = figures_of(drawn, scales);
@@ -152,11 +157,13 @@ CalibrationReport calibration_report(const std::vector<CornerResidual>& residual
     coverage_50.push_back(f.coverage_50);
     coverage_90.push_back(f.coverage_90);
     median_scale.push_back(f.median_scale);
+    mean_nll.push_back(f.mean_nll);
   }
   report.gap = percentile_interval(gap);
   report.coverage_50 = percentile_interval(coverage_50);
   report.coverage_90 = percentile_interval(coverage_90);
   report.median_scale = percentile_interval(median_scale);
+  report.mean_nll = percentile_interval(mean_nll);
   return report;
 }
 
@@ -174,7 +181,16 @@ std::vector<CornerResidual> mapped(std::vector<CornerResidual> residuals, const 
 
 namespace {
 
-double gap_under(const std::vector<CornerResidual>& residuals, const detector::ScaleMap& map, std::vector<double>& z) {
+double objective_under(const std::vector<CornerResidual>& residuals, const detector::ScaleMap& map,
+                       FitObjective objective, std::vector<double>& z) {
+  if (objective == FitObjective::kNll) {
+    double nll = 0;
+    for (const CornerResidual& r : residuals) {
+      const double b = map.apply(r.scale);
+      nll += std::log(2.0 * b) + std::fabs(r.error) / b;
+    }
+    return residuals.empty() ? 0.0 : nll / static_cast<double>(residuals.size());
+  }
   z.clear();
   for (const CornerResidual& r : residuals) z.push_back(r.error / map.apply(r.scale));
   return calibration(z).gap;
@@ -182,14 +198,14 @@ double gap_under(const std::vector<CornerResidual>& residuals, const detector::S
 
 }  // namespace
 
-ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals) {
+ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals, FitObjective objective) {
   ScaleMapFit fit;
   std::vector<double> z;
-  fit.before = fit.after = gap_under(residuals, fit.map, z);
+  fit.before = fit.after = objective_under(residuals, fit.map, objective, z);
   if (residuals.empty()) return fit;
   const auto consider = [&](double k, double c) {
     const detector::ScaleMap candidate{k, c};
-    const double gap = gap_under(residuals, candidate, z);
+    const double gap = objective_under(residuals, candidate, objective, z);
     if (gap < fit.after) {
       fit.after = gap;
       fit.map = candidate;

@@ -15,10 +15,14 @@ const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
 std::string escape(const std::string& s) {
   std::string out;
   for (char c : s) {
-    if (c == '<') out += "&lt;";
-    else if (c == '>') out += "&gt;";
-    else if (c == '&') out += "&amp;";
-    else out += c;
+    if (c == '<')
+      out += "&lt;";
+    else if (c == '>')
+      out += "&gt;";
+    else if (c == '&')
+      out += "&amp;";
+    else
+      out += c;
   }
   return out;
 }
@@ -39,7 +43,8 @@ void axes(std::ostringstream& svg, const Frame& f, const std::string& title, con
     const double x = f.x0 + (f.x1 - f.x0) * i / 5, y = f.y0 + (f.y1 - f.y0) * i / 5;
     svg << "<text x='" << f.px(x) << "' y='" << kHeight - kBottom + 18 << "' text-anchor='middle' font-size='12'>" << x
         << "</text>\n";
-    svg << "<text x='" << kLeft - 8 << "' y='" << f.py(y) + 4 << "' text-anchor='end' font-size='12'>" << y << "</text>\n";
+    svg << "<text x='" << kLeft - 8 << "' y='" << f.py(y) + 4 << "' text-anchor='end' font-size='12'>" << y
+        << "</text>\n";
     svg << "<line x1='" << f.px(x) << "' y1='" << kTop << "' x2='" << f.px(x) << "' y2='" << kHeight - kBottom
         << "' stroke='#ddd'/>\n";
     svg << "<line x1='" << kLeft << "' y1='" << f.py(y) << "' x2='" << kWidth - kRight << "' y2='" << f.py(y)
@@ -70,14 +75,14 @@ void write_line_plot(const std::string& path, const std::string& title, const st
   for (std::size_t s = 0; s < series.size(); ++s) {
     const Series& line = series[s];
     const char* colour = line.dashed ? "#555" : kColours[s % 8];
-    svg << "<polyline fill='none' stroke='" << colour << "' stroke-width='2'" << (line.dashed ? " stroke-dasharray='6,4'" : "")
-        << " points='";
+    svg << "<polyline fill='none' stroke='" << colour << "' stroke-width='2'"
+        << (line.dashed ? " stroke-dasharray='6,4'" : "") << " points='";
     for (std::size_t i = 0; i < line.x.size() && i < line.y.size(); ++i)
       svg << f.px(std::clamp(line.x[i], x0, x1)) << "," << f.py(std::clamp(line.y[i], y0, y1)) << " ";
     svg << "'/>\n";
     const double ly = kTop + 18 + 18 * static_cast<double>(s);
-    svg << "<line x1='" << kLeft + 12 << "' y1='" << ly << "' x2='" << kLeft + 36 << "' y2='" << ly << "' stroke='" << colour
-        << "' stroke-width='2'" << (line.dashed ? " stroke-dasharray='6,4'" : "") << "/>\n";
+    svg << "<line x1='" << kLeft + 12 << "' y1='" << ly << "' x2='" << kLeft + 36 << "' y2='" << ly << "' stroke='"
+        << colour << "' stroke-width='2'" << (line.dashed ? " stroke-dasharray='6,4'" : "") << "/>\n";
     svg << "<text x='" << kLeft + 42 << "' y='" << ly + 4 << "' font-size='12'>" << escape(line.name) << "</text>\n";
   }
   save(path, svg);
@@ -122,10 +127,11 @@ void write_bev(const std::string& path, const std::string& title, const std::vec
     for (int c = 0; c < 4 && !b.truth; ++c)
       if (b.scales[2 * c] > 0)
         svg << "<circle cx='" << f.px(-b.corners[2 * c + 1]) << "' cy='" << f.py(b.corners[2 * c]) << "' r='"
-            << std::min(50.0, b.scales[2 * c] * metre) << "' fill='" << colour << "' fill-opacity='0.15' stroke='none'/>\n";
+            << std::min(50.0, b.scales[2 * c] * metre) << "' fill='" << colour
+            << "' fill-opacity='0.15' stroke='none'/>\n";
     if (!b.label.empty())
-      svg << "<text x='" << f.px(-b.corners[1]) << "' y='" << f.py(b.corners[0]) - 3 << "' font-size='10' fill='" << colour
-          << "'>" << escape(b.label) << "</text>\n";
+      svg << "<text x='" << f.px(-b.corners[1]) << "' y='" << f.py(b.corners[0]) - 3 << "' font-size='10' fill='"
+          << colour << "'>" << escape(b.label) << "</text>\n";
   }
   save(path, svg);
 }

@@ -10,7 +10,7 @@ namespace lasernet::evaluation {
 struct ScoredBox {
   std::int64_t frame = 0;  // which sweep
   std::int32_t cls = 0;
-  float score = 1.0f;      // ground truth ignores it
+  float score = 1.0f;  // ground truth ignores it
   detector::Box box;
   std::size_t source = 0;  // caller's index, kept through filtering and matching
 };

@@ -49,9 +49,11 @@ Calibration calibration(std::vector<double> scores, int levels = 99);
 
 // What a user reads off a set of residuals: the calibration gap, the share of truths inside the
 // predicted central 50% and 90% intervals (|z| <= ln 2 and |z| <= ln 10), the sharpness (median
-// predicted scale, metres) and how many corner coordinates were scored.
+// predicted scale, metres), the mean negative log-likelihood ln(2 b) + |error| / b of the truth
+// (nats per coordinate: a proper score, lower when the scales are both calibrated and sharp) and
+// how many corner coordinates were scored.
 struct CalibrationFigures {
-  double gap = 0, coverage_50 = 0, coverage_90 = 0, median_scale = 0;
+  double gap = 0, coverage_50 = 0, coverage_90 = 0, median_scale = 0, mean_nll = 0;
   std::size_t samples = 0;
 };
 CalibrationFigures calibration_figures(const std::vector<CornerResidual>& residuals);
@@ -64,7 +66,7 @@ struct Interval {
 };
 struct CalibrationReport {
   CalibrationFigures figures;
-  Interval gap, coverage_50, coverage_90, median_scale;
+  Interval gap, coverage_50, coverage_90, median_scale, mean_nll;
 };
 CalibrationReport calibration_report(const std::vector<CornerResidual>& residuals, int resamples = 1000,
                                      std::uint64_t seed = 1);
@@ -72,15 +74,19 @@ CalibrationReport calibration_report(const std::vector<CornerResidual>& residual
 // The residuals of one axis.
 std::vector<CornerResidual> of_axis(const std::vector<CornerResidual>& residuals, CornerAxis axis);
 
-// The map b' = sqrt((k b)^2 + c^2) of the residuals' predicted scales that minimises their
-// calibration gap: a grid over k (0.05 to 100, logarithmic) and c (0, and 1 mm to 2 m,
-// logarithmic), then two finer grids around the best point. `before` and `after` are the gaps
-// with the scales as predicted and as mapped.
+// What a scale map is fitted to minimise: the calibration gap, or the mean negative log-likelihood
+// (a proper score, which also rewards scales that tell a good box from a bad one).
+enum class FitObjective { kGap, kNll };
+
+// The map b' = sqrt((k b)^2 + c^2) of the residuals' predicted scales that minimises `objective`:
+// a grid over k (0.05 to 100, logarithmic) and c (0, and 1 mm to 2 m, logarithmic), then two finer
+// grids around the best point. `before` and `after` are the objective with the scales as predicted
+// and as mapped.
 struct ScaleMapFit {
   detector::ScaleMap map;
   double before = 0, after = 0;
 };
-ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals);
+ScaleMapFit fit_scale_map(const std::vector<CornerResidual>& residuals, FitObjective objective = FitObjective::kGap);
 
 // The residuals with every scale through `map`.
 std::vector<CornerResidual> mapped(std::vector<CornerResidual> residuals, const detector::ScaleMap& map);
