@@ -23,23 +23,24 @@ namespace ev = lasernet::evaluation;
 
 constexpr const char* kUsage =
     "usage: lasernet-calibrate --model M.lnw --labels SEQUENCE_DIR --detections DIR --output CONFIG.json\n"
-    "                          [--truth label|true] [--iou CLASS=T]... [--max-range M] [--fov-deg D]\n"
-    "  DIR holds lasernet-detect --uncalibrated JSON of M on the sweeps of SEQUENCE_DIR\n"
-    "  (calibration sweeps, not the ones the model is evaluated on). For each class, over its detections\n"
-    "  matched as lasernet-eval matches them (IoU 0.7 vehicle, 0.5 others): the range offset, the median\n"
-    "  distance along the ray from the sensor by which the boxes stand short of the truth; then, with the\n"
-    "  boxes so moved, for the corner coordinates along and across the heading apart, the map\n"
-    "  b' = sqrt((k b)^2 + c^2) of the scales that minimises the calibration gap. CONFIG.json is M's\n"
-    "  configuration with postprocess.calibration\n"
-    "  set to the fit; then lasernet-convert --model M.lnw --config CONFIG.json --output M2.lnw.\n"
+    "                          [--truth label|true] [--objective gap|nll] [--iou CLASS=T]... [--max-range M]\n"
+    "                          [--fov-deg D]\n"
+    "  DIR holds lasernet-detect --uncalibrated JSON of M on the sweeps of SEQUENCE_DIR (calibration\n"
+    "  sweeps, not the ones the model is evaluated on). For each class, over its detections matched as\n"
+    "  lasernet-eval matches them (IoU 0.7 vehicle, 0.5 others): the range offset, the median distance\n"
+    "  along the ray from the sensor by which the boxes stand short of the truth; then, with the boxes so\n"
+    "  moved, for the corner coordinates along and across the heading apart, the map\n"
+    "  b' = sqrt((k b)^2 + c^2) of the scales that minimises the calibration gap (--objective nll: the\n"
+    "  mean negative log-likelihood, sharper scales at some cost in calibration). CONFIG.json is M's\n"
+    "  configuration with postprocess.calibration set to the fit; then\n"
+    "  lasernet-convert --model M.lnw --config CONFIG.json --output M2.lnw.\n"
     "  --truth: fit against the annotated labels (default, what a data set has) or the simulator's\n"
-    "  true boxes. A class without matches keeps the model's map.\n";
+    "  true boxes. A class without matches keeps the model's calibration.\n";
 
 struct Options {
   std::string model, labels_dir, detections_dir, output, truth = "label";
   ev::FitObjective objective = ev::FitObjective::kGap;
-  std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
-  ev::EvaluationRegion region;
+  lasernet::tools::Matching matching;
 };
 
 bool parse_options(int argc, char** argv, Options& o) {
@@ -62,18 +63,7 @@ bool parse_options(int argc, char** argv, Options& o) {
       const std::string& v = arg.value();
       if (v != "gap" && v != "nll") throw std::invalid_argument("--objective is gap or nll, not " + v);
       o.objective = v == "gap" ? ev::FitObjective::kGap : ev::FitObjective::kNll;
-    } else if (arg.is("--max-range")) {
-      o.region.max_range = arg.as_double();
-    } else if (arg.is("--fov-deg")) {
-      o.region.azimuth_left = -(o.region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
-    } else if (arg.is("--iou")) {
-      const std::string& v = arg.value();
-      const auto eq = v.find('=');
-      double t = 0;
-      if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
-        throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
-      o.thresholds[v.substr(0, eq)] = t;
-    } else {
+    } else if (!o.matching.read(arg)) {
       arg.reject();
     }
   }
@@ -86,7 +76,7 @@ bool parse_options(int argc, char** argv, Options& o) {
 // The median over matched pairs of truth - detection along the ray from the sensor to the truth's
 // centre: how far short of its objects the class's boxes stand.
 double fit_range_offset(const lasernet::tools::Sequence& s, std::int32_t cls, double iou, const Options& o) {
-  const ev::PrecisionRecall pr = ev::average_precision(s.dets, s.gt, cls, iou, o.region, 40);
+  const ev::PrecisionRecall pr = ev::average_precision(s.dets, s.gt, cls, iou, o.matching.region, 40);
   std::vector<double> shortfall;
   for (const auto& [g, d] : pr.matches) {
     const lasernet::detector::Box& t = s.gt[g].box;
@@ -131,10 +121,9 @@ nlohmann::json fitted_config(const Options& o, lasernet::tools::Sequence& s, con
     const auto at = std::find(s.classes.begin(), s.classes.end(), name);
     if (at == s.classes.end()) continue;
     const auto cls = static_cast<std::int32_t>(at - s.classes.begin());
-    const auto found = o.thresholds.find(name);
-    const double iou = found != o.thresholds.end() ? found->second : 0.5;
+    const double iou = o.matching.iou_of(name);
     const std::vector<ev::CornerResidual> before =
-        lasernet::tools::matched_residuals(s, cls, iou, o.region, 40, nullptr);
+        lasernet::tools::matched_residuals(s, cls, iou, o.matching.region, 40, nullptr);
     if (before.empty()) {
       std::printf("| %s | kept | - | 0 | kept | kept | | | | |\n", name.c_str());
       continue;
@@ -142,7 +131,7 @@ nlohmann::json fitted_config(const Options& o, lasernet::tools::Sequence& s, con
     const double offset = fit_range_offset(s, cls, iou, o);
     apply_range_offset(s, cls, offset);
     const std::vector<ev::CornerResidual> residuals =
-        lasernet::tools::matched_residuals(s, cls, iou, o.region, 40, nullptr);
+        lasernet::tools::matched_residuals(s, cls, iou, o.matching.region, 40, nullptr);
     nlohmann::json maps = {{"range_offset", offset}};
     for (const auto& [axis_name, axis] :
          {std::pair{"along", ev::CornerAxis::kAlong}, std::pair{"across", ev::CornerAxis::kAcross}}) {

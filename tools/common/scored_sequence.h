@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "argument_reader.h"
 #include "lasernet/detector/box.h"
 #include "lasernet/evaluation/average_precision.h"
 #include "lasernet/evaluation/calibration.h"
@@ -83,6 +87,38 @@ inline Sequence load_sequence(const std::string& labels_dir, const std::string& 
   }
   return s;
 }
+
+// Which detections count as matches: the BEV IoU per class (KITTI's: 0.7 for vehicles, 0.5 for
+// other classes) and the region scored. lasernet-eval and lasernet-calibrate take the same options.
+struct Matching {
+  std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
+  evaluation::EvaluationRegion region;
+
+  double iou_of(const std::string& cls) const {
+    const auto found = thresholds.find(cls);
+    return found != thresholds.end() ? found->second : 0.5;
+  }
+
+  // Takes --iou CLASS=T, --max-range M and --fov-deg D; false for any other option. Throws
+  // std::invalid_argument naming a malformed value.
+  bool read(ArgumentReader& arg) {
+    if (arg.is("--max-range")) {
+      region.max_range = arg.as_double();
+    } else if (arg.is("--fov-deg")) {
+      region.azimuth_left = -(region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
+    } else if (arg.is("--iou")) {
+      const std::string& v = arg.value();
+      const auto eq = v.find('=');
+      double t = 0;
+      if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
+        throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
+      thresholds[v.substr(0, eq)] = t;
+    } else {
+      return false;
+    }
+    return true;
+  }
+};
 
 // The corner residuals of class `cls`'s detections matched to its ground truths at `iou` (the
 // average-precision matching), with that class's precision-recall.

@@ -44,8 +44,7 @@ constexpr const char* kUsage =
 
 struct Options {
   std::string labels_dir, detections_dir, truth = "label", plots, json_out;
-  std::map<std::string, double> thresholds = {{"vehicle", 0.7}, {"bike", 0.5}, {"pedestrian", 0.5}};
-  ev::EvaluationRegion region;
+  lasernet::tools::Matching matching;
   int recall_points = 40;
   int bootstrap = 1000;
 };
@@ -67,23 +66,12 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.plots = arg.value();
     } else if (arg.is("--json")) {
       o.json_out = arg.value();
-    } else if (arg.is("--max-range")) {
-      o.region.max_range = arg.as_double();
-    } else if (arg.is("--fov-deg")) {
-      o.region.azimuth_left = -(o.region.azimuth_right = -arg.as_double() / 2 * M_PI / 180);
     } else if (arg.is("--bootstrap")) {
       o.bootstrap = arg.as_int();
       if (o.bootstrap < 1) throw std::invalid_argument("--bootstrap is a number of resamples, at least 1");
     } else if (arg.is("--recall-points")) {
       o.recall_points = arg.as_int();
-    } else if (arg.is("--iou")) {
-      const std::string& v = arg.value();
-      const auto eq = v.find('=');
-      double t = 0;
-      if (eq == std::string::npos || std::sscanf(v.c_str() + eq + 1, "%lf", &t) != 1)
-        throw std::invalid_argument("--iou is CLASS=T, got '" + v + "'");
-      o.thresholds[v.substr(0, eq)] = t;
-    } else {
+    } else if (!o.matching.read(arg)) {
       arg.reject();
     }
   }
@@ -154,11 +142,10 @@ Report evaluate(const Options& o, const Sequence& s) {
   double ap_sum = 0, ceiling_sum = 0;
   int ap_count = 0;
   for (std::size_t c = 0; c < s.classes.size(); ++c) {
-    const auto found = o.thresholds.find(s.classes[c]);
-    const double threshold = found != o.thresholds.end() ? found->second : 0.5;
+    const double threshold = o.matching.iou_of(s.classes[c]);
     ev::PrecisionRecall pr;
-    std::vector<ev::CornerResidual> residuals =
-        lasernet::tools::matched_residuals(s, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points, &pr);
+    std::vector<ev::CornerResidual> residuals = lasernet::tools::matched_residuals(
+        s, static_cast<std::int32_t>(c), threshold, o.matching.region, o.recall_points, &pr);
     if (pr.ground_truths == 0 && pr.precision.empty()) continue;
     std::vector<double> scores;
     for (const ev::CornerResidual& residual : residuals) scores.push_back(residual.standard_score());
@@ -168,9 +155,9 @@ Report evaluate(const Options& o, const Sequence& s) {
     std::string ceiling_cell;
     double ceiling = 0;
     if (with_ceiling) {
-      ceiling =
-          ev::average_precision(s.true_boxes, s.gt, static_cast<std::int32_t>(c), threshold, o.region, o.recall_points)
-              .average_precision;
+      ceiling = ev::average_precision(s.true_boxes, s.gt, static_cast<std::int32_t>(c), threshold, o.matching.region,
+                                      o.recall_points)
+                    .average_precision;
       char cell[32];
       std::snprintf(cell, sizeof cell, " %.2f |", 100 * ceiling);
       ceiling_cell = cell;
@@ -249,7 +236,7 @@ void write_plots(const Options& o, const Sequence& s, Report& r) {
     if (s.dets[d].frame == 0 && s.dets[d].score >= 0.3f)
       boxes.push_back({s.det_corners[d], s.det_scales[d], false, ""});
   ev::write_bev(o.plots + "/bev_" + s.names[0] + ".svg", "Sweep " + s.names[0] + ": truth (green), detections (red)",
-                points, boxes, o.region.max_range);
+                points, boxes, o.matching.region.max_range);
   std::printf("plots in %s: calibration.svg%s, precision_recall.svg, bev_%s.svg\n", o.plots.c_str(),
               class_plots.c_str(), s.names[0].c_str());
 }
