@@ -44,6 +44,30 @@ if(NOT LASERNET_ONNX STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING)
 endif()
 message(STATUS "lasernet-convert ONNX import: ${LASERNET_HAVE_ONNX}")
 
+# The Python module (tools/python) is optional too: it needs pybind11 (pybind11-dev) and Debian's
+# interpreter with numpy. A sanitizer build's module could not be loaded by a plain interpreter and
+# a cross build has no target interpreter, so neither builds it.
+set(LASERNET_PYTHON AUTO CACHE STRING "The lasernet Python module: AUTO, ON or OFF")
+set(LASERNET_HAVE_PYTHON OFF)
+if(NOT LASERNET_PYTHON STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET_SANITIZE AND NOT LASERNET_FUZZ)
+  set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The interpreter the module is built for")
+  find_package(Python 3 QUIET COMPONENTS Interpreter Development.Module)
+  if(Python_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
+  if(pybind11_FOUND)
+    set(LASERNET_HAVE_PYTHON ON)
+    # The module is a shared object, so every library object it links must be position
+    # independent; without semantic interposition that costs the library's own calls nothing.
+    set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+    add_compile_options(-fno-semantic-interposition)
+  endif()
+endif()
+if(LASERNET_PYTHON STREQUAL "ON" AND NOT LASERNET_HAVE_PYTHON)
+  message(FATAL_ERROR "LASERNET_PYTHON=ON, but pybind11-dev and python3-dev (or a native, unsanitised build) are missing")
+endif()
+message(STATUS "lasernet Python module: ${LASERNET_HAVE_PYTHON}")
+
 # Debian's xsimd target drags in an xtl link dependency that is only needed for xtl's complex
 # types; the kernels use xsimd as the header-only library it is.
 add_library(lasernet_xsimd INTERFACE)

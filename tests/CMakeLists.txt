@@ -213,6 +213,19 @@ add_test(NAME method.label_uncertainty_on_sim
 add_test(NAME method.eval_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py
     --sim ${lasernet_sim} --eval ${lasernet_eval} --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)
+# The Python module against the tools it must agree with (tests/python), alone on the machine: one
+# of its checks times two detectors in two Python threads against one after the other.
+if(LASERNET_HAVE_PYTHON)
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/python-module)
+  add_test(NAME python.module
+    COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python.module PROPERTIES RUN_SERIAL TRUE ENVIRONMENT
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LASERNET_TOOLS=${PROJECT_BINARY_DIR}/tools;LASERNET_WORK=${CMAKE_CURRENT_BINARY_DIR}/python-module")
+  add_test(NAME python.pip_install
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/pip_install_test.sh ${PROJECT_SOURCE_DIR}
+      ${CMAKE_CURRENT_BINARY_DIR}/pip-install)
+  set_tests_properties(python.pip_install PROPERTIES TIMEOUT 1200)
+endif()
 add_test(NAME method.calibrate_on_sim
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/calibrate_on_sim_test.py
     --sim ${lasernet_sim} --calibrate ${lasernet_calibrate} --eval ${lasernet_eval}

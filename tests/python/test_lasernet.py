@@ -1,0 +1,236 @@
+"""The lasernet Python module against the command-line tools it must agree with.
+
+Run by ctest (python.module) with PYTHONPATH at the build tree's python/ folder and
+LASERNET_TOOLS at its tools/ folder; LASERNET_WORK is a scratch folder.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import lasernet
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TOOLS = os.environ["LASERNET_TOOLS"]
+WORK = os.environ["LASERNET_WORK"]
+MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
+SAMPLE = os.path.join(ROOT, "models", "sample", "000000.bin")
+
+sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
+
+
+def tool(name):
+    return os.path.join(TOOLS, name.split("-")[1], name)
+
+
+def detect_json(sweep, threads=1, model=MODEL):
+    out = subprocess.run([tool("lasernet-detect"), "--model", model, "--input", sweep, "--threads", str(threads)],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+@pytest.fixture(scope="module")
+def sim_sweeps():
+    sequence = os.path.join(WORK, "sim")
+    if not os.path.exists(os.path.join(sequence, "sweeps")):
+        subprocess.run([tool("lasernet-sim"), "--out", sequence, "--sweeps", "2", "--seed", "4242"], check=True,
+                       capture_output=True)
+    return sorted(os.path.join(sequence, "sweeps", f) for f in os.listdir(os.path.join(sequence, "sweeps")))
+
+
+@pytest.fixture(scope="module")
+def tiny_model():
+    """A model small enough to call thousands of times: the reference LaserNet at 8 x 32 pixels and
+    width 4, random weights, converted by lasernet-convert."""
+    path = os.path.join(WORK, "tiny.lnw")
+    if os.path.exists(path):
+        return path
+    with open(os.path.join(ROOT, "models", "lasernet-64x512.json"), encoding="utf-8") as f:
+        config = json.load(f)
+    config["input"].update(height=8, width=32)
+    for name in config["modules"]:
+        config["modules"][name] = {"width": 4, "blocks": 1}
+    config_path = os.path.join(WORK, "tiny.json")
+    with open(config_path, "w", encoding="utf-8") as f:
+        json.dump(config, f)
+    checkpoint = os.path.join(WORK, "tiny.pt")
+    subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "lasernet_reference.py"), "checkpoint",
+                    "--config", config_path, "--out", checkpoint], check=True, capture_output=True)
+    subprocess.run([tool("lasernet-convert"), "--checkpoint", checkpoint, "--config", config_path, "--output", path],
+                   check=True, capture_output=True)
+    return path
+
+
+def assert_same_as_json(found, expected):
+    """Every field of every detection equal to lasernet-detect's JSON within float32 rounding (the
+    JSON prints each float exactly, so 1e-6 relative is already generous)."""
+    rows = expected["detections"]
+    assert len(found) == len(rows)
+    for i, row in enumerate(rows):
+        d = found[i]
+        assert d["class"] == row["class"]
+        assert d["pixels"] == row["pixels"]
+        for key in ("score", "heading", "length", "width"):
+            assert d[key] == pytest.approx(row[key], rel=1e-6, abs=1e-6), key
+        for key in ("center", "corners", "corner_scales", "covariance", "pose_covariance"):
+            np.testing.assert_allclose(np.asarray(d[key]).reshape(-1), np.asarray(row[key], dtype=np.float64).reshape(-1),
+                                       rtol=1e-6, atol=1e-6, err_msg=key)
+    for key, value in expected["points"].items():
+        if key in found.points:
+            assert found.points[key] == value, key
+
+
+def test_detections_equal_lasernet_detect_on_the_sample_and_simulator_sweeps(sim_sweeps):
+    detector = lasernet.Detector(MODEL, threads=1)
+    for sweep in [SAMPLE] + sim_sweeps:
+        found = detector.detect(lasernet.read_kitti_bin(sweep))
+        assert len(found) > 0
+        assert_same_as_json(found, detect_json(sweep))
+        assert found.class_names == [d["class"] for d in found.to_dicts()]
+        assert found.corners.shape == (len(found), 4, 2) and found.corners.dtype == np.float32
+        assert found.pose_covariances.shape == (len(found), 6, 6)
+
+
+def test_kitti_lines_equal_lasernet_detect(sim_sweeps):
+    found = lasernet.Detector(MODEL, threads=1).detect(lasernet.read_kitti_bin(sim_sweeps[0]))
+    expected = subprocess.run([tool("lasernet-detect"), "--model", MODEL, "--input", sim_sweeps[0], "--format", "kitti"],
+                              check=True, capture_output=True, text=True).stdout.splitlines()
+    assert found.to_kitti() == expected
+
+
+def test_a_contiguous_float32_sweep_is_read_where_it_lies():
+    points = lasernet.read_kitti_bin(SAMPLE)
+    detector = lasernet.Detector(MODEL, threads=1)
+    detector.detect(points)
+    assert detector.last_input_address == points.ctypes.data
+    structured = np.zeros(len(points), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("intensity", "f4")])
+    for i, name in enumerate("xyz"):
+        structured[name] = points[:, i]
+    structured["intensity"] = points[:, 3]
+    detector.detect(structured)
+    assert detector.last_input_address != structured.ctypes.data  # converted, as it must be
+
+
+def test_structured_arrays_with_driver_field_types_give_the_same_detections():
+    points = lasernet.read_kitti_bin(SAMPLE)
+    # Intensities a uint16 driver would publish, and the same as floats in [0, 1].
+    counts = np.round(points[:, 3] * 65535).astype(np.uint16)
+    plain = points.copy()
+    plain[:, 3] = (counts.astype(np.float64) / 65535).astype(np.float32)
+    cloud = np.zeros(len(points), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("ring", "u2"), ("intensity", "u2")])
+    for i, name in enumerate("xyz"):
+        cloud[name] = points[:, i]
+    cloud["intensity"] = counts
+    detector = lasernet.Detector(MODEL, threads=1)
+    a, b = detector.detect(plain), detector.detect(cloud)
+    assert len(a) == len(b) > 0
+    np.testing.assert_array_equal(a.corners, b.corners)
+    np.testing.assert_array_equal(a.corner_scales, b.corner_scales)
+
+
+def test_two_threads_with_two_detectors_run_in_parallel_and_agree_with_serial_runs():
+    points = lasernet.read_kitti_bin(SAMPLE)
+    detectors = [lasernet.Detector(MODEL, threads=1) for _ in range(2)]
+    calls = 12
+    serial_results = []
+    start = time.perf_counter()
+    for d in detectors:
+        serial_results.append([d.detect(points).corners for _ in range(calls)])
+    serial = time.perf_counter() - start
+    parallel_results = [None, None]
+
+    def work(k):
+        parallel_results[k] = [detectors[k].detect(points).corners for _ in range(calls)]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    start = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    parallel = time.perf_counter() - start
+    for k in range(2):
+        for a, b in zip(serial_results[k], parallel_results[k]):
+            np.testing.assert_array_equal(a, b)
+    # Two cores: with the GIL released the two run side by side in about half the serial time;
+    # holding it would make them at least as slow as serial.
+    assert parallel < 0.8 * serial, (parallel, serial)
+
+
+def test_ten_thousand_calls_keep_resident_memory_flat(tiny_model):
+    detector = lasernet.Detector(tiny_model, threads=1)
+    points = lasernet.read_kitti_bin(SAMPLE)[::50].copy()
+
+    def resident_kib():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
+
+    for _ in range(500):
+        detector.detect(points)
+    before = resident_kib()
+    for _ in range(10000):
+        detector.detect(points)
+    grown = resident_kib() - before
+    # Each call makes its Detections arrays and frees them; a leak of even 100 bytes a call would
+    # grow by 1 MiB.
+    assert grown < 1024, f"resident memory grew by {grown} KiB over 10,000 calls"
+
+
+def test_every_bad_input_raises_a_named_exception(tiny_model):
+    detector = lasernet.Detector(tiny_model, threads=1, max_points=100)
+    good = lasernet.read_kitti_bin(SAMPLE)[:50].copy()
+    with pytest.raises(TypeError, match="expected float32, got int32"):
+        detector.detect(good.astype(np.int32))
+    with pytest.raises(ValueError, match=r"expected an \(N, 4\) array .* got shape \(50, 3\)"):
+        detector.detect(good[:, :3].copy())
+    with pytest.raises(ValueError, match="not C-contiguous"):
+        detector.detect(np.asfortranarray(good))
+    poisoned = good.copy()
+    poisoned[3, 1] = np.nan
+    with pytest.raises(ValueError, match="row 3 is not finite"):
+        detector.detect(poisoned)
+    assert len(detector.detect(poisoned, drop_nonfinite=True).points) > 0
+    with pytest.raises(ValueError, match="more than this detector's max_points of 100"):
+        detector.detect(lasernet.read_kitti_bin(SAMPLE)[:101].copy())
+    with pytest.raises(ValueError, match="needs fields x, y and z"):
+        detector.detect(np.zeros(4, dtype=[("x", "f4"), ("y", "f4")]))
+    with pytest.raises(TypeError, match="field 'x' is int32"):
+        detector.detect(np.zeros(4, dtype=[("x", "i4"), ("y", "f4"), ("z", "f4")]))
+    with pytest.raises(ValueError, match="precision"):
+        lasernet.Detector(tiny_model, precision="fp16")
+    with pytest.raises(ValueError, match="threads must be 1 to 256"):
+        lasernet.Detector(tiny_model, threads=0)
+    missing = os.path.join(WORK, "no-such-model.lnw")
+    with pytest.raises((ValueError, RuntimeError), match="no-such-model.lnw"):
+        lasernet.Detector(missing)
+    with pytest.raises(ValueError, match="image: expected a C-contiguous float32 array of shape"):
+        lasernet.Network(tiny_model, threads=1).run(np.zeros((5, 4, 4), np.float32))
+
+
+def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
+    points = lasernet.read_kitti_bin(SAMPLE)
+    np.testing.assert_array_equal(points, np.fromfile(SAMPLE, np.float32).reshape(-1, 4))
+    pcd = os.path.join(WORK, "three.pcd")
+    with open(pcd, "w", encoding="utf-8") as f:
+        f.write("VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\n"
+                "POINTS 3\nDATA ascii\n1 2 3 40\n4 5 6 80\n7 8 9 120\n")
+    np.testing.assert_allclose(lasernet.read_pcd(pcd, intensity_scale=255.0),
+                               [[1, 2, 3, 40 / 255], [4, 5, 6, 80 / 255], [7, 8, 9, 120 / 255]], rtol=1e-6)
+    projection = lasernet.RangeImage(tiny_model)
+    assert projection.shape == (8, 32)
+    image, cells = projection.project(points)
+    assert image.shape == (5, 8, 32) and cells.shape == (8, 32)
+    assert (cells >= 0).sum() == int(image[4].sum())  # occupancy is 1 exactly where a point is
+    head = lasernet.Network(tiny_model, threads=1).run(image)
+    # lasernet-infer on the same image: the same engine, so the same floats.
+    np.save(os.path.join(WORK, "image.npy"), image)
+    subprocess.run([tool("lasernet-infer"), "--model", tiny_model, "--input", os.path.join(WORK, "image.npy"), "--output",
+                    os.path.join(WORK, "head.npy")], check=True, capture_output=True)
+    np.testing.assert_array_equal(head, np.load(os.path.join(WORK, "head.npy")))
+    assert lasernet.__version__.count(".") == 2
