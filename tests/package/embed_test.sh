@@ -34,4 +34,10 @@ for exe in "$work/embed/embed_detect" "$work/embed_pkgconfig"; do
   echo "$out" | head -3
   echo "$out" | grep -q "20000 points, [0-9]* detections" || { echo "FAIL: $exe printed no detection summary"; exit 1; }
 done
+# Where the build made the Python module, cmake --install put it under the prefix, importable there.
+if [ -e "$build/python" ] && [ ${#emulator[@]} -eq 0 ]; then
+  site="$(find "$work/install/lib" -name 'lasernet*.so' -printf '%h\n' | head -1)"
+  [ -n "$site" ] && [ -e "$site/lasernet.pyi" ] || { echo "FAIL: no lasernet module and stub under $work/install/lib"; exit 1; }
+  (cd / && PYTHONPATH="$site" /usr/bin/python3 -c "import lasernet, sys; assert lasernet.__file__.startswith(sys.argv[1]), lasernet.__file__; print('installed module', lasernet.__file__, len(lasernet.Detector(sys.argv[2], threads=1).detect(lasernet.read_kitti_bin(sys.argv[3]))), 'detections')" "$site" "$work/small.lnw" "$work/sweep.bin")
+fi
 echo "installed package: CMake config and pkg-config consumers both ran"

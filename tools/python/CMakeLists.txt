@@ -5,13 +5,13 @@ set_target_properties(lasernet_python PROPERTIES OUTPUT_NAME lasernet LIBRARY_OU
 target_link_libraries(lasernet_python PRIVATE lasernet_detector lasernet_kitti_labels)
 target_include_directories(lasernet_python PRIVATE ${PROJECT_BINARY_DIR}/generated)
 configure_file(lasernet.pyi ${PROJECT_BINARY_DIR}/python/lasernet.pyi COPYONLY)
-# Debian's interpreter looks in PREFIX/lib/python3.X/dist-packages for a local prefix; others in
-# their posix_prefix scheme's platlib.
+# Relative to the install prefix, so that cmake --install --prefix P puts it under P: Debian's
+# interpreter looks in PREFIX/lib/python3.X/dist-packages for a local prefix, others in their
+# posix_prefix scheme's platlib.
 execute_process(
   COMMAND ${Python_EXECUTABLE} -c
-          "import sys, sysconfig; p = sys.argv[1]; v = sys.version_info; print(f'{p}/lib/python{v.major}.{v.minor}/dist-packages' if 'deb_system' in sysconfig.get_scheme_names() else sysconfig.get_path('platlib', 'posix_prefix', vars={'platbase': p, 'base': p}))"
-          ${CMAKE_INSTALL_PREFIX}
+          "import os, sysconfig, sys; v = sys.version_info; print(f'lib/python{v.major}.{v.minor}/dist-packages' if 'deb_system' in sysconfig.get_scheme_names() else os.path.relpath(sysconfig.get_path('platlib', 'posix_prefix', vars={'platbase': '/p', 'base': '/p'}), '/p'))"
   OUTPUT_VARIABLE LASERNET_PYTHON_SITE OUTPUT_STRIP_TRAILING_WHITESPACE)
-set(LASERNET_PYTHON_INSTALL_DIR ${LASERNET_PYTHON_SITE} CACHE PATH "Where cmake --install puts the Python module")
+set(LASERNET_PYTHON_INSTALL_DIR ${LASERNET_PYTHON_SITE} CACHE STRING "Where cmake --install puts the Python module, under the prefix")
 install(TARGETS lasernet_python LIBRARY DESTINATION ${LASERNET_PYTHON_INSTALL_DIR})
 install(FILES lasernet.pyi DESTINATION ${LASERNET_PYTHON_INSTALL_DIR})
