@@ -185,7 +185,7 @@ def test_ten_thousand_calls_keep_resident_memory_flat(tiny_model):
 def test_every_bad_input_raises_a_named_exception(tiny_model):
     detector = lasernet.Detector(tiny_model, threads=1, max_points=100)
     good = lasernet.read_kitti_bin(SAMPLE)[:50].copy()
-    with pytest.raises(TypeError, match="expected float32, got int32"):
+    with pytest.raises(ValueError, match="expected float32, got int32"):
         detector.detect(good.astype(np.int32))
     with pytest.raises(ValueError, match=r"expected an \(N, 4\) array .* got shape \(50, 3\)"):
         detector.detect(good[:, :3].copy())
@@ -200,7 +200,7 @@ def test_every_bad_input_raises_a_named_exception(tiny_model):
         detector.detect(lasernet.read_kitti_bin(SAMPLE)[:101].copy())
     with pytest.raises(ValueError, match="needs fields x, y and z"):
         detector.detect(np.zeros(4, dtype=[("x", "f4"), ("y", "f4")]))
-    with pytest.raises(TypeError, match="field 'x' is int32"):
+    with pytest.raises(ValueError, match="field 'x' is int32"):
         detector.detect(np.zeros(4, dtype=[("x", "i4"), ("y", "f4"), ("z", "f4")]))
     with pytest.raises(ValueError, match="precision"):
         lasernet.Detector(tiny_model, precision="fp16")

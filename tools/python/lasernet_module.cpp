@@ -55,7 +55,7 @@ std::vector<double> field_values(const py::array& array, const std::string& name
   const char kind = type.kind();
   const bool unsigned_integer = kind == 'u' && (type.itemsize() == 1 || type.itemsize() == 2);
   if (!(kind == 'f' && (type.itemsize() == 4 || type.itemsize() == 8)) && !(intensity && unsigned_integer))
-    throw py::type_error("points: field '" + name + "' is " + text_of(type) + "; expected " +
+    throw py::value_error("points: field '" + name + "' is " + text_of(type) + "; expected " +
                          (intensity ? "float32, float64, uint8 or uint16" : "float32 or float64"));
   const py::array column = array[py::str(name)].attr("astype")("float64");
   const auto values = column.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
@@ -93,7 +93,7 @@ PointBuffer point_buffer(const py::array& array, bool drop_nonfinite) {
           "points: expected an (N, 4) array of x, y, z, intensity, got shape " +
           text_of(py::tuple(py::cast(std::vector<py::ssize_t>(array.shape(), array.shape() + array.ndim())))));
     if (!array.dtype().is(py::dtype::of<float>()))
-      throw py::type_error("points: expected float32, got " + text_of(array.dtype()) +
+      throw py::value_error("points: expected float32, got " + text_of(array.dtype()) +
                            "; convert with points.astype(numpy.float32)");
     if (!(array.flags() & py::array::c_style))
       throw py::value_error("points: the array is not C-contiguous; pass numpy.ascontiguousarray(points)");
