@@ -13,7 +13,7 @@ packages=(
   libdnnl-dev
   libonnx-dev libprotobuf-dev python3-onnx
   g++-aarch64-linux-gnu qemu-user googletest llvm-16
-  pybind11-dev python3-dev python3-pytest
+  pybind11-dev python3-dev python3-pytest python3-pip python3-setuptools
 )
 
 missing=()
