@@ -160,7 +160,7 @@ install(FILES
   detector/include/lasernet/detector/detector.h detector/include/lasernet/detector/detector_config.h
   detector/include/lasernet/detector/postprocess.h detector/include/lasernet/detector/head_decoder.h
   detector/include/lasernet/detector/box.h detector/include/lasernet/detector/range_image.h
-  detector/include/lasernet/detector/point_cloud_io.h
+  detector/include/lasernet/detector/point_cloud_io.h detector/include/lasernet/detector/point_fields.h
   DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet/detector)
 install(FILES engine/include/lasernet/engine/network.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lasernet/engine)
 install(FILES model_io/include/lasernet/model_io/model_config.h model_io/include/lasernet/model_io/weight_file.h

@@ -10,6 +10,7 @@ add_library(lasernet_detector STATIC
   src/postprocess.cpp
   src/detector.cpp
   src/point_cloud_io.cpp
+  src/point_fields.cpp
   src/lzf.cpp
   c_api/c_api.cpp
 )

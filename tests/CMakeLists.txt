@@ -146,6 +146,7 @@ add_executable(lasernet_detector_tests
   detector/head_decoder_test.cpp
   detector/detector_test.cpp
   detector/point_cloud_io_test.cpp
+  detector/point_fields_test.cpp
   detector/detector_config_test.cpp
 )
 target_link_libraries(lasernet_detector_tests PRIVATE lasernet_detector nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)

@@ -198,7 +198,7 @@ def test_every_bad_input_raises_a_named_exception(tiny_model):
     assert len(detector.detect(poisoned, drop_nonfinite=True).points) > 0
     with pytest.raises(ValueError, match="more than this detector's max_points of 100"):
         detector.detect(lasernet.read_kitti_bin(SAMPLE)[:101].copy())
-    with pytest.raises(ValueError, match="needs fields x, y and z"):
+    with pytest.raises(ValueError, match="no field 'z'"):
         detector.detect(np.zeros(4, dtype=[("x", "f4"), ("y", "f4")]))
     with pytest.raises(ValueError, match="field 'x' is int32"):
         detector.detect(np.zeros(4, dtype=[("x", "i4"), ("y", "f4"), ("z", "f4")]))

@@ -18,6 +18,7 @@
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
+#include "lasernet/detector/point_fields.h"
 #include "lasernet/detector/postprocess.h"
 #include "lasernet/detector/range_image.h"
 #include "lasernet/engine/network.h"
@@ -42,37 +43,55 @@ struct PointBuffer {
 
 std::string text_of(py::handle object) { return py::str(object).cast<std::string>(); }
 
-// The largest value of an unsigned integer field: integer intensities are scaled to [0, 1] by it,
-// as the PCD reader scales them.
-double integer_range(const py::dtype& type) { return std::ldexp(1.0, static_cast<int>(8 * type.itemsize())) - 1.0; }
-
-// A field of a structured array as doubles: float32/64 as they are; unsigned 8/16-bit integers (an
-// intensity as Velodyne's and Ouster's drivers publish it) divided by their range.
-std::vector<double> field_values(const py::array& array, const std::string& name, bool intensity) {
-  const py::dict fields = array.dtype().attr("fields");
-  const py::tuple field = fields[py::str(name)];
-  const py::dtype type = field[0].cast<py::dtype>();
+// A structured dtype's field type as the library names point fields; nullopt for any other.
+std::optional<det::FieldType> field_type_of(const py::dtype& type) {
+  const std::string order(1, type.attr("byteorder").cast<std::string>()[0]);
+  if (order == ">" || (order == "=" && py::module_::import("sys").attr("byteorder").cast<std::string>() != "little"))
+    return std::nullopt;  // the library reads little-endian fields
   const char kind = type.kind();
-  const bool unsigned_integer = kind == 'u' && (type.itemsize() == 1 || type.itemsize() == 2);
-  if (!(kind == 'f' && (type.itemsize() == 4 || type.itemsize() == 8)) && !(intensity && unsigned_integer))
-    throw py::value_error("points: field '" + name + "' is " + text_of(type) + "; expected " +
-                         (intensity ? "float32, float64, uint8 or uint16" : "float32 or float64"));
-  const py::array column = array[py::str(name)].attr("astype")("float64");
-  const auto values = column.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
-  std::vector<double> out(values.data(), values.data() + values.size());
-  if (unsigned_integer) {
-    const double range = integer_range(type);
-    for (double& v : out) v /= range;
-  }
-  return out;
+  const auto size = type.itemsize();
+  if (kind == 'f' && size == 4) return det::FieldType::kFloat32;
+  if (kind == 'f' && size == 8) return det::FieldType::kFloat64;
+  if (kind == 'u' && size == 1) return det::FieldType::kUint8;
+  if (kind == 'u' && size == 2) return det::FieldType::kUint16;
+  if (kind == 'u' && size == 4) return det::FieldType::kUint32;
+  if (kind == 'i' && size == 1) return det::FieldType::kInt8;
+  if (kind == 'i' && size == 2) return det::FieldType::kInt16;
+  if (kind == 'i' && size == 4) return det::FieldType::kInt32;
+  return std::nullopt;
 }
 
-// The names a field goes by in the drivers' PointCloud2 messages.
-std::optional<std::string> field_named(const py::array& array, std::initializer_list<const char*> names) {
-  const py::dict fields = array.dtype().attr("fields");
-  for (const char* name : names)
-    if (fields.contains(name)) return std::string(name);
-  return std::nullopt;
+// A one-dimensional structured array's records through the library's PointCloud2-style field
+// reading (detector/point_fields.h): the same names and types a ROS cloud has.
+void convert_records(const py::array& array, PointBuffer& buffer) {
+  if (array.ndim() != 1) throw py::value_error("points: a structured array must be one-dimensional");
+  if (!(array.flags() & py::array::c_style))
+    throw py::value_error("points: the structured array is not C-contiguous; pass numpy.ascontiguousarray(points)");
+  std::vector<det::PointField> fields;
+  const py::dict described = array.dtype().attr("fields");
+  for (const auto& [name, value] : described) {
+    const py::tuple field = py::reinterpret_borrow<py::tuple>(value);
+    const py::dtype type = field[0].cast<py::dtype>();
+    const auto kind = field_type_of(type);
+    const std::string field_name = name.cast<std::string>();
+    if (!kind) {
+      // Fields the detector does not read may be of any type; one it reads must be readable.
+      for (const char* used : {"x", "y", "z", "intensity", "i", "reflectivity"})
+        if (field_name == used)
+          throw py::value_error("points: field '" + field_name + "' is " + text_of(type) +
+                                "; expected little-endian float32 or float64 (intensity also uint8 or uint16)");
+      continue;
+    }
+    fields.push_back({field_name, field[1].cast<std::size_t>(), *kind});
+  }
+  try {
+    const det::PointRecordLayout layout = det::layout_from_fields(fields, static_cast<std::size_t>(array.itemsize()));
+    det::points_from_records(array.data(), static_cast<std::size_t>(array.shape(0)), layout, buffer.storage);
+  } catch (const std::invalid_argument& e) {
+    throw py::value_error(std::string("points: ") + e.what());
+  }
+  buffer.points = buffer.storage.data();
+  buffer.count = buffer.storage.size();
 }
 
 void reject_non_finite(const PointBuffer& buffer) {
@@ -94,26 +113,14 @@ PointBuffer point_buffer(const py::array& array, bool drop_nonfinite) {
           text_of(py::tuple(py::cast(std::vector<py::ssize_t>(array.shape(), array.shape() + array.ndim())))));
     if (!array.dtype().is(py::dtype::of<float>()))
       throw py::value_error("points: expected float32, got " + text_of(array.dtype()) +
-                           "; convert with points.astype(numpy.float32)");
+                            "; convert with points.astype(numpy.float32)");
     if (!(array.flags() & py::array::c_style))
       throw py::value_error("points: the array is not C-contiguous; pass numpy.ascontiguousarray(points)");
     buffer.points = static_cast<const det::Point*>(array.data());
     buffer.count = static_cast<std::size_t>(array.shape(0));
     buffer.keep_alive = array;
   } else {
-    if (array.ndim() != 1) throw py::value_error("points: a structured array must be one-dimensional");
-    const auto x = field_named(array, {"x"}), y = field_named(array, {"y"}), z = field_named(array, {"z"});
-    if (!x || !y || !z) throw py::value_error("points: a structured array needs fields x, y and z");
-    const auto intensity = field_named(array, {"intensity", "i", "reflectivity"});
-    const std::vector<double> xs = field_values(array, *x, false), ys = field_values(array, *y, false),
-                              zs = field_values(array, *z, false);
-    const std::vector<double> is = intensity ? field_values(array, *intensity, true) : std::vector<double>(xs.size());
-    buffer.storage.resize(xs.size());
-    for (std::size_t i = 0; i < xs.size(); ++i)
-      buffer.storage[i] = {static_cast<float>(xs[i]), static_cast<float>(ys[i]), static_cast<float>(zs[i]),
-                           static_cast<float>(is[i])};
-    buffer.points = buffer.storage.data();
-    buffer.count = buffer.storage.size();
+    convert_records(array, buffer);
   }
   if (!drop_nonfinite) reject_non_finite(buffer);
   return buffer;

@@ -1,0 +1,49 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "lasernet/detector/range_image.h"
+
+namespace lasernet::detector {
+
+// The element types of a point record's fields, numbered as sensor_msgs/PointField's datatype.
+enum class FieldType : std::uint8_t { kInt8 = 1, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+
+std::size_t field_size(FieldType type);
+const char* field_type_name(FieldType type);
+
+// One named field of a record (a PointCloud2's fields, a numpy structured dtype's), little-endian.
+struct PointField {
+  std::string name;
+  std::size_t offset = 0;
+  FieldType type = FieldType::kFloat32;
+};
+
+struct FieldRef {
+  std::size_t offset = 0;
+  FieldType type = FieldType::kFloat32;
+};
+
+// Where a record of `stride` bytes keeps what the detector reads.
+struct PointRecordLayout {
+  std::size_t stride = 0;
+  FieldRef x, y, z;
+  std::optional<FieldRef> intensity;  // none: every intensity is 0
+};
+
+// The layout of records with these fields: x, y and z (float32 or float64), and the intensity from
+// the first field named "intensity", "i" or "reflectivity" (as Velodyne's, some KITTI exporters'
+// and Ouster's drivers name it: float32 or float64 as it is, uint8 or uint16 divided by 255 or
+// 65535). Throws std::invalid_argument naming a missing field, a field of another type, or one that
+// does not fit in the record.
+PointRecordLayout layout_from_fields(const std::vector<PointField>& fields, std::size_t stride);
+
+// `count` records from `data` as points, into `out` (resized to count). The caller guarantees
+// count * layout.stride readable bytes.
+void points_from_records(const void* data, std::size_t count, const PointRecordLayout& layout, std::vector<Point>& out);
+
+}  // namespace lasernet::detector

@@ -1,0 +1,109 @@
+#include "lasernet/detector/point_fields.h"
+
+#include <cstring>
+#include <stdexcept>
+
+namespace lasernet::detector {
+
+std::size_t field_size(FieldType type) {
+  switch (type) {
+    case FieldType::kInt8:
+    case FieldType::kUint8:
+      return 1;
+    case FieldType::kInt16:
+    case FieldType::kUint16:
+      return 2;
+    case FieldType::kInt32:
+    case FieldType::kUint32:
+    case FieldType::kFloat32:
+      return 4;
+    case FieldType::kFloat64:
+      return 8;
+  }
+  return 0;
+}
+
+const char* field_type_name(FieldType type) {
+  static const char* const names[] = {"int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
+  const auto index = static_cast<std::size_t>(type) - 1;
+  return index < 8 ? names[index] : "unknown";
+}
+
+namespace {
+
+const PointField* find_field(const std::vector<PointField>& fields, const char* name) {
+  for (const PointField& f : fields)
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+FieldRef checked(const PointField& field, std::size_t stride, bool intensity) {
+  const bool floating = field.type == FieldType::kFloat32 || field.type == FieldType::kFloat64;
+  const bool small_unsigned = field.type == FieldType::kUint8 || field.type == FieldType::kUint16;
+  if (!floating && !(intensity && small_unsigned))
+    throw std::invalid_argument("point field '" + field.name + "' is " + field_type_name(field.type) + "; expected " +
+                                (intensity ? "float32, float64, uint8 or uint16" : "float32 or float64"));
+  if (field.offset > stride || field_size(field.type) > stride - field.offset)
+    throw std::invalid_argument("point field '" + field.name + "' at offset " + std::to_string(field.offset) + " (" +
+                                std::to_string(field_size(field.type)) + " bytes) does not fit in a " +
+                                std::to_string(stride) + "-byte record");
+  return {field.offset, field.type};
+}
+
+double value_at(const unsigned char* record, const FieldRef& f) {
+  switch (f.type) {
+    case FieldType::kFloat32: {
+      float v;
+      std::memcpy(&v, record + f.offset, sizeof v);
+      return v;
+    }
+    case FieldType::kFloat64: {
+      double v;
+      std::memcpy(&v, record + f.offset, sizeof v);
+      return v;
+    }
+    case FieldType::kUint8:
+      return record[f.offset] / 255.0;
+    case FieldType::kUint16: {
+      std::uint16_t v;
+      std::memcpy(&v, record + f.offset, sizeof v);
+      return v / 65535.0;
+    }
+    default:
+      return 0.0;  // layout_from_fields admits no other type
+  }
+}
+
+}  // namespace
+
+PointRecordLayout layout_from_fields(const std::vector<PointField>& fields, std::size_t stride) {
+  PointRecordLayout layout;
+  layout.stride = stride;
+  FieldRef* coordinates[3] = {&layout.x, &layout.y, &layout.z};
+  const char* names[3] = {"x", "y", "z"};
+  for (int i = 0; i < 3; ++i) {
+    const PointField* f = find_field(fields, names[i]);
+    if (f == nullptr) throw std::invalid_argument(std::string("points have no field '") + names[i] + "'");
+    *coordinates[i] = checked(*f, stride, false);
+  }
+  for (const char* name : {"intensity", "i", "reflectivity"})
+    if (const PointField* f = find_field(fields, name)) {
+      layout.intensity = checked(*f, stride, true);
+      break;
+    }
+  return layout;
+}
+
+void points_from_records(const void* data, std::size_t count, const PointRecordLayout& layout,
+                         std::vector<Point>& out) {
+  out.resize(count);
+  const auto* base = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < count; ++i) {
+    const unsigned char* record = base + i * layout.stride;
+    out[i] = {static_cast<float>(value_at(record, layout.x)), static_cast<float>(value_at(record, layout.y)),
+              static_cast<float>(value_at(record, layout.z)),
+              layout.intensity ? static_cast<float>(value_at(record, *layout.intensity)) : 0.0f};
+  }
+}
+
+}  // namespace lasernet::detector
