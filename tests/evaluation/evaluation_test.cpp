@@ -113,12 +113,22 @@ TEST(Calibration, LaplaceSamplesAreCalibratedAndMisScaledOnesAreNot) {
   EXPECT_NEAR(laplace_cdf(0), 0.5, 1e-15);
 }
 
+// The standard scores of the truth's corner residuals under the detection's scales, along and
+// across alternating.
+std::vector<double> corner_standard_scores(const detector::Box& truth, const detector::Corners& mean,
+                                           const float* scales) {
+  std::vector<CornerResidual> residuals;
+  corner_residuals(truth, mean, scales, 0, residuals);
+  std::vector<double> scores;
+  for (const CornerResidual& r : residuals) scores.push_back(r.standard_score());
+  return scores;
+}
+
 TEST(Calibration, CornerScoresUseTheCloserCornerOrder) {
   const detector::Box truth{10, 0, 0, 4, 2};
   detector::Corners mean = detector::box_corners({10.2f, 0, static_cast<float>(M_PI), 4, 2});  // turned round
   const float scales[8] = {0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
-  std::vector<double> scores;
-  corner_standard_scores(truth, mean, scales, scores);
+  const std::vector<double> scores = corner_standard_scores(truth, mean, scales);
   ASSERT_EQ(scores.size(), 8u);
   // Truth corners are 0.2 m behind the mean along x, which is 0.2 m ahead along the detection's
   // heading (it faces -x): each along score +2, each across score 0.
@@ -135,8 +145,7 @@ TEST(Calibration, CornerScoresPairCornersOfAQuarterTurnedListing) {
   const detector::Box truth{10, 0, 0, 4, 2};
   const detector::Corners mean = detector::box_corners({10, 0.2f, static_cast<float>(M_PI / 2), 2, 4});
   const float scales[8] = {0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f};
-  std::vector<double> scores;
-  corner_standard_scores(truth, mean, scales, scores);
+  const std::vector<double> scores = corner_standard_scores(truth, mean, scales);
   ASSERT_EQ(scores.size(), 8u);
   for (int c = 0; c < 4; ++c) {
     EXPECT_NEAR(scores[2 * c], -2.0, 1e-4);

@@ -73,10 +73,9 @@ bool parse_options(int argc, char** argv, Options& o) {
   return true;
 }
 
-// The median over matched pairs of truth - detection along the ray from the sensor to the truth's
-// centre: how far short of its objects the class's boxes stand.
-double fit_range_offset(const lasernet::tools::Sequence& s, std::int32_t cls, double iou, const Options& o) {
-  const ev::PrecisionRecall pr = ev::average_precision(s.dets, s.gt, cls, iou, o.matching.region, 40);
+// The median over the matched pairs `pr` of truth - detection along the ray from the sensor to the
+// truth's centre: how far short of its objects the class's boxes stand.
+double fit_range_offset(const lasernet::tools::Sequence& s, const ev::PrecisionRecall& pr) {
   std::vector<double> shortfall;
   for (const auto& [g, d] : pr.matches) {
     const lasernet::detector::Box& t = s.gt[g].box;
@@ -122,13 +121,14 @@ nlohmann::json fitted_config(const Options& o, lasernet::tools::Sequence& s, con
     if (at == s.classes.end()) continue;
     const auto cls = static_cast<std::int32_t>(at - s.classes.begin());
     const double iou = o.matching.iou_of(name);
+    ev::PrecisionRecall matched;
     const std::vector<ev::CornerResidual> before =
-        lasernet::tools::matched_residuals(s, cls, iou, o.matching.region, 40, nullptr);
+        lasernet::tools::matched_residuals(s, cls, iou, o.matching.region, 40, &matched);
     if (before.empty()) {
       std::printf("| %s | kept | - | 0 | kept | kept | | | | |\n", name.c_str());
       continue;
     }
-    const double offset = fit_range_offset(s, cls, iou, o);
+    const double offset = fit_range_offset(s, matched);
     apply_range_offset(s, cls, offset);
     const std::vector<ev::CornerResidual> residuals =
         lasernet::tools::matched_residuals(s, cls, iou, o.matching.region, 40, nullptr);

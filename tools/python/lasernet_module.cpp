@@ -23,6 +23,7 @@
 #include "lasernet/detector/range_image.h"
 #include "lasernet/engine/network.h"
 #include "lasernet/model_io/format_error.h"
+#include "lasernet/model_io/weight_file.h"
 #include "lasernet/version.h"
 
 namespace py = pybind11;
@@ -415,8 +416,8 @@ PYBIND11_MODULE(lasernet, m) {
   py::class_<PyRangeImage>(m, "RangeImage", "The model's projection of a sweep into its range image.")
       .def(py::init([](const std::string& model) {
              return translated([&] {
-               const lasernet::engine::Network net = lasernet::engine::Network::load(model);
-               return PyRangeImage(det::parse_detector_config(net.config().json, model).projection);
+               const auto weights = lasernet::model_io::WeightFile::open(model);
+               return PyRangeImage(det::parse_detector_config(weights.config().json, model).projection);
              });
            }),
            py::arg("model"))

@@ -23,13 +23,6 @@ void corner_residuals(const detector::Box& truth, const detector::Corners& mean,
   }
 }
 
-void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
-                            std::vector<double>& scores) {
-  std::vector<CornerResidual> residuals;
-  corner_residuals(truth, mean, scales, 0, residuals);
-  for (const CornerResidual& r : residuals) scores.push_back(r.standard_score());
-}
-
 double laplace_cdf(double z) { return z < 0 ? 0.5 * std::exp(z) : 1.0 - 0.5 * std::exp(-z); }
 
 double laplace_quantile(double p) { return p < 0.5 ? std::log(2.0 * p) : -std::log(2.0 * (1.0 - p)); }

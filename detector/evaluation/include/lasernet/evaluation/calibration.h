@@ -29,10 +29,6 @@ struct CornerResidual {
 void corner_residuals(const detector::Box& truth, const detector::Corners& mean, const float* scales,
                       std::int64_t sweep, std::vector<CornerResidual>& out);
 
-// Standard scores (truth - mean) / scale of those residuals, along and across alternating.
-void corner_standard_scores(const detector::Box& truth, const detector::Corners& mean, const float* scales,
-                            std::vector<double>& scores);
-
 // Standard Laplace CDF and quantile.
 double laplace_cdf(double z);
 double laplace_quantile(double p);
