@@ -77,7 +77,7 @@ def train(work, name, config, data, processes=1, extra=(), steps=STEPS):
     args = [TRAINER, "train", "--data", data, "--config", config, "--out", out, "--steps", str(steps), "--threads", "1",
             "--minutes", "10", *extra]
     if processes > 1:
-        # --redirects 2 --tee 2: torchrun's default (0) fails on Python 3.11 with PyTorch 1.13 (README).
+        # --redirects 2 --tee 2: torchrun's default (0) fails on Python 3.11 with PyTorch 1.13 (docs/guide.md).
         command = ["torchrun", "--nnodes", "1", "--nproc_per_node", str(processes), "--redirects", "2", "--tee", "2",
                    "--rdzv_backend", "c10d", "--rdzv_endpoint", f"localhost:{PORT}", *args]
     else:
