@@ -127,14 +127,6 @@ PointBuffer point_buffer(const py::array& array, bool drop_nonfinite) {
   return buffer;
 }
 
-lasernet::engine::Precision precision_of(const std::string& name) {
-  try {
-    return lasernet::engine::parse_precision(name);
-  } catch (const std::exception& e) {
-    throw py::value_error(e.what());
-  }
-}
-
 template <typename T>
 py::array_t<T> array_of(std::vector<py::ssize_t> shape) {
   return py::array_t<T>(shape);
@@ -223,28 +215,16 @@ Detections detections_of(const det::Detector& detector) {
   return out;
 }
 
-// The library's own errors keep their message: a bad file or configuration is a ValueError.
-template <typename F>
-auto translated(F&& f) -> decltype(f()) {
-  try {
-    return f();
-  } catch (const lasernet::model_io::FormatError& e) {
-    throw py::value_error(e.what());
-  } catch (const std::invalid_argument& e) {
-    throw py::value_error(e.what());
-  }
-}
-
 class PyDetector {
  public:
   PyDetector(const std::string& model, int threads, const std::string& precision, std::size_t max_points,
              bool calibrated) {
     det::DetectorOptions options;
     options.threads = threads;
-    options.precision = precision_of(precision);
+    options.precision = lasernet::engine::parse_precision(precision);
     options.max_points = max_points;
     options.calibrated = calibrated;
-    detector_ = translated([&] { return std::make_unique<det::Detector>(det::Detector::load(model, options)); });
+    detector_ = std::make_unique<det::Detector>(det::Detector::load(model, options));
     max_points_ = max_points;
   }
 
@@ -306,12 +286,9 @@ class PyNetwork {
  public:
   PyNetwork(const std::string& model, int threads, const std::string& precision) : threads_(threads) {
     lasernet::engine::GraphOptions options;
-    options.precision = precision_of(precision);
-    network_ = translated([&] {
-      auto net = std::make_unique<lasernet::engine::Network>(lasernet::engine::Network::load(model, options));
-      net->prepare(net->config().input_height, net->config().input_width, threads);
-      return net;
-    });
+    options.precision = lasernet::engine::parse_precision(precision);
+    network_ = std::make_unique<lasernet::engine::Network>(lasernet::engine::Network::load(model, options));
+    network_->prepare(network_->config().input_height, network_->config().input_width, threads);
   }
 
   FloatArray run(const py::array& image) {
@@ -342,6 +319,9 @@ class PyNetwork {
 PYBIND11_MODULE(lasernet, m) {
   m.doc() = "LaserNet LiDAR detection on the CPU, with a Laplace distribution over every box's corners.";
   m.attr("__version__") = LASERNET_VERSION_STRING;
+  // The library's errors keep their message: a bad file or configuration (FormatError) is a
+  // ValueError here, as pybind11 makes std::invalid_argument (a bad option) one; the rest are
+  // RuntimeErrors.
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -415,10 +395,8 @@ PYBIND11_MODULE(lasernet, m) {
 
   py::class_<PyRangeImage>(m, "RangeImage", "The model's projection of a sweep into its range image.")
       .def(py::init([](const std::string& model) {
-             return translated([&] {
-               const auto weights = lasernet::model_io::WeightFile::open(model);
-               return PyRangeImage(det::parse_detector_config(weights.config().json, model).projection);
-             });
+             const auto weights = lasernet::model_io::WeightFile::open(model);
+             return PyRangeImage(det::parse_detector_config(weights.config().json, model).projection);
            }),
            py::arg("model"))
       .def("project", &PyRangeImage::project, py::arg("points"),
@@ -433,15 +411,14 @@ PYBIND11_MODULE(lasernet, m) {
       .def_property_readonly("config_json", &PyNetwork::config_json, "the model's configuration");
 
   m.def(
-      "read_kitti_bin",
-      [](const std::string& path) { return translated([&] { return points_array(det::read_kitti_bin(path)); }); },
+      "read_kitti_bin", [](const std::string& path) { return points_array(det::read_kitti_bin(path)); },
       py::arg("path"), "a KITTI .bin sweep as float32 (N, 4)");
   m.def(
       "read_pcd",
       [](const std::string& path, double intensity_scale) {
         det::PointCloudOptions options;
         options.float_intensity_scale = intensity_scale;
-        return translated([&] { return points_array(det::read_pcd(path, options).points); });
+        return points_array(det::read_pcd(path, options).points);
       },
       py::arg("path"), py::arg("intensity_scale") = 1.0, "a PCD sweep as float32 (N, 4)");
 }
