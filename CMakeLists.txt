@@ -17,6 +17,7 @@ set(LASERNET_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,un
 option(LASERNET_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Threads REQUIRED)
 # The ONNX route is optional (issue 19): only it needs libonnx-dev and protobuf, so the library and
 # every other tool build without them. AUTO takes it when both are installed.
 set(LASERNET_ONNX AUTO CACHE STRING "ONNX import in lasernet-convert: AUTO, ON or OFF")

@@ -8,6 +8,7 @@ add_library(lasernet_model_io STATIC
   src/weight_file.cpp
   src/npy.cpp
   src/file_bytes.cpp
+  src/atomic_file.cpp
   src/config_keys.cpp
 )
 target_include_directories(lasernet_model_io PUBLIC

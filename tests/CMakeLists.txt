@@ -64,6 +64,7 @@ add_executable(lasernet_model_io_tests
   model_io/weight_file_test.cpp
   model_io/npy_test.cpp
   model_io/file_bytes_test.cpp
+  model_io/atomic_file_test.cpp
 )
 target_link_libraries(lasernet_model_io_tests PRIVATE lasernet_model_io nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(lasernet_model_io_tests PRIVATE LASERNET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -120,6 +121,27 @@ add_test(NAME tools.hostile_inputs
     --timeout ${LASERNET_TOOL_TIMEOUT} --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
 set_tests_properties(tools.hostile_inputs PROPERTIES ${LASERNET_LONG_TEST_PROPERTIES})
 
+# A folder run as a fleet's logs use it (issue 47): interrupted and resumed, sharded, in jobs, its
+# progress on a terminal, out of memory; then into a filesystem that fills, where a tmpfs can be
+# mounted (skipped, 77, where it cannot). Sanitizers run 40 sweeps instead of 200 (each sweep some
+# ten times slower) and no memory limit (their shadow memory needs terabytes of address space).
+set(lasernet_folder_run_scope "")
+if(LASERNET_SANITIZE)
+  set(lasernet_folder_run_scope --sweeps 40 --no-memory-limit)
+endif()
+foreach(folder_case IN ITEMS run full_disk)
+  set(folder_cases "")
+  if(folder_case STREQUAL "full_disk")
+    set(folder_cases --case full_disk)
+  endif()
+  add_test(NAME tools.folder_${folder_case}
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/folder_run_test.py
+      --sim ${lasernet_sim} --detect ${lasernet_detect} --convert ${lasernet_convert}
+      --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --config ${PROJECT_SOURCE_DIR}/models/lasernet-small-64x512.json
+      ${lasernet_folder_run_scope} ${folder_cases} --work ${CMAKE_CURRENT_BINARY_DIR}/folder-${folder_case})
+  set_tests_properties(tools.folder_${folder_case} PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
+endforeach()
+
 add_executable(lasernet_convert_tests
   tools/pickle_reader_test.cpp
   tools/checkpoint_test.cpp
@@ -131,6 +153,10 @@ add_executable(lasernet_tool_common_tests tools/argument_reader_test.cpp)
 target_include_directories(lasernet_tool_common_tests PRIVATE ${PROJECT_SOURCE_DIR}/tools/common)
 target_link_libraries(lasernet_tool_common_tests PRIVATE GTest::gtest_main)
 gtest_discover_tests(lasernet_tool_common_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(lasernet_folder_run_tests tools/folder_run_helpers_test.cpp)
+target_link_libraries(lasernet_folder_run_tests PRIVATE lasernet_folder_run GTest::gtest_main)
+gtest_discover_tests(lasernet_folder_run_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(lasernet_kitti_labels_tests tools/kitti_labels_test.cpp)
 target_link_libraries(lasernet_kitti_labels_tests PRIVATE lasernet_kitti_labels GTest::gmock GTest::gtest_main)

@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cstring>
 #include <limits>
+#include <new>
 #include <sstream>
 #include <string_view>
 
@@ -259,7 +260,12 @@ CompressedBlock compressed_block(std::string_view data, const PcdHeader& h, cons
 
 void decode_compressed(const CompressedBlock& b, const PcdHeader& h, const FieldChoice& c, std::vector<Point>& out,
                        const std::string& path) {
-  std::vector<std::uint8_t> fields_data(b.unpacked);
+  std::vector<std::uint8_t> fields_data;
+  try {
+    fields_data.resize(b.unpacked);
+  } catch (const std::bad_alloc&) {
+    model_io::throw_out_of_memory(path, b.unpacked, "to unpack its binary_compressed data");
+  }
   lzf_decompress(b.stream, b.compressed, fields_data.data(), b.unpacked, path);
   for (int w = 0; w < 4; ++w) {
     const PcdField* f = c.field[w];
@@ -283,7 +289,12 @@ std::vector<Point> parse_kitti_bin(const char* data, std::size_t size, const std
     throw FormatError(path + ": KITTI .bin size " + std::to_string(size) +
                       " bytes is not a multiple of 16 (x, y, z, reflectance as float32): " + std::to_string(size % 16) +
                       " stray bytes");
-  std::vector<Point> points(size / 16);
+  std::vector<Point> points;
+  try {
+    points.resize(size / 16);
+  } catch (const std::bad_alloc&) {
+    model_io::throw_out_of_memory(path, size / 16 * sizeof(Point), "for its " + std::to_string(size / 16) + " points");
+  }
   if (!points.empty()) std::memcpy(points.data(), data, size);
   return points;
 }
@@ -308,7 +319,12 @@ PointCloud parse_pcd(const char* raw, std::size_t size, const std::string& path,
     throw FormatError(path + ": PCD DATA '" + h.data + "' is not ascii, binary or binary_compressed");
   const CompressedBlock block = h.data == "binary_compressed" ? compressed_block(data, h, path) : CompressedBlock{};
   PointCloud cloud;
-  cloud.points.resize(h.points);
+  try {
+    cloud.points.resize(h.points);
+  } catch (const std::bad_alloc&) {
+    model_io::throw_out_of_memory(path, static_cast<std::uint64_t>(h.points) * sizeof(Point),
+                                  "for its " + std::to_string(h.points) + " points");
+  }
   if (h.data == "ascii")
     decode_ascii(data, h, choice, cloud.points, path);
   else if (h.data == "binary")

@@ -5,9 +5,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <functional>
 #include <map>
-#include <cstdio>
+#include <new>
 #include <stdexcept>
 
 #include "graph.h"
@@ -16,6 +17,7 @@
 #include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/elementwise.h"
 #include "lasernet/kernels/reorder.h"
+#include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/network_spec.h"
 #include "memory_planner.h"
 #include "passes.h"
@@ -319,8 +321,14 @@ struct Network::Impl {
     std::size_t sum_intermediate = 0;
     const ArenaPlan plan = plan_memory(sum_intermediate);
     refuse_beyond_memory(h, w, plan.arena_bytes + workspace_floats * sizeof(float));
-    arena = kernels::AlignedBuffer((plan.arena_bytes + sizeof(float) - 1) / sizeof(float));
-    workspace = kernels::AlignedBuffer(workspace_floats);
+    try {
+      arena = kernels::AlignedBuffer((plan.arena_bytes + sizeof(float) - 1) / sizeof(float));
+      workspace = kernels::AlignedBuffer(workspace_floats);
+    } catch (const std::bad_alloc&) {
+      model_io::throw_out_of_memory("the network at " + std::to_string(h) + "x" + std::to_string(w),
+                                    plan.arena_bytes + workspace_floats * sizeof(float),
+                                    "for its activations and convolution workspace");
+    }
     report.arena_bytes = plan.arena_bytes;
     report.sum_intermediate_bytes = sum_intermediate;
     report.workspace_bytes = workspace_floats * sizeof(float);

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <new>
 
 #include "lasernet/model_io/format_error.h"
 
@@ -31,6 +32,11 @@ std::string mib(std::uint64_t bytes) { return std::to_string(bytes >> 20) + " Mi
 
 }  // namespace
 
+void throw_out_of_memory(const std::string& source, std::uint64_t bytes, const std::string& purpose) {
+  throw ResourceError(source + ": out of memory: cannot allocate " + std::to_string(bytes) + " bytes (" + mib(bytes) +
+                      ") " + purpose);
+}
+
 std::vector<std::uint8_t> read_file_bytes(const std::string& path, std::uint64_t max_bytes) {
   // O_NONBLOCK only for the open: a FIFO without a writer would otherwise block it forever.
   const Descriptor fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK));
@@ -48,7 +54,11 @@ std::vector<std::uint8_t> read_file_bytes(const std::string& path, std::uint64_t
     throw FormatError(path + ": is " + std::to_string(st.st_size) + " bytes, more than the " + mib(limit) +
                       " this kind of file may have");
   std::vector<std::uint8_t> bytes;
-  if (regular) bytes.reserve(static_cast<std::size_t>(st.st_size));
+  try {
+    if (regular) bytes.reserve(static_cast<std::size_t>(st.st_size));
+  } catch (const std::bad_alloc&) {
+    throw_out_of_memory(path, static_cast<std::uint64_t>(st.st_size), "to read it");
+  }
   std::uint8_t chunk[1 << 16];
   while (true) {
     const ssize_t got = ::read(fd.get(), chunk, sizeof(chunk));
@@ -58,9 +68,13 @@ std::vector<std::uint8_t> read_file_bytes(const std::string& path, std::uint64_t
     }
     if (got == 0) break;
     if (static_cast<std::uint64_t>(got) > limit - bytes.size())
-      throw FormatError(path + (regular ? ": grew past " : ": is not a regular file and gives more than ") + mib(limit) +
-                        (regular ? " while being read" : ", the most read from a pipe or device"));
-    bytes.insert(bytes.end(), chunk, chunk + got);
+      throw FormatError(path + (regular ? ": grew past " : ": is not a regular file and gives more than ") +
+                        mib(limit) + (regular ? " while being read" : ", the most read from a pipe or device"));
+    try {
+      bytes.insert(bytes.end(), chunk, chunk + got);
+    } catch (const std::bad_alloc&) {
+      throw_out_of_memory(path, bytes.size() + static_cast<std::uint64_t>(got), "to read it");
+    }
   }
   return bytes;
 }

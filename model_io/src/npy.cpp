@@ -1,9 +1,9 @@
 #include "lasernet/model_io/npy.h"
 
 #include <cstring>
-#include <fstream>
 #include <limits>
 
+#include "lasernet/model_io/atomic_file.h"
 #include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
@@ -130,16 +130,24 @@ void write_npy(const std::string& path, const std::vector<std::int64_t>& shape, 
   const std::size_t total = (10 + header.size() + 1 + 63) / 64 * 64;
   header.append(total - 10 - header.size() - 1, ' ');
   header += '\n';
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw FormatError(path + ": cannot create");
-  const unsigned char preamble[10] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0,
+  const unsigned char preamble[10] = {0x93,
+                                      'N',
+                                      'U',
+                                      'M',
+                                      'P',
+                                      'Y',
+                                      1,
+                                      0,
                                       static_cast<unsigned char>(header.size() & 0xFF),
                                       static_cast<unsigned char>(header.size() >> 8)};
-  out.write(reinterpret_cast<const char*>(preamble), 10);
-  out.write(header.data(), static_cast<std::streamsize>(header.size()));
-  out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(count * sizeof(float)));
-  out.close();  // the last buffered bytes fail here, not at write() (a full disk, /dev/full)
-  if (!out) throw FormatError(path + ": write failed");
+  std::string bytes(reinterpret_cast<const char*>(preamble), sizeof(preamble));
+  bytes += header;
+  bytes.append(reinterpret_cast<const char*>(data), count * sizeof(float));
+  try {
+    write_file_atomically(path, bytes);
+  } catch (const std::runtime_error& e) {
+    throw FormatError(e.what());
+  }
 }
 
 }  // namespace lasernet::model_io

@@ -6,15 +6,15 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cmath>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <set>
 
+#include "lasernet/model_io/atomic_file.h"
 #include "lasernet/model_io/crc32.h"
 #include "lasernet/model_io/format_error.h"
 #include "lasernet/model_io/network_spec.h"
@@ -23,12 +23,11 @@ namespace lasernet::model_io {
 namespace {
 
 // Header field offsets (docs/weight-format.md).
-constexpr std::size_t kVersionAt = 8, kEndianAt = 12, kFileLengthAt = 16, kConfigOffsetAt = 24,
-                      kConfigBytesAt = 32, kTableOffsetAt = 40, kTensorCountAt = 48, kMetadataCrcAt = 56,
-                      kHeaderBytesAt = 60;
+constexpr std::size_t kVersionAt = 8, kEndianAt = 12, kFileLengthAt = 16, kConfigOffsetAt = 24, kConfigBytesAt = 32,
+                      kTableOffsetAt = 40, kTensorCountAt = 48, kMetadataCrcAt = 56, kHeaderBytesAt = 60;
 // Table entry field offsets.
-constexpr std::size_t kNameLengthAt = 0, kDtypeAt = 4, kRankAt = 8, kDataCrcAt = 12, kDimsAt = 16,
-                      kDataOffsetAt = 48, kByteLengthAt = 56, kNameOffsetAt = 64;
+constexpr std::size_t kNameLengthAt = 0, kDtypeAt = 4, kRankAt = 8, kDataCrcAt = 12, kDimsAt = 16, kDataOffsetAt = 48,
+                      kByteLengthAt = 56, kNameOffsetAt = 64;
 
 std::uint64_t align_up(std::uint64_t v, std::uint64_t a) { return (v + a - 1) / a * a; }
 
@@ -82,7 +81,10 @@ std::string non_finite_element(const std::string& tensor, const float* data, std
     std::memcpy(&v, data + i, sizeof v);
     if (!std::isfinite(v))
       return "tensor '" + tensor + "' element " + std::to_string(i) + " (of " + std::to_string(count) + ") is " +
-             (std::isnan(v) ? "NaN" : v > 0 ? "+inf" : "-inf") + ": weights must be finite";
+             (std::isnan(v) ? "NaN"
+              : v > 0       ? "+inf"
+                            : "-inf") +
+             ": weights must be finite";
   }
   return {};
 }
@@ -170,8 +172,8 @@ std::string scale_problem(const std::string& value, const float* scales, std::ui
     if (std::isfinite(scale) && scale > 0.0f) continue;
     char text[64];
     std::snprintf(text, sizeof text, "%g", static_cast<double>(scale));
-    return "activation scale '" + value + "' element " + std::to_string(i) + " (of " + std::to_string(count) +
-           ") is " + text + ": a scale must be finite and positive";
+    return "activation scale '" + value + "' element " + std::to_string(i) + " (of " + std::to_string(count) + ") is " +
+           text + ": a scale must be finite and positive";
   }
   return {};
 }
@@ -186,7 +188,8 @@ struct EntryToWrite {
 
 }  // namespace
 
-std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json,
+                                                const std::vector<TensorToWrite>& tensors,
                                                 const std::vector<ActivationScale>& scales) {
   const ModelConfig config = parse_model_config(config_json, "weight file to write");
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;
@@ -218,8 +221,10 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
   std::vector<EntryToWrite> entries;
   for (const TensorToWrite& t : tensors) entries.push_back({&t.name, kDtypeFloat32, t.shape, t.data});
   for (const ActivationScale& a : scales)
-    entries.push_back({&a.value, a.type == QuantizedType::kS8 ? kDtypeActivationScaleS8 : kDtypeActivationScaleU8,
-                       {static_cast<std::int64_t>(a.scales.size())}, a.scales.data()});
+    entries.push_back({&a.value,
+                       a.type == QuantizedType::kS8 ? kDtypeActivationScaleS8 : kDtypeActivationScaleU8,
+                       {static_cast<std::int64_t>(a.scales.size())},
+                       a.scales.data()});
 
   const std::uint64_t table_offset = align_up(kHeaderBytes + config_json.size(), 8);
   std::uint64_t names_end = table_offset + kTableEntryBytes * entries.size();
@@ -270,20 +275,13 @@ std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, 
   return bytes;
 }
 
-void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors,
-                       const std::vector<ActivationScale>& scales) {
+void write_weight_file(const std::string& path, const std::string& config_json,
+                       const std::vector<TensorToWrite>& tensors, const std::vector<ActivationScale>& scales) {
   const std::vector<std::uint8_t> bytes = serialize_weight_file(config_json, tensors, scales);
-  const std::string temporary = path + ".partial";
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    if (!out) throw FormatError(temporary + ": cannot create");
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) throw FormatError(temporary + ": write failed");
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    std::remove(temporary.c_str());
-    throw FormatError(path + ": cannot rename " + temporary + " to it: " + std::strerror(errno));
+  try {
+    write_file_atomically(path, bytes.data(), bytes.size());
+  } catch (const std::runtime_error& e) {
+    throw FormatError(e.what());
   }
 }
 
@@ -313,7 +311,9 @@ struct Layout {
   std::uint64_t config_offset = 0, config_bytes = 0, table_offset = 0, count = 0, names_end = 0;
 };
 
-[[noreturn]] void refuse(const std::string& source, const std::string& what) { throw FormatError(source + ": " + what); }
+[[noreturn]] void refuse(const std::string& source, const std::string& what) {
+  throw FormatError(source + ": " + what);
+}
 
 std::string field_problem(const char* name, std::uint64_t found, const std::string& expected) {
   return std::string("header field ") + name + " is " + std::to_string(found) + ", expected " + expected;
@@ -350,7 +350,8 @@ Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string&
                                  "at most " + std::to_string(size - l.config_offset) + " (the file's end)"));
   l.table_offset = load<std::uint64_t>(b + kTableOffsetAt);
   if (l.table_offset != align_up(l.config_offset + l.config_bytes, 8))
-    refuse(source, field_problem("table_offset", l.table_offset, std::to_string(align_up(l.config_offset + l.config_bytes, 8))));
+    refuse(source, field_problem("table_offset", l.table_offset,
+                                 std::to_string(align_up(l.config_offset + l.config_bytes, 8))));
   l.count = load<std::uint64_t>(b + kTensorCountAt);
   if (l.table_offset > size || l.count > (size - l.table_offset) / kTableEntryBytes)
     refuse(source, field_problem("tensor_count", l.count, "a table that fits in the file"));
@@ -364,8 +365,10 @@ Layout read_layout(const std::uint8_t* b, std::uint64_t size, const std::string&
     if (name_length == 0 || name_length > kMaxNameBytes)
       refuse(source, which + ": name_length is " + std::to_string(name_length) + ", expected 1 to 4096");
     if (name_offset != l.names_end)
-      refuse(source, which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(l.names_end));
-    if (!fits(name_offset, name_length, size)) refuse(source, which + ": name runs past the end of the file (truncated?)");
+      refuse(source,
+             which + ": name_offset is " + std::to_string(name_offset) + ", expected " + std::to_string(l.names_end));
+    if (!fits(name_offset, name_length, size))
+      refuse(source, which + ": name runs past the end of the file (truncated?)");
     l.names_end += name_length;
   }
   const auto stored_crc = load<std::uint32_t>(b + kMetadataCrcAt);
@@ -389,8 +392,9 @@ TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint
   const bool scale_record = dtype == kDtypeActivationScaleU8 || dtype == kDtypeActivationScaleS8;
   const std::string which = (scale_record ? "activation scale '" : "tensor '") + view.name + "'";
   if (scale_record && version < 2)
-    refuse(source, which + ": dtype code " + std::to_string(dtype) + " (an activation scale) needs format version 2, "
-                   "the header says 1");
+    refuse(source, which + ": dtype code " + std::to_string(dtype) +
+                       " (an activation scale) needs format version 2, "
+                       "the header says 1");
   if (dtype != kDtypeFloat32 && !scale_record)
     refuse(source, which + ": dtype code " + std::to_string(dtype) + ", expected 1 (float32)" +
                        (version >= 2 ? ", 3 or 4 (activation scales)" : ""));
@@ -413,8 +417,8 @@ TensorView read_entry(const std::uint8_t* b, std::uint64_t size, const std::uint
   if (data_offset % kTensorAlignment != 0)
     refuse(source, which + ": data_offset " + std::to_string(data_offset) + " is not 64-byte aligned");
   if (data_offset < data_floor)
-    refuse(source, which + ": data_offset " + std::to_string(data_offset) + " overlaps what precedes it (expected >= " +
-                       std::to_string(data_floor) + ")");
+    refuse(source, which + ": data_offset " + std::to_string(data_offset) +
+                       " overlaps what precedes it (expected >= " + std::to_string(data_floor) + ")");
   if (!fits(data_offset, byte_length, size))
     refuse(source, which + ": data [" + std::to_string(data_offset) + ", +" + std::to_string(byte_length) +
                        ") runs past the end of the file at " + std::to_string(size));
@@ -440,8 +444,9 @@ WeightFile::WeightFile(std::shared_ptr<const Storage> storage, const std::string
     : storage_(std::move(storage)), source_(source), size_(storage_->size()) {
   const std::uint8_t* b = storage_->data();
   const Layout layout = read_layout(b, size_, source_);
-  config_ = parse_model_config(std::string(reinterpret_cast<const char*>(b + layout.config_offset), layout.config_bytes),
-                               source_ + " (embedded config)");
+  config_ =
+      parse_model_config(std::string(reinterpret_cast<const char*>(b + layout.config_offset), layout.config_bytes),
+                         source_ + " (embedded config)");
   std::uint64_t data_floor = layout.names_end;
   const auto version = load<std::uint32_t>(b + kVersionAt);
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> listing;

@@ -3,9 +3,9 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
-#include <stdexcept>
 #include <string>
+
+#include "lasernet/model_io/atomic_file.h"
 
 namespace lasernet::tools {
 
@@ -18,13 +18,10 @@ inline int finish_stdout(const char* tool) {
   return 1;
 }
 
-// Writes `text` to `path` whole, or throws naming the path.
+// Writes `text` to `path` whole or not at all (a reader never sees a partial file), or throws
+// naming the path.
 inline void write_text_file(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw std::runtime_error(path + ": cannot create: " + std::strerror(errno));
-  out.write(text.data(), static_cast<std::streamsize>(text.size()));
-  out.close();
-  if (!out) throw std::runtime_error(path + ": write failed: " + std::strerror(errno));
+  model_io::write_file_atomically(path, text);
 }
 
 }  // namespace lasernet::tools

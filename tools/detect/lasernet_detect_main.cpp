@@ -1,21 +1,31 @@
 // lasernet-detect: one sweep (or a folder of them) in, objects with Laplace-distributed corners out
 // (JSON or KITTI labels).
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <memory>
+#include <mutex>
+#include <new>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <thread>
 #include <vector>
 
 #include "argument_reader.h"
 #include "checked_output.h"
+#include "folder_run.h"
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
+#include "lasernet/model_io/atomic_file.h"
 
 namespace {
 
@@ -23,11 +33,20 @@ constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--output FILE] [--format json|kitti]\n"
     "                       [--threads N] [--precision fp32|bf16|int8] [--profile] [--sensor-height H]\n"
     "                       [--calib CALIB.txt] [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
-    "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR] ...\n"
+    "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR]\n"
+    "                       [--resume] [--shard I/N] [--jobs K] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
     "         a folder, every .bin and .pcd in it run through one loaded detector, the detections of\n"
     "         NAME.bin in OUT_DIR/NAME.json (kitti: NAME.txt, KITTI's label_2 layout). A sweep that\n"
-    "         cannot be read or run is named on stderr and skipped; the exit status is then 1\n"
+    "         cannot be read or run is named on stderr and skipped; the exit status is then 1. Every\n"
+    "         output file appears whole or not at all (written aside, then renamed into place)\n"
+    "  folder runs: a progress line on stderr when it is a terminal, a summary line at the end;\n"
+    "         SIGINT or SIGTERM finish the sweeps in hand, print the summary and exit 130 or 143\n"
+    "  --resume  skip the sweeps whose outputs an earlier run already finished\n"
+    "  --shard I/N  take only this share of the folder's sweeps (0 <= I < N, by a hash of the file\n"
+    "         name): N processes with I = 0..N-1 (a Slurm array, a Kubernetes indexed Job) split the\n"
+    "         folder between them, each sweep to exactly one, whatever machine runs which\n"
+    "  --jobs K  run K detectors side by side in this process, each with --threads threads\n"
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means), each corner's Laplace scales along and across the heading, the 5 x 5 covariance\n"
     "         of (x, y, heading, length, width) and the 6 x 6 pose covariance in ROS's\n"
@@ -50,6 +69,9 @@ constexpr const char* kUsage =
     "  --intensity-scale  divide float intensities in the sweep file by S, e.g. 255 for a driver that\n"
     "         writes 0-255 floats (default: the model's projection.intensity_scale, normally 1; 8- and\n"
     "         16-bit integer PCD intensities are always divided by their type's maximum)\n";
+
+// More detectors than this in one process is a mistake: each holds the model's working buffers.
+constexpr int kMaxJobs = 64;
 
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "lasernet-detect: %s\n%s", message.c_str(), kUsage);
@@ -130,6 +152,10 @@ std::string kitti_text(const lasernet::detector::Detector& detector, double sens
 struct Options {
   std::string model, input, output, format = "json", calibration_path, proposals;
   bool input_is_folder = false;
+  bool resume = false;
+  lasernet::tools::Shard shard;
+  bool sharded = false;
+  int jobs = 1;
   int threads = 1;
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
@@ -140,7 +166,7 @@ struct Options {
 
 // False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
 bool parse_options(int argc, char** argv, Options& o) {
-  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated"}); arg.next();) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated", "--resume"}); arg.next();) {
     if (arg.help()) {
       std::fputs(kUsage, stdout);
       return false;
@@ -173,6 +199,15 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.proposals = arg.value();
     } else if (arg.is("--uncalibrated")) {
       o.calibrated = false;
+    } else if (arg.is("--resume")) {
+      o.resume = true;
+    } else if (arg.is("--shard")) {
+      o.shard = lasernet::tools::parse_shard(arg.value());
+      o.sharded = true;
+    } else if (arg.is("--jobs")) {
+      o.jobs = arg.as_positive_int();
+      if (o.jobs > kMaxJobs)
+        throw std::invalid_argument("--jobs must be 1 to " + std::to_string(kMaxJobs) + ", found " + arg.value());
     } else {
       arg.reject();
     }
@@ -185,6 +220,11 @@ bool parse_options(int argc, char** argv, Options& o) {
     if (o.output.empty())
       throw std::invalid_argument("--input " + o.input +
                                   " is a folder: name the folder for the detections with --output");
+  } else if (o.resume || o.sharded || o.jobs > 1) {
+    throw std::invalid_argument(std::string(o.resume    ? "--resume"
+                                            : o.sharded ? "--shard"
+                                                        : "--jobs") +
+                                " needs a folder --input; " + o.input + " is one sweep");
   } else if (!o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path, ec)) {
     throw std::invalid_argument("--calib " + o.calibration_path + " is a folder, which only a folder --input takes");
   }
@@ -258,44 +298,184 @@ void detect_one(const Options& o) {
   if (!o.proposals.empty()) lasernet::tools::write_text_file(o.proposals, runner.proposals());
 }
 
-// Every sweep of a folder through one detector (loaded and planned once, which is most of a single
-// sweep's time); a sweep that fails is reported and skipped. Returns how many failed.
-int detect_folder(const Options& o) {
+// The signal that asked a folder run to stop (0: none). Workers read it between sweeps; a second
+// signal kills at once (SA_RESETHAND), for a user who will not wait for the sweep in hand.
+volatile std::sig_atomic_t stop_signal = 0;
+
+extern "C" void request_stop(int signal) { stop_signal = signal; }
+
+void install_stop_handlers() {
+  struct sigaction action {};
+  action.sa_handler = request_stop;
+  action.sa_flags = SA_RESETHAND | SA_RESTART;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
+
+// One sweep of a folder run and where its outputs go.
+struct FolderItem {
+  std::filesystem::path sweep;
+  std::string detections, proposals;  // proposals empty unless --proposals
+};
+
+// The outputs of a folder run on stderr: errors, the progress line (on a terminal, redrawn in
+// place at most a few times a second) and the summary. Called from every job, hence the lock.
+class FolderReport {
+ public:
+  FolderReport(std::size_t total) : total_(total), terminal_(::isatty(STDERR_FILENO) == 1) {}
+
+  void error(const std::string& message) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    clear_line();
+    std::fprintf(stderr, "lasernet-detect: error: %s\n", message.c_str());
+    draw(true);
+  }
+
+  void finished(bool ok) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    ++done_;
+    if (!ok) ++failed_;
+    draw(done_ == total_);
+  }
+
+  std::size_t done() const { return done_; }
+  std::size_t failed() const { return failed_; }
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+
+  void close() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (terminal_ && drawn_) std::fputc('\n', stderr);
+    drawn_ = false;
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static constexpr std::chrono::milliseconds kRedrawEvery{250};
+
+  void clear_line() {
+    if (terminal_ && drawn_) std::fputs("\r\033[K", stderr);
+  }
+
+  void draw(bool now) {
+    if (!terminal_) return;
+    const Clock::time_point t = Clock::now();
+    if (!now && drawn_ && t - last_draw_ < kRedrawEvery) return;
+    std::fprintf(stderr, "\r\033[Klasernet-detect: %s",
+                 lasernet::tools::progress_line(done_, total_, failed_, elapsed()).c_str());
+    std::fflush(stderr);
+    drawn_ = true;
+    last_draw_ = t;
+  }
+
+  std::mutex mutex_;
+  const std::size_t total_;
+  const bool terminal_;
+  const Clock::time_point start_ = Clock::now();
+  Clock::time_point last_draw_;
+  std::size_t done_ = 0, failed_ = 0;
+  bool drawn_ = false;
+};
+
+// The folder's sweeps this run takes: its shard's, less those an earlier run finished (--resume).
+std::vector<FolderItem> folder_items(const Options& o, std::size_t& in_folder, std::size_t& already_complete) {
   const std::vector<std::filesystem::path> sweeps = sweeps_in(o.input);
+  in_folder = sweeps.size();
+  already_complete = 0;
+  const char* extension = o.format == "json" ? ".json" : ".txt";
+  std::vector<FolderItem> items;
+  for (const auto& sweep : sweeps) {
+    if (o.sharded && !lasernet::tools::in_shard(sweep.filename().string(), o.shard)) continue;
+    const std::string stem = sweep.stem().string();
+    FolderItem item{sweep, (std::filesystem::path(o.output) / (stem + extension)).string(), ""};
+    if (!o.proposals.empty()) item.proposals = (std::filesystem::path(o.proposals) / (stem + ".json")).string();
+    if (o.resume && lasernet::tools::output_is_complete(item.detections, o.format == "json") &&
+        (item.proposals.empty() || lasernet::tools::output_is_complete(item.proposals, false))) {
+      ++already_complete;
+      continue;
+    }
+    items.push_back(std::move(item));
+  }
+  return items;
+}
+
+// Every sweep of a folder (its shard, what --resume leaves) through --jobs detectors, each loaded and
+// planned once, which is most of a single sweep's time; a sweep that fails is reported and skipped.
+// Returns the exit status: 0, 1 when a sweep failed, 128 + the signal that stopped the run.
+int detect_folder(const Options& o) {
+  std::size_t in_folder = 0, already_complete = 0;
+  const std::vector<FolderItem> items = folder_items(o, in_folder, already_complete);
   std::filesystem::create_directories(o.output);
   if (!o.proposals.empty()) std::filesystem::create_directories(o.proposals);
+  lasernet::model_io::remove_stale_temporary_files(o.output);
+  if (!o.proposals.empty()) lasernet::model_io::remove_stale_temporary_files(o.proposals);
   const bool calibration_per_sweep = !o.calibration_path.empty() && std::filesystem::is_directory(o.calibration_path);
   // One calibration file for every sweep is read once.
   lasernet::tools::KittiCalibration shared_calibration;
   if (!o.calibration_path.empty() && !calibration_per_sweep)
     shared_calibration = lasernet::tools::read_kitti_calibration(o.calibration_path);
-  SweepRunner runner(o);
-  const char* extension = o.format == "json" ? ".json" : ".txt";
-  int failed = 0;
-  for (const auto& sweep : sweeps) {
-    const std::string stem = sweep.stem().string();
-    try {
-      lasernet::tools::KittiCalibration own_calibration;
-      const lasernet::tools::KittiCalibration* calibration = o.calibration_path.empty() ? nullptr : &shared_calibration;
-      if (calibration_per_sweep) {
-        const std::filesystem::path own_path = std::filesystem::path(o.calibration_path) / (stem + ".txt");
-        own_calibration = lasernet::tools::read_kitti_calibration(own_path.string());
-        calibration = &own_calibration;
+  std::vector<std::unique_ptr<SweepRunner>> runners;
+  const int jobs =
+      static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(o.jobs), std::max<std::size_t>(items.size(), 1)));
+  for (int j = 0; j < jobs; ++j) runners.push_back(std::make_unique<SweepRunner>(o));
+
+  install_stop_handlers();
+  FolderReport report(items.size());
+  std::atomic<std::size_t> next{0};
+  const auto work = [&](SweepRunner& runner) {
+    while (stop_signal == 0) {
+      const std::size_t i = next++;
+      if (i >= items.size()) return;
+      const FolderItem& item = items[i];
+      try {
+        lasernet::tools::KittiCalibration own_calibration;
+        const lasernet::tools::KittiCalibration* calibration =
+            o.calibration_path.empty() ? nullptr : &shared_calibration;
+        if (calibration_per_sweep) {
+          const std::filesystem::path own_path =
+              std::filesystem::path(o.calibration_path) / (item.sweep.stem().string() + ".txt");
+          own_calibration = lasernet::tools::read_kitti_calibration(own_path.string());
+          calibration = &own_calibration;
+        }
+        const std::string text = runner.detect(item.sweep.string(), calibration);
+        // Proposals first: a finished detections file then vouches for both (--resume).
+        if (!item.proposals.empty()) lasernet::tools::write_text_file(item.proposals, runner.proposals());
+        lasernet::tools::write_text_file(item.detections, text);
+        report.finished(true);
+      } catch (const std::exception& e) {
+        report.error(e.what());
+        report.finished(false);
       }
-      const std::string text = runner.detect(sweep.string(), calibration);
-      lasernet::tools::write_text_file((std::filesystem::path(o.output) / (stem + extension)).string(), text);
-      if (!o.proposals.empty())
-        lasernet::tools::write_text_file((std::filesystem::path(o.proposals) / (stem + ".json")).string(),
-                                         runner.proposals());
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());
-      ++failed;
     }
+  };
+  std::vector<std::thread> others;
+  for (int j = 1; j < jobs; ++j) others.emplace_back(work, std::ref(*runners[static_cast<std::size_t>(j)]));
+  work(*runners[0]);
+  for (auto& t : others) t.join();
+  report.close();
+
+  const double seconds = report.elapsed();
+  std::string scope = o.input;
+  if (o.sharded)
+    scope = "shard " + std::to_string(o.shard.index) + "/" + std::to_string(o.shard.count) + " of " + o.input + " (" +
+            std::to_string(items.size() + already_complete) + " of its " + std::to_string(in_folder) + " sweeps)";
+  std::fprintf(stderr,
+               "lasernet-detect: %zu of %zu sweeps of %s done in %.1f s (%.2f sweeps/s, %d job(s) x %d thread(s)): "
+               "%zu written to %s, %zu failed, %zu already complete\n",
+               report.done(), items.size(), scope.c_str(), seconds,
+               seconds > 0.0 ? static_cast<double>(report.done()) / seconds : 0.0, jobs, o.threads,
+               report.done() - report.failed(), o.output.c_str(), report.failed(), already_complete);
+  if (stop_signal != 0) {
+    std::fprintf(stderr, "lasernet-detect: stopped by %s with %zu sweeps left; --resume finishes them\n",
+                 stop_signal == SIGINT ? "SIGINT" : "SIGTERM", items.size() - report.done());
+    return 128 + stop_signal;
   }
-  if (failed > 0)
-    std::fprintf(stderr, "lasernet-detect: %d of %zu sweeps in %s failed; the others' detections are in %s\n", failed,
-                 sweeps.size(), o.input.c_str(), o.output.c_str());
-  return failed;
+  if (report.failed() > 0) {
+    std::fprintf(stderr, "lasernet-detect: %zu of %zu sweeps in %s failed; the others' detections are in %s\n",
+                 report.failed(), items.size(), o.input.c_str(), o.output.c_str());
+    return 1;
+  }
+  return 0;
 }
 
 }  // namespace
@@ -308,7 +488,7 @@ int main(int argc, char** argv) {
     return usage_error(e.what());
   }
   try {
-    if (options.input_is_folder) return detect_folder(options) > 0 ? 1 : 0;
+    if (options.input_is_folder) return detect_folder(options);
     detect_one(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());

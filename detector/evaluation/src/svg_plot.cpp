@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <sstream>
 #include <stdexcept>
+
+#include "lasernet/model_io/atomic_file.h"
 
 namespace lasernet::evaluation {
 namespace {
@@ -57,11 +58,11 @@ void axes(std::ostringstream& svg, const Frame& f, const std::string& title, con
 }
 
 void save(const std::string& path, const std::ostringstream& body) {
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path + ": cannot create");
+  std::ostringstream out;
   out << "<svg xmlns='http://www.w3.org/2000/svg' width='" << kWidth << "' height='" << kHeight << "' viewBox='0 0 "
       << kWidth << " " << kHeight << "' font-family='sans-serif'>\n"
       << body.str() << "</svg>\n";
+  lasernet::model_io::write_file_atomically(path, out.str());
 }
 
 }  // namespace

@@ -12,4 +12,11 @@ class FormatError : public std::runtime_error {
   explicit FormatError(const std::string& message) : std::runtime_error(message) {}
 };
 
+// A resource a reader needed was not there (memory, chiefly); the message names what was being read
+// and how much was asked for.
+class ResourceError : public std::runtime_error {
+ public:
+  explicit ResourceError(const std::string& message) : std::runtime_error(message) {}
+};
+
 }  // namespace lasernet::model_io
