@@ -234,3 +234,29 @@ def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
                     os.path.join(WORK, "head.npy")], check=True, capture_output=True)
     np.testing.assert_array_equal(head, np.load(os.path.join(WORK, "head.npy")))
     assert lasernet.__version__.count(".") == 2
+
+
+def test_running_out_of_memory_is_a_memory_error_naming_the_file_and_the_bytes(tmp_path):
+    # 5 million points (80 MB): under an address-space limit just above what reading a small sweep
+    # needs, reading this one must fail in the library's reader, which names the file and the bytes.
+    huge = tmp_path / "huge.bin"
+    np.zeros((5_000_000, 4), np.float32).tofile(huge)
+    small = tmp_path / "small.bin"
+    np.zeros((1000, 4), np.float32).tofile(small)
+    child = ("import resource, sys\n"
+             "limit = int(sys.argv[1]) << 20\n"
+             "resource.setrlimit(resource.RLIMIT_AS, (limit, limit))\n"
+             "import lasernet\n"
+             "try:\n"
+             "    lasernet.read_kitti_bin(sys.argv[2])\n"
+             "except MemoryError as e:\n"
+             "    print('MemoryError:', e)\n"
+             "    sys.exit(3)\n")
+    for mib in range(128, 8192, 32):
+        if subprocess.run([sys.executable, "-c", child, str(mib), str(small)], capture_output=True).returncode == 0:
+            break
+    else:
+        pytest.fail("reading a 1000-point sweep failed under every limit up to 8 GiB")
+    result = subprocess.run([sys.executable, "-c", child, str(mib), str(huge)], capture_output=True, text=True)
+    assert result.returncode == 3, result.stdout + result.stderr
+    assert f"{huge}: out of memory: cannot allocate " in result.stdout and " bytes (" in result.stdout, result.stdout

@@ -320,13 +320,16 @@ PYBIND11_MODULE(lasernet, m) {
   m.doc() = "LaserNet LiDAR detection on the CPU, with a Laplace distribution over every box's corners.";
   m.attr("__version__") = LASERNET_VERSION_STRING;
   // The library's errors keep their message: a bad file or configuration (FormatError) is a
-  // ValueError here, as pybind11 makes std::invalid_argument (a bad option) one; the rest are
+  // ValueError here, as pybind11 makes std::invalid_argument (a bad option) one; running out of
+  // memory (ResourceError, whose message names the file and the bytes) a MemoryError; the rest are
   // RuntimeErrors.
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const lasernet::model_io::FormatError& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const lasernet::model_io::ResourceError& e) {
+      PyErr_SetString(PyExc_MemoryError, e.what());
     }
   });
 
