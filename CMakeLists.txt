@@ -69,6 +69,19 @@ if(LASERNET_PYTHON STREQUAL "ON" AND NOT LASERNET_HAVE_PYTHON)
 endif()
 message(STATUS "lasernet Python module: ${LASERNET_HAVE_PYTHON}")
 
+# lasernet-view's pages bundle three.js from npm (tools/view/package-lock.json; install-deps.sh runs
+# npm ci there). AUTO builds the viewer when that file is present.
+set(LASERNET_VIEWER AUTO CACHE STRING "lasernet-view, the browser viewer: AUTO, ON or OFF")
+set(LASERNET_THREE_JS ${PROJECT_SOURCE_DIR}/tools/view/node_modules/three/build/three.cjs CACHE FILEPATH
+    "three.js's CommonJS build, bundled into every page lasernet-view writes")
+set(LASERNET_HAVE_VIEWER OFF)
+if(NOT LASERNET_VIEWER STREQUAL "OFF" AND EXISTS ${LASERNET_THREE_JS})
+  set(LASERNET_HAVE_VIEWER ON)
+elseif(LASERNET_VIEWER STREQUAL "ON")
+  message(FATAL_ERROR "LASERNET_VIEWER=ON, but ${LASERNET_THREE_JS} is missing: run npm ci in tools/view")
+endif()
+message(STATUS "lasernet-view: ${LASERNET_HAVE_VIEWER}")
+
 # Debian's xsimd target drags in an xtl link dependency that is only needed for xtl's complex
 # types; the kernels use xsimd as the header-only library it is.
 add_library(lasernet_xsimd INTERFACE)

@@ -142,6 +142,24 @@ foreach(folder_case IN ITEMS run full_disk)
   set_tests_properties(tools.folder_${folder_case} PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endforeach()
 
+# lasernet-view's page in headless Chromium (issue 46): Debian's chromium driven by puppeteer-core
+# from tools/view/node_modules (install-deps.sh). The page does not depend on the CPU the tool ran
+# on, so a cross build leaves it to the native ones.
+if(LASERNET_HAVE_VIEWER AND NOT CMAKE_CROSSCOMPILING)
+  find_program(LASERNET_NODE node)
+  find_program(LASERNET_CHROMIUM chromium)
+  if(LASERNET_NODE AND LASERNET_CHROMIUM)
+    add_test(NAME browser.viewer
+      COMMAND ${LASERNET_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/view/viewer_test.mjs
+        --view $<TARGET_FILE:lasernet-view> --detect ${lasernet_detect} --sim ${lasernet_sim}
+        --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --chromium ${LASERNET_CHROMIUM}
+        --work ${CMAKE_CURRENT_BINARY_DIR}/viewer)
+    set_tests_properties(browser.viewer PROPERTIES LABELS browser TIMEOUT 600)
+  else()
+    message(WARNING "node or chromium missing (tools/scripts/install-deps.sh installs them): no browser test")
+  endif()
+endif()
+
 add_executable(lasernet_convert_tests
   tools/pickle_reader_test.cpp
   tools/checkpoint_test.cpp

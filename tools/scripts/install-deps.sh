@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Installs every Debian package that building, testing and benchmarking lasernet-cpu needs.
+# Installs every Debian package that building, testing and benchmarking lasernet-cpu needs, and the
+# viewer's npm packages (tools/view/package-lock.json: three.js, puppeteer-core) with npm ci.
 # Idempotent: packages already present are skipped, so CI and developers can call it every time.
 set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 
 packages=(
   build-essential cmake ninja-build pkg-config
@@ -14,7 +16,11 @@ packages=(
   libonnx-dev libprotobuf-dev python3-onnx
   g++-aarch64-linux-gnu qemu-user googletest llvm-16
   pybind11-dev python3-dev python3-pytest python3-pip python3-setuptools
+  chromium
 )
+# Node.js and npm from Debian unless a node is already installed (some images carry their own).
+if ! command -v node > /dev/null; then packages+=(nodejs); fi
+if ! command -v npm > /dev/null; then packages+=(npm); fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -25,12 +31,21 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages present"
-  exit 0
+else
+  echo "install-deps: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "install-deps: installing ${missing[*]}"
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# The viewer's npm packages, exactly as locked; skipped when the lockfile installed last is this one.
+view="$root/tools/view"
+if ! cmp -s "$view/package-lock.json" "$view/node_modules/.installed-package-lock.json"; then
+  echo "install-deps: npm ci in tools/view"
+  npm ci --prefix "$view" --no-audit --no-fund --loglevel=error
+  cp "$view/package-lock.json" "$view/node_modules/.installed-package-lock.json"
+else
+  echo "install-deps: tools/view's npm packages present"
+fi
