@@ -151,7 +151,7 @@ if(LASERNET_HAVE_VIEWER AND NOT CMAKE_CROSSCOMPILING)
   if(LASERNET_NODE AND LASERNET_CHROMIUM)
     add_test(NAME browser.viewer
       COMMAND ${LASERNET_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/view/viewer_test.mjs
-        --view $<TARGET_FILE:lasernet-view> --detect ${lasernet_detect} --sim ${lasernet_sim}
+        --view $<TARGET_FILE:lasernet-view> --detect ${lasernet_detect} --sim ${lasernet_sim} --eval ${lasernet_eval}
         --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --chromium ${LASERNET_CHROMIUM}
         --work ${CMAKE_CURRENT_BINARY_DIR}/viewer)
     set_tests_properties(browser.viewer PROPERTIES LABELS browser TIMEOUT 600)

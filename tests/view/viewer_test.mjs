@@ -2,7 +2,8 @@
 // tools/view/node_modules): no console errors, one drawn box per detection of lasernet-detect's
 // JSON, the class colour at a known box's centre in the top-down view, the next sweep on a key,
 // selection from the side list, and a screenshot. Exits 0 when every check holds, 1 otherwise.
-//   node viewer_test.mjs --view BIN --detect BIN --sim BIN --model M.lnw --work DIR [--chromium PATH]
+// Then lasernet-eval --plots's page for its first sweep, opened the same way.
+//   node viewer_test.mjs --view BIN --detect BIN --sim BIN --eval BIN --model M.lnw --work DIR [--chromium PATH]
 import {execFileSync} from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
@@ -11,7 +12,7 @@ import {fileURLToPath, pathToFileURL} from 'node:url';
 const root = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..', '..');
 const args = {chromium: '/usr/bin/chromium'};
 for (let i = 2; i < process.argv.length; i += 2) args[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
-for (const required of ['view', 'detect', 'sim', 'model', 'work'])
+for (const required of ['view', 'detect', 'sim', 'eval', 'model', 'work'])
   if (!args[required]) throw new Error(`--${required} is required`);
 
 const {default: puppeteer} =
@@ -45,6 +46,13 @@ const expected = ['000000', '000001'].map((n) => JSON.parse(fs.readFileSync(path
 const truthCounts = ['000000', '000001'].map((n) => JSON.parse(fs.readFileSync(path.join(labels, `${n}.json`))).objects.length);
 
 const fromJson = path.join(work, 'from-json.html'), onTheFly = path.join(work, 'on-the-fly.html');
+const simDets = path.join(work, 'sim-dets'), plots = path.join(work, 'plots');
+execFileSync(args.detect, ['--model', args.model, '--input', path.join(work, 'sim/sweeps'), '--output', simDets],
+             {stdio: 'pipe'});
+const evalOutput = execFileSync(args.eval, ['--labels', path.join(work, 'sim'), '--detections', simDets, '--plots', plots],
+                                {encoding: 'utf8'});
+check('lasernet-eval --plots names its viewer page', evalOutput.includes('sweep_000000.html (the browser viewer)'));
+const simFirst = JSON.parse(fs.readFileSync(path.join(simDets, '000000.json'))).detections.length;
 execFileSync(args.view, ['--input', sweeps, '--detections', dets, '--labels', labels, '--output', fromJson]);
 execFileSync(args.view, ['--input', sweeps, '--model', args.model, '--labels', labels, '--output', onTheFly]);
 
@@ -120,6 +128,15 @@ try {
     check(`${label}: no console errors`, errors.length === 0, JSON.stringify(errors.slice(0, 3)));
     await page.close();
   }
+  const page = await browser.newPage();
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await page.goto(pathToFileURL(path.join(plots, 'sweep_000000.html')).href, {waitUntil: 'load'});
+  await page.waitForFunction(() => window.lasernetViewer !== undefined, {timeout: 30000});
+  check('lasernet-eval\'s page draws the first sweep\'s detections, without errors',
+        await page.evaluate(() => window.lasernetViewer.boxCount()) === simFirst && errors.length === 0,
+        JSON.stringify(errors.slice(0, 3)));
 } finally {
   await browser.close();
 }

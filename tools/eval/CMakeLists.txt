@@ -1,2 +1,6 @@
 add_executable(lasernet-eval lasernet_eval_main.cpp)
 target_link_libraries(lasernet-eval PRIVATE lasernet_evaluation nlohmann_json::nlohmann_json)
+if(LASERNET_HAVE_VIEWER)
+  target_link_libraries(lasernet-eval PRIVATE lasernet_viewer_page)
+  target_compile_definitions(lasernet-eval PRIVATE LASERNET_EVAL_VIEWER)
+endif()

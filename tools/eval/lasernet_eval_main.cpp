@@ -16,6 +16,10 @@
 #include "lasernet/evaluation/calibration.h"
 #include "lasernet/evaluation/svg_plot.h"
 #include "scored_sequence.h"
+#ifdef LASERNET_EVAL_VIEWER
+#include "lasernet/model_io/file_bytes.h"
+#include "viewer_page.h"
+#endif
 
 namespace {
 
@@ -237,8 +241,27 @@ void write_plots(const Options& o, const Sequence& s, Report& r) {
       boxes.push_back({s.det_corners[d], s.det_scales[d], false, ""});
   ev::write_bev(o.plots + "/bev_" + s.names[0] + ".svg", "Sweep " + s.names[0] + ": truth (green), detections (red)",
                 points, boxes, o.matching.region.max_range);
-  std::printf("plots in %s: calibration.svg%s, precision_recall.svg, bev_%s.svg\n", o.plots.c_str(),
-              class_plots.c_str(), s.names[0].c_str());
+  std::string page;
+#ifdef LASERNET_EVAL_VIEWER
+  // The first sweep in the browser viewer, beside its bird's-eye SVG, where the sweep file is there.
+  if (std::filesystem::exists(sweep_path)) {
+    lasernet::tools::ViewerSweep sweep;
+    sweep.name = s.names[0];
+    sweep.points = lasernet::detector::read_kitti_bin(sweep_path);
+    lasernet::tools::project_strip(sweep, lasernet::tools::default_strip_projection());
+    const std::string detections = o.detections_dir + "/" + s.names[0] + ".json";
+    sweep.detections = lasernet::tools::boxes_from_detection_json(lasernet::model_io::read_text_file(detections),
+                                                                  detections, sweep.calibrated);
+    lasernet::tools::read_sequence_labels(o.labels_dir + "/labels/" + s.names[0] + ".json", sweep);
+    lasernet::tools::ViewerPageOptions page_options;
+    page_options.title = "lasernet-eval: sweep " + s.names[0] + " of " + o.labels_dir;
+    page = "sweep_" + s.names[0] + ".html";
+    lasernet::tools::write_text_file(o.plots + "/" + page, lasernet::tools::viewer_page_html({sweep}, page_options));
+    page = ", " + page + " (the browser viewer)";
+  }
+#endif
+  std::printf("plots in %s: calibration.svg%s, precision_recall.svg, bev_%s.svg%s\n", o.plots.c_str(),
+              class_plots.c_str(), s.names[0].c_str(), page.c_str());
 }
 
 }  // namespace

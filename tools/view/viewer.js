@@ -210,7 +210,8 @@
     const range = decode(strip.range_u8, Uint8Array);
     for (let i = 0; i < range.length; ++i) {
       // 0: an empty cell; 1 (near) to 255 (far).
-      const c = range[i] === 0 ? [0, 0, 0] : ramp(1 - (range[i] - 1) / 254).map((x) => Math.round(255 * x));
+      // The square root spreads the near metres, where most cells are, over more of the ramp.
+      const c = range[i] === 0 ? [0, 0, 0] : ramp(1 - Math.sqrt((range[i] - 1) / 254)).map((x) => Math.round(255 * x));
       image.data.set([c[0], c[1], c[2], 255], 4 * i);
     }
     context.putImageData(image, 0, 0);
@@ -331,6 +332,11 @@
       return {x: rect.left + (p.x + 1) / 2 * rect.width, y: rect.top + (1 - p.y) / 2 * rect.height};
     },
     step, select,
+    // Draws the scene once more; for timing, finishes the GPU's work before it returns.
+    render(finish) {
+      render();
+      if (finish) renderer.getContext().readPixels(0, 0, 1, 1, 0x1908, 0x1401, new Uint8Array(4));
+    },
   };
   build();
 })();
