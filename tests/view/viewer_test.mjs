@@ -117,9 +117,10 @@ try {
     check(`${label}: p steps back`, await page.evaluate(() => window.lasernetViewer.sweep) === 0);
 
     await page.click('#detections li:nth-child(2)');
-    check(`${label}: a click on a row selects that detection`,
+    check(`${label}: a click on a row selects that detection and shows its score and scales`,
           await page.evaluate(() => window.lasernetViewer.selected) === 1 &&
-              await page.$eval('#detections li:nth-child(2)', (row) => row.className) === 'selected');
+              await page.$eval('#detections li:nth-child(2)', (row) => row.className) === 'selected' &&
+              (await page.$eval('#details', (d) => d.textContent)).includes(`score ${expected[0][1].score.toFixed(3)}`));
     await page.click('#detections li:nth-child(2)');
     await page.keyboard.press('t');
     check(`${label}: t switches to the orbit camera`, await page.evaluate(() => window.lasernetViewer.mode) === 'orbit');

@@ -188,6 +188,24 @@
     });
   }
 
+  // The selected detection in full: what the JSON holds for it.
+  function showDetails(box) {
+    const details = document.getElementById('details');
+    if (!box) {
+      details.textContent = '';
+      return;
+    }
+    const names = ['front-left', 'front-right', 'rear-right', 'rear-left'];
+    const lines = [`${box.class}, score ${box.score.toFixed(3)}`,
+                   `centre ${box.center[0].toFixed(2)}, ${box.center[1].toFixed(2)} m, heading ` +
+                       `${(box.heading * 180 / Math.PI).toFixed(1)} deg, ${box.length.toFixed(2)} x ${box.width.toFixed(2)} m`];
+    if (box.corner_scales)
+      box.corner_scales.forEach(([along, across], k) =>
+        lines.push(`${names[k]}: b ${along.toFixed(3)} along, ${across.toFixed(3)} across (90%: ` +
+                   `${(3.8897 * along).toFixed(2)} / ${(3.8897 * across).toFixed(2)} m)`));
+    details.textContent = lines.join('\n');
+  }
+
   function select(i) {
     state.selected = state.selected === i ? -1 : i;
     const box = data.sweeps[state.sweep].detections[i];
@@ -196,6 +214,7 @@
       state.orbit.target.set(box.center[0], box.center[1], ground);
     }
     build();
+    showDetails(state.selected >= 0 ? box : null);
     const item = document.querySelector(`#detections li[data-index="${i}"]`);
     if (item) item.scrollIntoView({block: 'nearest'});
   }
@@ -306,6 +325,7 @@
     if (next === state.sweep) return;
     state.sweep = next;
     state.selected = -1;
+    showDetails(null);
     build();
   }
 

@@ -237,7 +237,7 @@ std::string viewer_page_html(const std::vector<ViewerSweep>& sweeps, const Viewe
           "n or right, p or left: next, previous sweep; c: colour by height / intensity; click a box or a row "
           "to select it. Corner rhombi: 50% (solid) and 90% (dashed) regions of its Laplace distribution. "
           "Strip: the range image, near bright, far dark.</div>"
-          "<div>view: <span id='mode'></span></div><ul id='detections'></ul></div></div>\n";
+          "<div>view: <span id='mode'></span></div><pre id='details'></pre><ul id='detections'></ul></div></div>\n";
   html += "<script>window.LASERNET_VIEW = " + script_safe(data.dump()) + ";</script>\n";
   // three.js's CommonJS build, given a module object to fill; THREE is what it exports.
   html += "<script>(function () { var module = {exports: {}}; var exports = module.exports;\n";
