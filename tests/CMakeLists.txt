@@ -304,6 +304,11 @@ if(NOT LASERNET_SANITIZE)
     add_test(NAME method.prepare_scene
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py
         --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/prepare-scene)
+    # The ablation campaign's ledger: a run stopped by its budget, resumed, finished and scored.
+    add_test(NAME method.ablation_campaign
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ablation_campaign_test.py
+        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/ablation-campaign)
+    set_tests_properties(method.ablation_campaign PROPERTIES TIMEOUT 900)
     # The trainer started from a converted model (--init-weights), its learning rate ramped (--warmup).
     add_test(NAME method.init_weights
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/init_weights_test.py

@@ -6,7 +6,7 @@
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
                             [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
-                            [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--resume]
+                            [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--seed S] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
                             [--upsampling phase|transposed] [--keep-epochs] [--quantization-aware M-int8.lnw]
                             [--init-weights M.lnw] [--warmup N] [--lr R]
@@ -309,7 +309,7 @@ def start_from_converted(model, path, option, config=None, config_path=None):
 
 def command_train(args):
     config = json.load(open(args.config))
-    torch.manual_seed(0)
+    torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
     workers = Workers(args.device)
     samples = load_split(args.data, config, args.uncertainty_file)
@@ -332,7 +332,7 @@ def command_train(args):
     if global_batch > len(samples):
         sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
                  f"is more than the {len(samples)} samples of {args.data}")
-    model = randomize(LaserNet(config), 0)
+    model = randomize(LaserNet(config), args.seed)
     activation_scales = None
     if args.init_weights and args.quantization_aware:
         sys.exit("train_lasernet.py: --init-weights and --quantization-aware both name the weights to start from; "
@@ -390,7 +390,8 @@ def command_train(args):
     while not out_of_budget():
         trained.train()
         # The same shuffle on every process (seeded by the epoch), so the global batches agree.
-        order = np.random.default_rng(epoch).permutation(len(samples))
+        # Seed 0 keeps the order of the runs before --seed existed.
+        order = np.random.default_rng(epoch + 1_000_003 * args.seed).permutation(len(samples))
         totals, seen = np.zeros(3), 0
         for i in range(0, len(order) - global_batch + 1, global_batch):
             rate_now = args.lr
@@ -504,6 +505,8 @@ def main():
                    help="ramp the learning rate linearly from 0 over the run's first N steps: a fresh Adam's "
                         "first updates are about --lr per weight whatever the gradient, which throws a "
                         "trained network off (--init-weights)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="the training seed: initial weights and the order of the samples (repeats of one recipe)")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--keep-epochs", action="store_true",
                    help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")

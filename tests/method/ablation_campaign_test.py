@@ -1,0 +1,95 @@
+#!/usr/bin/python3
+"""The ablation campaign's bookkeeping end to end on a tiny grid (one row, one seed, 40 steps on 4
+simulated sweeps, scored on 2): a budget that runs out mid-run leaves a checkpoint in the ledger and
+no model; the next call resumes from it and finishes with model.lnw, train.log and scores.json
+(whose figures are lasernet-eval's), removing the checkpoint; a third call has nothing to do. And
+the trainer's --seed gives different initial weights.
+
+usage: ablation_campaign_test.py --bin BUILD/tools --work DIR
+"""
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import torch
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+CAMPAIGN = os.path.join(ROOT, "tools", "reference", "ablation_campaign.py")
+TRAINER = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--bin", required=True)
+    p.add_argument("--work", required=True)
+    args = p.parse_args()
+    shutil.rmtree(args.work, ignore_errors=True)
+    ledger, work = os.path.join(args.work, "ledger"), os.path.join(args.work, "campaign")
+    failures = []
+
+    def check(name, condition, detail=""):
+        print(f"{'ok  ' if condition else 'FAIL'}  {name} {'' if condition else detail}", flush=True)
+        if not condition:
+            failures.append(name)
+
+    def campaign(minutes):
+        return subprocess.run([sys.executable, CAMPAIGN, "run", "--bin", args.bin, "--ledger", ledger, "--work", work,
+                               "--rows", "nll", "--seeds", "1", "--steps", "40", "--minutes", str(minutes),
+                               "--train-seeds", "2001", "--train-sweeps", "4", "--score-seeds", "1601",
+                               "--score-sweeps", "2"], capture_output=True, text=True, timeout=900)
+
+    run = os.path.join(ledger, "nll-seed1")
+    # 0.1 minutes: the trainer's own clock starts after loading, and a step takes well under a second,
+    # so it stops a few steps in.
+    first = campaign(0.1)
+    check("a short budget ends the call cleanly", first.returncode == 0, first.stdout + first.stderr)
+    check("and leaves the run's checkpoint, no model", os.path.exists(os.path.join(run, "checkpoint.pt")) and
+          not os.path.exists(os.path.join(run, "model.lnw")), str(os.listdir(run) if os.path.isdir(run) else None))
+    step = torch.load(os.path.join(run, "checkpoint.pt"), weights_only=False)["step"] if os.path.exists(
+        os.path.join(run, "checkpoint.pt")) else -1
+    check("stopped part way", 0 < step < 40, str(step))
+    second = campaign(10)
+    check("the next call finishes the run", second.returncode == 0 and "nll-seed1: finished, 40 steps" in second.stdout,
+          second.stdout + second.stderr)
+    log = open(os.path.join(run, "train.log")).read() if os.path.exists(os.path.join(run, "train.log")) else ""
+    check("resuming from the checkpoint", "resumed at epoch" in log and f"step {step}" in log, log[-600:])
+    check("the ledger holds model.lnw, train.log, scores.json and no checkpoint",
+          sorted(os.listdir(run)) == ["log.txt", "model.lnw", "scores.json", "train.log"], str(sorted(os.listdir(run))))
+    if not os.path.exists(os.path.join(run, "scores.json")):
+        print("FAILED: no scores.json, the rest cannot be checked")
+        return 1
+    scores = json.load(open(os.path.join(run, "scores.json")))
+    check("scores.json names the run", scores["row"] == "nll" and scores["seed"] == 1 and scores["steps"] == 40 and
+          scores["samples"] == 80 and scores["seconds"] > 0 and scores["sittings"] == 2, json.dumps(scores)[:300])
+    report = json.load(open(os.path.join(work, "scores", "nll-seed1", "eval-true.json")))
+    check("its figures are lasernet-eval's", scores["against_true_boxes"]["mean_average_precision"] ==
+          report["mean_average_precision"] and scores["against_true_boxes"]["classes"]["vehicle"]["average_precision"]
+          == report["classes"]["vehicle"]["average_precision"])
+    coverage = scores["against_labels"]["classes"]["vehicle"]["all_coverage_90"]
+    check("against labels too, calibration null where nothing matched", "against_labels" in scores and
+          (coverage is None or 0 <= coverage <= 1), json.dumps(scores["against_labels"])[:300])
+    third = campaign(10)
+    check("a third call has nothing to do", third.returncode == 0 and "1 of 1 runs finished" in third.stdout and
+          "training" not in third.stdout, third.stdout)
+
+    # --seed: two seeds, different starting weights (a step at rate 0 keeps them as they began).
+    models = []
+    for seed in (1, 2):
+        out = os.path.join(args.work, f"seed{seed}")
+        subprocess.run([sys.executable, TRAINER, "train", "--data", os.path.join(work, "train"), "--config",
+                        os.path.join(ROOT, "models", "lasernet-small-64x512.json"), "--out", out, "--steps", "1",
+                        "--lr", "0", "--seed", str(seed)], check=True, capture_output=True, timeout=600)
+        models.append(torch.load(os.path.join(out, "model.pt"), weights_only=False)["state_dict"])
+    name = next(k for k in models[0] if k.endswith("weight"))
+    check("--seed changes the initial weights", not torch.equal(models[0][name], models[1][name]))
+    print(f"{len(failures) and 'FAILED' or 'passed'}: {len(failures)} failure(s)")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
