@@ -122,14 +122,20 @@ add_test(NAME tools.hostile_inputs
 set_tests_properties(tools.hostile_inputs PROPERTIES ${LASERNET_LONG_TEST_PROPERTIES})
 
 # A folder run as a fleet's logs use it (issue 47): interrupted and resumed, sharded, in jobs, its
-# progress on a terminal, out of memory; then into a filesystem that fills, where a tmpfs can be
-# mounted (skipped, 77, where it cannot). Sanitizers run 40 sweeps instead of 200 (each sweep some
-# ten times slower) and no memory limit (their shadow memory needs terabytes of address space).
+# progress on a terminal, out of memory (tools.folder_run); into a filesystem that fills, where a
+# tmpfs can be mounted, skipped (77) where it cannot (tools.folder_full_disk, sized by the shipped
+# model's outputs). Under sanitizers the shipped model takes some 10 s a sweep, so tools.folder_run
+# runs a random 4-channel model on 20 sweeps without the memory limit (the sanitizers' shadow memory
+# needs terabytes of address space), and tools.folder_full_disk is left to the other builds.
 set(lasernet_folder_run_scope "")
 if(LASERNET_SANITIZE)
-  set(lasernet_folder_run_scope --sweeps 40 --no-memory-limit)
+  set(lasernet_folder_run_scope --tiny-model --sweeps 20 --no-memory-limit)
 endif()
-foreach(folder_case IN ITEMS run full_disk)
+set(lasernet_folder_cases run)
+if(NOT LASERNET_SANITIZE)
+  list(APPEND lasernet_folder_cases full_disk)
+endif()
+foreach(folder_case IN LISTS lasernet_folder_cases)
   set(folder_cases "")
   if(folder_case STREQUAL "full_disk")
     set(folder_cases --case full_disk)
@@ -144,8 +150,9 @@ endforeach()
 
 # lasernet-view's page in headless Chromium (issue 46): Debian's chromium driven by puppeteer-core
 # from tools/view/node_modules (install-deps.sh). The page does not depend on the CPU the tool ran
-# on, so a cross build leaves it to the native ones.
-if(LASERNET_HAVE_VIEWER AND NOT CMAKE_CROSSCOMPILING)
+# on, so a cross build leaves it to the native ones, and a sanitizer build (where each of its seven
+# detector runs takes some 10 s) to the Release one.
+if(LASERNET_HAVE_VIEWER AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET_SANITIZE)
   find_program(LASERNET_NODE node)
   find_program(LASERNET_CHROMIUM chromium)
   if(LASERNET_NODE AND LASERNET_CHROMIUM)

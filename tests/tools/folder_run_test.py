@@ -299,10 +299,24 @@ def main():
     p.add_argument("--sweeps", type=int, default=200)
     p.add_argument("--case", action="append", choices=["interrupt", "shard", "jobs", "progress", "full_disk",
                                                         "memory"])
+    p.add_argument("--tiny-model", action="store_true",
+                   help="replace --model with a random 4-channel LaserNet made here (tests/support's fixture): "
+                        "under sanitizers the shipped model takes some 10 s a sweep")
     p.add_argument("--no-memory-limit", action="store_true",
                    help="leave out the out-of-memory case (sanitizers reserve more address space than any limit)")
     args = p.parse_args()
     os.makedirs(args.work, exist_ok=True)
+    if args.tiny_model:
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        subprocess.run(["/usr/bin/python3", os.path.join(root, "tests", "support", "small_detector_fixture.py"),
+                        "--source", root, "--out", args.work, "--height", "64", "--columns", "512", "--width", "4",
+                        "--points", "1000"], check=True)
+        subprocess.run(["/usr/bin/python3", os.path.join(root, "tools", "reference", "lasernet_reference.py"), "checkpoint",
+                        "--config", os.path.join(args.work, "small.json"), "--out", os.path.join(args.work, "small.pt")],
+                       check=True, capture_output=True)
+        args.model = os.path.join(args.work, "small.lnw")
+        subprocess.run([args.convert, "--checkpoint", os.path.join(args.work, "small.pt"), "--config",
+                        os.path.join(args.work, "small.json"), "--output", args.model], check=True, capture_output=True)
     cases = args.case or ["interrupt", "shard", "jobs", "progress", "memory"]
     if args.no_memory_limit and "memory" in cases:
         cases.remove("memory")
