@@ -8,6 +8,8 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "argument_reader.h"
 #include "checked_output.h"
@@ -230,9 +232,12 @@ void write_plots(const Options& o, const Sequence& s, Report& r) {
   // A bird's-eye view of the first sweep: its points (when the sweep file is there), truth, detections.
   std::vector<std::array<float, 2>> points;
   const std::string sweep_path = o.labels_dir + "/sweeps/" + s.names[0] + ".bin";
-  if (std::filesystem::exists(sweep_path))
-    for (const auto& p : lasernet::detector::read_kitti_bin(sweep_path))
-      if (p.z > -1.5f) points.push_back({p.x, p.y});
+  const bool have_sweep = std::filesystem::exists(sweep_path);
+  // Read once: the bird's-eye SVG and the viewer page draw the same points.
+  std::vector<lasernet::detector::Point> sweep_points;
+  if (have_sweep) sweep_points = lasernet::detector::read_kitti_bin(sweep_path);
+  for (const auto& p : sweep_points)
+    if (p.z > -1.5f) points.push_back({p.x, p.y});
   std::vector<ev::BevBox> boxes;
   for (const auto& g : s.gt)
     if (g.frame == 0) boxes.push_back({lasernet::detector::box_corners(g.box), {}, true, s.classes[g.cls]});
@@ -244,10 +249,10 @@ void write_plots(const Options& o, const Sequence& s, Report& r) {
   std::string page;
 #ifdef LASERNET_EVAL_VIEWER
   // The first sweep in the browser viewer, beside its bird's-eye SVG, where the sweep file is there.
-  if (std::filesystem::exists(sweep_path)) {
+  if (have_sweep) {
     lasernet::tools::ViewerSweep sweep;
     sweep.name = s.names[0];
-    sweep.points = lasernet::detector::read_kitti_bin(sweep_path);
+    sweep.points = std::move(sweep_points);
     lasernet::tools::project_strip(sweep, lasernet::tools::default_strip_projection());
     const std::string detections = o.detections_dir + "/" + s.names[0] + ".json";
     sweep.detections = lasernet::tools::boxes_from_detection_json(lasernet::model_io::read_text_file(detections),

@@ -116,7 +116,7 @@ std::string per_sweep(const std::string& given, const fs::path& sweep) {
   return given;
 }
 
-int run(Options& o) {
+void run(Options& o) {
   const std::vector<fs::path> sweeps = sweeps_of(o);
   std::error_code ec;
   for (const std::string* given : {&o.detections, &o.labels})
@@ -162,7 +162,6 @@ int run(Options& o) {
   std::size_t boxes = 0;
   for (const auto& p : pages) boxes += p.detections.size();
   std::printf("wrote %s: %zu sweep(s), %zu detection(s)\n", o.output.c_str(), pages.size(), boxes);
-  return 0;
 }
 
 }  // namespace
