@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The ablation campaign's bookkeeping end to end on a tiny grid (one row, one seed, 40 steps on 4
-simulated sweeps, scored on 2): a budget that runs out mid-run leaves a checkpoint in the ledger and
-no model; the next call resumes from it and finishes with model.lnw, train.log and scores.json
+simulated sweeps, scored on 2): a sitting stopped mid-run (--stop-at-step, so that the stop does
+not depend on the machine's speed) leaves a checkpoint in the ledger and no model; the next call resumes from it and finishes with model.lnw, train.log and scores.json
 (whose figures are lasernet-eval's), removing the checkpoint; a third call has nothing to do. And
 the trainer's --seed gives different initial weights.
 
@@ -37,23 +37,23 @@ def main():
         if not condition:
             failures.append(name)
 
-    def campaign(minutes):
+    def campaign(*options):
         return subprocess.run([sys.executable, CAMPAIGN, "run", "--bin", args.bin, "--ledger", ledger, "--work", work,
-                               "--rows", "nll", "--seeds", "1", "--steps", "40", "--minutes", str(minutes),
+                               "--rows", "nll", "--seeds", "1", "--steps", "40", "--minutes", "10",
                                "--train-seeds", "2001", "--train-sweeps", "4", "--score-seeds", "1601",
-                               "--score-sweeps", "2"], capture_output=True, text=True, timeout=900)
+                               "--score-sweeps", "2", *options], capture_output=True, text=True, timeout=900)
 
     run = os.path.join(ledger, "nll-seed1")
-    # 0.1 minutes: the trainer's own clock starts after loading, and a step takes well under a second,
-    # so it stops a few steps in.
-    first = campaign(0.1)
-    check("a short budget ends the call cleanly", first.returncode == 0, first.stdout + first.stderr)
+    # Step 6 closes the third epoch (4 sweeps, 2 per step), where the trainer writes its checkpoint.
+    first = campaign("--stop-at-step", "6")
+    check("a sitting stopped at a step ends the call cleanly", first.returncode == 0, first.stdout + first.stderr)
     check("and leaves the run's checkpoint, no model", os.path.exists(os.path.join(run, "checkpoint.pt")) and
           not os.path.exists(os.path.join(run, "model.lnw")), str(os.listdir(run) if os.path.isdir(run) else None))
     step = torch.load(os.path.join(run, "checkpoint.pt"), weights_only=False)["step"] if os.path.exists(
         os.path.join(run, "checkpoint.pt")) else -1
-    check("stopped part way", 0 < step < 40, str(step))
-    second = campaign(10)
+    check("stopped at that step", step == 6, str(step))
+    check("and says so", "nll-seed1: stopped at step 6 of 40" in first.stdout, first.stdout)
+    second = campaign()
     check("the next call finishes the run", second.returncode == 0 and "nll-seed1: finished, 40 steps" in second.stdout,
           second.stdout + second.stderr)
     log = open(os.path.join(run, "train.log")).read() if os.path.exists(os.path.join(run, "train.log")) else ""
@@ -73,7 +73,7 @@ def main():
     coverage = scores["against_labels"]["classes"]["vehicle"]["all_coverage_90"]
     check("against labels too, calibration null where nothing matched", "against_labels" in scores and
           (coverage is None or 0 <= coverage <= 1), json.dumps(scores["against_labels"])[:300])
-    third = campaign(10)
+    third = campaign()
     check("a third call has nothing to do", third.returncode == 0 and "1 of 1 runs finished" in third.stdout and
           "training" not in third.stdout, third.stdout)
 

@@ -5,13 +5,15 @@ C++ pipeline, all of it kept in a ledger that is committed to the repository.
 
   ablation_campaign.py run --bin BUILD/tools [--ledger DIR] [--work DIR] [--minutes M]
                            [--parallel N --threads T] [--rows R,...] [--seeds 1-3] [--steps 7200]
+                           [--stop-at-step K]
   ablation_campaign.py status [--ledger DIR]
 
 run: takes the grid's runs in order (every row's seed 1, then every row's seed 2, ...), skips those
 the ledger has finished, resumes one the ledger holds a checkpoint of, and trains --parallel runs
 at a time, each of --threads threads, until the grid is done or --minutes have passed; a run the
 budget stops leaves LEDGER/RUN/checkpoint.pt and train.log (commit them: the next run goes on from
-there). A finished run leaves LEDGER/RUN/model.lnw, train.log and scores.json, and its checkpoint
+there); --stop-at-step K stops each run it trains at step K the same way, whatever the clock.
+A finished run leaves LEDGER/RUN/model.lnw, train.log and scores.json, and its checkpoint
 goes. The training data (1200 sweeps, simulator seeds 2001-2040) and the scoring set (600 sweeps,
 seeds 1601-1630, against true boxes and against labels, raw scales: no post-hoc calibration) are
 simulated into --work when missing; both are deterministic, so every session scores alike. No
@@ -124,7 +126,8 @@ def launch(args, name):
     minutes = max(0.5, (args.deadline - time.time()) / 60)
     command = [PY, os.path.join(HERE, "train_lasernet.py"), "train", "--data", args.train_data, "--config", CONFIG,
                "--out", out, "--steps", str(args.steps), "--minutes", f"{minutes:.2f}", "--threads",
-               str(args.threads), "--seed", str(seed), *RECIPE, *ROWS[row]] + (["--resume"] if resume else [])
+               str(args.threads), "--seed", str(seed), *RECIPE, *ROWS[row]] + (["--resume"] if resume else []) + (
+                   ["--stop-at-step", str(args.stop_at_step)] if args.stop_at_step is not None else [])
     os.makedirs(kept, exist_ok=True)
     log = open(os.path.join(kept, "train.log.partial"), "a")
     log.write(f"$ {' '.join(command)}\n")
@@ -249,6 +252,7 @@ def main():
         p.add_argument("--rows", default=",".join(ROWS))
         p.add_argument("--seeds", default="1-3")
         p.add_argument("--steps", type=int, default=7200)
+        p.add_argument("--stop-at-step", type=int)
         p.add_argument("--train-seeds", default=TRAIN_SEEDS)
         p.add_argument("--train-sweeps", type=int, default=TRAIN_SWEEPS)
         p.add_argument("--score-seeds", default=SCORE_SEEDS)

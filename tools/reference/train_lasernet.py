@@ -4,7 +4,7 @@
   train_lasernet.py prepare --bin BUILD/tools --data DIR --config C.json --seeds 1-12 [--sweeps 30]
                             [--vehicles N] [--bikes N] [--pedestrians N]
   train_lasernet.py train   --data DIR --config C.json --out RUN_DIR --box-loss nll|kl|kl-heuristic
-                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N]
+                            [--label-scale B] [--uncertainty-file F] [--minutes M] [--steps N] [--stop-at-step K]
                             [--schedule constant|cosine] [--class-weights W0,W1,..] [--box-average pixels|classes]
                             [--corner-symmetry KIND|CLASS=KIND,..] [--threads T] [--seed S] [--resume]
                             [--batch B] [--accumulate A] [--device cpu|cuda] [--autocast bf16] [--channels-last]
@@ -22,7 +22,9 @@ the heuristic's per-label scale) on the 8 corner coordinates, and the mixture-we
 cross-entropy towards that component. Adam; checkpoints (torch.save, with the config) every
 epoch into RUN_DIR/checkpoint.pt, resumable; stops after --minutes or once the run has taken
 --steps optimizer steps in all, whichever comes first (a step budget makes runs that share a
-machine comparable).
+machine comparable). --stop-at-step K ends this sitting at step K with its checkpoint while the
+rate schedule still plans --steps, so that a run is split into sittings at a chosen step rather
+than wherever the clock falls.
 --quantization-aware M-int8.lnw starts from that file's weights and trains the network as the
 engine's int8 plan computes it with the file's activation scales (quantization_aware.py: fake
 quantization, straight-through rounding, batch norm frozen), so that the int8 network keeps more
@@ -377,6 +379,8 @@ def command_train(args):
     start, first_step = time.time(), step
     deadline = start + 60 * args.minutes
     max_steps = args.steps if args.steps is not None else math.inf
+    if args.stop_at_step is not None:
+        max_steps = min(max_steps, args.stop_at_step)
 
     def out_of_budget():
         return workers.agree_to_stop(time.time() > deadline or step >= max_steps)
@@ -470,6 +474,8 @@ def main():
                    help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)")
     p.add_argument("--minutes", type=float, default=30)
     p.add_argument("--steps", type=int, help="total optimizer steps of the run, counting those before --resume")
+    p.add_argument("--stop-at-step", type=int,
+                   help="end this sitting once the run has taken this many steps in all (the schedule still plans --steps)")
     p.add_argument("--batch", type=int, default=2, help="samples per micro-batch")
     p.add_argument("--accumulate", type=int, default=1,
                    help="micro-batches whose gradients each process sums before a step")
