@@ -24,9 +24,23 @@ class CMakeBuild(build_ext):
         # LASERNET_BUILD_DIR puts CMake's build where the caller wants it (the test suite: its own
         # scratch folder) instead of setuptools' build/temp.* beside the sources.
         build = os.path.abspath(os.environ.get("LASERNET_BUILD_DIR") or os.path.join(self.build_temp, "cmake"))
-        subprocess.run(["cmake", "-S", ROOT, "-B", build, "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
-                        "-DLASERNET_PYTHON=ON", f"-DPython_EXECUTABLE={sys.executable}", "-DLASERNET_BUILD_TESTS=OFF",
-                        "-DLASERNET_BUILD_BENCH=OFF"], check=True)
+        subprocess.run(
+            [
+                "cmake",
+                "-S",
+                ROOT,
+                "-B",
+                build,
+                "-G",
+                "Ninja",
+                "-DCMAKE_BUILD_TYPE=Release",
+                "-DLASERNET_PYTHON=ON",
+                f"-DPython_EXECUTABLE={sys.executable}",
+                "-DLASERNET_BUILD_TESTS=OFF",
+                "-DLASERNET_BUILD_BENCH=OFF",
+            ],
+            check=True,
+        )
         subprocess.run(["cmake", "--build", build, "--target", "lasernet_python"], check=True)
         built = glob.glob(os.path.join(build, "python", "lasernet*.so"))
         if len(built) != 1:
@@ -37,5 +51,11 @@ class CMakeBuild(build_ext):
         shutil.copy(os.path.join(ROOT, "tools", "python", "lasernet.pyi"), os.path.dirname(target))
 
 
-setup(name="lasernet", version=version(), description="LaserNet LiDAR detection on the CPU with box uncertainty",
-      ext_modules=[Extension("lasernet", sources=[])], cmdclass={"build_ext": CMakeBuild}, zip_safe=False)
+setup(
+    name="lasernet",
+    version=version(),
+    description="LaserNet LiDAR detection on the CPU with box uncertainty",
+    ext_modules=[Extension("lasernet", sources=[])],
+    cmdclass={"build_ext": CMakeBuild},
+    zip_safe=False,
+)

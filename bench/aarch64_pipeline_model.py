@@ -35,20 +35,43 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # (name, the object ninja builds, the tile function, accumulators the tile keeps live, its
 # multiply-accumulate: the inner loop is the one with most of these, not the epilogue's FMLAs)
 KERNELS = [
-    ("fp32 brgemm:neon, 5 px x 16 ch", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm_conv_xsimd.cpp.o",
-     "tile<5, 4, (lasernet::kernels::detail::neon::(anonymous namespace)::Residual)2>(", 20, "fmla"),
-    ("fp32 NCHW GEMM (neon), 8 x 8", "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
-     "micro_kernel<8,", 16, "fmla"),
-    ("bf16 brgemm:neon_bf16, 4 px x 24 ch", "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
-     "tile<lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Bf16Ops, 4, 6, "
-     "(lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Output)0>(", 24, "bfmmla"),
-    ("int8 brgemm:neon_dotprod, 4 px x 16 ch",
-     "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
-     "tile<4, 4, (lasernet::kernels::detail::brgemm::Int8Output)0>(", 16, "sdot"),
-    ("int8 brgemm:neon_i8mm, 4 px x 24 ch",
-     "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_i8mm.cpp.o",
-     "tile<lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Int8Ops, 4, 6, "
-     "(lasernet::kernels::detail::brgemm::Int8Output)0>(", 24, "usmmla"),
+    (
+        "fp32 brgemm:neon, 5 px x 16 ch",
+        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm_conv_xsimd.cpp.o",
+        "tile<5, 4, (lasernet::kernels::detail::neon::(anonymous namespace)::Residual)2>(",
+        20,
+        "fmla",
+    ),
+    (
+        "fp32 NCHW GEMM (neon), 8 x 8",
+        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
+        "micro_kernel<8,",
+        16,
+        "fmla",
+    ),
+    (
+        "bf16 brgemm:neon_bf16, 4 px x 24 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
+        "tile<lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Bf16Ops, 4, 6, "
+        "(lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Output)0>(",
+        24,
+        "bfmmla",
+    ),
+    (
+        "int8 brgemm:neon_dotprod, 4 px x 16 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
+        "tile<4, 4, (lasernet::kernels::detail::brgemm::Int8Output)0>(",
+        16,
+        "sdot",
+    ),
+    (
+        "int8 brgemm:neon_i8mm, 4 px x 24 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_i8mm.cpp.o",
+        "tile<lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Int8Ops, 4, 6, "
+        "(lasernet::kernels::detail::brgemm::Int8Output)0>(",
+        24,
+        "usmmla",
+    ),
 ]
 
 MULTIPLY_ACCUMULATE = re.compile(r"^\s*(fmla|bfdot|sdot|udot|bfmmla|smmla|usmmla)\s")
@@ -64,15 +87,21 @@ WORK = {"fmla": 4, "bfdot": 8, "sdot": 16, "udot": 16, "bfmmla": 16, "smmla": 32
 # the count assumes that every pipe takes them: the most a tile must cover.
 # None: the core lacks the instruction (Cortex-A78 has neither FEAT_BF16 nor FEAT_I8MM).
 PIPES = {
-    "Cortex-A78": {"pipes": 2, "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "bfmmla": None, "usmmla": None},
-                   "loads": 2},
+    "Cortex-A78": {
+        "pipes": 2,
+        "latency": {"fmla": 4, "bfdot": None, "sdot": 3, "bfmmla": None, "usmmla": None},
+        "loads": 2,
+    },
     "Neoverse V1": {"pipes": 4, "latency": {"fmla": 4, "bfdot": 4, "sdot": 3, "bfmmla": 5, "usmmla": 3}, "loads": 3},
 }
 
 
 def compile_to_assembly(build, obj, out):
-    commands = subprocess.run(["ninja", "-C", build, "-t", "commands", obj], check=True, capture_output=True,
-                              text=True).stdout.strip().splitlines()
+    commands = (
+        subprocess.run(["ninja", "-C", build, "-t", "commands", obj], check=True, capture_output=True, text=True)
+        .stdout.strip()
+        .splitlines()
+    )
     args = shlex.split(commands[-1])
     # Everything but the dependency file and the object: the same compiler, flags and source.
     with_value = {"-MT", "-MF", "-o"}
@@ -90,8 +119,9 @@ def compile_to_assembly(build, obj, out):
 def demangled_functions(path):
     text = open(path).read().splitlines()
     labels = [(i, line[:-1]) for i, line in enumerate(text) if re.match(r"^[_A-Za-z][\w.$]*:$", line)]
-    names = subprocess.run(["c++filt"], input="\n".join(name for _, name in labels), capture_output=True,
-                           text=True, check=True).stdout.splitlines()
+    names = subprocess.run(
+        ["c++filt"], input="\n".join(name for _, name in labels), capture_output=True, text=True, check=True
+    ).stdout.splitlines()
     return text, [(i, raw, pretty) for (i, raw), pretty in zip(labels, names)]
 
 
@@ -99,7 +129,7 @@ def function_body(text, functions, wanted):
     for n, (start, raw, pretty) in enumerate(functions):
         if wanted in pretty and not raw.startswith(".L"):
             end = len(text)
-            for later_start, later_raw, _ in functions[n + 1:]:
+            for later_start, later_raw, _ in functions[n + 1 :]:
                 if not later_raw.startswith(".L"):
                     end = later_start
                     break
@@ -108,7 +138,9 @@ def function_body(text, functions, wanted):
 
 
 # b, bne or b.ne, cbz, tbnz, ...: any branch whose last operand is a local label.
-BRANCH = re.compile(r"^\s*(b|b\.?(?:eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)|cbnz|cbz|tbnz|tbz)\s.*?(\.L\w+)\s*$")
+BRANCH = re.compile(
+    r"^\s*(b|b\.?(?:eq|ne|cs|hs|cc|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)|cbnz|cbz|tbnz|tbz)\s.*?(\.L\w+)\s*$"
+)
 
 
 def hottest_loop(body, op):
@@ -128,11 +160,10 @@ def hottest_loop(body, op):
         m = BRANCH.match(line)
         if m and m.group(2) in labels and labels[m.group(2)] <= end:
             loops.append((labels[m.group(2)], end))
-    innermost = [(a, b) for a, b in loops
-                 if not any((a, b) != (c, d) and a <= c and d <= b for c, d in loops)]
+    innermost = [(a, b) for a, b in loops if not any((a, b) != (c, d) and a <= c and d <= b for c, d in loops)]
     best = None
     for a, b in innermost:
-        block = instructions[a:b + 1]
+        block = instructions[a : b + 1]
         count = sum(1 for line in block if re.match(rf"^\s*{op}\s", line))
         if best is None or count > best[0]:
             best = (count, block)
@@ -145,8 +176,12 @@ def mca(block, cpu):
     with tempfile.NamedTemporaryFile("w", suffix=".s", delete=False) as f:
         f.write("\n".join(block) + "\n")
         path = f.name
-    out = subprocess.run(["llvm-mca-16", f"-mcpu={cpu}", "-mtriple=aarch64-linux-gnu", "-iterations=400", path],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        ["llvm-mca-16", f"-mcpu={cpu}", "-mtriple=aarch64-linux-gnu", "-iterations=400", path],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     os.unlink(path)
     iterations = int(re.search(r"Iterations:\s+(\d+)", out).group(1))
     cycles = int(re.search(r"Total Cycles:\s+(\d+)", out).group(1))
@@ -180,17 +215,24 @@ def main():
                 needed = p["pipes"] * latency
                 load_rate = loads / (macs / p["pipes"])
                 ok = accumulators >= needed and load_rate <= p["loads"]
-                counts.append(f"{core}: {accumulators} >= {needed} chains, {load_rate:.2f} <= {p['loads']} load instructions/cycle"
-                              f" {'yes' if ok else 'NO'}")
+                counts.append(
+                    f"{core}: {accumulators} >= {needed} chains, "
+                    f"{load_rate:.2f} <= {p['loads']} load instructions/cycle"
+                    f" {'yes' if ok else 'NO'}"
+                )
             rows.append((name, op, len(block), macs, loads, cycles, fraction, counts))
-    lines = ["| micro-kernel | inner loop | Neoverse N2 (llvm-mca-16): cycles / iteration | of N2's "
-             "multiply-accumulate issue | scalar multiply-adds / cycle on N2 | "
-             "Cortex-A78 and Neoverse V1: pipes filled (count) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| micro-kernel | inner loop | Neoverse N2 (llvm-mca-16): cycles / iteration | of N2's "
+        "multiply-accumulate issue | scalar multiply-adds / cycle on N2 | "
+        "Cortex-A78 and Neoverse V1: pipes filled (count) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for name, op, instructions, macs, loads, cycles, fraction, counts in rows:
-        lines.append(f"| {name} | {instructions} instructions: {macs} {op}, {loads} loads (ldp counts once) | {cycles:.2f} "
-                     f"(ideal {macs / N2_PIPES:.1f}) | {100 * fraction:.1f}% | {macs * WORK[op] / cycles:.1f} "
-                     f"(of {N2_PIPES * WORK[op]}) | {'; '.join(counts)} |")
+        lines.append(
+            f"| {name} | {instructions} instructions: {macs} {op}, {loads} loads (ldp counts once) | {cycles:.2f} "
+            f"(ideal {macs / N2_PIPES:.1f}) | {100 * fraction:.1f}% | {macs * WORK[op] / cycles:.1f} "
+            f"(of {N2_PIPES * WORK[op]}) | {'; '.join(counts)} |"
+        )
     table = "\n".join(lines)
     print(table)
     if args.markdown:
@@ -202,8 +244,11 @@ def main():
         _, tail = rest.split(end, 1)
         open(args.markdown, "w").write(f"{head}{begin}\n{table}\n{end}{tail}")
     if args.check is not None:
-        short = [name for name, *_, fraction, counts in rows
-                 if fraction < args.check or any(c.endswith(" NO") for c in counts)]
+        short = [
+            name
+            for name, *_, fraction, counts in rows
+            if fraction < args.check or any(c.endswith(" NO") for c in counts)
+        ]
         for name in short:
             print(f"FAIL  {name}: below {100 * args.check:.0f}% of N2's issue rate, or a core's pipes not filled")
         return 1 if short else 0

@@ -1,16 +1,15 @@
 // SGEMM, Eigen's GEMM on the same shapes, and the machine's FMA peak, side by side in one run.
 // Every benchmark reports GFLOPS; multi-threaded ones use real time, since their CPU time is summed.
 #include <benchmark/benchmark.h>
-
-#include <chrono>
 #include <omp.h>
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
 
-#include "eigen_gemm.h"
 #include "bench_support.h"
+#include "eigen_gemm.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
 #include "lasernet/kernels/isa.h"
@@ -26,8 +25,7 @@ struct Shape {
 
 // LaserNet's 3x3 convolutions at 64 x 512 as GEMMs (M = out channels, K = 9 x in channels,
 // N = pixels: 64 x 512 at full width, 64 x 128 after two stride-(1,2) stages), and square 1024.
-const std::vector<Shape> kShapes = {
-    {64, 32768, 576}, {64, 16384, 576}, {128, 8192, 1152}, {1024, 1024, 1024}};
+const std::vector<Shape> kShapes = {{64, 32768, 576}, {64, 16384, 576}, {128, 8192, 1152}, {1024, 1024, 1024}};
 const std::vector<int> kThreads = {1, 2};
 
 using lasernet::bench::random_buffer;
@@ -90,11 +88,12 @@ void sgemm(benchmark::State& state, Shape s, int threads) {
   g.m = s.m, g.n = s.n, g.k = s.k;
   g.a = a.data(), g.lda = s.k, g.b = b.data(), g.ldb = s.n, g.c = c.data(), g.ldc = s.n;
   const lasernet::kernels::Isa isa = lasernet::kernels::active_isa();
-  lasernet::bench::run_and_report_flops(state, 2.0 * s.m * s.n * s.k, threads, isa, lasernet::kernels::isa_name(isa), [&] {
-    lasernet::kernels::sgemm(g, ws.data(), ws.size(), threads);
-    benchmark::DoNotOptimize(c.data());
-    benchmark::ClobberMemory();
-  });
+  lasernet::bench::run_and_report_flops(state, 2.0 * s.m * s.n * s.k, threads, isa, lasernet::kernels::isa_name(isa),
+                                        [&] {
+                                          lasernet::kernels::sgemm(g, ws.data(), ws.size(), threads);
+                                          benchmark::DoNotOptimize(c.data());
+                                          benchmark::ClobberMemory();
+                                        });
 }
 
 void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
@@ -103,31 +102,33 @@ void eigen_sgemm(benchmark::State& state, Shape s, int threads) {
     return;
   }
   AlignedBuffer a = random_buffer(s.m * s.k, 1), b = random_buffer(s.k * s.n, 2), c(s.m * s.n);
-  lasernet::bench::run_and_report_flops(state, 2.0 * s.m * s.n * s.k, threads, lasernet::kernels::Isa::kAvx512,
-                                        lasernet::bench::eigen_simd_name(), [&] {
-    lasernet::bench::eigen_gemm(a.data(), b.data(), c.data(), s.m, s.n, s.k, threads);
-    benchmark::DoNotOptimize(c.data());
-    benchmark::ClobberMemory();
-  });
+  lasernet::bench::run_and_report_flops(
+      state, 2.0 * s.m * s.n * s.k, threads, lasernet::kernels::Isa::kAvx512, lasernet::bench::eigen_simd_name(), [&] {
+        lasernet::bench::eigen_gemm(a.data(), b.data(), c.data(), s.m, s.n, s.k, threads);
+        benchmark::DoNotOptimize(c.data());
+        benchmark::ClobberMemory();
+      });
 }
 
 std::string shape_name(const char* prefix, Shape s, int threads) {
-  return std::string(prefix) + "/" + std::to_string(s.m) + "/" + std::to_string(s.n) + "/" +
-         std::to_string(s.k) + "/threads:" + std::to_string(threads);
+  return std::string(prefix) + "/" + std::to_string(s.m) + "/" + std::to_string(s.n) + "/" + std::to_string(s.k) +
+         "/threads:" + std::to_string(threads);
 }
 
 const bool kRegistered = [] {
   for (int t : kThreads) {
     benchmark::RegisterBenchmark(("PeakFma/threads:" + std::to_string(t)).c_str(), peak_fma, t)->UseRealTime();
-    benchmark::RegisterBenchmark(("PeakBf16Dot/threads:" + std::to_string(t)).c_str(), peak_bf16_dot, t)
-        ->UseRealTime();
-    benchmark::RegisterBenchmark(("PeakVnniDot/threads:" + std::to_string(t)).c_str(), peak_vnni_dot, t)
-        ->UseRealTime();
+    benchmark::RegisterBenchmark(("PeakBf16Dot/threads:" + std::to_string(t)).c_str(), peak_bf16_dot, t)->UseRealTime();
+    benchmark::RegisterBenchmark(("PeakVnniDot/threads:" + std::to_string(t)).c_str(), peak_vnni_dot, t)->UseRealTime();
   }
   for (const Shape& s : kShapes) {
     for (int t : kThreads) {
-      benchmark::RegisterBenchmark(shape_name("Sgemm", s, t).c_str(), sgemm, s, t)->UseRealTime()->Unit(benchmark::kMillisecond);
-      benchmark::RegisterBenchmark(shape_name("EigenSgemm", s, t).c_str(), eigen_sgemm, s, t)->UseRealTime()->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(shape_name("Sgemm", s, t).c_str(), sgemm, s, t)
+          ->UseRealTime()
+          ->Unit(benchmark::kMillisecond);
+      benchmark::RegisterBenchmark(shape_name("EigenSgemm", s, t).c_str(), eigen_sgemm, s, t)
+          ->UseRealTime()
+          ->Unit(benchmark::kMillisecond);
     }
   }
   return true;

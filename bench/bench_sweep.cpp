@@ -68,17 +68,47 @@ void Sweep(benchmark::State& state, const std::string& config_name, lasernet::en
 }
 
 using lasernet::engine::Precision;
-BENCHMARK_CAPTURE(Sweep, 64x512/fp32, std::string("lasernet-64x512"), Precision::kFp32)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK_CAPTURE(Sweep, 64x512/bf16, std::string("lasernet-64x512"), Precision::kBf16)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK_CAPTURE(Sweep, 64x512/int8, std::string("lasernet-64x512"), Precision::kInt8)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
-BENCHMARK_CAPTURE(Sweep, 64x2048/fp32, std::string("lasernet-64x2048"), Precision::kFp32)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
-BENCHMARK_CAPTURE(Sweep, 64x2048/bf16, std::string("lasernet-64x2048"), Precision::kBf16)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
-BENCHMARK_CAPTURE(Sweep, 64x2048/int8, std::string("lasernet-64x2048"), Precision::kInt8)
-    ->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+BENCHMARK_CAPTURE(Sweep, 64x512 / fp32, std::string("lasernet-64x512"), Precision::kFp32)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x512 / bf16, std::string("lasernet-64x512"), Precision::kBf16)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x512 / int8, std::string("lasernet-64x512"), Precision::kInt8)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048 / fp32, std::string("lasernet-64x2048"), Precision::kFp32)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(4.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048 / bf16, std::string("lasernet-64x2048"), Precision::kBf16)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(4.0);
+BENCHMARK_CAPTURE(Sweep, 64x2048 / int8, std::string("lasernet-64x2048"), Precision::kInt8)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(4.0);
 
 }  // namespace

@@ -4,8 +4,7 @@
 
 namespace lasernet::bench {
 
-void eigen_gemm(const float* a, const float* b, float* c, std::int64_t m, std::int64_t n,
-                std::int64_t k, int threads) {
+void eigen_gemm(const float* a, const float* b, float* c, std::int64_t m, std::int64_t n, std::int64_t k, int threads) {
   using RowMajor = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   Eigen::setNbThreads(threads);
   Eigen::Map<const RowMajor> ma(a, m, k), mb(b, k, n);

@@ -49,20 +49,37 @@ def main():
     h, w = config["input"]["height"], config["input"]["width"]
     path = lambda name: os.path.join(work, name)  # noqa: E731
     torch.save({"state_dict": model.state_dict(), "config": json.dumps(config)}, path("model.pt"))
-    torch.onnx.export(model, torch.zeros(1, config["input"]["channels"], h, w), path("model.onnx"), opset_version=17,
-                      input_names=["range_image"], output_names=["head"],
-                      dynamic_axes={"range_image": {2: "h", 3: "w"}, "head": {2: "h", 3: "w"}})
+    torch.onnx.export(
+        model,
+        torch.zeros(1, config["input"]["channels"], h, w),
+        path("model.onnx"),
+        opset_version=17,
+        input_names=["range_image"],
+        output_names=["head"],
+        dynamic_axes={"range_image": {2: "h", 3: "w"}, "head": {2: "h", 3: "w"}},
+    )
     with open(path("detector-only.json"), "w", encoding="utf-8") as f:
         json.dump(detector_config(config), f)
-    np.save(path("x.npy"), np.random.default_rng(1).standard_normal((config["input"]["channels"], h, w)).astype(np.float32))
+    np.save(
+        path("x.npy"), np.random.default_rng(1).standard_normal((config["input"]["channels"], h, w)).astype(np.float32)
+    )
     convert = os.path.join(args.bin, "convert", "lasernet-convert")
     run([convert, "--checkpoint", path("model.pt"), "--output", path("checkpoint.lnw")])
     run([convert, "--onnx", path("model.onnx"), "--config", path("detector-only.json"), "--output", path("onnx.lnw")])
     routes = ("checkpoint", "onnx")
     if "int8" in args.precisions.split(","):
         for route in routes:
-            run([os.path.join(args.bin, "quantize", "lasernet-quantize"), "--model", path(route + ".lnw"), "--calibration",
-                 os.path.join(ROOT, "models", "sample", "000000.bin"), "--output", path(route + "-int8.lnw")])
+            run(
+                [
+                    os.path.join(args.bin, "quantize", "lasernet-quantize"),
+                    "--model",
+                    path(route + ".lnw"),
+                    "--calibration",
+                    os.path.join(ROOT, "models", "sample", "000000.bin"),
+                    "--output",
+                    path(route + "-int8.lnw"),
+                ]
+            )
     print(f"{args.config} at {h}x{w}, median of {args.repeat} runs, ms: checkpoint / ONNX, one column per round")
     for threads in args.threads.split(","):
         for precision in args.precisions.split(","):
@@ -71,9 +88,23 @@ def main():
                 times = []
                 for route in routes:
                     model_path = path(route + ("-int8" if precision == "int8" else "") + ".lnw")
-                    out = run([os.path.join(args.bin, "infer", "lasernet-infer"), "--model", model_path, "--input",
-                               path("x.npy"), "--output", path("y.npy"), "--threads", threads, "--repeat",
-                               str(args.repeat), "--precision", precision])
+                    out = run(
+                        [
+                            os.path.join(args.bin, "infer", "lasernet-infer"),
+                            "--model",
+                            model_path,
+                            "--input",
+                            path("x.npy"),
+                            "--output",
+                            path("y.npy"),
+                            "--threads",
+                            threads,
+                            "--repeat",
+                            str(args.repeat),
+                            "--precision",
+                            precision,
+                        ]
+                    )
                     times.append(float(re.search(r"median ([0-9.]+) ms", out).group(1)))
                 cells.append(f"{times[0]:.1f} / {times[1]:.1f}")
             print(f"{threads} thread(s) {precision}: " + ", ".join(cells), flush=True)

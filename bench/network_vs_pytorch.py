@@ -65,18 +65,44 @@ def main():
     os.makedirs(sweeps, exist_ok=True)
     with open(args.sweep, "rb") as src, open(os.path.join(sweeps, "000000.bin"), "wb") as dst:
         dst.write(src.read())
-    subprocess.run([os.path.join(tools, "project", "lasernet-project"), "--config", weights, "--sweeps", sweeps, "--out",
-                    projected], check=True, capture_output=True)
+    subprocess.run(
+        [
+            os.path.join(tools, "project", "lasernet-project"),
+            "--config",
+            weights,
+            "--sweeps",
+            sweeps,
+            "--out",
+            projected,
+        ],
+        check=True,
+        capture_output=True,
+    )
     input_path, output_path = os.path.join(projected, "000000.image.npy"), os.path.join(work, "y.npy")
     x = np.load(input_path).astype(np.float32)
     if "int8" in args.precisions.split(","):
         calibrated = os.path.join(work, "model-int8.lnw")
-        subprocess.run([os.path.join(tools, "quantize", "lasernet-quantize"), "--model", weights, "--calibration", sweeps,
-                        "--output", calibrated, "--threads", "2"], check=True, capture_output=True)
+        subprocess.run(
+            [
+                os.path.join(tools, "quantize", "lasernet-quantize"),
+                "--model",
+                weights,
+                "--calibration",
+                sweeps,
+                "--output",
+                calibrated,
+                "--threads",
+                "2",
+            ],
+            check=True,
+            capture_output=True,
+        )
         weights = calibrated
 
-    print(f"LaserNet {height}x{width}, config {os.path.relpath(args.config, ROOT)}, {os.cpu_count()} CPUs, "
-          f"torch {torch.__version__}, input {os.path.relpath(args.sweep, ROOT)} projected")
+    print(
+        f"LaserNet {height}x{width}, config {os.path.relpath(args.config, ROOT)}, {os.cpu_count()} CPUs, "
+        f"torch {torch.__version__}, input {os.path.relpath(args.sweep, ROOT)} projected"
+    )
     precisions = args.precisions.split(",")
     verbose = None
     rows = []
@@ -84,9 +110,26 @@ def main():
     for threads in [int(t) for t in args.threads.split(",")]:
         engine = {}
         for precision in precisions:
-            result = subprocess.run([args.infer, "--model", weights, "--input", input_path, "--output", output_path,
-                                     "--threads", str(threads), "--repeat", str(args.repeat + 1), "--verbose",
-                                     "--precision", precision], capture_output=True, text=True)
+            result = subprocess.run(
+                [
+                    args.infer,
+                    "--model",
+                    weights,
+                    "--input",
+                    input_path,
+                    "--output",
+                    output_path,
+                    "--threads",
+                    str(threads),
+                    "--repeat",
+                    str(args.repeat + 1),
+                    "--verbose",
+                    "--precision",
+                    precision,
+                ],
+                capture_output=True,
+                text=True,
+            )
             if result.returncode != 0:
                 skipped[precision] = result.stderr.strip()
                 continue
@@ -121,8 +164,9 @@ def main():
         scale = float(np.abs(reference).max())
         best = min(ms for ms, _ in peers.values())
         cells = [str(threads)]
-        cells += [f"{engine[p][0]:.1f} ({2e3 * macs / engine[p][0]:.0f} G{'OP' if p == 'int8' else 'FLOP'}/s)"
-                  for p in ran]
+        cells += [
+            f"{engine[p][0]:.1f} ({2e3 * macs / engine[p][0]:.0f} G{'OP' if p == 'int8' else 'FLOP'}/s)" for p in ran
+        ]
         cells += [f"{peers[m][0]:.1f}" for m in ("fp32", "bf16 autocast")]
         cells += [f"{best / engine[p][0]:.2f}x" for p in ran]
         cells += [f"{float(np.abs(engine[p][1] - reference).max()) / scale:.1e}" for p in ran]

@@ -5,10 +5,18 @@
 #include <chrono>
 
 namespace lasernet::bench {
-namespace avx512 { std::int64_t peak_fma_flops(std::int64_t iterations); }
-namespace avx2 { std::int64_t peak_fma_flops(std::int64_t iterations); }
-namespace avx512_bf16 { std::int64_t peak_bf16_dot_flops(std::int64_t iterations); }
-namespace avx512_vnni { std::int64_t peak_vnni_dot_ops(std::int64_t iterations); }
+namespace avx512 {
+std::int64_t peak_fma_flops(std::int64_t iterations);
+}
+namespace avx2 {
+std::int64_t peak_fma_flops(std::int64_t iterations);
+}
+namespace avx512_bf16 {
+std::int64_t peak_bf16_dot_flops(std::int64_t iterations);
+}
+namespace avx512_vnni {
+std::int64_t peak_vnni_dot_ops(std::int64_t iterations);
+}
 
 namespace {
 
@@ -35,9 +43,12 @@ std::int64_t peak_fma_flops(std::int64_t iterations) { return peak_fma_flops(ite
 std::int64_t peak_fma_flops(std::int64_t iterations, kernels::Isa isa) {
   using kernels::Isa;
   switch (isa) {
-    case Isa::kAvx512: return avx512::peak_fma_flops(iterations);
-    case Isa::kAvx2: return avx2::peak_fma_flops(iterations);
-    default: break;  // scalar; the benchmarks are built for x86-64 only
+    case Isa::kAvx512:
+      return avx512::peak_fma_flops(iterations);
+    case Isa::kAvx2:
+      return avx2::peak_fma_flops(iterations);
+    default:
+      break;  // scalar; the benchmarks are built for x86-64 only
   }
   volatile float acc = 1.0f;
   for (std::int64_t i = 0; i < iterations; ++i) acc = acc * 0.999999f + 1e-7f;

@@ -16,7 +16,8 @@ namespace lasernet::bench {
 // biases and batch norms at identity statistics, so activations stay in a realistic range however
 // deep the network is. Benchmarks need weights that exercise every layer, not trained ones.
 inline void write_random_model(const std::string& config_json, const std::string& path, unsigned seed) {
-  const auto params = model_io::expected_parameters(model_io::graph_spec(model_io::parse_model_config(config_json, path)));
+  const auto params =
+      model_io::expected_parameters(model_io::graph_spec(model_io::parse_model_config(config_json, path)));
   std::mt19937 rng(seed);
   std::normal_distribution<float> normal(0.0f, 1.0f);
   std::vector<std::vector<float>> storage;
@@ -30,8 +31,8 @@ inline void write_random_model(const std::string& config_json, const std::string
     std::int64_t n = 1;
     for (std::int64_t d : p.shape) n *= d;
     storage.emplace_back(static_cast<std::size_t>(n));
-    const bool unit = ends_with(p.name, "running_var") || (p.shape.size() == 1 && p.name.find("bn") != std::string::npos &&
-                                                           ends_with(p.name, ".weight"));
+    const bool unit = ends_with(p.name, "running_var") ||
+                      (p.shape.size() == 1 && p.name.find("bn") != std::string::npos && ends_with(p.name, ".weight"));
     const float scale = p.shape.size() == 4 ? 1.0f / std::sqrt(static_cast<float>(n / p.shape[0])) : 0.1f;
     for (float& v : storage.back()) v = unit ? 1.0f : scale * normal(rng);
     tensors.push_back({p.name, p.shape, storage.back().data()});

@@ -46,9 +46,12 @@ int main(int argc, char** argv) {
   int sweeps = 10000, threads = 1;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string arg = argv[i];
-    if (arg == "--model") model = argv[i + 1];
-    else if (arg == "--sweeps") sweeps = std::max(1, std::atoi(argv[i + 1]));
-    else if (arg == "--threads") threads = std::max(1, std::atoi(argv[i + 1]));
+    if (arg == "--model")
+      model = argv[i + 1];
+    else if (arg == "--sweeps")
+      sweeps = std::max(1, std::atoi(argv[i + 1]));
+    else if (arg == "--threads")
+      threads = std::max(1, std::atoi(argv[i + 1]));
     else {
       std::fprintf(stderr, "usage: lasernet_soak [--model M.lnw] [--sweeps N] [--threads T]\n");
       return 2;
@@ -70,7 +73,8 @@ int main(int argc, char** argv) {
       if (rng() <= keep_below) sweep[n++] = p;
     const auto start = std::chrono::steady_clock::now();
     const auto status = detector.detect(sweep.data(), n);
-    latency[static_cast<std::size_t>(s)] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    latency[static_cast<std::size_t>(s)] =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     if (!status.ok) {
       std::fprintf(stderr, "sweep %d: %s\n", s, status.message.c_str());
       return 1;
@@ -85,6 +89,7 @@ int main(int argc, char** argv) {
   std::printf("%d sweeps of %zu points max, %d thread(s), model %s\n", sweeps, full.size(), threads, model.c_str());
   std::printf("latency ms: p50 %.2f  p99 %.2f  max %.2f  (mean detections %.1f)\n", pct(0.5), pct(0.99), sorted.back(),
               static_cast<double>(detections) / sweeps);
-  std::printf("resident memory: %ld KiB after sweep 100, %ld KiB at the end (peak %ld KiB)\n", rss_start, rss_end, rss_peak);
+  std::printf("resident memory: %ld KiB after sweep 100, %ld KiB at the end (peak %ld KiB)\n", rss_start, rss_end,
+              rss_peak);
   return 0;
 }

@@ -113,9 +113,10 @@ int main(int argc, char** argv) {
     }
     ratio.push_back(seconds[0] / seconds[1]);
   }
-  std::printf("conv 3x3 %d ch, %dx%d, stride (1,%d), %d threads, %d rounds: A %.1f GFLOPS, B %.1f GFLOPS, "
-              "B is %.3fx as fast as A (10-90%%: %.3f-%.3f)\n",
-              channels, height, width, stride_w, threads, rounds, quantile(gflops[0], 0.5), quantile(gflops[1], 0.5),
-              quantile(ratio, 0.5), quantile(ratio, 0.1), quantile(ratio, 0.9));
+  std::printf(
+      "conv 3x3 %d ch, %dx%d, stride (1,%d), %d threads, %d rounds: A %.1f GFLOPS, B %.1f GFLOPS, "
+      "B is %.3fx as fast as A (10-90%%: %.3f-%.3f)\n",
+      channels, height, width, stride_w, threads, rounds, quantile(gflops[0], 0.5), quantile(gflops[1], 0.5),
+      quantile(ratio, 0.5), quantile(ratio, 0.1), quantile(ratio, 0.9));
   return 0;
 }

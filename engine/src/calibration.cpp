@@ -102,11 +102,12 @@ double MagnitudeHistogram::threshold(const CalibrationOptions& options, int leve
     const double t = candidate == top ? largest : bin_high(candidate);
     const double step = t / levels;
     // Bins [0, small) hold values under step / 2, [small, candidate] the rest up to T.
-    const int small = static_cast<int>(std::lower_bound(centre.begin(), centre.begin() + candidate + 1, 0.5 * step) -
-                                       centre.begin());
+    const int small =
+        static_cast<int>(std::lower_bound(centre.begin(), centre.begin() + candidate + 1, 0.5 * step) - centre.begin());
     const double rounded_to_zero = n2[small];
     const double rounded = (n0[candidate + 1] - n0[small]) * step * step / 12.0;
-    const double above0 = all0 - n0[candidate + 1], above1 = all1 - n1[candidate + 1], above2 = all2 - n2[candidate + 1];
+    const double above0 = all0 - n0[candidate + 1], above1 = all1 - n1[candidate + 1],
+                 above2 = all2 - n2[candidate + 1];
     const double clipped = above2 - 2.0 * t * above1 + t * t * above0;
     const double error = rounded_to_zero + rounded + clipped;
     if (error < best_error) best_error = error, best_threshold = t;
@@ -124,7 +125,8 @@ void Calibration::observe(const float* input, int threads) {
     std::vector<MagnitudeHistogram>& h = histograms_[static_cast<std::size_t>(o.value)];
     if (o.layout == kernels::Layout::kNhwc) {
       for (std::int64_t p = 0; p < o.pixels; ++p)
-        for (std::int64_t c = 0; c < o.channels; ++c) h[static_cast<std::size_t>(c)].add(o.data[p * o.pixel_stride + c]);
+        for (std::int64_t c = 0; c < o.channels; ++c)
+          h[static_cast<std::size_t>(c)].add(o.data[p * o.pixel_stride + c]);
     } else {
       for (std::int64_t c = 0; c < o.channels; ++c)
         for (std::int64_t p = 0; p < o.pixels; ++p) h[static_cast<std::size_t>(c)].add(o.data[c * o.pixels + p]);
@@ -150,8 +152,8 @@ std::vector<model_io::ActivationScale> Calibration::scales(const CalibrationOpti
   for (std::size_t i = 0; i < values_.size(); ++i) {
     const QuantizableValue& v = values_[i];
     const int levels = v.never_negative ? 255 : 127;
-    model_io::ActivationScale record{v.name, v.never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8,
-                                     {}};
+    model_io::ActivationScale record{
+        v.name, v.never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8, {}};
     MagnitudeHistogram all;
     for (const MagnitudeHistogram& h : histograms_[i]) all.merge(h);
     const float tensor_scale = scale_of(all.threshold(options, levels), levels);

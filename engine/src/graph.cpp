@@ -8,15 +8,24 @@ namespace lasernet::engine {
 
 const char* node_kind_name(NodeKind kind) {
   switch (kind) {
-    case NodeKind::kInput: return "input";
-    case NodeKind::kConv: return "conv";
-    case NodeKind::kConvTranspose: return "conv_transpose";
-    case NodeKind::kBatchNorm: return "batch_norm";
-    case NodeKind::kRelu: return "relu";
-    case NodeKind::kAdd: return "add";
-    case NodeKind::kConcat: return "concat";
-    case NodeKind::kCrop: return "crop";
-    case NodeKind::kReorder: return "reorder";
+    case NodeKind::kInput:
+      return "input";
+    case NodeKind::kConv:
+      return "conv";
+    case NodeKind::kConvTranspose:
+      return "conv_transpose";
+    case NodeKind::kBatchNorm:
+      return "batch_norm";
+    case NodeKind::kRelu:
+      return "relu";
+    case NodeKind::kAdd:
+      return "add";
+    case NodeKind::kConcat:
+      return "concat";
+    case NodeKind::kCrop:
+      return "crop";
+    case NodeKind::kReorder:
+      return "reorder";
   }
   return "?";
 }
@@ -81,8 +90,8 @@ std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::in
         w.in_h = in(0).height;
         w.in_w = in(0).width;
         if (in(0).channels != w.in_channels)
-          throw std::invalid_argument(n.name + ": input has " + std::to_string(in(0).channels) + " channels, expected " +
-                                      std::to_string(w.in_channels));
+          throw std::invalid_argument(n.name + ": input has " + std::to_string(in(0).channels) +
+                                      " channels, expected " + std::to_string(w.in_channels));
         if (n.kind == NodeKind::kConv) {
           kernels::Conv2dShape c;
           static_cast<kernels::ConvWindow&>(c) = w;
@@ -129,8 +138,9 @@ std::vector<Shape> infer_shapes(const Graph& graph, std::int64_t height, std::in
           kept[axis] = axis == 0 ? like.height : like.width;
           if (kept[axis] > source[axis])
             throw std::invalid_argument(n.name + ": cannot crop a " + std::to_string(in(0).height) + "x" +
-                                        std::to_string(in(0).width) + " map to the " + (axis == 0 ? "height " : "width ") +
-                                        std::to_string(kept[axis]) + " of " + graph.nodes[n.inputs[e.like_input]].name);
+                                        std::to_string(in(0).width) + " map to the " +
+                                        (axis == 0 ? "height " : "width ") + std::to_string(kept[axis]) + " of " +
+                                        graph.nodes[n.inputs[e.like_input]].name);
         }
         s = {in(0).channels, kept[0], kept[1]};
         if (s.height < 1 || s.width < 1)

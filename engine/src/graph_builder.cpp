@@ -7,13 +7,20 @@ namespace {
 
 NodeKind node_kind(model_io::LayerOp op) {
   switch (op) {
-    case model_io::LayerOp::kConv: return NodeKind::kConv;
-    case model_io::LayerOp::kConvTranspose: return NodeKind::kConvTranspose;
-    case model_io::LayerOp::kBatchNorm: return NodeKind::kBatchNorm;
-    case model_io::LayerOp::kRelu: return NodeKind::kRelu;
-    case model_io::LayerOp::kAdd: return NodeKind::kAdd;
-    case model_io::LayerOp::kConcat: return NodeKind::kConcat;
-    case model_io::LayerOp::kCrop: return NodeKind::kCrop;
+    case model_io::LayerOp::kConv:
+      return NodeKind::kConv;
+    case model_io::LayerOp::kConvTranspose:
+      return NodeKind::kConvTranspose;
+    case model_io::LayerOp::kBatchNorm:
+      return NodeKind::kBatchNorm;
+    case model_io::LayerOp::kRelu:
+      return NodeKind::kRelu;
+    case model_io::LayerOp::kAdd:
+      return NodeKind::kAdd;
+    case model_io::LayerOp::kConcat:
+      return NodeKind::kConcat;
+    case model_io::LayerOp::kCrop:
+      return NodeKind::kCrop;
   }
   return NodeKind::kRelu;
 }

@@ -28,9 +28,8 @@ float* own(Graph& g, const float* source, std::size_t count) {
 void release_unreferenced(Graph& g) {
   std::vector<const float*> referenced;
   for (const Node& node : g.nodes)
-    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var,
-                           node.scales, node.quantization.input, node.quantization.residual,
-                           node.quantization.output})
+    for (const float* p : {node.weight, node.bias, node.packed, node.gamma, node.beta, node.mean, node.var, node.scales,
+                           node.quantization.input, node.quantization.residual, node.quantization.output})
       if (p != nullptr) referenced.push_back(p);
   std::sort(referenced.begin(), referenced.end(), std::less<const float*>());
   g.owned.erase(std::remove_if(g.owned.begin(), g.owned.end(),
@@ -222,11 +221,13 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     } else {
       const auto found = records.find(n.name);
       if (found == records.end())
-        throw std::invalid_argument("value '" + n.name + "' has no activation scale: int8 needs the scales of every "
+        throw std::invalid_argument("value '" + n.name +
+                                    "' has no activation scale: int8 needs the scales of every "
                                     "value an int8 convolution reads or writes (lasernet-quantize records them)");
       const model_io::ActivationScale& record = *found->second;
       if (record.type == model_io::QuantizedType::kU8 && !never_negative[v])
-        throw std::invalid_argument("activation scale '" + n.name + "' is recorded as u8, but the value can be negative");
+        throw std::invalid_argument("activation scale '" + n.name +
+                                    "' is recorded as u8, but the value can be negative");
       const std::size_t count = record.scales.size();
       if (count != 1 && count != static_cast<std::size_t>(channels))
         throw std::invalid_argument("activation scale '" + n.name + "' has " + std::to_string(count) +
@@ -293,7 +294,8 @@ int assign_layouts(Graph& g) {
     Node reorder;
     reorder.kind = NodeKind::kReorder;
     reorder.name = from.name + ".to_" + kernels::layout_name(layout);
-    if (dtype != from.dtype || kernels::dtype_quantized(dtype)) reorder.name += std::string("_") + kernels::dtype_name(dtype);
+    if (dtype != from.dtype || kernels::dtype_quantized(dtype))
+      reorder.name += std::string("_") + kernels::dtype_name(dtype);
     reorder.inputs = {value};
     reorder.layout = layout;
     reorder.dtype = dtype;

@@ -34,8 +34,8 @@ std::vector<bool> never_negative_values(const Graph& graph);
 // output (the head, reading its u8 input dequantized) take fp32. An int8 convolution reads its
 // input and residual with those values' recorded scales and writes u8 after a ReLU, s8 otherwise,
 // with its own recorded scale. The scale of a convolution's or concatenation's value is the record
-// of its name in `scales`; a crop's is its source's. Throws std::invalid_argument naming the value whose record is missing,
-// of the wrong type, or naming no value. Returns how many convolutions it planned in int8.
+// of its name in `scales`; a crop's is its source's. Throws std::invalid_argument naming the value whose record is
+// missing, of the wrong type, or naming no value. Returns how many convolutions it planned in int8.
 int plan_int8_convolutions(Graph& graph, const std::vector<model_io::ActivationScale>& scales,
                            const kernels::Layout* layout);
 

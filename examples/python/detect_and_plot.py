@@ -40,8 +40,11 @@ for i in range(len(detections)):
         for direction, half in ((along, a), (across, b)):
             ends = np.array([corners[c] - half * direction, corners[c] + half * direction])
             ax.plot(ends[:, 1], ends[:, 0], "b-", lw=0.6)
-    ax.annotate(f"{detections.class_names[i]} {detections.scores[i]:.2f}", (detections.centers[i, 1], detections.centers[i, 0]),
-                fontsize=6)
+    ax.annotate(
+        f"{detections.class_names[i]} {detections.scores[i]:.2f}",
+        (detections.centers[i, 1], detections.centers[i, 0]),
+        fontsize=6,
+    )
 ax.set_xlabel("y (m, left)")
 ax.set_ylabel("x (m, forward)")
 ax.invert_xaxis()

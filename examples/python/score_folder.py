@@ -24,10 +24,26 @@ os.makedirs(out, exist_ok=True)
 sweeps = sorted(f for f in os.listdir(os.path.join(args.sequence, "sweeps")) if f.endswith(".bin"))
 for name in sweeps:
     found = detector.detect(lasernet.read_kitti_bin(os.path.join(args.sequence, "sweeps", name)))
-    rows = [{key: (value.tolist() if hasattr(value, "tolist") else value) for key, value in d.items()}
-            for d in found.to_dicts()]
+    rows = [
+        {key: (value.tolist() if hasattr(value, "tolist") else value) for key, value in d.items()}
+        for d in found.to_dicts()
+    ]
     with open(os.path.join(out, name[:-4] + ".json"), "w", encoding="utf-8") as f:
         json.dump({"detections": rows, "calibrated": True}, f)
 print(f"{len(sweeps)} sweeps detected into {out}")
-print(subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", args.sequence, "--detections", out,
-                      "--truth", "true"], check=True, capture_output=True, text=True).stdout)
+print(
+    subprocess.run(
+        [
+            os.path.join(args.bin, "eval", "lasernet-eval"),
+            "--labels",
+            args.sequence,
+            "--detections",
+            out,
+            "--truth",
+            "true",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+)

@@ -41,12 +41,12 @@ inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 
 }  // namespace lasernet::kernels::detail
 
-#define LASERNET_DECLARE_BRGEMM_ISA(isa)                                                              \
-  namespace lasernet::kernels::detail::isa {                                                          \
-  std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                 \
+#define LASERNET_DECLARE_BRGEMM_ISA(isa)                                                                       \
+  namespace lasernet::kernels::detail::isa {                                                                   \
+  std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                          \
   /* weight is [out_c, in_c, kh, kw] for a convolution, [in_c, out_c, kh, kw] transposed; bias may be null. */ \
-  void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias, float* packed); \
-  void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);        \
+  void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias, float* packed);   \
+  void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);                 \
   }
 
 // u8 activations, s8 weights, s32 accumulation; writes u8, s8 or fp32.
@@ -54,13 +54,12 @@ inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 // channel_scale: per output channel, what one unit of the s32 accumulator is worth;
 // residual_scale, output_scale: per output channel, or null where the layer has no residual or
 // no quantized output.
-#define LASERNET_DECLARE_BRGEMM_INT8_ISA(isa)                                                           \
-  namespace lasernet::kernels::detail::isa {                                                           \
-  std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                  \
-  void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias,           \
-                   const float* channel_scale, const float* residual_scale, const float* output_scale, \
-                   float* packed);                                                                      \
-  void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);         \
+#define LASERNET_DECLARE_BRGEMM_INT8_ISA(isa)                                                                          \
+  namespace lasernet::kernels::detail::isa {                                                                           \
+  std::size_t brgemm_packed_floats(const BrgemmConvProblem& problem);                                                  \
+  void brgemm_pack(const BrgemmConvProblem& problem, const float* weight, const float* bias,                           \
+                   const float* channel_scale, const float* residual_scale, const float* output_scale, float* packed); \
+  void brgemm_conv(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threads);                         \
   }
 
 #if defined(__aarch64__)

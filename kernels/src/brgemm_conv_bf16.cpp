@@ -119,8 +119,7 @@ template <int Rows, int Vecs, bool OutputBf16>
         for (int r = 0; r < Rows; ++r) {
           const Bf16* base = r < 3 ? low : high;
           const int within = r % 3;
-          const __m512bh av =
-              (__m512bh)broadcast_pair(within == 0 ? base : within == 1 ? base + step1 : base + step2);
+          const __m512bh av = (__m512bh)broadcast_pair(within == 0 ? base : within == 1 ? base + step1 : base + step2);
 #pragma GCC unroll 4
           for (int v = 0; v < Vecs; ++v) acc[r][v] = _mm512_dpbf16_ps(acc[r][v], av, bv[v]);
         }

@@ -167,8 +167,7 @@ template <int Rows, int Vecs, Output Out>
   }
   if constexpr (Rows == 1) {
 #pragma GCC unroll 4
-    for (int v = 0; v < Vecs; ++v)
-      acc[0][v] = _mm512_add_epi32(acc[0][v], _mm512_add_epi32(spare[0][v], spare[1][v]));
+    for (int v = 0; v < Vecs; ++v) acc[0][v] = _mm512_add_epi32(acc[0][v], _mm512_add_epi32(spare[0][v], spare[1][v]));
   }
   const __m512 zero = _mm512_setzero_ps();
   const __m512 lowest = _mm512_set1_ps(Out == Output::kS8 ? -128.0f : 0.0f);
@@ -187,7 +186,8 @@ template <int Rows, int Vecs, Output Out>
                                      _mm512_load_ps(e.bias + v * kLanes));
       if (res != nullptr) {
         const __m128i q = _mm_maskz_loadu_epi8(mask, res + v * kLanes);
-        const __m512i wide = e.residual_signed ? _mm512_maskz_cvtepi8_epi32(kAll, q) : _mm512_maskz_cvtepu8_epi32(kAll, q);
+        const __m512i wide =
+            e.residual_signed ? _mm512_maskz_cvtepi8_epi32(kAll, q) : _mm512_maskz_cvtepu8_epi32(kAll, q);
         value = _mm512_fmadd_ps(to_float(wide), _mm512_load_ps(e.residual_scale + v * kLanes), value);
       }
       if (e.relu) value = _mm512_mask_mov_ps(value, _mm512_cmp_ps_mask(value, zero, _CMP_LT_OQ), zero);

@@ -226,13 +226,14 @@ void brgemm_pack(const BrgemmConvProblem& p, const float* weight, const float* b
   // channel, as s32 (|sum| <= 128 * 127 * in_c fits for any in_c the engine takes).
   const brgemm::PackedLayout<Kernel> layout{p};
   const Index sums_row = layout.tap_units(), rows = layout.tap_rows();
-  brgemm::for_each_weight<Kernel>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index, Index n, float w) {
-    float* sum = block_base + (tap * rows + sums_row) * width + n;
-    std::int32_t value;
-    std::memcpy(&value, sum, sizeof value);
-    value += kFlip * static_cast<std::int32_t>(w);
-    std::memcpy(sum, &value, sizeof value);
-  });
+  brgemm::for_each_weight<Kernel>(p, weight, packed,
+                                  [&](float* block_base, Index width, Index tap, Index, Index n, float w) {
+                                    float* sum = block_base + (tap * rows + sums_row) * width + n;
+                                    std::int32_t value;
+                                    std::memcpy(&value, sum, sizeof value);
+                                    value += kFlip * static_cast<std::int32_t>(w);
+                                    std::memcpy(sum, &value, sizeof value);
+                                  });
 }
 
 void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int threads) {

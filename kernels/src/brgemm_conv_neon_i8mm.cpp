@@ -30,7 +30,9 @@ struct Int8Ops {
   static constexpr int kOutputs = 3;
   static constexpr int kChannelParameters = 4;
   static constexpr Index output_bytes(Output out) { return neon_int8::output_bytes(out); }
-  static Output output_of(DType d) { return d == DType::kU8 ? Output::kU8 : d == DType::kS8 ? Output::kS8 : Output::kF32; }
+  static Output output_of(DType d) {
+    return d == DType::kU8 ? Output::kU8 : d == DType::kS8 ? Output::kS8 : Output::kF32;
+  }
   static int32x4_t zero() { return vdupq_n_s32(0); }
   static int32x4_t mmla(int32x4_t acc, uint8x16_t pixels, uint8x16_t weights) {
     return vusmmlaq_s32(acc, pixels, vreinterpretq_s8_u8(weights));

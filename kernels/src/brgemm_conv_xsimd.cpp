@@ -88,8 +88,8 @@ inline void single_pixel_step(Batch (&acc)[Vecs], float a, const float* b) {
 
 // One output pixel's epilogue: the residual (where add_residual), the ReLU, the one store.
 template <int Vecs>
-[[gnu::always_inline]] inline void store_pixel(const Batch (&acc)[Vecs], float* out, bool add_residual, const float* res,
-                                               const TileEpilogue<float>& e) {
+[[gnu::always_inline]] inline void store_pixel(const Batch (&acc)[Vecs], float* out, bool add_residual,
+                                               const float* res, const TileEpilogue<float>& e) {
   const Batch zero(0.0f);
 #pragma GCC unroll 4
   for (int v = 0; v < Vecs; ++v) {

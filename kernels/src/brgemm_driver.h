@@ -165,9 +165,10 @@ void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, fl
   const PackedLayout<Kernel> lay{p};
   const Index rows = lay.tap_rows();
   std::fill(packed, packed + lay.packed_units(), 0.0f);
-  for_each_weight<Kernel>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
-    store(block_base + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, w);
-  });
+  for_each_weight<Kernel>(p, weight, packed,
+                          [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
+                            store(block_base + (tap * rows + Kernel::units(ci + 1) - 1) * width, n, ci, w);
+                          });
   if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + lay.bias_offset());
 }
 
@@ -178,7 +179,8 @@ void pack_int8_scales(const BrgemmConvProblem& p, const float* channel_scale, co
                       const float* output_scale, float* packed) {
   const PackedLayout<Kernel> layout{p};
   std::copy(channel_scale, channel_scale + p.out_c, packed + layout.parameter_offset(1));
-  if (residual_scale != nullptr) std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
+  if (residual_scale != nullptr)
+    std::copy(residual_scale, residual_scale + p.out_c, packed + layout.parameter_offset(2));
   // The inverse once here, as kernels::quantize's callers compute it, so that every quantizing
   // step rounds the same product.
   if (output_scale != nullptr)
@@ -275,9 +277,7 @@ class RowRunner {
     return static_cast<char*>(args_.output) + ((oy * p_.out_w + ox) * args_.output_stride + channel0_) * output_bytes_;
   }
 
-  TileFunction<Input> tile(Index rows) const {
-    return Kernel::tile(vecs_, static_cast<int>(rows), args_.output_dtype);
-  }
+  TileFunction<Input> tile(Index rows) const { return Kernel::tile(vecs_, static_cast<int>(rows), args_.output_dtype); }
 
   const float* b_of(Index ky, Index kx) const {
     return b_block_ + (ky * p_.kernel_w + kx) * layout_.tap_rows() * vecs_ * kLanes;
@@ -416,8 +416,7 @@ inline constexpr Index kStripMaxColumns = 2048;
 template <typename Kernel>
 Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
   const Index bytes_per_column = p.kernel_h * std::max(p.in_c, args.input_stride) *
-                                 static_cast<Index>(sizeof(typename Kernel::Input)) *
-                                 (p.transposed ? 1 : p.stride_w);
+                                 static_cast<Index>(sizeof(typename Kernel::Input)) * (p.transposed ? 1 : p.stride_w);
   const Index widest = std::min(
       kStripMaxColumns, std::max<Index>(Kernel::kRows * 8, kStripInputBytes / std::max<Index>(bytes_per_column, 1)));
   const Index strips = ceil_div(p.out_w, widest);
@@ -431,9 +430,8 @@ Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
 // remainder tile of 2 nor costs a row's setup: 3-5% of the 5-channel 1x1 layer when its 6 x 4
 // tile ran it (0.144 -> 0.137-0.140 ms, one AVX-512 thread).
 inline BrgemmConvProblem as_one_row(const BrgemmConvProblem& p) {
-  const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 &&
-                                p.pad_w == 0 && p.stride_h == 1 && p.in_h == p.out_h &&
-                                p.in_w == p.out_w * p.stride_w;
+  const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 && p.pad_w == 0 &&
+                                p.stride_h == 1 && p.in_h == p.out_h && p.in_w == p.out_w * p.stride_w;
   if (!rows_are_one_run) return p;
   BrgemmConvProblem row = p;
   row.in_h = row.out_h = 1;

@@ -96,8 +96,8 @@ inline void group_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const uint
 // registers that GCC 12 then made up with two moves of an accumulator on every step (llvm-mca: 89%
 // of the issue rate; loaded twice: 92%, the loads having pipes to spare).
 template <typename Ops, int Pairs, int Cols>
-inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std::uint8_t* a, const Index (&first)[Pairs],
-                        const Index (&second)[Pairs], const std::uint8_t* b) {
+inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std::uint8_t* a,
+                        const Index (&first)[Pairs], const Index (&second)[Pairs], const std::uint8_t* b) {
   uint8x16_t low[Pairs], high[Pairs];
 #pragma GCC unroll 4
   for (int q = 0; q < Pairs; ++q) low[q] = load_pair_half<false>(a + first[q], a + second[q]);
@@ -220,10 +220,12 @@ void pack(const BrgemmConvProblem& p, const float* weight, const float* bias, fl
   const brgemm::PackedLayout<K> layout{p};
   const Index rows = layout.tap_rows();
   std::fill(packed, packed + layout.packed_units(), 0.0f);
-  brgemm::for_each_weight<K>(p, weight, packed, [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
-    char* group = reinterpret_cast<char*>(block_base + (tap * rows + 2 * (ci / Ops::kGroup)) * width);
-    Ops::store_weight(group + n * kGroupBytes + ci % Ops::kGroup * static_cast<Index>(sizeof(typename Ops::Input)), w);
-  });
+  brgemm::for_each_weight<K>(
+      p, weight, packed, [&](float* block_base, Index width, Index tap, Index ci, Index n, float w) {
+        char* group = reinterpret_cast<char*>(block_base + (tap * rows + 2 * (ci / Ops::kGroup)) * width);
+        Ops::store_weight(group + n * kGroupBytes + ci % Ops::kGroup * static_cast<Index>(sizeof(typename Ops::Input)),
+                          w);
+      });
   if (bias != nullptr) std::copy(bias, bias + p.out_c, packed + layout.bias_offset());
 }
 

@@ -24,8 +24,7 @@ std::int64_t padded_w(const Conv2dShape& s) { return s.in_w + 2 * s.pad_w; }
 // The zero-padded copy of one sample and its zero tail, rounded up so the GEMM's workspace after
 // it stays 64-byte aligned.
 std::size_t padded_input_floats(const Conv2dShape& s) {
-  const std::int64_t floats =
-      s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail_floats(s.kernel_w);
+  const std::int64_t floats = s.in_channels * padded_h(s) * padded_w(s) + detail::shifted_rows_tail_floats(s.kernel_w);
   return round_up_to_alignment(static_cast<std::size_t>(floats));
 }
 
@@ -78,8 +77,8 @@ void validate_conv2d_shape(const Conv2dShape& s) {
 std::size_t conv2d_workspace_floats(const Conv2dShape& s, int num_threads) {
   validate_conv2d_shape(s);
   if (uses_shifted_rows(s)) {
-    return padded_input_floats(s) + detail::shifted_rows_workspace_floats(s.out_channels, s.out_h() * padded_w(s),
-                                                                          s.patch_size(), num_threads);
+    return padded_input_floats(s) +
+           detail::shifted_rows_workspace_floats(s.out_channels, s.out_h() * padded_w(s), s.patch_size(), num_threads);
   }
   return sgemm_workspace_floats(s.out_channels, s.out_h() * s.out_w(), s.patch_size(), num_threads);
 }

@@ -136,8 +136,7 @@ void int8_pack(const ConvLayer& layer, const float* weight, const float* bias, f
 }
 
 template <void (*Conv)(const detail::BrgemmConvProblem&, const detail::BrgemmConvArgs&, int)>
-void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t,
-              int num_threads) {
+void int8_run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float*, std::size_t, int num_threads) {
   layer.validate();
   if (is_empty(layer)) return;
   check_tensors(layer, t, "brgemm int8");
@@ -198,14 +197,14 @@ const std::vector<ConvImplementation> kImplementations = {
 #if defined(__aarch64__)
     // Every core with I8MM has DotProd, so withholding dotprod withholds both int8 tiles.
     {"brgemm:neon_i8mm", Layout::kNhwc, DType::kU8, kNeonFeatures | kFeatureDotProd | kFeatureI8mm, brgemm_applies,
-     brgemm_packed<detail::neon_i8mm::brgemm_packed_floats>, int8_pack<detail::neon_i8mm::brgemm_pack>,
-     no_workspace, int8_run<detail::neon_i8mm::brgemm_conv>},
+     brgemm_packed<detail::neon_i8mm::brgemm_packed_floats>, int8_pack<detail::neon_i8mm::brgemm_pack>, no_workspace,
+     int8_run<detail::neon_i8mm::brgemm_conv>},
     {"brgemm:neon_dotprod", Layout::kNhwc, DType::kU8, kNeonFeatures | kFeatureDotProd, brgemm_applies,
      brgemm_packed<detail::neon_dotprod::brgemm_packed_floats>, int8_pack<detail::neon_dotprod::brgemm_pack>,
      no_workspace, int8_run<detail::neon_dotprod::brgemm_conv>},
     {"brgemm:neon_bf16", Layout::kNhwc, DType::kBf16, kNeonFeatures | kFeatureBf16, brgemm_applies,
-     brgemm_packed<detail::neon_bf16::brgemm_packed_floats>, brgemm_pack<detail::neon_bf16::brgemm_pack>,
-     no_workspace, brgemm_run<detail::neon_bf16::brgemm_conv, DType::kBf16>},
+     brgemm_packed<detail::neon_bf16::brgemm_packed_floats>, brgemm_pack<detail::neon_bf16::brgemm_pack>, no_workspace,
+     brgemm_run<detail::neon_bf16::brgemm_conv, DType::kBf16>},
     {"brgemm:neon", Layout::kNhwc, DType::kF32, kNeonFeatures, brgemm_applies,
      brgemm_packed<detail::neon::brgemm_packed_floats>, brgemm_pack<detail::neon::brgemm_pack>, no_workspace,
      brgemm_run<detail::neon::brgemm_conv, DType::kF32>},
@@ -275,7 +274,8 @@ void quantize_conv_weights(const ConvLayer& layer, const float* weight, const fl
     scales[co] = scale;
     const float inverse = 1.0f / scale;
     for (Index ci = 0; ci < w.in_channels; ++ci)
-      for (Index tap = 0; tap < taps; ++tap) integers[at(co, ci, tap)] = quantize(scaled(co, ci, tap), inverse, DType::kS8);
+      for (Index tap = 0; tap < taps; ++tap)
+        integers[at(co, ci, tap)] = quantize(scaled(co, ci, tap), inverse, DType::kS8);
   }
 }
 
@@ -283,8 +283,7 @@ bool usable(const ConvImplementation& impl, const ConvLayer& layer) {
   return (active_features() & impl.features) == impl.features && impl.applies(layer);
 }
 
-const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations,
-                                                     const Layout* layout) {
+const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DType activations, const Layout* layout) {
   std::string lacking;
   for (const ConvImplementation& impl : kImplementations) {
     if (impl.activations != activations || (layout != nullptr && impl.layout != *layout)) continue;
@@ -293,13 +292,13 @@ const ConvImplementation& choose_conv_implementation(const ConvLayer& layer, DTy
     if (missing != 0 && impl.applies(layer))
       lacking += std::string(lacking.empty() ? "" : "; ") + impl.name + " needs " + describe_features(missing);
   }
-  throw std::invalid_argument(std::string("conv: no ") + dtype_name(activations) +
-                              " implementation takes this layer" +
+  throw std::invalid_argument(std::string("conv: no ") + dtype_name(activations) + " implementation takes this layer" +
                               (layout != nullptr ? std::string(" in layout ") + layout_name(*layout) : "") +
                               " (batch " + std::to_string(layer.window.batch) + ")" +
-                              (lacking.empty() ? "" : ": " + lacking +
-                                                          " (not on this CPU, or withheld by LASERNET_ISA or "
-                                                          "LASERNET_ISA_MASK)"));
+                              (lacking.empty() ? ""
+                                               : ": " + lacking +
+                                                     " (not on this CPU, or withheld by LASERNET_ISA or "
+                                                     "LASERNET_ISA_MASK)"));
 }
 
 }  // namespace lasernet::kernels

@@ -4,8 +4,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "lasernet/kernels/gemm.h"
 #include "lasernet/kernels/aligned_buffer.h"
+#include "lasernet/kernels/gemm.h"
 #include "parallel.h"
 #include "require.h"
 

@@ -130,9 +130,9 @@ void detail::sgemm_shifted_rows(const GemmArgs& args, const ShiftedRowsSource& b
                   });
   detail::require(!args.trans_b && args.k > 0 && args.k % window == 0 && args.n == b.out_h() * b.out_w(),
                   "sgemm_shifted_rows", [&] {
-                    return "k " + std::to_string(args.k) + " and n " + std::to_string(args.n) +
-                           " do not match a " + std::to_string(b.kernel_h) + "x" + std::to_string(b.kernel_w) +
-                           " window over " + std::to_string(b.out_h() * b.out_w()) + " pixels";
+                    return "k " + std::to_string(args.k) + " and n " + std::to_string(args.n) + " do not match a " +
+                           std::to_string(b.kernel_h) + "x" + std::to_string(b.kernel_w) + " window over " +
+                           std::to_string(b.out_h() * b.out_w()) + " pixels";
                   });
   // A dense B of the same size stands in for the shifted rows, so the rest is checked as sgemm checks it.
   GemmArgs dense = args;

@@ -16,8 +16,10 @@ class LineStream {
  public:
   LineStream() = default;
   LineStream(const void* first_row, Index rows, Index row_bytes, Index stride)
-      : row_(static_cast<const char*>(first_row)), rows_(row_bytes > 0 ? rows : 0),
-        row_bytes_(row_bytes), stride_(stride) {
+      : row_(static_cast<const char*>(first_row)),
+        rows_(row_bytes > 0 ? rows : 0),
+        row_bytes_(row_bytes),
+        stride_(stride) {
     if (rows_ > 0) start_row();
   }
   bool done() const { return rows_ <= 0; }
@@ -104,9 +106,14 @@ class PanelWalk {
  public:
   PanelWalk() = default;
   PanelWalk(Index kc, Index nc, Index panel_width, Index lanes)
-      : lanes_(lanes), remaining_(kc * nc / lanes), vectors_per_panel_row_(panel_width / lanes),
-        panels_(nc / panel_width), vectors_left_(vectors_per_panel_row_), panels_left_(panels_),
-        panel_step_(kc * panel_width - panel_width), row_step_(-(panels_ - 1) * kc * panel_width) {}
+      : lanes_(lanes),
+        remaining_(kc * nc / lanes),
+        vectors_per_panel_row_(panel_width / lanes),
+        panels_(nc / panel_width),
+        vectors_left_(vectors_per_panel_row_),
+        panels_left_(panels_),
+        panel_step_(kc * panel_width - panel_width),
+        row_step_(-(panels_ - 1) * kc * panel_width) {}
   Index remaining() const { return remaining_; }
   Index lanes() const { return lanes_; }
   Index destination() const { return destination_; }
@@ -159,12 +166,25 @@ class PanelCopy {
 class Im2colCopy {
  public:
   Im2colCopy() = default;
-  Im2colCopy(const Conv2dShape& shape, const float* input, Index p0, Index kc, Index j0, Index nc,
-             Index panel_width, Index lanes, float* pack)
-      : input_(input), pack_(pack), walk_(kc, nc, panel_width, lanes), in_h_(shape.in_h), in_w_(shape.in_w),
-        out_w_(shape.out_w()), kernel_h_(shape.kernel_h), kernel_w_(shape.kernel_w),
-        stride_h_(shape.stride_h), stride_w_(shape.stride_w), pad_h_(shape.pad_h), pad_w_(shape.pad_w),
-        oy0_(j0 / out_w_), ox0_(j0 % out_w_), oy_(oy0_), ox_(ox0_), tap_(p0, kernel_h_, kernel_w_),
+  Im2colCopy(const Conv2dShape& shape, const float* input, Index p0, Index kc, Index j0, Index nc, Index panel_width,
+             Index lanes, float* pack)
+      : input_(input),
+        pack_(pack),
+        walk_(kc, nc, panel_width, lanes),
+        in_h_(shape.in_h),
+        in_w_(shape.in_w),
+        out_w_(shape.out_w()),
+        kernel_h_(shape.kernel_h),
+        kernel_w_(shape.kernel_w),
+        stride_h_(shape.stride_h),
+        stride_w_(shape.stride_w),
+        pad_h_(shape.pad_h),
+        pad_w_(shape.pad_w),
+        oy0_(j0 / out_w_),
+        ox0_(j0 % out_w_),
+        oy_(oy0_),
+        ox_(ox0_),
+        tap_(p0, kernel_h_, kernel_w_),
         plane_(tap_.channel * in_h_ * in_w_) {}
   Index remaining() const { return walk_.remaining(); }
   template <typename Move>
@@ -236,14 +256,11 @@ struct BlockingPlan {
   Blocking one_row_block;
 };
 
-inline Index round_up(Index v, Index multiple) {
-  return (v + multiple - 1) / multiple * multiple;
-}
+inline Index round_up(Index v, Index multiple) { return (v + multiple - 1) / multiple * multiple; }
 
 // Shrinks the blocks to the problem and evens out kc, so K = 600 with kc 256 runs as 3 x 200
 // rather than 256 + 256 + 88 (a short last block wastes the C loads and stores of a whole pass).
-inline Blocking blocking_for(const Blocking& base, Index m, Index n, Index k,
-                             Index mr, Index nr) {
+inline Blocking blocking_for(const Blocking& base, Index m, Index n, Index k, Index mr, Index nr) {
   Blocking b;
   const Index k_blocks = k > 0 ? (k + base.kc - 1) / base.kc : 1;
   b.kc = k > 0 ? (k + k_blocks - 1) / k_blocks : 1;
@@ -266,5 +283,3 @@ inline Index edge_floats(Index mr, Index nr) { return round_up(mr * nr, kLineFlo
 inline Index per_thread_workspace_floats(const Blocking& b, Index k, Index mr, Index nr) {
   return a_pack_floats(b, k) + 2 * b_pack_floats(b) + edge_floats(mr, nr);
 }
-
-

@@ -225,12 +225,9 @@ MicroKernel<Copy, BRows> micro_kernel_for_rows(Index rows) {
   return micro_kernels_for<Copy, BRows>(std::make_integer_sequence<int, kMr>{})[rows - 1];
 }
 
-inline bool has_epilogue(const GemmEpilogue& e) {
-  return e.bias != nullptr || e.residual != nullptr || e.relu;
-}
+inline bool has_epilogue(const GemmEpilogue& e) { return e.bias != nullptr || e.residual != nullptr || e.relu; }
 
-inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0, Index cols,
-                           float* c, Index ldc) {
+inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0, Index cols, float* c, Index ldc) {
   if (!has_epilogue(e)) return;
   for (Index r = 0; r < rows; ++r) {
     float* row = c + r * ldc;
@@ -249,8 +246,8 @@ inline void apply_epilogue(const GemmEpilogue& e, Index i0, Index rows, Index j0
 // computed into `edge` (kMr x kNr) and the valid part is merged, so the micro-kernel never writes
 // past C's columns.
 template <typename Copy>
-void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0, Index rows,
-                  Index j0, Index cols, bool accumulate, float* edge, NextBlockWork<Copy>& work) {
+void compute_tile(const GemmArgs& g, Index kc, const float* ap, const float* bp, Index i0, Index rows, Index j0,
+                  Index cols, bool accumulate, float* edge, NextBlockWork<Copy>& work) {
   float* c = g.c + i0 * g.ldc + j0;
   const MicroKernel<Copy, PackedRows> kernel = micro_kernel_for_rows<Copy, PackedRows>(rows);
   if (cols == kNr) {
@@ -289,8 +286,8 @@ struct ThreadBuffers {
 // packed one slice after every call instead. Either way the memory reads overlap the FMAs instead
 // of forming a serial packing phase.
 template <typename BSource>
-void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, Index n0, Index n1,
-                const Blocking& bl, const ThreadBuffers& buf) {
+void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, Index n0, Index n1, const Blocking& bl,
+                const ThreadBuffers& buf) {
   BBlock blk{n0, min_index(bl.nc, n1 - n0), 0, min_index(bl.kc, g.k)};
   pack_b_elements(source, blk, 0, blk.elements(), buf.b_pack[0]);
   for (int current = 0; blk.kc > 0; current ^= 1) {
@@ -316,20 +313,18 @@ void gemm_block(const GemmArgs& g, const BSource& source, Index m0, Index m1, In
           // the copies, which read the lines the call before prefetched.
           work.prefetches = call == 0 ? 2 * prefetches_per_call : prefetches_per_call;
           work.copies = copied_by_calls ? vectors * (call + 1) / calls - vectors * call / calls : 0;
-          compute_tile(g, blk.kc, a_pack + ir * blk.kc, b_pack + jr * blk.kc, i0 + ir,
-                       min_index(kMr, mc - ir), blk.j0 + jr, cols, accumulate, buf.edge, work);
+          compute_tile(g, blk.kc, a_pack + ir * blk.kc, b_pack + jr * blk.kc, i0 + ir, min_index(kMr, mc - ir),
+                       blk.j0 + jr, cols, accumulate, buf.edge, work);
           if (!copied_by_calls) {
             // Slices end on panel boundaries so the packer copies whole panels rows.
-            const Index slice_end = call + 1 == calls
-                                        ? next.elements()
-                                        : next.elements() * (call + 1) / calls / kNr * kNr;
+            const Index slice_end =
+                call + 1 == calls ? next.elements() : next.elements() * (call + 1) / calls / kNr * kNr;
             pack_b_elements(source, next, packed, slice_end, next_pack);
             packed = slice_end;
           }
         }
         if (last_k) {
-          apply_epilogue(g.epilogue, i0, mc, blk.j0 + jr, cols, g.c + i0 * g.ldc + blk.j0 + jr,
-                         g.ldc);
+          apply_epilogue(g.epilogue, i0, mc, blk.j0 + jr, cols, g.c + i0 * g.ldc + blk.j0 + jr, g.ldc);
         }
       }
     }
@@ -362,7 +357,9 @@ struct ThreadPart {
 // is computed by exactly one thread in a fixed order, so the thread count does not change bits.
 struct ThreadSplit {
   ThreadSplit(Index m, Index n, int num_threads)
-      : m_(m), n_(n), split_n_(ceil_div(n, kNr) >= ceil_div(m, kMr)),
+      : m_(m),
+        n_(n),
+        split_n_(ceil_div(n, kNr) >= ceil_div(m, kMr)),
         tiles_(split_n_ ? ceil_div(n, kNr) : ceil_div(m, kMr)),
         threads_(static_cast<int>(min_index(num_threads, tiles_))) {}
   int threads() const { return threads_; }
@@ -381,11 +378,9 @@ struct ThreadSplit {
 };
 
 template <typename BSource>
-void run_gemm(const GemmArgs& g, const BSource& source, const BlockingPlan& plan, float* workspace,
-              int num_threads) {
+void run_gemm(const GemmArgs& g, const BSource& source, const BlockingPlan& plan, float* workspace, int num_threads) {
   const bool one_row_block = g.m <= plan.one_row_block.mc && calls_copy(source);
-  const Blocking bl =
-      blocking_for(one_row_block ? plan.one_row_block : plan.row_blocks, g.m, g.n, g.k, kMr, kNr);
+  const Blocking bl = blocking_for(one_row_block ? plan.one_row_block : plan.row_blocks, g.m, g.n, g.k, kMr, kNr);
   const Index per_thread = per_thread_workspace_floats(bl, g.k, kMr, kNr);
   const ThreadSplit split(g.m, g.n, num_threads);
   detail::parallel_region(split.threads(), [&](const int t, const int nt) {

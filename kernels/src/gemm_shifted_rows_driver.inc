@@ -85,8 +85,8 @@ inline std::size_t shifted_rows_workspace(const Blocking& base, Index m, Index v
          static_cast<std::size_t>(num_threads < 1 ? 1 : num_threads);
 }
 
-inline void run_shifted_rows_gemm(const GemmArgs& g, const ShiftedRowsSource& s, const Blocking& base,
-                                  float* workspace, int num_threads) {
+inline void run_shifted_rows_gemm(const GemmArgs& g, const ShiftedRowsSource& s, const Blocking& base, float* workspace,
+                                  int num_threads) {
   const Index columns = s.virtual_columns();
   const Blocking bl = blocking_for(base, g.m, columns, g.k, kMr, kNr);
   const Index per_thread = shifted_rows_per_thread_floats(bl, g.k);

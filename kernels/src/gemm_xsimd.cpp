@@ -40,8 +40,8 @@ constexpr int kNr = 8;
 #endif
 
 #include "gemm_common.inc"
-#include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_driver.inc"
+#include "gemm_micro_kernel_xsimd.inc"
 #include "gemm_shifted_rows_driver.inc"
 
 #if defined(LASERNET_GEMM_AVX512)

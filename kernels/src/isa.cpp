@@ -202,7 +202,8 @@ Isa active_isa() { return highest_isa(active_features()); }
 
 void set_isa_limit(Isa limit) {
   if (!in_this_build(limit))
-    throw std::invalid_argument(std::string("ISA ") + isa_name(limit) + " is not one of this build's: " + level_names());
+    throw std::invalid_argument(std::string("ISA ") + isa_name(limit) +
+                                " is not one of this build's: " + level_names());
   isa_limit().store(static_cast<int>(limit), std::memory_order_relaxed);
 }
 

@@ -84,9 +84,8 @@ struct Indexer {
 constexpr Index kColumnBlock = 64;
 
 template <typename Src, typename Dst>
-void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& from, const Dst& dc,
-                   typename Dst::T* dst, const Indexer& to, Index channels, Index height, Index width,
-                   int num_threads) {
+void reorder_typed(const Src& sc, const typename Src::T* src, const Indexer& from, const Dst& dc, typename Dst::T* dst,
+                   const Indexer& to, Index channels, Index height, Index width, int num_threads) {
   // Rows in parallel; within a row, the loop order walks the destination contiguously.
   const Index from_step = from.x_step(), to_step = to.x_step();
   // The quantizing path multiplies by inverse scales, computed once as kernels::quantize's
@@ -163,7 +162,8 @@ void reorder(const void* src, const ActivationView& src_view, void* dst, const A
   const Indexer from = indexer_of(src_view, channels, height, width);
   const Indexer to = indexer_of(dst_view, channels, height, width);
   for (const ActivationView* view : {&src_view, &dst_view})
-    if (dtype_quantized(view->dtype)) detail::require_scales(view->scales, channels, "reorder", dtype_name(view->dtype));
+    if (dtype_quantized(view->dtype))
+      detail::require_scales(view->scales, channels, "reorder", dtype_name(view->dtype));
   with_conversion(src_view, [&](auto sc) {
     using Src = decltype(sc);
     with_conversion(dst_view, [&](auto dc) {

@@ -37,13 +37,20 @@ std::string shape_to_string(const std::vector<std::int64_t>& shape) {
 
 const char* layer_op_name(LayerOp op) {
   switch (op) {
-    case LayerOp::kConv: return "conv";
-    case LayerOp::kConvTranspose: return "conv_transpose";
-    case LayerOp::kBatchNorm: return "batch_norm";
-    case LayerOp::kRelu: return "relu";
-    case LayerOp::kAdd: return "add";
-    case LayerOp::kConcat: return "concat";
-    case LayerOp::kCrop: return "crop";
+    case LayerOp::kConv:
+      return "conv";
+    case LayerOp::kConvTranspose:
+      return "conv_transpose";
+    case LayerOp::kBatchNorm:
+      return "batch_norm";
+    case LayerOp::kRelu:
+      return "relu";
+    case LayerOp::kAdd:
+      return "add";
+    case LayerOp::kConcat:
+      return "concat";
+    case LayerOp::kCrop:
+      return "crop";
   }
   return "?";
 }
@@ -102,11 +109,13 @@ std::vector<std::int64_t> check_graph(const GraphSpec& graph, std::int64_t input
       case LayerOp::kConcat:
         out = 0;
         for (std::int64_t c : in) out += c;
-        if (out > kMaxChannels) fail(i, "has " + std::to_string(out) + " channels, more than " + std::to_string(kMaxChannels));
+        if (out > kMaxChannels)
+          fail(i, "has " + std::to_string(out) + " channels, more than " + std::to_string(kMaxChannels));
         break;
       case LayerOp::kCrop:
         for (const std::string* like : {&l.height.like, &l.width.like})
-          if (!like->empty() && !channels.count(*like)) fail(i, "crops to the size of '" + *like + "', which no earlier layer produces");
+          if (!like->empty() && !channels.count(*like))
+            fail(i, "crops to the size of '" + *like + "', which no earlier layer produces");
         break;
       case LayerOp::kRelu:
         break;

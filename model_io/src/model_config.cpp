@@ -53,7 +53,8 @@ class Reader {
 
   std::string text(const json& value, const std::string& field) const {
     if (!value.is_string() || value.get<std::string>().empty() || value.get<std::string>().size() > kMaxNameBytes)
-      fail(field, "must be a name of 1 to " + std::to_string(kMaxNameBytes) + " bytes, found " + value.dump().substr(0, 80));
+      fail(field,
+           "must be a name of 1 to " + std::to_string(kMaxNameBytes) + " bytes, found " + value.dump().substr(0, 80));
     return value.get<std::string>();
   }
 
@@ -99,8 +100,9 @@ GraphSpec parse_graph(const Reader& reader, const json& section) {
   reader.only(section, "graph", {"input", "output", "layers"});
   const json& layers = reader.member(section, "graph", "layers");
   if (!layers.is_array() || layers.empty() || static_cast<std::int64_t>(layers.size()) > kMaxGraphLayers)
-    reader.fail("graph.layers", "must be an array of 1 to " + std::to_string(kMaxGraphLayers) + " layers, found " +
-                                    (layers.is_array() ? std::to_string(layers.size()) + " layers" : layers.type_name()));
+    reader.fail("graph.layers",
+                "must be an array of 1 to " + std::to_string(kMaxGraphLayers) + " layers, found " +
+                    (layers.is_array() ? std::to_string(layers.size()) + " layers" : layers.type_name()));
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const json& j = layers[i];
     const std::string path = "graph.layers[" + std::to_string(i) + "]";
@@ -156,8 +158,9 @@ GraphSpec parse_graph(const Reader& reader, const json& section) {
     } else if (op == "concat") {
       l.op = LayerOp::kConcat;
     } else {
-      reader.fail(path + ".op", "is '" + op + "', not a layer the engine runs (conv, conv_transpose, batch_norm, relu, "
-                                "add, concat, crop)");
+      reader.fail(path + ".op", "is '" + op +
+                                    "', not a layer the engine runs (conv, conv_transpose, batch_norm, relu, "
+                                    "add, concat, crop)");
     }
     reader.only(j, path, known);
     graph.layers.push_back(std::move(l));
@@ -191,8 +194,8 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
   config.json = json_text;
   if (!root.is_object()) reader.fail("", "(the document) must be an object, found " + std::string(root.type_name()));
   reader.only(root, "",
-              {"format", "version", "input", "modules", "graph", "downsample_stride", "upsample_kernel", "batch_norm_eps", "head",
-               kProjectionSection, kPostprocessSection});
+              {"format", "version", "input", "modules", "graph", "downsample_stride", "upsample_kernel",
+               "batch_norm_eps", "head", kProjectionSection, kPostprocessSection});
   if (root.contains("format") && root["format"] != "lasernet-config")
     reader.fail("format", "must be \"lasernet-config\", found " + root["format"].dump());
   if (root.contains("version")) reader.integer(root["version"], "version", 1, 1);
@@ -206,7 +209,8 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
   if (root.contains("graph")) {
     for (const char* key : {"modules", "downsample_stride", "upsample_kernel", "batch_norm_eps"})
       if (root.contains(key))
-        reader.fail(key, "cannot stand beside a 'graph' section: the graph is the whole network (docs/model-config.md)");
+        reader.fail(key,
+                    "cannot stand beside a 'graph' section: the graph is the whole network (docs/model-config.md)");
     config.graph = parse_graph(reader, root["graph"]);
   } else {
     const json& modules = reader.member(root, "", "modules");
@@ -260,7 +264,8 @@ ModelConfig parse_model_config(const std::string& json_text, const std::string& 
       if (config.graph->layers[i].name == config.graph->output && channels[i] != config.head_channels())
         reader.fail("graph.output", "'" + config.graph->output + "' has " + std::to_string(channels[i]) +
                                         " channels, the head's classes and components need " +
-                                        std::to_string(config.head_channels()) + " (classes + 1, then 8 per component)");
+                                        std::to_string(config.head_channels()) +
+                                        " (classes + 1, then 8 per component)");
   }
   return config;
 }

@@ -14,7 +14,8 @@ inline std::vector<Point> synthetic_sweep(int azimuth_steps = 2000) {
   struct Obstacle {
     double cx, cy, half_l, half_w, top;
   };
-  const Obstacle obstacles[] = {{12, 3, 2.2, 0.9, 0.0}, {20, -4, 2.3, 1.0, -0.1}, {30, 8, 2.0, 0.9, 0.1}, {8, -8, 0.3, 0.3, 0.1}};
+  const Obstacle obstacles[] = {
+      {12, 3, 2.2, 0.9, 0.0}, {20, -4, 2.3, 1.0, -0.1}, {30, 8, 2.0, 0.9, 0.1}, {8, -8, 0.3, 0.3, 0.1}};
   const double sensor_height = 1.73, deg = M_PI / 180.0;
   std::vector<Point> points;
   for (int laser = 0; laser < 64; ++laser) {
@@ -27,7 +28,8 @@ inline std::vector<Point> synthetic_sweep(int azimuth_steps = 2000) {
       for (const Obstacle& o : obstacles) {
         // Slab intersection with the box [cx +- half_l] x [cy +- half_w] x [-sensor_height, top].
         double t0 = 0, t1 = 1e9;
-        const double lo[3] = {o.cx - o.half_l, o.cy - o.half_w, -sensor_height}, hi[3] = {o.cx + o.half_l, o.cy + o.half_w, o.top};
+        const double lo[3] = {o.cx - o.half_l, o.cy - o.half_w, -sensor_height},
+                     hi[3] = {o.cx + o.half_l, o.cy + o.half_w, o.top};
         const double d[3] = {dx, dy, dz};
         bool hit = true;
         for (int a = 0; a < 3 && hit; ++a) {

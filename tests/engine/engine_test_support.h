@@ -17,7 +17,8 @@ inline std::string small_config_json(const std::string& stride = "[1, 2]", const
   return R"({"input": {"channels": 5, "height": 16, "width": 64},
     "modules": {"1a": {"width": 8, "blocks": 2}, "2a": {"width": 8, "blocks": 2}, "3a": {"width": 16, "blocks": 1},
                 "1b": {"width": 8, "blocks": 1}, "2b": {"width": 16, "blocks": 1}, "1c": {"width": 16, "blocks": 2}},
-    "downsample_stride": )" + stride + R"(, "upsample_kernel": )" + kernel + R"(,
+    "downsample_stride": )" +
+         stride + R"(, "upsample_kernel": )" + kernel + R"(,
     "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]}})";
 }
 
@@ -29,12 +30,14 @@ inline std::string one_block_config_json(int height, int width, int narrow, int 
   const auto module = [](const std::string& name, const std::string& channels) {
     return "\"" + name + "\": {\"width\": " + channels + ", \"blocks\": 1}";
   };
-  return R"({"input": {"channels": 5, "height": )" + std::to_string(height) + R"(, "width": )" +
-         std::to_string(width) + R"(},
-    "modules": {)" + module("1a", n) + ", " + module("2a", n) + ", " + module("3a", w) + ", " + module("1b", n) + ", " +
+  return R"({"input": {"channels": 5, "height": )" + std::to_string(height) + R"(, "width": )" + std::to_string(width) +
+         R"(},
+    "modules": {)" +
+         module("1a", n) + ", " + module("2a", n) + ", " + module("3a", w) + ", " + module("1b", n) + ", " +
          module("2b", w) + ", " + module("1c", w) + R"(},
     "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
-    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]}, )" + extra + "}";
+    "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]}, )" +
+         extra + "}";
 }
 
 // A weight file with He-scaled random weights and batch-norm statistics far from identity, so
@@ -43,8 +46,8 @@ inline model_io::WeightFile random_weights(const std::string& config_json, unsig
   std::mt19937 rng(seed);
   std::normal_distribution<float> normal(0.0f, 1.0f);
   std::uniform_real_distribution<float> uniform(0.5f, 1.5f);
-  const auto params = model_io::expected_parameters(
-      model_io::graph_spec(model_io::parse_model_config(config_json, "test config")));
+  const auto params =
+      model_io::expected_parameters(model_io::graph_spec(model_io::parse_model_config(config_json, "test config")));
   std::vector<std::vector<float>> storage;
   std::vector<model_io::TensorToWrite> tensors;
   storage.reserve(params.size());

@@ -86,8 +86,8 @@ TEST(Graph, ShapesFollowEachKindAndMismatchesAreNamed) {
   }
   // A stride-2 column convolution halves the width: (16 + 2 - 3) / 2 + 1 = 8.
   g.nodes[4] = conv_node("d", g.input, 3, 4, 3, 2);
-  EXPECT_THAT([&] { infer_shapes(g, 8, 16); }, ::testing::ThrowsMessage<std::invalid_argument>(
-                                                    HasSubstr("c: adds values of different shapes")));
+  EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("c: adds values of different shapes")));
   const int concat = g.add(node(NodeKind::kConcat, "cat", {1, 4}));
   g.output = concat;
   g.nodes[3].removed = true;
@@ -110,8 +110,8 @@ TEST(Graph, ShapesFollowEachKindAndMismatchesAreNamed) {
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("crop: crops a 8x16 map to nothing")));
   g.nodes[concat].inputs = {4, 1};
   g.nodes[concat].crop[1].like_input = 1;
-  EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("crop: cannot crop a 8x8 map to the width 16 of a")));
+  EXPECT_THAT([&] { infer_shapes(g, 8, 16); }, ::testing::ThrowsMessage<std::invalid_argument>(
+                                                   HasSubstr("crop: cannot crop a 8x8 map to the width 16 of a")));
   g.nodes[1].window.in_channels = 5;
   EXPECT_THAT([&] { infer_shapes(g, 8, 16); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("a: input has 3 channels, expected 5")));

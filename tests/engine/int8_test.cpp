@@ -104,7 +104,8 @@ TEST(Int8, IsRefusedByNameWithoutScalesWithoutVnniOrWithScalesThatDoNotFit) {
   const model_io::WeightFile with_scales = calibrated(weights, 16, 64, 1);
   {
     test::ScopedFeatureMask mask(kernels::kInt8DotFeature);
-    EXPECT_THAT(refusal(with_scales, int8_options()), HasSubstr(test::needs(test::int8_implementation(), kernels::kInt8DotFeature)));
+    EXPECT_THAT(refusal(with_scales, int8_options()),
+                HasSubstr(test::needs(test::int8_implementation(), kernels::kInt8DotFeature)));
   }
   // Scales calibrated on the rewritten graph name values that an unrewritten one does not have.
   GraphOptions unfused = int8_options();
@@ -207,7 +208,8 @@ TEST(Calibration, RecordsEveryQuantizedValueAtItsGranularityAndRefusesMisuse) {
     EXPECT_EQ(channel_scales[i].value, values[i].name);
     EXPECT_EQ(channel_scales[i].scales.size(), static_cast<std::size_t>(values[i].channels));
     EXPECT_EQ(tensor_scales[i].scales.size(), 1u);
-    EXPECT_EQ(channel_scales[i].type, values[i].never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8);
+    EXPECT_EQ(channel_scales[i].type,
+              values[i].never_negative ? model_io::QuantizedType::kU8 : model_io::QuantizedType::kS8);
     // Nothing is zero, NaN or infinite.
     for (float s : channel_scales[i].scales) EXPECT_TRUE(std::isfinite(s) && s > 0.0f);
     EXPECT_TRUE(std::isfinite(tensor_scales[i].scales[0]) && tensor_scales[i].scales[0] > 0.0f);

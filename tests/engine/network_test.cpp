@@ -5,13 +5,12 @@
 
 #include <cctype>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
-#include <nlohmann/json.hpp>
-
+#include "../kernels/test_support.h"
 #include "engine_test_support.h"
 #include "lasernet/kernels/isa.h"
-#include "../kernels/test_support.h"
 
 namespace lasernet::engine {
 namespace {
@@ -218,7 +217,8 @@ TEST(Network, Bf16AgreesWithFp32WithinItsRoundingWithAndWithoutRewrites) {
       EXPECT_EQ(reorders, 4);
       bool head_writes_f32 = false;
       for (const std::string& step : steps)
-        head_writes_f32 = head_writes_f32 || (step.rfind("conv head", 0) == 0 && step.find(" nhwc f32 ") != std::string::npos);
+        head_writes_f32 =
+            head_writes_f32 || (step.rfind("conv head", 0) == 0 && step.find(" nhwc f32 ") != std::string::npos);
       EXPECT_TRUE(head_writes_f32);
     }
   }

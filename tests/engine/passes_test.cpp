@@ -7,7 +7,6 @@
 #include <cmath>
 #include <vector>
 
-
 namespace lasernet::engine {
 namespace {
 

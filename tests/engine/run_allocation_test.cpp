@@ -7,10 +7,10 @@
 #include <cstdlib>
 #include <new>
 
+#include "../detector/synthetic_sweep.h"
 #include "engine_test_support.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/engine/network.h"
-#include "../detector/synthetic_sweep.h"
 
 // The replacements pair malloc with free on purpose; GCC cannot see that both sides are ours.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -36,8 +36,9 @@ void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
 void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
 void* operator new(std::size_t n, std::align_val_t a) {
   note();
-  if (void* p = std::aligned_alloc(static_cast<std::size_t>(a), (n + static_cast<std::size_t>(a) - 1) /
-                                                                      static_cast<std::size_t>(a) * static_cast<std::size_t>(a)))
+  if (void* p = std::aligned_alloc(
+          static_cast<std::size_t>(a),
+          (n + static_cast<std::size_t>(a) - 1) / static_cast<std::size_t>(a) * static_cast<std::size_t>(a)))
     return p;
   throw std::bad_alloc();
 }
@@ -108,7 +109,8 @@ TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
 }
 
 TEST(RunAllocation, DetectAllocatesNothingInSteadyState) {
-  const std::string config = testing::one_block_config_json(32, 128, 8, 8, R"("postprocess": {"score_threshold": 0.2})");
+  const std::string config =
+      testing::one_block_config_json(32, 128, 8, 8, R"("postprocess": {"score_threshold": 0.2})");
   const model_io::WeightFile weights = testing::random_weights(config);
   const std::string path = ::testing::TempDir() + "/allocation.lnw";
   model_io::write_weight_file(path, config, model_io::tensors_to_write(weights));

@@ -41,7 +41,8 @@ lasernet_detector* make_detector() {
   lasernet_default_options(&options);
   options.max_points = kMaxPoints;
   lasernet_detector* detector = nullptr;
-  if (lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &detector) != LASERNET_OK) std::abort();
+  if (lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &detector) != LASERNET_OK)
+    std::abort();
   return detector;
 }
 

@@ -43,13 +43,26 @@ def main():
     config["head"] = {"classes": ["vehicle"], "components": [1]}
     state = randomize(LaserNet(config), 0).state_dict()
     torch.save({"state_dict": state, "config": json.dumps(config)}, os.path.join(tmp, "tiny.pt"))
-    subprocess.run([args.convert, "--checkpoint", os.path.join(tmp, "tiny.pt"), "--output", os.path.join(tmp, "tiny.lnw")],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [args.convert, "--checkpoint", os.path.join(tmp, "tiny.pt"), "--output", os.path.join(tmp, "tiny.lnw")],
+        check=True,
+        capture_output=True,
+    )
     write("weight_file", "tiny.lnw", open(os.path.join(tmp, "tiny.lnw"), "rb").read())
     # Version 2: the same with int8 activation scale records.
-    subprocess.run([args.quantize, "--model", os.path.join(tmp, "tiny.lnw"), "--calibration",
-                    os.path.join(ROOT, "models", "sample", "000000.bin"), "--output", os.path.join(tmp, "tiny-int8.lnw")],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            args.quantize,
+            "--model",
+            os.path.join(tmp, "tiny.lnw"),
+            "--calibration",
+            os.path.join(ROOT, "models", "sample", "000000.bin"),
+            "--output",
+            os.path.join(tmp, "tiny-int8.lnw"),
+        ],
+        check=True,
+        capture_output=True,
+    )
     write("weight_file", "tiny-int8.lnw", open(os.path.join(tmp, "tiny-int8.lnw"), "rb").read())
 
     small = {"w": torch.randn(2, 3), "h": torch.randn(4).half(), "t": torch.randn(3, 2).t(), "n": torch.tensor(5)}
@@ -65,8 +78,11 @@ def main():
     with zipfile.ZipFile(os.path.join(tmp, "tiny.pt")) as z:
         write("pickle", "state_dict.pkl", z.read([n for n in z.namelist() if n.endswith("data.pkl")][0]))
 
-    save_safetensors({"w": torch.randn(2, 3), "b": torch.randn(3).bfloat16()}, os.path.join(tmp, "s.safetensors"),
-                     {"lasernet_config": "{}"})
+    save_safetensors(
+        {"w": torch.randn(2, 3), "b": torch.randn(3).bfloat16()},
+        os.path.join(tmp, "s.safetensors"),
+        {"lasernet_config": "{}"},
+    )
     write("safetensors", "small.safetensors", open(os.path.join(tmp, "s.safetensors"), "rb").read())
 
     for name, array in (("f4.npy", np.arange(12, dtype=np.float32).reshape(3, 4)), ("f8.npy", np.ones((2, 1, 2)))):
@@ -74,19 +90,33 @@ def main():
         np.save(buffer, array)
         write("npy", name, buffer.getvalue())
 
-    header = ("VERSION 0.7\nFIELDS x y z intensity ring\nSIZE 4 4 4 4 2\nTYPE F F F F U\nCOUNT 1 1 1 1 1\n"
-              "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\n")
+    header = (
+        "VERSION 0.7\nFIELDS x y z intensity ring\nSIZE 4 4 4 4 2\nTYPE F F F F U\nCOUNT 1 1 1 1 1\n"
+        "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\n"
+    )
     write("pcd", "ascii.pcd", (header + "DATA ascii\n1 2 3 4 5\n-1 0.5 2 0 1\n10 -3 -1.5 0.2 63\n").encode())
-    records = b"".join(struct.pack("<ffffH", *p) for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63)))
+    records = b"".join(
+        struct.pack("<ffffH", *p) for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63))
+    )
     write("pcd", "binary.pcd", (header + "DATA binary\n").encode() + records)
     # binary_compressed: every point's x, then every y, z, intensity and ring, as LZF literal runs of
     # up to 32 bytes (the fuzzer's mutations make the back-references).
-    columns = [np.array([p[f] for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63))],
-                        dtype=np.uint16 if f == 4 else np.float32).tobytes() for f in range(5)]
+    columns = [
+        np.array(
+            [p[f] for p in ((1, 2, 3, 4, 5), (-1, 0.5, 2, 0, 1), (10, -3, -1.5, 0.2, 63))],
+            dtype=np.uint16 if f == 4 else np.float32,
+        ).tobytes()
+        for f in range(5)
+    ]
     unpacked = b"".join(columns)
-    stream = b"".join(bytes([len(unpacked[i:i + 32]) - 1]) + unpacked[i:i + 32] for i in range(0, len(unpacked), 32))
-    write("pcd", "binary_compressed.pcd", (header + "DATA binary_compressed\n").encode() +
-          struct.pack("<II", len(stream), len(unpacked)) + stream)
+    stream = b"".join(
+        bytes([len(unpacked[i : i + 32]) - 1]) + unpacked[i : i + 32] for i in range(0, len(unpacked), 32)
+    )
+    write(
+        "pcd",
+        "binary_compressed.pcd",
+        (header + "DATA binary_compressed\n").encode() + struct.pack("<II", len(stream), len(unpacked)) + stream,
+    )
     points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
     write("kitti_bin", "four.bin", points.tobytes())
     hostile_input_seeds(config, state)
@@ -102,20 +132,38 @@ def onnx_seeds(convert, config, tmp):
     dynamic = {"range_image": {2: "h", 3: "w"}, "head": {2: "h", 3: "w"}}
     for opset, axes in ((11, None), (17, dynamic)):
         path = os.path.join(tmp, f"tiny-{opset}.onnx")
-        torch.onnx.export(model, x, path, opset_version=opset, input_names=["range_image"], output_names=["head"],
-                          **({"dynamic_axes": axes} if axes else {}))
+        torch.onnx.export(
+            model,
+            x,
+            path,
+            opset_version=opset,
+            input_names=["range_image"],
+            output_names=["head"],
+            **({"dynamic_axes": axes} if axes else {}),
+        )
         write("onnx", f"tiny-opset{opset}.onnx", open(path, "rb").read())
     given = detector_config(config)
     given["input"] = dict(given["input"], height=8, width=16)
     with open(os.path.join(tmp, "onnx.json"), "w", encoding="utf-8") as f:
         json.dump(given, f)
     weights = os.path.join(tmp, "tiny-graph.lnw")
-    subprocess.run([convert, "--onnx", os.path.join(tmp, "tiny-17.onnx"), "--config", os.path.join(tmp, "onnx.json"),
-                    "--output", weights], check=True, capture_output=True)
+    subprocess.run(
+        [
+            convert,
+            "--onnx",
+            os.path.join(tmp, "tiny-17.onnx"),
+            "--config",
+            os.path.join(tmp, "onnx.json"),
+            "--output",
+            weights,
+        ],
+        check=True,
+        capture_output=True,
+    )
     data = open(weights, "rb").read()
     write("weight_file", "tiny-graph.lnw", data)
     config_bytes = struct.unpack_from("<Q", data, 32)[0]
-    write("config", "tiny-graph.json", data[64:64 + config_bytes])
+    write("config", "tiny-graph.json", data[64 : 64 + config_bytes])
 
 
 def hostile_input_seeds(config, state):
@@ -126,33 +174,51 @@ def hostile_input_seeds(config, state):
     # A two-tensor state dict: the layouts are what these seeds are for, and a whole network's
     # state would make every execution of the target slower.
     small = {"a.weight": torch.ones(2, 2), "a.bias": torch.zeros(2)}
-    for name, payload in (("numpy-scalars.pt", {"state_dict": {**small, "best": np.float64(0.5)}, "epoch": np.int64(3),
-                                                "config": json.dumps(config)}),
-                          ("model-state-dict.pt", {"model_state_dict": small, "optimizer_state_dict": {}}),
-                          ("config-dict.pt", {"net": small, "config": config})):
+    for name, payload in (
+        (
+            "numpy-scalars.pt",
+            {"state_dict": {**small, "best": np.float64(0.5)}, "epoch": np.int64(3), "config": json.dumps(config)},
+        ),
+        ("model-state-dict.pt", {"model_state_dict": small, "optimizer_state_dict": {}}),
+        ("config-dict.pt", {"net": small, "config": config}),
+    ):
         buffer = io.BytesIO()
         torch.save(payload, buffer)
         write("torch_checkpoint", name, buffer.getvalue())
         if name == "numpy-scalars.pt":
             with zipfile.ZipFile(io.BytesIO(buffer.getvalue())) as z:
                 write("pickle", "numpy-scalars.pkl", z.read([n for n in z.namelist() if n.endswith("data.pkl")][0]))
-    header = ("VERSION 0.7\nFIELDS x y z {field}\nSIZE 4 4 4 {size}\nTYPE F F F {type}\nCOUNT 1 1 1 1\n"
-              "WIDTH 2\nHEIGHT 1\nPOINTS 2\n")
-    write("pcd", "ascii-nan.pcd", (header.format(field="intensity", size=4, type="F") +
-                                   "DATA ascii\nnan nan nan 0\n1 -inf 2 0.5\n").encode())
-    write("pcd", "intensity-u8.pcd", (header.format(field="intensity", size=1, type="U") + "DATA binary\n").encode() +
-          struct.pack("<fffB", 1, 2, 3, 255) + struct.pack("<fffB", 4, 5, 6, 51))
-    write("pcd", "field-i.pcd", (header.format(field="i", size=2, type="U") + "DATA ascii\n1 2 3 65535\n4 5 6 0\n").encode())
+    header = (
+        "VERSION 0.7\nFIELDS x y z {field}\nSIZE 4 4 4 {size}\nTYPE F F F {type}\nCOUNT 1 1 1 1\n"
+        "WIDTH 2\nHEIGHT 1\nPOINTS 2\n"
+    )
+    write(
+        "pcd",
+        "ascii-nan.pcd",
+        (header.format(field="intensity", size=4, type="F") + "DATA ascii\nnan nan nan 0\n1 -inf 2 0.5\n").encode(),
+    )
+    write(
+        "pcd",
+        "intensity-u8.pcd",
+        (header.format(field="intensity", size=1, type="U") + "DATA binary\n").encode()
+        + struct.pack("<fffB", 1, 2, 3, 255)
+        + struct.pack("<fffB", 4, 5, 6, 51),
+    )
+    write(
+        "pcd",
+        "field-i.pcd",
+        (header.format(field="i", size=2, type="U") + "DATA ascii\n1 2 3 65535\n4 5 6 0\n").encode(),
+    )
     write("pcd", "regression-negative-width", b"FIELDS x y z intensity\nWIDTH -5\nDATA ascii\n")
     tensors = {"a": torch.ones(4), "b": torch.ones(4)}
     path = os.path.join(tempfile.mkdtemp(), "overlap.safetensors")
     save_safetensors(tensors, path, {"lasernet_config": "{}"})
     blob = open(path, "rb").read()
     length = struct.unpack("<Q", blob[:8])[0]
-    st_header = json.loads(blob[8:8 + length])
+    st_header = json.loads(blob[8 : 8 + length])
     st_header["b"]["data_offsets"] = [8, 24]
     encoded = json.dumps(st_header).encode().ljust(length)
-    write("safetensors", "regression-overlap", struct.pack("<Q", len(encoded)) + encoded + blob[8 + length:])
+    write("safetensors", "regression-overlap", struct.pack("<Q", len(encoded)) + encoded + blob[8 + length :])
     buffer = io.BytesIO()
     np.save(buffer, np.zeros((0, 5, 4, 8), np.float32))
     write("npy", "empty-batch.npy", buffer.getvalue())
@@ -162,8 +228,8 @@ def hostile_input_seeds(config, state):
     layout = lambda count, stride, *offsets: struct.pack("<6Q", count << 1, stride, *offsets)
     write("c_api_points", "packed", layout(3, 16, 0, 4, 8, 12) + records)
     write("c_api_points", "pointcloud2-padded", layout(3, 32, 0, 4, 8, 16) + records * 2)
-    write("c_api_points", "regression-offset-wraps", layout(3, 16, 2 ** 64 - 4, 4, 8, 12) + records)
-    write("c_api_points", "regression-stride-wraps", layout(3, 2 ** 64 - 1, 0, 4, 8, 12) + records)
+    write("c_api_points", "regression-offset-wraps", layout(3, 16, 2**64 - 4, 4, 8, 12) + records)
+    write("c_api_points", "regression-stride-wraps", layout(3, 2**64 - 1, 0, 4, 8, 12) + records)
     for name in ("lasernet-64x512.json", "lasernet-small-64x512.json"):
         write("config", name, open(os.path.join(ROOT, "models", name), "rb").read())
     typo = json.load(open(os.path.join(ROOT, "models", "lasernet-small-64x512.json")))

@@ -1,3 +1,5 @@
+#include "lasernet/kernels/batch_norm.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -5,7 +7,6 @@
 #include <vector>
 
 #include "lasernet/kernels/aligned_buffer.h"
-#include "lasernet/kernels/batch_norm.h"
 #include "lasernet/kernels/conv2d.h"
 #include "lasernet/kernels/conv_transpose2d.h"
 #include "lasernet/kernels/reference.h"

@@ -21,9 +21,9 @@ namespace {
 using kernels::AlignedBuffer;
 using kernels::Bf16;
 using kernels::ConvImplementation;
-using kernels::DType;
 using kernels::ConvLayer;
 using kernels::ConvTensors;
+using kernels::DType;
 using kernels::Layout;
 
 struct Case {
@@ -80,16 +80,24 @@ std::vector<Case> cases() {
   std::vector<Case> out = {
       // Each of LaserNet's kinds of convolution, at a reduced width, with channel counts that are
       // and are not whole vectors (8 on AVX2, 16 on AVX-512) and blocks (32 / 64).
-      conv_case(64, 64, 3, 37, 3, 1, true),    conv_case(64, 128, 2, 40, 3, 2, false),
-      conv_case(192, 128, 2, 19, 3, 1, false), conv_case(64, 128, 3, 21, 1, 2, false),
-      conv_case(5, 64, 4, 23, 3, 1, false),    conv_case(128, 43, 2, 30, 1, 1, false),
-      conv_case(17, 9, 3, 11, 3, 1, true),     conv_case(3, 70, 5, 7, 5, 2, true),
-      conv_case(1, 1, 1, 1, 3, 1, false),      upsample_case(128, 64, 2, 15, 4, 2),
+      conv_case(64, 64, 3, 37, 3, 1, true),
+      conv_case(64, 128, 2, 40, 3, 2, false),
+      conv_case(192, 128, 2, 19, 3, 1, false),
+      conv_case(64, 128, 3, 21, 1, 2, false),
+      conv_case(5, 64, 4, 23, 3, 1, false),
+      conv_case(128, 43, 2, 30, 1, 1, false),
+      conv_case(17, 9, 3, 11, 3, 1, true),
+      conv_case(3, 70, 5, 7, 5, 2, true),
+      conv_case(1, 1, 1, 1, 3, 1, false),
+      upsample_case(128, 64, 2, 15, 4, 2),
       // 1x1 layers without padding run as one row of every pixel; those of 6 channels or fewer
       // keep their weights in registers on AVX-512 (the first layer's projection is 5 -> 64).
-      conv_case(5, 64, 4, 23, 1, 1, true),     sliced(conv_case(6, 70, 3, 9, 1, 1, false), 3, 5),
-      sliced(conv_case(3, 44, 2, 13, 1, 1, true), 2, 1), conv_case(7, 40, 3, 22, 1, 2, true),
-      upsample_case(64, 128, 2, 9, 8, 4),      upsample_case(13, 21, 3, 5, 3, 2),
+      conv_case(5, 64, 4, 23, 1, 1, true),
+      sliced(conv_case(6, 70, 3, 9, 1, 1, false), 3, 5),
+      sliced(conv_case(3, 44, 2, 13, 1, 1, true), 2, 1),
+      conv_case(7, 40, 3, 22, 1, 2, true),
+      upsample_case(64, 128, 2, 9, 8, 4),
+      upsample_case(13, 21, 3, 5, 3, 2),
   };
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> coin(0, 1), small(1, 40), extra(0, 5);
@@ -367,8 +375,7 @@ TEST(ConvImplementations, Bf16MatchesItsReferenceTwinOnBothOutputTypesAndThreadC
               }
               const double accumulation = test::dot_error_bound(terms, bound_basis[ch * oh * ow + p], 2);
               const double tolerance =
-                  accumulation +
-                  (output == DType::kBf16 ? std::ldexp(std::fabs(expected[i]) + accumulation, -8) : 0.0);
+                  accumulation + (output == DType::kBf16 ? std::ldexp(std::fabs(expected[i]) + accumulation, -8) : 0.0);
               ASSERT_NEAR(y[i], expected[i], tolerance) << what << " at pixel " << p << " channel " << ch;
             }
           }
@@ -481,12 +488,14 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
     const auto residual_scale = test::random_floats(static_cast<std::size_t>(s.out_channels), rng, 0.002f, 0.2f);
     const auto output_scale = test::random_floats(static_cast<std::size_t>(s.out_channels), rng, 0.005f, 0.05f);
     c.layer.quantization = {input_scale.data(), residual_scale.data(), output_scale.data()};
-    const auto x = random_integers<std::uint8_t>(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), 0, 255, rng);
+    const auto x =
+        random_integers<std::uint8_t>(static_cast<std::size_t>(s.in_channels * s.in_h * s.in_w), 0, 255, rng);
     const auto weight = test::random_floats(c.layer.weight_floats(), rng);
     const auto bias = test::random_floats(static_cast<std::size_t>(s.out_channels), rng);
     std::vector<float> integers(weight.size()), channel_scale(static_cast<std::size_t>(s.out_channels));
     kernels::quantize_conv_weights(c.layer, weight.data(), input_scale.data(), integers.data(), channel_scale.data());
-    const std::vector<std::uint8_t> x_nhwc = integers_nhwc(x, s.in_channels, s.in_h, s.in_w, in_stride, std::uint8_t{77});
+    const std::vector<std::uint8_t> x_nhwc =
+        integers_nhwc(x, s.in_channels, s.in_h, s.in_w, in_stride, std::uint8_t{77});
 
     for (DType residual_type : {DType::kU8, DType::kS8}) {
       if (!c.residual && residual_type == DType::kS8) continue;
@@ -517,10 +526,12 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
                                                      : static_cast<float>(res_nhwc[i])) *
                         (ch < s.out_channels ? residual_scale[ch] : 0.0f);
         }
-        const std::int64_t per_channel = static_cast<std::int64_t>(weight.size()) / std::max<std::int64_t>(s.out_channels, 1);
+        const std::int64_t per_channel =
+            static_cast<std::int64_t>(weight.size()) / std::max<std::int64_t>(s.out_channels, 1);
         for (std::size_t i = 0; i < weight.size(); ++i) {
-          const std::int64_t co = c.layer.transposed ? (static_cast<std::int64_t>(i) / (s.kernel_h * s.kernel_w)) % s.out_channels
-                                                     : static_cast<std::int64_t>(i) / per_channel;
+          const std::int64_t co = c.layer.transposed
+                                      ? (static_cast<std::int64_t>(i) / (s.kernel_h * s.kernel_w)) % s.out_channels
+                                      : static_cast<std::int64_t>(i) / per_channel;
           w_real[i] = static_cast<float>(static_cast<double>(integers[i]) * channel_scale[co]);
         }
         ConvTensors d = t;
@@ -618,11 +629,11 @@ TEST(Reorder, ConvertsToBf16ByRoundingAndBackExactly) {
   auto x = test::random_floats(static_cast<std::size_t>(c * h * w), rng, -300.0f, 300.0f);
   x[0] = std::nanf("");
   std::vector<Bf16> nhwc(static_cast<std::size_t>(h * w * stride), 7);
-  kernels::reorder(x.data(), {Layout::kNchw, DType::kF32, 0}, nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, c,
-                   h, w, 2);
+  kernels::reorder(x.data(), {Layout::kNchw, DType::kF32, 0}, nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, c, h,
+                   w, 2);
   std::vector<float> back(x.size());
-  kernels::reorder(nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, back.data(), {Layout::kNchw, DType::kF32, 0},
-                   c, h, w, 2);
+  kernels::reorder(nhwc.data(), {Layout::kNhwc, DType::kBf16, stride}, back.data(), {Layout::kNchw, DType::kF32, 0}, c,
+                   h, w, 2);
   EXPECT_TRUE(std::isnan(back[0]));
   for (std::int64_t ch = 0; ch < c; ++ch)
     for (std::int64_t p = 0; p < h * w; ++p) {
@@ -654,9 +665,10 @@ TEST(Reorder, QuantizesPerChannelExactlyAsQuantizeAndDequantizesExactly) {
   x[7 * h * w + 1] = -3.5f * scales[7];
   const std::vector<float> x_nhwc = to_layout(x, c, h, w, Layout::kNhwc, stride, 0.0f);
   for (DType type : {DType::kU8, DType::kS8}) {
-    std::vector<std::uint8_t> q(static_cast<std::size_t>(h * w * stride), 0xA5), q_nchw(static_cast<std::size_t>(c * h * w));
-    kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q.data(), {Layout::kNhwc, type, stride, scales.data()},
-                     c, h, w, 2);
+    std::vector<std::uint8_t> q(static_cast<std::size_t>(h * w * stride), 0xA5),
+        q_nchw(static_cast<std::size_t>(c * h * w));
+    kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q.data(),
+                     {Layout::kNhwc, type, stride, scales.data()}, c, h, w, 2);
     kernels::reorder(x_nhwc.data(), {Layout::kNhwc, DType::kF32, stride}, q_nchw.data(),
                      {Layout::kNchw, type, 0, scales.data()}, c, h, w, 1);
     for (std::int64_t ch = 0; ch < c; ++ch) {
@@ -677,12 +689,13 @@ TEST(Reorder, QuantizesPerChannelExactlyAsQuantizeAndDequantizesExactly) {
     EXPECT_EQ(kernels::quantize(3.5f, 1.0f, type), 4.0f);
     EXPECT_EQ(kernels::quantize(1e30f, 1.0f, type), type == DType::kU8 ? 255.0f : 127.0f);
     std::vector<float> back(static_cast<std::size_t>(c * h * w));
-    kernels::reorder(q.data(), {Layout::kNhwc, type, stride, scales.data()}, back.data(), {Layout::kNchw, DType::kF32, 0},
-                     c, h, w, 2);
+    kernels::reorder(q.data(), {Layout::kNhwc, type, stride, scales.data()}, back.data(),
+                     {Layout::kNchw, DType::kF32, 0}, c, h, w, 2);
     for (std::int64_t ch = 0; ch < c; ++ch)
       for (std::int64_t p = 0; p < h * w; ++p) {
         const std::uint8_t bits = q[p * stride + ch];
-        const float value = type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(bits)) : static_cast<float>(bits);
+        const float value =
+            type == DType::kS8 ? static_cast<float>(static_cast<std::int8_t>(bits)) : static_cast<float>(bits);
         ASSERT_EQ(back[ch * h * w + p], value * scales[ch]);
       }
   }
@@ -709,7 +722,7 @@ TEST(Bf16, TheKernelsStoreRoundsExactlyAsFloatToBf16) {
   for (std::size_t i = 0; i < bias.size(); ++i) {
     std::uint32_t b = any_bits(rng);
     if (i % 4 == 1) b = (b & 0xffff0000u) | 0x8000u;  // an exact tie
-    if (i % 16 == 2) b &= 0x807fffffu;                 // a denormal
+    if (i % 16 == 2) b &= 0x807fffffu;                // a denormal
     std::memcpy(&bias[i], &b, sizeof b);
   }
   ConvLayer layer;
@@ -742,14 +755,14 @@ TEST(Bf16, RoundsToNearestEvenLikeTheInstruction) {
     std::memcpy(&f, &b, sizeof f);
     return kernels::float_to_bf16(f);
   };
-  EXPECT_EQ(bits(0x3f800000u), 0x3f80);  // 1.0
-  EXPECT_EQ(bits(0x3f808000u), 0x3f80);  // a tie, to even (down)
-  EXPECT_EQ(bits(0x3f818000u), 0x3f82);  // a tie, to even (up)
-  EXPECT_EQ(bits(0x3f808001u), 0x3f81);  // above the tie
-  EXPECT_EQ(bits(0x3f807fffu), 0x3f80);  // below the tie
-  EXPECT_EQ(bits(0x7f7fffffu), 0x7f80);  // the largest float rounds to infinity
-  EXPECT_EQ(bits(0x00400000u), 0x0000);  // a denormal flushes to zero
-  EXPECT_EQ(bits(0x80400000u), 0x8000);  // with its sign
+  EXPECT_EQ(bits(0x3f800000u), 0x3f80);           // 1.0
+  EXPECT_EQ(bits(0x3f808000u), 0x3f80);           // a tie, to even (down)
+  EXPECT_EQ(bits(0x3f818000u), 0x3f82);           // a tie, to even (up)
+  EXPECT_EQ(bits(0x3f808001u), 0x3f81);           // above the tie
+  EXPECT_EQ(bits(0x3f807fffu), 0x3f80);           // below the tie
+  EXPECT_EQ(bits(0x7f7fffffu), 0x7f80);           // the largest float rounds to infinity
+  EXPECT_EQ(bits(0x00400000u), 0x0000);           // a denormal flushes to zero
+  EXPECT_EQ(bits(0x80400000u), 0x8000);           // with its sign
   EXPECT_EQ(bits(0x7f800001u) & 0x7fc0, 0x7fc0);  // a signalling NaN comes out quiet
   EXPECT_EQ(kernels::bf16_to_float(0xc0a0), -5.0f);
 }

@@ -140,7 +140,8 @@ TEST_P(ConvIsaTest, Conv2dMatchesDirectReference) {
       // A workspace of NaNs: any output that reads a float conv2d did not write there is NaN.
       std::fill(ws.data(), ws.data() + ws.size(), std::nanf(""));
       kernels::conv2d(s, x.data(), w.data(), e, ConvOutput{got.data()}, ws.data(), ws.size(), threads);
-      expect_within_bound(got, expected, abs_sum, s.patch_size(), describe(s) + " " + test::isa_label(GetParam(), threads));
+      expect_within_bound(got, expected, abs_sum, s.patch_size(),
+                          describe(s) + " " + test::isa_label(GetParam(), threads));
     }
   }
 }
@@ -206,8 +207,7 @@ TEST_P(ConvIsaTest, ConvTranspose2dMatchesScatterReference) {
           for (int threads : {1, 2}) {
             std::vector<float> got(out_count, -9.0f);
             AlignedBuffer ws(kernels::conv_transpose2d_workspace_floats(s, threads));
-            kernels::conv_transpose2d(s, x.data(), w.data(), e, ConvOutput{got.data()}, ws.data(), ws.size(),
-                                      threads);
+            kernels::conv_transpose2d(s, x.data(), w.data(), e, ConvOutput{got.data()}, ws.data(), ws.size(), threads);
             // Each output sums at most in_c * kh * kw products.
             expect_within_bound(got, expected, abs_sum, s.in_channels * k * k,
                                 describe(s) + " " + test::isa_label(GetParam(), threads));

@@ -1,3 +1,5 @@
+#include "lasernet/kernels/gemm.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +8,6 @@
 #include <vector>
 
 #include "lasernet/kernels/aligned_buffer.h"
-#include "lasernet/kernels/gemm.h"
 #include "lasernet/kernels/reference.h"
 #include "test_support.h"
 
@@ -78,7 +79,7 @@ std::vector<GemmCase> random_cases(std::mt19937& rng, int count) {
   std::vector<GemmCase> cases;
   for (int i = 0; i < count; ++i) {
     GemmCase c{sizes[pick(rng)], sizes[pick(rng)], sizes[pick(rng)], coin(rng) == 1, coin(rng) == 1,
-               coin(rng) == 1, coin(rng) == 1, coin(rng) == 1, pad(rng)};
+               coin(rng) == 1,   coin(rng) == 1,   coin(rng) == 1,   pad(rng)};
     if (c.m * c.n * c.k > 4'000'000) c.k = 9;  // keeps the double-precision reference quick
     cases.push_back(c);
   }

@@ -57,12 +57,14 @@ TEST(HullIou, PointsFromEverySweepOfAMovingTrackAggregateRigidly) {
   for (int i = 0; i < 30; ++i) {
     const Point2 local = all_local[2 * 30 + i];
     const double c = std::cos(reference_label.heading), s = std::sin(reference_label.heading);
-    track[2].points[i] = {reference_label.center_x + c * local.x - s * local.y, reference_label.center_y + s * local.x + c * local.y};
+    track[2].points[i] = {reference_label.center_x + c * local.x - s * local.y,
+                          reference_label.center_y + s * local.x + c * local.y};
   }
   TrackObservation at_once{reference_label, {}};
   for (const Point2& local : all_local) {
     const double c = std::cos(reference_label.heading), s = std::sin(reference_label.heading);
-    at_once.points.push_back({reference_label.center_x + c * local.x - s * local.y, reference_label.center_y + s * local.x + c * local.y});
+    at_once.points.push_back(
+        {reference_label.center_x + c * local.x - s * local.y, reference_label.center_y + s * local.x + c * local.y});
   }
   const double expected = hull_iou({at_once}, 0);
   EXPECT_GT(expected, 0.5);
@@ -72,7 +74,8 @@ TEST(HullIou, PointsFromEverySweepOfAMovingTrackAggregateRigidly) {
 }
 
 TEST(ScaleMapping, SolvesThePapersAnchors) {
-  for (const auto& anchors : std::vector<std::array<double, 3>>{{2.0, 0.05, 0.01}, {1.0, 0.05, 0.01}, {0.5, 0.05, 0.01}, {0.1, 0.05, 0.01}}) {
+  for (const auto& anchors :
+       std::vector<std::array<double, 3>>{{2.0, 0.05, 0.01}, {1.0, 0.05, 0.01}, {0.5, 0.05, 0.01}, {0.1, 0.05, 0.01}}) {
     const ScaleMapping m = scale_mapping_from_anchors(anchors[0], anchors[1], anchors[2]);
     EXPECT_NEAR(m(0.0), anchors[0], 1e-12);
     EXPECT_NEAR(m(0.5), anchors[1], 1e-12);

@@ -49,16 +49,20 @@ def main():
         detections = os.path.join(work, "detections")
         os.makedirs(labels)
         os.makedirs(detections)
-        objects = [bike(10, 1, 0.2, 1.8, 0.6, label=box(10, 1, 0.25, 1.7, 0.6)),
-                   bike(30, -2, 0.0, 1.8, 0.6),
-                   bike(-10, 0, 0.0, 1.8, 0.6),
-                   bike(80, 0, 0.0, 1.8, 0.6),
-                   bike(20, 5, 0.0, 4.0, 1.8, cls="vehicle")]
+        objects = [
+            bike(10, 1, 0.2, 1.8, 0.6, label=box(10, 1, 0.25, 1.7, 0.6)),
+            bike(30, -2, 0.0, 1.8, 0.6),
+            bike(-10, 0, 0.0, 1.8, 0.6),
+            bike(80, 0, 0.0, 1.8, 0.6),
+            bike(20, 5, 0.0, 4.0, 1.8, cls="vehicle"),
+        ]
         json.dump({"objects": objects}, open(os.path.join(labels, "000000.json"), "w"))
-        found = [detection("bike", 10.3, 1, 0.2 + math.pi / 2, 0.6, 1.5, 0.6),
-                 detection("bike", 10.1, 1, 0.2, 3.0, 2.0, 0.4),
-                 detection("bike", 31.2, -2, 0.0, 1.8, 0.6, 0.9),
-                 detection("vehicle", 30.5, -2, 0.0, 1.8, 0.6, 0.9)]
+        found = [
+            detection("bike", 10.3, 1, 0.2 + math.pi / 2, 0.6, 1.5, 0.6),
+            detection("bike", 10.1, 1, 0.2, 3.0, 2.0, 0.4),
+            detection("bike", 31.2, -2, 0.0, 1.8, 0.6, 0.9),
+            detection("vehicle", 30.5, -2, 0.0, 1.8, 0.6, 0.9),
+        ]
         json.dump({"detections": found}, open(os.path.join(detections, "s101_000000.json"), "w"))
         sweeps, labelled, matched, points = collect(detections, os.path.join(work, "heldout"), "bike", 1.0)
         table, confusion_sweeps = confusion(detections, os.path.join(work, "heldout"), 1.0)
@@ -73,16 +77,22 @@ def main():
     check(f"one sweep read: {sweeps}", sweeps == 1)
     check(f"two bikes in the region: {len(labelled)}", len(labelled) == 2)
     check(f"one found within 1 m: {len(matched)}", len(matched) == 1)
-    check(f"bike A's detection errors, long side first: {matched[0] if matched else None}",
-          bool(matched) and close(matched[0], (-0.3, 0.0, 0.0, 0.3)))
+    check(
+        f"bike A's detection errors, long side first: {matched[0] if matched else None}",
+        bool(matched) and close(matched[0], (-0.3, 0.0, 0.0, 0.3)),
+    )
     check(f"bike A's label errors: {labelled[0]}", close(labelled[0], (-0.1, 0.0, 0.05, 0.0)))
     check(f"bike B's label is exact: {labelled[1]}", close(labelled[1], (0.0, 0.0, 0.0, 0.0)))
     check(f"points carried: {points}", points == [40])
     check(f"confusion read one sweep: {confusion_sweeps}", confusion_sweeps == 1)
-    check(f"confusion of the bikes: {table.get('bike')}",
-          table.get("bike") == {"objects": 2, "own": 1, "none": 0, "only": {"vehicle": 1}})
-    check(f"confusion of the vehicle: {table.get('vehicle')}",
-          table.get("vehicle") == {"objects": 1, "own": 0, "none": 1, "only": {}})
+    check(
+        f"confusion of the bikes: {table.get('bike')}",
+        table.get("bike") == {"objects": 2, "own": 1, "none": 0, "only": {"vehicle": 1}},
+    )
+    check(
+        f"confusion of the vehicle: {table.get('vehicle')}",
+        table.get("vehicle") == {"objects": 1, "own": 0, "none": 1, "only": {}},
+    )
     try:
         collect(os.path.join(ROOT, "no-such-folder"), ROOT, "bike", 1.0)
         check("a folder without detections is an error", False)

@@ -29,7 +29,10 @@ def laplace(rng, scale):
 def corner_list(box):
     (x, y), h, l, w = box["center"], box["heading"], box["length"], box["width"]
     c, s = math.cos(h), math.sin(h)
-    return [[x + c * a - s * b, y + s * a + c * b] for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))]
+    return [
+        [x + c * a - s * b, y + s * a + c * b]
+        for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))
+    ]
 
 
 def detection(box, cls, score, rng, maps=None):
@@ -49,11 +52,21 @@ def detection(box, cls, score, rng, maps=None):
         m = maps[cls]
         ox, oy = m["range_offset"] * x / r, m["range_offset"] * y / r
         corners = [[cx + ox, cy + oy] for cx, cy in corners]
-        scales = [math.hypot(m["along"][0] * scales[0], m["along"][1]),
-                  math.hypot(m["across"][0] * scales[1], m["across"][1])]
+        scales = [
+            math.hypot(m["along"][0] * scales[0], m["along"][1]),
+            math.hypot(m["across"][0] * scales[1], m["across"][1]),
+        ]
     centre = [sum(c[0] for c in corners) / 4, sum(c[1] for c in corners) / 4]
-    return {"class": cls, "score": score, "center": centre, "heading": h, "length": box["length"],
-            "width": box["width"], "corners": corners, "corner_scales": [scales] * 4}
+    return {
+        "class": cls,
+        "score": score,
+        "center": centre,
+        "heading": h,
+        "length": box["length"],
+        "width": box["width"],
+        "corners": corners,
+        "corner_scales": [scales] * 4,
+    }
 
 
 def write_detections(sequence, out, maps=None, calibrated=False):
@@ -61,10 +74,12 @@ def write_detections(sequence, out, maps=None, calibrated=False):
     os.makedirs(out, exist_ok=True)
     for path in sorted(glob.glob(os.path.join(sequence, "labels", "*.json"))):
         labels = json.load(open(path))
-        detections = [detection(o["true_sensor"], o["class"], 0.5 + 0.5 / (1 + o["track"]), rng, maps)
-                      for o in labels["objects"]]
-        json.dump({"detections": detections, "calibrated": calibrated},
-                  open(os.path.join(out, os.path.basename(path)), "w"))
+        detections = [
+            detection(o["true_sensor"], o["class"], 0.5 + 0.5 / (1 + o["track"]), rng, maps) for o in labels["objects"]
+        ]
+        json.dump(
+            {"detections": detections, "calibrated": calibrated}, open(os.path.join(out, os.path.basename(path)), "w")
+        )
 
 
 def main():
@@ -78,8 +93,23 @@ def main():
     raw = os.path.join(args.work, "raw")
     write_detections(sequence, raw)
     fitted = os.path.join(args.work, "fitted.json")
-    result = subprocess.run([args.calibrate, "--model", args.model, "--labels", sequence, "--detections", raw, "--truth",
-                             "true", "--output", fitted], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            args.calibrate,
+            "--model",
+            args.model,
+            "--labels",
+            sequence,
+            "--detections",
+            raw,
+            "--truth",
+            "true",
+            "--output",
+            fitted,
+        ],
+        capture_output=True,
+        text=True,
+    )
     print(result.stdout, result.stderr)
     failures = []
 
@@ -95,20 +125,27 @@ def main():
         m = maps[cls]
         # The median of a centre error that is the mean of four corners' Laplace noise (scale
         # 0.05 m or less along the ray): its standard error over hundreds of boxes is below 3 mm.
-        check(f"{cls}: range offset {m['range_offset']:.4f} within 0.01 of {SHORTFALL}",
-              abs(m["range_offset"] - SHORTFALL) < 0.01)
+        check(
+            f"{cls}: range offset {m['range_offset']:.4f} within 0.01 of {SHORTFALL}",
+            abs(m["range_offset"] - SHORTFALL) < 0.01,
+        )
         for axis, claimed in (("along", CLAIMED * TRUE_ALONG), ("across", CLAIMED * TRUE_ACROSS)):
             k, c = m[axis]
             # The map must give back the true scale; matching at the class IoU drops some of the
             # largest errors, so within 15% rather than the fit's own grid step.
             mapped = math.hypot(k * claimed, c) / (claimed / CLAIMED)
-            check(f"{cls} {axis}: mapped scale {mapped:.3f} of the true one (k {k:.3f}, c {c:.4f})",
-                  abs(mapped - 1) < 0.15)
+            check(
+                f"{cls} {axis}: mapped scale {mapped:.3f} of the true one (k {k:.3f}, c {c:.4f})",
+                abs(mapped - 1) < 0.15,
+            )
     calibrated = os.path.join(args.work, "calibrated")
     write_detections(sequence, calibrated, maps)
     summary = os.path.join(args.work, "summary.json")
-    subprocess.run([args.eval, "--labels", sequence, "--detections", calibrated, "--truth", "true", "--json", summary],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [args.eval, "--labels", sequence, "--detections", calibrated, "--truth", "true", "--json", summary],
+        check=True,
+        capture_output=True,
+    )
     for cls in ("vehicle", "pedestrian"):
         cal = json.load(open(summary))["classes"][cls]["calibration"]["all"]
         # The along and across scales each right: the pooled scores follow one standard Laplace, so
@@ -118,13 +155,30 @@ def main():
         check(f"{cls}: 90% coverage {cal['coverage_90']['value']:.3f}", abs(cal["coverage_90"]["value"] - 0.9) < 0.05)
     marked = os.path.join(args.work, "marked")
     write_detections(sequence, marked, calibrated=True)
-    refused = subprocess.run([args.calibrate, "--model", args.model, "--labels", sequence, "--detections", marked,
-                              "--output", os.path.join(args.work, "never.json")], capture_output=True, text=True)
-    check("calibrated detections are refused by name",
-          refused.returncode == 1 and "went through a model's calibration" in refused.stderr
-          and not os.path.exists(os.path.join(args.work, "never.json")))
-    missing = subprocess.run([args.calibrate, "--labels", sequence, "--detections", raw, "--output", fitted],
-                             capture_output=True, text=True)
+    refused = subprocess.run(
+        [
+            args.calibrate,
+            "--model",
+            args.model,
+            "--labels",
+            sequence,
+            "--detections",
+            marked,
+            "--output",
+            os.path.join(args.work, "never.json"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    check(
+        "calibrated detections are refused by name",
+        refused.returncode == 1
+        and "went through a model's calibration" in refused.stderr
+        and not os.path.exists(os.path.join(args.work, "never.json")),
+    )
+    missing = subprocess.run(
+        [args.calibrate, "--labels", sequence, "--detections", raw, "--output", fitted], capture_output=True, text=True
+    )
     check("a missing --model is a usage error", missing.returncode == 2 and "--model" in missing.stderr)
     print(f"{len(failures) == 0 and 'all' or len(failures)} checks {'passed' if not failures else 'failed'}")
     return 1 if failures else 0

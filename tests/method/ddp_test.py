@@ -36,7 +36,8 @@ PORT = 20000 + os.getpid() % 20000
 CONFIG = {
     "input": {"channels": 5, "height": 8, "width": 32},
     "modules": {n: {"width": 4, "blocks": 1} for n in ("1a", "2a", "3a", "1b", "2b", "1c")},
-    "downsample_stride": [1, 2], "upsample_kernel": [1, 4],
+    "downsample_stride": [1, 2],
+    "upsample_kernel": [1, 4],
     "head": {"classes": ["vehicle", "bike", "pedestrian"], "components": [3, 1, 1]},
 }
 
@@ -54,17 +55,31 @@ def write_data(root, samples=16, seed=5):
         name = f"{n:06d}"
         angle = np.linspace(-np.pi / 4, np.pi / 4, w)[None, :].repeat(h, 0)
         distance = rng.uniform(5, 30, (h, w))
-        points = np.stack([distance * np.cos(angle), distance * np.sin(angle), rng.uniform(-2, 1, (h, w))]).astype(np.float32)
-        image = np.concatenate([distance[None], points[2:3], angle[None], rng.uniform(0, 1, (1, h, w)),
-                                np.ones((1, h, w))]).astype(np.float32)
+        points = np.stack([distance * np.cos(angle), distance * np.sin(angle), rng.uniform(-2, 1, (h, w))]).astype(
+            np.float32
+        )
+        image = np.concatenate(
+            [distance[None], points[2:3], angle[None], rng.uniform(0, 1, (1, h, w)), np.ones((1, h, w))]
+        ).astype(np.float32)
         np.save(os.path.join(sequence, "images", name + ".image.npy"), image)
         np.save(os.path.join(sequence, "images", name + ".points.npy"), points)
         objects = []
-        for track, (cls, size) in enumerate((("vehicle", (4.5, 2.0)), ("bike", (1.8, 0.7)), ("pedestrian", (0.7, 0.7)))):
+        for track, (cls, size) in enumerate(
+            (("vehicle", (4.5, 2.0)), ("bike", (1.8, 0.7)), ("pedestrian", (0.7, 0.7)))
+        ):
             row, col = rng.integers(0, h), rng.integers(0, w)
-            objects.append({"class": cls, "track": track, "label_sensor": {
-                "center": [float(points[0, row, col]), float(points[1, row, col])], "heading": float(rng.uniform(-3, 3)),
-                "length": size[0], "width": size[1]}})
+            objects.append(
+                {
+                    "class": cls,
+                    "track": track,
+                    "label_sensor": {
+                        "center": [float(points[0, row, col]), float(points[1, row, col])],
+                        "heading": float(rng.uniform(-3, 3)),
+                        "length": size[0],
+                        "width": size[1],
+                    },
+                }
+            )
             scales.append({"sweep": n, "track": track, "label_scale": float(rng.uniform(0.05, 0.5))})
         with open(os.path.join(sequence, "labels", name + ".json"), "w", encoding="utf-8") as f:
             json.dump({"sweep": n, "objects": objects}, f)
@@ -74,12 +89,41 @@ def write_data(root, samples=16, seed=5):
 
 def train(work, name, config, data, processes=1, extra=(), steps=STEPS):
     out = os.path.join(work, name)
-    args = [TRAINER, "train", "--data", data, "--config", config, "--out", out, "--steps", str(steps), "--threads", "1",
-            "--minutes", "10", *extra]
+    args = [
+        TRAINER,
+        "train",
+        "--data",
+        data,
+        "--config",
+        config,
+        "--out",
+        out,
+        "--steps",
+        str(steps),
+        "--threads",
+        "1",
+        "--minutes",
+        "10",
+        *extra,
+    ]
     if processes > 1:
         # --redirects 2 --tee 2: torchrun's default (0) fails on Python 3.11 with PyTorch 1.13 (docs/guide.md).
-        command = ["torchrun", "--nnodes", "1", "--nproc_per_node", str(processes), "--redirects", "2", "--tee", "2",
-                   "--rdzv_backend", "c10d", "--rdzv_endpoint", f"localhost:{PORT}", *args]
+        command = [
+            "torchrun",
+            "--nnodes",
+            "1",
+            "--nproc_per_node",
+            str(processes),
+            "--redirects",
+            "2",
+            "--tee",
+            "2",
+            "--rdzv_backend",
+            "c10d",
+            "--rdzv_endpoint",
+            f"localhost:{PORT}",
+            *args,
+        ]
     else:
         command = ["/usr/bin/python3", *args]
     result = subprocess.run(command, capture_output=True, text=True)
@@ -124,20 +168,28 @@ def main():
     single, _ = train(work, "single", config, data)
     moved = max_difference(parameters(accumulated), parameters(single))
     difference = max_difference(parameters(ddp), parameters(accumulated))
-    check(difference <= TOLERANCE,
-          f"2 processes x batch 2 against 1 process accumulating 2 x batch 2, {STEPS} steps: max |parameter difference| "
-          f"{difference:.2e} (tolerance {TOLERANCE:.0e})")
-    check(moved > 100 * TOLERANCE,
-          f"negative control: 1 process of batch 2 per step differs by {moved:.2e} from the accumulated run "
-          f"(must exceed {100 * TOLERANCE:.0e})")
+    check(
+        difference <= TOLERANCE,
+        f"2 processes x batch 2 against 1 process accumulating 2 x batch 2, {STEPS} steps: max |parameter difference| "
+        f"{difference:.2e} (tolerance {TOLERANCE:.0e})",
+    )
+    check(
+        moved > 100 * TOLERANCE,
+        f"negative control: 1 process of batch 2 per step differs by {moved:.2e} from the accumulated run "
+        f"(must exceed {100 * TOLERANCE:.0e})",
+    )
     log_lines = open(os.path.join(ddp, "log.txt"), encoding="utf-8").read().splitlines()
-    check(len(log_lines) == 1 and "step 4" in log_lines[0] and "4 samples per step" in ddp_out,
-          f"rank 0 alone logs: {len(log_lines)} line(s) for 1 epoch ({log_lines[:1]}); "
-          f"'{ddp_out.strip().splitlines()[-1] if ddp_out.strip() else ''}'")
+    check(
+        len(log_lines) == 1 and "step 4" in log_lines[0] and "4 samples per step" in ddp_out,
+        f"rank 0 alone logs: {len(log_lines)} line(s) for 1 epoch ({log_lines[:1]}); "
+        f"'{ddp_out.strip().splitlines()[-1] if ddp_out.strip() else ''}'",
+    )
     resumed, resumed_out = train(work, "ddp", config, data, processes=2, extra=("--resume",), steps=STEPS + 2)
     state = torch.load(os.path.join(resumed, "checkpoint.pt"))
-    check("resumed at epoch 1, step 4" in resumed_out and state["step"] == STEPS + 2,
-          f"resumed under torchrun to step {state['step']}")
+    check(
+        "resumed at epoch 1, step 4" in resumed_out and state["step"] == STEPS + 2,
+        f"resumed under torchrun to step {state['step']}",
+    )
     if failures:
         print(f"{len(failures)} failure(s)")
         sys.exit(1)

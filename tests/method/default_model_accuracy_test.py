@@ -38,37 +38,82 @@ def main():
     reference = json.load(open(os.path.join(ROOT, "models", "lasernet-small-accuracy.json")))
     if args.subset:
         reference = reference["subset"]
-    subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
-                    os.path.join(ROOT, "models", "lasernet-small.lnw"), "--bin", args.bin, "--work", args.work, "--seeds",
-                    reference["seeds"], "--sweeps", str(reference["sweeps"]), "--detect-only"],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            os.path.join(ROOT, "tools", "reference", "evaluate_model.py"),
+            "--model",
+            os.path.join(ROOT, "models", "lasernet-small.lnw"),
+            "--bin",
+            args.bin,
+            "--work",
+            args.work,
+            "--seeds",
+            reference["seeds"],
+            "--sweeps",
+            str(reference["sweeps"]),
+            "--detect-only",
+        ],
+        check=True,
+        capture_output=True,
+    )
     merged = os.path.join(args.work, "merged")
     failures = []
     for truth, block in (("label", "average_precision"), ("true", "average_precision_true")):
         for key, expected in reference[block].items():
             cls, threshold = key.split("@")
             summary = os.path.join(args.work, f"{truth}-{cls}-{threshold}.json")
-            subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-                            os.path.join(merged, "detections"), "--truth", truth, "--iou", f"{cls}={threshold}",
-                            "--json", summary], check=True, capture_output=True)
+            subprocess.run(
+                [
+                    os.path.join(args.bin, "eval", "lasernet-eval"),
+                    "--labels",
+                    merged,
+                    "--detections",
+                    os.path.join(merged, "detections"),
+                    "--truth",
+                    truth,
+                    "--iou",
+                    f"{cls}={threshold}",
+                    "--json",
+                    summary,
+                ],
+                check=True,
+                capture_output=True,
+            )
             ap = json.load(open(summary))["classes"][cls]["average_precision"]
             ok = ap >= 0.9 * expected
-            print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} against {truth} boxes: AP {100 * ap:.2f} % "
-                  f"(documented {100 * expected:.2f} %, floor 90% of it)")
+            print(
+                f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} against {truth} boxes: AP {100 * ap:.2f} % "
+                f"(documented {100 * expected:.2f} %, floor 90% of it)"
+            )
             failures += [] if ok else [f"{truth}:{key}"]
     if "calibration_true" in reference:
         summary = os.path.join(args.work, "calibration-true.json")
-        subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-                        os.path.join(merged, "detections"), "--truth", "true", "--json", summary], check=True,
-                       capture_output=True)
+        subprocess.run(
+            [
+                os.path.join(args.bin, "eval", "lasernet-eval"),
+                "--labels",
+                merged,
+                "--detections",
+                os.path.join(merged, "detections"),
+                "--truth",
+                "true",
+                "--json",
+                summary,
+            ],
+            check=True,
+            capture_output=True,
+        )
         classes = json.load(open(summary))["classes"]
         for cls, figures in reference["calibration_true"].items():
             measured = classes[cls]["calibration"]["all"]
             for name, (low, high) in figures.items():
                 value = measured[name]["value"]
                 ok = low <= value <= high
-                print(f"{'ok  ' if ok else 'FAIL'}  {cls} {name} against true boxes: {value:.4f} "
-                      f"(documented interval {low:.4f}-{high:.4f})")
+                print(
+                    f"{'ok  ' if ok else 'FAIL'}  {cls} {name} against true boxes: {value:.4f} "
+                    f"(documented interval {low:.4f}-{high:.4f})"
+                )
                 failures += [] if ok else [f"calibration:{cls}:{name}"]
     return 1 if failures else 0
 

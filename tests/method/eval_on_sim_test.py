@@ -23,7 +23,10 @@ import sys
 def corners(box):
     (x, y), h, l, w = box["center"], box["heading"], box["length"], box["width"]
     c, s = math.cos(h), math.sin(h)
-    return [[x + c * a - s * b, y + s * a + c * b] for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))]
+    return [
+        [x + c * a - s * b, y + s * a + c * b]
+        for a, b in ((l / 2, w / 2), (l / 2, -w / 2), (-l / 2, -w / 2), (-l / 2, w / 2))
+    ]
 
 
 def write_detections(sequence, out, scale_factor, constant_score=None):
@@ -35,16 +38,34 @@ def write_detections(sequence, out, scale_factor, constant_score=None):
             box = o["true_sensor"]
             sigma = o["annotation_noise"] * scale_factor
             score = constant_score if constant_score is not None else 0.5 + 0.5 / (1 + o["track"])
-            detections.append({"class": o["class"], "score": score, "center": box["center"],
-                               "heading": box["heading"], "length": box["length"], "width": box["width"],
-                               "corners": corners(box), "corner_scales": [[sigma, sigma]] * 4})
+            detections.append(
+                {
+                    "class": o["class"],
+                    "score": score,
+                    "center": box["center"],
+                    "heading": box["heading"],
+                    "length": box["length"],
+                    "width": box["width"],
+                    "corners": corners(box),
+                    "corner_scales": [[sigma, sigma]] * 4,
+                }
+            )
         json.dump({"detections": detections}, open(os.path.join(out, os.path.basename(path)), "w"))
 
 
 def evaluate(args, detections, truth, name, plots=None, sequence="sequence"):
     summary = os.path.join(args.work, name + ".json")
-    command = [args.eval, "--labels", os.path.join(args.work, sequence), "--detections", detections, "--truth", truth,
-               "--json", summary]
+    command = [
+        args.eval,
+        "--labels",
+        os.path.join(args.work, sequence),
+        "--detections",
+        detections,
+        "--truth",
+        truth,
+        "--json",
+        summary,
+    ]
     if plots:
         command += ["--plots", plots]
     print(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
@@ -58,8 +79,11 @@ def main():
     parser.add_argument("--work", required=True)
     args = parser.parse_args()
     sequence = os.path.join(args.work, "sequence")
-    subprocess.run([args.sim, "--out", sequence, "--sweeps", "6", "--seed", "2", "--azimuth-steps", "1000"], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [args.sim, "--out", sequence, "--sweeps", "6", "--seed", "2", "--azimuth-steps", "1000"],
+        check=True,
+        capture_output=True,
+    )
     write_detections(sequence, os.path.join(args.work, "honest"), 1.0)
     write_detections(sequence, os.path.join(args.work, "overconfident"), 0.1)
     write_detections(sequence, os.path.join(args.work, "score-one"), 1.0, constant_score=1.0)
@@ -73,11 +97,15 @@ def main():
     score_one = evaluate(args, os.path.join(args.work, "score-one"), "label", "score-one")
     for cls, r in honest["classes"].items():
         if abs(r["true_box_ceiling"] - score_one["classes"][cls]["average_precision"]) > 1e-12:
-            failures.append(f"{cls}: true-box ceiling {r['true_box_ceiling']} against the true boxes' AP "
-                            f"{score_one['classes'][cls]['average_precision']} as detections")
+            failures.append(
+                f"{cls}: true-box ceiling {r['true_box_ceiling']} against the true boxes' AP "
+                f"{score_one['classes'][cls]['average_precision']} as detections"
+            )
     if not 0 < honest["classes"]["pedestrian"]["true_box_ceiling"] < 1:
-        failures.append(f"pedestrian ceiling {honest['classes']['pedestrian']['true_box_ceiling']}: the annotation "
-                        "noise should leave the true boxes short of AP 1 against the labels")
+        failures.append(
+            f"pedestrian ceiling {honest['classes']['pedestrian']['true_box_ceiling']}: the annotation "
+            "noise should leave the true boxes short of AP 1 against the labels"
+        )
     if any("true_box_ceiling" in r for r in perfect["classes"].values()):
         failures.append("a ceiling is reported against the true boxes, where it is 1 by definition")
     os.makedirs(os.path.join(args.work, "labels-only", "labels"), exist_ok=True)
@@ -88,8 +116,10 @@ def main():
         json.dump(labels, open(os.path.join(args.work, "labels-only", "labels", os.path.basename(path)), "w"))
     labels_only = evaluate(args, os.path.join(args.work, "honest"), "label", "labels-only", sequence="labels-only")
     for cls, r in honest["classes"].items():
-        if "true_box_ceiling" in labels_only["classes"][cls] or \
-                labels_only["classes"][cls]["average_precision"] != r["average_precision"]:
+        if (
+            "true_box_ceiling" in labels_only["classes"][cls]
+            or labels_only["classes"][cls]["average_precision"] != r["average_precision"]
+        ):
             failures.append(f"{cls}: labels without true boxes give {labels_only['classes'][cls]}")
     gap_honest = honest["classes"]["vehicle"]["calibration_gap"]
     gap_over = overconfident["classes"]["vehicle"]["calibration_gap"]

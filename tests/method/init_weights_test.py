@@ -73,32 +73,90 @@ def main():
         failures.extend([] if ok else [message])
 
     data = work("data")
-    run([sys.executable, TRAIN, "prepare", "--bin", args.bin, "--data", data, "--config", CONFIG, "--seeds", "7",
-         "--sweeps", "2"])
+    run(
+        [
+            sys.executable,
+            TRAIN,
+            "prepare",
+            "--bin",
+            args.bin,
+            "--data",
+            data,
+            "--config",
+            CONFIG,
+            "--seeds",
+            "7",
+            "--sweeps",
+            "2",
+        ]
+    )
     _, parameters, _ = read_weight_file(MODEL)
     bound = LR / WARMUP
     measured = {}
     for warmup in (WARMUP, 0):
         out = work(f"warmup{warmup}")
-        run([sys.executable, TRAIN, "train", "--data", data, "--config", CONFIG, "--out", out, "--steps", "1",
-             "--threads", "2", "--lr", str(LR), "--warmup", str(warmup), "--init-weights", MODEL])
+        run(
+            [
+                sys.executable,
+                TRAIN,
+                "train",
+                "--data",
+                data,
+                "--config",
+                CONFIG,
+                "--out",
+                out,
+                "--steps",
+                "1",
+                "--threads",
+                "2",
+                "--lr",
+                str(LR),
+                "--warmup",
+                str(warmup),
+                "--init-weights",
+                MODEL,
+            ]
+        )
         measured[warmup] = moves(out, parameters, bound)
     largest, excess = measured[WARMUP]
-    check(excess <= 0 and largest >= bound * (1 - 1e-3),
-          f"one step of warmup {WARMUP} from {os.path.basename(MODEL)} moved a parameter by at most {largest:.6e}, "
-          f"the first step's rate {bound:.6e} (beyond it by one float32 spacing of the weight or less: "
-          f"{excess:.1e})")
-    check(measured[0][1] > bound,
-          f"negative control: without warmup the same step moves a parameter by {measured[0][0]:.6e}")
+    check(
+        excess <= 0 and largest >= bound * (1 - 1e-3),
+        f"one step of warmup {WARMUP} from {os.path.basename(MODEL)} moved a parameter by at most {largest:.6e}, "
+        f"the first step's rate {bound:.6e} (beyond it by one float32 spacing of the weight or less: "
+        f"{excess:.1e})",
+    )
+    check(
+        measured[0][1] > bound,
+        f"negative control: without warmup the same step moves a parameter by {measured[0][0]:.6e}",
+    )
 
     other = json.load(open(CONFIG))
     other["modules"]["1a"]["width"] += 8
     json.dump(other, open(work("wider.json"), "w"))
-    refused = subprocess.run([sys.executable, TRAIN, "train", "--data", data, "--config", work("wider.json"), "--out",
-                              work("refused"), "--steps", "1", "--init-weights", MODEL],
-                             capture_output=True, text=True)
-    check(refused.returncode != 0 and "differ in modules" in refused.stderr,
-          f"another network's configuration is refused: {refused.stderr.strip()[-300:]}")
+    refused = subprocess.run(
+        [
+            sys.executable,
+            TRAIN,
+            "train",
+            "--data",
+            data,
+            "--config",
+            work("wider.json"),
+            "--out",
+            work("refused"),
+            "--steps",
+            "1",
+            "--init-weights",
+            MODEL,
+        ],
+        capture_output=True,
+        text=True,
+    )
+    check(
+        refused.returncode != 0 and "differ in modules" in refused.stderr,
+        f"another network's configuration is refused: {refused.stderr.strip()[-300:]}",
+    )
     return 1 if failures else 0
 
 

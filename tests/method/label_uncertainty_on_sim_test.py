@@ -9,7 +9,6 @@ usage: label_uncertainty_on_sim_test.py --sim PATH --tool PATH --work DIR
 import argparse
 import glob
 import json
-import math
 import os
 import statistics
 import subprocess
@@ -23,7 +22,9 @@ def main():
     parser.add_argument("--work", required=True)
     args = parser.parse_args()
     sequence = os.path.join(args.work, "sequence")
-    subprocess.run([args.sim, "--out", sequence, "--sweeps", "12", "--seed", "5", "--azimuth-steps", "1500"], check=True)
+    subprocess.run(
+        [args.sim, "--out", sequence, "--sweeps", "12", "--seed", "5", "--azimuth-steps", "1500"], check=True
+    )
     subprocess.run([args.tool, "--sequence", sequence, "--histogram", os.path.join(args.work, "iou.svg")], check=True)
     result = json.load(open(os.path.join(sequence, "label_uncertainty.json")))
     noise = {}

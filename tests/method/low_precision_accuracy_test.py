@@ -64,9 +64,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 from eval_scores import average_precision  # noqa: E402
 from seed_ranges import seeds_of  # noqa: E402
+
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
-THRESHOLDS = {"paper": {"vehicle": 0.7, "bike": 0.5, "pedestrian": 0.5},
-              "relaxed": {"vehicle": 0.5, "bike": 0.3, "pedestrian": 0.3}}
+THRESHOLDS = {
+    "paper": {"vehicle": 0.7, "bike": 0.5, "pedestrian": 0.5},
+    "relaxed": {"vehicle": 0.5, "bike": 0.3, "pedestrian": 0.3},
+}
 MATCH_IOU = 0.5
 MIN_MATCHED = 0.98
 CALIBRATION_SEED = 301
@@ -81,8 +84,10 @@ def polygon_area(p):
 
 def clip(subject, a, b):
     """The part of polygon `subject` left of the directed edge a -> b (Sutherland-Hodgman)."""
+
     def side(p):
         return (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+
     out = []
     for i in range(len(subject)):
         p, q = subject[i], subject[(i + 1) % len(subject)]
@@ -128,11 +133,31 @@ def calibrated_model(args):
     """The model with int8 activation scales from simulator sweeps of their own."""
     sweeps = os.path.join(args.work, "calibration")
     if not os.path.isdir(os.path.join(sweeps, "sweeps")):
-        subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sweeps, "--sweeps",
-                        str(CALIBRATION_SWEEPS), "--seed", str(CALIBRATION_SEED)], check=True, capture_output=True)
+        subprocess.run(
+            [
+                os.path.join(args.bin, "sim", "lasernet-sim"),
+                "--out",
+                sweeps,
+                "--sweeps",
+                str(CALIBRATION_SWEEPS),
+                "--seed",
+                str(CALIBRATION_SEED),
+            ],
+            check=True,
+            capture_output=True,
+        )
     model = os.path.join(args.work, "lasernet-small-int8.lnw")
-    command = [os.path.join(args.bin, "quantize", "lasernet-quantize"), "--model", args.model, "--calibration",
-               os.path.join(sweeps, "sweeps"), "--output", model, "--threads", "2"]
+    command = [
+        os.path.join(args.bin, "quantize", "lasernet-quantize"),
+        "--model",
+        args.model,
+        "--calibration",
+        os.path.join(sweeps, "sweeps"),
+        "--output",
+        model,
+        "--threads",
+        "2",
+    ]
     if args.method:
         command += ["--method", args.method]
     if args.percentile:
@@ -160,7 +185,9 @@ def jittered_copy(args, data):
             os.symlink(os.path.abspath(os.path.join(sequence, "labels")), os.path.join(target, "labels"))
         for sweep in sorted(glob.glob(os.path.join(sequence, "sweeps", "*.bin"))):
             points = np.fromfile(sweep, dtype=np.float32).reshape(-1, 4)
-            points[:, :3] += rng.uniform(-1e-3 * args.jitter_mm, 1e-3 * args.jitter_mm, (len(points), 3)).astype(np.float32)
+            points[:, :3] += rng.uniform(-1e-3 * args.jitter_mm, 1e-3 * args.jitter_mm, (len(points), 3)).astype(
+                np.float32
+            )
             points.tofile(os.path.join(target, "sweeps", os.path.basename(sweep)))
     return out
 
@@ -168,10 +195,29 @@ def jittered_copy(args, data):
 def detect_all(args, precision, data, model=None, name=None):
     model = model or args.model
     work = os.path.join(args.work, name or precision)
-    result = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "evaluate_model.py"), "--model",
-                             model, "--bin", args.bin, "--work", work, "--data", data, "--seeds", args.seeds,
-                             "--sweeps", str(args.sweeps), "--precision", precision, "--detect-only"],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            os.path.join(ROOT, "tools", "reference", "evaluate_model.py"),
+            "--model",
+            model,
+            "--bin",
+            args.bin,
+            "--work",
+            work,
+            "--data",
+            data,
+            "--seeds",
+            args.seeds,
+            "--sweeps",
+            str(args.sweeps),
+            "--precision",
+            precision,
+            "--detect-only",
+        ],
+        capture_output=True,
+        text=True,
+    )
     if result.returncode != 0:
         raise RuntimeError(f"{precision}: {result.stderr.strip()}")
     return os.path.join(work, "merged")
@@ -201,15 +247,24 @@ def main():
     if not (args.reuse_reference and len(finished) == len(seeds_of(args.seeds)) * args.sweeps):
         reference = detect_all(args, "fp32", data)
     model = calibrated_model(args) if args.precision == "int8" else args.model
-    probe = subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", model, "--input",
-                            os.path.join(ROOT, "models", "sample", "000000.bin"), "--precision", args.precision],
-                           capture_output=True, text=True)
+    probe = subprocess.run(
+        [
+            os.path.join(args.bin, "detect", "lasernet-detect"),
+            "--model",
+            model,
+            "--input",
+            os.path.join(ROOT, "models", "sample", "000000.bin"),
+            "--precision",
+            args.precision,
+        ],
+        capture_output=True,
+        text=True,
+    )
     if probe.returncode != 0 and "needs" in probe.stderr:
         print(f"skipped: {probe.stderr.strip()}")
         return SKIP
     if args.jitter_mm > 0:
-        low = detect_all(args, args.precision, jittered_copy(args, data), model,
-                         f"{args.precision}-{jitter_tag(args)}")
+        low = detect_all(args, args.precision, jittered_copy(args, data), model, f"{args.precision}-{jitter_tag(args)}")
     else:
         low = detect_all(args, args.precision, data, model)
 
@@ -220,8 +275,10 @@ def main():
             a = average_precision(args.bin, reference, cls, threshold)
             b = average_precision(args.bin, low, cls, threshold)
             ok = abs(a - b) * 100 <= args.max_ap_points
-            print(f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} ({name}): AP fp32 {100 * a:.2f} %, "
-                  f"{compared} {100 * b:.2f} % (allowed {args.max_ap_points} points)")
+            print(
+                f"{'ok  ' if ok else 'FAIL'}  {cls} at IoU {threshold} ({name}): AP fp32 {100 * a:.2f} %, "
+                f"{compared} {100 * b:.2f} % (allowed {args.max_ap_points} points)"
+            )
             failures += [] if ok else [f"{cls}@{threshold}"]
 
     total = matched = 0
@@ -242,10 +299,12 @@ def main():
                 displacements.append(float(np.linalg.norm(np.subtract(d["corners"], best["corners"]), axis=1).mean()))
     share = matched / total if total else 1.0
     ok = share >= args.min_matched
-    print(f"{'ok  ' if ok else 'FAIL'}  {matched} of {total} fp32 detections ({100 * share:.2f} %) matched by a "
-          f"{compared} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * args.min_matched:.0f} %, "
-          f"the issue asks 98 %); "
-          f"median corner displacement {1000 * float(np.median(displacements)) if displacements else 0:.1f} mm")
+    print(
+        f"{'ok  ' if ok else 'FAIL'}  {matched} of {total} fp32 detections ({100 * share:.2f} %) matched by a "
+        f"{compared} one of the same class at BEV IoU >= {MATCH_IOU} (need {100 * args.min_matched:.0f} %, "
+        f"the issue asks 98 %); "
+        f"median corner displacement {1000 * float(np.median(displacements)) if displacements else 0:.1f} mm"
+    )
     failures += [] if ok else ["matched"]
     return 1 if failures else 0
 

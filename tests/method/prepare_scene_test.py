@@ -25,8 +25,26 @@ CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
 
 
 def prepare(args, data, extra):
-    return subprocess.run([sys.executable, TRAIN, "prepare", "--bin", args.bin, "--data", data, "--config", CONFIG,
-                           "--seeds", "7", "--sweeps", "2"] + extra, capture_output=True, text=True)
+    return subprocess.run(
+        [
+            sys.executable,
+            TRAIN,
+            "prepare",
+            "--bin",
+            args.bin,
+            "--data",
+            data,
+            "--config",
+            CONFIG,
+            "--seeds",
+            "7",
+            "--sweeps",
+            "2",
+        ]
+        + extra,
+        capture_output=True,
+        text=True,
+    )
 
 
 def bike_tracks(data):
@@ -51,16 +69,20 @@ def main():
 
     for data, extra in ((defaults, []), (more, ["--bikes", "12"])):
         result = prepare(args, data, extra)
-        check(f"prepare {' '.join(extra) or '(defaults)'} succeeds: {result.stderr.strip()[-300:]}",
-              result.returncode == 0)
+        check(
+            f"prepare {' '.join(extra) or '(defaults)'} succeeds: {result.stderr.strip()[-300:]}",
+            result.returncode == 0,
+        )
     few, many = bike_tracks(defaults), bike_tracks(more)
     check(f"defaults: {few} bike tracks (1-4)", 1 <= few <= 4)
     check(f"--bikes 12: {many} bike tracks (5-12)", 4 < many <= 12)
     record = json.load(open(os.path.join(more, "seq007", "scene.json")))
     check(f"the record says 12 bikes: {record}", record == {"vehicles": None, "bikes": 12, "pedestrians": None})
     again = prepare(args, more, [])
-    check(f"the 12-bike folder refused for the defaults, naming it: {again.stderr.strip()}",
-          again.returncode != 0 and os.path.join(more, "seq007") in again.stderr)
+    check(
+        f"the 12-bike folder refused for the defaults, naming it: {again.stderr.strip()}",
+        again.returncode != 0 and os.path.join(more, "seq007") in again.stderr,
+    )
     same = prepare(args, more, ["--bikes", "12"])
     check("the 12-bike folder kept for --bikes 12", same.returncode == 0)
     return 1 if failures else 0

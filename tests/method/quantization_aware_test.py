@@ -50,7 +50,7 @@ def run(command):
 
 
 def relative_rms(reference, other):
-    return float(torch.sqrt(((reference - other) ** 2).mean() / (reference ** 2).mean()))
+    return float(torch.sqrt(((reference - other) ** 2).mean() / (reference**2).mean()))
 
 
 def main():
@@ -71,16 +71,47 @@ def main():
     run([tool("sim", "lasernet-sim"), "--out", work("calibration"), "--sweeps", "4", "--seed", "301"])
     run([tool("sim", "lasernet-sim"), "--out", work("heldout"), "--sweeps", "2", "--seed", "101"])
     quantized = work("lasernet-small-int8.lnw")
-    run([tool("quantize", "lasernet-quantize"), "--model", MODEL, "--calibration", work("calibration", "sweeps"),
-         "--output", quantized, "--threads", "2"])
-    run([tool("project", "lasernet-project"), "--config", MODEL, "--sweeps", work("heldout", "sweeps"),
-         "--out", work("images")])
+    run(
+        [
+            tool("quantize", "lasernet-quantize"),
+            "--model",
+            MODEL,
+            "--calibration",
+            work("calibration", "sweeps"),
+            "--output",
+            quantized,
+            "--threads",
+            "2",
+        ]
+    )
+    run(
+        [
+            tool("project", "lasernet-project"),
+            "--config",
+            MODEL,
+            "--sweeps",
+            work("heldout", "sweeps"),
+            "--out",
+            work("images"),
+        ]
+    )
     images = np.stack([np.load(p) for p in sorted(glob.glob(work("images", "*.image.npy")))]).astype(np.float32)
     np.save(work("input.npy"), images)
     heads = {}
     for precision, model in (("fp32", MODEL), ("int8", quantized)):
-        command = [tool("infer", "lasernet-infer"), "--model", model, "--input", work("input.npy"), "--output",
-                   work(f"{precision}.npy"), "--precision", precision, "--threads", "2"]
+        command = [
+            tool("infer", "lasernet-infer"),
+            "--model",
+            model,
+            "--input",
+            work("input.npy"),
+            "--output",
+            work(f"{precision}.npy"),
+            "--precision",
+            precision,
+            "--threads",
+            "2",
+        ]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0 and "needs" in result.stderr:
             print(f"skipped: {result.stderr.strip()}")
@@ -97,37 +128,105 @@ def main():
         fake = FakeQuantLaserNet(model, scales)(torch.from_numpy(images))
         activations_only = FakeQuantLaserNet(model, scales, quantize_weights=False)(torch.from_numpy(images))
     change = relative_rms(heads["fp32"], heads["int8"])
-    check(change > 1e-3, f"the engine's int8 head differs from fp32's by {100 * change:.2f}% (relative RMS): "
-                         "there is a quantization to simulate")
+    check(
+        change > 1e-3,
+        f"the engine's int8 head differs from fp32's by {100 * change:.2f}% (relative RMS): "
+        "there is a quantization to simulate",
+    )
     agreement = relative_rms(heads["int8"], fake)
-    check(agreement <= AGREEMENT * change,
-          f"fake-quantized head against the engine's int8 head: {100 * agreement:.3f}%, {agreement / change:.2f} of "
-          f"int8's change (at most {AGREEMENT})")
+    check(
+        agreement <= AGREEMENT * change,
+        f"fake-quantized head against the engine's int8 head: {100 * agreement:.3f}%, {agreement / change:.2f} of "
+        f"int8's change (at most {AGREEMENT})",
+    )
     fake_change = relative_rms(heads["fp32"], fake)
-    check(abs(fake_change / change - 1) <= 0.1,
-          f"fake quantization changes fp32's head by {100 * fake_change:.3f}%, the engine's int8 by "
-          f"{100 * change:.3f}% (within 10%)")
+    check(
+        abs(fake_change / change - 1) <= 0.1,
+        f"fake quantization changes fp32's head by {100 * fake_change:.3f}%, the engine's int8 by "
+        f"{100 * change:.3f}% (within 10%)",
+    )
     missed = relative_rms(heads["int8"], activations_only)
-    check(missed > AGREEMENT * change,
-          f"negative control: the activations alone, weights unquantized, differ from the engine's int8 by "
-          f"{missed / change:.2f} of its change (must exceed {AGREEMENT})")
+    check(
+        missed > AGREEMENT * change,
+        f"negative control: the activations alone, weights unquantized, differ from the engine's int8 by "
+        f"{missed / change:.2f} of its change (must exceed {AGREEMENT})",
+    )
 
     data = work("data")
-    run([sys.executable, TRAIN, "prepare", "--bin", args.bin, "--data", data, "--config", CONFIG, "--seeds", "7",
-         "--sweeps", "2"])
+    run(
+        [
+            sys.executable,
+            TRAIN,
+            "prepare",
+            "--bin",
+            args.bin,
+            "--data",
+            data,
+            "--config",
+            CONFIG,
+            "--seeds",
+            "7",
+            "--sweeps",
+            "2",
+        ]
+    )
     out = work("qat")
-    run([sys.executable, TRAIN, "train", "--data", data, "--config", CONFIG, "--out", out, "--steps", "2",
-         "--threads", "2", "--lr", "1e-3", "--quantization-aware", quantized])
+    run(
+        [
+            sys.executable,
+            TRAIN,
+            "train",
+            "--data",
+            data,
+            "--config",
+            CONFIG,
+            "--out",
+            out,
+            "--steps",
+            "2",
+            "--threads",
+            "2",
+            "--lr",
+            "1e-3",
+            "--quantization-aware",
+            quantized,
+        ]
+    )
     trained = torch.load(os.path.join(out, "model.pt"))["state_dict"]
     moved = max(float((trained[k] - parameters[k]).abs().max()) for k in parameters)
     check(moved > 0, f"2 quantization-aware steps moved the parameters by up to {moved:.2e}")
-    run([tool("convert", "lasernet-convert"), "--checkpoint", os.path.join(out, "model.pt"), "--output",
-         work("qat.lnw")])
-    refused = subprocess.run([sys.executable, TRAIN, "train", "--data", data, "--config", CONFIG, "--out",
-                              work("refused"), "--steps", "1", "--quantization-aware", MODEL],
-                             capture_output=True, text=True)
-    check(refused.returncode != 0 and "has no activation scales" in refused.stderr,
-          f"a file without activation scales is refused: {refused.stderr.strip()[-200:]}")
+    run(
+        [
+            tool("convert", "lasernet-convert"),
+            "--checkpoint",
+            os.path.join(out, "model.pt"),
+            "--output",
+            work("qat.lnw"),
+        ]
+    )
+    refused = subprocess.run(
+        [
+            sys.executable,
+            TRAIN,
+            "train",
+            "--data",
+            data,
+            "--config",
+            CONFIG,
+            "--out",
+            work("refused"),
+            "--steps",
+            "1",
+            "--quantization-aware",
+            MODEL,
+        ],
+        capture_output=True,
+        text=True,
+    )
+    check(
+        refused.returncode != 0 and "has no activation scales" in refused.stderr,
+        f"a file without activation scales is refused: {refused.stderr.strip()[-200:]}",
+    )
     return 1 if failures else 0
 
 

@@ -34,11 +34,14 @@ def one_pixel(config, heading, length, width):
     for k in range(config["head"]["components"][0]):
         first = classes + 1 + VALUES_PER_COMPONENT * k
         values = [2.0, 1.0, math.cos(heading), math.sin(heading), length, width, 0.0, 0.0]
-        out[0, first: first + VALUES_PER_COMPONENT, 0, 0] = torch.tensor(values, dtype=torch.float64)
-    batch = {"occupied": torch.tensor([[[True]]]), "cls": torch.tensor([[[1]]]),
-             "xy": torch.tensor([[[[10.0]], [[0.0]]]], dtype=torch.float64),
-             "box": torch.tensor([[[[12.0, 1.0, 0.3, 4.0, 2.0]]]], dtype=torch.float64),
-             "scale": torch.tensor([[[0.1]]], dtype=torch.float64)}
+        out[0, first : first + VALUES_PER_COMPONENT, 0, 0] = torch.tensor(values, dtype=torch.float64)
+    batch = {
+        "occupied": torch.tensor([[[True]]]),
+        "cls": torch.tensor([[[1]]]),
+        "xy": torch.tensor([[[[10.0]], [[0.0]]]], dtype=torch.float64),
+        "box": torch.tensor([[[[12.0, 1.0, 0.3, 4.0, 2.0]]]], dtype=torch.float64),
+        "scale": torch.tensor([[[0.1]]], dtype=torch.float64),
+    }
     return out, batch
 
 
@@ -53,45 +56,64 @@ def main():
 
     checks = [
         ("label's listing, none", box_loss(0.3, 4, 2, "none"), lambda v: abs(v - expected) < 1e-9),
-        ("quarter-turned listing, quarter-turn", box_loss(0.3 - math.pi / 2, 2, 4, "quarter-turn"),
-         lambda v: abs(v - expected) < 1e-9),
-        ("half-turned listing, half-turn", box_loss(0.3 + math.pi, 4, 2, "half-turn"),
-         lambda v: abs(v - expected) < 1e-9),
+        (
+            "quarter-turned listing, quarter-turn",
+            box_loss(0.3 - math.pi / 2, 2, 4, "quarter-turn"),
+            lambda v: abs(v - expected) < 1e-9,
+        ),
+        (
+            "half-turned listing, half-turn",
+            box_loss(0.3 + math.pi, 4, 2, "half-turn"),
+            lambda v: abs(v - expected) < 1e-9,
+        ),
         # Off by metres at each corner: the divergence grows by about |error| / b_hat, several per coordinate.
         ("quarter-turned listing, none", box_loss(0.3 - math.pi / 2, 2, 4, "none"), lambda v: v > expected + 5),
-        ("quarter-turned listing, half-turn", box_loss(0.3 - math.pi / 2, 2, 4, "half-turn"),
-         lambda v: v > expected + 5),
+        (
+            "quarter-turned listing, half-turn",
+            box_loss(0.3 - math.pi / 2, 2, 4, "half-turn"),
+            lambda v: v > expected + 5,
+        ),
         # Per class: the vehicle pixel follows the vehicle's entry, whatever the others say.
-        ("quarter-turned listing, vehicle quarter-turn, others half-turn",
-         box_loss(0.3 - math.pi / 2, 2, 4, ["quarter-turn", "half-turn", "half-turn"]),
-         lambda v: abs(v - expected) < 1e-9),
-        ("quarter-turned listing, vehicle half-turn, others quarter-turn",
-         box_loss(0.3 - math.pi / 2, 2, 4, ["half-turn", "quarter-turn", "quarter-turn"]),
-         lambda v: v > expected + 5),
+        (
+            "quarter-turned listing, vehicle quarter-turn, others half-turn",
+            box_loss(0.3 - math.pi / 2, 2, 4, ["quarter-turn", "half-turn", "half-turn"]),
+            lambda v: abs(v - expected) < 1e-9,
+        ),
+        (
+            "quarter-turned listing, vehicle half-turn, others quarter-turn",
+            box_loss(0.3 - math.pi / 2, 2, 4, ["half-turn", "quarter-turn", "quarter-turn"]),
+            lambda v: v > expected + 5,
+        ),
     ]
     classes = config["head"]["classes"]
     parsed = parse_corner_symmetry("vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn", classes)
-    checks.append(("parse per class", float(parsed == ["quarter-turn", "half-turn", "quarter-turn"]),
-                   lambda v: v == 1.0))
-    checks.append(("parse one kind", float(parse_corner_symmetry("half-turn", classes) == ["half-turn"] * 3),
-                   lambda v: v == 1.0))
-    for text, named in (("vehicle=half-turn,truck=none,bike=none,pedestrian=none", "'truck'"),
-                        ("vehicle=half-turn,bike=sideways,pedestrian=none", "'sideways'"),
-                        ("vehicle=half-turn,bike=none", "pedestrian"),
-                        ("vehicle=none,vehicle=half-turn,bike=none,pedestrian=none", "twice"),
-                        ("diagonal", "'diagonal'")):
+    checks.append(
+        ("parse per class", float(parsed == ["quarter-turn", "half-turn", "quarter-turn"]), lambda v: v == 1.0)
+    )
+    checks.append(
+        ("parse one kind", float(parse_corner_symmetry("half-turn", classes) == ["half-turn"] * 3), lambda v: v == 1.0)
+    )
+    for text, named in (
+        ("vehicle=half-turn,truck=none,bike=none,pedestrian=none", "'truck'"),
+        ("vehicle=half-turn,bike=sideways,pedestrian=none", "'sideways'"),
+        ("vehicle=half-turn,bike=none", "pedestrian"),
+        ("vehicle=none,vehicle=half-turn,bike=none,pedestrian=none", "twice"),
+        ("diagonal", "'diagonal'"),
+    ):
         try:
             parse_corner_symmetry(text, classes)
             message = ""
         except ValueError as error:
             message = str(error)
-        checks.append((f"parse error for '{text}' names {named}: {message}", float(named in message),
-                       lambda v: v == 1.0))
+        checks.append(
+            (f"parse error for '{text}' names {named}: {message}", float(named in message), lambda v: v == 1.0)
+        )
     out, batch = one_pixel(config, 0.3, 4, 2)
     plain = float(losses(out, batch, config, "kl-heuristic", 0.0)[0])
     weighted = float(losses(out, batch, config, "kl-heuristic", 0.0, class_weights=[1, 5, 1, 1])[0])
-    checks.append(("focal weight 5 on vehicles", weighted,
-                   lambda v: plain > 0 and abs(v - 5 * plain) < 1e-12 * (1 + v)))
+    checks.append(
+        ("focal weight 5 on vehicles", weighted, lambda v: plain > 0 and abs(v - 5 * plain) < 1e-12 * (1 + v))
+    )
     print(f"the box loss of an exact prediction: {expected:.6f}")
     for name, value, ok in checks:
         print(f"{'ok  ' if ok(value) else 'FAIL'}  {name}: {value:.6f}")

@@ -13,12 +13,18 @@ import sys
 
 
 def final(args, sequence, *extra):
-    out = subprocess.run([args.train, "--sequence", sequence, *extra], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [args.train, "--sequence", sequence, *extra], check=True, capture_output=True, text=True
+    ).stdout
     print(out.strip().splitlines()[0])
     print(out.strip().splitlines()[-1])
     fields = out.strip().splitlines()[-1].split()
-    return {"scale": float(fields[1]), "grad_mean": float(fields[2]), "grad_log_scale": float(fields[3]),
-            "scale_error": float(fields[6])}
+    return {
+        "scale": float(fields[1]),
+        "grad_mean": float(fields[2]),
+        "grad_log_scale": float(fields[3]),
+        "scale_error": float(fields[6]),
+    }
 
 
 def main():
@@ -27,8 +33,11 @@ def main():
         parser.add_argument("--" + name, required=True)
     args = parser.parse_args()
     sequence = os.path.join(args.work, "sequence")
-    subprocess.run([args.sim, "--out", sequence, "--sweeps", "6", "--seed", "4", "--azimuth-steps", "1000"], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [args.sim, "--out", sequence, "--sweeps", "6", "--seed", "4", "--azimuth-steps", "1000"],
+        check=True,
+        capture_output=True,
+    )
     subprocess.run([args.uncertainty, "--sequence", sequence], check=True, capture_output=True)
     nll = final(args, sequence, "--loss", "nll")
     kl = final(args, sequence, "--loss", "kl")

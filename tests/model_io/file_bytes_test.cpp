@@ -2,13 +2,12 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
 #include <sys/stat.h>
 
 #include <cstdio>
 #include <filesystem>
-#include <functional>
 #include <fstream>
+#include <functional>
 
 #include "lasernet/model_io/format_error.h"
 #include "lasernet/model_io/npy.h"
@@ -43,7 +42,8 @@ TEST(FileBytes, BoundsRegularFilesBySizeAndStreamsByTheCap) {
   const std::string path = ::testing::TempDir() + "/file_bytes_100.bin";
   std::ofstream(path, std::ios::binary) << std::string(100, 'x');
   EXPECT_EQ(read_file_bytes(path, 100).size(), 100u);
-  EXPECT_THAT(error_of([&] { read_file_bytes(path, 99); }), HasSubstr("file_bytes_100.bin: is 100 bytes, more than the"));
+  EXPECT_THAT(error_of([&] { read_file_bytes(path, 99); }),
+              HasSubstr("file_bytes_100.bin: is 100 bytes, more than the"));
   // /dev/zero has no size; it is read up to the limit and refused there, not to the end of memory.
   EXPECT_THAT(error_of([&] { read_file_bytes("/dev/zero", 1 << 20); }),
               HasSubstr("/dev/zero: is not a regular file and gives more than 1 MiB"));

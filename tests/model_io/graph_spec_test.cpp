@@ -12,8 +12,8 @@
 namespace lasernet::model_io {
 namespace {
 
-using ::testing::HasSubstr;
 using nlohmann::json;
+using ::testing::HasSubstr;
 
 // The tiny configuration with its modules replaced by the graph they imply: a configuration
 // whose network is given as a graph section, as an ONNX import writes it.
@@ -57,7 +57,9 @@ TEST(GraphSpec, TheSectionReadsBackToTheGraphItWasWrittenFrom) {
     EXPECT_EQ(std::tie(a.stride_h, a.stride_w, a.pad_h, a.pad_w, a.output_pad_h, a.output_pad_w),
               std::tie(b.stride_h, b.stride_w, b.pad_h, b.pad_w, b.output_pad_h, b.output_pad_w))
         << i;
-    EXPECT_EQ(std::tie(a.weight, a.bias, a.gamma, a.beta, a.mean, a.var), std::tie(b.weight, b.bias, b.gamma, b.beta, b.mean, b.var)) << i;
+    EXPECT_EQ(std::tie(a.weight, a.bias, a.gamma, a.beta, a.mean, a.var),
+              std::tie(b.weight, b.bias, b.gamma, b.beta, b.mean, b.var))
+        << i;
     EXPECT_EQ(a.eps, b.eps) << i;
     EXPECT_EQ(std::tie(a.height.like, a.height.limit, a.width.like, a.width.limit),
               std::tie(b.height.like, b.height.limit, b.width.like, b.width.limit))
@@ -66,7 +68,8 @@ TEST(GraphSpec, TheSectionReadsBackToTheGraphItWasWrittenFrom) {
   // The same parameters, so the same weight file serves both descriptions.
   const auto p = expected_parameters(read), q = expected_parameters(lowered);
   ASSERT_EQ(p.size(), q.size());
-  for (std::size_t i = 0; i < p.size(); ++i) EXPECT_EQ(std::tie(p[i].name, p[i].shape), std::tie(q[i].name, q[i].shape));
+  for (std::size_t i = 0; i < p.size(); ++i)
+    EXPECT_EQ(std::tie(p[i].name, p[i].shape), std::tie(q[i].name, q[i].shape));
 }
 
 TEST(GraphSpec, LoweringFollowsTheModulesLayerForLayer) {
@@ -83,7 +86,8 @@ TEST(GraphSpec, LoweringFollowsTheModulesLayerForLayer) {
   EXPECT_EQ(g.layers.size(), expected);
   EXPECT_EQ(g.output, "head");
   EXPECT_EQ(g.layers.back().bias, "head.bias");
-  const auto crop = std::find_if(g.layers.begin(), g.layers.end(), [](const LayerSpec& l) { return l.op == LayerOp::kCrop; });
+  const auto crop =
+      std::find_if(g.layers.begin(), g.layers.end(), [](const LayerSpec& l) { return l.op == LayerOp::kCrop; });
   ASSERT_NE(crop, g.layers.end());
   EXPECT_EQ(crop->name, "aggregate_1b.crop");
   EXPECT_EQ(crop->height.like, "extract_1a.blocks.0.relu");
@@ -97,7 +101,8 @@ TEST(GraphSpec, InconsistentGraphsAreRefusedNamingTheLayer) {
                                      "'extract_1a.blocks.0.relu' has 4"));
   j = graph_config();
   layer(j, "extract_1a.blocks.0.add")["inputs"][1] = "nowhere";
-  EXPECT_THAT(error_of(j), HasSubstr("('extract_1a.blocks.0.add', add) reads 'nowhere', which no earlier layer produces"));
+  EXPECT_THAT(error_of(j),
+              HasSubstr("('extract_1a.blocks.0.add', add) reads 'nowhere', which no earlier layer produces"));
   j = graph_config();
   layer(j, "extract_1a.blocks.0.add")["inputs"] = {"extract_1a.blocks.0.bn2", "input"};
   EXPECT_THAT(error_of(j), HasSubstr("adds 'extract_1a.blocks.0.bn2' (4 channels) to 'input' (5)"));

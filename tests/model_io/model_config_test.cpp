@@ -1,7 +1,7 @@
 #include "lasernet/model_io/model_config.h"
 
-#include <gtest/gtest.h>
 #include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
 
@@ -71,11 +71,15 @@ TEST(ModelConfig, ErrorsNameTheField) {
   EXPECT_THAT(error_of(without("/modules/2b")), HasSubstr("'modules.2b' is missing"));
   EXPECT_THAT(error_of(with("/modules/1a/width", -3)), HasSubstr("'modules.1a.width' must be in [1, 65536], found -3"));
   EXPECT_THAT(error_of(with("/modules/1a/width", "wide")), HasSubstr("'modules.1a.width' must be an integer"));
-  EXPECT_THAT(error_of(with("/modules/4z", {{"width", 1}, {"blocks", 1}})), HasSubstr("'modules.4z' is not a LaserNet module"));
+  EXPECT_THAT(error_of(with("/modules/4z", {{"width", 1}, {"blocks", 1}})),
+              HasSubstr("'modules.4z' is not a LaserNet module"));
   EXPECT_THAT(error_of(with("/downsample_stride", {1})), HasSubstr("'downsample_stride' must be an array of 2"));
-  EXPECT_THAT(error_of(with("/upsample_kernel", {1, 1})), HasSubstr("'upsample_kernel[1]' is smaller than the down-sampling stride"));
-  EXPECT_THAT(error_of(with("/upsample_kernel", {2, 4})), HasSubstr("'upsample_kernel[0]' = 2 cannot up-sample by stride 1"));
-  EXPECT_THAT(error_of(with("/head/components", {3, 1})), HasSubstr("'head.components' must be an array with one count per class (3)"));
+  EXPECT_THAT(error_of(with("/upsample_kernel", {1, 1})),
+              HasSubstr("'upsample_kernel[1]' is smaller than the down-sampling stride"));
+  EXPECT_THAT(error_of(with("/upsample_kernel", {2, 4})),
+              HasSubstr("'upsample_kernel[0]' = 2 cannot up-sample by stride 1"));
+  EXPECT_THAT(error_of(with("/head/components", {3, 1})),
+              HasSubstr("'head.components' must be an array with one count per class (3)"));
   EXPECT_THAT(error_of(with("/head/classes", {"car", "car", "bike"})), HasSubstr("names car twice"));
   EXPECT_THAT(error_of(with("/format", "other")), HasSubstr("'format' must be \"lasernet-config\""));
   EXPECT_THAT(error_of(with("/batch_norm_eps", 0)), HasSubstr("'batch_norm_eps' must be a number in (0, 1)"));
@@ -117,8 +121,10 @@ TEST(ModelConfig, UnknownKeysAreErrorsThatSuggestTheNearestKnownOne) {
               HasSubstr("cfg.json: model config field 'input.widht' is not a known field; did you mean 'width'?"));
   EXPECT_THAT(error_of(with("/postproces", nlohmann::json::object())),
               HasSubstr("field 'postproces' is not a known field; did you mean 'postprocess'?"));
-  EXPECT_THAT(error_of(with("/modules/1a/block", 2)), HasSubstr("'modules.1a.block' is not a known field; did you mean 'blocks'?"));
-  EXPECT_THAT(error_of(with("/head/component", 2)), HasSubstr("'head.component' is not a known field; did you mean 'components'?"));
+  EXPECT_THAT(error_of(with("/modules/1a/block", 2)),
+              HasSubstr("'modules.1a.block' is not a known field; did you mean 'blocks'?"));
+  EXPECT_THAT(error_of(with("/head/component", 2)),
+              HasSubstr("'head.component' is not a known field; did you mean 'components'?"));
   EXPECT_THAT(error_of(with("/batchnorm_eps", 1e-3)), HasSubstr("did you mean 'batch_norm_eps'?"));
   // The detector's sections are the detector's to read: the network reader lets them through.
   EXPECT_EQ(error_of(with("/projection", nlohmann::json::object())), "no error");
@@ -138,7 +144,8 @@ TEST(ModelConfig, RangeImageSizeIsLimitedUpFront) {
 }
 
 TEST(ConfigKeys, NearestNameIsTheFewestEdits) {
-  EXPECT_EQ(nearest_name("score_treshold", {"score_threshold", "min_detection_score", "max_detections"}), "score_threshold");
+  EXPECT_EQ(nearest_name("score_treshold", {"score_threshold", "min_detection_score", "max_detections"}),
+            "score_threshold");
   EXPECT_EQ(nearest_name("widht", {"channels", "height", "width"}), "width");
   EXPECT_EQ(nearest_name("x", {"ab", "cd"}), "ab");  // ties go to the first
 }

@@ -155,7 +155,8 @@ TEST(WeightFile, NonFiniteWeightsAreRefusedByTheWriterAndTheReader) {
     serialize_weight_file(f.config, f.params.tensors);
     ADD_FAILURE() << "a NaN weight was written";
   } catch (const FormatError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("tensor '" + last + "' element 1 (of " + count + ") is NaN: weights must be finite"));
+    EXPECT_THAT(e.what(),
+                HasSubstr("tensor '" + last + "' element 1 (of " + count + ") is NaN: weights must be finite"));
   }
   // A file written elsewhere, its checksums intact: the reader refuses it by name too.
   Fixture clean;
@@ -263,13 +264,15 @@ TEST(WeightFile, ScalesThatAreZeroNegativeNanOrInfiniteAreRefusedByTheWriterAndT
 
 TEST(WeightFile, AScaleRecordInAVersion1FileOrOfTheWrongShapeIsRefusedByName) {
   Fixture f;
-  std::vector<std::uint8_t> b = serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, {1.0f}}});
+  std::vector<std::uint8_t> b =
+      serialize_weight_file(f.config, f.params.tensors, {{"x+relu", QuantizedType::kU8, {1.0f}}});
   const std::uint64_t table = u64_at(b, 40), entries = u64_at(b, 48);
   const std::size_t entry = static_cast<std::size_t>(table + 80 * (entries - 1));
   auto v1 = b;
   patch<std::uint32_t>(v1, 8, 1);
   reseal(v1, names_end_of(v1));
-  EXPECT_THAT(error_of(v1), HasSubstr("activation scale 'x+relu': dtype code 3 (an activation scale) needs format version 2"));
+  EXPECT_THAT(error_of(v1),
+              HasSubstr("activation scale 'x+relu': dtype code 3 (an activation scale) needs format version 2"));
   auto shaped = b;
   patch<std::uint32_t>(shaped, entry + 8, 0);  // rank 0: no dims, 1 element, 4 bytes
   patch<std::uint64_t>(shaped, entry + 16, 0);

@@ -28,7 +28,10 @@ def close(name, ours, expected):
     error = np.abs(ours - expected)
     bound = 2e-6 * np.abs(expected) + 1e-6
     ok = bool(np.all(error <= bound))
-    print(f"{'ok  ' if ok else 'FAIL'}  {name}: max |diff| {error.max():.2e}, worst ratio to bound {(error / bound).max():.2f}")
+    print(
+        f"{'ok  ' if ok else 'FAIL'}  {name}: max |diff| {error.max():.2e}, "
+        f"worst ratio to bound {(error / bound).max():.2f}"
+    )
     return ok
 
 
@@ -39,10 +42,19 @@ def main():
     args = parser.parse_args()
     work = args.work or tempfile.mkdtemp(prefix="lasernet-loss-")
     os.makedirs(work, exist_ok=True)
-    grid = np.array([(0.3, 0.3 - e, b, bh) for e in (-3, -0.7, -0.05, 0.02, 0.4, 2.5) for b in (0.01, 0.1, 0.5, 2.0)
-                     for bh in (0.02, 0.2, 1.0, 3.0)], dtype=np.float32)
+    grid = np.array(
+        [
+            (0.3, 0.3 - e, b, bh)
+            for e in (-3, -0.7, -0.05, 0.02, 0.4, 2.5)
+            for b in (0.01, 0.1, 0.5, 2.0)
+            for bh in (0.02, 0.2, 1.0, 3.0)
+        ],
+        dtype=np.float32,
+    )
     np.save(os.path.join(work, "laplace-in.npy"), grid)
-    subprocess.run([args.dump, "laplace", os.path.join(work, "laplace-in.npy"), os.path.join(work, "laplace-out.npy")], check=True)
+    subprocess.run(
+        [args.dump, "laplace", os.path.join(work, "laplace-in.npy"), os.path.join(work, "laplace-out.npy")], check=True
+    )
     ours = np.load(os.path.join(work, "laplace-out.npy")).astype(np.float64)
     t = torch.tensor(grid, dtype=torch.float64)
     y, y_hat, b, b_hat = t[:, 0], t[:, 1].clone().requires_grad_(), t[:, 2], t[:, 3].clone().requires_grad_()

@@ -38,7 +38,14 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 sys.path.insert(0, HERE)
 
-from lasernet_model import AggregationModule, ExtractionModule, LaserNet, detector_config, head_channels, randomize  # noqa: E402
+from lasernet_model import (
+    AggregationModule,
+    ExtractionModule,
+    LaserNet,
+    detector_config,
+    head_channels,
+    randomize,
+)  # noqa: E402
 import parity_test  # noqa: E402
 from parity_test import full_config, run, small_config  # noqa: E402
 
@@ -64,13 +71,17 @@ class ChainLaserNet(nn.Module):
     fine) instead of the 1b/2b/1c tree, with block counts 3, 1, 2, 1 / 2, 1, 3, and a 3x3
     convolution with a bias and no batch norm before the head."""
 
-    def __init__(self, config, widths=(16, 24, 32, 32), agg_widths=(32, 24, 16), blocks=(3, 1, 2, 1), agg_blocks=(2, 1, 3)):
+    def __init__(
+        self, config, widths=(16, 24, 32, 32), agg_widths=(32, 24, 16), blocks=(3, 1, 2, 1), agg_blocks=(2, 1, 3)
+    ):
         super().__init__()
         c = config["input"]["channels"]
         stride, kernel = (1, 2), (1, 4)
         self.extract = nn.ModuleList()
         for i, (w, b) in enumerate(zip(widths, blocks)):
-            self.extract.append(ExtractionModule(c if i == 0 else widths[i - 1], w, b, (1, 1) if i == 0 else stride, 1e-5))
+            self.extract.append(
+                ExtractionModule(c if i == 0 else widths[i - 1], w, b, (1, 1) if i == 0 else stride, 1e-5)
+            )
         self.aggregate = nn.ModuleList()
         coarse = widths[-1]
         for i, (w, b) in enumerate(zip(agg_widths, agg_blocks)):
@@ -108,14 +119,30 @@ class Harness(parity_test.Harness):
 
     def convert_onnx(self, name, onnx_path, config):
         weights = self.path(name + ".lnw")
-        result = run([self.convert, "--onnx", onnx_path, "--config", self.write_config(name, config), "--output", weights])
+        result = run(
+            [self.convert, "--onnx", onnx_path, "--config", self.write_config(name, config), "--output", weights]
+        )
         return weights, result
 
     def infer_npy(self, weights, x, name, precision="fp32"):
         input_path, output_path = self.path(name + "-x.npy"), self.path(name + "-y.npy")
         np.save(input_path, x[0])
-        result = run([self.infer, "--model", weights, "--input", input_path, "--output", output_path, "--threads", "2",
-                      "--verbose", "--precision", precision])
+        result = run(
+            [
+                self.infer,
+                "--model",
+                weights,
+                "--input",
+                input_path,
+                "--output",
+                output_path,
+                "--threads",
+                "2",
+                "--verbose",
+                "--precision",
+                precision,
+            ]
+        )
         return (np.load(output_path)[None] if result.returncode == 0 else None), result
 
     def parity(self, name, model, config, opset, dynamic, export_width, widths, seed=1):
@@ -143,30 +170,49 @@ class Harness(parity_test.Harness):
                 continue
             scale = float(np.abs(expected).max())
             error = float(np.abs(ours.astype(np.float64) - expected).max())
-            self.check(error <= TOLERANCE * scale,
-                       f"{name} (opset {opset}, {'dynamic' if dynamic else 'fixed'} export at {height}x{export_width}) "
-                       f"at {height}x{width}: max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
-                       f"({converted.stdout.strip().split(':')[1].split(' from')[0].strip()}; {time.time() - start:.1f} s)")
+            self.check(
+                error <= TOLERANCE * scale,
+                f"{name} (opset {opset}, {'dynamic' if dynamic else 'fixed'} export at {height}x{export_width}) "
+                f"at {height}x{width}: max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
+                f"({converted.stdout.strip().split(':')[1].split(' from')[0].strip()}; {time.time() - start:.1f} s)",
+            )
 
     def same_plan_as_checkpoint(self, config):
         """The imported graph goes through the same folding, fusion and per-layer plan: the steps
         (kind, layout, type and kernel of each) equal the checkpoint-converted model's, in order."""
         model = randomize(LaserNet(config), 3).eval()
         onnx_path, checkpoint = self.path("plan.onnx"), self.path("plan.pt")
-        export(model, onnx_path, 17, config["input"]["height"], config["input"]["width"], config["input"]["channels"], True)
+        export(
+            model, onnx_path, 17, config["input"]["height"], config["input"]["width"], config["input"]["channels"], True
+        )
         torch.save(model.state_dict(), checkpoint)
         imported, converted = self.convert_onnx("plan-onnx", onnx_path, detector_config(config))
         configured = self.path("plan-checkpoint.lnw")
-        converted2 = run([self.convert, "--checkpoint", checkpoint, "--config", self.write_config("plan-checkpoint", config),
-                          "--output", configured])
+        converted2 = run(
+            [
+                self.convert,
+                "--checkpoint",
+                checkpoint,
+                "--config",
+                self.write_config("plan-checkpoint", config),
+                "--output",
+                configured,
+            ]
+        )
         if converted.returncode != 0 or converted2.returncode != 0:
             self.check(False, f"plan: conversion failed: {converted.stderr.strip()} {converted2.stderr.strip()}")
             return
-        x = np.random.default_rng(5).standard_normal((1, config["input"]["channels"], config["input"]["height"], 256)).astype(np.float32)
+        x = (
+            np.random.default_rng(5)
+            .standard_normal((1, config["input"]["channels"], config["input"]["height"], 256))
+            .astype(np.float32)
+        )
         calibrated = []
         for weights in (imported, configured):
             calibrated.append(weights.replace(".lnw", "-int8.lnw"))
-            quantized = run([self.quantize, "--model", weights, "--calibration", SAMPLE_SWEEP, "--output", calibrated[-1]])
+            quantized = run(
+                [self.quantize, "--model", weights, "--calibration", SAMPLE_SWEEP, "--output", calibrated[-1]]
+            )
             if quantized.returncode != 0:
                 self.check(False, f"plan: lasernet-quantize {weights} failed: {quantized.stderr.strip()}")
                 return
@@ -184,11 +230,16 @@ class Harness(parity_test.Harness):
                 steps.append([(w[0], *w[2:]) for w in lines])
             if len(steps) == 2:
                 differences = [(a, b) for a, b in zip(*steps) if a != b]
-                verdict = ("the same kinds, shapes, layouts and kernels in the same order" if steps[0] == steps[1]
-                           else f"first difference {differences[0] if differences else 'in length'}")
-                self.check(steps[0] == steps[1] and len(steps[0]) >= 20,
-                           f"plan at {precision}: the imported LaserNet runs {len(steps[0])} steps, the checkpoint's "
-                           f"{len(steps[1])}: {verdict}")
+                verdict = (
+                    "the same kinds, shapes, layouts and kernels in the same order"
+                    if steps[0] == steps[1]
+                    else f"first difference {differences[0] if differences else 'in length'}"
+                )
+                self.check(
+                    steps[0] == steps[1] and len(steps[0]) >= 20,
+                    f"plan at {precision}: the imported LaserNet runs {len(steps[0])} steps, the checkpoint's "
+                    f"{len(steps[1])}: {verdict}",
+                )
 
     def refuse(self, name, onnx_model, config, expected, folder=None):
         folder = folder or self.work
@@ -203,27 +254,42 @@ class Harness(parity_test.Harness):
             os.remove(weights)
         _, result = self.convert_onnx(name, path, config)
         message = result.stderr.strip().splitlines()[0] if result.stderr.strip() else ""
-        self.check(result.returncode == 1 and all(e in result.stderr for e in expected) and not os.path.exists(weights)
-                   and "Traceback" not in result.stderr,
-                   f"refuses {name}: exit {result.returncode}: {message}")
+        self.check(
+            result.returncode == 1
+            and all(e in result.stderr for e in expected)
+            and not os.path.exists(weights)
+            and "Traceback" not in result.stderr,
+            f"refuses {name}: exit {result.returncode}: {message}",
+        )
 
     def refusals(self, config):
         model = randomize(LaserNet(config), 7).eval()
         base_path = self.path("base.onnx")
-        export(model, base_path, 17, config["input"]["height"], config["input"]["width"], config["input"]["channels"], True)
+        export(
+            model, base_path, 17, config["input"]["height"], config["input"]["width"], config["input"]["channels"], True
+        )
         given = detector_config(config)
 
         m = onnx.load(base_path)
         relu = next(n for n in m.graph.node if n.op_type == "Relu")
         relu.op_type = "LeakyRelu"
-        self.refuse("unsupported-op", m, given, [f"node '{relu.name}' (op LeakyRelu, inputs {relu.input[0]})", "is not supported"])
+        self.refuse(
+            "unsupported-op",
+            m,
+            given,
+            [f"node '{relu.name}' (op LeakyRelu, inputs {relu.input[0]})", "is not supported"],
+        )
 
         m = onnx.load(base_path)
         init = next(t for t in m.graph.initializer if len(t.dims) == 4)
         init.raw_data = init.raw_data[:-4]
         size = int(np.prod(init.dims)) * 4
-        self.refuse("short-initializer", m, given,
-                    [f"initializer '{init.name}' holds {size - 4} bytes of data", f"needs {size}"])
+        self.refuse(
+            "short-initializer",
+            m,
+            given,
+            [f"initializer '{init.name}' holds {size - 4} bytes of data", f"needs {size}"],
+        )
 
         m = onnx.load(base_path)
         conv = next(n for n in m.graph.node if n.op_type == "Conv")
@@ -231,7 +297,11 @@ class Harness(parity_test.Harness):
         self.refuse("grouped-conv", m, given, [f"node '{conv.name}' (op Conv", "has group 2"])
 
         m = onnx.load(base_path)
-        conv = next(n for n in m.graph.node if n.op_type == "Conv" and any(a.name == "pads" and a.ints[0] == 1 for a in n.attribute))
+        conv = next(
+            n
+            for n in m.graph.node
+            if n.op_type == "Conv" and any(a.name == "pads" and a.ints[0] == 1 for a in n.attribute)
+        )
         pads = next(a for a in conv.attribute if a.name == "pads")
         pads.ints[2] = 0
         self.refuse("asymmetric-pads", m, given, [f"node '{conv.name}'", "has asymmetric pads"])
@@ -246,11 +316,20 @@ class Harness(parity_test.Harness):
         inner = os.path.join(self.work, "external")
         os.makedirs(inner, exist_ok=True)
         m = onnx.load(base_path)
-        onnx.save_model(m, os.path.join(inner, "ok.onnx"), save_as_external_data=True, all_tensors_to_one_file=True,
-                        location="ok.bin", size_threshold=0)
+        onnx.save_model(
+            m,
+            os.path.join(inner, "ok.onnx"),
+            save_as_external_data=True,
+            all_tensors_to_one_file=True,
+            location="ok.bin",
+            size_threshold=0,
+        )
         _, accepted = self.convert_onnx("external-ok", os.path.join(inner, "ok.onnx"), given)
-        self.check(accepted.returncode == 0, f"converts a model whose weights are external data in its folder: "
-                   f"{(accepted.stdout + accepted.stderr).strip()}")
+        self.check(
+            accepted.returncode == 0,
+            f"converts a model whose weights are external data in its folder: "
+            f"{(accepted.stdout + accepted.stderr).strip()}",
+        )
         outside = os.path.join(self.work, "outside.bin")
         with open(os.path.join(inner, "ok.bin"), "rb") as src, open(outside, "wb") as dst:
             dst.write(src.read())
@@ -262,7 +341,9 @@ class Harness(parity_test.Harness):
             self.refuse(f"external-{label}", m, given, [f"initializer '{t.name}'", expected], folder=inner)
         m = onnx.load(os.path.join(inner, "ok.onnx"), load_external_data=False)
         t = next(t for t in m.graph.initializer if t.data_location == onnx.TensorProto.EXTERNAL)
-        next(e for e in t.external_data if e.key == "offset").value = str(os.path.getsize(os.path.join(inner, "ok.bin")))
+        next(e for e in t.external_data if e.key == "offset").value = str(
+            os.path.getsize(os.path.join(inner, "ok.bin"))
+        )
         self.refuse("external-past-end", m, given, [f"initializer '{t.name}'", "which has"], folder=inner)
 
         with open(base_path, "rb") as f:
@@ -270,11 +351,24 @@ class Harness(parity_test.Harness):
         self.refuse("truncated", data[: len(data) // 2], given, ["is not an ONNX model"])
 
         wrong_head = dict(given, head={"classes": ["vehicle", "bike"], "components": [3, 1]})
-        self.refuse("head-channels", onnx.load(base_path), wrong_head,
-                    ["graph.output", f"has {head_channels(config)} channels", f"need {head_channels(wrong_head)}"])
-        self.refuse("config-with-modules", onnx.load(base_path), config, ["has a 'modules' field", "the ONNX graph is the network"])
-        self.refuse("input-channels", onnx.load(base_path), dict(given, input=dict(given["input"], channels=4)),
-                    ["input.channels is 4", "'range_image' has 5"])
+        self.refuse(
+            "head-channels",
+            onnx.load(base_path),
+            wrong_head,
+            ["graph.output", f"has {head_channels(config)} channels", f"need {head_channels(wrong_head)}"],
+        )
+        self.refuse(
+            "config-with-modules",
+            onnx.load(base_path),
+            config,
+            ["has a 'modules' field", "the ONNX graph is the network"],
+        )
+        self.refuse(
+            "input-channels",
+            onnx.load(base_path),
+            dict(given, input=dict(given["input"], channels=4)),
+            ["input.channels is 4", "'range_image' has 5"],
+        )
 
 
 def main():

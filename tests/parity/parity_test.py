@@ -57,7 +57,11 @@ def folded(conv, bn, fp32=False):
     """The engine's batch-norm fold (kernels::fold_batch_norm): in double, rounded to float, then
     the weights to bf16 as the bf16 kernels pack them (unless `fp32`); the bias stays fp32."""
     w = conv.weight.double()
-    b = conv.bias.double() if conv.bias is not None else torch.zeros(w.shape[1 if isinstance(conv, torch.nn.ConvTranspose2d) else 0], dtype=torch.float64)
+    b = (
+        conv.bias.double()
+        if conv.bias is not None
+        else torch.zeros(w.shape[1 if isinstance(conv, torch.nn.ConvTranspose2d) else 0], dtype=torch.float64)
+    )
     if bn is not None:
         scale = bn.weight.double() / torch.sqrt(bn.running_var.double() + bn.eps)
         shape = (1, -1, 1, 1) if isinstance(conv, torch.nn.ConvTranspose2d) else (-1, 1, 1, 1)
@@ -92,8 +96,9 @@ def bf16_reference(model, x, sums=torch.float64):
 
     def aggregate(module, fine, coarse):
         w, b = folded(module.up, module.up_bn)
-        up = conv_transpose2d(coarse, w, b, stride=module.up.stride, padding=module.up.padding,
-                              output_padding=module.up.output_padding)
+        up = conv_transpose2d(
+            coarse, w, b, stride=module.up.stride, padding=module.up.padding, output_padding=module.up.output_padding
+        )
         up = bf16(torch.relu(up))[:, :, : fine.shape[2], : fine.shape[3]]
         return stack(module, torch.cat([fine, up], dim=1))
 
@@ -109,14 +114,24 @@ def bf16_reference(model, x, sums=torch.float64):
         return conv2d(f1c, w, b).numpy()
 
 
-def small_config(widths=(16, 16, 32, 16, 32, 32), blocks=(2, 2, 2, 1, 1, 1), stride=(1, 2), kernel=(1, 4),
-                 components=(3, 1, 1), channels=5, height=64):
+def small_config(
+    widths=(16, 16, 32, 16, 32, 32),
+    blocks=(2, 2, 2, 1, 1, 1),
+    stride=(1, 2),
+    kernel=(1, 4),
+    components=(3, 1, 1),
+    channels=5,
+    height=64,
+):
     names = ("1a", "2a", "3a", "1b", "2b", "1c")
     return {
-        "format": "lasernet-config", "version": 1,
+        "format": "lasernet-config",
+        "version": 1,
         "input": {"channels": channels, "height": height, "width": 512},
         "modules": {n: {"width": w, "blocks": b} for n, w, b in zip(names, widths, blocks)},
-        "downsample_stride": list(stride), "upsample_kernel": list(kernel), "batch_norm_eps": 1e-5,
+        "downsample_stride": list(stride),
+        "upsample_kernel": list(kernel),
+        "batch_norm_eps": 1e-5,
         "head": {"classes": ["vehicle", "bike", "pedestrian"][: len(components)], "components": list(components)},
     }
 
@@ -143,8 +158,23 @@ class Harness:
         if not ok:
             self.failures.append(message)
 
-    def parity(self, name, config, width, seed, layout="bare", embed=False, dtype=torch.float32, fmt="torch",
-               precision=torch.float64, batch=1, threads=2, extra_args=(), isa=None, engine_precision="fp32"):
+    def parity(
+        self,
+        name,
+        config,
+        width,
+        seed,
+        layout="bare",
+        embed=False,
+        dtype=torch.float32,
+        fmt="torch",
+        precision=torch.float64,
+        batch=1,
+        threads=2,
+        extra_args=(),
+        isa=None,
+        engine_precision="fp32",
+    ):
         start = time.time()
         model = randomize(LaserNet(config), seed).eval()
         state = model.state_dict()
@@ -153,18 +183,33 @@ class Harness:
             json.dump(config, f)
         if fmt == "safetensors":
             checkpoint = self.path(name + ".safetensors")
-            save_safetensors({k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()}, checkpoint,
-                             {"lasernet_config": json.dumps(config)} if embed else None)
+            save_safetensors(
+                {k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()},
+                checkpoint,
+                {"lasernet_config": json.dumps(config)} if embed else None,
+            )
         else:
             checkpoint = self.path(name + ".pt")
             stored = {k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()}
-            payload = stored if layout == "bare" else {layout: stored, "epoch": 3, "config": json.dumps(config) if embed else None}
+            payload = (
+                stored
+                if layout == "bare"
+                else {layout: stored, "epoch": 3, "config": json.dumps(config) if embed else None}
+            )
             torch.save(payload, checkpoint)
             state = stored
         # The reference runs on exactly the weights the file holds (rounded to its dtype).
         model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
-        x = np.random.default_rng(seed).standard_normal((batch, config["input"]["channels"], config["input"]["height"], width)).astype(np.float32)
-        input_path, output_path, weights = self.path(name + "-x.npy"), self.path(name + "-y.npy"), self.path(name + ".lnw")
+        x = (
+            np.random.default_rng(seed)
+            .standard_normal((batch, config["input"]["channels"], config["input"]["height"], width))
+            .astype(np.float32)
+        )
+        input_path, output_path, weights = (
+            self.path(name + "-x.npy"),
+            self.path(name + "-y.npy"),
+            self.path(name + ".lnw"),
+        )
         np.save(input_path, x if batch > 1 else x[0])
         args = [self.convert, "--checkpoint", checkpoint, "--output", weights, *extra_args]
         if not embed:
@@ -174,8 +219,23 @@ class Harness:
             self.check(False, f"{name}: lasernet-convert failed: {converted.stderr.strip()}")
             return
         # LASERNET_ISA caps the kernels the engine chooses at load: each ISA's implementations in turn.
-        inferred = run([self.infer, "--model", weights, "--input", input_path, "--output", output_path, "--threads", str(threads),
-                        "--verbose", "--precision", engine_precision], env=None if isa is None else {"LASERNET_ISA": isa})
+        inferred = run(
+            [
+                self.infer,
+                "--model",
+                weights,
+                "--input",
+                input_path,
+                "--output",
+                output_path,
+                "--threads",
+                str(threads),
+                "--verbose",
+                "--precision",
+                engine_precision,
+            ],
+            env=None if isa is None else {"LASERNET_ISA": isa},
+        )
         if inferred.returncode != 0 and engine_precision == "bf16" and self.bf16_refusal in inferred.stderr:
             print(f"skip  {name}: {inferred.stderr.strip()}", flush=True)
             return
@@ -197,9 +257,11 @@ class Harness:
         error = float(np.abs(ours.astype(np.float64) - expected).max())
         summary = inferred.stdout.strip().splitlines()[0]
         convs = sorted({line.split()[-1] for line in inferred.stdout.splitlines() if line.strip().startswith("conv")})
-        self.check(error <= TOLERANCE * scale,
-                   f"{name}: {x.shape[2]}x{width}, max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
-                   f"({time.time() - start:.1f} s; {summary}; convolutions by {', '.join(convs)})")
+        self.check(
+            error <= TOLERANCE * scale,
+            f"{name}: {x.shape[2]}x{width}, max |diff| {error:.3g} = {error / scale:.2e} of max |out| {scale:.3g} "
+            f"({time.time() - start:.1f} s; {summary}; convolutions by {', '.join(convs)})",
+        )
 
     def bf16_parity(self, name, model, x, output_path, batch, start):
         expected = bf16_reference(model, x)
@@ -209,21 +271,25 @@ class Harness:
             ours = ours[None]
 
         def rms(a):
-            return float(np.sqrt(((a - expected) ** 2).mean() / (expected ** 2).mean()))
+            return float(np.sqrt(((a - expected) ** 2).mean() / (expected**2).mean()))
 
         scale = float(np.abs(expected).max())
         ours_rms, ours_max = rms(ours), float(np.abs(ours - expected).max()) / scale
         self_rms, self_max = rms(reordered), float(np.abs(reordered - expected).max()) / scale
-        self.check(ours_rms <= BF16_MARGIN * self_rms and ours_max <= BF16_MARGIN * self_max,
-                   f"{name}: {x.shape[2]}x{x.shape[3]}, against the bf16 emulation RMS {ours_rms:.2e} and max "
-                   f"{ours_max:.2e} of max |out| {scale:.3g}; fp32 sums in the emulation move it {self_rms:.2e} and "
-                   f"{self_max:.2e} ({time.time() - start:.1f} s)")
+        self.check(
+            ours_rms <= BF16_MARGIN * self_rms and ours_max <= BF16_MARGIN * self_max,
+            f"{name}: {x.shape[2]}x{x.shape[3]}, against the bf16 emulation RMS {ours_rms:.2e} and max "
+            f"{ours_max:.2e} of max |out| {scale:.3g}; fp32 sums in the emulation move it {self_rms:.2e} and "
+            f"{self_max:.2e} ({time.time() - start:.1f} s)",
+        )
 
     def refused(self, name, checkpoint, must_mention, args=()):
         result = run([self.convert, "--checkpoint", checkpoint, "--output", self.path(name + ".lnw"), *args])
         message = result.stderr.strip().splitlines()[0] if result.stderr.strip() else "(no message)"
-        self.check(result.returncode == 1 and must_mention in result.stderr and not os.path.exists(self.path(name + ".lnw")),
-                   f"{name}: refused with exit {result.returncode}: {message}")
+        self.check(
+            result.returncode == 1 and must_mention in result.stderr and not os.path.exists(self.path(name + ".lnw")),
+            f"{name}: refused with exit {result.returncode}: {message}",
+        )
 
 
 class RunsAShellCommand:
@@ -245,16 +311,27 @@ def refusals(h, config):
     # The same zip with its data.pkl replaced by a program that calls builtins.eval.
     evil_eval = h.path("eval.pt")
     import zipfile
+
     with zipfile.ZipFile(h.path("small-512.pt")) as src, zipfile.ZipFile(evil_eval, "w", zipfile.ZIP_STORED) as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename.endswith("/data.pkl"):
                 data = pickle.dumps(eval, protocol=4)
             dst.writestr(item, data)
-    h.refused("builtins.eval pickle", evil_eval, "global 'builtins.eval' is not allowed", ["--config", h.path("small-512.json")])
+    h.refused(
+        "builtins.eval pickle",
+        evil_eval,
+        "global 'builtins.eval' is not allowed",
+        ["--config", h.path("small-512.json")],
+    )
     whole = h.path("whole-module.pt")
     torch.save(LaserNet(config), whole)
-    h.refused("pickled nn.Module", whole, "global 'lasernet_model.LaserNet' is not allowed", ["--config", h.path("small-512.json")])
+    h.refused(
+        "pickled nn.Module",
+        whole,
+        "global 'lasernet_model.LaserNet' is not allowed",
+        ["--config", h.path("small-512.json")],
+    )
     truncated = h.path("truncated.pt")
     with open(truncated, "wb") as f:
         f.write(good[: len(good) // 2])
@@ -262,9 +339,12 @@ def refusals(h, config):
     other = small_config(widths=(8, 16, 32, 16, 32, 32))
     with open(h.path("other.json"), "w", encoding="utf-8") as f:
         json.dump(other, f)
-    h.refused("checkpoint of another configuration", h.path("small-512.pt"),
-              "extract_1a.blocks.0.conv1.weight has shape [16, 5, 3, 3], the configuration implies [8, 5, 3, 3]",
-              ["--config", h.path("other.json")])
+    h.refused(
+        "checkpoint of another configuration",
+        h.path("small-512.pt"),
+        "extract_1a.blocks.0.conv1.weight has shape [16, 5, 3, 3], the configuration implies [8, 5, 3, 3]",
+        ["--config", h.path("other.json")],
+    )
     h.refused("no configuration", h.path("small-512.pt"), "pass one with --config")
     partial = h.path("partial.pt")
     state = torch.load(h.path("small-512.pt"))
@@ -280,7 +360,9 @@ def main():
     parser.add_argument("--infer", required=True)
     parser.add_argument("--work")
     parser.add_argument("--skip-full", action="store_true")
-    parser.add_argument("--arch", choices=build_arch.ARCHES, default="x86_64", help="the tools' architecture (LASERNET_ARCH)")
+    parser.add_argument(
+        "--arch", choices=build_arch.ARCHES, default="x86_64", help="the tools' architecture (LASERNET_ARCH)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(2)
     work = args.work or tempfile.mkdtemp(prefix="lasernet-parity-")
@@ -294,26 +376,45 @@ def main():
     # GEMM that the scalar level runs.
     for isa in lower_isas:
         h.parity(f"small-333-{isa}", small, 333, seed=10, isa=isa)
-    h.parity(f"stride-2x2-kernel-3x3-{lower_isas[0]}", small_config(stride=(2, 2), kernel=(3, 3)), 200, seed=11,
-             isa=lower_isas[0])
+    h.parity(
+        f"stride-2x2-kernel-3x3-{lower_isas[0]}",
+        small_config(stride=(2, 2), kernel=(3, 3)),
+        200,
+        seed=11,
+        isa=lower_isas[0],
+    )
     h.parity("small-2048-nested", small, 2048, seed=2, layout="state_dict", embed=True)
     h.parity("small-333-odd-width", small, 333, seed=3, layout="model", threads=1)
     h.parity("small-301-float16-weights", small, 301, seed=4, dtype=torch.float16)
     h.parity("small-safetensors-batch2", small, 96, seed=5, fmt="safetensors", embed=True, batch=2)
     h.parity("stride-2x2-kernel-3x3", small_config(stride=(2, 2), kernel=(3, 3)), 200, seed=6)
     h.parity("kernel-1x2-k2-classes2", small_config(kernel=(1, 2), components=(2, 1)), 150, seed=7)
-    h.parity("odd-height-45x257", small_config(stride=(2, 2), kernel=(3, 4), height=45), 257, seed=8, dtype=torch.float64)
+    h.parity(
+        "odd-height-45x257", small_config(stride=(2, 2), kernel=(3, 4), height=45), 257, seed=8, dtype=torch.float64
+    )
     h.parity("bf16-small-333", small, 333, seed=12, engine_precision="bf16")
     h.parity("bf16-small-batch2-threads1", small, 200, seed=13, batch=2, threads=1, engine_precision="bf16")
-    h.parity("bf16-stride-2x2-kernel-3x3-odd-45x257",
-             small_config(stride=(2, 2), kernel=(3, 3), widths=(24, 16, 40, 24, 40, 40), height=45), 257, seed=14,
-             engine_precision="bf16")
+    h.parity(
+        "bf16-stride-2x2-kernel-3x3-odd-45x257",
+        small_config(stride=(2, 2), kernel=(3, 3), widths=(24, 16, 40, 24, 40, 40), height=45),
+        257,
+        seed=14,
+        engine_precision="bf16",
+    )
     refusals(h, small)
     if not args.skip_full:
-        h.parity("lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True,
-                 precision=torch.float32)
-        h.parity("bf16-lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True,
-                 engine_precision="bf16")
+        h.parity(
+            "lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True, precision=torch.float32
+        )
+        h.parity(
+            "bf16-lasernet-full-64x512",
+            full_config(),
+            512,
+            seed=9,
+            layout="state_dict",
+            embed=True,
+            engine_precision="bf16",
+        )
     if h.failures:
         print(f"{len(h.failures)} parity check(s) failed")
         return 1

@@ -30,8 +30,12 @@ def tool(name):
 
 
 def detect_json(sweep, threads=1, model=MODEL):
-    out = subprocess.run([tool("lasernet-detect"), "--model", model, "--input", sweep, "--threads", str(threads)],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [tool("lasernet-detect"), "--model", model, "--input", sweep, "--threads", str(threads)],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     return json.loads(out)
 
 
@@ -39,8 +43,11 @@ def detect_json(sweep, threads=1, model=MODEL):
 def sim_sweeps():
     sequence = os.path.join(WORK, "sim")
     if not os.path.exists(os.path.join(sequence, "sweeps")):
-        subprocess.run([tool("lasernet-sim"), "--out", sequence, "--sweeps", "2", "--seed", "4242"], check=True,
-                       capture_output=True)
+        subprocess.run(
+            [tool("lasernet-sim"), "--out", sequence, "--sweeps", "2", "--seed", "4242"],
+            check=True,
+            capture_output=True,
+        )
     return sorted(os.path.join(sequence, "sweeps", f) for f in os.listdir(os.path.join(sequence, "sweeps")))
 
 
@@ -60,10 +67,24 @@ def tiny_model():
     with open(config_path, "w", encoding="utf-8") as f:
         json.dump(config, f)
     checkpoint = os.path.join(WORK, "tiny.pt")
-    subprocess.run([sys.executable, os.path.join(ROOT, "tools", "reference", "lasernet_reference.py"), "checkpoint",
-                    "--config", config_path, "--out", checkpoint], check=True, capture_output=True)
-    subprocess.run([tool("lasernet-convert"), "--checkpoint", checkpoint, "--config", config_path, "--output", path],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            os.path.join(ROOT, "tools", "reference", "lasernet_reference.py"),
+            "checkpoint",
+            "--config",
+            config_path,
+            "--out",
+            checkpoint,
+        ],
+        check=True,
+        capture_output=True,
+    )
+    subprocess.run(
+        [tool("lasernet-convert"), "--checkpoint", checkpoint, "--config", config_path, "--output", path],
+        check=True,
+        capture_output=True,
+    )
     return path
 
 
@@ -79,8 +100,13 @@ def assert_same_as_json(found, expected):
         for key in ("score", "heading", "length", "width"):
             assert d[key] == pytest.approx(row[key], rel=1e-6, abs=1e-6), key
         for key in ("center", "corners", "corner_scales", "covariance", "pose_covariance"):
-            np.testing.assert_allclose(np.asarray(d[key]).reshape(-1), np.asarray(row[key], dtype=np.float64).reshape(-1),
-                                       rtol=1e-6, atol=1e-6, err_msg=key)
+            np.testing.assert_allclose(
+                np.asarray(d[key]).reshape(-1),
+                np.asarray(row[key], dtype=np.float64).reshape(-1),
+                rtol=1e-6,
+                atol=1e-6,
+                err_msg=key,
+            )
     for key, value in expected["points"].items():
         if key in found.points:
             assert found.points[key] == value, key
@@ -99,8 +125,12 @@ def test_detections_equal_lasernet_detect_on_the_sample_and_simulator_sweeps(sim
 
 def test_kitti_lines_equal_lasernet_detect(sim_sweeps):
     found = lasernet.Detector(MODEL, threads=1).detect(lasernet.read_kitti_bin(sim_sweeps[0]))
-    expected = subprocess.run([tool("lasernet-detect"), "--model", MODEL, "--input", sim_sweeps[0], "--format", "kitti"],
-                              check=True, capture_output=True, text=True).stdout.splitlines()
+    expected = subprocess.run(
+        [tool("lasernet-detect"), "--model", MODEL, "--input", sim_sweeps[0], "--format", "kitti"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.splitlines()
     assert found.to_kitti() == expected
 
 
@@ -218,10 +248,15 @@ def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
     np.testing.assert_array_equal(points, np.fromfile(SAMPLE, np.float32).reshape(-1, 4))
     pcd = os.path.join(WORK, "three.pcd")
     with open(pcd, "w", encoding="utf-8") as f:
-        f.write("VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\n"
-                "POINTS 3\nDATA ascii\n1 2 3 40\n4 5 6 80\n7 8 9 120\n")
-    np.testing.assert_allclose(lasernet.read_pcd(pcd, intensity_scale=255.0),
-                               [[1, 2, 3, 40 / 255], [4, 5, 6, 80 / 255], [7, 8, 9, 120 / 255]], rtol=1e-6)
+        f.write(
+            "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\n"
+            "POINTS 3\nDATA ascii\n1 2 3 40\n4 5 6 80\n7 8 9 120\n"
+        )
+    np.testing.assert_allclose(
+        lasernet.read_pcd(pcd, intensity_scale=255.0),
+        [[1, 2, 3, 40 / 255], [4, 5, 6, 80 / 255], [7, 8, 9, 120 / 255]],
+        rtol=1e-6,
+    )
     projection = lasernet.RangeImage(tiny_model)
     assert projection.shape == (8, 32)
     image, cells = projection.project(points)
@@ -230,8 +265,19 @@ def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
     head = lasernet.Network(tiny_model, threads=1).run(image)
     # lasernet-infer on the same image: the same engine, so the same floats.
     np.save(os.path.join(WORK, "image.npy"), image)
-    subprocess.run([tool("lasernet-infer"), "--model", tiny_model, "--input", os.path.join(WORK, "image.npy"), "--output",
-                    os.path.join(WORK, "head.npy")], check=True, capture_output=True)
+    subprocess.run(
+        [
+            tool("lasernet-infer"),
+            "--model",
+            tiny_model,
+            "--input",
+            os.path.join(WORK, "image.npy"),
+            "--output",
+            os.path.join(WORK, "head.npy"),
+        ],
+        check=True,
+        capture_output=True,
+    )
     np.testing.assert_array_equal(head, np.load(os.path.join(WORK, "head.npy")))
     assert lasernet.__version__.count(".") == 2
 
@@ -243,15 +289,17 @@ def test_running_out_of_memory_is_a_memory_error_naming_the_file_and_the_bytes(t
     np.zeros((5_000_000, 4), np.float32).tofile(huge)
     small = tmp_path / "small.bin"
     np.zeros((1000, 4), np.float32).tofile(small)
-    child = ("import resource, sys\n"
-             "limit = int(sys.argv[1]) << 20\n"
-             "resource.setrlimit(resource.RLIMIT_AS, (limit, limit))\n"
-             "import lasernet\n"
-             "try:\n"
-             "    lasernet.read_kitti_bin(sys.argv[2])\n"
-             "except MemoryError as e:\n"
-             "    print('MemoryError:', e)\n"
-             "    sys.exit(3)\n")
+    child = (
+        "import resource, sys\n"
+        "limit = int(sys.argv[1]) << 20\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (limit, limit))\n"
+        "import lasernet\n"
+        "try:\n"
+        "    lasernet.read_kitti_bin(sys.argv[2])\n"
+        "except MemoryError as e:\n"
+        "    print('MemoryError:', e)\n"
+        "    sys.exit(3)\n"
+    )
     for mib in range(128, 8192, 32):
         if subprocess.run([sys.executable, "-c", child, str(mib), str(small)], capture_output=True).returncode == 0:
             break

@@ -7,10 +7,20 @@ another architecture."""
 ARCHES = ("x86_64", "aarch64")
 
 _NAMES = {
-    "x86_64": {"lower_isas": ("avx2", "scalar"), "bf16_feature": "avx512_bf16", "int8_feature": "avx512_vnni",
-               "bf16_implementation": "brgemm:avx512_bf16", "int8_implementation": "brgemm:avx512_vnni"},
-    "aarch64": {"lower_isas": ("scalar",), "bf16_feature": "bf16", "int8_feature": "dotprod",
-                "bf16_implementation": "brgemm:neon_bf16", "int8_implementation": "brgemm:neon_dotprod"},
+    "x86_64": {
+        "lower_isas": ("avx2", "scalar"),
+        "bf16_feature": "avx512_bf16",
+        "int8_feature": "avx512_vnni",
+        "bf16_implementation": "brgemm:avx512_bf16",
+        "int8_implementation": "brgemm:avx512_vnni",
+    },
+    "aarch64": {
+        "lower_isas": ("scalar",),
+        "bf16_feature": "bf16",
+        "int8_feature": "dotprod",
+        "bf16_implementation": "brgemm:neon_bf16",
+        "int8_implementation": "brgemm:neon_dotprod",
+    },
 }
 
 

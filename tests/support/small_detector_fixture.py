@@ -32,10 +32,11 @@ def main():
     rng = np.random.default_rng(args.seed)
     n = args.points
     r, az, el = rng.uniform(3, 60, n), rng.uniform(-0.8, 0.8, n), rng.uniform(-0.4, 0.03, n)
-    points = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el),
-                       rng.uniform(0, 1, n)], 1)
+    points = np.stack(
+        [r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el), rng.uniform(0, 1, n)], 1
+    )
     if args.nan_every > 0:
-        points[::args.nan_every, 0] = np.nan
+        points[:: args.nan_every, 0] = np.nan
     points.astype(np.float32).tofile(f"{args.out}/sweep.bin")
 
 

@@ -51,7 +51,8 @@ TEST(TorchCheckpoint, GathersStridedViewsAndConvertsHalfPrecision) {
 }
 
 TEST(TorchCheckpoint, RejectsViewsOutsideTheirStorage) {
-  EXPECT_THAT(torch_error(testing::make_zip(torch_files(5))), HasSubstr("tensor 'w': offset 0, size (3, 2) and stride (1, 3) reach past its storage of 5"));
+  EXPECT_THAT(torch_error(testing::make_zip(torch_files(5))),
+              HasSubstr("tensor 'w': offset 0, size (3, 2) and stride (1, 3) reach past its storage of 5"));
   EXPECT_THAT(torch_error(testing::make_zip(torch_files(6, testing::floats_as_bytes({1, 2, 3})))),
               HasSubstr("storage 'arch/data/0' has 12 bytes, 6 float32 elements need 24"));
   Files missing = torch_files();
@@ -96,8 +97,9 @@ TEST(TorchCheckpoint, FindsTheStateDictUnderEachKnownKeyOrTheOneNamed) {
   options.state_dict_key = "weights";
   EXPECT_EQ(read_torch_checkpoint(zip.data(), zip.size(), "m.pt", options).tensors.size(), 1u);
   options.state_dict_key = "missing";
-  EXPECT_THAT(testing::format_error_of([&] { read_torch_checkpoint(zip.data(), zip.size(), "m.pt", options); }),
-              HasSubstr("m.pt: has no top-level entry 'missing' (--state-dict-key); its entries are 'weights', 'config'"));
+  EXPECT_THAT(
+      testing::format_error_of([&] { read_torch_checkpoint(zip.data(), zip.size(), "m.pt", options); }),
+      HasSubstr("m.pt: has no top-level entry 'missing' (--state-dict-key); its entries are 'weights', 'config'"));
 }
 
 TEST(TorchCheckpoint, TakesAConfigurationStoredAsADict) {
@@ -111,9 +113,8 @@ TEST(TorchCheckpoint, TakesAConfigurationStoredAsADict) {
   ASSERT_TRUE(c.config_json.has_value());
   EXPECT_EQ(nlohmann::json::parse(*c.config_json),
             nlohmann::json::parse(R"({"input": {"width": 512, "ok": true, "pair": [1, 2], "none": null}})"));
-  const auto tensor_in_config = keyed_checkpoint("state_dict", [](PickleWriter& w) {
-    w.op('}').str("x").tensor("FloatStorage", "0", 6, 0, {6}, {1}).op('s');
-  });
+  const auto tensor_in_config = keyed_checkpoint(
+      "state_dict", [](PickleWriter& w) { w.op('}').str("x").tensor("FloatStorage", "0", 6, 0, {6}, {1}).op('s'); });
   EXPECT_THAT(torch_error(tensor_in_config), HasSubstr("the stored configuration holds a tensor"));
 }
 
@@ -143,13 +144,17 @@ TEST(Safetensors, ReadsTensorsAndTheStoredConfig) {
 
 TEST(Safetensors, RejectsInconsistentHeaders) {
   const auto data = testing::floats_as_bytes({1.5f, -3.0f});
-  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {3}}, {"data_offsets", {0, 8}}}}}, data)),
-              HasSubstr("tensor 'a': holds 8 bytes, shape [3] of float32 needs 12"));
-  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {4}}, {"data_offsets", {0, 16}}}}}, data)),
+  EXPECT_THAT(
+      safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {3}}, {"data_offsets", {0, 8}}}}}, data)),
+      HasSubstr("tensor 'a': holds 8 bytes, shape [3] of float32 needs 12"));
+  EXPECT_THAT(safetensors_error(
+                  safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {4}}, {"data_offsets", {0, 16}}}}}, data)),
               HasSubstr("fall outside the 8 data bytes"));
-  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "C64"}, {"shape", {1}}, {"data_offsets", {0, 8}}}}}, data)),
-              HasSubstr("dtype \"C64\" is not supported"));
-  EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {1u << 31, 1u << 31}}, {"data_offsets", {0, 8}}}}}, data)),
+  EXPECT_THAT(
+      safetensors_error(safetensors_bytes({{"a", {{"dtype", "C64"}, {"shape", {1}}, {"data_offsets", {0, 8}}}}}, data)),
+      HasSubstr("dtype \"C64\" is not supported"));
+  EXPECT_THAT(safetensors_error(safetensors_bytes(
+                  {{"a", {{"dtype", "F32"}, {"shape", {1u << 31, 1u << 31}}, {"data_offsets", {0, 8}}}}}, data)),
               HasSubstr("is impossible"));
   // Two tensors over the same bytes: each direction of overlap, named with both extents.
   EXPECT_THAT(safetensors_error(safetensors_bytes({{"a", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {0, 8}}}},

@@ -88,7 +88,8 @@ inline std::vector<std::uint8_t> make_zip(const std::vector<std::pair<std::strin
     put(directory, 0x02014b50u, 4);
     put(directory, 20, 2), put(directory, 20, 2), put(directory, 0, 2), put(directory, method, 2), put(directory, 0, 4);
     put(directory, crc, 4), put(directory, data.size(), 4), put(directory, data.size(), 4);
-    put(directory, name.size(), 2), put(directory, 0, 2), put(directory, 0, 2), put(directory, 0, 2), put(directory, 0, 2);
+    put(directory, name.size(), 2), put(directory, 0, 2), put(directory, 0, 2), put(directory, 0, 2),
+        put(directory, 0, 2);
     put(directory, 0, 4), put(directory, local, 4);
     directory.insert(directory.end(), name.begin(), name.end());
   }

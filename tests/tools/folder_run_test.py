@@ -77,8 +77,9 @@ class FolderRun:
         return [self.args.detect, "--model", self.args.model, "--input", self.sweeps, "--output", output, *extra]
 
     def run(self, output, *extra, **kwargs):
-        return subprocess.run(self.detect(output, *extra), capture_output=True, text=True, timeout=RUN_TIMEOUT,
-                              **kwargs)
+        return subprocess.run(
+            self.detect(output, *extra), capture_output=True, text=True, timeout=RUN_TIMEOUT, **kwargs
+        )
 
     def fresh(self, name):
         path = os.path.join(self.work, name)
@@ -87,20 +88,38 @@ class FolderRun:
 
     def setup(self):
         shutil.rmtree(os.path.join(self.work, "sim"), ignore_errors=True)
-        subprocess.run([self.args.sim, "--out", os.path.join(self.work, "sim"), "--sweeps", str(self.args.sweeps),
-                        "--seed", "4700"], check=True, capture_output=True, timeout=RUN_TIMEOUT)
+        subprocess.run(
+            [
+                self.args.sim,
+                "--out",
+                os.path.join(self.work, "sim"),
+                "--sweeps",
+                str(self.args.sweeps),
+                "--seed",
+                "4700",
+            ],
+            check=True,
+            capture_output=True,
+            timeout=RUN_TIMEOUT,
+        )
         self.names = sorted(n[:-4] + ".json" for n in os.listdir(self.sweeps) if n.endswith(".bin"))
         out = self.fresh("reference")
         result = self.run(out)
         self.checks.check("an uninterrupted run succeeds", result.returncode == 0, result.stderr)
         self.reference = read_outputs(out)
-        self.checks.check(f"it writes all {len(self.names)} outputs, each a detection list",
-                          sorted(self.reference) == self.names and all(map(parses, self.reference.values())))
+        self.checks.check(
+            f"it writes all {len(self.names)} outputs, each a detection list",
+            sorted(self.reference) == self.names and all(map(parses, self.reference.values())),
+        )
         lines = result.stderr.splitlines()
-        self.checks.check("off a terminal it prints one summary line and no progress line",
-                          len(lines) == 1 and "\r" not in result.stderr and
-                          f"{len(self.names)} of {len(self.names)} sweeps" in lines[0] and "0 failed" in lines[0],
-                          repr(result.stderr))
+        self.checks.check(
+            "off a terminal it prints one summary line and no progress line",
+            len(lines) == 1
+            and "\r" not in result.stderr
+            and f"{len(self.names)} of {len(self.names)} sweeps" in lines[0]
+            and "0 failed" in lines[0],
+            repr(result.stderr),
+        )
 
     def equal_to_reference(self, outputs):
         return all(self.reference.get(n) == data for n, data in outputs.items())
@@ -120,18 +139,26 @@ class FolderRun:
         if sig == signal.SIGKILL:
             self.checks.check(f"{label}: killed", process.returncode == -signal.SIGKILL, str(process.returncode))
         else:
-            self.checks.check(f"{label}: exits {expected_status}, saying so and how to finish",
-                              process.returncode == expected_status and f"stopped by {label}" in stderr and
-                              "--resume" in stderr, f"{process.returncode} {stderr!r}")
+            self.checks.check(
+                f"{label}: exits {expected_status}, saying so and how to finish",
+                process.returncode == expected_status and f"stopped by {label}" in stderr and "--resume" in stderr,
+                f"{process.returncode} {stderr!r}",
+            )
             self.checks.check(f"{label}: leaves no temporary file", hidden_files(out) == [], str(hidden_files(out)))
         self.checks.check(f"{label}: stopped before the end", 0 < len(outputs) < len(self.names), str(len(outputs)))
-        self.checks.check(f"{label}: every output left is complete and the uninterrupted run's",
-                          all(map(parses, outputs.values())) and self.equal_to_reference(outputs))
+        self.checks.check(
+            f"{label}: every output left is complete and the uninterrupted run's",
+            all(map(parses, outputs.values())) and self.equal_to_reference(outputs),
+        )
         result = self.run(out, "--resume")
-        self.checks.check(f"{label}: --resume finishes", result.returncode == 0 and
-                          f"{len(outputs)} already complete" in result.stderr, result.stderr)
-        self.checks.check(f"{label}: then the outputs are the uninterrupted run's, byte for byte",
-                          read_outputs(out) == self.reference)
+        self.checks.check(
+            f"{label}: --resume finishes",
+            result.returncode == 0 and f"{len(outputs)} already complete" in result.stderr,
+            result.stderr,
+        )
+        self.checks.check(
+            f"{label}: then the outputs are the uninterrupted run's, byte for byte", read_outputs(out) == self.reference
+        )
         self.checks.check(f"{label}: and no temporary file is left", hidden_files(out) == [], str(hidden_files(out)))
 
     def shards(self):
@@ -144,10 +171,14 @@ class FolderRun:
                     continue
                 for name, data in read_outputs(out).items():
                     seen.setdefault(name, []).append(data)
-            self.checks.check(f"N = {count}: the shards' outputs partition the folder",
-                              sorted(seen) == self.names and all(len(v) == 1 for v in seen.values()))
-            self.checks.check(f"N = {count}: each equal to the single run's",
-                              all(self.reference.get(n) == v[0] for n, v in seen.items()))
+            self.checks.check(
+                f"N = {count}: the shards' outputs partition the folder",
+                sorted(seen) == self.names and all(len(v) == 1 for v in seen.values()),
+            )
+            self.checks.check(
+                f"N = {count}: each equal to the single run's",
+                all(self.reference.get(n) == v[0] for n, v in seen.items()),
+            )
             if count == 4:
                 sizes = []
                 for index in range(count):
@@ -155,14 +186,18 @@ class FolderRun:
                 # A hash's shares: binomial, so each within 5 standard deviations of an even split.
                 n, p = len(self.names), 1 / count
                 spread = 5 * (n * p * (1 - p)) ** 0.5
-                self.checks.check("N = 4: the shares are near even", all(abs(s - n * p) <= spread for s in sizes),
-                                  str(sizes))
+                self.checks.check(
+                    "N = 4: the shares are near even", all(abs(s - n * p) <= spread for s in sizes), str(sizes)
+                )
 
     def jobs(self):
         out = self.fresh("jobs")
         result = self.run(out, "--jobs", "2")
-        self.checks.check("--jobs 2 succeeds and says so", result.returncode == 0 and "2 job(s) x 1 thread(s)" in
-                          result.stderr, result.stderr)
+        self.checks.check(
+            "--jobs 2 succeeds and says so",
+            result.returncode == 0 and "2 job(s) x 1 thread(s)" in result.stderr,
+            result.stderr,
+        )
         self.checks.check("--jobs 2: the outputs are the single detector's", read_outputs(out) == self.reference)
 
     def progress(self):
@@ -186,23 +221,38 @@ class FolderRun:
         process.wait(timeout=RUN_TIMEOUT)
         text = seen.decode(errors="replace")
         redraws = [part for part in text.split("\r") if "sweeps/s" in part and "left" in part]
-        self.checks.check("on a terminal the progress line is redrawn in place with the rate and the time left",
-                          process.returncode == 0 and len(redraws) >= 1, repr(text[-400:]))
+        self.checks.check(
+            "on a terminal the progress line is redrawn in place with the rate and the time left",
+            process.returncode == 0 and len(redraws) >= 1,
+            repr(text[-400:]),
+        )
         total = len(self.names)
-        self.checks.check("its last state counts every sweep, then the summary follows",
-                          f"{total}/{total} sweeps" in text and f"{total} of {total} sweeps" in text, repr(text[-400:]))
+        self.checks.check(
+            "its last state counts every sweep, then the summary follows",
+            f"{total}/{total} sweeps" in text and f"{total} of {total} sweeps" in text,
+            repr(text[-400:]),
+        )
 
     def in_small_filesystem(self, mount_point, size, command):
         """Runs `command` with a tmpfs of `size` mounted at `mount_point`; returns its result and
         every file the tmpfs held afterwards (name: bytes), or None where no mount is allowed."""
         listing = mount_point + ".listing"
-        lister = ("import json,os,sys\nd=sys.argv[1]\n"
-                  "print(json.dumps({n: open(os.path.join(d,n),'rb').read().decode('latin-1') for n in os.listdir(d)}))")
-        script = (f'mount -t tmpfs -o size={size} tmpfs "$0" || exit 99; "$@"; status=$?; '
-                  f'/usr/bin/python3 -c "$LISTER" "$0" > "$0.listing"; umount "$0"; exit $status')
+        lister = (
+            "import json,os,sys\nd=sys.argv[1]\n"
+            "print(json.dumps({n: open(os.path.join(d,n),'rb').read().decode('latin-1') for n in os.listdir(d)}))"
+        )
+        script = (
+            f'mount -t tmpfs -o size={size} tmpfs "$0" || exit 99; "$@"; status=$?; '
+            f'/usr/bin/python3 -c "$LISTER" "$0" > "$0.listing"; umount "$0"; exit $status'
+        )
         os.makedirs(mount_point, exist_ok=True)
-        result = subprocess.run(self.mount_prefix + ["sh", "-c", script, mount_point, *command], capture_output=True,
-                                text=True, timeout=RUN_TIMEOUT, env=dict(os.environ, LISTER=lister))
+        result = subprocess.run(
+            self.mount_prefix + ["sh", "-c", script, mount_point, *command],
+            capture_output=True,
+            text=True,
+            timeout=RUN_TIMEOUT,
+            env=dict(os.environ, LISTER=lister),
+        )
         files = {n: d.encode("latin-1") for n, d in json.loads(open(listing).read()).items()}
         return result, files
 
@@ -213,8 +263,11 @@ class FolderRun:
             if prefix and shutil.which(prefix[0]) is None:
                 why.append(f"no {prefix[0]}")
                 continue
-            probe = subprocess.run(prefix + ["sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {mount_point} && "
-                                             f"umount {mount_point}"], capture_output=True, text=True)
+            probe = subprocess.run(
+                prefix + ["sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {mount_point} && " f"umount {mount_point}"],
+                capture_output=True,
+                text=True,
+            )
             if probe.returncode == 0:
                 self.mount_prefix = prefix
                 return None
@@ -232,22 +285,45 @@ class FolderRun:
         complete = {n: d for n, d in files.items() if not n.startswith(".")}
         failed_names = [n for n in self.names if n not in complete]
         self.checks.check("full disk: exits 1", result.returncode == 1, f"{result.returncode} {result.stderr[-400:]}")
-        self.checks.check("full disk: some outputs fitted, the others failed", 0 < len(complete) < len(self.names),
-                          str(len(complete)))
-        self.checks.check("full disk: nothing but complete outputs left (no temporary, no truncated file)",
-                          sorted(complete) == sorted(files) and all(map(parses, complete.values())) and
-                          self.equal_to_reference(complete), str(sorted(files))[:400])
-        self.checks.check("full disk: each failed sweep named with the reason",
-                          all(f"{n}: write failed: No space left on device" in result.stderr for n in failed_names) and
-                          f"{len(failed_names)} of {len(self.names)} sweeps" in result.stderr, result.stderr[-600:])
+        self.checks.check(
+            "full disk: some outputs fitted, the others failed", 0 < len(complete) < len(self.names), str(len(complete))
+        )
+        self.checks.check(
+            "full disk: nothing but complete outputs left (no temporary, no truncated file)",
+            sorted(complete) == sorted(files)
+            and all(map(parses, complete.values()))
+            and self.equal_to_reference(complete),
+            str(sorted(files))[:400],
+        )
+        self.checks.check(
+            "full disk: each failed sweep named with the reason",
+            all(f"{n}: write failed: No space left on device" in result.stderr for n in failed_names)
+            and f"{len(failed_names)} of {len(self.names)} sweeps" in result.stderr,
+            result.stderr[-600:],
+        )
         # A converted model (some 1 MiB) into 256 KiB: an error naming it, and no partial file.
         converted = os.path.join(mount_point, "model.lnw")
-        result, files = self.in_small_filesystem(mount_point, "256k", [
-            self.args.convert, "--model", self.args.model, "--config", self.args.config, "--override-config",
-            "--output", converted])
-        self.checks.check("full disk: lasernet-convert fails naming its output and leaves no file behind",
-                          result.returncode == 1 and f"{converted}: write failed: No space left on device" in
-                          result.stderr and not files, f"{result.returncode} {result.stderr[-300:]} {sorted(files)}")
+        result, files = self.in_small_filesystem(
+            mount_point,
+            "256k",
+            [
+                self.args.convert,
+                "--model",
+                self.args.model,
+                "--config",
+                self.args.config,
+                "--override-config",
+                "--output",
+                converted,
+            ],
+        )
+        self.checks.check(
+            "full disk: lasernet-convert fails naming its output and leaves no file behind",
+            result.returncode == 1
+            and f"{converted}: write failed: No space left on device" in result.stderr
+            and not files,
+            f"{result.returncode} {result.stderr[-300:]} {sorted(files)}",
+        )
         return "ran"
 
     def out_of_memory(self):
@@ -267,24 +343,39 @@ class FolderRun:
         def limited(limit):
             def apply():
                 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
             return apply
 
         # The smallest address-space limit (in 32 MiB steps) under which an ordinary sweep runs: the
         # huge one needs some 160 MB more (its bytes and its points) and must then fail for memory.
         limit = None
         for mib in range(128, 4096, 32):
-            probe = subprocess.run([self.args.detect, "--model", self.args.model, "--input", small_sweep],
-                                   capture_output=True, text=True, preexec_fn=limited(mib << 20), timeout=RUN_TIMEOUT)
+            probe = subprocess.run(
+                [self.args.detect, "--model", self.args.model, "--input", small_sweep],
+                capture_output=True,
+                text=True,
+                preexec_fn=limited(mib << 20),
+                timeout=RUN_TIMEOUT,
+            )
             if probe.returncode == 0:
                 limit = mib << 20
                 break
         if not self.checks.check("an ordinary sweep runs under some address-space limit", limit is not None):
             return
-        result = subprocess.run([self.args.detect, "--model", self.args.model, "--input", sweep], capture_output=True,
-                                text=True, preexec_fn=limited(limit), timeout=RUN_TIMEOUT)
-        self.checks.check("out of memory: exit 1 naming the sweep, 'out of memory' and the bytes asked for",
-                          result.returncode == 1 and f"{sweep}: out of memory: cannot allocate" in result.stderr and
-                          " bytes (" in result.stderr, f"{result.returncode} {result.stderr[-400:]}")
+        result = subprocess.run(
+            [self.args.detect, "--model", self.args.model, "--input", sweep],
+            capture_output=True,
+            text=True,
+            preexec_fn=limited(limit),
+            timeout=RUN_TIMEOUT,
+        )
+        self.checks.check(
+            "out of memory: exit 1 naming the sweep, 'out of memory' and the bytes asked for",
+            result.returncode == 1
+            and f"{sweep}: out of memory: cannot allocate" in result.stderr
+            and " bytes (" in result.stderr,
+            f"{result.returncode} {result.stderr[-400:]}",
+        )
         shutil.rmtree(big)
 
 
@@ -297,26 +388,68 @@ def main():
     p.add_argument("--config", required=True, help="a configuration lasernet-convert --model accepts for the model")
     p.add_argument("--work", required=True)
     p.add_argument("--sweeps", type=int, default=200)
-    p.add_argument("--case", action="append", choices=["interrupt", "shard", "jobs", "progress", "full_disk",
-                                                        "memory"])
-    p.add_argument("--tiny-model", action="store_true",
-                   help="replace --model with a random 4-channel LaserNet made here (tests/support's fixture): "
-                        "under sanitizers the shipped model takes some 10 s a sweep")
-    p.add_argument("--no-memory-limit", action="store_true",
-                   help="leave out the out-of-memory case (sanitizers reserve more address space than any limit)")
+    p.add_argument("--case", action="append", choices=["interrupt", "shard", "jobs", "progress", "full_disk", "memory"])
+    p.add_argument(
+        "--tiny-model",
+        action="store_true",
+        help="replace --model with a random 4-channel LaserNet made here (tests/support's fixture): "
+        "under sanitizers the shipped model takes some 10 s a sweep",
+    )
+    p.add_argument(
+        "--no-memory-limit",
+        action="store_true",
+        help="leave out the out-of-memory case (sanitizers reserve more address space than any limit)",
+    )
     args = p.parse_args()
     os.makedirs(args.work, exist_ok=True)
     if args.tiny_model:
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        subprocess.run(["/usr/bin/python3", os.path.join(root, "tests", "support", "small_detector_fixture.py"),
-                        "--source", root, "--out", args.work, "--height", "64", "--columns", "512", "--width", "4",
-                        "--points", "1000"], check=True)
-        subprocess.run(["/usr/bin/python3", os.path.join(root, "tools", "reference", "lasernet_reference.py"), "checkpoint",
-                        "--config", os.path.join(args.work, "small.json"), "--out", os.path.join(args.work, "small.pt")],
-                       check=True, capture_output=True)
+        subprocess.run(
+            [
+                "/usr/bin/python3",
+                os.path.join(root, "tests", "support", "small_detector_fixture.py"),
+                "--source",
+                root,
+                "--out",
+                args.work,
+                "--height",
+                "64",
+                "--columns",
+                "512",
+                "--width",
+                "4",
+                "--points",
+                "1000",
+            ],
+            check=True,
+        )
+        subprocess.run(
+            [
+                "/usr/bin/python3",
+                os.path.join(root, "tools", "reference", "lasernet_reference.py"),
+                "checkpoint",
+                "--config",
+                os.path.join(args.work, "small.json"),
+                "--out",
+                os.path.join(args.work, "small.pt"),
+            ],
+            check=True,
+            capture_output=True,
+        )
         args.model = os.path.join(args.work, "small.lnw")
-        subprocess.run([args.convert, "--checkpoint", os.path.join(args.work, "small.pt"), "--config",
-                        os.path.join(args.work, "small.json"), "--output", args.model], check=True, capture_output=True)
+        subprocess.run(
+            [
+                args.convert,
+                "--checkpoint",
+                os.path.join(args.work, "small.pt"),
+                "--config",
+                os.path.join(args.work, "small.json"),
+                "--output",
+                args.model,
+            ],
+            check=True,
+            capture_output=True,
+        )
     cases = args.case or ["interrupt", "shard", "jobs", "progress", "memory"]
     if args.no_memory_limit and "memory" in cases:
         cases.remove("memory")

@@ -98,8 +98,10 @@ TEST(KittiLabels, CalibrationFileErrorsNameTheLineAndKey) {
   EXPECT_EQ(c.p2[2], 600);
   EXPECT_EQ(c.velo_to_cam[8], 1);
   EXPECT_THAT(calibration_error(p2 + tr), HasSubstr("no R0_rect line"));
-  EXPECT_THAT(calibration_error(p2 + "R0_rect: 1 0 0 0 1 0 0 0\n" + tr), HasSubstr(":2: R0_rect has 8 values, expected 9"));
-  EXPECT_THAT(calibration_error(p2 + r0 + "Tr_velo_to_cam: 0 -1 x 0\n"), HasSubstr(":3: Tr_velo_to_cam: 'x' is not a number"));
+  EXPECT_THAT(calibration_error(p2 + "R0_rect: 1 0 0 0 1 0 0 0\n" + tr),
+              HasSubstr(":2: R0_rect has 8 values, expected 9"));
+  EXPECT_THAT(calibration_error(p2 + r0 + "Tr_velo_to_cam: 0 -1 x 0\n"),
+              HasSubstr(":3: Tr_velo_to_cam: 'x' is not a number"));
   EXPECT_THAT(calibration_error(p2 + r0 + "Tr_velo_to_cam: 0 -1 nan 0\n"), HasSubstr("'nan' is not a number"));
   try {
     read_kitti_calibration(::testing::TempDir() + "/missing-calib.txt");

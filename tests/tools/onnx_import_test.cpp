@@ -15,8 +15,8 @@
 namespace lasernet::convert {
 namespace {
 
-using ::testing::HasSubstr;
 using model_io::LayerOp;
+using ::testing::HasSubstr;
 
 class ModelBuilder {
  public:
@@ -37,8 +37,10 @@ class ModelBuilder {
     t->set_elem_type(onnx::TensorProto::FLOAT);
     onnx::TensorShapeProto* shape = t->mutable_shape();
     shape->add_dim()->set_dim_value(1);
-    if (channels > 0) shape->add_dim()->set_dim_value(channels);
-    else shape->add_dim()->set_dim_param("channels");
+    if (channels > 0)
+      shape->add_dim()->set_dim_value(channels);
+    else
+      shape->add_dim()->set_dim_param("channels");
     shape->add_dim()->set_dim_param("height");
     shape->add_dim()->set_dim_param("width");
   }
@@ -331,7 +333,9 @@ TEST(OnnxImport, TensorsWhoseBytesDisagreeWithTheirShapeAreRefused) {
     onnx::StringStringEntryProto* e = t.add_external_data();
     e->set_key("location");
     e->set_value("w.bin");
-    EXPECT_THAT(m.error(), HasSubstr("initializer 'w' is stored in the external file 'w.bin', and external data is not read here"));
+    EXPECT_THAT(
+        m.error(),
+        HasSubstr("initializer 'w' is stored in the external file 'w.bin', and external data is not read here"));
   }
   {
     ModelBuilder m;

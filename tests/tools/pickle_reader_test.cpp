@@ -87,10 +87,12 @@ TEST(PickleReader, RefusesOpcodesATensorCheckpointNeverHas) {
 // Found by fuzz_pickle: a container that held itself was a shared_ptr cycle, leaked.
 TEST(PickleReader, RefusesContainersThatWouldHoldThemselves) {
   EXPECT_THAT(error_of({0x80, 0x02, ']', '2', 'a', '.'}), HasSubstr("APPEND would make a list contain itself"));
-  EXPECT_THAT(error_of({0x80, 0x02, ']', '2', '(', 'K', 1, 'h', 0, 'e', '.'}), HasSubstr("memo index 0 was never stored"));
+  EXPECT_THAT(error_of({0x80, 0x02, ']', '2', '(', 'K', 1, 'h', 0, 'e', '.'}),
+              HasSubstr("memo index 0 was never stored"));
   EXPECT_THAT(error_of({0x80, 0x02, ']', 'q', 0, '(', 'K', 1, 'h', 0, 'e', '.'}),
               HasSubstr("APPENDS would make a list contain itself"));
-  EXPECT_THAT(error_of({0x80, 0x02, '}', 'q', 0, 'K', 1, 'h', 0, 's', '.'}), HasSubstr("SETITEM would make a dict contain itself"));
+  EXPECT_THAT(error_of({0x80, 0x02, '}', 'q', 0, 'K', 1, 'h', 0, 's', '.'}),
+              HasSubstr("SETITEM would make a dict contain itself"));
   // Through another container: d = {}; l = [d]; d[1] = l.
   EXPECT_THAT(error_of({0x80, 0x02, '}', 'q', 0, '(', 'K', 1, ']', 'h', 0, 'a', 'u', '.'}),
               HasSubstr("SETITEMS would make a dict contain itself"));
@@ -122,7 +124,6 @@ TEST(PickleReader, SurvivesRandomCorruption) {
   }
   EXPECT_GT(refused, 1000);
 }
-
 
 TEST(PickleReader, FreesTuplesNestedFarDeeperThanTheStackWithoutRecursing) {
   // TUPLE1 keeps one value on the stack while nesting it: 300,000 levels in 300 kB of pickle. Its

@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
         const float* r = &in.data[static_cast<std::size_t>(i * width)];
         const auto nll = lasernet::training::laplace_nll(r[0], r[1], r[3]);
         const auto kl = lasernet::training::laplace_kl(r[0], r[1], r[2], r[3]);
-        for (double v : {nll.value, nll.d_mean, nll.d_scale, kl.value, kl.d_mean, kl.d_scale}) out.push_back(static_cast<float>(v));
+        for (double v : {nll.value, nll.d_mean, nll.d_scale, kl.value, kl.d_mean, kl.d_scale})
+          out.push_back(static_cast<float>(v));
       }
       lasernet::model_io::write_npy(argv[3], {n, 6}, out.data());
     } else {

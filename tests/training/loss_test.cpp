@@ -16,7 +16,8 @@ namespace {
 constexpr double kStep = 1e-6;
 
 void expect_near_relative(double got, double expected, const char* what, double y_hat, double b, double b_hat) {
-  EXPECT_NEAR(got, expected, 1e-5 * std::fabs(expected) + 1e-7) << what << " at y_hat=" << y_hat << " b=" << b << " b_hat=" << b_hat;
+  EXPECT_NEAR(got, expected, 1e-5 * std::fabs(expected) + 1e-7)
+      << what << " at y_hat=" << y_hat << " b=" << b << " b_hat=" << b_hat;
 }
 
 TEST(LaplaceLoss, GradientsMatchCentralDifferencesOverAGrid) {
@@ -26,15 +27,21 @@ TEST(LaplaceLoss, GradientsMatchCentralDifferencesOverAGrid) {
       for (double b_hat : {0.02, 0.2, 1.0, 3.0}) {
         const double y_hat = y - error;
         const LaplaceLoss kl = laplace_kl(y, y_hat, b, b_hat);
-        const double dm = (laplace_kl(y, y_hat + kStep, b, b_hat).value - laplace_kl(y, y_hat - kStep, b, b_hat).value) / (2 * kStep);
-        const double ds = (laplace_kl(y, y_hat, b, b_hat + kStep).value - laplace_kl(y, y_hat, b, b_hat - kStep).value) / (2 * kStep);
+        const double dm =
+            (laplace_kl(y, y_hat + kStep, b, b_hat).value - laplace_kl(y, y_hat - kStep, b, b_hat).value) / (2 * kStep);
+        const double ds =
+            (laplace_kl(y, y_hat, b, b_hat + kStep).value - laplace_kl(y, y_hat, b, b_hat - kStep).value) / (2 * kStep);
         expect_near_relative(kl.d_mean, dm, "KL d/dy_hat", y_hat, b, b_hat);
         expect_near_relative(kl.d_scale, ds, "KL d/db_hat", y_hat, b, b_hat);
         const LaplaceLoss nll = laplace_nll(y, y_hat, b_hat);
-        expect_near_relative(nll.d_mean, (laplace_nll(y, y_hat + kStep, b_hat).value - laplace_nll(y, y_hat - kStep, b_hat).value) / (2 * kStep),
-                             "NLL d/dy_hat", y_hat, 0, b_hat);
-        expect_near_relative(nll.d_scale, (laplace_nll(y, y_hat, b_hat + kStep).value - laplace_nll(y, y_hat, b_hat - kStep).value) / (2 * kStep),
-                             "NLL d/db_hat", y_hat, 0, b_hat);
+        expect_near_relative(
+            nll.d_mean,
+            (laplace_nll(y, y_hat + kStep, b_hat).value - laplace_nll(y, y_hat - kStep, b_hat).value) / (2 * kStep),
+            "NLL d/dy_hat", y_hat, 0, b_hat);
+        expect_near_relative(
+            nll.d_scale,
+            (laplace_nll(y, y_hat, b_hat + kStep).value - laplace_nll(y, y_hat, b_hat - kStep).value) / (2 * kStep),
+            "NLL d/db_hat", y_hat, 0, b_hat);
       }
 }
 

@@ -55,7 +55,8 @@ TEST(NoisyRegression, KlSettlesWithScalesThatTrackTheLabelNoise) {
   EXPECT_LT(h.back().scale_vs_label_scale, 0.05);
   double mean_label_scale = 0;
   for (double b : p.label_scale) mean_label_scale += b;
-  EXPECT_NEAR(h.back().mean_scale, mean_label_scale / p.label_scale.size(), 0.05 * mean_label_scale / p.label_scale.size());
+  EXPECT_NEAR(h.back().mean_scale, mean_label_scale / p.label_scale.size(),
+              0.05 * mean_label_scale / p.label_scale.size());
   // The loss falls monotonically after the first epochs: no instability.
   for (std::size_t e = 100; e < h.size(); ++e) ASSERT_LE(h[e].loss, h[e - 1].loss + 1e-12) << e;
 }

@@ -55,16 +55,26 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (arg.is("--checkpoint")) checkpoint_path = arg.value();
-      else if (arg.is("--onnx")) onnx_path = arg.value();
-      else if (arg.is("--model")) model_path = arg.value();
-      else if (arg.is("--output")) output_path = arg.value();
-      else if (arg.is("--config")) config_path = arg.value();
-      else if (arg.is("--strip-prefix")) options.strip_prefixes.push_back(arg.value());
-      else if (arg.is("--strict")) options.strict = true;
-      else if (arg.is("--override-config")) options.override_config = true;
-      else if (arg.is("--state-dict-key")) checkpoint_options.state_dict_key = arg.value();
-      else arg.reject();
+      if (arg.is("--checkpoint"))
+        checkpoint_path = arg.value();
+      else if (arg.is("--onnx"))
+        onnx_path = arg.value();
+      else if (arg.is("--model"))
+        model_path = arg.value();
+      else if (arg.is("--output"))
+        output_path = arg.value();
+      else if (arg.is("--config"))
+        config_path = arg.value();
+      else if (arg.is("--strip-prefix"))
+        options.strip_prefixes.push_back(arg.value());
+      else if (arg.is("--strict"))
+        options.strict = true;
+      else if (arg.is("--override-config"))
+        options.override_config = true;
+      else if (arg.is("--state-dict-key"))
+        checkpoint_options.state_dict_key = arg.value();
+      else
+        arg.reject();
     }
     int routes = 0;
     for (const std::string* route : {&checkpoint_path, &onnx_path, &model_path}) routes += route->empty() ? 0 : 1;
@@ -72,10 +82,12 @@ int main(int argc, char** argv) {
     if (routes == 0 || output_path.empty())
       throw std::invalid_argument("--output and one of --checkpoint, --onnx and --model are required");
     if (!onnx_path.empty()) {
-      if (config_path.empty()) throw std::invalid_argument("--onnx needs --config: ONNX carries no classes or projection");
+      if (config_path.empty())
+        throw std::invalid_argument("--onnx needs --config: ONNX carries no classes or projection");
       if (options.strict || options.override_config || !options.strip_prefixes.empty() ||
           !checkpoint_options.state_dict_key.empty())
-        throw std::invalid_argument("--strict, --override-config, --strip-prefix and --state-dict-key apply to checkpoints, not --onnx");
+        throw std::invalid_argument(
+            "--strict, --override-config, --strip-prefix and --state-dict-key apply to checkpoints, not --onnx");
     }
     if (!model_path.empty()) {
       if (config_path.empty()) throw std::invalid_argument("--model needs --config: the configuration to write");
@@ -108,15 +120,17 @@ int main(int argc, char** argv) {
       const lasernet::convert::ConversionReport report = lasernet::convert::convert_onnx(model, options, output_path);
       std::printf("wrote %s: %zu layers, %zu tensors from %s (ONNX opset %lld, %s), configuration from %s\n",
                   output_path.c_str(), model.graph.layers.size(), report.tensors_written, onnx_path.c_str(),
-                  static_cast<long long>(model.opset), model.producer.empty() ? "unknown producer" : model.producer.c_str(),
-                  report.config_origin.c_str());
+                  static_cast<long long>(model.opset),
+                  model.producer.empty() ? "unknown producer" : model.producer.c_str(), report.config_origin.c_str());
       return lasernet::tools::finish_stdout("lasernet-convert");
     }
-    const lasernet::convert::Checkpoint checkpoint = lasernet::convert::read_checkpoint(checkpoint_path, checkpoint_options);
+    const lasernet::convert::Checkpoint checkpoint =
+        lasernet::convert::read_checkpoint(checkpoint_path, checkpoint_options);
     const lasernet::convert::ConversionReport report =
         lasernet::convert::convert_checkpoint(checkpoint, options, output_path);
     std::printf("wrote %s: %zu tensors from %s (%s), configuration from %s\n", output_path.c_str(),
-                report.tensors_written, checkpoint_path.c_str(), checkpoint.format.c_str(), report.config_origin.c_str());
+                report.tensors_written, checkpoint_path.c_str(), checkpoint.format.c_str(),
+                report.config_origin.c_str());
     if (!report.training_only.empty())
       std::printf("skipped %zu training-only buffers (num_batches_tracked)\n", report.training_only.size());
     for (const std::string& name : report.unused) std::printf("unused: %s\n", name.c_str());

@@ -10,9 +10,9 @@ namespace lasernet::tools {
 // The three matrices of a KITTI object-benchmark calibration file (calib/NNNNNN.txt) that place a
 // LiDAR box in the left colour camera's image.
 struct KittiCalibration {
-  std::array<double, 12> p2{};             // 3 x 4 projection of rectified camera 2, row-major
-  std::array<double, 9> r0_rect{};         // 3 x 3 rectifying rotation
-  std::array<double, 12> velo_to_cam{};    // 3 x 4 rigid transform, LiDAR to reference camera
+  std::array<double, 12> p2{};           // 3 x 4 projection of rectified camera 2, row-major
+  std::array<double, 9> r0_rect{};       // 3 x 3 rectifying rotation
+  std::array<double, 12> velo_to_cam{};  // 3 x 4 rigid transform, LiDAR to reference camera
 };
 
 // Reads P2, R0_rect and Tr_velo_to_cam. Throws std::runtime_error naming the file, and the line and
@@ -25,7 +25,7 @@ KittiCalibration read_kitti_calibration(const std::string& path);
 // P2 projection of its eight corners (-1s when a corner is behind the camera); without one, through
 // KITTI's nominal axis permutation with 2-D boxes of -1. The object height is a per-class nominal
 // value: LaserNet estimates no height.
-std::string kitti_label_line(const std::string& class_name, float score, const detector::Box& box,
-                             double sensor_height, const KittiCalibration* calibration);
+std::string kitti_label_line(const std::string& class_name, float score, const detector::Box& box, double sensor_height,
+                             const KittiCalibration* calibration);
 
 }  // namespace lasernet::tools

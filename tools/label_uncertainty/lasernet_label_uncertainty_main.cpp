@@ -103,7 +103,8 @@ Labels gather_labels(const Options& o) {
         if (p.z > -o.sensor_height + o.clearance && lu::inside(observation.label, {p.x, p.y}))
           observation.points.push_back({p.x, p.y});
       const std::int64_t track = object.at("track").get<std::int64_t>();
-      l.entries.push_back({labels.at("sweep").get<int>(), track, object.at("class").get<std::string>(), l.tracks[track].size()});
+      l.entries.push_back(
+          {labels.at("sweep").get<int>(), track, object.at("class").get<std::string>(), l.tracks[track].size()});
       l.tracks[track].push_back(std::move(observation));
     }
   }
@@ -122,7 +123,8 @@ void print_histograms(const Options& o, const std::map<std::string, std::vector<
     all.insert(all.end(), values.begin(), values.end());
   }
   if (!o.histogram.empty())
-    lasernet::evaluation::write_histogram(o.histogram, "IoU of label and aggregated-point hull", "IoU", all, 20, 0.0, 1.0);
+    lasernet::evaluation::write_histogram(o.histogram, "IoU of label and aggregated-point hull", "IoU", all, 20, 0.0,
+                                          1.0);
 }
 
 }  // namespace
@@ -144,8 +146,12 @@ int main(int argc, char** argv) {
       const double iou = lu::hull_iou(track, e.observation);
       const auto mapping = options.mappings.find(e.cls);
       if (mapping == options.mappings.end()) throw std::runtime_error("class '" + e.cls + "' has no --anchors");
-      result.push_back({{"sweep", e.sweep}, {"track", e.track}, {"class", e.cls},
-                        {"points", track[e.observation].points.size()}, {"iou", iou}, {"label_scale", mapping->second(iou)}});
+      result.push_back({{"sweep", e.sweep},
+                        {"track", e.track},
+                        {"class", e.cls},
+                        {"points", track[e.observation].points.size()},
+                        {"iou", iou},
+                        {"label_scale", mapping->second(iou)}});
       ious[e.cls].push_back(iou);
     }
     lasernet::tools::write_text_file(options.out, result.dump(1) + "\n");

@@ -30,10 +30,14 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (arg.is("--config")) config_path = arg.value();
-      else if (arg.is("--sweeps")) sweeps = arg.value();
-      else if (arg.is("--out")) out = arg.value();
-      else arg.reject();
+      if (arg.is("--config"))
+        config_path = arg.value();
+      else if (arg.is("--sweeps"))
+        sweeps = arg.value();
+      else if (arg.is("--out"))
+        out = arg.value();
+      else
+        arg.reject();
     }
     if (config_path.empty() || sweeps.empty() || out.empty())
       throw std::invalid_argument("--config, --sweeps and --out are required");

@@ -104,7 +104,8 @@ int main(int argc, char** argv) {
     read_options.float_intensity_scale = config.projection.intensity_scale;
 
     std::vector<std::string> files = sweep_files(calibration_path);
-    if (max_sweeps > 0 && files.size() > static_cast<std::size_t>(max_sweeps)) files.resize(static_cast<std::size_t>(max_sweeps));
+    if (max_sweeps > 0 && files.size() > static_cast<std::size_t>(max_sweeps))
+      files.resize(static_cast<std::size_t>(max_sweeps));
     for (const std::string& file : files) {
       const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(file, read_options);
       const lasernet::detector::ProjectionStats stats = image.project(cloud.points.data(), cloud.points.size());

@@ -21,7 +21,6 @@ choice of the campaign is made on the scoring set.
 """
 
 import argparse
-import glob
 import json
 import os
 import shutil
@@ -37,8 +36,19 @@ PY = "/usr/bin/python3"
 CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
 # The shipped 7200-step recipe (docs/results.md, "The model shipped before (7200 steps)"), less the
 # box loss, which is what the rows vary.
-RECIPE = ["--corner-symmetry", "quarter-turn", "--class-weights", "1,1,4,4", "--schedule", "cosine",
-          "--autocast", "bf16", "--channels-last", "--lr", "2e-3"]
+RECIPE = [
+    "--corner-symmetry",
+    "quarter-turn",
+    "--class-weights",
+    "1,1,4,4",
+    "--schedule",
+    "cosine",
+    "--autocast",
+    "bf16",
+    "--channels-last",
+    "--lr",
+    "2e-3",
+]
 # Phase 1 of the ablation (the paper's Table I rows that decide its claim).
 ROWS = {
     "nll": ["--box-loss", "nll"],
@@ -68,9 +78,25 @@ def finished(ledger, name):
 def prepare_data(args):
     train = os.path.join(args.work, "train")
     if not os.path.exists(os.path.join(train, "prepared")):
-        subprocess.run([PY, os.path.join(HERE, "train_lasernet.py"), "prepare", "--bin", args.bin, "--data", train,
-                        "--config", CONFIG, "--seeds", args.train_seeds, "--sweeps", str(args.train_sweeps)],
-                       check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                PY,
+                os.path.join(HERE, "train_lasernet.py"),
+                "prepare",
+                "--bin",
+                args.bin,
+                "--data",
+                train,
+                "--config",
+                CONFIG,
+                "--seeds",
+                args.train_seeds,
+                "--sweeps",
+                str(args.train_sweeps),
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         open(os.path.join(train, "prepared"), "w").write(f"{args.train_seeds} x {args.train_sweeps}\n")
     return train
 
@@ -81,10 +107,14 @@ def eval_figures(report):
     for cls, c in report["classes"].items():
         # A class with no matched corner has no calibration: its figures are null.
         cal = c.get("calibration")
-        out[cls] = {"average_precision": c["average_precision"],
-                    **{f"{axis}_{k}": cal[axis][k]["value"] if cal and axis in cal else None
-                       for axis in ("all", "along", "across")
-                       for k in ("gap", "coverage_50", "coverage_90", "median_scale", "mean_nll")}}
+        out[cls] = {
+            "average_precision": c["average_precision"],
+            **{
+                f"{axis}_{k}": cal[axis][k]["value"] if cal and axis in cal else None
+                for axis in ("all", "along", "across")
+                for k in ("gap", "coverage_50", "coverage_90", "median_scale", "mean_nll")
+            },
+        }
     return out
 
 
@@ -93,21 +123,55 @@ def score(args, name, model):
     true boxes and against the labels, on the scoring set."""
     work = os.path.join(args.work, "scores", name)
     shutil.rmtree(work, ignore_errors=True)
-    subprocess.run([PY, os.path.join(HERE, "evaluate_model.py"), "--model", model, "--bin", args.bin, "--work", work,
-                    "--data", os.path.join(args.work, "score-set"), "--seeds", args.score_seeds,
-                    "--sweeps", str(args.score_sweeps), "--detect-only", "--uncalibrated",
-                    "--threads", str(args.threads)], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [
+            PY,
+            os.path.join(HERE, "evaluate_model.py"),
+            "--model",
+            model,
+            "--bin",
+            args.bin,
+            "--work",
+            work,
+            "--data",
+            os.path.join(args.work, "score-set"),
+            "--seeds",
+            args.score_seeds,
+            "--sweeps",
+            str(args.score_sweeps),
+            "--detect-only",
+            "--uncalibrated",
+            "--threads",
+            str(args.threads),
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     merged = os.path.join(work, "merged")
     figures = {}
     for truth in ("true", "label"):
         report_path = os.path.join(work, f"eval-{truth}.json")
-        subprocess.run([os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-                        os.path.join(merged, "detections"), "--truth", truth, "--json", report_path,
-                        *[a for cls, iou in IOUS.items() for a in ("--iou", f"{cls}={iou}")]],
-                       check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                os.path.join(args.bin, "eval", "lasernet-eval"),
+                "--labels",
+                merged,
+                "--detections",
+                os.path.join(merged, "detections"),
+                "--truth",
+                truth,
+                "--json",
+                report_path,
+                *[a for cls, iou in IOUS.items() for a in ("--iou", f"{cls}={iou}")],
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         report = json.load(open(report_path))
         figures[f"against_{'true_boxes' if truth == 'true' else 'labels'}"] = {
-            "mean_average_precision": report["mean_average_precision"], "classes": eval_figures(report)}
+            "mean_average_precision": report["mean_average_precision"],
+            "classes": eval_figures(report),
+        }
     return figures
 
 
@@ -124,10 +188,31 @@ def launch(args, name):
         if os.path.exists(os.path.join(kept, "log.txt")):
             shutil.copy(os.path.join(kept, "log.txt"), out)
     minutes = max(0.5, (args.deadline - time.time()) / 60)
-    command = [PY, os.path.join(HERE, "train_lasernet.py"), "train", "--data", args.train_data, "--config", CONFIG,
-               "--out", out, "--steps", str(args.steps), "--minutes", f"{minutes:.2f}", "--threads",
-               str(args.threads), "--seed", str(seed), *RECIPE, *ROWS[row]] + (["--resume"] if resume else []) + (
-                   ["--stop-at-step", str(args.stop_at_step)] if args.stop_at_step is not None else [])
+    command = (
+        [
+            PY,
+            os.path.join(HERE, "train_lasernet.py"),
+            "train",
+            "--data",
+            args.train_data,
+            "--config",
+            CONFIG,
+            "--out",
+            out,
+            "--steps",
+            str(args.steps),
+            "--minutes",
+            f"{minutes:.2f}",
+            "--threads",
+            str(args.threads),
+            "--seed",
+            str(seed),
+            *RECIPE,
+            *ROWS[row],
+        ]
+        + (["--resume"] if resume else [])
+        + (["--stop-at-step", str(args.stop_at_step)] if args.stop_at_step is not None else [])
+    )
     os.makedirs(kept, exist_ok=True)
     log = open(os.path.join(kept, "train.log.partial"), "a")
     log.write(f"$ {' '.join(command)}\n")
@@ -137,6 +222,7 @@ def launch(args, name):
 
 def checkpoint_step(path):
     import torch
+
     return int(torch.load(path, map_location="cpu", weights_only=False)["step"])
 
 
@@ -169,14 +255,33 @@ def collect(args, name, started):
             print(f"{name}: stopped before its first step (the budget ran out while it loaded)", flush=True)
         return
     model = os.path.join(kept, "model.lnw")
-    subprocess.run([os.path.join(args.bin, "convert", "lasernet-convert"), "--checkpoint", os.path.join(out, "model.pt"),
-                    "--output", model], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [
+            os.path.join(args.bin, "convert", "lasernet-convert"),
+            "--checkpoint",
+            os.path.join(out, "model.pt"),
+            "--output",
+            model,
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     row, seed = split_name(name)
-    scores = {"row": row, "seed": seed, "steps": step, "samples": step * 2, "seconds": round(timing["seconds"], 1),
-              "sittings": timing["sittings"], "threads": args.threads, "parallel_runs": args.parallel,
-              "train_data": f"simulator seeds {args.train_seeds}, {args.train_sweeps} sweeps each",
-              "score_set": f"simulator seeds {args.score_seeds}, {args.score_sweeps} sweeps each",
-              "ious": IOUS, "options": RECIPE + ROWS[row], **score(args, name, model)}
+    scores = {
+        "row": row,
+        "seed": seed,
+        "steps": step,
+        "samples": step * 2,
+        "seconds": round(timing["seconds"], 1),
+        "sittings": timing["sittings"],
+        "threads": args.threads,
+        "parallel_runs": args.parallel,
+        "train_data": f"simulator seeds {args.train_seeds}, {args.train_sweeps} sweeps each",
+        "score_set": f"simulator seeds {args.score_seeds}, {args.score_sweeps} sweeps each",
+        "ious": IOUS,
+        "options": RECIPE + ROWS[row],
+        **score(args, name, model),
+    }
     json.dump(scores, open(os.path.join(kept, "scores.json.partial"), "w"), indent=1)
     os.replace(os.path.join(kept, "scores.json.partial"), os.path.join(kept, "scores.json"))
     os.replace(os.path.join(kept, "train.log.partial"), os.path.join(kept, "train.log"))
@@ -184,8 +289,11 @@ def collect(args, name, started):
         if os.path.exists(os.path.join(kept, f)):
             os.remove(os.path.join(kept, f))
     m = scores["against_true_boxes"]
-    print(f"{name}: finished, {step} steps in {timing['seconds'] / 60:.1f} min; mean AP (true boxes) "
-          f"{100 * m['mean_average_precision']:.2f}", flush=True)
+    print(
+        f"{name}: finished, {step} steps in {timing['seconds'] / 60:.1f} min; mean AP (true boxes) "
+        f"{100 * m['mean_average_precision']:.2f}",
+        flush=True,
+    )
 
 
 def command_run(args):
@@ -215,8 +323,10 @@ def command_run(args):
             log.close()
             running.remove(entry)
             if process.returncode != 0:
-                sys.exit(f"ablation_campaign.py: {name}: the trainer failed (exit {process.returncode}); see "
-                         f"{os.path.join(args.ledger, name, 'train.log.partial')}")
+                sys.exit(
+                    f"ablation_campaign.py: {name}: the trainer failed (exit {process.returncode}); see "
+                    f"{os.path.join(args.ledger, name, 'train.log.partial')}"
+                )
             collect(args, name, started)
         time.sleep(1)
     done = sum(finished(args.ledger, n) for n in run_names(args.rows, args.seeds))
@@ -228,9 +338,11 @@ def command_status(args):
         path = os.path.join(args.ledger, name)
         if finished(args.ledger, name):
             s = json.load(open(os.path.join(path, "scores.json")))
-            print(f"{name}: finished, {s['steps']} steps, {s['seconds'] / 60:.1f} min, mean AP "
-                  f"{100 * s['against_true_boxes']['mean_average_precision']:.2f} (true boxes), "
-                  f"{100 * s['against_labels']['mean_average_precision']:.2f} (labels)")
+            print(
+                f"{name}: finished, {s['steps']} steps, {s['seconds'] / 60:.1f} min, mean AP "
+                f"{100 * s['against_true_boxes']['mean_average_precision']:.2f} (true boxes), "
+                f"{100 * s['against_labels']['mean_average_precision']:.2f} (labels)"
+            )
         elif os.path.exists(os.path.join(path, "checkpoint.pt")):
             print(f"{name}: in progress, step {checkpoint_step(os.path.join(path, 'checkpoint.pt'))}")
 

@@ -8,10 +8,14 @@ import os
 import re
 import sys
 
-ROWS = [("nll", "NLL", "0 / 0 / 0"), ("kl-0.50", "KL", "0.50 / 0.50 / 0.50"), ("kl-0.10", "KL", "0.10 / 0.10 / 0.10"),
-        ("kl-0.01", "KL", "0.01 / 0.01 / 0.01"),
-        ("kl-heuristic-uniform", "KL", "1.00->0.05->0.01 for all"),
-        ("kl-heuristic-paper", "KL", "2.00 / 1.00 / 0.50 ->0.05->0.01")]
+ROWS = [
+    ("nll", "NLL", "0 / 0 / 0"),
+    ("kl-0.50", "KL", "0.50 / 0.50 / 0.50"),
+    ("kl-0.10", "KL", "0.10 / 0.10 / 0.10"),
+    ("kl-0.01", "KL", "0.01 / 0.01 / 0.01"),
+    ("kl-heuristic-uniform", "KL", "1.00->0.05->0.01 for all"),
+    ("kl-heuristic-paper", "KL", "2.00 / 1.00 / 0.50 ->0.05->0.01"),
+]
 
 
 CLASSES = ("vehicle", "bike", "pedestrian")
@@ -40,8 +44,10 @@ def gap_cell(r, c):
 
 def main():
     runs = sys.argv[1]
-    print("| loss | label scale (vehicle / bike / pedestrian) | steps | AP vehicle | AP bike | AP pedestrian | mean AP | "
-          "relaxed AP vehicle | bike | pedestrian | mean | calibration gap vehicle | bike | pedestrian |")
+    print(
+        "| loss | label scale (vehicle / bike / pedestrian) | steps | AP vehicle | AP bike | AP pedestrian | mean AP | "
+        "relaxed AP vehicle | bike | pedestrian | mean | calibration gap vehicle | bike | pedestrian |"
+    )
     print("| --- " * 15 + "|")
     for name, loss, scale in ROWS:
         strict = average_precisions(os.path.join(runs, name, "eval.json"))
@@ -51,7 +57,9 @@ def main():
         relaxed = average_precisions(os.path.join(runs, name, "eval_relaxed.json"))
         relaxed_cells = cells(relaxed[0]) if relaxed else " | ".join(["n/a"] * 4)
         gaps = " | ".join(gap_cell(r, c) for c in CLASSES)
-        print(f"| {loss} | {scale} | {steps_taken(os.path.join(runs, name))} | {cells(aps)} | {relaxed_cells} | {gaps} |")
+        print(
+            f"| {loss} | {scale} | {steps_taken(os.path.join(runs, name))} | {cells(aps)} | {relaxed_cells} | {gaps} |"
+        )
 
 
 if __name__ == "__main__":

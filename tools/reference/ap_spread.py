@@ -48,17 +48,23 @@ def main():
     for path in merged.values():
         if not os.path.isdir(os.path.join(path, "detections")):
             sys.exit(f"ap_spread.py: {path} has no detections (run low_precision_accuracy_test.py --work {args.work})")
-    seeds = sorted({int(re.match(r"s(\d+)_", os.path.basename(p)).group(1))
-                    for p in glob.glob(os.path.join(merged["fp32"], "labels", "s*_*.json"))})
+    seeds = sorted(
+        {
+            int(re.match(r"s(\d+)_", os.path.basename(p)).group(1))
+            for p in glob.glob(os.path.join(merged["fp32"], "labels", "s*_*.json"))
+        }
+    )
     if args.group < 1 or len(seeds) < 2 * args.group:
         sys.exit(f"ap_spread.py: {len(seeds)} seeds in {merged['fp32']} make fewer than two groups of {args.group}")
     differences = {cls: [] for cls, _ in THRESHOLDS}
     print(f"| seeds | {' | '.join(f'{cls} {iou}: fp32, {args.precision} - fp32' for cls, iou in THRESHOLDS)} |")
     print("| --- " * (1 + len(THRESHOLDS)) + "|")
     for first in range(0, len(seeds) - args.group + 1, args.group):
-        group = seeds[first:first + args.group]
-        aps = {p: average_precisions(args.bin, group_folder(merged[p], group, os.path.join(args.work, "spread", p)))
-               for p in merged}
+        group = seeds[first : first + args.group]
+        aps = {
+            p: average_precisions(args.bin, group_folder(merged[p], group, os.path.join(args.work, "spread", p)))
+            for p in merged
+        }
         cells = []
         for cls, _ in THRESHOLDS:
             difference = aps[args.precision][cls] - aps["fp32"][cls]
@@ -66,8 +72,10 @@ def main():
             cells.append(f"{aps['fp32'][cls]:.2f}, {difference:+.2f}")
         print(f"| {group[0]}-{group[-1]} | " + " | ".join(cells) + " |", flush=True)
     for cls, values in differences.items():
-        print(f"{cls}: mean {statistics.mean(values):+.2f}, standard deviation {statistics.pstdev(values):.2f}, "
-              f"largest {max(abs(v) for v in values):.2f} points over {len(values)} groups")
+        print(
+            f"{cls}: mean {statistics.mean(values):+.2f}, standard deviation {statistics.pstdev(values):.2f}, "
+            f"largest {max(abs(v) for v in values):.2f} points over {len(values)} groups"
+        )
 
 
 if __name__ == "__main__":

@@ -36,8 +36,11 @@ def axis_difference(a, b):
 
 
 def in_region(center, fov_deg=90.0, max_range=70.0):
-    return center[0] > 0 and abs(math.degrees(math.atan2(center[1], center[0]))) <= fov_deg / 2 and \
-        math.hypot(*center) <= max_range
+    return (
+        center[0] > 0
+        and abs(math.degrees(math.atan2(center[1], center[0]))) <= fov_deg / 2
+        and math.hypot(*center) <= max_range
+    )
 
 
 def long_side_first(box):
@@ -48,8 +51,12 @@ def long_side_first(box):
 def errors(box, truth):
     length, width, heading = long_side_first(box)
     t_length, t_width, t_heading = long_side_first(truth)
-    return (length - t_length, width - t_width, axis_difference(heading, t_heading),
-            math.dist(box["center"], truth["center"]))
+    return (
+        length - t_length,
+        width - t_width,
+        axis_difference(heading, t_heading),
+        math.dist(box["center"], truth["center"]),
+    )
 
 
 def sweeps(detections_dir, heldout_dir):
@@ -59,7 +66,7 @@ def sweeps(detections_dir, heldout_dir):
     if not files:
         raise ValueError(f"no sSEQ_NNNNNN.json detection files in {detections_dir}")
     for path in files:
-        sequence, sweep = os.path.basename(path)[1:-len(".json")].split("_")
+        sequence, sweep = os.path.basename(path)[1 : -len(".json")].split("_")
         label_path = os.path.join(heldout_dir, f"seq{sequence}", "labels", f"{sweep}.json")
         if not os.path.exists(label_path):
             raise ValueError(f"{path} has no labels at {label_path}")
@@ -145,19 +152,25 @@ def main():
     objects = len(labelled)
     if not objects:
         sys.exit(f"box_errors.py: no '{args.cls}' object in the evaluated region of {count} sweeps")
-    print(f"{args.cls}: {objects} objects in the region of {count} sweeps, {len(found)} with a detection "
-          f"within {args.radius} m")
-    print("| boxes | length error, median | width error, median | heading error, median / 90th pct. | "
-          "centre error, median / 90th pct. |")
+    print(
+        f"{args.cls}: {objects} objects in the region of {count} sweeps, {len(found)} with a detection "
+        f"within {args.radius} m"
+    )
+    print(
+        "| boxes | length error, median | width error, median | heading error, median / 90th pct. | "
+        "centre error, median / 90th pct. |"
+    )
     print("| --- | --- | --- | --- | --- |")
     for name, rows in (("labels", labelled), ("detections", found)):
         if not rows:
             continue
         e = np.array(rows)
         heading = np.degrees(np.abs(e[:, 2]))
-        print(f"| {name} | {np.median(e[:, 0]):+.2f} m | {np.median(e[:, 1]):+.2f} m | "
-              f"{np.median(heading):.1f} / {np.percentile(heading, 90):.1f} deg | "
-              f"{np.median(e[:, 3]):.2f} / {np.percentile(e[:, 3], 90):.2f} m |")
+        print(
+            f"| {name} | {np.median(e[:, 0]):+.2f} m | {np.median(e[:, 1]):+.2f} m | "
+            f"{np.median(heading):.1f} / {np.percentile(heading, 90):.1f} deg | "
+            f"{np.median(e[:, 3]):.2f} / {np.percentile(e[:, 3], 90):.2f} m |"
+        )
     if found:
         e, points = np.array(found), np.array(points_of_found)
         print("\n| points on the object | detections | heading error, median |")

@@ -20,9 +20,21 @@ CLASSES = ("vehicle", "bike", "pedestrian")
 def summary(bin_dir, folder, truth):
     with tempfile.TemporaryDirectory() as work:
         path = os.path.join(work, "summary.json")
-        subprocess.run([os.path.join(bin_dir, "eval", "lasernet-eval"), "--labels", folder, "--detections",
-                        os.path.join(folder, "detections"), "--truth", truth, "--json", path], check=True,
-                       capture_output=True)
+        subprocess.run(
+            [
+                os.path.join(bin_dir, "eval", "lasernet-eval"),
+                "--labels",
+                folder,
+                "--detections",
+                os.path.join(folder, "detections"),
+                "--truth",
+                truth,
+                "--json",
+                path,
+            ],
+            check=True,
+            capture_output=True,
+        )
         return json.load(open(path))
 
 
@@ -36,8 +48,10 @@ def main():
     parser.add_argument("--bin", required=True)
     parser.add_argument("folders", nargs="+", metavar="NAME=FOLDER")
     args = parser.parse_args()
-    print("| set | class | truth | AP (%) | gap | 50% interval holds | 90% interval holds | median scale (m) | "
-          "mean NLL (nats) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print(
+        "| set | class | truth | AP (%) | gap | 50% interval holds | 90% interval holds | median scale (m) | "
+        "mean NLL (nats) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    )
     for item in args.folders:
         name, _, folder = item.partition("=")
         if not folder:
@@ -49,9 +63,11 @@ def main():
                 if c is None or "calibration" not in c:
                     continue
                 cal = c["calibration"]["all"]
-                print(f"| {name} | {cls} | {truth} | {100 * c['average_precision']:.2f} | {cell(cal['gap'])} | "
-                      f"{cell(cal['coverage_50'])} | {cell(cal['coverage_90'])} | {cell(cal['median_scale'], 4)} | "
-                      f"{cell(cal['mean_nll'], 2)} |")
+                print(
+                    f"| {name} | {cls} | {truth} | {100 * c['average_precision']:.2f} | {cell(cal['gap'])} | "
+                    f"{cell(cal['coverage_50'])} | {cell(cal['coverage_90'])} | {cell(cal['median_scale'], 4)} | "
+                    f"{cell(cal['mean_nll'], 2)} |"
+                )
     return 0
 
 

@@ -50,22 +50,49 @@ def main():
     for seed in seeds:
         sequence = os.path.join(data, f"seq{seed:03d}")
         if not os.path.exists(os.path.join(sequence, "labels")):
-            subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
-                            "--seed", str(seed)], check=True, capture_output=True)
+            subprocess.run(
+                [
+                    os.path.join(args.bin, "sim", "lasernet-sim"),
+                    "--out",
+                    sequence,
+                    "--sweeps",
+                    str(args.sweeps),
+                    "--seed",
+                    str(seed),
+                ],
+                check=True,
+                capture_output=True,
+            )
         # One lasernet-detect over the sequence's folder: loading and planning the model once is
         # most of what a run per sweep would take.
         detected = os.path.join(args.work, "detections", f"seq{seed:03d}")
         proposed = os.path.join(args.work, "proposals", f"seq{seed:03d}")
-        subprocess.run([os.path.join(args.bin, "detect", "lasernet-detect"), "--model", args.model, "--input",
-                        os.path.join(sequence, "sweeps"), "--output", detected, "--threads", str(args.threads),
-                        "--precision", args.precision] + (["--uncalibrated"] if args.uncalibrated else [])
-                       + (["--proposals", proposed] if args.proposals else []), check=True)
+        subprocess.run(
+            [
+                os.path.join(args.bin, "detect", "lasernet-detect"),
+                "--model",
+                args.model,
+                "--input",
+                os.path.join(sequence, "sweeps"),
+                "--output",
+                detected,
+                "--threads",
+                str(args.threads),
+                "--precision",
+                args.precision,
+            ]
+            + (["--uncalibrated"] if args.uncalibrated else [])
+            + (["--proposals", proposed] if args.proposals else []),
+            check=True,
+        )
         for label in sorted(glob.glob(os.path.join(sequence, "labels", "*.json"))):
             stem = os.path.basename(label)[:-5]
             name = f"s{seed:03d}_{stem}"
             sweep = os.path.join(sequence, "sweeps", stem + ".bin")
-            for src, dst in ((label, os.path.join(merged, "labels", name + ".json")),
-                             (sweep, os.path.join(merged, "sweeps", name + ".bin"))):
+            for src, dst in (
+                (label, os.path.join(merged, "labels", name + ".json")),
+                (sweep, os.path.join(merged, "sweeps", name + ".bin")),
+            ):
                 if not os.path.exists(dst):
                     os.symlink(os.path.abspath(src), dst)
             os.replace(os.path.join(detected, stem + ".json"), os.path.join(merged, "detections", name + ".json"))
@@ -73,8 +100,15 @@ def main():
                 os.replace(os.path.join(proposed, stem + ".json"), os.path.join(merged, "proposals", name + ".json"))
     if args.detect_only:
         return 0
-    command = [os.path.join(args.bin, "eval", "lasernet-eval"), "--labels", merged, "--detections",
-               os.path.join(merged, "detections"), "--truth", args.truth]
+    command = [
+        os.path.join(args.bin, "eval", "lasernet-eval"),
+        "--labels",
+        merged,
+        "--detections",
+        os.path.join(merged, "detections"),
+        "--truth",
+        args.truth,
+    ]
     if args.plots:
         command += ["--plots", args.plots]
     if args.json:

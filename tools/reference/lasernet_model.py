@@ -83,7 +83,10 @@ def phase_conv_transpose2d(x, weight, stride, padding, output_padding):
     n, _, h, w = x.shape
     cin, cout, kh, kw = weight.shape
     axes = []
-    for k, s, p, op, size in ((kh, stride[0], padding[0], output_padding[0], h), (kw, stride[1], padding[1], output_padding[1], w)):
+    for k, s, p, op, size in (
+        (kh, stride[0], padding[0], output_padding[0], h),
+        (kw, stride[1], padding[1], output_padding[1], w),
+    ):
         if (size - 1) * s - 2 * p + k + op != s * size:
             raise ValueError("phase_conv_transpose2d needs an output of exactly stride x the input")
         # Output r + s m takes input m + d from kernel tap k = r + p - s d.
@@ -120,8 +123,15 @@ class AggregationModule(nn.Module):
         super().__init__()
         pad_h, out_pad_h = upsample_padding(kernel[0], stride[0])
         pad_w, out_pad_w = upsample_padding(kernel[1], stride[1])
-        self.up = nn.ConvTranspose2d(coarse_channels, width, tuple(kernel), stride=tuple(stride),
-                                     padding=(pad_h, pad_w), output_padding=(out_pad_h, out_pad_w), bias=False)
+        self.up = nn.ConvTranspose2d(
+            coarse_channels,
+            width,
+            tuple(kernel),
+            stride=tuple(stride),
+            padding=(pad_h, pad_w),
+            output_padding=(out_pad_h, out_pad_w),
+            bias=False,
+        )
         self.up_bn = nn.BatchNorm2d(width, eps=eps)
         self.blocks = residual_stack(fine_channels + width, width, blocks, (1, 1), eps)
 
@@ -146,12 +156,26 @@ class LaserNet(nn.Module):
         eps = float(config.get("batch_norm_eps", 1e-5))
         in_channels = config["input"]["channels"]
         self.extract_1a = ExtractionModule(in_channels, modules["1a"]["width"], modules["1a"]["blocks"], (1, 1), eps)
-        self.extract_2a = ExtractionModule(modules["1a"]["width"], modules["2a"]["width"], modules["2a"]["blocks"], stride, eps)
-        self.extract_3a = ExtractionModule(modules["2a"]["width"], modules["3a"]["width"], modules["3a"]["blocks"], stride, eps)
+        self.extract_2a = ExtractionModule(
+            modules["1a"]["width"], modules["2a"]["width"], modules["2a"]["blocks"], stride, eps
+        )
+        self.extract_3a = ExtractionModule(
+            modules["2a"]["width"], modules["3a"]["width"], modules["3a"]["blocks"], stride, eps
+        )
         for name, fine, coarse in AGGREGATION_MODULES:
-            setattr(self, "aggregate_" + name,
-                    AggregationModule(modules[fine]["width"], modules[coarse]["width"], modules[name]["width"],
-                                      modules[name]["blocks"], stride, kernel, eps))
+            setattr(
+                self,
+                "aggregate_" + name,
+                AggregationModule(
+                    modules[fine]["width"],
+                    modules[coarse]["width"],
+                    modules[name]["width"],
+                    modules[name]["blocks"],
+                    stride,
+                    kernel,
+                    eps,
+                ),
+            )
         self.head = nn.Conv2d(modules["1c"]["width"], head_channels(config), 1)
 
     def features(self, x):
@@ -174,7 +198,11 @@ def randomize(model, seed):
     with torch.no_grad():
         for module in model.modules():
             if isinstance(module, (nn.Conv2d, nn.ConvTranspose2d)):
-                fan_in = module.weight[0].numel() if isinstance(module, nn.Conv2d) else module.weight.shape[0] * module.weight[0, 0].numel()
+                fan_in = (
+                    module.weight[0].numel()
+                    if isinstance(module, nn.Conv2d)
+                    else module.weight.shape[0] * module.weight[0, 0].numel()
+                )
                 module.weight.copy_(torch.randn(module.weight.shape, generator=generator) * (1.0 / fan_in) ** 0.5)
                 if module.bias is not None:
                     module.bias.copy_(torch.randn(module.bias.shape, generator=generator) * 0.1)
@@ -201,13 +229,16 @@ def decode(head, xy, config):
     decoded = []
     channel = classes + 1
     for k in config["head"]["components"]:
-        values = head[channel: channel + VALUES_PER_COMPONENT * k].reshape(k, VALUES_PER_COMPONENT, -1)
+        values = head[channel : channel + VALUES_PER_COMPONENT * k].reshape(k, VALUES_PER_COMPONENT, -1)
         dx, dy, wx, wy, length, width, log_scale, weight = values.unbind(1)
         centre_x = xy[:, 0] + cos_t * dx - sin_t * dy
         centre_y = xy[:, 1] + sin_t * dx + cos_t * dy
         heading = theta + torch.atan2(wy, wx)
         mixture = torch.softmax(weight, dim=0)
-        decoded.append(torch.stack([centre_x, centre_y, heading, length.abs(), width.abs(), torch.exp(log_scale), mixture], -1)
-                       .permute(1, 0, 2))
+        decoded.append(
+            torch.stack(
+                [centre_x, centre_y, heading, length.abs(), width.abs(), torch.exp(log_scale), mixture], -1
+            ).permute(1, 0, 2)
+        )
         channel += VALUES_PER_COMPONENT * k
     return probabilities, torch.cat(decoded, dim=1)

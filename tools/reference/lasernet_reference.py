@@ -62,7 +62,9 @@ def load_state(path):
 def command_run(args):
     config = load_config(args.config)
     model = LaserNet(config)
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in load_state(args.checkpoint).items()})
+    model.load_state_dict(
+        {k: v.float() if v.is_floating_point() else v for k, v in load_state(args.checkpoint).items()}
+    )
     dtype = getattr(torch, args.precision)
     model = model.to(dtype).eval()
     with torch.no_grad():

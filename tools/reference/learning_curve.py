@@ -26,7 +26,14 @@ import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-THRESHOLDS = (("vehicle", 0.7), ("bike", 0.5), ("pedestrian", 0.5), ("vehicle", 0.5), ("bike", 0.3), ("pedestrian", 0.3))
+THRESHOLDS = (
+    ("vehicle", 0.7),
+    ("bike", 0.5),
+    ("pedestrian", 0.5),
+    ("vehicle", 0.5),
+    ("bike", 0.3),
+    ("pedestrian", 0.3),
+)
 
 
 def run(command):
@@ -38,8 +45,21 @@ def run(command):
 
 def average_precision(bin_dir, merged, cls, iou, truth, work):
     summary = os.path.join(work, "ap.json")
-    run([os.path.join(bin_dir, "eval", "lasernet-eval"), "--labels", merged, "--detections", os.path.join(merged, "detections"),
-         "--iou", f"{cls}={iou}", "--truth", truth, "--json", summary])
+    run(
+        [
+            os.path.join(bin_dir, "eval", "lasernet-eval"),
+            "--labels",
+            merged,
+            "--detections",
+            os.path.join(merged, "detections"),
+            "--iou",
+            f"{cls}={iou}",
+            "--truth",
+            truth,
+            "--json",
+            summary,
+        ]
+    )
     return 100 * json.load(open(summary))["classes"][cls]["average_precision"]
 
 
@@ -62,8 +82,10 @@ def main():
     if args.model:
         checkpoints = [(args.steps, args.model)]
     else:
-        checkpoints = [(int(re.search(r"model-step(\d+)\.pt$", c).group(1)), c)
-                       for c in sorted(glob.glob(os.path.join(args.run, "model-step*.pt")))]
+        checkpoints = [
+            (int(re.search(r"model-step(\d+)\.pt$", c).group(1)), c)
+            for c in sorted(glob.glob(os.path.join(args.run, "model-step*.pt")))
+        ]
         if not checkpoints:
             sys.exit(f"learning_curve.py: {args.run} has no model-step*.pt (train with --keep-epochs)")
     header = " | ".join(f"{c} {t}" for c, t in THRESHOLDS)
@@ -73,19 +95,38 @@ def main():
         weights = checkpoint
         if not args.model:
             weights = os.path.join(args.work, f"step{step:06d}.lnw")
-            run([os.path.join(args.bin, "convert", "lasernet-convert"), "--checkpoint", checkpoint, "--output", weights])
+            run(
+                [os.path.join(args.bin, "convert", "lasernet-convert"), "--checkpoint", checkpoint, "--output", weights]
+            )
         for seeds in args.seeds.split(","):
             work = os.path.join(args.work, f"step{step:06d}-seeds{seeds}")
-            command = [sys.executable, os.path.join(HERE, "evaluate_model.py"), "--model", weights, "--bin", args.bin,
-                       "--work", work, "--seeds", seeds, "--sweeps", str(args.sweeps), "--threads", str(args.threads),
-                       "--detect-only"]
+            command = [
+                sys.executable,
+                os.path.join(HERE, "evaluate_model.py"),
+                "--model",
+                weights,
+                "--bin",
+                args.bin,
+                "--work",
+                work,
+                "--seeds",
+                seeds,
+                "--sweeps",
+                str(args.sweeps),
+                "--threads",
+                str(args.threads),
+                "--detect-only",
+            ]
             if seeds in data:
                 command += ["--data", data[seeds]]
             run(command)
             data.setdefault(seeds, os.path.join(work, "heldout"))
             merged = os.path.join(work, "merged")
-            cells = [f"{average_precision(args.bin, merged, c, t, 'true', work):.1f} "
-                     f"({average_precision(args.bin, merged, c, t, 'label', work):.1f})" for c, t in THRESHOLDS]
+            cells = [
+                f"{average_precision(args.bin, merged, c, t, 'true', work):.1f} "
+                f"({average_precision(args.bin, merged, c, t, 'label', work):.1f})"
+                for c, t in THRESHOLDS
+            ]
             lines.append(f"| {step} | {step * args.batch_samples} | {seeds} | " + " | ".join(cells) + " |")
             print(lines[-1], flush=True)
     table = "\n".join(lines) + "\n"

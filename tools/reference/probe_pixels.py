@@ -45,7 +45,7 @@ def main():
     samples = load_split(args.data, config)
     with torch.no_grad():
         for i in range(0, len(samples), 4):
-            batch = to_batch(samples[i: i + 4])
+            batch = to_batch(samples[i : i + 4])
             out = model(batch["image"]).permute(0, 2, 3, 1)
             occupied = batch["occupied"]
             head = out[occupied].T
@@ -61,7 +61,7 @@ def main():
             first = 0
             for c, k in enumerate(components):
                 mine = torch.from_numpy(truth == c + 1)
-                own = decoded[mine, first: first + k]
+                own = decoded[mine, first : first + k]
                 first += k
                 if not bool(mine.any()):
                     continue
@@ -70,28 +70,52 @@ def main():
                 label_length = torch.maximum(label[mine, 3], label[mine, 4])
                 label_width = torch.minimum(label[mine, 3], label[mine, 4])
                 centre_error = torch.hypot(box[:, 0] - label[mine, 0], box[:, 1] - label[mine, 1])
-                boxes[c].append(np.stack([centre_error.numpy(),
-                                          (length - label_length).numpy(), (width - label_width).numpy(),
-                                          label_length.numpy(), label_width.numpy()], 1))
-    print("| true class | pixels | " + " | ".join(f"arg-max {n}" for n in names) + " | " +
-          " | ".join(f"mean p({n})" for n in names) + " |")
+                boxes[c].append(
+                    np.stack(
+                        [
+                            centre_error.numpy(),
+                            (length - label_length).numpy(),
+                            (width - label_width).numpy(),
+                            label_length.numpy(),
+                            label_width.numpy(),
+                        ],
+                        1,
+                    )
+                )
+    print(
+        "| true class | pixels | "
+        + " | ".join(f"arg-max {n}" for n in names)
+        + " | "
+        + " | ".join(f"mean p({n})" for n in names)
+        + " |"
+    )
     print("| --- " * (2 + 2 * len(names)) + "|")
     for t, name in enumerate(names):
         pixels = confusion[t].sum()
         share = confusion[t] / max(pixels, 1)
         mean = probability_sum[t] / max(pixels, 1)
-        print(f"| {name} | {pixels} | " + " | ".join(f"{100 * s:.1f}%" for s in share) + " | " +
-              " | ".join(f"{m:.3f}" for m in mean) + " |")
+        print(
+            f"| {name} | {pixels} | "
+            + " | ".join(f"{100 * s:.1f}%" for s in share)
+            + " | "
+            + " | ".join(f"{m:.3f}" for m in mean)
+            + " |"
+        )
     print()
-    print("| class | pixels | centre error median / p90 (m) | length error median (m) | width error median (m) | "
-          "labelled length / width median (m) |")
+    print(
+        "| class | pixels | centre error median / p90 (m) | length error median (m) | width error median (m) | "
+        "labelled length / width median (m) |"
+    )
     print("| --- | --- | --- | --- | --- | --- |")
     for c, parts in boxes.items():
         if not parts:
             continue
         a = np.concatenate(parts)
-        print(f"| {names[c + 1]} | {len(a)} | {np.median(a[:, 0]):.2f} / {np.percentile(a[:, 0], 90):.2f} | "
-              f"{np.median(a[:, 1]):+.2f} | {np.median(a[:, 2]):+.2f} | {np.median(a[:, 3]):.2f} / {np.median(a[:, 4]):.2f} |")
+        print(
+            f"| {names[c + 1]} | {len(a)} | {np.median(a[:, 0]):.2f} / {np.percentile(a[:, 0], 90):.2f} | "
+            f"{np.median(a[:, 1]):+.2f} | {np.median(a[:, 2]):+.2f} | "
+            f"{np.median(a[:, 3]):.2f} / {np.median(a[:, 4]):.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -49,19 +49,23 @@ def read_weight_file(path):
         raise ValueError(f"{path}: version {version}, endian marker {endian:#x}: expected version 1 or 2, 0x0a0b0c0d")
     config_offset, config_bytes, table, count = struct.unpack_from("<QQQQ", data, 24)
     if table + count * TABLE_ENTRY_BYTES > len(data):
-        raise ValueError(f"{path}: truncated: a table of {count} entries at {table} needs "
-                         f"{table + count * TABLE_ENTRY_BYTES} bytes, the file has {len(data)}")
-    config = json.loads(data[config_offset:config_offset + config_bytes].decode("utf-8"))
+        raise ValueError(
+            f"{path}: truncated: a table of {count} entries at {table} needs "
+            f"{table + count * TABLE_ENTRY_BYTES} bytes, the file has {len(data)}"
+        )
+    config = json.loads(data[config_offset : config_offset + config_bytes].decode("utf-8"))
     parameters, scales = {}, {}
     for k in range(count):
         entry = table + TABLE_ENTRY_BYTES * k
         name_length, dtype, rank = struct.unpack_from("<III", data, entry)
         dims = struct.unpack_from("<4Q", data, entry + 16)[:rank]
         data_offset, byte_length, name_offset = struct.unpack_from("<QQQ", data, entry + 48)
-        name = data[name_offset:name_offset + name_length].decode("utf-8")
+        name = data[name_offset : name_offset + name_length].decode("utf-8")
         if data_offset + byte_length > len(data) or byte_length != 4 * int(np.prod(dims, dtype=np.int64)):
-            raise ValueError(f"{path}: tensor '{name}' (entry {k}): {byte_length} bytes at {data_offset} for dims "
-                             f"{list(dims)} in a file of {len(data)} bytes")
+            raise ValueError(
+                f"{path}: tensor '{name}' (entry {k}): {byte_length} bytes at {data_offset} for dims "
+                f"{list(dims)} in a file of {len(data)} bytes"
+            )
         values = np.frombuffer(data, np.float32, byte_length // 4, data_offset).reshape(dims).copy()
         if dtype == DTYPE_FLOAT32:
             parameters[name] = torch.from_numpy(values)
@@ -78,8 +82,9 @@ def load_weights(model, parameters, path):
     missing, unexpected = model.load_state_dict(parameters, strict=False)
     missing = [k for k in missing if not k.endswith("num_batches_tracked")]
     if missing or unexpected:
-        raise ValueError(f"{path}: parameters do not fit the configuration: missing {missing[:5]}, "
-                         f"unexpected {unexpected[:5]}")
+        raise ValueError(
+            f"{path}: parameters do not fit the configuration: missing {missing[:5]}, " f"unexpected {unexpected[:5]}"
+        )
 
 
 def round_straight_through(x):
@@ -102,12 +107,15 @@ class FakeQuantLaserNet(nn.Module):
 
     def activation_scale(self, conv_name, channels):
         if conv_name not in self.scales:
-            raise ValueError(f"no activation scale for '{conv_name}': the records name "
-                             f"{sorted(self.scales)[:4]}...; was the file calibrated for another model?")
+            raise ValueError(
+                f"no activation scale for '{conv_name}': the records name "
+                f"{sorted(self.scales)[:4]}...; was the file calibrated for another model?"
+            )
         kind, values = self.scales[conv_name]
         if values.numel() not in (1, channels):
-            raise ValueError(f"activation scale of '{conv_name}' has {values.numel()} values, the value has "
-                             f"{channels} channels")
+            raise ValueError(
+                f"activation scale of '{conv_name}' has {values.numel()} values, the value has " f"{channels} channels"
+            )
         return kind, values.expand(channels) if values.numel() == 1 else values
 
     def quantize_activation(self, y, conv_name):
@@ -173,7 +181,9 @@ class FakeQuantLaserNet(nn.Module):
     def aggregate(self, name, module, fine, coarse):
         (f, f_scale), (c, c_scale) = fine, coarse
         upsampling = "phase" if module.phase_upsampling else "transposed"
-        up, up_scale = self.conv(f"aggregate_{name}.up", module.up, module.up_bn, c, c_scale, True, upsampling=upsampling)
+        up, up_scale = self.conv(
+            f"aggregate_{name}.up", module.up, module.up_bn, c, c_scale, True, upsampling=upsampling
+        )
         up = up[:, :, : f.shape[2], : f.shape[3]]
         # The concatenation keeps each input's integers and scales (the engine writes it in place).
         return self.stack(f"aggregate_{name}", module.blocks, torch.cat([f, up], 1), torch.cat([f_scale, up_scale]))

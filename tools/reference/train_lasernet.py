@@ -77,16 +77,42 @@ def command_prepare(args):
         if os.path.exists(os.path.join(sequence, "images")):
             before = json.load(open(record)) if os.path.exists(record) else {name: None for name in scene}
             if before != scene:
-                sys.exit(f"train_lasernet.py: {sequence} was prepared with actors {before} (None: the simulator's "
-                         f"default), not {scene}; use another --data folder")
+                sys.exit(
+                    f"train_lasernet.py: {sequence} was prepared with actors {before} (None: the simulator's "
+                    f"default), not {scene}; use another --data folder"
+                )
             continue
         actors = [item for name, count in scene.items() if count is not None for item in (f"--{name}", str(count))]
-        subprocess.run([os.path.join(args.bin, "sim", "lasernet-sim"), "--out", sequence, "--sweeps", str(args.sweeps),
-                        "--seed", str(seed)] + actors, check=True)
-        subprocess.run([os.path.join(args.bin, "label_uncertainty", "lasernet-label-uncertainty"), "--sequence", sequence],
-                       check=True, capture_output=True)
-        subprocess.run([os.path.join(args.bin, "project", "lasernet-project"), "--config", args.config, "--sweeps",
-                        os.path.join(sequence, "sweeps"), "--out", os.path.join(sequence, "images")], check=True)
+        subprocess.run(
+            [
+                os.path.join(args.bin, "sim", "lasernet-sim"),
+                "--out",
+                sequence,
+                "--sweeps",
+                str(args.sweeps),
+                "--seed",
+                str(seed),
+            ]
+            + actors,
+            check=True,
+        )
+        subprocess.run(
+            [os.path.join(args.bin, "label_uncertainty", "lasernet-label-uncertainty"), "--sequence", sequence],
+            check=True,
+            capture_output=True,
+        )
+        subprocess.run(
+            [
+                os.path.join(args.bin, "project", "lasernet-project"),
+                "--config",
+                args.config,
+                "--sweeps",
+                os.path.join(sequence, "sweeps"),
+                "--out",
+                os.path.join(sequence, "images"),
+            ],
+            check=True,
+        )
         json.dump(scene, open(record, "w"))
 
 
@@ -116,15 +142,25 @@ def load_split(data, config, uncertainty_file="label_uncertainty.json"):
     classes = config["head"]["classes"]
     samples = []
     for sequence in sorted(glob.glob(os.path.join(data, "seq*"))):
-        scales = {(r["sweep"], r["track"]): r["label_scale"]
-                  for r in json.load(open(os.path.join(sequence, uncertainty_file)))}
+        scales = {
+            (r["sweep"], r["track"]): r["label_scale"]
+            for r in json.load(open(os.path.join(sequence, uncertainty_file)))
+        }
         for image_path in sorted(glob.glob(os.path.join(sequence, "images", "*.image.npy"))):
             name = os.path.basename(image_path).split(".")[0]
             points = np.load(os.path.join(sequence, "images", name + ".points.npy"))
             labels = json.load(open(os.path.join(sequence, "labels", name + ".json")))
             occupied, cls, box, scale = pixel_targets(points, labels, scales, classes)
-            samples.append({"image": np.load(image_path), "xy": points[:2], "occupied": occupied, "cls": cls, "box": box,
-                            "scale": scale})
+            samples.append(
+                {
+                    "image": np.load(image_path),
+                    "xy": points[:2],
+                    "occupied": occupied,
+                    "cls": cls,
+                    "box": box,
+                    "scale": scale,
+                }
+            )
     return samples
 
 
@@ -160,8 +196,9 @@ def parse_corner_symmetry(text, classes):
         if name in chosen:
             raise ValueError(f"corner symmetry for class '{name}' given twice")
         if key not in CORNER_SHIFTS:
-            raise ValueError(f"unknown corner symmetry '{key}' for class '{name}' "
-                             f"(one of {', '.join(sorted(CORNER_SHIFTS))})")
+            raise ValueError(
+                f"unknown corner symmetry '{key}' for class '{name}' " f"(one of {', '.join(sorted(CORNER_SHIFTS))})"
+            )
         chosen[name] = key
     missing = [c for c in classes if c not in chosen]
     if missing:
@@ -169,8 +206,9 @@ def parse_corner_symmetry(text, classes):
     return [chosen[c] for c in classes]
 
 
-def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels",
-           corner_symmetry="none"):
+def losses(
+    model_out, batch, config, box_loss, label_scale, class_weights=None, box_average="pixels", corner_symmetry="none"
+):
     """class_weights: the focal loss's weight per true class (background first), None for 1 each.
     box_average "classes" gives each class present in the batch an equal share of the box and
     mixture losses, so the rare classes' few pixels are not swamped by the vehicles'.
@@ -197,7 +235,7 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
     box_terms, mixture_terms = [], []
     channel = classes + 1
     for c, k in enumerate(config["head"]["components"]):
-        values = model_out[:, channel: channel + VALUES_PER_COMPONENT * k].permute(0, 2, 3, 1)[positive]
+        values = model_out[:, channel : channel + VALUES_PER_COMPONENT * k].permute(0, 2, 3, 1)[positive]
         values = values.reshape(-1, k, VALUES_PER_COMPONENT)
         mine = pixel_class == c
         channel += VALUES_PER_COMPONENT * k
@@ -210,8 +248,13 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
         predicted = corners(cx, cy, heading, v[..., 4].abs(), v[..., 5].abs())  # [n, k, 8]
         sigma = torch.exp(v[..., 6].clamp(-6, 4))
         # The same box, its corners listed from each corner the symmetry allows as the first.
-        labelings = torch.stack([target_corners[mine].reshape(-1, 4, 2).roll(-shift, 1).reshape(-1, 8)
-                                 for shift in CORNER_SHIFTS[symmetry_of_class[c]]], 1)  # [n, shifts, 8]
+        labelings = torch.stack(
+            [
+                target_corners[mine].reshape(-1, 4, 2).roll(-shift, 1).reshape(-1, 8)
+                for shift in CORNER_SHIFTS[symmetry_of_class[c]]
+            ],
+            1,
+        )  # [n, shifts, 8]
         distance, labeling = (predicted[:, :, None] - labelings[:, None]).abs().sum(-1).min(2)  # [n, k]
         best = distance.argmin(1)
         rows = torch.arange(len(best), device=best.device)
@@ -221,7 +264,7 @@ def losses(model_out, batch, config, box_loss, label_scale, class_weights=None, 
         if box_loss == "nll":
             term = laplace_nll(y, chosen, chosen_sigma)
         else:
-            b = (batch["scale"][positive][mine] if box_loss == "kl-heuristic" else torch.full_like(y[:, 0], label_scale))
+            b = batch["scale"][positive][mine] if box_loss == "kl-heuristic" else torch.full_like(y[:, 0], label_scale)
             term = laplace_kl(y, chosen, b[:, None].expand_as(y), chosen_sigma)
         box_terms.append(term.sum(-1))
         if k > 1:
@@ -297,11 +340,16 @@ def start_from_converted(model, path, option, config=None, config_path=None):
     except (OSError, ValueError) as error:
         sys.exit(f"train_lasernet.py: {option}: {error}")
     if config is not None:
-        differing = sorted(key for key in set(weight_config) | set(config)
-                           if key != "postprocess" and weight_config.get(key) != config.get(key))
+        differing = sorted(
+            key
+            for key in set(weight_config) | set(config)
+            if key != "postprocess" and weight_config.get(key) != config.get(key)
+        )
         if differing:
-            sys.exit(f"train_lasernet.py: {option}: {path} was converted with another configuration than "
-                     f"{config_path}: they differ in {', '.join(differing)} (only 'postprocess' may differ)")
+            sys.exit(
+                f"train_lasernet.py: {option}: {path} was converted with another configuration than "
+                f"{config_path}: they differ in {', '.join(differing)} (only 'postprocess' may differ)"
+            )
     try:
         load_weights(model, parameters, path)
     except (RuntimeError, ValueError) as error:
@@ -320,8 +368,10 @@ def command_train(args):
         class_weights = [float(w) for w in args.class_weights.split(",")]
         expected = 1 + len(config["head"]["classes"])
         if len(class_weights) != expected or min(class_weights) <= 0:
-            sys.exit(f"train_lasernet.py: --class-weights needs {expected} positive weights (background, "
-                     f"{', '.join(config['head']['classes'])}), got '{args.class_weights}'")
+            sys.exit(
+                f"train_lasernet.py: --class-weights needs {expected} positive weights (background, "
+                f"{', '.join(config['head']['classes'])}), got '{args.class_weights}'"
+            )
     try:
         corner_symmetry = parse_corner_symmetry(args.corner_symmetry, config["head"]["classes"])
     except ValueError as error:
@@ -332,20 +382,26 @@ def command_train(args):
         sys.exit(f"train_lasernet.py: --warmup is a number of steps, at least 0, not {args.warmup}")
     global_batch = args.batch * args.accumulate * workers.world
     if global_batch > len(samples):
-        sys.exit(f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
-                 f"is more than the {len(samples)} samples of {args.data}")
+        sys.exit(
+            f"train_lasernet.py: a global batch of {global_batch} samples (batch x accumulate x processes) "
+            f"is more than the {len(samples)} samples of {args.data}"
+        )
     model = randomize(LaserNet(config), args.seed)
     activation_scales = None
     if args.init_weights and args.quantization_aware:
-        sys.exit("train_lasernet.py: --init-weights and --quantization-aware both name the weights to start from; "
-                 "give one")
+        sys.exit(
+            "train_lasernet.py: --init-weights and --quantization-aware both name the weights to start from; "
+            "give one"
+        )
     if args.init_weights:
         start_from_converted(model, args.init_weights, "--init-weights", config, args.config)
     if args.quantization_aware:
         activation_scales = start_from_converted(model, args.quantization_aware, "--quantization-aware")
         if not activation_scales:
-            sys.exit(f"train_lasernet.py: --quantization-aware: {args.quantization_aware} has no activation scales "
-                     "(calibrate it with lasernet-quantize first)")
+            sys.exit(
+                f"train_lasernet.py: --quantization-aware: {args.quantization_aware} has no activation scales "
+                "(calibrate it with lasernet-quantize first)"
+            )
     model = model.to(workers.device)
     for module in model.modules():
         if isinstance(module, AggregationModule):
@@ -371,8 +427,15 @@ def command_train(args):
             network = FakeQuantLaserNet(model, activation_scales)
             # One pass now, so that a convolution without a record is named before training starts.
             with torch.no_grad():
-                network(torch.zeros(1, config["input"]["channels"], config["input"]["height"], config["input"]["width"],
-                                    device=workers.device))
+                network(
+                    torch.zeros(
+                        1,
+                        config["input"]["channels"],
+                        config["input"]["height"],
+                        config["input"]["width"],
+                        device=workers.device,
+                    )
+                )
         except ValueError as error:
             sys.exit(f"train_lasernet.py: --quantization-aware {args.quantization_aware}: {error}")
     trained = workers.wrap(network)
@@ -408,19 +471,31 @@ def command_train(args):
             optimizer.zero_grad()
             for a in range(args.accumulate):
                 first = i + (workers.rank * args.accumulate + a) * args.batch
-                batch = to_batch([samples[j] for j in order[first: first + args.batch]], workers.device)
+                batch = to_batch([samples[j] for j in order[first : first + args.batch]], workers.device)
                 # Gradients are averaged across processes once, after the last micro-batch.
                 synchronise = a == args.accumulate - 1 or workers.world == 1
-                with (contextlib.nullcontext() if synchronise else trained.no_sync()):
-                    image = batch["image"].contiguous(memory_format=torch.channels_last) if args.channels_last else batch["image"]
+                with contextlib.nullcontext() if synchronise else trained.no_sync():
+                    image = (
+                        batch["image"].contiguous(memory_format=torch.channels_last)
+                        if args.channels_last
+                        else batch["image"]
+                    )
                     with autocast():
                         out = trained(image)
                     # The losses in fp32 whatever the network computed in; the head's output keeps
                     # its strides (forcing it contiguous costs a fifth of the step: the losses read
                     # it channel-last).
                     out = out.float()
-                    focal, box, mixture = losses(out, batch, config, args.box_loss, args.label_scale, class_weights,
-                                                 args.box_average, corner_symmetry)
+                    focal, box, mixture = losses(
+                        out,
+                        batch,
+                        config,
+                        args.box_loss,
+                        args.label_scale,
+                        class_weights,
+                        args.box_average,
+                        corner_symmetry,
+                    )
                     loss = focal * args.focal_weight + box * args.box_weight + mixture
                     (loss / args.accumulate).backward()
                 totals += [float(focal), float(box), float(mixture)]
@@ -430,25 +505,39 @@ def command_train(args):
             step += 1
             rate = (step - first_step) * global_batch / max(1e-9, time.time() - start)
             if workers.main:
-                sys.stdout.write(f"\repoch {epoch + 1} [{i + global_batch}/{len(order)}] focal {totals[0] / seen:.4f} "
-                                 f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} samples/s   ")
+                sys.stdout.write(
+                    f"\repoch {epoch + 1} [{i + global_batch}/{len(order)}] focal {totals[0] / seen:.4f} "
+                    f"box {totals[1] / seen:.3f} mix {totals[2] / seen:.3f}  {rate:.2f} samples/s   "
+                )
                 sys.stdout.flush()
             if out_of_budget():
                 break
         epoch += 1
         if workers.main:
             print()
-            log.write(f"epoch {epoch} step {step} focal {totals[0] / max(seen, 1):.5f} box {totals[1] / max(seen, 1):.4f} "
-                      f"mix {totals[2] / max(seen, 1):.4f} elapsed {time.time() - start:.0f}s\n")
+            log.write(
+                f"epoch {epoch} step {step} focal {totals[0] / max(seen, 1):.5f} box {totals[1] / max(seen, 1):.4f} "
+                f"mix {totals[2] / max(seen, 1):.4f} elapsed {time.time() - start:.0f}s\n"
+            )
             log.flush()
-            torch.save({"state_dict": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
-                        "step": step, "config": json.dumps(config)}, checkpoint_path)
+            torch.save(
+                {
+                    "state_dict": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "epoch": epoch,
+                    "step": step,
+                    "config": json.dumps(config),
+                },
+                checkpoint_path,
+            )
             if args.keep_epochs:
                 save_model(model, config, os.path.join(args.out, f"model-step{step:06d}.pt"))
     if workers.main:
         save_model(model, config, os.path.join(args.out, "model.pt"))
-        print(f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps "
-              f"({workers.world} process(es), {global_batch} samples per step)")
+        print(
+            f"saved {os.path.join(args.out, 'model.pt')} after {epoch} epochs, {step} steps "
+            f"({workers.world} process(es), {global_batch} samples per step)"
+        )
     workers.close()
 
 
@@ -470,52 +559,95 @@ def main():
     p.add_argument("--out", required=True)
     p.add_argument("--box-loss", choices=["nll", "kl", "kl-heuristic"], default="kl-heuristic")
     p.add_argument("--label-scale", type=float, default=0.1)
-    p.add_argument("--uncertainty-file", default="label_uncertainty.json",
-                   help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)")
+    p.add_argument(
+        "--uncertainty-file",
+        default="label_uncertainty.json",
+        help="per-sequence file of heuristic label scales (lasernet-label-uncertainty --out)",
+    )
     p.add_argument("--minutes", type=float, default=30)
     p.add_argument("--steps", type=int, help="total optimizer steps of the run, counting those before --resume")
-    p.add_argument("--stop-at-step", type=int,
-                   help="end this sitting once the run has taken this many steps in all (the schedule still plans --steps)")
+    p.add_argument(
+        "--stop-at-step",
+        type=int,
+        help="end this sitting once the run has taken this many steps in all (the schedule still plans --steps)",
+    )
     p.add_argument("--batch", type=int, default=2, help="samples per micro-batch")
-    p.add_argument("--accumulate", type=int, default=1,
-                   help="micro-batches whose gradients each process sums before a step")
+    p.add_argument(
+        "--accumulate", type=int, default=1, help="micro-batches whose gradients each process sums before a step"
+    )
     p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    p.add_argument("--autocast", choices=["none", "bf16"], default="none",
-                   help="run the network's forward pass under torch.autocast in bfloat16 (oneDNN's bf16 kernels on CPUs)")
+    p.add_argument(
+        "--autocast",
+        choices=["none", "bf16"],
+        default="none",
+        help="run the network's forward pass under torch.autocast in bfloat16 (oneDNN's bf16 kernels on CPUs)",
+    )
     p.add_argument("--channels-last", action="store_true", help="keep the network's activations channels-last (NHWC)")
-    p.add_argument("--upsampling", choices=["phase", "transposed"], default="phase",
-                   help="the up-sampling's transposed convolutions as one ordinary convolution per output phase "
-                        "(the same sums, 2x faster training here) or as nn.ConvTranspose2d")
+    p.add_argument(
+        "--upsampling",
+        choices=["phase", "transposed"],
+        default="phase",
+        help="the up-sampling's transposed convolutions as one ordinary convolution per output phase "
+        "(the same sums, 2x faster training here) or as nn.ConvTranspose2d",
+    )
     p.add_argument("--lr", type=float, default=2e-3)
-    p.add_argument("--schedule", choices=["constant", "cosine"], default="constant",
-                   help="learning rate: constant, or cosine decay from --lr to 0 over --steps")
+    p.add_argument(
+        "--schedule",
+        choices=["constant", "cosine"],
+        default="constant",
+        help="learning rate: constant, or cosine decay from --lr to 0 over --steps",
+    )
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--focal-weight", type=float, default=10.0)
     p.add_argument("--box-weight", type=float, default=0.1)
     p.add_argument("--class-weights", help="focal-loss weight per true class, background first, e.g. 1,2,8,8")
-    p.add_argument("--box-average", choices=["pixels", "classes"], default="pixels",
-                   help="box and mixture losses: mean over all labelled pixels, or mean of per-class means")
-    p.add_argument("--corner-symmetry", default="none",
-                   help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS): "
-                        "one of " + ", ".join(sorted(CORNER_SHIFTS)) + " for every class, or "
-                        "CLASS=KIND,... for each, e.g. vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn")
-    p.add_argument("--quantization-aware", metavar="M-int8.lnw",
-                   help="fine-tune the network of M-int8.lnw (a lasernet-quantize output) as the engine's int8 "
-                        "plan computes it with that file's activation scales (quantization_aware.py): rounding "
-                        "in float32, batch norm frozen")
-    p.add_argument("--init-weights", metavar="M.lnw",
-                   help="start from the network of a converted model (lasernet-convert's output, batch norm "
-                        "statistics included) with a fresh optimizer, e.g. to go on training a shipped model "
-                        "whose checkpoint is gone; its configuration must be --config's but for 'postprocess'")
-    p.add_argument("--warmup", type=int, default=0,
-                   help="ramp the learning rate linearly from 0 over the run's first N steps: a fresh Adam's "
-                        "first updates are about --lr per weight whatever the gradient, which throws a "
-                        "trained network off (--init-weights)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="the training seed: initial weights and the order of the samples (repeats of one recipe)")
+    p.add_argument(
+        "--box-average",
+        choices=["pixels", "classes"],
+        default="pixels",
+        help="box and mixture losses: mean over all labelled pixels, or mean of per-class means",
+    )
+    p.add_argument(
+        "--corner-symmetry",
+        default="none",
+        help="which listings of a label's corners the box loss accepts (see CORNER_SHIFTS): "
+        "one of " + ", ".join(sorted(CORNER_SHIFTS)) + " for every class, or "
+        "CLASS=KIND,... for each, e.g. vehicle=quarter-turn,bike=half-turn,pedestrian=quarter-turn",
+    )
+    p.add_argument(
+        "--quantization-aware",
+        metavar="M-int8.lnw",
+        help="fine-tune the network of M-int8.lnw (a lasernet-quantize output) as the engine's int8 "
+        "plan computes it with that file's activation scales (quantization_aware.py): rounding "
+        "in float32, batch norm frozen",
+    )
+    p.add_argument(
+        "--init-weights",
+        metavar="M.lnw",
+        help="start from the network of a converted model (lasernet-convert's output, batch norm "
+        "statistics included) with a fresh optimizer, e.g. to go on training a shipped model "
+        "whose checkpoint is gone; its configuration must be --config's but for 'postprocess'",
+    )
+    p.add_argument(
+        "--warmup",
+        type=int,
+        default=0,
+        help="ramp the learning rate linearly from 0 over the run's first N steps: a fresh Adam's "
+        "first updates are about --lr per weight whatever the gradient, which throws a "
+        "trained network off (--init-weights)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="the training seed: initial weights and the order of the samples (repeats of one recipe)",
+    )
     p.add_argument("--resume", action="store_true")
-    p.add_argument("--keep-epochs", action="store_true",
-                   help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)")
+    p.add_argument(
+        "--keep-epochs",
+        action="store_true",
+        help="also write RUN_DIR/model-stepNNNNNN.pt after every epoch (a learning curve's points)",
+    )
     p.set_defaults(run=command_train)
     args = parser.parse_args()
     args.run(args)

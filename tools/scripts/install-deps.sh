@@ -12,6 +12,7 @@ packages=(
   nlohmann-json3-dev
   python3-torch python3-numpy
   clang libclang-rt-dev valgrind
+  clang-format black python3-pyflakes
   libdnnl-dev
   libonnx-dev libprotobuf-dev python3-onnx
   g++-aarch64-linux-gnu qemu-user googletest llvm-16

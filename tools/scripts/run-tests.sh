@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds lasernet-cpu (Release) and runs the whole test suite, then the
-# same suite built with AddressSanitizer + UndefinedBehaviorSanitizer, then the fuzz targets for a
-# bounded time (FUZZ_SECONDS each, default 20), then the AArch64 cross build's suite under
-# qemu-aarch64 (LASERNET_SKIP_AARCH64=1 leaves that out). Run from anywhere.
+# Installs what is missing, checks the sources' format (check-format.sh), builds lasernet-cpu
+# (Release) and runs the whole test suite, then the same suite built with AddressSanitizer +
+# UndefinedBehaviorSanitizer, then the fuzz targets for a bounded time (FUZZ_SECONDS each, default
+# 20), then the AArch64 cross build's suite under qemu-aarch64 (LASERNET_SKIP_AARCH64=1 leaves that
+# out). Run from anywhere.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 jobs="$(nproc)"
 
 bash "$root/tools/scripts/install-deps.sh"
+bash "$root/tools/scripts/check-format.sh"
 
 cmake -S "$root" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build "$root/build" -j "$jobs"

@@ -9,9 +9,9 @@
 
 #include "argument_reader.h"
 #include "checked_output.h"
-#include "sequence_json.h"
 #include "lidar.h"
 #include "scene.h"
+#include "sequence_json.h"
 
 namespace {
 
@@ -33,7 +33,8 @@ constexpr const char* kUsage =
     "(defaults 0.03,0.6): objects seen by few points are labelled worse, as the paper assumes.\n";
 
 nlohmann::json box_json(double x, double y, double yaw, double length, double width) {
-  return {{"center", {x, y}}, {"heading", std::atan2(std::sin(yaw), std::cos(yaw))}, {"length", length}, {"width", width}};
+  return {
+      {"center", {x, y}}, {"heading", std::atan2(std::sin(yaw), std::cos(yaw))}, {"length", length}, {"width", width}};
 }
 
 double laplace(std::mt19937_64& rng, double scale) {
@@ -83,11 +84,13 @@ bool parse_options(int argc, char** argv, Options& o) {
     }
   }
   if (o.out.empty()) throw std::invalid_argument("--out is required");
-  if (o.sweeps < 1 || o.lidar.azimuth_steps < 16) throw std::invalid_argument("--sweeps >= 1 and --azimuth-steps >= 16");
+  if (o.sweeps < 1 || o.lidar.azimuth_steps < 16)
+    throw std::invalid_argument("--sweeps >= 1 and --azimuth-steps >= 16");
   if (!table.empty()) {
     // Named, not a temporary: the range-for would otherwise iterate a destroyed document.
     const nlohmann::json calibration = lasernet::tools::read_json_file(table);
-    for (const auto& laser : calibration.at("lasers")) o.lidar.elevations.push_back(laser.at("vert_correction").get<double>());
+    for (const auto& laser : calibration.at("lasers"))
+      o.lidar.elevations.push_back(laser.at("vert_correction").get<double>());
   }
   return true;
 }
@@ -100,7 +103,8 @@ nlohmann::json label_sweep(const Options& o, int sweep, const lasernet::sim::Sce
   std::vector<int> seen(scene.actors().size(), 0);
   for (std::int32_t a : hit)
     if (a >= 0) ++seen[static_cast<std::size_t>(a)];
-  nlohmann::json labels = {{"sweep", sweep}, {"time", 0.1 * sweep}, {"pose", {{"x", ego.x}, {"y", ego.y}, {"yaw", ego.yaw}}}};
+  nlohmann::json labels = {
+      {"sweep", sweep}, {"time", 0.1 * sweep}, {"pose", {{"x", ego.x}, {"y", ego.y}, {"yaw", ego.yaw}}}};
   labels["objects"] = nlohmann::json::array();
   const double c = std::cos(ego.yaw), sn = std::sin(ego.yaw);
   auto to_sensor = [&](double x, double y, double yaw, double l, double w) {

@@ -12,7 +12,8 @@ namespace {
 bool hit_cuboid(const double o[3], const double d[3], const Cuboid& c, double ground, double& t_hit, double& cosine) {
   const double cy = std::cos(c.yaw), sy = std::sin(c.yaw);
   // Into the cuboid's frame.
-  const double ox = cy * (o[0] - c.x) + sy * (o[1] - c.y), oy = -sy * (o[0] - c.x) + cy * (o[1] - c.y), oz = o[2] - ground;
+  const double ox = cy * (o[0] - c.x) + sy * (o[1] - c.y), oy = -sy * (o[0] - c.x) + cy * (o[1] - c.y),
+               oz = o[2] - ground;
   const double dx = cy * d[0] + sy * d[1], dy = -sy * d[0] + cy * d[1], dz = d[2];
   const double lo[3] = {-c.length / 2, -c.width / 2, 0}, hi[3] = {c.length / 2, c.width / 2, c.height};
   const double org[3] = {ox, oy, oz}, dir[3] = {dx, dy, dz};
@@ -74,16 +75,18 @@ void scan(const LidarConfig& config, const Scene& scene, std::mt19937_64& rng, s
           actor = index;
         }
       };
-      for (std::size_t a = 0; a < scene.actors().size(); ++a) test(scene.actors()[a].body, static_cast<std::int32_t>(a));
+      for (std::size_t a = 0; a < scene.actors().size(); ++a)
+        test(scene.actors()[a].body, static_cast<std::int32_t>(a));
       for (const Cuboid& c : scene.clutter()) test(c, -1);
       if (!(t <= config.max_range)) continue;
       if (unit(rng) < config.dropout * (1.0 + t / config.max_range * 3.0)) continue;
       const double range = std::max(0.1, t + noise(rng));
       // In the sensor frame (rotate the world ray back by the ego yaw).
-      points.push_back({static_cast<float>(range * std::cos(elevation) * std::cos(azimuth)),
-                        static_cast<float>(range * std::cos(elevation) * std::sin(azimuth)),
-                        static_cast<float>(range * std::sin(elevation)),
-                        static_cast<float>(std::clamp(reflectivity * (0.4 + 0.6 * cosine) + intensity_noise(rng), 0.0, 1.0))});
+      points.push_back(
+          {static_cast<float>(range * std::cos(elevation) * std::cos(azimuth)),
+           static_cast<float>(range * std::cos(elevation) * std::sin(azimuth)),
+           static_cast<float>(range * std::sin(elevation)),
+           static_cast<float>(std::clamp(reflectivity * (0.4 + 0.6 * cosine) + intensity_noise(rng), 0.0, 1.0))});
       hit_actor.push_back(actor);
     }
   }

@@ -14,8 +14,8 @@ struct LidarConfig {
   int azimuth_steps = 2000;        // per revolution (an HDL-64E at 10 Hz gives about 4000)
   double sensor_height = 1.73;     // above the ground, metres
   double max_range = 120.0;
-  double range_noise = 0.02;       // Gaussian sigma, metres
-  double dropout = 0.05;           // base probability of a lost return, growing with range
+  double range_noise = 0.02;  // Gaussian sigma, metres
+  double dropout = 0.05;      // base probability of a lost return, growing with range
 };
 
 // One revolution of a spinning LiDAR at `ego`: every ray stops at the nearest cuboid or the ground

@@ -6,7 +6,9 @@
 namespace lasernet::sim {
 namespace {
 
-double uniform(std::mt19937_64& rng, double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); }
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(rng);
+}
 
 }  // namespace
 
@@ -26,10 +28,15 @@ Scene::Scene(const SceneConfig& config, std::uint64_t seed) : config_(config), r
       for (int attempt = 0; attempt < 50; ++attempt) {
         Actor a;
         a.cls = k.cls;
-        a.body = {uniform(rng_, 4.0, config.area), uniform(rng_, -config.area * 0.6, config.area * 0.6),
-                  uniform(rng_, -M_PI, M_PI), uniform(rng_, k.length[0], k.length[1]), uniform(rng_, k.width[0], k.width[1]),
-                  uniform(rng_, k.height[0], k.height[1]), k.reflectivity};
-        if (std::string(k.cls) == "vehicle") a.body.yaw = (uniform(rng_, 0, 1) < 0.5 ? 0.0 : M_PI) + uniform(rng_, -0.3, 0.3);
+        a.body = {uniform(rng_, 4.0, config.area),
+                  uniform(rng_, -config.area * 0.6, config.area * 0.6),
+                  uniform(rng_, -M_PI, M_PI),
+                  uniform(rng_, k.length[0], k.length[1]),
+                  uniform(rng_, k.width[0], k.width[1]),
+                  uniform(rng_, k.height[0], k.height[1]),
+                  k.reflectivity};
+        if (std::string(k.cls) == "vehicle")
+          a.body.yaw = (uniform(rng_, 0, 1) < 0.5 ? 0.0 : M_PI) + uniform(rng_, -0.3, 0.3);
         a.speed = uniform(rng_, k.speed[0], k.speed[1]);
         a.turn_rate = uniform(rng_, -0.1, 0.1);
         if (!free(a.body)) continue;
@@ -62,7 +69,9 @@ bool Scene::free(const Cuboid& c) const {
   // Conservative: circles around the footprints must not meet, nor reach the ego vehicle.
   const double r = 0.5 * std::hypot(c.length, c.width);
   if (std::hypot(c.x - ego_.x, c.y - ego_.y) < r + 4.0) return false;
-  auto clear = [&](const Cuboid& o) { return std::hypot(c.x - o.x, c.y - o.y) > r + 0.5 * std::hypot(o.length, o.width) + 0.3; };
+  auto clear = [&](const Cuboid& o) {
+    return std::hypot(c.x - o.x, c.y - o.y) > r + 0.5 * std::hypot(o.length, o.width) + 0.3;
+  };
   for (const Actor& a : actors_)
     if (!clear(a.body)) return false;
   for (const Cuboid& o : clutter_)

@@ -82,9 +82,10 @@ ScaleMapping scale_mapping_from_anchors(double b0, double b_half, double b1) {
     throw std::invalid_argument("label scale mapping " + given.str() + ": every scale must be positive and finite");
   if (b0 == b_half && b_half == b1) return {0.0, 0.0, b0};
   if (!(b0 > b_half && b_half > b1))
-    throw std::invalid_argument("label scale mapping " + given.str() +
-                                ": no curve alpha exp(-beta iou) + gamma fits; the scales must fall, b(0) > b(0.5) > b(1) "
-                                "(or all be equal)");
+    throw std::invalid_argument(
+        "label scale mapping " + given.str() +
+        ": no curve alpha exp(-beta iou) + gamma fits; the scales must fall, b(0) > b(0.5) > b(1) "
+        "(or all be equal)");
   const double u = (b_half - b1) / (b0 - b_half);
   if (!(u < 1.0))
     throw std::invalid_argument("label scale mapping " + given.str() +

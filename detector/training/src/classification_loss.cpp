@@ -18,8 +18,8 @@ double focal_loss(const float* logits, std::size_t count, std::size_t target, do
     if (j != target) one_minus_pt += std::exp(logits[j] - top) / total;
   const double modulating = std::pow(one_minus_pt, gamma);
   // d/dp_t of -(1 - p_t)^gamma log p_t, times p_t (the softmax Jacobian's common factor).
-  const double factor = (gamma > 0 && one_minus_pt > 0 ? gamma * std::pow(one_minus_pt, gamma - 1) * pt * log_pt : 0.0) -
-                        modulating;
+  const double factor =
+      (gamma > 0 && one_minus_pt > 0 ? gamma * std::pow(one_minus_pt, gamma - 1) * pt * log_pt : 0.0) - modulating;
   for (std::size_t j = 0; j < count; ++j) {
     const double pj = std::exp(logits[j] - top) / total;
     d_logits[j] = factor * ((j == target ? 1.0 : 0.0) - pj);

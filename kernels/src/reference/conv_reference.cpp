@@ -44,8 +44,8 @@ void conv2d(const Conv2dShape& s, const float* input, const float* weight, const
   }
 }
 
-void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const float* weight,
-                      const ConvEpilogue& e, float* output) {
+void conv_transpose2d(const ConvTranspose2dShape& s, const float* input, const float* weight, const ConvEpilogue& e,
+                      float* output) {
   validate_conv_transpose2d_shape(s);
   const std::int64_t oh = s.out_h(), ow = s.out_w();
   std::vector<double> acc(static_cast<std::size_t>(s.out_channels * oh * ow));

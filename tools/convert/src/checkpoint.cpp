@@ -80,11 +80,16 @@ nlohmann::json to_json(const PickleValue& v, const std::string& source, int dept
   if (depth > kMaxDepth)
     throw FormatError(source + ": the stored configuration nests deeper than " + std::to_string(kMaxDepth) + " levels");
   switch (v.kind) {
-    case Kind::kNone: return nullptr;
-    case Kind::kBool: return v.boolean;
-    case Kind::kInt: return v.integer;
-    case Kind::kFloat: return v.real;
-    case Kind::kString: return v.text;
+    case Kind::kNone:
+      return nullptr;
+    case Kind::kBool:
+      return v.boolean;
+    case Kind::kInt:
+      return v.integer;
+    case Kind::kFloat:
+      return v.real;
+    case Kind::kString:
+      return v.text;
     case Kind::kTuple:
     case Kind::kList: {
       nlohmann::json array = nlohmann::json::array();
@@ -114,7 +119,8 @@ std::string top_level_keys(const PickleValue& dict) {
   return keys.empty() ? "none" : keys;
 }
 
-const PickleValue* find_state_dict(const PickleValue& root, const CheckpointOptions& options, const std::string& source) {
+const PickleValue* find_state_dict(const PickleValue& root, const CheckpointOptions& options,
+                                   const std::string& source) {
   if (!options.state_dict_key.empty()) {
     const PickleValue* state = dict_get(root, options.state_dict_key);
     if (state == nullptr)
@@ -150,7 +156,8 @@ Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, co
   const std::string prefix = pickle->name.substr(0, pickle->name.size() - 9);
   if (const ZipArchive::Entry* order = zip.find(prefix + "/byteorder")) {
     const std::string value(reinterpret_cast<const char*>(zip.data(*order)), order->size);
-    if (value != "little") throw FormatError(source + ": tensors were saved " + value + "-endian; only little is supported");
+    if (value != "little")
+      throw FormatError(source + ": tensors were saved " + value + "-endian; only little is supported");
   }
   const PicklePtr root = read_pickle(zip.data(*pickle), pickle->size, source + " (" + pickle->name + ")");
   if (root->kind != Kind::kDict)
@@ -166,7 +173,8 @@ Checkpoint read_torch_checkpoint(const std::uint8_t* bytes, std::size_t size, co
   }
   for (const auto& [key, value] : state->entries) {
     if (key->kind != Kind::kString)
-      throw FormatError(source + ": a state-dict key is a " + std::string(kind_name(key->kind)) + ", expected a string");
+      throw FormatError(source + ": a state-dict key is a " + std::string(kind_name(key->kind)) +
+                        ", expected a string");
     if (value->kind == Kind::kTensor)
       checkpoint.tensors.push_back(materialize(key->text, value->tensor, zip, prefix, source));
     else
@@ -219,7 +227,8 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
     std::int64_t count = 0;
     if (!checked_count(t.shape, count)) throw FormatError(where + ": shape " + info["shape"].dump() + " is impossible");
     const auto& offsets = info["data_offsets"];
-    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() || !offsets[1].is_number_unsigned())
+    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
+        !offsets[1].is_number_unsigned())
       throw FormatError(where + ": data_offsets must be two non-negative integers");
     const auto begin = offsets[0].get<std::uint64_t>(), end = offsets[1].get<std::uint64_t>();
     if (begin > end || end > data_size)
@@ -232,9 +241,9 @@ Checkpoint read_safetensors(const std::uint8_t* bytes, std::size_t size, const s
     if (begin != end) {
       // Two tensors over the same bytes are a forged or corrupt header: the format gives each its own.
       const auto next = extents.lower_bound(begin);
-      const auto overlapping = next != extents.end() && next->first < end ? next
+      const auto overlapping = next != extents.end() && next->first < end                         ? next
                                : next != extents.begin() && std::prev(next)->second.first > begin ? std::prev(next)
-                                                                                                 : extents.end();
+                                                                                                  : extents.end();
       if (overlapping != extents.end())
         throw FormatError(where + ": data_offsets [" + std::to_string(begin) + ", " + std::to_string(end) +
                           "] overlap tensor '" + overlapping->second.second + "' at [" +
@@ -256,8 +265,9 @@ Checkpoint read_checkpoint(const std::string& path, const CheckpointOptions& opt
   if (bytes.size() >= 4 && std::memcmp(bytes.data(), "PK\x03\x04", 4) == 0)
     return read_torch_checkpoint(bytes.data(), bytes.size(), path, options);
   if (!bytes.empty() && bytes[0] == 0x80)
-    throw FormatError(path + ": a bare pickle (torch.save's pre-1.6 format); re-save it with torch >= 1.6, whose "
-                             "default is the zip format");
+    throw FormatError(path +
+                      ": a bare pickle (torch.save's pre-1.6 format); re-save it with torch >= 1.6, whose "
+                      "default is the zip format");
   if (bytes.size() >= 9 && bytes[8] == '{') return read_safetensors(bytes.data(), bytes.size(), path);
   throw FormatError(path + ": neither a torch.save zip archive nor a safetensors file");
 }

@@ -74,15 +74,18 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
     } catch (const nlohmann::json::exception&) {
       // An unreadable stored configuration contradicts nothing: --config replaces it.
     }
-    const std::string difference = stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "", "checkpoint");
+    const std::string difference =
+        stored.is_null() ? "" : first_difference(nlohmann::json::parse(config_json), stored, "", "checkpoint");
     if (!difference.empty())
-      throw FormatError("--config (" + options.config_source + ") contradicts the configuration stored in the checkpoint: " +
-                        difference + "; pass --override-config to convert with --config anyway");
+      throw FormatError("--config (" + options.config_source +
+                        ") contradicts the configuration stored in the checkpoint: " + difference +
+                        "; pass --override-config to convert with --config anyway");
   }
   const std::vector<model_io::ParameterSpec> expected = model_io::expected_parameters(model_io::graph_spec(config));
 
   bool all_module_prefixed = !checkpoint.tensors.empty();
-  for (const CheckpointTensor& t : checkpoint.tensors) all_module_prefixed = all_module_prefixed && starts_with(t.name, "module.");
+  for (const CheckpointTensor& t : checkpoint.tensors)
+    all_module_prefixed = all_module_prefixed && starts_with(t.name, "module.");
   std::map<std::string, const CheckpointTensor*> by_name;
   for (const CheckpointTensor& t : checkpoint.tensors) {
     std::string name = all_module_prefixed ? t.name.substr(7) : t.name;
@@ -92,7 +95,8 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
         break;
       }
     if (!by_name.emplace(name, &t).second)
-      throw FormatError("checkpoint entries '" + by_name[name]->name + "' and '" + t.name + "' both map to '" + name + "'");
+      throw FormatError("checkpoint entries '" + by_name[name]->name + "' and '" + t.name + "' both map to '" + name +
+                        "'");
   }
 
   std::vector<std::string> missing, problems;
@@ -124,9 +128,11 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
   for (const std::string& name : checkpoint.non_tensor_entries) report.unused.push_back(name + " (not a tensor)");
 
   if (!missing.empty())
-    throw FormatError(std::to_string(missing.size()) + " parameter(s) of the configuration are missing from the checkpoint:" +
-                      join_names(missing) + (report.unused.empty() ? "" : "\nentries it has that are unused:" + join_names(report.unused)));
-  if (!problems.empty()) throw FormatError("checkpoint parameters do not fit the configuration:" + join_names(problems));
+    throw FormatError(std::to_string(missing.size()) +
+                      " parameter(s) of the configuration are missing from the checkpoint:" + join_names(missing) +
+                      (report.unused.empty() ? "" : "\nentries it has that are unused:" + join_names(report.unused)));
+  if (!problems.empty())
+    throw FormatError("checkpoint parameters do not fit the configuration:" + join_names(problems));
   if (options.strict && !report.unused.empty())
     throw FormatError("checkpoint entries unused by the network (strict mode):" + join_names(report.unused));
   model_io::write_weight_file(output_path, config_json, tensors);
@@ -136,7 +142,8 @@ ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertO
 
 ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& options, const std::string& output_path) {
   if (!options.config_json)
-    throw FormatError("an ONNX model carries no input description, classes or post-processing: pass them with --config");
+    throw FormatError(
+        "an ONNX model carries no input description, classes or post-processing: pass them with --config");
   const std::string& source = options.config_source;
   nlohmann::json config;
   try {
@@ -147,18 +154,20 @@ ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& opt
   if (!config.is_object()) throw FormatError(source + ": model config must be an object");
   for (const char* key : {"modules", "downsample_stride", "upsample_kernel", "batch_norm_eps", "graph"})
     if (config.contains(key))
-      throw FormatError(source + ": has a '" + key + "' field; with --onnx the ONNX graph is the network, and the "
+      throw FormatError(source + ": has a '" + key +
+                        "' field; with --onnx the ONNX graph is the network, and the "
                         "configuration describes only its input, head and detector (docs/model-config.md)");
   const nlohmann::json* input = config.contains("input") && config["input"].is_object() ? &config["input"] : nullptr;
   auto declared = [&](const char* key) {
-    return input && (*input).contains(key) && (*input)[key].is_number_integer() ? (*input)[key].get<std::int64_t>() : -1;
+    return input && (*input).contains(key) && (*input)[key].is_number_integer() ? (*input)[key].get<std::int64_t>()
+                                                                                : -1;
   };
   const std::pair<const char*, std::int64_t> fixed[] = {
       {"channels", model.input_channels}, {"height", model.input_height}, {"width", model.input_width}};
   for (const auto& [key, onnx_value] : fixed)
     if (onnx_value > 0 && declared(key) >= 0 && declared(key) != onnx_value)
-      throw FormatError(source + ": input." + key + " is " + std::to_string(declared(key)) + ", the ONNX model's input '" +
-                        model.graph.input + "' has " + std::to_string(onnx_value));
+      throw FormatError(source + ": input." + key + " is " + std::to_string(declared(key)) +
+                        ", the ONNX model's input '" + model.graph.input + "' has " + std::to_string(onnx_value));
   config["graph"] = nlohmann::json::parse(model_io::graph_section_json(model.graph));
   const std::string config_json = config.dump(1);
   model_io::parse_model_config(config_json, source);
@@ -174,7 +183,8 @@ ConversionReport convert_onnx(const OnnxImport& model, const ConvertOptions& opt
 
 ConversionReport reconfigure_model(const std::string& model_path, const ConvertOptions& options,
                                    const std::string& output_path) {
-  if (!options.config_json) throw FormatError("--model needs --config: the configuration to write in place of the model's");
+  if (!options.config_json)
+    throw FormatError("--model needs --config: the configuration to write in place of the model's");
   const model_io::WeightFile model = model_io::WeightFile::open(model_path);
   const std::string& config_json = *options.config_json;
   model_io::parse_model_config(config_json, options.config_source);

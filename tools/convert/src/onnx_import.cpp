@@ -1,5 +1,7 @@
 // The ONNX route of lasernet-convert. Protobuf decoding is libonnx's (Debian libonnx-dev); what is
 // checked here is everything protobuf cannot know: ops, attributes, shapes, byte counts, paths.
+#include "lasernet/convert/onnx_import.h"
+
 #include <onnx/onnx_pb.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include <set>
 #include <unordered_map>
 
-#include "lasernet/convert/onnx_import.h"
 #include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 
@@ -87,7 +88,8 @@ class Importer {
     if (static_cast<std::size_t>(graph.initializer_size()) > kMaxOnnxInitializers)
       fail("has " + std::to_string(graph.initializer_size()) + " initializers, more than the limit " +
            std::to_string(kMaxOnnxInitializers));
-    for (const onnx::TensorProto& t : graph.initializer()) define(t.name(), constant(t, "initializer '" + t.name() + "'"));
+    for (const onnx::TensorProto& t : graph.initializer())
+      define(t.name(), constant(t, "initializer '" + t.name() + "'"));
     read_input(graph, result);
     for (const onnx::NodeProto& node : graph.node()) import_node(node);
     if (graph.output_size() != 1)
@@ -120,8 +122,8 @@ class Importer {
   void check_name(const std::string& name) const {
     if (name.empty()) fail("has a value, node or initializer with an empty name");
     if (name.size() > model_io::kMaxNameBytes)
-      fail("has a name of " + std::to_string(name.size()) + " bytes, more than " + std::to_string(model_io::kMaxNameBytes) + ": '" +
-           name.substr(0, 80) + "...'");
+      fail("has a name of " + std::to_string(name.size()) + " bytes, more than " +
+           std::to_string(model_io::kMaxNameBytes) + ": '" + name.substr(0, 80) + "...'");
     if (!valid_utf8(name)) fail("has a name that is not UTF-8 (a value, node or initializer name)");
   }
 
@@ -132,21 +134,26 @@ class Importer {
 
   const Value& lookup(const std::string& name, const std::string& reader) const {
     const auto it = values_.find(name);
-    if (it == values_.end()) fail(reader + " reads '" + name + "', which no earlier node, initializer or input defines");
+    if (it == values_.end())
+      fail(reader + " reads '" + name + "', which no earlier node, initializer or input defines");
     return it->second;
   }
 
   // --- tensors ---
 
-  std::vector<std::uint8_t> external_bytes(const onnx::TensorProto& t, const std::string& what, std::uint64_t expected) {
+  std::vector<std::uint8_t> external_bytes(const onnx::TensorProto& t, const std::string& what,
+                                           std::uint64_t expected) {
     std::string location;
     std::uint64_t offset = 0, length = expected;
     bool has_length = false;
     for (const onnx::StringStringEntryProto& e : t.external_data()) {
       try {
-        if (e.key() == "location") location = e.value();
-        else if (e.key() == "offset") offset = std::stoull(e.value());
-        else if (e.key() == "length") length = std::stoull(e.value()), has_length = true;
+        if (e.key() == "location")
+          location = e.value();
+        else if (e.key() == "offset")
+          offset = std::stoull(e.value());
+        else if (e.key() == "length")
+          length = std::stoull(e.value()), has_length = true;
       } catch (const std::exception&) {
         fail(what + " has external data " + e.key() + " '" + e.value() + "', not a byte count");
       }
@@ -163,7 +170,8 @@ class Importer {
     const fs::path file = fs::weakly_canonical(fs::path(folder_) / relative, ec);
     const auto [end, _] = std::mismatch(folder.begin(), folder.end(), file.begin(), file.end());
     if (ec || end != folder.end())
-      fail(what + " names the external file '" + location + "', which lies outside the model's folder " + folder.string());
+      fail(what + " names the external file '" + location + "', which lies outside the model's folder " +
+           folder.string());
     if (has_length && length != expected)
       fail(what + " has an external length of " + std::to_string(length) + " bytes, its shape needs " +
            std::to_string(expected));
@@ -193,7 +201,8 @@ class Importer {
     const bool is_float = t.data_type() == onnx::TensorProto::FLOAT;
     const bool is_int = t.data_type() == onnx::TensorProto::INT64 || t.data_type() == onnx::TensorProto::INT32;
     if (!is_float && !is_int)
-      fail(what + " has data type " + onnx::TensorProto_DataType_Name(static_cast<onnx::TensorProto_DataType>(t.data_type())) +
+      fail(what + " has data type " +
+           onnx::TensorProto_DataType_Name(static_cast<onnx::TensorProto_DataType>(t.data_type())) +
            "; the engine reads FLOAT parameters and INT64 or INT32 shape constants");
     const std::uint64_t element_bytes = t.data_type() == onnx::TensorProto::INT64 ? 8 : 4;
     const std::uint64_t expected = static_cast<std::uint64_t>(count) * element_bytes;
@@ -203,11 +212,11 @@ class Importer {
       raw = external_bytes(t, what, expected);
     } else if (t.has_raw_data()) {
       if (t.raw_data().size() != expected)
-        fail(what + " holds " + std::to_string(t.raw_data().size()) + " bytes of data, its shape " + shape_text(t.dims()) +
-             " needs " + std::to_string(expected));
+        fail(what + " holds " + std::to_string(t.raw_data().size()) + " bytes of data, its shape " +
+             shape_text(t.dims()) + " needs " + std::to_string(expected));
       raw.assign(t.raw_data().begin(), t.raw_data().end());
     }
-    const std::int64_t typed = is_float ? t.float_data_size()
+    const std::int64_t typed = is_float                                    ? t.float_data_size()
                                : t.data_type() == onnx::TensorProto::INT64 ? t.int64_data_size()
                                                                            : t.int32_data_size();
     if (raw.empty() && typed != count)
@@ -219,17 +228,24 @@ class Importer {
       v.engine_name = t.name();
       v.shape.assign(t.dims().begin(), t.dims().end());
       v.floats.resize(static_cast<std::size_t>(count));
-      if (!raw.empty()) std::memcpy(v.floats.data(), raw.data(), raw.size());
-      else std::copy(t.float_data().begin(), t.float_data().end(), v.floats.begin());
+      if (!raw.empty())
+        std::memcpy(v.floats.data(), raw.data(), raw.size());
+      else
+        std::copy(t.float_data().begin(), t.float_data().end(), v.floats.begin());
       return v;
     }
     v.kind = Value::Kind::kIntegers;
-    if (t.dims_size() > 1) fail(what + " is an integer tensor of rank " + std::to_string(t.dims_size()) + "; shape constants have rank 0 or 1");
+    if (t.dims_size() > 1)
+      fail(what + " is an integer tensor of rank " + std::to_string(t.dims_size()) +
+           "; shape constants have rank 0 or 1");
     v.scalar = t.dims_size() == 0;
     for (std::int64_t i = 0; i < count; ++i) {
       std::int64_t x = 0;
-      if (raw.empty()) x = t.data_type() == onnx::TensorProto::INT64 ? t.int64_data(static_cast<int>(i)) : t.int32_data(static_cast<int>(i));
-      else if (element_bytes == 8) std::memcpy(&x, raw.data() + 8 * i, 8);
+      if (raw.empty())
+        x = t.data_type() == onnx::TensorProto::INT64 ? t.int64_data(static_cast<int>(i))
+                                                      : t.int32_data(static_cast<int>(i));
+      else if (element_bytes == 8)
+        std::memcpy(&x, raw.data() + 8 * i, 8);
       else {
         std::int32_t y;
         std::memcpy(&y, raw.data() + 4 * i, 4);
@@ -249,7 +265,8 @@ class Importer {
     for (const onnx::ValueInfoProto& v : graph.input()) {
       if (initialized.count(v.name())) continue;  // older exporters list initializers as inputs too
       if (input != nullptr)
-        fail("has the graph inputs '" + input->name() + "' and '" + v.name() + "'; a LaserNet has one, the range image");
+        fail("has the graph inputs '" + input->name() + "' and '" + v.name() +
+             "'; a LaserNet has one, the range image");
       input = &v;
     }
     if (input == nullptr) fail("has no graph input");
@@ -257,12 +274,14 @@ class Importer {
     if (!input->type().has_tensor_type() || input->type().tensor_type().elem_type() != onnx::TensorProto::FLOAT)
       fail(what + " is not a FLOAT tensor");
     const onnx::TensorShapeProto& shape = input->type().tensor_type().shape();
-    if (shape.dim_size() != 4) fail(what + " has rank " + std::to_string(shape.dim_size()) + ", expected 4 (N, C, H, W)");
+    if (shape.dim_size() != 4)
+      fail(what + " has rank " + std::to_string(shape.dim_size()) + ", expected 4 (N, C, H, W)");
     auto fixed = [&](int axis) { return shape.dim(axis).has_dim_value() ? shape.dim(axis).dim_value() : 0; };
     result.input_channels = fixed(1);
     if (result.input_channels < 1 || result.input_channels > model_io::kMaxChannels)
       fail(what + " must have a fixed channel count of 1 to " + std::to_string(model_io::kMaxChannels) + ", found " +
-           (shape.dim(1).has_dim_value() ? std::to_string(shape.dim(1).dim_value()) : "'" + shape.dim(1).dim_param() + "'"));
+           (shape.dim(1).has_dim_value() ? std::to_string(shape.dim(1).dim_value())
+                                         : "'" + shape.dim(1).dim_param() + "'"));
     result.input_height = fixed(2);
     result.input_width = fixed(3);
     if (result.input_height < 0 || result.input_width < 0) fail(what + " has a negative extent");
@@ -325,7 +344,8 @@ class Importer {
 
   const Value& integers(const onnx::NodeProto& node, int k) const {
     const Value& v = lookup(node.input(k), "node '" + node.name() + "'");
-    if (v.kind != Value::Kind::kIntegers) fail(node, "needs integers as input " + std::to_string(k) + " ('" + node.input(k) + "')");
+    if (v.kind != Value::Kind::kIntegers)
+      fail(node, "needs integers as input " + std::to_string(k) + " ('" + node.input(k) + "')");
     return v;
   }
 
@@ -374,13 +394,15 @@ class Importer {
   }
 
   void conv(const onnx::NodeProto& node, bool transposed) {
-    only_attributes(node, {"kernel_shape", "strides", "pads", "dilations", "group", "auto_pad", "output_padding", "output_shape"});
+    only_attributes(
+        node, {"kernel_shape", "strides", "pads", "dilations", "group", "auto_pad", "output_padding", "output_shape"});
     if (!transposed && attribute(node, "output_padding")) fail(node, "has output_padding, which Conv does not take");
     if (const onnx::AttributeProto* a = attribute(node, "auto_pad"); a && a->s() != "NOTSET")
       fail(node, "has auto_pad " + a->s() + "; the engine takes explicit symmetric pads only (auto_pad NOTSET)");
     if (const std::int64_t group = int_attribute(node, "group", 1); group != 1)
       fail(node, "has group " + std::to_string(group) + "; the engine's convolutions are dense (group 1)");
-    if (attribute(node, "output_shape")) fail(node, "has output_shape, which the engine does not derive; export with output_padding");
+    if (attribute(node, "output_shape"))
+      fail(node, "has output_shape, which the engine does not derive; export with output_padding");
     for (std::int64_t d : ints_attribute(node, "dilations"))
       if (d != 1) fail(node, "has dilations other than 1, which no engine kernel implements");
     const Value& x = activation(node, 0);
@@ -410,16 +432,19 @@ class Importer {
     if (!output_pad.empty() && output_pad.size() != 2) fail(node, "has output_padding for other than 2 axes");
     l.output_pad_h = output_pad.empty() ? 0 : output_pad[0], l.output_pad_w = output_pad.empty() ? 0 : output_pad[1];
     for (const std::int64_t* v : {&l.kernel_h, &l.kernel_w, &l.pad_h, &l.pad_w})
-      if (*v < 0 || *v > model_io::kMaxKernel) fail(node, "has a kernel or pad beyond " + std::to_string(model_io::kMaxKernel));
+      if (*v < 0 || *v > model_io::kMaxKernel)
+        fail(node, "has a kernel or pad beyond " + std::to_string(model_io::kMaxKernel));
     for (const std::int64_t* v : {&l.stride_h, &l.stride_w})
-      if (*v < 1 || *v > model_io::kMaxStride) fail(node, "has a stride outside [1, " + std::to_string(model_io::kMaxStride) + "]");
+      if (*v < 1 || *v > model_io::kMaxStride)
+        fail(node, "has a stride outside [1, " + std::to_string(model_io::kMaxStride) + "]");
     if (l.output_pad_h < 0 || l.output_pad_w < 0 || l.output_pad_h >= l.stride_h || l.output_pad_w >= l.stride_w)
       fail(node, "has an output_padding outside [0, stride)");
     l.weight = w.engine_name;
     if (node.input_size() > 2 && !node.input(2).empty()) {
       const Value& b = floats(node, 2, 1);
       if (b.shape[0] != l.out_channels)
-        fail(node, "has a bias of " + std::to_string(b.shape[0]) + " for " + std::to_string(l.out_channels) + " channels");
+        fail(node,
+             "has a bias of " + std::to_string(b.shape[0]) + " for " + std::to_string(l.out_channels) + " channels");
       l.bias = b.engine_name;
     }
     const std::int64_t channels = l.out_channels;
@@ -457,12 +482,14 @@ class Importer {
     if (node.op_type() == "Concat") {
       only_attributes(node, {"axis"});
       const std::int64_t axis = int_attribute(node, "axis", 0);
-      const bool all_integers = node.input_size() > 0 && std::all_of(node.input().begin(), node.input().end(), [&](const std::string& in) {
-        return lookup(in, "node '" + node.name() + "'").kind == Value::Kind::kIntegers;
-      });
+      const bool all_integers =
+          node.input_size() > 0 && std::all_of(node.input().begin(), node.input().end(), [&](const std::string& in) {
+            return lookup(in, "node '" + node.name() + "'").kind == Value::Kind::kIntegers;
+          });
       if (all_integers) return concat_integers(node, axis);
       l.name = layer_name(node);
-      if (axis != 1 && axis != -3) fail(node, "concatenates along axis " + std::to_string(axis) + "; the engine concatenates channels (axis 1)");
+      if (axis != 1 && axis != -3)
+        fail(node, "concatenates along axis " + std::to_string(axis) + "; the engine concatenates channels (axis 1)");
       l.op = LayerOp::kConcat;
       for (int k = 0; k < node.input_size(); ++k) {
         const Value& v = activation(node, k);
@@ -475,12 +502,13 @@ class Importer {
       l.name = layer_name(node);
       l.op = node.op_type() == "Add" ? LayerOp::kAdd : LayerOp::kRelu;
       const int arity = l.op == LayerOp::kAdd ? 2 : 1;
-      if (node.input_size() != arity) fail(node, "has " + std::to_string(node.input_size()) + " inputs, expected " + std::to_string(arity));
+      if (node.input_size() != arity)
+        fail(node, "has " + std::to_string(node.input_size()) + " inputs, expected " + std::to_string(arity));
       for (int k = 0; k < arity; ++k) l.inputs.push_back(activation(node, k).engine_name);
       channels = activation(node, 0).channels;
       if (arity == 2 && activation(node, 1).channels != channels)
-        fail(node, "adds values of " + std::to_string(channels) + " and " + std::to_string(activation(node, 1).channels) +
-                       " channels; the engine does not broadcast");
+        fail(node, "adds values of " + std::to_string(channels) + " and " +
+                       std::to_string(activation(node, 1).channels) + " channels; the engine does not broadcast");
     }
     emit(node, std::move(l), channels);
   }
@@ -550,7 +578,8 @@ class Importer {
       }
     Value v = integers(node, 0);
     const bool only_axis_zero = axes.empty() || (axes.size() == 1 && (axes[0] == 0 || axes[0] == -1));
-    if (unsqueeze ? !(v.scalar && only_axis_zero && !axes.empty()) : (v.scalar || v.integers.size() != 1 || !only_axis_zero))
+    if (unsqueeze ? !(v.scalar && only_axis_zero && !axes.empty())
+                  : (v.scalar || v.integers.size() != 1 || !only_axis_zero))
       fail(node, "reshapes a shape vector in a way other than between a scalar and one element");
     v.scalar = !unsqueeze;
     define(node.output(0), std::move(v));
@@ -572,9 +601,11 @@ class Importer {
     only_attributes(node, {"to"});
     const Value& v = lookup(node.input(0), "node '" + node.name() + "'");
     const std::int64_t to = int_attribute(node, "to", 0);
-    const bool keeps = v.kind == Value::Kind::kIntegers ? to == onnx::TensorProto::INT64 || to == onnx::TensorProto::INT32
-                                                        : to == onnx::TensorProto::FLOAT;
-    if (!keeps) fail(node, "casts to data type " + std::to_string(to) + ", which would change what the engine computes");
+    const bool keeps = v.kind == Value::Kind::kIntegers
+                           ? to == onnx::TensorProto::INT64 || to == onnx::TensorProto::INT32
+                           : to == onnx::TensorProto::FLOAT;
+    if (!keeps)
+      fail(node, "casts to data type " + std::to_string(to) + ", which would change what the engine computes");
     define(node.output(0), v);
   }
 
@@ -602,7 +633,8 @@ class Importer {
     }
     if (axes.empty())
       for (std::size_t i = 0; i < starts.size(); ++i) axes.push_back({static_cast<std::int64_t>(i), "", -1});
-    if (starts.size() != ends.size() || axes.size() != starts.size() || (!steps.empty() && steps.size() != starts.size()))
+    if (starts.size() != ends.size() || axes.size() != starts.size() ||
+        (!steps.empty() && steps.size() != starts.size()))
       fail(node, "has starts, ends, axes and steps of different lengths");
     model_io::CropExtent extent[2];
     bool crops = false;
@@ -617,9 +649,11 @@ class Importer {
       const Dim& end = ends[i];
       const bool whole_constant = end.of.empty() && end.constant >= INT32_MAX;
       if (axis < 2) {
-        const bool keeps_all = whole_constant || (end.of.empty() && axis == 1 && end.constant >= x.channels) ||
-                               (!end.of.empty() && end.axis == axis && (axis == 0 || channels_.at(end.of) >= x.channels));
-        if (!keeps_all) fail(node, "slices the " + std::string(axis == 0 ? "batch" : "channel") + " axis, which the engine does not");
+        const bool keeps_all =
+            whole_constant || (end.of.empty() && axis == 1 && end.constant >= x.channels) ||
+            (!end.of.empty() && end.axis == axis && (axis == 0 || channels_.at(end.of) >= x.channels));
+        if (!keeps_all)
+          fail(node, "slices the " + std::string(axis == 0 ? "batch" : "channel") + " axis, which the engine does not");
         continue;
       }
       model_io::CropExtent& e = extent[axis - 2];
@@ -677,7 +711,8 @@ bool onnx_import_available() { return true; }
 OnnxImport import_onnx(const std::uint8_t* bytes, std::size_t size, const std::string& source,
                        const std::string& external_data_folder) {
   if (size > static_cast<std::size_t>(INT_MAX))
-    throw FormatError(source + ": is " + std::to_string(size) + " bytes, beyond protobuf's 2 GiB; store the weights as external data");
+    throw FormatError(source + ": is " + std::to_string(size) +
+                      " bytes, beyond protobuf's 2 GiB; store the weights as external data");
   onnx::ModelProto model;
   if (!model.ParseFromArray(bytes, static_cast<int>(size)))
     throw FormatError(source + ": is not an ONNX model (its protobuf does not parse as a ModelProto)");

@@ -16,7 +16,9 @@ namespace {
 
 bool onnx_import_available() { return false; }
 
-OnnxImport import_onnx(const std::uint8_t*, std::size_t, const std::string& source, const std::string&) { refuse(source); }
+OnnxImport import_onnx(const std::uint8_t*, std::size_t, const std::string& source, const std::string&) {
+  refuse(source);
+}
 
 OnnxImport read_onnx(const std::string& path) { refuse(path); }
 

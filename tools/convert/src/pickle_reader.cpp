@@ -41,57 +41,143 @@ class Machine {
       op_at_ = pos_;
       const std::uint8_t op = take<std::uint8_t>();
       switch (op) {
-        case 0x80: take<std::uint8_t>(); break;   // PROTO
-        case 0x95: take<std::uint64_t>(); break;  // FRAME: only a read-ahead hint
-        case '.':                                 // STOP
-          if (stack_.size() != 1) fail("STOP with " + std::to_string(stack_.size()) + " values on the stack, expected 1");
+        case 0x80:
+          take<std::uint8_t>();
+          break;  // PROTO
+        case 0x95:
+          take<std::uint64_t>();
+          break;   // FRAME: only a read-ahead hint
+        case '.':  // STOP
+          if (stack_.size() != 1)
+            fail("STOP with " + std::to_string(stack_.size()) + " values on the stack, expected 1");
           return stack_.back();
-        case '}': push(make(Kind::kDict)); break;
-        case ']': push(make(Kind::kList)); break;
-        case ')': push(make(Kind::kTuple)); break;
-        case '(': push(make(Kind::kMark)); break;
-        case 't': push(sequence(Kind::kTuple, pop_to_mark())); break;
-        case 'l': push(sequence(Kind::kList, pop_to_mark())); break;
-        case 0x85: push(sequence(Kind::kTuple, pop_n(1))); break;
-        case 0x86: push(sequence(Kind::kTuple, pop_n(2))); break;
-        case 0x87: push(sequence(Kind::kTuple, pop_n(3))); break;
-        case 'q': memo_put(take<std::uint8_t>()); break;
-        case 'r': memo_put(take<std::uint32_t>()); break;
-        case 0x94: memo_put(memo_.size()); break;
-        case 'h': memo_get(take<std::uint8_t>()); break;
-        case 'j': memo_get(take<std::uint32_t>()); break;
-        case 'J': push_int(take<std::int32_t>()); break;
-        case 'K': push_int(take<std::uint8_t>()); break;
-        case 'M': push_int(take<std::uint16_t>()); break;
-        case 0x8a: push_int(long1()); break;
-        case 'G': push_float(); break;
-        case 0x88: push_bool(true); break;
-        case 0x89: push_bool(false); break;
-        case 'N': push(make(Kind::kNone)); break;
-        case 'X': push_text(Kind::kString, take<std::uint32_t>()); break;
-        case 0x8c: push_text(Kind::kString, take<std::uint8_t>()); break;
-        case 0x8d: push_text(Kind::kString, take<std::uint64_t>()); break;
-        case 'U': push_text(Kind::kString, take<std::uint8_t>()); break;
-        case 'T': push_text(Kind::kString, take<std::uint32_t>()); break;
-        case 'C': push_text(Kind::kBytes, take<std::uint8_t>()); break;
-        case 'B': push_text(Kind::kBytes, take<std::uint32_t>()); break;
+        case '}':
+          push(make(Kind::kDict));
+          break;
+        case ']':
+          push(make(Kind::kList));
+          break;
+        case ')':
+          push(make(Kind::kTuple));
+          break;
+        case '(':
+          push(make(Kind::kMark));
+          break;
+        case 't':
+          push(sequence(Kind::kTuple, pop_to_mark()));
+          break;
+        case 'l':
+          push(sequence(Kind::kList, pop_to_mark()));
+          break;
+        case 0x85:
+          push(sequence(Kind::kTuple, pop_n(1)));
+          break;
+        case 0x86:
+          push(sequence(Kind::kTuple, pop_n(2)));
+          break;
+        case 0x87:
+          push(sequence(Kind::kTuple, pop_n(3)));
+          break;
+        case 'q':
+          memo_put(take<std::uint8_t>());
+          break;
+        case 'r':
+          memo_put(take<std::uint32_t>());
+          break;
+        case 0x94:
+          memo_put(memo_.size());
+          break;
+        case 'h':
+          memo_get(take<std::uint8_t>());
+          break;
+        case 'j':
+          memo_get(take<std::uint32_t>());
+          break;
+        case 'J':
+          push_int(take<std::int32_t>());
+          break;
+        case 'K':
+          push_int(take<std::uint8_t>());
+          break;
+        case 'M':
+          push_int(take<std::uint16_t>());
+          break;
+        case 0x8a:
+          push_int(long1());
+          break;
+        case 'G':
+          push_float();
+          break;
+        case 0x88:
+          push_bool(true);
+          break;
+        case 0x89:
+          push_bool(false);
+          break;
+        case 'N':
+          push(make(Kind::kNone));
+          break;
+        case 'X':
+          push_text(Kind::kString, take<std::uint32_t>());
+          break;
+        case 0x8c:
+          push_text(Kind::kString, take<std::uint8_t>());
+          break;
+        case 0x8d:
+          push_text(Kind::kString, take<std::uint64_t>());
+          break;
+        case 'U':
+          push_text(Kind::kString, take<std::uint8_t>());
+          break;
+        case 'T':
+          push_text(Kind::kString, take<std::uint32_t>());
+          break;
+        case 'C':
+          push_text(Kind::kBytes, take<std::uint8_t>());
+          break;
+        case 'B':
+          push_text(Kind::kBytes, take<std::uint32_t>());
+          break;
         case 'c': {
           const std::string module = line();
           global(module, line());
           break;
         }
-        case 0x93: stack_global(); break;
-        case 'R': reduce(); break;
-        case 'Q': persistent_load(); break;
-        case 'b': build(); break;
-        case 's': set_item(); break;
-        case 'u': set_items(); break;
-        case 'a': append(); break;
-        case 'e': append_many(); break;
-        case '0': pop(); break;
-        case '1': pop_to_mark(); break;
-        case '2': push(top()); break;
-        default: fail_opcode(op);
+        case 0x93:
+          stack_global();
+          break;
+        case 'R':
+          reduce();
+          break;
+        case 'Q':
+          persistent_load();
+          break;
+        case 'b':
+          build();
+          break;
+        case 's':
+          set_item();
+          break;
+        case 'u':
+          set_items();
+          break;
+        case 'a':
+          append();
+          break;
+        case 'e':
+          append_many();
+          break;
+        case '0':
+          pop();
+          break;
+        case '1':
+          pop_to_mark();
+          break;
+        case '2':
+          push(top());
+          break;
+        default:
+          fail_opcode(op);
       }
     }
   }
@@ -103,10 +189,11 @@ class Machine {
 
   [[noreturn]] void fail_opcode(std::uint8_t op) const {
     static const std::map<std::uint8_t, const char*> names = {
-        {'i', "INST"}, {'o', "OBJ"}, {0x81, "NEWOBJ"}, {0x92, "NEWOBJ_EX"}, {0x82, "EXT1"}, {0x83, "EXT2"},
-        {0x84, "EXT4"}, {'P', "PERSID"}, {'I', "INT"}, {'L', "LONG"}, {'F', "FLOAT"}, {'S', "STRING"},
-        {'V', "UNICODE"}, {'p', "PUT"}, {'g', "GET"}, {'d', "DICT"}, {0x8b, "LONG4"}, {0x8f, "EMPTY_SET"},
-        {0x90, "ADDITEMS"}, {0x91, "FROZENSET"}, {0x96, "BYTEARRAY8"}, {0x97, "NEXT_BUFFER"}};
+        {'i', "INST"},        {'o', "OBJ"},         {0x81, "NEWOBJ"},    {0x92, "NEWOBJ_EX"}, {0x82, "EXT1"},
+        {0x83, "EXT2"},       {0x84, "EXT4"},       {'P', "PERSID"},     {'I', "INT"},        {'L', "LONG"},
+        {'F', "FLOAT"},       {'S', "STRING"},      {'V', "UNICODE"},    {'p', "PUT"},        {'g', "GET"},
+        {'d', "DICT"},        {0x8b, "LONG4"},      {0x8f, "EMPTY_SET"}, {0x90, "ADDITEMS"},  {0x91, "FROZENSET"},
+        {0x96, "BYTEARRAY8"}, {0x97, "NEXT_BUFFER"}};
     char hex[8];
     std::snprintf(hex, sizeof(hex), "0x%02x", op);
     const auto it = names.find(op);
@@ -174,9 +261,11 @@ class Machine {
     while (!pending.empty()) {
       const PickleValue* v = pending.back();
       pending.pop_back();
-      if (v == container.get()) fail(std::string(op) + " would make a " + kind_name(container->kind) + " contain itself");
+      if (v == container.get())
+        fail(std::string(op) + " would make a " + kind_name(container->kind) + " contain itself");
       if (!seen.insert(v).second) continue;
-      if (++cycle_search_steps_ > kMaxCycleSearchSteps) fail("the pickle's containers share too much to check for cycles");
+      if (++cycle_search_steps_ > kMaxCycleSearchSteps)
+        fail("the pickle's containers share too much to check for cycles");
       for (const PicklePtr& item : v->items) pending.push_back(item.get());
       for (const auto& [key, value] : v->entries) pending.push_back(key.get()), pending.push_back(value.get());
     }
@@ -279,7 +368,8 @@ class Machine {
                          full == kNumpyScalar || full == kNumpy2Scalar || full == kNumpyDtype ||
                          full == kCodecsEncode || dtype_of_torch_storage(full) != nullptr;
     if (!allowed)
-      fail("global '" + full + "' is not allowed: a checkpoint may only name tensor-rebuilding functions "
+      fail("global '" + full +
+           "' is not allowed: a checkpoint may only name tensor-rebuilding functions "
            "(a pickled model object is refused too: save model.state_dict())");
     PicklePtr g = make(Kind::kGlobal);
     g->text = full;
@@ -436,20 +526,34 @@ class Machine {
 
 const char* kind_name(PickleValue::Kind kind) {
   switch (kind) {
-    case Kind::kNone: return "None";
-    case Kind::kBool: return "bool";
-    case Kind::kInt: return "int";
-    case Kind::kFloat: return "float";
-    case Kind::kString: return "str";
-    case Kind::kBytes: return "bytes";
-    case Kind::kTuple: return "tuple";
-    case Kind::kList: return "list";
-    case Kind::kDict: return "dict";
-    case Kind::kGlobal: return "global";
-    case Kind::kStorage: return "storage";
-    case Kind::kTensor: return "tensor";
-    case Kind::kMark: return "mark";
-    case Kind::kNumpyDtype: return "numpy dtype";
+    case Kind::kNone:
+      return "None";
+    case Kind::kBool:
+      return "bool";
+    case Kind::kInt:
+      return "int";
+    case Kind::kFloat:
+      return "float";
+    case Kind::kString:
+      return "str";
+    case Kind::kBytes:
+      return "bytes";
+    case Kind::kTuple:
+      return "tuple";
+    case Kind::kList:
+      return "list";
+    case Kind::kDict:
+      return "dict";
+    case Kind::kGlobal:
+      return "global";
+    case Kind::kStorage:
+      return "storage";
+    case Kind::kTensor:
+      return "tensor";
+    case Kind::kMark:
+      return "mark";
+    case Kind::kNumpyDtype:
+      return "numpy dtype";
   }
   return "?";
 }

@@ -6,11 +6,11 @@ namespace lasernet::convert {
 namespace {
 
 constexpr DtypeInfo kDtypes[] = {
-    {"float32", 4, true, "F32", "torch.FloatStorage"},     {"float64", 8, true, "F64", "torch.DoubleStorage"},
-    {"float16", 2, true, "F16", "torch.HalfStorage"},      {"bfloat16", 2, true, "BF16", "torch.BFloat16Storage"},
-    {"int64", 8, false, "I64", "torch.LongStorage"},       {"int32", 4, false, "I32", "torch.IntStorage"},
-    {"int16", 2, false, "I16", "torch.ShortStorage"},      {"int8", 1, false, "I8", "torch.CharStorage"},
-    {"uint8", 1, false, "U8", "torch.ByteStorage"},        {"bool", 1, false, "BOOL", "torch.BoolStorage"}};
+    {"float32", 4, true, "F32", "torch.FloatStorage"}, {"float64", 8, true, "F64", "torch.DoubleStorage"},
+    {"float16", 2, true, "F16", "torch.HalfStorage"},  {"bfloat16", 2, true, "BF16", "torch.BFloat16Storage"},
+    {"int64", 8, false, "I64", "torch.LongStorage"},   {"int32", 4, false, "I32", "torch.IntStorage"},
+    {"int16", 2, false, "I16", "torch.ShortStorage"},  {"int8", 1, false, "I8", "torch.CharStorage"},
+    {"uint8", 1, false, "U8", "torch.ByteStorage"},    {"bool", 1, false, "BOOL", "torch.BoolStorage"}};
 
 template <typename Key>
 const DtypeInfo* find_dtype(const std::string& value, Key key) {

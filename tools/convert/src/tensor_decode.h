@@ -8,7 +8,7 @@ namespace lasernet::convert {
 
 // The one table of element types the converter reads, under each name the formats give them.
 struct DtypeInfo {
-  const char* name;           // "float32", as CheckpointTensor::dtype holds it
+  const char* name;  // "float32", as CheckpointTensor::dtype holds it
   std::size_t bytes;
   bool floating;
   const char* safetensors;    // "F32"

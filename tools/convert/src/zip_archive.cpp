@@ -55,7 +55,8 @@ Directory find_directory(const Cursor& c, std::size_t size, const std::string& s
   std::uint64_t eocd = size - 22;
   const std::uint64_t lowest = size > 22 + 65535 ? size - 22 - 65535 : 0;
   while (c.read<std::uint32_t>(eocd, "end record") != kEndOfCentralDirectory) {
-    if (eocd == lowest) throw FormatError(source + ": no zip end-of-central-directory record (not a zip, or truncated)");
+    if (eocd == lowest)
+      throw FormatError(source + ": no zip end-of-central-directory record (not a zip, or truncated)");
     --eocd;
   }
   if (c.read<std::uint16_t>(eocd + 4, "end record") != 0 || c.read<std::uint16_t>(eocd + 6, "end record") != 0)

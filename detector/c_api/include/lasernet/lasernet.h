@@ -37,9 +37,9 @@ typedef struct lasernet_detector lasernet_detector;
 /* What the network computes in. BF16 (bf16 activations and weights, fp32 accumulation) about
  * halves its latency on a CPU with AVX512-BF16 (AArch64: FEAT_BF16); INT8 (since 0.4: u8 activations, s8 weights, s32
  * accumulation, with the activation scales that lasernet-quantize records in the model file)
- * takes about a quarter of FP32's time on a CPU with AVX512-VNNI (AArch64: FEAT_DotProd). create refuses either where it
- * cannot run (the CPU lacks the feature, or an INT8 model file has no scales), with
- * LASERNET_ERROR_INVALID_ARGUMENT and a message naming the reason, so a caller may retry FP32. */
+ * takes about a quarter of FP32's time on a CPU with AVX512-VNNI (AArch64: FEAT_DotProd). create refuses either where
+ * it cannot run (the CPU lacks the feature, or an INT8 model file has no scales), with LASERNET_ERROR_INVALID_ARGUMENT
+ * and a message naming the reason, so a caller may retry FP32. */
 typedef enum lasernet_precision {
   LASERNET_PRECISION_FP32 = 0,
   LASERNET_PRECISION_BF16 = 1,
@@ -84,7 +84,7 @@ typedef struct lasernet_detection {
   int32_t class_index; /* into lasernet_class_name() */
   float score;
   float center_x, center_y, heading, length, width; /* sensor frame, metres and radians */
-  float corners[8];       /* x0 y0 .. x3 y3: front-left, front-right, rear-right, rear-left */
+  float corners[8];                                 /* x0 y0 .. x3 y3: front-left, front-right, rear-right, rear-left */
   float corner_scales[8]; /* corner c's Laplace scales along (2c) and across (2c + 1) its heading */
   int32_t pixels;         /* range-image pixels fused into it */
   /* Since 0.5: row-major 5 x 5 covariance of (center_x, center_y, heading, length, width), metres
@@ -105,8 +105,8 @@ void lasernet_default_options(lasernet_options* options);
 lasernet_status lasernet_detector_create(const char* weight_file_path, const lasernet_options* options,
                                          lasernet_detector** out);
 /* The weight file's bytes are copied; the buffer may be freed after the call. */
-lasernet_status lasernet_detector_create_from_memory(const void* weight_file, size_t size, const lasernet_options* options,
-                                                     lasernet_detector** out);
+lasernet_status lasernet_detector_create_from_memory(const void* weight_file, size_t size,
+                                                     const lasernet_options* options, lasernet_detector** out);
 void lasernet_detector_destroy(lasernet_detector* detector); /* null is allowed */
 const char* lasernet_last_create_error(void);
 const char* lasernet_last_error(const lasernet_detector* detector);

@@ -56,10 +56,10 @@ struct GraphOptions {
 inline constexpr int kMaxThreads = 256;
 
 struct MemoryReport {
-  std::size_t arena_bytes = 0;              // peak activation memory: one arena, offsets by liveness
-  std::size_t sum_intermediate_bytes = 0;   // every intermediate tensor in a buffer of its own
-  std::size_t workspace_bytes = 0;          // GEMM packing and col2im scratch, shared by all layers
-  std::size_t weight_bytes = 0;             // the mapped file plus folded copies
+  std::size_t arena_bytes = 0;             // peak activation memory: one arena, offsets by liveness
+  std::size_t sum_intermediate_bytes = 0;  // every intermediate tensor in a buffer of its own
+  std::size_t workspace_bytes = 0;         // GEMM packing and col2im scratch, shared by all layers
+  std::size_t weight_bytes = 0;            // the mapped file plus folded copies
 };
 
 // One convolution of the prepared network, as its step runs it.

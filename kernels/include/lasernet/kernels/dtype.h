@@ -16,7 +16,7 @@ enum class DType : std::uint8_t { kF32, kBf16, kU8, kS8 };
 struct DTypeTraits {
   const char* name;  // "f32", "bf16", "u8", "s8"
   std::size_t bytes;
-  bool quantized;    // u8, s8: needs a scale
+  bool quantized;         // u8, s8: needs a scale
   float lowest, highest;  // the quantized range (u8: 0..255, s8: -128..127)
 };
 

@@ -32,7 +32,7 @@ struct ModelConfig {
   double batch_norm_eps = 1e-5;
   std::vector<std::string> classes;
   std::vector<std::int64_t> components;  // mixture components per class
-  std::string json;  // the configuration as given, kept verbatim in weight files
+  std::string json;                      // the configuration as given, kept verbatim in weight files
 
   const ModuleConfig& module(const std::string& name) const;
   // Class logits (classes + background), then per class and component 8 values.

@@ -34,8 +34,8 @@ struct ResidualBlockSpec {
 
 struct ModuleSpec {
   std::string name;
-  std::string input;   // extraction: "input" or the previous module; aggregation: the fine input
-  std::string coarse;  // aggregation only
+  std::string input;                 // extraction: "input" or the previous module; aggregation: the fine input
+  std::string coarse;                // aggregation only
   std::optional<ConvSpec> upsample;  // aggregation only: transposed conv + BN + ReLU
   std::vector<ResidualBlockSpec> blocks;
   std::int64_t width = 0;

@@ -57,11 +57,12 @@ const char* quantized_type_name(QuantizedType type);  // "u8", "s8"
 // Validates the configuration and every tensor against the shapes it implies (missing, unexpected,
 // duplicate or misshapen tensors throw FormatError), and every scale (finite, positive, named once),
 // then lays the file out: version 1 without scales, version 2 with.
-std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json, const std::vector<TensorToWrite>& tensors,
+std::vector<std::uint8_t> serialize_weight_file(const std::string& config_json,
+                                                const std::vector<TensorToWrite>& tensors,
                                                 const std::vector<ActivationScale>& scales = {});
 // Writes through a temporary file and a rename, so a reader never sees half a file.
-void write_weight_file(const std::string& path, const std::string& config_json, const std::vector<TensorToWrite>& tensors,
-                       const std::vector<ActivationScale>& scales = {});
+void write_weight_file(const std::string& path, const std::string& config_json,
+                       const std::vector<TensorToWrite>& tensors, const std::vector<ActivationScale>& scales = {});
 
 class WeightFile {
  public:

@@ -26,8 +26,8 @@ struct EpochStats {
   double mean_scale = 0;          // mean b_hat
   double mean_abs_grad_mean = 0;  // mean |dL/dmu|
   double mean_abs_grad_log_scale = 0;
-  double mean_error_to_label = 0;  // mean |mu - y|
-  double mean_error_to_truth = 0;  // mean |mu - t|
+  double mean_error_to_label = 0;   // mean |mu - y|
+  double mean_error_to_truth = 0;   // mean |mu - t|
   double scale_vs_label_scale = 0;  // mean |b_hat - b| / b
 };
 

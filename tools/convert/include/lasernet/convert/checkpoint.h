@@ -19,7 +19,7 @@ struct CheckpointTensor {
 struct Checkpoint {
   std::string format;  // "torch" or "safetensors"
   std::vector<CheckpointTensor> tensors;
-  std::optional<std::string> config_json;  // a configuration the trainer stored with the weights
+  std::optional<std::string> config_json;       // a configuration the trainer stored with the weights
   std::vector<std::string> non_tensor_entries;  // state-dict keys whose value is not a tensor
 };
 

@@ -24,14 +24,14 @@ struct ConvertOptions {
 
 struct ConversionReport {
   std::size_t tensors_written = 0;
-  std::string config_origin;                // "--config" or "checkpoint"
-  std::vector<std::string> unused;          // checkpoint entries the network does not read
-  std::vector<std::string> training_only;   // skipped bookkeeping buffers (num_batches_tracked)
+  std::string config_origin;               // "--config" or "checkpoint"
+  std::vector<std::string> unused;         // checkpoint entries the network does not read
+  std::vector<std::string> training_only;  // skipped bookkeeping buffers (num_batches_tracked)
 };
 
 // Maps the checkpoint's names onto the canonical ones, checks every shape against the
-// configuration (all of it, the detector's sections too) and writes the .lnw file. Missing parameters, misshapen or non-floating ones, a
-// missing configuration, and (with strict) unused entries throw FormatError naming them all.
+// configuration (all of it, the detector's sections too) and writes the .lnw file. Missing parameters, misshapen or
+// non-floating ones, a missing configuration, and (with strict) unused entries throw FormatError naming them all.
 ConversionReport convert_checkpoint(const Checkpoint& checkpoint, const ConvertOptions& options,
                                     const std::string& output_path);
 

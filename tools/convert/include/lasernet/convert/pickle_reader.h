@@ -24,17 +24,29 @@ struct TensorRecord {
 
 struct PickleValue {
   enum class Kind {
-    kNone, kBool, kInt, kFloat, kString, kBytes, kTuple, kList, kDict, kGlobal, kStorage, kTensor, kMark,
+    kNone,
+    kBool,
+    kInt,
+    kFloat,
+    kString,
+    kBytes,
+    kTuple,
+    kList,
+    kDict,
+    kGlobal,
+    kStorage,
+    kTensor,
+    kMark,
     kNumpyDtype  // a numeric numpy.dtype, only ever an argument of a numpy scalar; text is its code ("f8")
   };
   Kind kind = Kind::kNone;
   bool boolean = false;
   std::int64_t integer = 0;
   double real = 0.0;
-  std::string text;  // string, bytes, "module.name" of a global, or a storage's dtype
+  std::string text;              // string, bytes, "module.name" of a global, or a storage's dtype
   std::vector<PicklePtr> items;  // tuple, list
   std::vector<std::pair<PicklePtr, PicklePtr>> entries;  // dict, in insertion order
-  TensorRecord tensor;  // tensor; storage uses key, dtype and numel
+  TensorRecord tensor;                                   // tensor; storage uses key, dtype and numel
 
   PickleValue() = default;
   PickleValue(const PickleValue&) = delete;
