@@ -145,8 +145,8 @@ int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layou
   for (Node& node : g.nodes) {
     if (node.removed || !is_conv(node)) continue;
     // A convolution over the raw range image stays fp32 (as in the int8 plan): bf16's 8 significant
-    // bits round a 50 m range by up to 12 cm, which moved the 28,800-step model's bf16 boxes by a
-    // median 8.5 mm against 3.6 mm with these layers in fp32 (docs/performance.md, "BF16").
+    // bits round a 50 m range by up to 12 cm, an error that every later layer carries into the
+    // boxes (docs/performance.md, "The first layer in fp32").
     const bool reads_input = g.nodes[node.inputs[0]].kind == NodeKind::kInput;
     const kernels::ConvImplementation& chosen =
         choose_and_pack(g, node, layer_of(node), reads_input ? kernels::DType::kF32 : activations, layout);
@@ -246,10 +246,10 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     if (!is_conv(node)) continue;
     kernels::ConvLayer layer = layer_of(node);
     const bool produces_output = id == g.output;
-    // The head stays fp32, reading its u8 input dequantized: its weights quantized per output
-    // channel over input scales folded in moved the 28,800-step model's pedestrian AP by -4.1
-    // points on 600 sweeps, and fp32 weights cost 2-4% of the network's time (docs/performance.md,
-    // "INT8: the head in fp32").
+    // The head stays fp32, reading its u8 input dequantized: its regression outputs are the boxes
+    // themselves, and quantizing its weights per output channel over folded input scales cost
+    // pedestrian AP far beyond what the head's small share of the network's time buys back
+    // (docs/performance.md, "INT8: the head in fp32").
     const bool int8 = never_negative[node.inputs[0]] && !produces_output;
     if (int8) {
       layer.quantization.input = scale_of(node.inputs[0]);

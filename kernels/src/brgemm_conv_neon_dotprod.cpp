@@ -40,7 +40,7 @@ using neon_int8::Output;
 
 // 4 pixels x 4 vectors (16 channels): 16 accumulators, 4 pixels' 16 channels, 4 B vectors and the
 // flipping constant of the 32 NEON registers. Five pixels fit on paper (30 registers) but GCC
-// spilled accumulators there (llvm-mca: 82% of the dot-product issue rate; four pixels: 94%).
+// spilled accumulators there (bench/aarch64_pipeline_model.py compares the two).
 constexpr int kRows = 4;
 constexpr int kVecs = 4;
 constexpr Index kQuadsPerLoad = 4;   // one 16-byte load of a pixel's channels
@@ -79,7 +79,7 @@ inline void quad_step(int32x4_t (&acc)[Vecs], Activations av, const float* b) {
 // The empty asm with a memory clobber keeps this lane's weight loads from being hoisted above the
 // previous lane's dot products: GCC 12's pre-allocation scheduler, which does not weigh register
 // pressure here, loaded all 16 weight vectors of a four-lane step at once and spilled accumulators
-// to the stack on every step (llvm-mca: 88% of the dot-product issue rate instead of 94%).
+// to the stack on every step (bench/aarch64_pipeline_model.py shows the spills).
 template <int Lane, int Rows, int Vecs>
 inline void lane_step(int32x4_t (&acc)[Rows][Vecs], const Activations (&av)[Rows], const float* b) {
   asm volatile("" ::: "memory");

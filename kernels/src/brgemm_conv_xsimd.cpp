@@ -38,9 +38,9 @@ constexpr Index kResidentDepth = 6;
 using Arch = xsimd::fma3<xsimd::avx2>;
 // 3 pixels x 4 vectors (32 channels), as oneDNN's jit:avx2 convolution holds its tile: 12
 // accumulators, the 3 pixels' broadcasts and one B vector at a time fill the 16 ymm registers,
-// and a k step loads 7 times for 12 FMAs. 6 pixels x 2 vectors (8 loads, 6 of them broadcasts)
-// ran LaserNet's 3x3 layers at 91-98% of the FMA peak, this tile at 96-99%
-// (docs/performance.md). The 2- and 3-vector blocks of a channel count that is not a multiple of
+// and a k step loads 7 times for 12 FMAs, where 6 pixels x 2 vectors loads 8 times (6 of them
+// broadcasts) and fell further below the FMA peak on LaserNet's 3x3 layers (docs/performance.md,
+// "AVX2: 3 pixels x 4 vectors"). The 2- and 3-vector blocks of a channel count that is not a multiple of
 // 32 take 6 and 4 pixels, so that they too hold 12 accumulators.
 constexpr int kRows = 6;
 constexpr int kVecs = 4;
@@ -126,9 +126,8 @@ template <int Rows, int Vecs, Residual R>
   const bool add_residual = R == Residual::kPresent || (R == Residual::kTested && residual != nullptr);
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it. A reduction of a few dozen steps ends before the
-  // output's lines could arrive, and there the prefetches only took load slots: without them the
-  // 5-channel 1x1 layer ran 10% faster when this tile ran it (it now keeps its weights in
-  // registers, resident_weights_run).
+  // output's lines could arrive, and there the prefetches only take load slots from the
+  // reduction's own loads (docs/performance.md, "One call per run of tiles").
   const bool prefetch_output = k * taps > 64;
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r) {
@@ -153,8 +152,8 @@ template <int Rows, int Vecs, Residual R>
   for (int v = 0; v < Vecs; ++v) spare[0][v] = spare[1][v] = Batch(0.0f);
   // The next tile's A, the Rows pixels after this tile's at the same tap, is fetched one line per
   // row and 16 channels ahead of its use. The hardware prefetcher does not follow pixels strided
-  // apart (a stride-2 convolution, a slice of a concatenation, a 1x1 layer reading from memory):
-  // on those this gained 10-25%, and nowhere did it cost (docs/performance.md).
+  // apart (a stride-2 convolution, a slice of a concatenation, a 1x1 layer reading from memory);
+  // on contiguous rows the extra load slot is free (docs/performance.md).
   for (int t = 0; t < taps; ++t) {
     const float* a = a_base + a_offset[t];
     const float* bp = b[t];
@@ -242,9 +241,9 @@ using TileFunction = brgemm::TileFunction<float>;
 // Where the whole reduction is one tap of at most kResidentDepth channels (the 5-channel first
 // layer's 1x1 projection), the tap's weights fit in registers beside one pixel's accumulators and
 // stay there for the whole run of pixels: a pixel is then its bias, Depth x Vecs FMAs against
-// registers and its store. The tiles reload the weights at every k step of every tile: timed
-// outside the engine (64 x 512, 1 thread, each form's loop alone) the 6 x 4 tile took 0.125 ms on
-// that layer and this 0.088 ms, its FMA floor. The sums run in the tiles' order (from the bias,
+// registers and its store. The tiles reload the weights at every k step of every tile, which on a
+// reduction this shallow costs more load slots than the FMAs it feeds (docs/performance.md,
+// "Weights in registers for the 5-channel 1x1"). The sums run in the tiles' order (from the bias,
 // channel by channel), so a pixel's result does not depend on which path took it.
 template <int Depth, int Vecs, bool HasResidual>
 [[gnu::noinline]] void resident_weights_run(const float* a, const float* b, Index pixels, Index a_step, float* c,
@@ -287,10 +286,9 @@ void run_resident(Index depth, const float* a, const float* b, Index pixels, Ind
 
 // The kernel's brgemm::TileFunction. Whether there is a residual is decided once per run of
 // tiles, not in every tile: with the test inside, GCC kept the residual's addresses live through
-// the tile on x86 and spilled them, which cost the 5-channel 1x1 layer 6% (0.153 -> 0.144 ms on
-// AVX-512). On NEON the other way round: GCC 12 spilled two accumulators of the 5 x 4 tile
-// without a residual (bench/aarch64_pipeline_model.py: 86.8% of Neoverse N2's FMLA issue against
-// 95.1% with the test), so there the tile keeps it.
+// the tile on x86 and spilled them. On NEON the other way round: GCC 12 spilled two accumulators
+// of the 5 x 4 tile without a residual (bench/aarch64_pipeline_model.py models both), so there
+// the tile keeps the test (docs/performance.md, "One call per run of tiles").
 template <int Rows, int Vecs>
 void grouped(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index depth, Index a_step,
              void* c, Index c_step, Index groups, const TileEpilogue<float>& e) {

@@ -427,8 +427,8 @@ Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
 // across) reads input pixel stride_w * j for output pixel j of the whole image, row after row, as
 // the layout puts each row right after the one before: so it is one row of out_h * out_w pixels.
 // There its tiles run on across the image rows, and a row of 512 pixels no longer ends in a
-// remainder tile of 2 nor costs a row's setup: 3-5% of the 5-channel 1x1 layer when its 6 x 4
-// tile ran it (0.144 -> 0.137-0.140 ms, one AVX-512 thread).
+// remainder tile of 2 nor costs a row's setup (docs/performance.md, "Weights in registers for the
+// 5-channel 1x1; 1x1 layers as one row").
 inline BrgemmConvProblem as_one_row(const BrgemmConvProblem& p) {
   const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 && p.pad_w == 0 &&
                                 p.stride_h == 1 && p.in_h == p.out_h && p.in_w == p.out_w * p.stride_w;
@@ -449,7 +449,7 @@ void run(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threa
   // its own input rows, and every output element is reduced in the same order whatever the thread
   // count. The ranges share the columns evenly rather than the items: the last strip is
   // narrower (the 192-channel 3x3 layer at 64 x 256 is strips of 132 and 124 columns), and an
-  // equal count of items gave one of two threads 3% more work than the other.
+  // equal count of items would give one thread more columns than the other.
   const Index items_per_strip = p.out_h * blocks;
   const Index items = strips * items_per_strip;
   const Index columns = p.out_w * items_per_strip;  // the items' widths summed

@@ -15,7 +15,7 @@
 // one FP/ASIMD operation per pair and group beside the 2 * Vecs MMLAs that read it, which is why
 // the tile is 12 channel pairs wide (24 channels): 12 of every 13 operations on the pipes multiply.
 // (Gathering with LDR and LD1 to the upper lane costs as many operations, and llvm-mca finds the
-// MMLAs waiting on its longer latency: 75% of the issue rate against the ZIPs' 92%.)
+// MMLAs waiting on its longer latency: docs/performance.md, "AArch64: a pipeline model".)
 //
 // Everything here has internal linkage: each includer is compiled with its own target flags
 // (+bf16, +i8mm), and a function the linker merged across them could carry one's instructions to a
@@ -93,8 +93,8 @@ inline void group_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const uint
 
 // Two groups. Each half of a pair's 16 bytes is gathered just before its group, the second from a
 // second load of the same line: holding both halves through the first group took the two
-// registers that GCC 12 then made up with two moves of an accumulator on every step (llvm-mca: 89%
-// of the issue rate; loaded twice: 92%, the loads having pipes to spare).
+// registers that GCC 12 then made up with two moves of an accumulator on every step, while the
+// second load runs on load pipes that have slots to spare (bench/aarch64_pipeline_model.py).
 template <typename Ops, int Pairs, int Cols>
 inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std::uint8_t* a,
                         const Index (&first)[Pairs], const Index (&second)[Pairs], const std::uint8_t* b) {
@@ -109,8 +109,7 @@ inline void double_step(typename Ops::Accumulator (&acc)[Pairs][Cols], const std
 }
 
 // Not inlined into brgemm::grouped_tile: there GCC ran out of registers and the USMMLA loop took
-// 80 loads an iteration instead of the planned ones (aarch64.pipeline_model, llvm-mca: 47% of N2's
-// issue rate).
+// 80 loads an iteration instead of the planned ones (bench/aarch64_pipeline_model.py).
 template <typename Ops, int Rows, int Vecs, typename Ops::Output Out>
 [[gnu::hot, gnu::noinline]] void tile(const typename Ops::Input* a_base, const Index* a_offset, const float* const* b,
                                       int taps, Index k, Index a_step, void* c, Index c_step,

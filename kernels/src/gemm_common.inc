@@ -10,8 +10,9 @@ inline Index min_index(Index a, Index b) { return a < b ? a : b; }
 inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
 
 // The cache lines of `rows` row segments of `row_bytes` bytes each, `stride` bytes apart, handed
-// out one at a time. Addresses are generated as they are taken: writing them to a list first cost
-// 7% of a LaserNet-shaped SGEMM.
+// out one at a time. Addresses are generated as they are taken: a list written first would be one
+// more stream of stores and loads beside the GEMM's own (docs/performance.md, "Figures behind
+// choices in the GEMM code").
 class LineStream {
  public:
   LineStream() = default;
