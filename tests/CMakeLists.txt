@@ -340,7 +340,7 @@ if(NOT LASERNET_SANITIZE)
   set_tests_properties(method.bf16_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
   # int8, calibrated by lasernet-quantize with its defaults on sweeps of their own, against fp32;
   # skipped (77) where the CPU lacks int8 dot products. 93% matched (the issue's 98% stays open,
-  # docs/performance.md, "INT8") and APs within 4.0 points: int8's 3 cm corner moves swing a
+  # docs/performance.md, "Low precision") and APs within 4.0 points: int8's 3 cm corner moves swing a
   # 60-sweep AP by 1.0-2.7 points (one standard deviation, the script says where measured) with no
   # bias on 600 sweeps.
   add_test(NAME method.int8_accuracy

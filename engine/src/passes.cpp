@@ -146,7 +146,7 @@ int plan_convolutions(Graph& g, kernels::DType activations, const kernels::Layou
     if (node.removed || !is_conv(node)) continue;
     // A convolution over the raw range image stays fp32 (as in the int8 plan): bf16's 8 significant
     // bits round a 50 m range by up to 12 cm, an error that every later layer carries into the
-    // boxes (docs/performance.md, "The first layer in fp32").
+    // boxes (docs/performance.md, "Figures behind choices in the code").
     const bool reads_input = g.nodes[node.inputs[0]].kind == NodeKind::kInput;
     const kernels::ConvImplementation& chosen =
         choose_and_pack(g, node, layer_of(node), reads_input ? kernels::DType::kF32 : activations, layout);
@@ -249,7 +249,7 @@ int plan_int8_convolutions(Graph& g, const std::vector<model_io::ActivationScale
     // The head stays fp32, reading its u8 input dequantized: its regression outputs are the boxes
     // themselves, and quantizing its weights per output channel over folded input scales cost
     // pedestrian AP far beyond what the head's small share of the network's time buys back
-    // (docs/performance.md, "INT8: the head in fp32").
+    // (docs/performance.md, "Figures behind choices in the code").
     const bool int8 = never_negative[node.inputs[0]] && !produces_output;
     if (int8) {
       layer.quantization.input = scale_of(node.inputs[0]);

@@ -53,7 +53,7 @@ using brgemm::output_bytes;
 
 // acc += the four-byte dot products of u8 `a` and s8 `b`, in place. GCC 12's _mm512_dpbusd_epi32
 // does not keep the accumulator in its register: it copies it and, with 24 of them live, spills
-// them to the stack on every step (docs/performance.md, "What made it fast"). The asm ties the
+// them to the stack on every step (docs/performance.md, "Figures behind choices in the code"). The asm ties the
 // accumulator to its register.
 inline void dot_accumulate(__m512i& acc, __m512i a, __m512i b) {
   asm("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(a), "v"(b));

@@ -40,8 +40,8 @@ using Arch = xsimd::fma3<xsimd::avx2>;
 // accumulators, the 3 pixels' broadcasts and one B vector at a time fill the 16 ymm registers,
 // and a k step loads 7 times for 12 FMAs, where 6 pixels x 2 vectors loads 8 times (6 of them
 // broadcasts) and fell further below the FMA peak on LaserNet's 3x3 layers (docs/performance.md,
-// "AVX2: 3 pixels x 4 vectors"). The 2- and 3-vector blocks of a channel count that is not a multiple of
-// 32 take 6 and 4 pixels, so that they too hold 12 accumulators.
+// "Figures behind choices in the code"). The 2- and 3-vector blocks of a channel count that is
+// not a multiple of 32 take 6 and 4 pixels, so that they too hold 12 accumulators.
 constexpr int kRows = 6;
 constexpr int kVecs = 4;
 constexpr int rows_for(int vecs) { return vecs == 4 ? 3 : vecs == 3 ? 4 : 6; }
@@ -127,7 +127,7 @@ template <int Rows, int Vecs, Residual R>
   // The residual and the output are touched only after the whole reduction: fetching their lines
   // now hides a miss to memory behind it. A reduction of a few dozen steps ends before the
   // output's lines could arrive, and there the prefetches only take load slots from the
-  // reduction's own loads (docs/performance.md, "One call per run of tiles").
+  // reduction's own loads (docs/performance.md, "Figures behind choices in the code").
   const bool prefetch_output = k * taps > 64;
 #pragma GCC unroll 16
   for (int r = 0; r < Rows; ++r) {
@@ -153,7 +153,8 @@ template <int Rows, int Vecs, Residual R>
   // The next tile's A, the Rows pixels after this tile's at the same tap, is fetched one line per
   // row and 16 channels ahead of its use. The hardware prefetcher does not follow pixels strided
   // apart (a stride-2 convolution, a slice of a concatenation, a 1x1 layer reading from memory);
-  // on contiguous rows the extra load slot is free (docs/performance.md).
+  // on contiguous rows the extra load slot is free (docs/performance.md, "Figures behind choices
+  // in the code").
   for (int t = 0; t < taps; ++t) {
     const float* a = a_base + a_offset[t];
     const float* bp = b[t];
@@ -243,7 +244,7 @@ using TileFunction = brgemm::TileFunction<float>;
 // stay there for the whole run of pixels: a pixel is then its bias, Depth x Vecs FMAs against
 // registers and its store. The tiles reload the weights at every k step of every tile, which on a
 // reduction this shallow costs more load slots than the FMAs it feeds (docs/performance.md,
-// "Weights in registers for the 5-channel 1x1"). The sums run in the tiles' order (from the bias,
+// "Figures behind choices in the code"). The sums run in the tiles' order (from the bias,
 // channel by channel), so a pixel's result does not depend on which path took it.
 template <int Depth, int Vecs, bool HasResidual>
 [[gnu::noinline]] void resident_weights_run(const float* a, const float* b, Index pixels, Index a_step, float* c,
@@ -288,7 +289,7 @@ void run_resident(Index depth, const float* a, const float* b, Index pixels, Ind
 // tiles, not in every tile: with the test inside, GCC kept the residual's addresses live through
 // the tile on x86 and spilled them. On NEON the other way round: GCC 12 spilled two accumulators
 // of the 5 x 4 tile without a residual (bench/aarch64_pipeline_model.py models both), so there
-// the tile keeps the test (docs/performance.md, "One call per run of tiles").
+// the tile keeps the test (docs/performance.md, "Figures behind choices in the code").
 template <int Rows, int Vecs>
 void grouped(const float* a_base, const Index* a_offset, const float* const* b, int taps, Index depth, Index a_step,
              void* c, Index c_step, Index groups, const TileEpilogue<float>& e) {

@@ -427,8 +427,8 @@ Index strip_width(const BrgemmConvProblem& p, const BrgemmConvArgs& args) {
 // across) reads input pixel stride_w * j for output pixel j of the whole image, row after row, as
 // the layout puts each row right after the one before: so it is one row of out_h * out_w pixels.
 // There its tiles run on across the image rows, and a row of 512 pixels no longer ends in a
-// remainder tile of 2 nor costs a row's setup (docs/performance.md, "Weights in registers for the
-// 5-channel 1x1; 1x1 layers as one row").
+// remainder tile of 2 nor costs a row's setup (docs/performance.md, "Figures behind choices in
+// the code").
 inline BrgemmConvProblem as_one_row(const BrgemmConvProblem& p) {
   const bool rows_are_one_run = !p.transposed && p.kernel_h == 1 && p.kernel_w == 1 && p.pad_h == 0 && p.pad_w == 0 &&
                                 p.stride_h == 1 && p.in_h == p.out_h && p.in_w == p.out_w * p.stride_w;

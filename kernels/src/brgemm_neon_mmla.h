@@ -15,7 +15,7 @@
 // one FP/ASIMD operation per pair and group beside the 2 * Vecs MMLAs that read it, which is why
 // the tile is 12 channel pairs wide (24 channels): 12 of every 13 operations on the pipes multiply.
 // (Gathering with LDR and LD1 to the upper lane costs as many operations, and llvm-mca finds the
-// MMLAs waiting on its longer latency: docs/performance.md, "AArch64: a pipeline model".)
+// MMLAs waiting on its longer latency: docs/performance.md, "Figures behind choices in the code".)
 //
 // Everything here has internal linkage: each includer is compiled with its own target flags
 // (+bf16, +i8mm), and a function the linker merged across them could carry one's instructions to a

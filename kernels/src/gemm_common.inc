@@ -4,7 +4,8 @@
 using Index = std::int64_t;
 
 // The streams and copies below run once per k step inside the micro-kernel's FMA loop, so they are
-// forced inline: GCC at -O2 (RelWithDebInfo) would call them (docs/performance.md, -O2).
+// forced inline: GCC at -O2 (RelWithDebInfo) would call them (docs/performance.md, "Figures behind choices in the
+// code").
 
 inline Index min_index(Index a, Index b) { return a < b ? a : b; }
 inline Index ceil_div(Index a, Index b) { return (a + b - 1) / b; }
@@ -251,7 +252,7 @@ struct Blocking {
 // column block, and a wide nc amortises that. When all of A fits one row block it is packed once
 // and a B that the calls copy themselves (NextBlockWork) does better with a deep kc and a narrow
 // nc: C is loaded and stored once per kc, and both B blocks stay in L2 beside A (measured on
-// LaserNet's M = 64 and 128 shapes, docs/performance.md).
+// LaserNet's M = 64 and 128 shapes, docs/performance.md, "Figures behind choices in the code").
 struct BlockingPlan {
   Blocking row_blocks;
   Blocking one_row_block;

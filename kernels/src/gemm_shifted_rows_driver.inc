@@ -3,7 +3,8 @@
 // gemm_block without B's blocks: the micro-kernel reads B in place, so nothing is copied or
 // packed, and a kc x nc block covers kc / (kernel_h x kernel_w) channels of about nc + a padded
 // row of input each, which stay in L2 while every row block of A passes over them. It measured
-// faster than packing the im2col matrix (Im2colCopy) on AVX2 (docs/performance.md, Kernels).
+// faster than packing the im2col matrix (Im2colCopy) on AVX2 (docs/performance.md, "Figures behind choices in the
+// code").
 
 // The deepest k block any ISA's blocking uses: its table of tap offsets lives on the stack.
 constexpr Index kShiftedRowsMaxKc = 576;

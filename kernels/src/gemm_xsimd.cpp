@@ -51,7 +51,7 @@ constexpr Blocking kShiftedRowsBlocking{128, 192, 576};
 // The deep one-row-block blocking of AVX-512 measured no better here, so both shapes block alike.
 // NEON takes AVX2's: no ARM core was here to tune on.
 constexpr BlockingPlan kBlocking{{120, 768, 288}, {120, 768, 288}};
-// nc 768 measured best of 96 to 768 for the shifted rows (docs/performance.md, AVX2 blocking).
+// nc 768 measured best of 96 to 768 for the shifted rows (docs/performance.md, "Figures behind choices in the code").
 constexpr Blocking kShiftedRowsBlocking{120, 768, 576};
 #endif
 

@@ -29,14 +29,15 @@ fp32's has a standard deviation of 1.35 points for vehicles at 0.7, 2.69 for bik
 pedestrians at 0.5 (largest 3.13, 6.16, 3.23), while over all 600 sweeps it is +0.33, +0.07 and
 +0.83: spread, no bias. So the int8 ctest allows 4.0 points (these 60 sweeps read +2.89 for
 vehicles, within 1.62 for the rest) and needs 93% matched (--max-ap-points, --min-matched; measured
-93.82%, 93.01% on the 600 sweeps); the issue's 98% is not met (docs/performance.md, "INT8").
+93.82%, 93.01% on the 600 sweeps); the issue's 98% is not met (docs/performance.md, "Low
+precision: accuracy on the shipped model").
 
 It prints the matched share, the median corner displacement of the matches and the APs, the
 figures docs/performance.md quotes. Exits 77 (skipped, for ctest's SKIP_RETURN_CODE) when the CPU
 cannot run PRECISION.
 
---seeds and --sweeps measure on another held-out set (docs/performance.md's 600-sweep study: seeds
-601-630). --jitter-mm X compares fp32 against PRECISION on the same sweeps with every point moved
+--seeds and --sweeps measure on another held-out set (docs/log/performance.md's 600-sweep study:
+seeds 601-630). --jitter-mm X compares fp32 against PRECISION on the same sweeps with every point moved
 by a uniform random offset of at most X mm per axis (drawn from --jitter-seed): with --precision
 fp32 that is the noise floor of both criteria, what a change far below the sensor's accuracy
 does to them. --reuse-reference keeps the fp32 detections an earlier run left in DIR (for a study

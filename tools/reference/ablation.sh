@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the ablation of docs/results.md (the paper's Table II on simulator data) from
+# Reproduces the ablation of docs/log/results.md (the paper's Table II on simulator data) from
 # scratch: simulate train (seeds 1-10, 30 sweeps) and held-out (seeds 101-103, 20 sweeps) data,
 # train the small LaserNet six times (NLL; KL with constant label scales 0.5, 0.1, 0.01; KL with
 # the heuristic at 1.00->0.05->0.01 for every class and at the paper's last row), STEPS optimizer

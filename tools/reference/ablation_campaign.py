@@ -34,7 +34,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 PY = "/usr/bin/python3"
 CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
-# The shipped 7200-step recipe (docs/results.md, "The model shipped before (7200 steps)"), less the
+# The shipped 7200-step recipe (docs/log/results.md, "The model shipped before (7200 steps)"), less the
 # box loss, which is what the rows vary.
 RECIPE = [
     "--corner-symmetry",
