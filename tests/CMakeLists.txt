@@ -29,12 +29,19 @@ endfunction()
 # build's run (ctest -L emulated-slow runs them, in some four hours of emulated CPU time). The
 # tests labelled dispatch are the ones run again on CPUs with fewer extensions
 # (LASERNET_QEMU_CPU=neoverse-n1: dotprod alone; cortex-a57: none).
-set(LASERNET_TOOL_TIMEOUT 60)
-set(LASERNET_PARITY_SCOPE "")
+# The Python tests run under pytest with the options of tests/conftest.py: the build's tools, and
+# whether they run under an emulator (--emulated: longer timeouts, no full-size LaserNet) or with
+# sanitizers (--sanitized: smaller models and scopes).
+set(lasernet_pytest /usr/bin/python3 -m pytest -q -s -c ${PROJECT_SOURCE_DIR}/pyproject.toml)
+set(lasernet_pytest_build --bin ${LASERNET_TOOLS_BIN} --arch ${LASERNET_ARCH})
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  list(APPEND lasernet_pytest_build --emulated)
+endif()
+if(LASERNET_SANITIZE)
+  list(APPEND lasernet_pytest_build --sanitized)
+endif()
 set(LASERNET_LONG_TEST_PROPERTIES TIMEOUT 900)
 if(CMAKE_CROSSCOMPILING_EMULATOR)
-  set(LASERNET_TOOL_TIMEOUT 900)
-  set(LASERNET_PARITY_SCOPE --skip-full)
   # 60 sweeps at 23 s each (fp32), then 60 more for a low-precision comparison: bf16's at some 75 s,
   # qemu's BFMMLA being slow, int8's after its calibration. Two such tests sharing the 2 cores
   # took 1 h 27 min (int8) and some 2 h 30 min (bf16).
@@ -96,8 +103,7 @@ gtest_discover_tests(lasernet_run_allocation_test DISCOVERY_TIMEOUT 60)
 
 # PyTorch parity and refusal of malicious checkpoints, end to end through the two CLIs.
 add_test(NAME parity.pytorch_reference
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/parity_test.py
-    --convert ${lasernet_convert} --infer ${lasernet_infer} --arch ${LASERNET_ARCH} ${LASERNET_PARITY_SCOPE}
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/parity/parity_test.py ${lasernet_pytest_build}
     --work ${CMAKE_CURRENT_BINARY_DIR}/parity)
 set_tests_properties(parity.pytorch_reference PROPERTIES TIMEOUT 900)
 
@@ -107,18 +113,15 @@ if(LASERNET_HAVE_ONNX)
   target_link_libraries(lasernet_onnx_import_tests PRIVATE lasernet_convert onnx_proto GTest::gmock GTest::gtest_main)
   gtest_discover_tests(lasernet_onnx_import_tests DISCOVERY_TIMEOUT 60)
   add_test(NAME parity.onnx_import
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/onnx_parity_test.py
-      --convert ${lasernet_convert} --infer ${lasernet_infer}
-      --quantize ${lasernet_quantize} --work ${CMAKE_CURRENT_BINARY_DIR}/onnx-parity)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/parity/onnx_parity_test.py ${lasernet_pytest_build}
+      --work ${CMAKE_CURRENT_BINARY_DIR}/onnx-parity)
   set_tests_properties(parity.onnx_import PROPERTIES TIMEOUT 900)
 endif()
 
 # Hostile and careless inputs to the command-line tools, end to end (issue 17's cases).
 add_test(NAME tools.hostile_inputs
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/hostile_inputs_test.py
-    --convert ${lasernet_convert} --infer ${lasernet_infer}
-    --detect ${lasernet_detect} --quantize ${lasernet_quantize} --arch ${LASERNET_ARCH}
-    --timeout ${LASERNET_TOOL_TIMEOUT} --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/tools/hostile_inputs_test.py ${lasernet_pytest_build}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
 set_tests_properties(tools.hostile_inputs PROPERTIES ${LASERNET_LONG_TEST_PROPERTIES})
 
 # A folder run as a fleet's logs use it (issue 47): interrupted and resumed, sharded, in jobs, its
@@ -127,24 +130,14 @@ set_tests_properties(tools.hostile_inputs PROPERTIES ${LASERNET_LONG_TEST_PROPER
 # model's outputs). Under sanitizers the shipped model takes some 10 s a sweep, so tools.folder_run
 # runs a random 4-channel model on 20 sweeps without the memory limit (the sanitizers' shadow memory
 # needs terabytes of address space), and tools.folder_full_disk is left to the other builds.
-set(lasernet_folder_run_scope "")
-if(LASERNET_SANITIZE)
-  set(lasernet_folder_run_scope --tiny-model --sweeps 20 --no-memory-limit)
-endif()
 set(lasernet_folder_cases run)
 if(NOT LASERNET_SANITIZE)
   list(APPEND lasernet_folder_cases full_disk)
 endif()
 foreach(folder_case IN LISTS lasernet_folder_cases)
-  set(folder_cases "")
-  if(folder_case STREQUAL "full_disk")
-    set(folder_cases --case full_disk)
-  endif()
   add_test(NAME tools.folder_${folder_case}
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/folder_run_test.py
-      --sim ${lasernet_sim} --detect ${lasernet_detect} --convert ${lasernet_convert}
-      --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --config ${PROJECT_SOURCE_DIR}/models/lasernet-small-64x512.json
-      ${lasernet_folder_run_scope} ${folder_cases} --work ${CMAKE_CURRENT_BINARY_DIR}/folder-${folder_case})
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/tools/folder_run_test.py::test_folder_${folder_case}
+      ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/folder-${folder_case})
   set_tests_properties(tools.folder_${folder_case} PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endforeach()
 
@@ -208,7 +201,7 @@ add_executable(decode_dump detector/decode_dump.cpp)
 target_link_libraries(decode_dump PRIVATE lasernet_detector)
 lasernet_runnable(decode_dump_runnable decode_dump)
 add_test(NAME parity.decoding
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/decode_parity_test.py
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/parity/decode_parity_test.py
     --dump ${decode_dump_runnable} --work ${CMAKE_CURRENT_BINARY_DIR}/decode-parity)
 
 add_executable(lasernet_c_api_tests c_api/c_api_test.cpp)
@@ -243,7 +236,7 @@ add_executable(loss_dump training/loss_dump.cpp)
 target_link_libraries(loss_dump PRIVATE lasernet_training lasernet_model_io)
 lasernet_runnable(loss_dump_runnable loss_dump)
 add_test(NAME parity.losses
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/parity/loss_parity_test.py
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/parity/loss_parity_test.py
     --dump ${loss_dump_runnable} --work ${CMAKE_CURRENT_BINARY_DIR}/loss-parity)
 
 add_executable(lasernet_label_uncertainty_tests label_uncertainty/label_uncertainty_test.cpp)
@@ -259,18 +252,17 @@ target_link_libraries(lasernet_sim_tests PRIVATE lasernet_sim GTest::gtest_main)
 gtest_discover_tests(lasernet_sim_tests DISCOVERY_TIMEOUT 60)
 
 add_test(NAME method.label_uncertainty_on_sim
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/label_uncertainty_on_sim_test.py
-    --sim ${lasernet_sim} --tool ${lasernet_label_uncertainty}
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/label_uncertainty_on_sim_test.py ${lasernet_pytest_build}
     --work ${CMAKE_CURRENT_BINARY_DIR}/label-uncertainty)
 add_test(NAME method.eval_on_sim
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py
-    --sim ${lasernet_sim} --eval ${lasernet_eval} --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/eval_on_sim_test.py ${lasernet_pytest_build}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/eval-on-sim)
 # The Python module against the tools it must agree with (tests/python), alone on the machine: one
 # of its checks times two detectors in two Python threads against one after the other.
 if(LASERNET_HAVE_PYTHON)
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/python-module)
   add_test(NAME python.module
-    COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(python.module PROPERTIES RUN_SERIAL TRUE ENVIRONMENT
     "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LASERNET_TOOLS=${PROJECT_BINARY_DIR}/tools;LASERNET_WORK=${CMAKE_CURRENT_BINARY_DIR}/python-module")
   add_test(NAME python.pip_install
@@ -279,19 +271,17 @@ if(LASERNET_HAVE_PYTHON)
   set_tests_properties(python.pip_install PROPERTIES TIMEOUT 1200)
 endif()
 add_test(NAME method.calibrate_on_sim
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/calibrate_on_sim_test.py
-    --sim ${lasernet_sim} --calibrate ${lasernet_calibrate} --eval ${lasernet_eval}
-    --model ${PROJECT_SOURCE_DIR}/models/lasernet-small.lnw --work ${CMAKE_CURRENT_BINARY_DIR}/calibrate-on-sim)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/calibrate_on_sim_test.py ${lasernet_pytest_build}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/calibrate-on-sim)
 add_test(NAME method.training_on_sim
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/training_on_sim_test.py
-    --sim ${lasernet_sim} --uncertainty ${lasernet_label_uncertainty}
-    --train ${lasernet_train_regression} --work ${CMAKE_CURRENT_BINARY_DIR}/training-on-sim)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/training_on_sim_test.py ${lasernet_pytest_build}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/training-on-sim)
 add_test(NAME method.trainer_losses
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/trainer_losses_test.py)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/trainer_losses_test.py)
 add_test(NAME method.phase_upsampling
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/phase_upsampling_test.py)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/phase_upsampling_test.py)
 add_test(NAME method.box_errors
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/box_errors_test.py)
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/box_errors_test.py)
 
 # The shipped model through the C++ pipeline on the fixed held-out set (docs/results.md).
 if(NOT LASERNET_SANITIZE)
@@ -299,44 +289,44 @@ if(NOT LASERNET_SANITIZE)
   # only, so the sanitizer and cross builds have nothing to add to it.
   if(NOT CMAKE_CROSSCOMPILING)
     add_test(NAME method.ddp_training
-      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ddp_test.py --work ${CMAKE_CURRENT_BINARY_DIR}/ddp)
+      COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/ddp_test.py --work ${CMAKE_CURRENT_BINARY_DIR}/ddp)
     set_tests_properties(method.ddp_training PROPERTIES TIMEOUT 600)
     # The fake-quantized network of quantization-aware training against the engine's int8, and the
     # trainer's --quantization-aware path.
     add_test(NAME method.quantization_aware
-      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/quantization_aware_test.py
-        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/quantization-aware)
+      COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/quantization_aware_test.py ${lasernet_pytest_build}
+        --work ${CMAKE_CURRENT_BINARY_DIR}/quantization-aware)
     set_tests_properties(method.quantization_aware PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
     # The trainer's prepare step with another scene than the simulator's defaults.
     add_test(NAME method.prepare_scene
-      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py
-        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/prepare-scene)
+      COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/prepare_scene_test.py ${lasernet_pytest_build}
+        --work ${CMAKE_CURRENT_BINARY_DIR}/prepare-scene)
     # The ablation campaign's ledger: a run stopped by its budget, resumed, finished and scored.
     add_test(NAME method.ablation_campaign
-      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/ablation_campaign_test.py
-        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/ablation-campaign)
+      COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/ablation_campaign_test.py ${lasernet_pytest_build}
+        --work ${CMAKE_CURRENT_BINARY_DIR}/ablation-campaign)
     set_tests_properties(method.ablation_campaign PROPERTIES TIMEOUT 900)
     # The trainer started from a converted model (--init-weights), its learning rate ramped (--warmup).
     add_test(NAME method.init_weights
-      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/init_weights_test.py
-        --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/init-weights)
+      COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/init_weights_test.py ${lasernet_pytest_build}
+        --work ${CMAKE_CURRENT_BINARY_DIR}/init-weights)
   endif()
   add_test(NAME method.default_model_accuracy
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py
-      --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py::test_default_model_accuracy
+      ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy)
   set_tests_properties(method.default_model_accuracy PROPERTIES ${LASERNET_LONG_TEST_PROPERTIES})
   # The accuracy file's 3-sweep subset, which an emulated cross build can afford: every build is
   # held to the x86-64 build's figures there.
   add_test(NAME method.default_model_accuracy_subset
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py --subset
-      --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy-subset)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/default_model_accuracy_test.py::test_default_model_accuracy_subset
+      ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/default-model-accuracy-subset)
   set_tests_properties(method.default_model_accuracy_subset PROPERTIES TIMEOUT 900)
   # bf16 against fp32 on the same held-out sweeps; skipped (77) where the CPU lacks bf16 dot products.
   # 98% of the detections matched (the issue's figure) and APs within 2.0 points: the script says
   # why the issue's 0.5 points is below what 60 sweeps resolve.
   add_test(NAME method.bf16_accuracy
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision bf16
-      --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/bf16-accuracy)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py::test_bf16_accuracy
+      ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/low-precision-accuracy)
   set_tests_properties(method.bf16_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
   # int8, calibrated by lasernet-quantize with its defaults on sweeps of their own, against fp32;
   # skipped (77) where the CPU lacks int8 dot products. 93% matched (the issue's 98% stays open,
@@ -344,8 +334,7 @@ if(NOT LASERNET_SANITIZE)
   # 60-sweep AP by 1.0-2.7 points (one standard deviation, the script says where measured) with no
   # bias on 600 sweeps.
   add_test(NAME method.int8_accuracy
-    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py --precision int8
-      --max-ap-points 4.0 --min-matched 0.93
-      --bin ${LASERNET_TOOLS_BIN} --work ${CMAKE_CURRENT_BINARY_DIR}/int8-accuracy)
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/low_precision_accuracy_test.py::test_int8_accuracy
+      ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/low-precision-accuracy)
   set_tests_properties(method.int8_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endif()

@@ -2,33 +2,31 @@
 """The ablation campaign's bookkeeping end to end on a tiny grid (one row, one seed, 40 steps on 4
 simulated sweeps, scored on 2): a sitting stopped mid-run (--stop-at-step, so that the stop does
 not depend on the machine's speed) leaves a checkpoint in the ledger and no model; the next call
-resumes from it and finishes with model.lnw, train.log and scores.json
-(whose figures are lasernet-eval's), removing the checkpoint; a third call has nothing to do. And
-the trainer's --seed gives different initial weights.
+resumes from it and finishes with model.lnw, train.log and scores.json (whose figures are
+lasernet-eval's), removing the checkpoint; a third call has nothing to do. And the trainer's --seed
+gives different initial weights.
 
-usage: ablation_campaign_test.py --bin BUILD/tools --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/ablation_campaign_test.py --bin BUILD/tools --work DIR
 """
 
-import argparse
 import json
 import os
 import shutil
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import torch
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
+from lasernet_testing import ROOT
+
+
 CAMPAIGN = os.path.join(ROOT, "tools", "reference", "ablation_campaign.py")
 TRAINER = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
 
 
-def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--bin", required=True)
-    p.add_argument("--work", required=True)
-    args = p.parse_args()
+def test_ablation_campaign(bin_dir, work):
+    args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     ledger, work = os.path.join(args.work, "ledger"), os.path.join(args.work, "campaign")
     failures = []
@@ -102,9 +100,7 @@ def main():
         sorted(os.listdir(run)) == ["log.txt", "model.lnw", "scores.json", "train.log"],
         str(sorted(os.listdir(run))),
     )
-    if not os.path.exists(os.path.join(run, "scores.json")):
-        print("FAILED: no scores.json, the rest cannot be checked")
-        return 1
+    assert os.path.exists(os.path.join(run, "scores.json")), f"no scores.json, the rest cannot be checked: {failures}"
     scores = json.load(open(os.path.join(run, "scores.json")))
     check(
         "scores.json names the run",
@@ -165,9 +161,4 @@ def main():
         models.append(torch.load(os.path.join(out, "model.pt"), weights_only=False)["state_dict"])
     name = next(k for k in models[0] if k.endswith("weight"))
     check("--seed changes the initial weights", not torch.equal(models[0][name], models[1][name]))
-    print(f"{len(failures) and 'FAILED' or 'passed'}: {len(failures)} failure(s)")
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

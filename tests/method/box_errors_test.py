@@ -22,12 +22,10 @@ detection within 1 m. Counts, so exact.
 import json
 import math
 import os
-import sys
 import tempfile
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from box_errors import collect, confusion  # noqa: E402
+from box_errors import collect, confusion
+from lasernet_testing import ROOT
 
 
 def box(x, y, heading, length, width):
@@ -43,7 +41,7 @@ def detection(cls, x, y, heading, length, width, score):
     return dict(box(x, y, heading, length, width), **{"class": cls, "score": score})
 
 
-def main():
+def test_box_errors():
     with tempfile.TemporaryDirectory() as work:
         labels = os.path.join(work, "heldout", "seq101", "labels")
         detections = os.path.join(work, "detections")
@@ -98,8 +96,4 @@ def main():
         check("a folder without detections is an error", False)
     except ValueError as error:
         check(f"a folder without detections is an error naming it: {error}", "no-such-folder" in str(error))
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

@@ -7,17 +7,19 @@ scales back to the real ones (k of 2.5 or an equivalent floor), and those maps a
 detections (here, independently of the detector) must be calibrated by lasernet-eval's measure.
 Detections marked as calibrated are refused by name.
 
-usage: calibrate_on_sim_test.py --sim PATH --calibrate PATH --eval PATH --model M.lnw --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/calibrate_on_sim_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import glob
 import json
 import math
 import os
 import random
 import subprocess
-import sys
+from types import SimpleNamespace
+
+from lasernet_testing import SHIPPED_MODEL, tool
+
 
 TRUE_ALONG, TRUE_ACROSS, CLAIMED, SHORTFALL = 0.05, 0.02, 0.4, 0.1
 
@@ -82,11 +84,14 @@ def write_detections(sequence, out, maps=None, calibrated=False):
         )
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    for name in ("sim", "calibrate", "eval", "model", "work"):
-        parser.add_argument("--" + name, required=True)
-    args = parser.parse_args()
+def test_calibrate_on_sim(bin_dir, work):
+    args = SimpleNamespace(
+        sim=tool(bin_dir, "lasernet-sim"),
+        calibrate=tool(bin_dir, "lasernet-calibrate"),
+        eval=tool(bin_dir, "lasernet-eval"),
+        model=SHIPPED_MODEL,
+        work=work,
+    )
     sequence = os.path.join(args.work, "sequence")
     if not os.path.exists(os.path.join(sequence, "labels")):
         subprocess.run([args.sim, "--out", sequence, "--sweeps", "30", "--seed", "77"], check=True, capture_output=True)
@@ -181,8 +186,4 @@ def main():
     )
     check("a missing --model is a usage error", missing.returncode == 2 and "--model" in missing.stderr)
     print(f"{len(failures) == 0 and 'all' or len(failures)} checks {'passed' if not failures else 'failed'}")
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

@@ -2,7 +2,7 @@
 """Data-parallel training (tools/reference/train_lasernet.py under torchrun) computes what one
 process accumulating gradients computes.
 
-usage: ddp_test.py [--work DIR]
+usage: /usr/bin/python3 -m pytest tests/method/ddp_test.py [--work DIR]
 
 Two gloo processes of micro-batch 2 against one process accumulating two micro-batches of 2, on the
 same synthetic data, 4 Adam steps each: the trained parameters must agree within TOLERANCE. What
@@ -16,18 +16,18 @@ compared. Also checked: only rank 0 writes the checkpoint and the log, and a res
 under torchrun.
 """
 
-import argparse
 import json
 import os
 import shutil
 import subprocess
-import sys
-import tempfile
 
 import numpy as np
+import pytest
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from lasernet_testing import ROOT
+
+
 TRAINER = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
 TOLERANCE = 1e-5  # absolute, in parameter units; the moves are up to 8e-3 (see above)
 STEPS = 4
@@ -128,7 +128,7 @@ def train(work, name, config, data, processes=1, extra=(), steps=STEPS):
         command = ["/usr/bin/python3", *args]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        sys.exit(f"FAIL  {name}: {' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-4000:]}")
+        pytest.fail(f"{name}: {' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-4000:]}")
     return out, result.stdout
 
 
@@ -141,11 +141,7 @@ def max_difference(a, b):
     return max(float((a[k] - b[k]).abs().max()) for k in a)
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--work", default=None)
-    args = parser.parse_args()
-    work = args.work or tempfile.mkdtemp(prefix="lasernet-ddp-")
+def test_data_parallel_training(work):
     os.makedirs(work, exist_ok=True)
     # The trainer appends to a run's log, so runs left by an earlier test in the same --work would
     # add their lines to the count checked below.
@@ -190,11 +186,4 @@ def main():
         "resumed at epoch 1, step 4" in resumed_out and state["step"] == STEPS + 2,
         f"resumed under torchrun to step {state['step']}",
     )
-    if failures:
-        print(f"{len(failures)} failure(s)")
-        sys.exit(1)
-    print("all DDP checks passed")
-
-
-if __name__ == "__main__":
-    main()
+    assert not failures, f"{len(failures)} failure(s): {failures}"

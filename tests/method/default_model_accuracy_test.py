@@ -11,30 +11,27 @@ within the bootstrap 95% interval over sweeps that the accuracy file's "calibrat
 for these sweeps: the spread a resampling of the same 60 sweeps gives, which is what these sweeps
 can tell apart (docs/results.md has the 600-sweep figures and the targets they meet).
 
---subset holds the model instead to the figures of the accuracy file's "subset": 3 sweeps of one
+test_default_model_accuracy_subset holds the model instead to the figures of the accuracy file's "subset": 3 sweeps of one
 held-out seed, measured with the x86-64 build. A cross build runs its tools under an emulator,
 some 370 times slower than natively (23 s a sweep), where the 60 sweeps would take 23 minutes:
 the AArch64 build must reach 90% of what the x86-64 build reaches on the same sweeps, and the
 x86-64 build is held to its own figures there too.
 
-usage: default_model_accuracy_test.py --bin BUILD/tools --work DIR [--subset]
+usage: /usr/bin/python3 -m pytest tests/method/default_model_accuracy_test.py[::test_default_model_accuracy_subset]
+       --bin BUILD/tools --work DIR
 """
 
-import argparse
 import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from lasernet_testing import ROOT
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--bin", required=True)
-    parser.add_argument("--work", required=True)
-    parser.add_argument("--subset", action="store_true")
-    args = parser.parse_args()
+def held_to_documented(bin_dir, work, subset):
+    args = SimpleNamespace(bin=bin_dir, work=work, subset=subset)
     reference = json.load(open(os.path.join(ROOT, "models", "lasernet-small-accuracy.json")))
     if args.subset:
         reference = reference["subset"]
@@ -115,8 +112,12 @@ def main():
                     f"(documented interval {low:.4f}-{high:.4f})"
                 )
                 failures += [] if ok else [f"calibration:{cls}:{name}"]
-    return 1 if failures else 0
+    assert not failures, f"{len(failures)} failure(s): {failures}"
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def test_default_model_accuracy(bin_dir, work):
+    held_to_documented(bin_dir, work, subset=False)
+
+
+def test_default_model_accuracy_subset(bin_dir, work):
+    held_to_documented(bin_dir, work, subset=True)

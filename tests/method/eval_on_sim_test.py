@@ -8,16 +8,17 @@ scored as detections against the labels (below 1 where the annotation noise move
 than the IoU threshold allows), and absent, with the APs unchanged, for labels that carry no true
 boxes (a data set's).
 
-usage: eval_on_sim_test.py --sim PATH --eval PATH --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/eval_on_sim_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import glob
 import json
 import math
 import os
 import subprocess
-import sys
+from types import SimpleNamespace
+
+from lasernet_testing import tool
 
 
 def corners(box):
@@ -72,12 +73,8 @@ def evaluate(args, detections, truth, name, plots=None, sequence="sequence"):
     return json.load(open(summary))
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--sim", required=True)
-    parser.add_argument("--eval", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+def test_eval_on_sim(bin_dir, work):
+    args = SimpleNamespace(sim=tool(bin_dir, "lasernet-sim"), eval=tool(bin_dir, "lasernet-eval"), work=work)
     sequence = os.path.join(args.work, "sequence")
     subprocess.run(
         [args.sim, "--out", sequence, "--sweeps", "6", "--seed", "2", "--azimuth-steps", "1000"],
@@ -131,8 +128,4 @@ def main():
             failures.append(f"{name} is not an SVG")
     for f in failures:
         print("FAIL", f)
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

@@ -11,26 +11,28 @@ the whole 1e-3, so the bound can fail. Batch norm's running statistics move by t
 training mode and are not parameters; they are not compared. A configuration whose network
 differs from the file's is refused by naming the section that differs.
 
-usage: init_weights_test.py --bin BUILD/tools --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/init_weights_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from lasernet_testing import ROOT
+from quantization_aware import read_weight_file
+
+
 TRAIN = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from quantization_aware import read_weight_file  # noqa: E402
 
 LR = 1e-3
 WARMUP = 4
@@ -39,7 +41,7 @@ WARMUP = 4
 def run(command):
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        sys.exit(f"failed: {' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}")
+        pytest.fail(f"{' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}")
     return result
 
 
@@ -58,11 +60,8 @@ def moves(out, parameters, bound):
     return largest, excess
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--bin", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+def test_init_weights(bin_dir, work):
+    args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     os.makedirs(args.work)
     work = lambda *name: os.path.join(args.work, *name)  # noqa: E731
@@ -157,8 +156,4 @@ def main():
         refused.returncode != 0 and "differ in modules" in refused.stderr,
         f"another network's configuration is refused: {refused.stderr.strip()[-300:]}",
     )
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

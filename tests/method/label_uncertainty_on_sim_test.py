@@ -3,24 +3,23 @@
 assumes of the heuristic: labels the simulator annotated worse (larger annotation noise) get a
 lower hull IoU, hence a larger label scale.
 
-usage: label_uncertainty_on_sim_test.py --sim PATH --tool PATH --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/label_uncertainty_on_sim_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import glob
 import json
 import os
 import statistics
 import subprocess
-import sys
+from types import SimpleNamespace
+
+from lasernet_testing import tool
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--sim", required=True)
-    parser.add_argument("--tool", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+def test_label_uncertainty_on_sim(bin_dir, work):
+    args = SimpleNamespace(
+        sim=tool(bin_dir, "lasernet-sim"), tool=tool(bin_dir, "lasernet-label-uncertainty"), work=work
+    )
     sequence = os.path.join(args.work, "sequence")
     subprocess.run(
         [args.sim, "--out", sequence, "--sweeps", "12", "--seed", "5", "--azimuth-steps", "1500"], check=True
@@ -54,8 +53,4 @@ def main():
     print(f"{len(result)} labels; correlation of hull IoU with the simulator's annotation noise: {correlation:.2f}")
     for f in failures:
         print("FAIL", f)
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

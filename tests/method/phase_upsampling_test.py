@@ -8,19 +8,15 @@ In float64 both sum the same products in another order: the differences are roun
 magnitude; a tap put on the wrong phase or offset moves them by O(1).
 """
 
-import os
-import sys
-
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import LaserNet, phase_conv_transpose2d, upsample_padding  # noqa: E402
+from lasernet_model import LaserNet, phase_conv_transpose2d, upsample_padding
+
 
 TOLERANCE = 1e-12
 
 
-def main():
+def test_phase_upsampling():
     torch.manual_seed(0)
     failures = []
     cases = [
@@ -77,10 +73,4 @@ def main():
     )
     if not ok:
         failures.append("network")
-    if failures:
-        sys.exit(f"{len(failures)} failure(s)")
-    print("all phase up-sampling cases passed")
-
-
-if __name__ == "__main__":
-    main()
+    assert not failures, f"{len(failures)} failure(s): {failures}"

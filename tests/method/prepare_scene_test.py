@@ -8,18 +8,20 @@ tracks as the scene placed: the defaults' at most 4, the other's more than 4 and
 simulator gives up on an actor it cannot place free of the others after 50 tries, so the exact
 count is not fixed). Preparing the second folder again with the defaults must fail and name it.
 
-usage: prepare_scene_test.py --bin BUILD/tools --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/prepare_scene_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import glob
 import json
 import os
 import shutil
 import subprocess
 import sys
+from types import SimpleNamespace
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from lasernet_testing import ROOT
+
+
 TRAIN = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
 CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
 
@@ -54,11 +56,8 @@ def bike_tracks(data):
     return len(tracks)
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--bin", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+def test_prepare_scene(bin_dir, work):
+    args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     defaults, more = os.path.join(args.work, "defaults"), os.path.join(args.work, "bikes12")
     failures = []
@@ -85,8 +84,4 @@ def main():
     )
     same = prepare(args, more, ["--bikes", "12"])
     check("the 12-bike folder kept for --bikes 12", same.returncode == 0)
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

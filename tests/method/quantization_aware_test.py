@@ -15,37 +15,37 @@ quantization.
 
 Then 2 steps of --quantization-aware training on one prepared simulator sequence: the trained
 parameters moved, lasernet-convert takes the result, and a weight file without activation scales
-is refused by name. Exits 77 (skipped) where the CPU cannot run int8.
+is refused by name. Skipped (exit 77 for ctest) where the CPU cannot run int8.
 
-usage: quantization_aware_test.py --bin BUILD/tools --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/quantization_aware_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import glob
 import os
 import shutil
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import LaserNet  # noqa: E402
-from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file  # noqa: E402
+from lasernet_model import LaserNet
+from lasernet_testing import ROOT
+from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file
+
 
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 CONFIG = os.path.join(ROOT, "models", "lasernet-small-64x512.json")
 TRAIN = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
 AGREEMENT = 0.25
-SKIP = 77  # ctest's SKIP_RETURN_CODE: the CPU cannot run int8
 
 
 def run(command):
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        sys.exit(f"FAIL  {' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}")
+        pytest.fail(f"{' '.join(command)}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}")
     return result
 
 
@@ -53,11 +53,8 @@ def relative_rms(reference, other):
     return float(torch.sqrt(((reference - other) ** 2).mean() / (reference**2).mean()))
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--bin", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+def test_quantization_aware(bin_dir, work):
+    args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     os.makedirs(args.work)
     tool = lambda *name: os.path.join(args.bin, *name)  # noqa: E731
@@ -114,8 +111,7 @@ def main():
         ]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0 and "needs" in result.stderr:
-            print(f"skipped: {result.stderr.strip()}")
-            return SKIP
+            pytest.skip(result.stderr.strip())
         run(command)
         heads[precision] = torch.from_numpy(np.load(work(f"{precision}.npy")))
 
@@ -227,8 +223,4 @@ def main():
         refused.returncode != 0 and "has no activation scales" in refused.stderr,
         f"a file without activation scales is refused: {refused.stderr.strip()[-200:]}",
     )
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

@@ -15,14 +15,12 @@ and far below the metres a wrong listing costs.
 import json
 import math
 import os
-import sys
 
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import VALUES_PER_COMPONENT, head_channels  # noqa: E402
-from train_lasernet import losses, parse_corner_symmetry  # noqa: E402
+from lasernet_model import VALUES_PER_COMPONENT, head_channels
+from lasernet_testing import MODELS
+from train_lasernet import losses, parse_corner_symmetry
 
 
 def one_pixel(config, heading, length, width):
@@ -45,8 +43,8 @@ def one_pixel(config, heading, length, width):
     return out, batch
 
 
-def main():
-    config = json.load(open(os.path.join(ROOT, "models", "lasernet-small-64x512.json")))
+def test_trainer_losses():
+    config = json.load(open(os.path.join(MODELS, "lasernet-small-64x512.json")))
     expected = 8 * (math.log(1 / 0.1) + 0.1 - 1)
     failures = []
 
@@ -118,8 +116,4 @@ def main():
     for name, value, ok in checks:
         print(f"{'ok  ' if ok(value) else 'FAIL'}  {name}: {value:.6f}")
         failures += [] if ok(value) else [name]
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

@@ -3,13 +3,14 @@
 lasernet-train-regression with NLL, with KL and the heuristic label scales, and with KL and the
 simulator's true annotation noise. Checks the paper's argument on these real runs.
 
-usage: training_on_sim_test.py --sim PATH --uncertainty PATH --train PATH --work DIR
+usage: /usr/bin/python3 -m pytest tests/method/training_on_sim_test.py --bin BUILD/tools [--work DIR]
 """
 
-import argparse
 import os
 import subprocess
-import sys
+from types import SimpleNamespace
+
+from lasernet_testing import tool
 
 
 def final(args, sequence, *extra):
@@ -27,11 +28,13 @@ def final(args, sequence, *extra):
     }
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    for name in ("sim", "uncertainty", "train", "work"):
-        parser.add_argument("--" + name, required=True)
-    args = parser.parse_args()
+def test_training_on_sim(bin_dir, work):
+    args = SimpleNamespace(
+        sim=tool(bin_dir, "lasernet-sim"),
+        uncertainty=tool(bin_dir, "lasernet-label-uncertainty"),
+        train=tool(bin_dir, "lasernet-train-regression"),
+        work=work,
+    )
     sequence = os.path.join(args.work, "sequence")
     subprocess.run(
         [args.sim, "--out", sequence, "--sweeps", "6", "--seed", "4", "--azimuth-steps", "1000"],
@@ -54,8 +57,4 @@ def main():
         failures.append(f"KL with heuristic scales: {kl} vs NLL {nll}")
     for f in failures:
         print("FAIL", f)
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{len(failures)} failure(s): {failures}"

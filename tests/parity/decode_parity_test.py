@@ -2,7 +2,7 @@
 """Decoding parity: the detector's decoding (through tests/detector/decode_dump.cpp) against the
 reference's torch decode() in float64, on random head values at random points.
 
-usage: decode_parity_test.py --dump PATH [--work DIR]
+usage: /usr/bin/python3 -m pytest tests/parity/decode_parity_test.py --dump BUILD/tests/decode_dump [--work DIR]
 
 Tolerances (float32 engine vs float64 torch): probabilities and mixture weights 1e-6 (softmax of
 float logits carries a few ulp of 1); centres 1e-4 m (points up to 85 m from the sensor have float
@@ -10,32 +10,22 @@ ulps of 8e-6 m, and the rotation adds a few of them); headings 1e-5 rad; lengths
 sigmas 1e-5 relative. A wrong channel, sign or rotation is off by O(1).
 """
 
-import argparse
 import json
 import os
 import subprocess
-import sys
-import tempfile
 
 import numpy as np
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-
-from lasernet_model import decode, head_channels  # noqa: E402
+from lasernet_model import decode, head_channels
+from lasernet_testing import MODELS
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--dump", required=True)
-    parser.add_argument("--work")
-    args = parser.parse_args()
-    work = args.work or tempfile.mkdtemp(prefix="lasernet-decode-")
+def test_decode_parity(dump, work):
     os.makedirs(work, exist_ok=True)
     failures = 0
     for name, components in (("default", [3, 1, 1]), ("four-classes", [2, 4, 1, 3])):
-        with open(os.path.join(ROOT, "models", "lasernet-64x512.json"), encoding="utf-8") as f:
+        with open(os.path.join(MODELS, "lasernet-64x512.json"), encoding="utf-8") as f:
             config = json.load(f)
         config["head"] = {"classes": [f"class{i}" for i in range(len(components))], "components": components}
         config_path = os.path.join(work, name + ".json")
@@ -48,7 +38,7 @@ def main():
         paths = [os.path.join(work, f"{name}-{part}.npy") for part in ("head", "xy", "probabilities", "decoded")]
         np.save(paths[0], head)
         np.save(paths[1], xy)
-        subprocess.run([args.dump, config_path, *paths], check=True)
+        subprocess.run([dump, config_path, *paths], check=True)
         probabilities, decoded = decode(torch.from_numpy(head).double(), torch.from_numpy(xy).double(), config)
         ours_p, ours_d = np.load(paths[2]), np.load(paths[3])
         expected_p, expected_d = probabilities.numpy(), decoded.numpy()
@@ -63,8 +53,4 @@ def main():
             ok = error <= tolerance and ours_d.shape == expected_d.shape
             failures += 0 if ok else 1
             print(f"{'ok  ' if ok else 'FAIL'}  {name}: {what}: max error {error:.2e} (tolerance {tolerance:.0e})")
-    return 1 if failures else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not failures, f"{failures} decoded value(s) beyond their tolerance"

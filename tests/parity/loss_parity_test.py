@@ -3,25 +3,19 @@
 losses (tools/reference/lasernet_losses.py: paper eqs. 4 and 11; focal loss), on a grid of
 errors, label scales and predicted scales.
 
-usage: loss_parity_test.py --dump PATH [--work DIR]
+usage: /usr/bin/python3 -m pytest tests/parity/loss_parity_test.py --dump BUILD/tests/loss_dump [--work DIR]
 
 Values travel as float32 (.npy), so the comparison allows 2e-6 relative plus 1e-6 absolute:
 a few float32 ulps of each value; a wrong term or sign is off by far more.
 """
 
-import argparse
 import os
 import subprocess
-import sys
-import tempfile
 
 import numpy as np
 import torch
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-
-from lasernet_losses import focal_loss as focal, laplace_kl as kl, laplace_nll as nll  # noqa: E402
+from lasernet_losses import focal_loss as focal, laplace_kl as kl, laplace_nll as nll
 
 
 def close(name, ours, expected):
@@ -35,12 +29,7 @@ def close(name, ours, expected):
     return ok
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--dump", required=True)
-    parser.add_argument("--work")
-    args = parser.parse_args()
-    work = args.work or tempfile.mkdtemp(prefix="lasernet-loss-")
+def test_loss_parity(dump, work):
     os.makedirs(work, exist_ok=True)
     grid = np.array(
         [
@@ -53,7 +42,7 @@ def main():
     )
     np.save(os.path.join(work, "laplace-in.npy"), grid)
     subprocess.run(
-        [args.dump, "laplace", os.path.join(work, "laplace-in.npy"), os.path.join(work, "laplace-out.npy")], check=True
+        [dump, "laplace", os.path.join(work, "laplace-in.npy"), os.path.join(work, "laplace-out.npy")], check=True
     )
     ours = np.load(os.path.join(work, "laplace-out.npy")).astype(np.float64)
     t = torch.tensor(grid, dtype=torch.float64)
@@ -73,15 +62,11 @@ def main():
     np.save(os.path.join(work, "focal-in.npy"), rows)
     for gamma in (0.0, 2.0):
         out_path = os.path.join(work, f"focal-out-{gamma}.npy")
-        subprocess.run([args.dump, "focal", os.path.join(work, "focal-in.npy"), out_path, str(gamma)], check=True)
+        subprocess.run([dump, "focal", os.path.join(work, "focal-in.npy"), out_path, str(gamma)], check=True)
         ours = np.load(out_path).astype(np.float64)
         z = torch.tensor(logits, dtype=torch.float64, requires_grad=True)
         value = focal(z, torch.tensor(target), gamma)
         (grad,) = torch.autograd.grad(value.sum(), (z,))
         results.append(close(f"focal gamma={gamma} value", ours[:, 0], value.detach().numpy()))
         results.append(close(f"focal gamma={gamma} d/dlogits", ours[:, 1:], grad.numpy()))
-    return 0 if all(results) else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert all(results), f"{results.count(False)} of {len(results)} comparisons beyond their bound"

@@ -2,7 +2,7 @@
 """ONNX route end to end: PyTorch modules -> torch.onnx.export -> lasernet-convert --onnx ->
 lasernet-infer, compared with PyTorch's own forward pass; and ONNX models that must be refused.
 
-usage: onnx_parity_test.py --convert PATH --infer PATH --quantize PATH [--work DIR] [--skip-full]
+usage: /usr/bin/python3 -m pytest tests/parity/onnx_parity_test.py --bin BUILD/tools [--work DIR] [--emulated]
 
 Pass criterion: max |engine - reference| <= 1e-4 * max |reference|, the checkpoint parity test's
 (parity_test.py says why 1e-4: the fp32 engine's own error is near 1e-6 of the output, a wrong layer
@@ -20,12 +20,9 @@ reference LaserNet runs the same steps with the same kernels as the checkpoint-c
 fp32, bf16 and int8 (both calibrated by lasernet-quantize on the shipped sample sweep).
 """
 
-import argparse
 import copy
 import json
 import os
-import sys
-import tempfile
 import time
 
 import numpy as np
@@ -33,11 +30,7 @@ import onnx
 import torch
 from torch import nn
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-sys.path.insert(0, HERE)
-
+import parity_test
 from lasernet_model import (
     AggregationModule,
     ExtractionModule,
@@ -45,9 +38,9 @@ from lasernet_model import (
     detector_config,
     head_channels,
     randomize,
-)  # noqa: E402
-import parity_test  # noqa: E402
-from parity_test import full_config, run, small_config  # noqa: E402
+)
+from lasernet_testing import ROOT, tool
+from parity_test import full_config, run, small_config
 
 TOLERANCE = 1e-4
 SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
@@ -371,20 +364,12 @@ class Harness(parity_test.Harness):
         )
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--convert", required=True)
-    parser.add_argument("--infer", required=True)
-    parser.add_argument("--quantize", required=True)
-    parser.add_argument("--work", default=None)
-    parser.add_argument("--skip-full", action="store_true")
-    args = parser.parse_args()
-    work = args.work or tempfile.mkdtemp(prefix="lasernet-onnx-")
+def test_onnx_parity(bin_dir, work, emulated):
     os.makedirs(work, exist_ok=True)
     torch.manual_seed(0)
     torch.set_num_threads(2)
-    h = Harness(args.convert, args.infer, work)
-    h.quantize = args.quantize
+    h = Harness(tool(bin_dir, "lasernet-convert"), tool(bin_dir, "lasernet-infer"), work)
+    h.quantize = tool(bin_dir, "lasernet-quantize")
     small = small_config()
     h.parity("reference-opset11-fixed", LaserNet(small), small, 11, False, 512, [512])
     h.parity("reference-opset17-fixed", LaserNet(small), small, 17, False, 512, [512])
@@ -392,16 +377,9 @@ def main():
     h.parity("reference-opset17-dynamic", LaserNet(small), small, 17, True, 512, [512, 510])
     h.parity("skip-head-opset17", SkipHeadLaserNet(small), small, 17, True, 512, [512, 510], seed=2)
     h.parity("chain-opset11", ChainLaserNet(small), small, 11, True, 512, [512, 382], seed=4)
-    if not args.skip_full:
+    if not emulated:
         full = full_config()
         h.parity("full-opset17", LaserNet(full), full, 17, True, full["input"]["width"], [full["input"]["width"]])
     h.same_plan_as_checkpoint(small)
     h.refusals(small)
-    if h.failures:
-        print(f"{len(h.failures)} failure(s)")
-        sys.exit(1)
-    print("all ONNX cases passed")
-
-
-if __name__ == "__main__":
-    main()
+    assert not h.failures, f"{len(h.failures)} failure(s): {h.failures}"

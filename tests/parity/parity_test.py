@@ -2,7 +2,8 @@
 """End-to-end parity: PyTorch reference checkpoints -> lasernet-convert -> lasernet-infer, compared
 with the reference's own forward pass, plus checkpoints that must be refused.
 
-usage: parity_test.py --convert PATH --infer PATH [--work DIR] [--skip-full] [--arch x86_64|aarch64]
+usage: /usr/bin/python3 -m pytest tests/parity/parity_test.py --bin BUILD/tools [--work DIR] [--arch aarch64]
+       [--emulated]   (a cross build's tools under qemu: the full-size LaserNet is left out)
 
 Pass criterion: max |engine - reference| <= 1e-4 * max |reference| per case. The engine is fp32
 with a different summation order than PyTorch; over ~40 layers of K <= 1152 accumulations its
@@ -23,26 +24,19 @@ agree with the double one within BF16_MARGIN times the distance between the two,
 max; a wrong layer, slice or conversion moves the output by O(1) of its magnitude.
 """
 
-import argparse
 import json
 import os
 import pickle
 import subprocess
-import sys
-import tempfile
 import time
 
 import numpy as np
 import torch
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-sys.path.insert(0, os.path.join(ROOT, "tests", "support"))
-
-import build_arch  # noqa: E402
-from lasernet_model import LaserNet, randomize  # noqa: E402
-from safetensors_io import save_safetensors  # noqa: E402
+import build_arch
+from lasernet_model import LaserNet, randomize
+from lasernet_testing import ROOT, tool
+from safetensors_io import save_safetensors
 
 TOLERANCE = 1e-4
 BF16_MARGIN = 2.0
@@ -354,22 +348,13 @@ def refusals(h, config):
     h.refused("missing parameter", partial, "head.bias [44]", ["--config", h.path("small-512.json")])
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--convert", required=True)
-    parser.add_argument("--infer", required=True)
-    parser.add_argument("--work")
-    parser.add_argument("--skip-full", action="store_true")
-    parser.add_argument(
-        "--arch", choices=build_arch.ARCHES, default="x86_64", help="the tools' architecture (LASERNET_ARCH)"
-    )
-    args = parser.parse_args()
+def test_pytorch_parity(bin_dir, work, arch, emulated):
+    assert arch in build_arch.ARCHES, f"--arch {arch}: not one of {build_arch.ARCHES}"
     torch.set_num_threads(2)
-    work = args.work or tempfile.mkdtemp(prefix="lasernet-parity-")
     os.makedirs(work, exist_ok=True)
-    h = Harness(args.convert, args.infer, work)
-    h.bf16_refusal = build_arch.bf16_refusal(args.arch)
-    lower_isas = build_arch.names(args.arch)["lower_isas"]
+    h = Harness(tool(bin_dir, "lasernet-convert"), tool(bin_dir, "lasernet-infer"), work)
+    h.bf16_refusal = build_arch.bf16_refusal(arch)
+    lower_isas = build_arch.names(arch)["lower_isas"]
     small = small_config()
     h.parity("small-512", small, 512, seed=1)
     # The same network on every kernel family: the NHWC batch-reduce GEMM of each ISA, and the NCHW
@@ -402,7 +387,7 @@ def main():
         engine_precision="bf16",
     )
     refusals(h, small)
-    if not args.skip_full:
+    if not emulated:
         h.parity(
             "lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True, precision=torch.float32
         )
@@ -415,12 +400,4 @@ def main():
             embed=True,
             engine_precision="bf16",
         )
-    if h.failures:
-        print(f"{len(h.failures)} parity check(s) failed")
-        return 1
-    print("all parity checks passed")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    assert not h.failures, f"{len(h.failures)} parity check(s) failed: {h.failures}"

@@ -15,14 +15,12 @@ import numpy as np
 import pytest
 
 import lasernet
+from lasernet_testing import ROOT
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TOOLS = os.environ["LASERNET_TOOLS"]
 WORK = os.environ["LASERNET_WORK"]
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 SAMPLE = os.path.join(ROOT, "models", "sample", "000000.bin")
-
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
 
 
 def tool(name):

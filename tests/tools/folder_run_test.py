@@ -6,14 +6,13 @@ results; the progress line appears on a terminal and one summary line otherwise;
 that fills up leaves only complete outputs and names the failed sweeps; a sweep too large for the
 memory left names its file and the bytes asked for.
 
-usage: folder_run_test.py --sim PATH --detect PATH --convert PATH --model M.lnw --config C.json --work DIR
-                          [--sweeps N] [--case NAME ...] [--no-memory-limit]
+usage: /usr/bin/python3 -m pytest tests/tools/folder_run_test.py[::test_folder_full_disk] --bin BUILD/tools
+       --work DIR [--sanitized]
 
---case full_disk needs a small filesystem of its own: it mounts a tmpfs (as root, or as root of a
-user namespace with `unshare`); where neither is allowed it exits 77 (skipped) saying why.
+test_folder_full_disk needs a small filesystem of its own: it mounts a tmpfs (as root, or as root
+of a user namespace with `unshare`); where neither is allowed it is skipped (exit 77), saying why.
 """
 
-import argparse
 import json
 import os
 import pty
@@ -22,8 +21,12 @@ import select
 import shutil
 import signal
 import subprocess
-import sys
 import time
+from types import SimpleNamespace
+
+import pytest
+
+from lasernet_testing import REFERENCE, ROOT, SHIPPED_CONFIG, SHIPPED_MODEL, tool
 
 # A wait longer than this for a run is a hang: the 200-sweep run takes some 10 s natively.
 RUN_TIMEOUT = 600
@@ -379,37 +382,27 @@ class FolderRun:
         shutil.rmtree(big)
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sim", required=True)
-    p.add_argument("--detect", required=True)
-    p.add_argument("--convert", required=True)
-    p.add_argument("--model", required=True)
-    p.add_argument("--config", required=True, help="a configuration lasernet-convert --model accepts for the model")
-    p.add_argument("--work", required=True)
-    p.add_argument("--sweeps", type=int, default=200)
-    p.add_argument("--case", action="append", choices=["interrupt", "shard", "jobs", "progress", "full_disk", "memory"])
-    p.add_argument(
-        "--tiny-model",
-        action="store_true",
-        help="replace --model with a random 4-channel LaserNet made here (tests/support's fixture): "
-        "under sanitizers the shipped model takes some 10 s a sweep",
+def folder_run(bin_dir, work, sanitized, cases):
+    """The cases on 200 simulated sweeps and the shipped model; built with sanitizers, where the
+    shipped model takes some 10 s a sweep, on 20 sweeps and a random 4-channel LaserNet made here,
+    without the out-of-memory case (the sanitizers reserve more address space than any limit)."""
+    args = SimpleNamespace(
+        sim=tool(bin_dir, "lasernet-sim"),
+        detect=tool(bin_dir, "lasernet-detect"),
+        convert=tool(bin_dir, "lasernet-convert"),
+        model=SHIPPED_MODEL,
+        config=SHIPPED_CONFIG,
+        work=work,
+        sweeps=20 if sanitized else 200,
     )
-    p.add_argument(
-        "--no-memory-limit",
-        action="store_true",
-        help="leave out the out-of-memory case (sanitizers reserve more address space than any limit)",
-    )
-    args = p.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    if args.tiny_model:
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if sanitized:
         subprocess.run(
             [
                 "/usr/bin/python3",
-                os.path.join(root, "tests", "support", "small_detector_fixture.py"),
+                os.path.join(ROOT, "tests", "support", "small_detector_fixture.py"),
                 "--source",
-                root,
+                ROOT,
                 "--out",
                 args.work,
                 "--height",
@@ -426,7 +419,7 @@ def main():
         subprocess.run(
             [
                 "/usr/bin/python3",
-                os.path.join(root, "tools", "reference", "lasernet_reference.py"),
+                os.path.join(REFERENCE, "lasernet_reference.py"),
                 "checkpoint",
                 "--config",
                 os.path.join(args.work, "small.json"),
@@ -450,8 +443,7 @@ def main():
             check=True,
             capture_output=True,
         )
-    cases = args.case or ["interrupt", "shard", "jobs", "progress", "memory"]
-    if args.no_memory_limit and "memory" in cases:
+    if sanitized and "memory" in cases:
         cases.remove("memory")
     checks = Checks()
     run = FolderRun(args, checks)
@@ -473,11 +465,15 @@ def main():
         elif case == "memory":
             run.out_of_memory()
     print(f"{checks.passed} passed, {len(checks.failures)} failed")
-    if checks.failures:
-        print("failed: " + "; ".join(checks.failures))
-        return 1
-    return 77 if skipped else 0
+    assert not checks.failures, "failed: " + "; ".join(checks.failures)
+    return skipped
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def test_folder_run(bin_dir, work, sanitized):
+    folder_run(bin_dir, work, sanitized, ["interrupt", "shard", "jobs", "progress", "memory"])
+
+
+def test_folder_full_disk(bin_dir, work, sanitized):
+    skipped = folder_run(bin_dir, work, sanitized, ["full_disk"])
+    if skipped:
+        pytest.skip("no small filesystem of its own could be mounted here (see the output)")

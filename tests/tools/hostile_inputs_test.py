@@ -3,38 +3,30 @@
 gives them (issue 17): each case either gets a clear error that names the problem, with exit status
 1 or 2 and never a signal or a hang, or gives the right result, checked independently.
 
-usage: hostile_inputs_test.py --convert PATH --infer PATH --detect PATH --quantize PATH --work DIR
-                              [--arch x86_64|aarch64] [--timeout SECONDS]
+usage: /usr/bin/python3 -m pytest tests/tools/hostile_inputs_test.py --bin BUILD/tools --work DIR
+       [--arch aarch64] [--emulated]
 
-Every tool runs under a timeout (60 s; a cross build's tests, under an emulator, give more): a case
+Every tool runs under a timeout (60 s; 900 s with --emulated, a cross build's tools under qemu): a case
 that hangs (a FIFO, /dev/zero) fails instead of blocking CI. A return code below 0 (a signal such
 as SIGSEGV) is always a failure.
 """
 
-import argparse
 import json
 import os
 import shutil
 import struct
 import subprocess
-import sys
 import zipfile
+from types import SimpleNamespace
 
 import numpy as np
 import torch
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-sys.path.insert(0, os.path.join(ROOT, "tests", "support"))
-
-import build_arch  # noqa: E402
-from lasernet_model import LaserNet, randomize  # noqa: E402
-from quantization_aware import read_weight_file  # noqa: E402
-from safetensors_io import save_safetensors  # noqa: E402
-
-SHIPPED_MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
-SAMPLE_SWEEP = os.path.join(ROOT, "models", "sample", "000000.bin")
+import build_arch
+from lasernet_model import LaserNet, randomize
+from lasernet_testing import ROOT, SAMPLE_SWEEP, SHIPPED_MODEL, tool
+from quantization_aware import read_weight_file
+from safetensors_io import save_safetensors
 
 
 def tiny_config():
@@ -870,24 +862,17 @@ class Harness:
         ):
             case()
         print(f"{self.passed} passed, {len(self.failures)} failed")
-        return 1 if self.failures else 0
+        return self.failures
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--convert", required=True)
-    p.add_argument("--infer", required=True)
-    p.add_argument("--detect", required=True)
-    p.add_argument("--quantize", required=True)
-    p.add_argument("--work", required=True)
-    p.add_argument(
-        "--arch", choices=build_arch.ARCHES, default="x86_64", help="the tools' architecture (LASERNET_ARCH)"
+def test_hostile_inputs(bin_dir, work, arch, emulated):
+    assert arch in build_arch.ARCHES, f"--arch {arch}: not one of {build_arch.ARCHES}"
+    args = SimpleNamespace(
+        **{name: tool(bin_dir, f"lasernet-{name}") for name in ("convert", "infer", "detect", "quantize")},
+        work=work,
+        arch=arch,
+        timeout=900.0 if emulated else 60.0,
     )
-    p.add_argument("--timeout", type=float, default=60.0, help="seconds any one tool may run")
-    args = p.parse_args()
-    os.makedirs(args.work, exist_ok=True)
-    sys.exit(Harness(args).run_all())
-
-
-if __name__ == "__main__":
-    main()
+    os.makedirs(work, exist_ok=True)
+    failures = Harness(args).run_all()
+    assert not failures, f"{len(failures)} case(s) failed: {failures}"

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """How far a low-precision network's AP lies from fp32's on small held-out sets: the detections a
-run of tests/method/low_precision_accuracy_test.py left in WORK (WORK/fp32/merged and
+run of tools/reference/compare_precisions.py left in WORK (WORK/fp32/merged and
 WORK/PRECISION/merged, e.g. of --seeds 901-930), split into groups of --group consecutive seeds,
 each group scored on its own against true boxes at the paper's IoU (vehicle 0.7, bike and
 pedestrian 0.5). Prints per group PRECISION's AP minus fp32's, then per class their mean, standard
@@ -47,7 +47,7 @@ def main():
     merged = {p: os.path.join(args.work, p, "merged") for p in ("fp32", args.precision)}
     for path in merged.values():
         if not os.path.isdir(os.path.join(path, "detections")):
-            sys.exit(f"ap_spread.py: {path} has no detections (run low_precision_accuracy_test.py --work {args.work})")
+            sys.exit(f"ap_spread.py: {path} has no detections (run compare_precisions.py --work {args.work})")
     seeds = sorted(
         {
             int(re.match(r"s(\d+)_", os.path.basename(p)).group(1))

@@ -8,7 +8,7 @@ usage: box_errors.py --detections DIR --heldout DIR --class bike [--radius 1.0]
        box_errors.py --detections DIR --heldout DIR --confusion [--radius 1.0]
 
 --detections: lasernet-detect's per-sweep JSON files, named sSEQ_NNNNNN.json (evaluate_model.py's
-and low_precision_accuracy_test.py's merged/detections); --heldout: the folder holding seqSEQ/
+and compare_precisions.py's merged/detections); --heldout: the folder holding seqSEQ/
 labels/NNNNNN.json (lasernet-sim's output). Length and width are compared long side to long
 side (the detector's fusion lists a box long side first) and heading modulo 180 deg, since a box
 turned by a half-turn is the same rectangle. Prints medians and 90th percentiles, and the heading

@@ -14,15 +14,13 @@ detector's fusion lists a box long side first.
 
 import argparse
 import json
-import os
 import sys
 
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lasernet_model import LaserNet, decode  # noqa: E402
-from train_lasernet import load_split, to_batch  # noqa: E402
+from lasernet_model import LaserNet, decode
+from train_lasernet import load_split, to_batch
 
 
 def main():

@@ -60,11 +60,10 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lasernet_losses import focal_loss, laplace_kl, laplace_nll  # noqa: E402
-from lasernet_model import VALUES_PER_COMPONENT, AggregationModule, LaserNet, randomize  # noqa: E402
-from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file  # noqa: E402
-from seed_ranges import seeds_of  # noqa: E402
+from lasernet_losses import focal_loss, laplace_kl, laplace_nll
+from lasernet_model import VALUES_PER_COMPONENT, AggregationModule, LaserNet, randomize
+from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file
+from seed_ranges import seeds_of
 
 
 def command_prepare(args):

@@ -2,7 +2,7 @@
 """Writes the committed seed corpus of the fuzz targets (tests/fuzz/corpus/<target>/): small valid
 inputs of each format, so the fuzzers start from files that reach deep into each parser.
 
-usage: make_seed_corpus.py --convert PATH/lasernet-convert --quantize PATH/lasernet-quantize
+usage: make_fuzz_corpus.py --convert PATH/lasernet-convert --quantize PATH/lasernet-quantize
 """
 
 import argparse
@@ -11,23 +11,22 @@ import json
 import os
 import struct
 import subprocess
-import sys
 import tempfile
 import zipfile
 
 import numpy as np
 import torch
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-sys.path.insert(0, os.path.join(ROOT, "tools", "reference"))
-from lasernet_model import LaserNet, detector_config, randomize  # noqa: E402
-from safetensors_io import save_safetensors  # noqa: E402
+from lasernet_model import LaserNet, detector_config, randomize
+from safetensors_io import save_safetensors
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CORPUS = os.path.join(ROOT, "tests", "fuzz", "corpus")
 
 
 def write(target, name, data):
-    os.makedirs(os.path.join(HERE, "corpus", target), exist_ok=True)
-    with open(os.path.join(HERE, "corpus", target, name), "wb") as f:
+    os.makedirs(os.path.join(CORPUS, target), exist_ok=True)
+    with open(os.path.join(CORPUS, target, name), "wb") as f:
         f.write(data)
 
 
