@@ -17,7 +17,9 @@ A finished run leaves LEDGER/RUN/model.lnw, train.log and scores.json, and its c
 goes. The training data (1200 sweeps, simulator seeds 2001-2040) and the scoring set (600 sweeps,
 seeds 1601-1630, against true boxes and against labels, raw scales: no post-hoc calibration) are
 simulated into --work when missing; both are deterministic, so every session scores alike. No
-choice of the campaign is made on the scoring set.
+choice of the campaign is made on the scoring set. The data row (kl-data) trains on label scales
+from the heuristic with its constants fitted to the training labels' errors (fit_label_anchors.py,
+run on the training data when missing; the fit is kept as LEDGER/data-row-anchors.json).
 """
 
 import argparse
@@ -55,7 +57,11 @@ ROWS = {
     "kl-0.50": ["--box-loss", "kl", "--label-scale", "0.5"],
     "kl-0.01": ["--box-loss", "kl", "--label-scale", "0.01"],
     "kl-heuristic": ["--box-loss", "kl-heuristic"],
+    # The heuristic with its constants fitted to the training labels' known errors
+    # (fit_label_anchors.py), instead of the paper's hand-set anchors.
+    "kl-data": ["--box-loss", "kl-heuristic", "--uncertainty-file", "label_uncertainty_data.json"],
 }
+DATA_ANCHORS = "data-row-anchors.json"
 TRAIN_SEEDS, TRAIN_SWEEPS = "2001-2040", 30
 SCORE_SEEDS, SCORE_SWEEPS = "1601-1630", 20
 # The paper's IoU thresholds: 0.7 for vehicles, 0.5 for bikes and pedestrians.
@@ -98,6 +104,27 @@ def prepare_data(args):
             stdout=subprocess.DEVNULL,
         )
         open(os.path.join(train, "prepared"), "w").write(f"{args.train_seeds} x {args.train_sweeps}\n")
+    if "kl-data" in args.rows and not os.path.exists(os.path.join(train, DATA_ANCHORS)):
+        subprocess.run(
+            [
+                PY,
+                os.path.join(HERE, "fit_label_anchors.py"),
+                "--data",
+                train,
+                "--json",
+                os.path.join(train, DATA_ANCHORS + ".partial"),
+                "--apply",
+                "label_uncertainty_data.json",
+                "--bin",
+                args.bin,
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
+        os.replace(os.path.join(train, DATA_ANCHORS + ".partial"), os.path.join(train, DATA_ANCHORS))
+    if "kl-data" in args.rows:
+        # The data row's fit, kept beside its runs.
+        shutil.copy(os.path.join(train, DATA_ANCHORS), os.path.join(args.ledger, DATA_ANCHORS))
     return train
 
 
