@@ -39,10 +39,14 @@ constexpr int kNr = 8;
 #error "define LASERNET_GEMM_AVX512, LASERNET_GEMM_AVX2 or LASERNET_GEMM_NEON"
 #endif
 
+// The parts of one ISA's GEMM, each using what the ones before it define: the order is not
+// alphabetical, so clang-format must not sort it.
+// clang-format off
 #include "gemm_common.inc"
-#include "gemm_driver.inc"
 #include "gemm_micro_kernel_xsimd.inc"
+#include "gemm_driver.inc"
 #include "gemm_shifted_rows_driver.inc"
+// clang-format on
 
 #if defined(LASERNET_GEMM_AVX512)
 constexpr BlockingPlan kBlocking{{128, 768, 192}, {128, 96, 576}};
