@@ -124,6 +124,16 @@ add_test(NAME tools.hostile_inputs
     --work ${CMAKE_CURRENT_BINARY_DIR}/hostile-inputs)
 set_tests_properties(tools.hostile_inputs PROPERTIES ${LASERNET_LONG_TEST_PROPERTIES})
 
+# KITTI label files as KITTI's tools read them, against the JSON of the same 10 sweeps: clipped to
+# the image, boxes out of view left out, the heading kept. The geometry does not depend on the CPU
+# (kitti_labels_test.cpp runs everywhere), so the 30 detector runs are left to the native Release
+# build (under sanitizers or qemu each sweep takes 10-23 s).
+if(NOT LASERNET_SANITIZE AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME tools.kitti_output
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/tools/kitti_output_test.py ${lasernet_pytest_build}
+      --work ${CMAKE_CURRENT_BINARY_DIR}/kitti-output)
+endif()
+
 # A folder run as a fleet's logs use it (issue 47): interrupted and resumed, sharded, in jobs, its
 # progress on a terminal, out of memory (tools.folder_run); into a filesystem that fills, where a
 # tmpfs can be mounted, skipped (77) where it cannot (tools.folder_full_disk, sized by the shipped
@@ -282,6 +292,8 @@ add_test(NAME method.phase_upsampling
   COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/phase_upsampling_test.py)
 add_test(NAME method.box_errors
   COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/box_errors_test.py)
+add_test(NAME method.label_anchor_fit
+  COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/label_anchor_fit_test.py)
 
 # The shipped model through the C++ pipeline on the fixed held-out set (docs/results.md).
 if(NOT LASERNET_SANITIZE)

@@ -70,6 +70,50 @@ TEST(AveragePrecision, KnownAnswers) {
       6.0 / 11.0, 1e-12);
 }
 
+// KITTI's AOS by hand: a 4 x 2 box turned by pi is the same rectangle (IoU 1) facing the other
+// way, orientation similarity (1 + cos pi) / 2 = 0. Sums of a few exact terms: equality to 1e-12.
+TEST(AverageOrientationSimilarity, KnownAnswers) {
+  const std::vector<ScoredBox> truth = {box(0, 10, 0), box(0, 30, 5)};
+  const PrecisionRecall right = average_precision(truth, truth, 0, 0.7, kRegion);
+  EXPECT_NEAR(right.average_orientation_similarity, 1.0, 1e-12);
+  const float pi = 3.14159265f;
+  const PrecisionRecall turned =
+      average_precision({box(0, 10, 0, 0.9f, 0, pi), box(0, 30, 5, 0.8f, 0, -pi)}, truth, 0, 0.7, kRegion);
+  EXPECT_DOUBLE_EQ(turned.average_precision, 1.0);
+  EXPECT_NEAR(turned.average_orientation_similarity, 0.0, 1e-12);
+  // The first detection right, the second turned: similarity 1 up to recall 0.5, then 1/2 (half of
+  // the two matched); interpolated over 40 recall points, (20 x 1 + 20 x 0.5) / 40 = 0.75.
+  const PrecisionRecall half =
+      average_precision({box(0, 10, 0, 0.9f), box(0, 30, 5, 0.8f, 0, pi)}, truth, 0, 0.7, kRegion);
+  EXPECT_DOUBLE_EQ(half.average_precision, 1.0);
+  EXPECT_NEAR(half.average_orientation_similarity, 0.75, 1e-6);
+  ASSERT_EQ(half.heading_errors.size(), 2u);
+  EXPECT_NEAR(half.heading_errors[0], 0.0, 1e-12);
+  EXPECT_NEAR(half.heading_errors[1], 3.14159265358979, 1e-6);
+  // A false positive adds no similarity but counts in the denominator: AOS <= AP always.
+  const PrecisionRecall with_false =
+      average_precision({box(0, 10, 0, 0.9f), box(0, 50, -5, 0.85f), box(0, 30, 5, 0.8f)}, truth, 0, 0.7, kRegion);
+  EXPECT_NEAR(with_false.average_orientation_similarity, with_false.average_precision, 1e-12);
+  // Headings either side of +-pi are close: 3.1 against -3.1 is 0.083 rad, not 6.2.
+  const PrecisionRecall wrapped =
+      average_precision({box(0, 10, 0, 0.9f, 0, 3.1f)}, {box(0, 10, 0, 1, 0, -3.1f)}, 0, 0.5, kRegion);
+  ASSERT_EQ(wrapped.heading_errors.size(), 1u);
+  EXPECT_NEAR(wrapped.heading_errors[0], 2 * 3.14159265358979 - 6.2, 1e-6);
+}
+
+TEST(HeadingAccuracy, ShareFacingTheRightWayAndMedian) {
+  const HeadingAccuracy even = heading_accuracy({0.1, 3.0, 1.0, 2.0});
+  EXPECT_EQ(even.matched, 4u);
+  EXPECT_DOUBLE_EQ(even.right_share, 0.5);  // 0.1 and 1.0 are within pi / 2
+  EXPECT_NEAR(even.median_error_deg, 1.5 * 180 / 3.14159265358979, 1e-9);
+  const HeadingAccuracy odd = heading_accuracy({0.2, 3.1, 0.4});
+  EXPECT_NEAR(odd.right_share, 2.0 / 3.0, 1e-15);
+  EXPECT_NEAR(odd.median_error_deg, 0.4 * 180 / 3.14159265358979, 1e-9);
+  const HeadingAccuracy none = heading_accuracy({});
+  EXPECT_EQ(none.matched, 0u);
+  EXPECT_EQ(none.right_share, 0.0);
+}
+
 TEST(RotatedIou, AgreesWithAnIndependentGridCount) {
   // The polygon clipper against counting cells of a fine grid inside both rectangles.
   std::mt19937 rng(4);

@@ -82,6 +82,68 @@ TEST(KittiLabels, TranslationMovesTheLocationAndBoxesBehindTheCameraHaveNoTwoDim
   for (int f = 4; f < 8; ++f) EXPECT_EQ(field(behind, f), -1) << f;
 }
 
+// The permutation calibration's image: 700 px focal length at (600, 180), KITTI's 1242 x 375.
+// u = 700 x / z + 600, v = 700 y / z + 180 in camera coordinates (x = -LiDAR y, y = 1.73 - height
+// above the bottom... as above), so the hand-computed edges below follow from the box's corners.
+TEST(KittiLabels, TwoDimensionalBoxesAreClippedToTheImage) {
+  const KittiCalibration calib = permutation_calibration();
+  const KittiImage image;
+  // 5 m ahead, 4 x 2 m: the bottom edge at depth 3 m projects to v = 180 + 700 x 1.73 / 3 = 583.7,
+  // below the image's last row (374).
+  const auto near = kitti_image_box({5, 0, 0, 4, 2}, 1.73, 1.53, calib, image);
+  ASSERT_TRUE(near.has_value());
+  EXPECT_NEAR((*near)[0], 600 - 700.0 / 3, 1e-9);
+  EXPECT_NEAR((*near)[2], 600 + 700.0 / 3, 1e-9);
+  EXPECT_DOUBLE_EQ((*near)[3], 374.0);
+  // 10 m ahead and 8 m to the left: camera x from -9 to -7, u from 600 - 700 x 9 / 8 < 0 to
+  // 600 - 700 x 7 / 12 = 191.7: the left edge is clipped to 0, the right one kept.
+  const auto left = kitti_image_box({10, 8, 0, 4, 2}, 1.73, 1.53, calib, image);
+  ASSERT_TRUE(left.has_value());
+  EXPECT_DOUBLE_EQ((*left)[0], 0.0);
+  EXPECT_NEAR((*left)[2], 600 - 700.0 * 7 / 12, 1e-9);
+  // Far to the left (u < 0 for every corner), and behind the camera: no part in the image.
+  EXPECT_FALSE(kitti_image_box({10, 30, 0, 4, 2}, 1.73, 1.53, calib, image).has_value());
+  EXPECT_FALSE(kitti_image_box({-10, 0, 0, 4, 2}, 1.73, 1.53, calib, image).has_value());
+  // The label line writes the clipped box.
+  const std::string line = kitti_label_line("vehicle", 0.9f, {5, 0, 0, 4, 2}, 1.73, &calib, image);
+  EXPECT_NEAR(field(line, 7), 374.0, 0.006);
+  // A smaller image clips more.
+  const auto small = kitti_image_box({5, 0, 0, 4, 2}, 1.73, 1.53, calib, KittiImage{640, 360});
+  ASSERT_TRUE(small.has_value());
+  EXPECT_DOUBLE_EQ((*small)[2], 639.0);
+  EXPECT_DOUBLE_EQ((*small)[3], 359.0);
+}
+
+// A car whose rear reaches behind the camera (centre 1 m ahead, 4 m long): its front half is in
+// view, so it has a 2-D box, inside the image, from the cuboid cut at the near plane; projecting
+// the corners behind the camera would flip them to the other side of the image.
+TEST(KittiLabels, BoxesReachingBehindTheCameraGetTheTwoDimensionalBoxOfTheirVisiblePart) {
+  const KittiCalibration calib = permutation_calibration();
+  const auto seen = kitti_image_box({1, 0, 0, 4, 2}, 1.73, 1.53, calib, KittiImage{});
+  ASSERT_TRUE(seen.has_value());
+  // At the near plane (depth 0.01 m) the cuboid spans camera x -1 to 1: far beyond both image
+  // edges, so the box fills the width; its bottom (y = 1.73) runs off the bottom as well.
+  EXPECT_DOUBLE_EQ((*seen)[0], 0.0);
+  EXPECT_DOUBLE_EQ((*seen)[2], 1241.0);
+  EXPECT_DOUBLE_EQ((*seen)[3], 374.0);
+  // Its top edge is the roof (y = 0.2) at the far end (depth 3 m): v = 180 + 700 x 0.2 / 3.
+  EXPECT_NEAR((*seen)[1], 180 + 700 * 0.2 / 3, 1e-9);
+}
+
+TEST(KittiLabels, ImageSizesParseOrNameTheText) {
+  const KittiImage image = parse_kitti_image_size("1224x370");
+  EXPECT_EQ(image.width, 1224);
+  EXPECT_EQ(image.height, 370);
+  for (const char* bad : {"1242", "0x375", "1242x", "x375", "12a2x375", "-5x10", "1242x375x3"}) {
+    try {
+      parse_kitti_image_size(bad);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_THAT(e.what(), HasSubstr(std::string("'") + bad + "'"));
+    }
+  }
+}
+
 std::string calibration_error(const std::string& text) {
   try {
     read_kitti_calibration(write_file("calib.txt", text));

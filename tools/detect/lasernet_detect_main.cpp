@@ -32,7 +32,8 @@ namespace {
 constexpr const char* kUsage =
     "usage: lasernet-detect --model M.lnw --input SWEEP.bin|SWEEP.pcd [--output FILE] [--format json|kitti]\n"
     "                       [--threads N] [--precision fp32|bf16|int8] [--profile] [--sensor-height H]\n"
-    "                       [--calib CALIB.txt] [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
+    "                       [--calib CALIB.txt [--image-size WxH] [--keep-outside-image]]\n"
+    "                       [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
     "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR]\n"
     "                       [--resume] [--shard I/N] [--jobs K] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
@@ -59,8 +60,12 @@ constexpr const char* kUsage =
     "  kitti  one KITTI label line per detection, its bottom H m below the LiDAR (--sensor-height,\n"
     "         default 1.73, KITTI's) and of a nominal height per class (LaserNet estimates none).\n"
     "         With --calib (a KITTI object-benchmark calib file: P2, R0_rect, Tr_velo_to_cam) the box\n"
-    "         is placed in rectified camera 2 coordinates and its 2-D box is the projection of its\n"
-    "         corners; without it, KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1\n"
+    "         is placed in rectified camera 2 coordinates, its 2-D box is the projection of the part of\n"
+    "         it in front of the camera clipped to the image (--image-size, default 1242x375, KITTI's),\n"
+    "         and a detection with no part in the image is left out, as KITTI's evaluation counts it a\n"
+    "         false positive (--keep-outside-image writes it with a 2-D box of -1); without --calib,\n"
+    "         KITTI's nominal LiDAR-to-camera axis permutation and 2-D boxes of -1. rotation_y and\n"
+    "         alpha follow the detection's heading\n"
     "  --precision  what the network computes in (default fp32); bf16 needs avx512_bf16 (AArch64:\n"
     "             bf16), int8 avx512_vnni (AArch64: dotprod) and a model calibrated by\n"
     "             lasernet-quantize\n"
@@ -141,11 +146,17 @@ std::string proposals_text(const lasernet::detector::Detector& detector) {
 }
 
 std::string kitti_text(const lasernet::detector::Detector& detector, double sensor_height,
-                       const lasernet::tools::KittiCalibration* calibration) {
+                       const lasernet::tools::KittiCalibration* calibration, const lasernet::tools::KittiImage& image,
+                       bool keep_outside_image) {
   std::string text;
-  for (const auto& d : detector.detections())
-    text += lasernet::tools::kitti_label_line(detector.class_name(d.cls), d.score, d.box, sensor_height, calibration) +
-            "\n";
+  for (const auto& d : detector.detections()) {
+    const std::string& name = detector.class_name(d.cls);
+    if (calibration != nullptr && !keep_outside_image &&
+        !lasernet::tools::kitti_image_box(d.box, sensor_height, lasernet::tools::kitti_object_height(name),
+                                          *calibration, image))
+      continue;
+    text += lasernet::tools::kitti_label_line(name, d.score, d.box, sensor_height, calibration, image) + "\n";
+  }
   return text;
 }
 
@@ -160,13 +171,17 @@ struct Options {
   lasernet::engine::Precision precision = lasernet::engine::Precision::kFp32;
   bool profile = false;
   bool calibrated = true;
+  lasernet::tools::KittiImage image;
+  bool image_size_given = false, keep_outside_image = false;
   double sensor_height = 1.73;
   double intensity_scale = 0.0;  // 0: the model's
 };
 
 // False when --help was asked for (and printed). Throws std::invalid_argument naming the problem.
 bool parse_options(int argc, char** argv, Options& o) {
-  for (lasernet::tools::ArgumentReader arg(argc, argv, {"--profile", "--uncalibrated", "--resume"}); arg.next();) {
+  for (lasernet::tools::ArgumentReader arg(argc, argv,
+                                           {"--profile", "--uncalibrated", "--resume", "--keep-outside-image"});
+       arg.next();) {
     if (arg.help()) {
       std::fputs(kUsage, stdout);
       return false;
@@ -193,6 +208,11 @@ bool parse_options(int argc, char** argv, Options& o) {
         throw std::invalid_argument("--intensity-scale must be in [1e-6, 1e6], found " + arg.value());
     } else if (arg.is("--calib")) {
       o.calibration_path = arg.value();
+    } else if (arg.is("--image-size")) {
+      o.image = lasernet::tools::parse_kitti_image_size(arg.value());
+      o.image_size_given = true;
+    } else if (arg.is("--keep-outside-image")) {
+      o.keep_outside_image = true;
     } else if (arg.is("--profile")) {
       o.profile = true;
     } else if (arg.is("--proposals")) {
@@ -214,6 +234,9 @@ bool parse_options(int argc, char** argv, Options& o) {
   }
   if (o.model.empty() || o.input.empty()) throw std::invalid_argument("--model and --input are required");
   if (!o.calibration_path.empty() && o.format != "kitti") throw std::invalid_argument("--calib needs --format kitti");
+  if ((o.image_size_given || o.keep_outside_image) && o.calibration_path.empty())
+    throw std::invalid_argument(std::string(o.image_size_given ? "--image-size" : "--keep-outside-image") +
+                                " needs --calib: without a camera there is no image");
   std::error_code ec;
   o.input_is_folder = std::filesystem::is_directory(o.input, ec);
   if (o.input_is_folder) {
@@ -274,7 +297,7 @@ class SweepRunner {
     if (options_.format == "json")
       return json_text(*detector_, cloud.without_intensity,
                        options_.calibrated && detector_->config().postprocess.has_calibration);
-    return kitti_text(*detector_, options_.sensor_height, calibration);
+    return kitti_text(*detector_, options_.sensor_height, calibration, options_.image, options_.keep_outside_image);
   }
 
   std::string proposals() const { return proposals_text(*detector_); }

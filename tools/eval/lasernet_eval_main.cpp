@@ -36,7 +36,10 @@ constexpr const char* kUsage =
     "  writes them (a missing file is a sweep without detections). --truth picks the annotated labels\n"
     "  (default, as a data set gives them) or the simulator's true boxes.\n"
     "  AP: bird's-eye-view rotated IoU >= 0.7 (vehicle) or 0.5 (others), front FOV-DEG (90) within\n"
-    "  MAX-RANGE (70 m), KITTI's 40 recall points. Calibration: the truth's corners, in the matched\n"
+    "  MAX-RANGE (70 m), KITTI's 40 recall points. Heading: KITTI's average orientation similarity\n"
+    "  (AOS: the orientation similarity (1 + cos error) / 2 interpolated as precision is for AP), the\n"
+    "  share of matched detections within 90 degrees of the truth's heading and their median heading\n"
+    "  error. Calibration: the truth's corners, in the matched\n"
     "  detection's box frame (along and across its heading), as standard scores under its Laplace\n"
     "  corner distributions, against the standard Laplace CDF: the gap is the mean |observed - expected|\n"
     "  over 99 probability levels; the coverages are the shares of truths inside the central 50% and\n"
@@ -137,15 +140,24 @@ void report_calibration(const Options& o, Report& r) {
 }
 
 // Prints the per-class table and the mean AP; returns the JSON summary and the plots' curves.
+// The table's cell of a share or an angle, "n/a" where nothing was matched.
+std::string cell_of(double value, bool defined) {
+  if (!defined) return "n/a";
+  char cell[32];
+  std::snprintf(cell, sizeof cell, "%.2f", value);
+  return cell;
+}
+
 Report evaluate(const Options& o, const Sequence& s) {
   Report r;
   r.summary = {{"sweeps", s.names.size()}, {"truth", o.truth}, {"classes", nlohmann::json::object()}};
   const bool with_ceiling = o.truth == "label" && s.every_label_has_a_true_box;
   std::printf(
-      "| class | IoU | ground truths | detections | AP (%%) |%s calibration gap | matched corners |\n"
-      "| --- | --- | --- | --- | --- |%s --- | --- |\n",
+      "| class | IoU | ground truths | detections | AP (%%) |%s AOS (%%) | facing the right way (%%) | median heading "
+      "error (deg) | calibration gap | matched corners |\n"
+      "| --- | --- | --- | --- | --- |%s --- | --- | --- | --- | --- |\n",
       with_ceiling ? " true-box ceiling (%) |" : "", with_ceiling ? " --- |" : "");
-  double ap_sum = 0, ceiling_sum = 0;
+  double ap_sum = 0, ceiling_sum = 0, aos_sum = 0;
   int ap_count = 0;
   for (std::size_t c = 0; c < s.classes.size(); ++c) {
     const double threshold = o.matching.iou_of(s.classes[c]);
@@ -168,19 +180,28 @@ Report evaluate(const Options& o, const Sequence& s) {
       std::snprintf(cell, sizeof cell, " %.2f |", 100 * ceiling);
       ceiling_cell = cell;
     }
-    std::printf("| %s | %.2f | %zu | %zu | %.2f |%s %s | %zu |\n", s.classes[c].c_str(), threshold, pr.ground_truths,
-                pr.true_positives + pr.false_positives, 100 * pr.average_precision, ceiling_cell.c_str(), gap.c_str(),
-                cal.samples);
-    r.summary["classes"][s.classes[c]] = {{"iou_threshold", threshold},
-                                          {"ground_truths", pr.ground_truths},
-                                          {"true_positives", pr.true_positives},
-                                          {"false_positives", pr.false_positives},
-                                          {"average_precision", pr.average_precision},
-                                          {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
-                                          {"calibration_samples", cal.samples}};
+    const ev::HeadingAccuracy heading = ev::heading_accuracy(pr.heading_errors);
+    const bool any_match = heading.matched > 0;
+    std::printf("| %s | %.2f | %zu | %zu | %.2f |%s %.2f | %s | %s | %s | %zu |\n", s.classes[c].c_str(), threshold,
+                pr.ground_truths, pr.true_positives + pr.false_positives, 100 * pr.average_precision,
+                ceiling_cell.c_str(), 100 * pr.average_orientation_similarity,
+                cell_of(100 * heading.right_share, any_match).c_str(),
+                cell_of(heading.median_error_deg, any_match).c_str(), gap.c_str(), cal.samples);
+    r.summary["classes"][s.classes[c]] = {
+        {"iou_threshold", threshold},
+        {"ground_truths", pr.ground_truths},
+        {"true_positives", pr.true_positives},
+        {"false_positives", pr.false_positives},
+        {"average_precision", pr.average_precision},
+        {"average_orientation_similarity", pr.average_orientation_similarity},
+        {"heading_right_share", any_match ? nlohmann::json(heading.right_share) : nlohmann::json()},
+        {"median_heading_error_deg", any_match ? nlohmann::json(heading.median_error_deg) : nlohmann::json()},
+        {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
+        {"calibration_samples", cal.samples}};
     if (with_ceiling) r.summary["classes"][s.classes[c]]["true_box_ceiling"] = ceiling;
     if (pr.ground_truths > 0) {
       ap_sum += pr.average_precision;
+      aos_sum += pr.average_orientation_similarity;
       ceiling_sum += ceiling;
       ++ap_count;
     }
@@ -188,9 +209,11 @@ Report evaluate(const Options& o, const Sequence& s) {
     r.pr_curves.push_back({s.classes[c], pr.recall, pr.precision, false});
   }
   const double mean_ap = ap_count ? ap_sum / ap_count : 0.0;
+  const double mean_aos = ap_count ? aos_sum / ap_count : 0.0;
   r.summary["mean_average_precision"] = mean_ap;
-  std::printf("mean AP %.2f %% over %d classes, %zu sweeps, truth = %s", 100 * mean_ap, ap_count, s.names.size(),
-              o.truth.c_str());
+  r.summary["mean_average_orientation_similarity"] = mean_aos;
+  std::printf("mean AP %.2f %% (AOS %.2f %%) over %d classes, %zu sweeps, truth = %s", 100 * mean_ap, 100 * mean_aos,
+              ap_count, s.names.size(), o.truth.c_str());
   if (with_ceiling) {
     const double mean_ceiling = ap_count ? ceiling_sum / ap_count : 0.0;
     r.summary["mean_true_box_ceiling"] = mean_ceiling;

@@ -25,7 +25,16 @@ struct EvaluationRegion {
 
 struct PrecisionRecall {
   std::vector<double> precision, recall;  // after each detection in descending score, ties included
+  // KITTI's orientation similarity after each detection: the sum over the true positives so far of
+  // (1 + cos(heading error)) / 2, over the detections so far (a false positive adds 0).
+  std::vector<double> orientation_similarity;
   double average_precision = 0;
+  // The orientation similarity interpolated at the recall points as precision is for AP (KITTI's
+  // AOS): AP itself where every matched heading is right, half of it where headings are right only
+  // up to 180 degrees half the time, 0 where every one is turned round.
+  double average_orientation_similarity = 0;
+  // |heading error| in [0, pi] of every true positive, in the order of `matches`.
+  std::vector<double> heading_errors;
   std::size_t true_positives = 0, false_positives = 0, ground_truths = 0;
   // (ground-truth source, detection source) of every true positive.
   std::vector<std::pair<std::size_t, std::size_t>> matches;
@@ -41,5 +50,13 @@ struct PrecisionRecall {
 PrecisionRecall average_precision(const std::vector<ScoredBox>& detections, const std::vector<ScoredBox>& ground_truth,
                                   std::int32_t cls, double iou_threshold, const EvaluationRegion& region,
                                   int recall_points = 40, bool include_zero = false);
+
+// Of matched detections' heading errors (radians, in [0, pi]): how many, the share within 90
+// degrees of the truth (facing the right way) and the median error in degrees; zeros without one.
+struct HeadingAccuracy {
+  std::size_t matched = 0;
+  double right_share = 0, median_error_deg = 0;
+};
+HeadingAccuracy heading_accuracy(std::vector<double> heading_errors);
 
 }  // namespace lasernet::evaluation
