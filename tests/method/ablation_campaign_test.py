@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The ablation campaign's bookkeeping end to end on a tiny grid (one row, one seed, 40 steps on 4
 simulated sweeps, scored on 2): a sitting stopped mid-run (--stop-at-step, so that the stop does
 not depend on the machine's speed) leaves a checkpoint in the ledger and no model; the next call

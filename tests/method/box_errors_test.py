@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """tools/reference/box_errors.py on hand-placed boxes, whose errors are known by construction.
 
 One sweep, four bikes and a vehicle:

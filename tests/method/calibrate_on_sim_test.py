@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """lasernet-calibrate on detections whose errors are known: a seeded lasernet-sim sequence's true
 boxes, moved 0.1 m towards the sensor, each corner then offset by independent Laplace noise of
 scale 0.05 m along the heading and 0.02 m across it, and every detection claiming 0.4 times those

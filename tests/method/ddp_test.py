@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """Data-parallel training (tools/reference/train_lasernet.py under torchrun) computes what one
 process accumulating gradients computes.
 

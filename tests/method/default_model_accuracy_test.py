@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The shipped model still reaches at least 90% of its documented held-out AP (docs/results.md,
 models/lasernet-small-accuracy.json), against the annotated labels and against the simulator's
 true boxes, through the C++ pipeline: lasernet-sim regenerates the fixed

@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """lasernet-eval on a seeded lasernet-sim sequence with detections made from the simulator's own
 boxes, where the answers are known: the true boxes as detections score AP 1 against the true
 boxes; against the noisy annotations, detections whose scale is the annotation noise are far

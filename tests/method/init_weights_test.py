@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """train_lasernet.py train --init-weights M.lnw starts from a converted model, and --warmup ramps
 the learning rate of its fresh optimizer.
 

@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """lasernet-sim then lasernet-label-uncertainty on one seeded sequence, checking what the paper
 assumes of the heuristic: labels the simulator annotated worse (larger annotation noise) get a
 lower hull IoU, hence a larger label scale.

@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The trainer's up-sampling (lasernet_model.phase_conv_transpose2d: one ordinary convolution per
 output phase, interleaved) against nn.ConvTranspose2d, values and gradients, for the up-sampling
 kernels and strides a configuration can give (upsample_padding's rule).

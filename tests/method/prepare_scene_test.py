@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """train_lasernet.py prepare --bikes N: the simulator gets the count, the record says it, and a
 folder prepared for another scene is refused rather than silently reused.
 

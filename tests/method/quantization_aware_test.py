@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """tools/reference/quantization_aware.py computes what the engine's int8 plan computes, and
 train_lasernet.py train --quantization-aware trains through it.
 

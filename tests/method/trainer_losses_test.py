@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The trainer's box-loss corner symmetry and class weights (tools/reference/train_lasernet.py),
 on one hand-placed vehicle pixel.
 

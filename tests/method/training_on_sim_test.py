@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The thin training path on the simulator's boxes: lasernet-sim, lasernet-label-uncertainty, then
 lasernet-train-regression with NLL, with KL and the heuristic label scales, and with KL and the
 simulator's true annotation noise. Checks the paper's argument on these real runs.

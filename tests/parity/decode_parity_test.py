@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """Decoding parity: the detector's decoding (through tests/detector/decode_dump.cpp) against the
 reference's torch decode() in float64, on random head values at random points.
 

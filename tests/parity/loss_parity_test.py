@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """The C++ losses and their analytic gradients against PyTorch autograd of the trainer's torch
 losses (tools/reference/lasernet_losses.py: paper eqs. 4 and 11; focal loss), on a grid of
 errors, label scales and predicted scales.

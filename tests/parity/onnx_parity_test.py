@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """ONNX route end to end: PyTorch modules -> torch.onnx.export -> lasernet-convert --onnx ->
 lasernet-infer, compared with PyTorch's own forward pass; and ONNX models that must be refused.
 

@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """End-to-end parity: PyTorch reference checkpoints -> lasernet-convert -> lasernet-infer, compared
 with the reference's own forward pass, plus checkpoints that must be refused.
 

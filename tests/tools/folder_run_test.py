@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """lasernet-detect over a folder as a fleet run uses it, end to end through the CLI: interrupted
 runs (SIGTERM, SIGINT, SIGKILL) leave only complete outputs and --resume finishes them with the
 results of an uninterrupted run; --shard I/N partitions the folder; --jobs gives the same per-sweep

@@ -1,4 +1,3 @@
-#!/usr/bin/python3
 """End-to-end regression tests of the command-line tools against what a hostile or careless user
 gives them (issue 17): each case either gets a clear error that names the problem, with exit status
 1 or 2 and never a signal or a hang, or gives the right result, checked independently.
