@@ -16,6 +16,7 @@ import pytest
 
 import lasernet
 from lasernet_testing import ROOT
+from lasernet_testing import tool as tool_in
 
 TOOLS = os.environ["LASERNET_TOOLS"]
 WORK = os.environ["LASERNET_WORK"]
@@ -24,7 +25,7 @@ SAMPLE = os.path.join(ROOT, "models", "sample", "000000.bin")
 
 
 def tool(name):
-    return os.path.join(TOOLS, name.split("-")[1], name)
+    return tool_in(TOOLS, name)
 
 
 def detect_json(sweep, threads=1, model=MODEL):

@@ -82,9 +82,9 @@ TEST(KittiLabels, TranslationMovesTheLocationAndBoxesBehindTheCameraHaveNoTwoDim
   for (int f = 4; f < 8; ++f) EXPECT_EQ(field(behind, f), -1) << f;
 }
 
-// The permutation calibration's image: 700 px focal length at (600, 180), KITTI's 1242 x 375.
-// u = 700 x / z + 600, v = 700 y / z + 180 in camera coordinates (x = -LiDAR y, y = 1.73 - height
-// above the bottom... as above), so the hand-computed edges below follow from the box's corners.
+// The permutation calibration's image: 700 px focal length at (600, 180), KITTI's 1242 x 375, so
+// u = 700 x / z + 600 and v = 700 y / z + 180 in camera coordinates (x = -LiDAR y, y = 1.73 m at
+// the box's bottom and 0.2 m at its 1.53 m roof, z = LiDAR x): the edges below follow by hand.
 TEST(KittiLabels, TwoDimensionalBoxesAreClippedToTheImage) {
   const KittiCalibration calib = permutation_calibration();
   const KittiImage image;
