@@ -27,8 +27,8 @@ target_link_libraries(lasernet_soak PRIVATE lasernet_detector)
 
 # The driver of an A/B of two builds in one process (tools/scripts/ab-conv2d.sh). The script
 # compiles the layer module it loads against each build with one command line, so that neither
-# build's kernels land at a different place in its module: two CMake-built and script-built copies
-# of the same kernels read 0.95x.
+# build's kernels land at a different place in its module (docs/log/performance.md, "Figures
+# moved from code comments").
 add_executable(lasernet_ab_conv2d ab/ab_conv2d.cpp)
 target_include_directories(lasernet_ab_conv2d PRIVATE ${PROJECT_SOURCE_DIR}/kernels/include ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(lasernet_ab_conv2d PRIVATE ${CMAKE_DL_LIBS})

@@ -36,37 +36,37 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # multiply-accumulate: the inner loop is the one with most of these, not the epilogue's FMLAs)
 KERNELS = [
     (
-        "fp32 brgemm:neon, 5 px x 16 ch",
-        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm_conv_xsimd.cpp.o",
+        "fp32 brgemm_f32_5x16_neon, 5 px x 16 ch",
+        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/brgemm/brgemm_f32_xsimd.cpp.o",
         "tile<5, 4, (lasernet::kernels::detail::neon::(anonymous namespace)::Residual)2>(",
         20,
         "fmla",
     ),
     (
         "fp32 NCHW GEMM (neon), 8 x 8",
-        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm_xsimd.cpp.o",
+        "kernels/CMakeFiles/lasernet_gemm_neon.dir/src/gemm/gemm_xsimd.cpp.o",
         "micro_kernel<8,",
         16,
         "fmla",
     ),
     (
-        "bf16 brgemm:neon_bf16, 4 px x 24 ch",
-        "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm_conv_neon_bf16.cpp.o",
+        "bf16 brgemm_bf16_4x24_neon_bf16, 4 px x 24 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_bf16.dir/src/brgemm/brgemm_bf16_4x24_neon_bf16.cpp.o",
         "tile<lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Bf16Ops, 4, 6, "
         "(lasernet::kernels::detail::neon_bf16::(anonymous namespace)::Output)0>(",
         24,
         "bfmmla",
     ),
     (
-        "int8 brgemm:neon_dotprod, 4 px x 16 ch",
-        "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm_conv_neon_dotprod.cpp.o",
+        "int8 brgemm_u8s8_4x16_neon_dotprod, 4 px x 16 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_dotprod.dir/src/brgemm/brgemm_u8s8_4x16_neon_dotprod.cpp.o",
         "tile<4, 4, (lasernet::kernels::detail::brgemm::Int8Output)0>(",
         16,
         "sdot",
     ),
     (
-        "int8 brgemm:neon_i8mm, 4 px x 24 ch",
-        "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm_conv_neon_i8mm.cpp.o",
+        "int8 brgemm_u8s8_4x24_neon_i8mm, 4 px x 24 ch",
+        "kernels/CMakeFiles/lasernet_brgemm_neon_i8mm.dir/src/brgemm/brgemm_u8s8_4x24_neon_i8mm.cpp.o",
         "tile<lasernet::kernels::detail::neon_i8mm::(anonymous namespace)::Int8Ops, 4, 6, "
         "(lasernet::kernels::detail::brgemm::Int8Output)0>(",
         24,

@@ -22,11 +22,11 @@ function(lasernet_runnable var target)
     set(${var} $<TARGET_FILE:${target}> PARENT_SCOPE)
   endif()
 endfunction()
-# Under qemu the network runs some 370 times slower than natively (the shipped model: 23 s a sweep
-# instead of 63 ms): the scripts' per-tool timeouts stretch, the parity test leaves out the
-# full-size LaserNet (77 GMAC), and the tests that run the detector over many sweeps or many
-# hostile inputs are labelled emulated-slow, which tools/scripts/run-tests.sh leaves out of a cross
-# build's run (ctest -L emulated-slow runs them, in some four hours of emulated CPU time). The
+# Under qemu the network runs hundreds of times slower than natively (docs/log/performance.md,
+# "Figures moved from code comments"): the scripts' per-tool timeouts stretch, the parity test
+# leaves out the full-size LaserNet (77 GMAC), and the tests that run the detector over many sweeps
+# or many hostile inputs are labelled emulated-slow, which tools/scripts/run-tests.sh leaves out of
+# a cross build's run (ctest -L emulated-slow runs them, in hours of emulated CPU time). The
 # tests labelled dispatch are the ones run again on CPUs with fewer extensions
 # (LASERNET_QEMU_CPU=neoverse-n1: dotprod alone; cortex-a57: none).
 # The Python tests run under pytest with the options of tests/conftest.py: the build's tools, and
@@ -42,9 +42,8 @@ if(LASERNET_SANITIZE)
 endif()
 set(LASERNET_LONG_TEST_PROPERTIES TIMEOUT 900)
 if(CMAKE_CROSSCOMPILING_EMULATOR)
-  # 60 sweeps at 23 s each (fp32), then 60 more for a low-precision comparison: bf16's at some 75 s,
-  # qemu's BFMMLA being slow, int8's after its calibration. Two such tests sharing the 2 cores
-  # took 1 h 27 min (int8) and some 2 h 30 min (bf16).
+  # 60 sweeps in fp32, then 60 more for a low-precision comparison (bf16's slower still, qemu's
+  # BFMMLA being slow; int8's after its calibration): hours each under emulation.
   set(LASERNET_LONG_TEST_PROPERTIES LABELS emulated-slow TIMEOUT 21600)
 endif()
 foreach(tool IN ITEMS lasernet-calibrate lasernet-convert lasernet-detect lasernet-eval lasernet-infer lasernet-label-uncertainty
@@ -272,9 +271,9 @@ add_test(NAME method.eval_on_sim
 if(LASERNET_HAVE_PYTHON)
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/python-module)
   add_test(NAME python.module
-    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/python)
-  set_tests_properties(python.module PROPERTIES RUN_SERIAL TRUE ENVIRONMENT
-    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;LASERNET_TOOLS=${PROJECT_BINARY_DIR}/tools;LASERNET_WORK=${CMAKE_CURRENT_BINARY_DIR}/python-module")
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/python --bin ${PROJECT_BINARY_DIR}/tools
+      --work ${CMAKE_CURRENT_BINARY_DIR}/python-module)
+  set_tests_properties(python.module PROPERTIES RUN_SERIAL TRUE ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
   add_test(NAME python.pip_install
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/pip_install_test.sh ${PROJECT_SOURCE_DIR}
       ${CMAKE_CURRENT_BINARY_DIR}/pip-install)
@@ -318,6 +317,8 @@ if(NOT LASERNET_SANITIZE)
       COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/ablation_campaign_test.py ${lasernet_pytest_build}
         --work ${CMAKE_CURRENT_BINARY_DIR}/ablation-campaign)
     set_tests_properties(method.ablation_campaign PROPERTIES TIMEOUT 900)
+    # The campaign's table and reliability diagrams from a hand-made ledger.
+    add_test(NAME method.ablation_report COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/ablation_report_test.py)
     # The trainer started from a converted model (--init-weights), its learning rate ramped (--warmup).
     add_test(NAME method.init_weights
       COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/init_weights_test.py ${lasernet_pytest_build}

@@ -28,7 +28,7 @@ def pytest_addoption(parser):
     )
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def bin_dir(request):
     path = request.config.getoption("--bin")
     if not path:
@@ -36,10 +36,10 @@ def bin_dir(request):
     return os.path.abspath(path)
 
 
-@pytest.fixture
-def work(request, tmp_path):
+@pytest.fixture(scope="session")
+def work(request, tmp_path_factory):
     path = request.config.getoption("--work")
-    return os.path.abspath(path) if path else str(tmp_path)
+    return os.path.abspath(path) if path else str(tmp_path_factory.mktemp("work"))
 
 
 @pytest.fixture

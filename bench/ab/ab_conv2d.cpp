@@ -2,7 +2,8 @@
 // the same buffers, and prints each one's median GFLOPS and the median ratio of their times:
 //   lasernet_ab_conv2d A.so B.so channels height width stride_w threads [rounds]
 // Each round times three calls of A and three of B, and odd rounds run B first: whichever ran
-// second in a pair measured 2-5% slower on this project's VM. Sharing the buffers keeps the two
+// second in a pair measured slower on this project's VM (docs/log/performance.md, "Figures moved
+// from code comments"). Sharing the buffers keeps the two
 // from differing by where their allocations fell in the caches. See tools/scripts/ab-conv2d.sh.
 #include <dlfcn.h>
 

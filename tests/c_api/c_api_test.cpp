@@ -252,7 +252,7 @@ TEST(CApi, Bf16IsRefusedByNameWithoutItsDotProductAndDetectsWithIt) {
     Handle h;
     EXPECT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), &options, &h.d),
               LASERNET_ERROR_INVALID_ARGUMENT);
-    EXPECT_THAT(lasernet_last_create_error(), HasSubstr(lasernet::test::needs(lasernet::test::kBf16Implementation,
+    EXPECT_THAT(lasernet_last_create_error(), HasSubstr(lasernet::test::needs(lasernet::test::bf16_implementation(),
                                                                               lasernet::kernels::kBf16DotFeature)));
   }
   if (!lasernet::test::bf16_runs()) GTEST_SKIP() << "this CPU lacks bf16 dot products";

@@ -129,14 +129,16 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
   const auto input = testing::random_input(5 * 16 * 40);
   std::string scalar_step;
   const auto scalar = run_under_isa(kernels::Isa::kScalar, input, scalar_step);
-  EXPECT_THAT(scalar_step, HasSubstr(" nchw f32 gemm"));
+  EXPECT_THAT(scalar_step, HasSubstr(" nchw f32 im2col_gemm_f32_nchw"));
   // Different micro-kernels sum K in different blocks: relative 1e-5 as in the rewrite test.
   const float tolerance = 1e-5f * max_abs(scalar);
   for (kernels::Isa isa : kernels::supported_isas()) {
     std::string step;
     const auto got = run_under_isa(isa, input, step);
     if (isa != kernels::Isa::kScalar) {
-      EXPECT_THAT(step, HasSubstr(std::string(" nhwc f32 brgemm:") + kernels::isa_name(isa)));
+      // The batch-reduce GEMM of that ISA: brgemm_f32_<tile>_<isa>.
+      EXPECT_THAT(step, ::testing::ContainsRegex(std::string(" nhwc f32 brgemm_f32_[0-9]+x[0-9]+_") +
+                                                 kernels::isa_name(isa) + "( |$)"));
     }
     for (std::size_t i = 0; i < got.size(); ++i)
       ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;
@@ -144,7 +146,7 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
   // NHWC without SIMD is the plain-loop reference implementation.
   std::string reference_step;
   const auto reference = run_under_isa(kernels::Isa::kScalar, input, reference_step, LayoutChoice::kNhwc);
-  EXPECT_THAT(reference_step, HasSubstr(" nhwc f32 reference"));
+  EXPECT_THAT(reference_step, HasSubstr(" nhwc f32 reference_f32_nhwc"));
   for (std::size_t i = 0; i < reference.size(); ++i) ASSERT_NEAR(reference[i], scalar[i], tolerance) << i;
 }
 
@@ -208,7 +210,7 @@ TEST(Network, Bf16AgreesWithFp32WithinItsRoundingWithAndWithoutRewrites) {
           step.find("extract_1a.blocks.0.skip_conv") != std::string::npos) {
         EXPECT_THAT(step, HasSubstr(" nhwc f32 ")) << step;
       } else {
-        EXPECT_THAT(step, HasSubstr(std::string(" nhwc bf16 ") + test::kBf16Implementation)) << step;
+        EXPECT_THAT(step, HasSubstr(std::string(" nhwc bf16 ") + test::bf16_implementation())) << step;
       }
     }
     if (rewrite) {
@@ -252,7 +254,7 @@ TEST(Network, Bf16IsRefusedByNameWhereItCannotRun) {
       ADD_FAILURE() << "bf16 loaded with its dot product withheld";
     } catch (const std::invalid_argument& e) {
       EXPECT_THAT(e.what(), HasSubstr("precision bf16"));
-      EXPECT_THAT(e.what(), HasSubstr(test::needs(test::kBf16Implementation, kernels::kBf16DotFeature)));
+      EXPECT_THAT(e.what(), HasSubstr(test::needs(test::bf16_implementation(), kernels::kBf16DotFeature)));
     }
   }
   options.layout = LayoutChoice::kNchw;

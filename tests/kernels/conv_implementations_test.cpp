@@ -1,11 +1,14 @@
 #include "lasernet/kernels/conv_implementations.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 #include <random>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -98,6 +101,9 @@ std::vector<Case> cases() {
       conv_case(7, 40, 3, 22, 1, 2, true),
       upsample_case(64, 128, 2, 9, 8, 4),
       upsample_case(13, 21, 3, 5, 3, 2),
+      // A window of 81 taps, more than a table on the stack would hold: the tap tables are the
+      // caller's workspace, sized by the window.
+      conv_case(6, 20, 10, 14, 9, 1, true),
   };
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> coin(0, 1), small(1, 40), extra(0, 5);
@@ -241,38 +247,60 @@ TEST(ConvImplementations, MatchTheReferenceOnEveryIsaAndThreadCount) {
   EXPECT_GT(checked, 200);
 }
 
+// XNNPACK's naming: algorithm, activation type, tile (pixels x channels) and ISA, or the layout
+// for the generic ones; unique, so a profile line names one variant.
+TEST(ConvImplementations, EveryEntryIsNamedByItsTypeTileAndIsa) {
+  const std::map<DType, std::string> type_token = {{DType::kF32, "f32"}, {DType::kBf16, "bf16"}, {DType::kU8, "u8s8"}};
+  std::set<std::string> names;
+  for (const ConvImplementation& impl : kernels::conv_implementations()) {
+    const std::string name = impl.name;
+    EXPECT_TRUE(names.insert(name).second) << name << " is listed twice";
+    const std::string token = "_" + type_token.at(impl.activations) + "_";
+    EXPECT_NE(name.find(token), std::string::npos) << name << " does not state " << token;
+    if (name.rfind("brgemm_", 0) == 0) {
+      // The ISA is what the tile needs: the name ends with the level its features reach.
+      EXPECT_THAT(name, ::testing::ContainsRegex("_[0-9]+x[0-9]+_[a-z0-9_]+$")) << name;
+      EXPECT_NE(impl.features, 0u) << name;
+    } else {
+      EXPECT_EQ(impl.features, 0u) << name << " needs features but is not a tile";
+      EXPECT_THAT(name, ::testing::EndsWith(std::string("_") + kernels::layout_name(impl.layout)));
+    }
+  }
+  EXPECT_GE(names.size(), 3u);
+}
+
 TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers) {
   ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
   {
     test::ScopedIsa cap(kernels::Isa::kScalar);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
     const Layout nhwc = Layout::kNhwc;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nhwc).name, "reference");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nhwc).name, "reference_f32_nhwc");
   }
 #if defined(__aarch64__)
   // NEON is every AArch64 CPU's; withholding it leaves the NCHW GEMM.
-  EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:neon");
+  EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_5x16_neon");
   {
     test::ScopedFeatureMask mask(kernels::kFeatureAsimd);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
   }
 #else
   if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
     test::ScopedIsa cap(kernels::Isa::kAvx2);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx2");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_3x32_avx2");
     const Layout nchw = Layout::kNchw;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nchw).name, "gemm");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nchw).name, "im2col_gemm_f32_nchw");
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx512) {
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm:avx512");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_6x64_avx512");
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
     // Withholding one feature of a level withholds the implementations that need it.
     test::ScopedFeatureMask mask(kernels::kFeatureFma);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "gemm");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
   }
 #endif
-  EXPECT_STREQ(kernels::conv_implementations().back().name, "reference");
+  EXPECT_STREQ(kernels::conv_implementations().back().name, "reference_f32_nhwc");
   layer.window.batch = 2;
   EXPECT_THROW(kernels::choose_conv_implementation(layer), std::invalid_argument);
 }
@@ -280,7 +308,7 @@ TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers)
 TEST(ConvImplementations, Bf16IsChosenOnlyWhereItsDotProductIsActiveAndOtherwiseRefusedByName) {
   const ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
   if ((kernels::detected_features() & kernels::kBf16DotFeature) != 0) {
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kBf16).name, test::kBf16Implementation);
+    EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kBf16).name, test::bf16_implementation());
     // fp32 never picks a bf16 implementation, even where one is listed first.
     EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kF32).name, test::best_f32_implementation());
   }
@@ -290,7 +318,7 @@ TEST(ConvImplementations, Bf16IsChosenOnlyWhereItsDotProductIsActiveAndOtherwise
     ADD_FAILURE() << "a bf16 implementation was chosen with " << kernels::feature_name(kernels::kBf16DotFeature)
                   << " withheld";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(test::needs(test::kBf16Implementation, kernels::kBf16DotFeature)),
+    EXPECT_NE(std::string(e.what()).find(test::needs(test::bf16_implementation(), kernels::kBf16DotFeature)),
               std::string::npos)
         << e.what();
   }
@@ -362,7 +390,8 @@ TEST(ConvImplementations, Bf16MatchesItsReferenceTwinOnBothOutputTypesAndThreadC
           std::vector<Bf16> y_bf16(outputs, kernels::float_to_bf16(kFiller));
           t.output_dtype = output;
           t.output = output == DType::kF32 ? static_cast<void*>(y.data()) : static_cast<void*>(y_bf16.data());
-          impl.run(c.layer, packed.data(), t, nullptr, 0, threads);
+          AlignedBuffer workspace(impl.workspace_floats(c.layer, threads));
+          impl.run(c.layer, packed.data(), t, workspace.data(), workspace.size(), threads);
           if (output == DType::kBf16)
             for (std::size_t i = 0; i < outputs; ++i) y[i] = kernels::bf16_to_float(y_bf16[i]);
           for (std::int64_t p = 0; p < oh * ow; ++p) {
@@ -395,14 +424,14 @@ TEST(ConvImplementations, Bf16MatchesItsReferenceTwinOnBothOutputTypesAndThreadC
 TEST(ConvImplementations, Int8IsChosenOnlyWhereItsDotProductIsActiveAndOtherwiseRefusedByName) {
   const ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
   if ((kernels::detected_features() & kernels::kInt8DotFeature) != 0) {
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kU8).name, test::int8_implementation());
-    EXPECT_STRNE(kernels::choose_conv_implementation(layer).name, test::int8_implementation());
+    EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kU8).name, test::int8_implementation());
+    EXPECT_NE(kernels::choose_conv_implementation(layer).name, test::int8_implementation());
   }
 #if defined(__aarch64__)
   // Without I8MM's USMMLA, DotProd's SDOT (with its flipped activations) takes the layer.
   if ((kernels::detected_features() & kernels::kFeatureDotProd) != 0) {
     test::ScopedFeatureMask no_i8mm(kernels::kFeatureI8mm);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kU8).name, "brgemm:neon_dotprod");
+    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kU8).name, "brgemm_u8s8_4x16_neon_dotprod");
   }
 #endif
   test::ScopedFeatureMask mask(kernels::kInt8DotFeature);
@@ -571,7 +600,8 @@ TEST(ConvImplementations, Int8MatchesItsReferenceTwinExactlyAndTheFp32Definition
                                    kernels::dtype_name(output) + " threads:" + std::to_string(threads);
           std::vector<std::uint8_t> y(outputs * 4, 0xA5);
           t.output = y.data();
-          impl.run(c.layer, packed.data(), t, nullptr, 0, threads);
+          AlignedBuffer workspace(impl.workspace_floats(c.layer, threads));
+          impl.run(c.layer, packed.data(), t, workspace.data(), workspace.size(), threads);
           // Bytes past the output, and each pixel's channels past the slice, keep the filler.
           ASSERT_EQ(y, expected_bytes) << what;
           ++checked;
@@ -737,7 +767,8 @@ TEST(Bf16, TheKernelsStoreRoundsExactlyAsFloatToBf16) {
   ConvTensors t;
   t.input = x.data(), t.input_stride = 2;
   t.output = y.data(), t.output_stride = kChannels, t.output_dtype = DType::kBf16;
-  impl.run(layer, packed.data(), t, nullptr, 0, 1);
+  AlignedBuffer workspace(impl.workspace_floats(layer, 1));
+  impl.run(layer, packed.data(), t, workspace.data(), workspace.size(), 1);
   for (std::int64_t i = 0; i < kChannels; ++i) {
     if (std::isnan(bias[i])) {
       ASSERT_TRUE(std::isnan(kernels::bf16_to_float(y[i]))) << i;

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "lasernet/kernels/conv_implementations.h"
+#include "lasernet/kernels/dtype.h"
 #include "lasernet/kernels/isa.h"
 
 namespace lasernet::test {
@@ -36,35 +38,33 @@ class ScopedFeatureMask {
   kernels::CpuFeatures previous_;
 };
 
-// This build's names for the low-precision convolutions and the feature each needs beyond the
-// fp32 level (kernels::kBf16DotFeature, kernels::kInt8DotFeature), for tests that check which
-// implementation runs or that its refusal names the missing feature.
-#if defined(__aarch64__)
-inline constexpr const char* kBf16Implementation = "brgemm:neon_bf16";
-// The int8 tile an unrestricted load picks: USMMLA where I8MM is active, SDOT otherwise; a refusal
-// for want of dotprod names both.
-inline const char* int8_implementation() {
-  return (kernels::active_features() & kernels::kFeatureI8mm) != 0 ? "brgemm:neon_i8mm" : "brgemm:neon_dotprod";
+// The first implementation of `activations` in kernels::conv_implementations() that needs no
+// feature outside `features`: what a load picks on a CPU with those features. Tests ask the list
+// rather than keep its names, so a new variant changes no test's expectations.
+inline std::string first_implementation(kernels::DType activations, kernels::CpuFeatures features) {
+  for (const kernels::ConvImplementation& impl : kernels::conv_implementations())
+    if (impl.activations == activations && (impl.features & ~features) == 0) return impl.name;
+  return "none";
 }
-#else
-inline constexpr const char* kBf16Implementation = "brgemm:avx512_bf16";
-inline const char* int8_implementation() { return "brgemm:avx512_vnni"; }
-#endif
 
-// The fp32 implementation an unrestricted load picks for an NHWC layer on this CPU.
+// The bf16 and int8 implementations an unrestricted load picks on a CPU with their dot products
+// (their names are what a refusal names when that feature is withheld).
+inline std::string bf16_implementation() {
+  return first_implementation(kernels::DType::kBf16, kernels::active_features() | kernels::kBf16DotFeature);
+}
+inline std::string int8_implementation() {
+  return first_implementation(kernels::DType::kU8, kernels::active_features() | kernels::kInt8DotFeature);
+}
+
+// The fp32 implementation an unrestricted load picks on this CPU.
 inline std::string best_f32_implementation() {
-#if defined(__aarch64__)
-  return "brgemm:neon";
-#else
-  if (kernels::detected_isa() == kernels::Isa::kAvx512) return "brgemm:avx512";
-  return kernels::detected_isa() == kernels::Isa::kAvx2 ? "brgemm:avx2" : "gemm";
-#endif
+  return first_implementation(kernels::DType::kF32, kernels::detected_features());
 }
 
 // "<implementation> needs <feature>", the refusal choose_conv_implementation gives when only that
 // feature is missing.
-inline std::string needs(const char* implementation, kernels::CpuFeature feature) {
-  return std::string(implementation) + " needs " + kernels::feature_name(feature);
+inline std::string needs(const std::string& implementation, kernels::CpuFeature feature) {
+  return implementation + " needs " + kernels::feature_name(feature);
 }
 
 inline bool bf16_runs() { return (kernels::active_features() & kernels::kBf16DotFeature) != 0; }

@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 import torch
 
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 
 
 CAMPAIGN = os.path.join(ROOT, "tools", "reference", "ablation_campaign.py")
@@ -28,12 +28,7 @@ def test_ablation_campaign(bin_dir, work):
     args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     ledger, work = os.path.join(args.work, "ledger"), os.path.join(args.work, "campaign")
-    failures = []
-
-    def check(name, condition, detail=""):
-        print(f"{'ok  ' if condition else 'FAIL'}  {name} {'' if condition else detail}", flush=True)
-        if not condition:
-            failures.append(name)
+    check = Checks()
 
     def campaign(*options):
         return subprocess.run(
@@ -99,7 +94,9 @@ def test_ablation_campaign(bin_dir, work):
         sorted(os.listdir(run)) == ["log.txt", "model.lnw", "scores.json", "train.log"],
         str(sorted(os.listdir(run))),
     )
-    assert os.path.exists(os.path.join(run, "scores.json")), f"no scores.json, the rest cannot be checked: {failures}"
+    assert os.path.exists(
+        os.path.join(run, "scores.json")
+    ), f"no scores.json, the rest cannot be checked: {check.failures}"
     scores = json.load(open(os.path.join(run, "scores.json")))
     check(
         "scores.json names the run",
@@ -123,6 +120,34 @@ def test_ablation_campaign(bin_dir, work):
         "against labels too, calibration null where nothing matched",
         "against_labels" in scores and (coverage is None or 0 <= coverage <= 1),
         json.dumps(scores["against_labels"])[:300],
+    )
+    curve = scores["against_true_boxes"]["classes"]["vehicle"]["calibration_curve"]
+    check(
+        "with the reliability curve lasernet-eval reports (null where nothing matched)",
+        curve is None or (len(curve["expected"]) == 99 and len(curve["observed"]) == 99),
+        json.dumps(curve)[:200],
+    )
+    # rescore has nothing to add to a run scored by this lasernet-eval; report tables the run.
+    rescored = subprocess.run(
+        [sys.executable, CAMPAIGN, "rescore", "--bin", args.bin, "--ledger", ledger, "--work", work],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    check("rescore leaves a current run as it is", rescored.returncode == 0 and rescored.stdout == "", rescored.stdout)
+    figures = os.path.join(args.work, "figures")
+    reported = subprocess.run(
+        [sys.executable, CAMPAIGN, "report", "--ledger", ledger, "--figures", figures],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    check(
+        "report tables the run and draws its row",
+        reported.returncode == 0
+        and "| nll | 1 | " in reported.stdout
+        and open(os.path.join(figures, "calibration-nll.svg")).read().startswith("<svg"),
+        reported.stdout + reported.stderr,
     )
     third = campaign()
     check(
@@ -160,4 +185,4 @@ def test_ablation_campaign(bin_dir, work):
         models.append(torch.load(os.path.join(out, "model.pt"), weights_only=False)["state_dict"])
     name = next(k for k in models[0] if k.endswith("weight"))
     check("--seed changes the initial weights", not torch.equal(models[0][name], models[1][name]))
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

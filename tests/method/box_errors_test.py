@@ -24,7 +24,7 @@ import os
 import tempfile
 
 from box_errors import collect, confusion
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 
 
 def box(x, y, heading, length, width):
@@ -64,11 +64,7 @@ def test_box_errors():
         sweeps, labelled, matched, points = collect(detections, os.path.join(work, "heldout"), "bike", 1.0)
         table, confusion_sweeps = confusion(detections, os.path.join(work, "heldout"), 1.0)
 
-    failures = []
-
-    def check(name, ok):
-        print(f"{'ok  ' if ok else 'FAIL'}  {name}")
-        failures.extend([] if ok else [name])
+    check = Checks()
 
     close = lambda a, b: all(abs(x - y) < 1e-9 for x, y in zip(a, b))  # noqa: E731
     check(f"one sweep read: {sweeps}", sweeps == 1)
@@ -95,4 +91,4 @@ def test_box_errors():
         check("a folder without detections is an error", False)
     except ValueError as error:
         check(f"a folder without detections is an error naming it: {error}", "no-such-folder" in str(error))
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

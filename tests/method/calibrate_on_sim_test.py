@@ -17,7 +17,7 @@ import random
 import subprocess
 from types import SimpleNamespace
 
-from lasernet_testing import SHIPPED_MODEL, tool
+from lasernet_testing import SHIPPED_MODEL, Checks, tool
 
 
 TRUE_ALONG, TRUE_ACROSS, CLAIMED, SHORTFALL = 0.05, 0.02, 0.4, 0.1
@@ -115,15 +115,11 @@ def test_calibrate_on_sim(bin_dir, work):
         text=True,
     )
     print(result.stdout, result.stderr)
-    failures = []
-
-    def check(name, condition):
-        print(("ok    " if condition else "FAIL  ") + name)
-        failures.extend([] if condition else [name])
+    check = Checks()
 
     check("lasernet-calibrate succeeds", result.returncode == 0)
     if result.returncode != 0:
-        return 1
+        check.verify()
     maps = json.load(open(fitted))["postprocess"]["calibration"]
     for cls in ("vehicle", "pedestrian"):
         m = maps[cls]
@@ -184,5 +180,4 @@ def test_calibrate_on_sim(bin_dir, work):
         [args.calibrate, "--labels", sequence, "--detections", raw, "--output", fitted], capture_output=True, text=True
     )
     check("a missing --model is a usage error", missing.returncode == 2 and "--model" in missing.stderr)
-    print(f"{len(failures) == 0 and 'all' or len(failures)} checks {'passed' if not failures else 'failed'}")
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

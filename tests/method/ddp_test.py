@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import torch
 
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 
 
 TRAINER = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
@@ -151,12 +151,7 @@ def test_data_parallel_training(work):
     config = os.path.join(work, "config.json")
     with open(config, "w", encoding="utf-8") as f:
         json.dump(CONFIG, f)
-    failures = []
-
-    def check(ok, message):
-        print(("ok    " if ok else "FAIL  ") + message, flush=True)
-        if not ok:
-            failures.append(message)
+    check = Checks()
 
     ddp, ddp_out = train(work, "ddp", config, data, processes=2)
     accumulated, _ = train(work, "accumulate", config, data, extra=("--accumulate", "2"))
@@ -164,25 +159,25 @@ def test_data_parallel_training(work):
     moved = max_difference(parameters(accumulated), parameters(single))
     difference = max_difference(parameters(ddp), parameters(accumulated))
     check(
-        difference <= TOLERANCE,
         f"2 processes x batch 2 against 1 process accumulating 2 x batch 2, {STEPS} steps: max |parameter difference| "
         f"{difference:.2e} (tolerance {TOLERANCE:.0e})",
+        difference <= TOLERANCE,
     )
     check(
-        moved > 100 * TOLERANCE,
         f"negative control: 1 process of batch 2 per step differs by {moved:.2e} from the accumulated run "
         f"(must exceed {100 * TOLERANCE:.0e})",
+        moved > 100 * TOLERANCE,
     )
     log_lines = open(os.path.join(ddp, "log.txt"), encoding="utf-8").read().splitlines()
     check(
-        len(log_lines) == 1 and "step 4" in log_lines[0] and "4 samples per step" in ddp_out,
         f"rank 0 alone logs: {len(log_lines)} line(s) for 1 epoch ({log_lines[:1]}); "
         f"'{ddp_out.strip().splitlines()[-1] if ddp_out.strip() else ''}'",
+        len(log_lines) == 1 and "step 4" in log_lines[0] and "4 samples per step" in ddp_out,
     )
     resumed, resumed_out = train(work, "ddp", config, data, processes=2, extra=("--resume",), steps=STEPS + 2)
     state = torch.load(os.path.join(resumed, "checkpoint.pt"))
     check(
-        "resumed at epoch 1, step 4" in resumed_out and state["step"] == STEPS + 2,
         f"resumed under torchrun to step {state['step']}",
+        "resumed at epoch 1, step 4" in resumed_out and state["step"] == STEPS + 2,
     )
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

@@ -122,6 +122,18 @@ def test_eval_on_sim(bin_dir, work):
     print(f"vehicle calibration gap: scale = annotation noise {gap_honest:.3f}, a tenth of it {gap_over:.3f}")
     if not gap_over > gap_honest + 0.1:
         failures.append("over-confident scales are not clearly worse calibrated")
+    # The reliability curve the report carries is the one the gap summarises: its mean absolute
+    # difference from the diagonal, over 99 levels 1/100 apart (sums of 99 doubles: 1e-12).
+    for report_name, report in (("honest", honest), ("over-confident", overconfident)):
+        curve = report["classes"]["vehicle"]["calibration_curve"]
+        levels = [(i + 1) / 100 for i in range(99)]
+        mean_gap = sum(abs(o - e) for e, o in zip(curve["expected"], curve["observed"])) / len(curve["expected"])
+        if (
+            len(curve["expected"]) != 99
+            or max(abs(e - level) for e, level in zip(curve["expected"], levels)) > 1e-12
+            or abs(mean_gap - report["classes"]["vehicle"]["calibration_gap"]) > 1e-12
+        ):
+            failures.append(f"{report_name}: the calibration curve does not give its gap")
     for name in ("calibration.svg", "precision_recall.svg", "bev_000000.svg"):
         if not open(os.path.join(args.work, "plots", name)).read().startswith("<svg"):
             failures.append(f"{name} is not an SVG")

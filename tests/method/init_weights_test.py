@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 import torch
 
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 from quantization_aware import read_weight_file
 
 
@@ -64,11 +64,7 @@ def test_init_weights(bin_dir, work):
     shutil.rmtree(args.work, ignore_errors=True)
     os.makedirs(args.work)
     work = lambda *name: os.path.join(args.work, *name)  # noqa: E731
-    failures = []
-
-    def check(ok, message):
-        print(("ok    " if ok else "FAIL  ") + message, flush=True)
-        failures.extend([] if ok else [message])
+    check = Checks()
 
     data = work("data")
     run(
@@ -119,14 +115,14 @@ def test_init_weights(bin_dir, work):
         measured[warmup] = moves(out, parameters, bound)
     largest, excess = measured[WARMUP]
     check(
-        excess <= 0 and largest >= bound * (1 - 1e-3),
         f"one step of warmup {WARMUP} from {os.path.basename(MODEL)} moved a parameter by at most {largest:.6e}, "
         f"the first step's rate {bound:.6e} (beyond it by one float32 spacing of the weight or less: "
         f"{excess:.1e})",
+        excess <= 0 and largest >= bound * (1 - 1e-3),
     )
     check(
-        measured[0][1] > bound,
         f"negative control: without warmup the same step moves a parameter by {measured[0][0]:.6e}",
+        measured[0][1] > bound,
     )
 
     other = json.load(open(CONFIG))
@@ -152,7 +148,7 @@ def test_init_weights(bin_dir, work):
         text=True,
     )
     check(
-        refused.returncode != 0 and "differ in modules" in refused.stderr,
         f"another network's configuration is refused: {refused.stderr.strip()[-300:]}",
+        refused.returncode != 0 and "differ in modules" in refused.stderr,
     )
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

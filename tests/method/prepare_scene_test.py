@@ -18,7 +18,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 
 
 TRAIN = os.path.join(ROOT, "tools", "reference", "train_lasernet.py")
@@ -59,11 +59,7 @@ def test_prepare_scene(bin_dir, work):
     args = SimpleNamespace(bin=bin_dir, work=work)
     shutil.rmtree(args.work, ignore_errors=True)
     defaults, more = os.path.join(args.work, "defaults"), os.path.join(args.work, "bikes12")
-    failures = []
-
-    def check(name, ok):
-        print(f"{'ok  ' if ok else 'FAIL'}  {name}")
-        failures.extend([] if ok else [name])
+    check = Checks()
 
     for data, extra in ((defaults, []), (more, ["--bikes", "12"])):
         result = prepare(args, data, extra)
@@ -83,4 +79,4 @@ def test_prepare_scene(bin_dir, work):
     )
     same = prepare(args, more, ["--bikes", "12"])
     check("the 12-bike folder kept for --bikes 12", same.returncode == 0)
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

@@ -31,7 +31,7 @@ import pytest
 import torch
 
 from lasernet_model import LaserNet
-from lasernet_testing import ROOT
+from lasernet_testing import ROOT, Checks
 from quantization_aware import FakeQuantLaserNet, load_weights, read_weight_file
 
 
@@ -58,11 +58,7 @@ def test_quantization_aware(bin_dir, work):
     os.makedirs(args.work)
     tool = lambda *name: os.path.join(args.bin, *name)  # noqa: E731
     work = lambda *name: os.path.join(args.work, *name)  # noqa: E731
-    failures = []
-
-    def check(ok, message):
-        print(("ok    " if ok else "FAIL  ") + message, flush=True)
-        failures.extend([] if ok else [message])
+    check = Checks()
 
     run([tool("sim", "lasernet-sim"), "--out", work("calibration"), "--sweeps", "4", "--seed", "301"])
     run([tool("sim", "lasernet-sim"), "--out", work("heldout"), "--sweeps", "2", "--seed", "101"])
@@ -124,27 +120,27 @@ def test_quantization_aware(bin_dir, work):
         activations_only = FakeQuantLaserNet(model, scales, quantize_weights=False)(torch.from_numpy(images))
     change = relative_rms(heads["fp32"], heads["int8"])
     check(
-        change > 1e-3,
         f"the engine's int8 head differs from fp32's by {100 * change:.2f}% (relative RMS): "
         "there is a quantization to simulate",
+        change > 1e-3,
     )
     agreement = relative_rms(heads["int8"], fake)
     check(
-        agreement <= AGREEMENT * change,
         f"fake-quantized head against the engine's int8 head: {100 * agreement:.3f}%, {agreement / change:.2f} of "
         f"int8's change (at most {AGREEMENT})",
+        agreement <= AGREEMENT * change,
     )
     fake_change = relative_rms(heads["fp32"], fake)
     check(
-        abs(fake_change / change - 1) <= 0.1,
         f"fake quantization changes fp32's head by {100 * fake_change:.3f}%, the engine's int8 by "
         f"{100 * change:.3f}% (within 10%)",
+        abs(fake_change / change - 1) <= 0.1,
     )
     missed = relative_rms(heads["int8"], activations_only)
     check(
-        missed > AGREEMENT * change,
         f"negative control: the activations alone, weights unquantized, differ from the engine's int8 by "
         f"{missed / change:.2f} of its change (must exceed {AGREEMENT})",
+        missed > AGREEMENT * change,
     )
 
     data = work("data")
@@ -189,7 +185,7 @@ def test_quantization_aware(bin_dir, work):
     )
     trained = torch.load(os.path.join(out, "model.pt"))["state_dict"]
     moved = max(float((trained[k] - parameters[k]).abs().max()) for k in parameters)
-    check(moved > 0, f"2 quantization-aware steps moved the parameters by up to {moved:.2e}")
+    check(f"2 quantization-aware steps moved the parameters by up to {moved:.2e}", moved > 0)
     run(
         [
             tool("convert", "lasernet-convert"),
@@ -219,7 +215,7 @@ def test_quantization_aware(bin_dir, work):
         text=True,
     )
     check(
-        refused.returncode != 0 and "has no activation scales" in refused.stderr,
         f"a file without activation scales is refused: {refused.stderr.strip()[-200:]}",
+        refused.returncode != 0 and "has no activation scales" in refused.stderr,
     )
-    assert not failures, f"{len(failures)} failure(s): {failures}"
+    check.verify()

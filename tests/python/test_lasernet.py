@@ -1,7 +1,7 @@
 """The lasernet Python module against the command-line tools it must agree with.
 
-Run by ctest (python.module) with PYTHONPATH at the build tree's python/ folder and
-LASERNET_TOOLS at its tools/ folder; LASERNET_WORK is a scratch folder.
+Run by ctest (python.module) with PYTHONPATH at the build tree's python/ folder, --bin at its
+tools/ folder and --work a scratch folder (tests/conftest.py).
 """
 
 import json
@@ -18,17 +18,16 @@ import lasernet
 from lasernet_testing import ROOT
 from lasernet_testing import tool as tool_in
 
-TOOLS = os.environ["LASERNET_TOOLS"]
-WORK = os.environ["LASERNET_WORK"]
 MODEL = os.path.join(ROOT, "models", "lasernet-small.lnw")
 SAMPLE = os.path.join(ROOT, "models", "sample", "000000.bin")
 
 
-def tool(name):
-    return tool_in(TOOLS, name)
+@pytest.fixture(scope="session")
+def tool(bin_dir):
+    return lambda name: tool_in(bin_dir, name)
 
 
-def detect_json(sweep, threads=1, model=MODEL):
+def detect_json(tool, sweep, threads=1, model=MODEL):
     out = subprocess.run(
         [tool("lasernet-detect"), "--model", model, "--input", sweep, "--threads", str(threads)],
         check=True,
@@ -39,8 +38,8 @@ def detect_json(sweep, threads=1, model=MODEL):
 
 
 @pytest.fixture(scope="module")
-def sim_sweeps():
-    sequence = os.path.join(WORK, "sim")
+def sim_sweeps(tool, work):
+    sequence = os.path.join(work, "sim")
     if not os.path.exists(os.path.join(sequence, "sweeps")):
         subprocess.run(
             [tool("lasernet-sim"), "--out", sequence, "--sweeps", "2", "--seed", "4242"],
@@ -51,10 +50,10 @@ def sim_sweeps():
 
 
 @pytest.fixture(scope="module")
-def tiny_model():
+def tiny_model(tool, work):
     """A model small enough to call thousands of times: the reference LaserNet at 8 x 32 pixels and
     width 4, random weights, converted by lasernet-convert."""
-    path = os.path.join(WORK, "tiny.lnw")
+    path = os.path.join(work, "tiny.lnw")
     if os.path.exists(path):
         return path
     with open(os.path.join(ROOT, "models", "lasernet-64x512.json"), encoding="utf-8") as f:
@@ -62,10 +61,10 @@ def tiny_model():
     config["input"].update(height=8, width=32)
     for name in config["modules"]:
         config["modules"][name] = {"width": 4, "blocks": 1}
-    config_path = os.path.join(WORK, "tiny.json")
+    config_path = os.path.join(work, "tiny.json")
     with open(config_path, "w", encoding="utf-8") as f:
         json.dump(config, f)
-    checkpoint = os.path.join(WORK, "tiny.pt")
+    checkpoint = os.path.join(work, "tiny.pt")
     subprocess.run(
         [
             sys.executable,
@@ -111,18 +110,18 @@ def assert_same_as_json(found, expected):
             assert found.points[key] == value, key
 
 
-def test_detections_equal_lasernet_detect_on_the_sample_and_simulator_sweeps(sim_sweeps):
+def test_detections_equal_lasernet_detect_on_the_sample_and_simulator_sweeps(sim_sweeps, tool):
     detector = lasernet.Detector(MODEL, threads=1)
     for sweep in [SAMPLE] + sim_sweeps:
         found = detector.detect(lasernet.read_kitti_bin(sweep))
         assert len(found) > 0
-        assert_same_as_json(found, detect_json(sweep))
+        assert_same_as_json(found, detect_json(tool, sweep))
         assert found.class_names == [d["class"] for d in found.to_dicts()]
         assert found.corners.shape == (len(found), 4, 2) and found.corners.dtype == np.float32
         assert found.pose_covariances.shape == (len(found), 6, 6)
 
 
-def test_kitti_lines_equal_lasernet_detect(sim_sweeps):
+def test_kitti_lines_equal_lasernet_detect(sim_sweeps, tool):
     found = lasernet.Detector(MODEL, threads=1).detect(lasernet.read_kitti_bin(sim_sweeps[0]))
     expected = subprocess.run(
         [tool("lasernet-detect"), "--model", MODEL, "--input", sim_sweeps[0], "--format", "kitti"],
@@ -211,7 +210,7 @@ def test_ten_thousand_calls_keep_resident_memory_flat(tiny_model):
     assert grown < 1024, f"resident memory grew by {grown} KiB over 10,000 calls"
 
 
-def test_every_bad_input_raises_a_named_exception(tiny_model):
+def test_every_bad_input_raises_a_named_exception(tiny_model, work):
     detector = lasernet.Detector(tiny_model, threads=1, max_points=100)
     good = lasernet.read_kitti_bin(SAMPLE)[:50].copy()
     with pytest.raises(ValueError, match="expected float32, got int32"):
@@ -235,17 +234,17 @@ def test_every_bad_input_raises_a_named_exception(tiny_model):
         lasernet.Detector(tiny_model, precision="fp16")
     with pytest.raises(ValueError, match="threads must be 1 to 256"):
         lasernet.Detector(tiny_model, threads=0)
-    missing = os.path.join(WORK, "no-such-model.lnw")
+    missing = os.path.join(work, "no-such-model.lnw")
     with pytest.raises((ValueError, RuntimeError), match="no-such-model.lnw"):
         lasernet.Detector(missing)
     with pytest.raises(ValueError, match="image: expected a C-contiguous float32 array of shape"):
         lasernet.Network(tiny_model, threads=1).run(np.zeros((5, 4, 4), np.float32))
 
 
-def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
+def test_readers_range_image_and_network_agree_with_the_tools(tiny_model, tool, work):
     points = lasernet.read_kitti_bin(SAMPLE)
     np.testing.assert_array_equal(points, np.fromfile(SAMPLE, np.float32).reshape(-1, 4))
-    pcd = os.path.join(WORK, "three.pcd")
+    pcd = os.path.join(work, "three.pcd")
     with open(pcd, "w", encoding="utf-8") as f:
         f.write(
             "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 3\nHEIGHT 1\n"
@@ -263,21 +262,21 @@ def test_readers_range_image_and_network_agree_with_the_tools(tiny_model):
     assert (cells >= 0).sum() == int(image[4].sum())  # occupancy is 1 exactly where a point is
     head = lasernet.Network(tiny_model, threads=1).run(image)
     # lasernet-infer on the same image: the same engine, so the same floats.
-    np.save(os.path.join(WORK, "image.npy"), image)
+    np.save(os.path.join(work, "image.npy"), image)
     subprocess.run(
         [
             tool("lasernet-infer"),
             "--model",
             tiny_model,
             "--input",
-            os.path.join(WORK, "image.npy"),
+            os.path.join(work, "image.npy"),
             "--output",
-            os.path.join(WORK, "head.npy"),
+            os.path.join(work, "head.npy"),
         ],
         check=True,
         capture_output=True,
     )
-    np.testing.assert_array_equal(head, np.load(os.path.join(WORK, "head.npy")))
+    np.testing.assert_array_equal(head, np.load(os.path.join(work, "head.npy")))
     assert lasernet.__version__.count(".") == 2
 
 

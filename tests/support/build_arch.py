@@ -1,6 +1,6 @@
 """The names a build of one architecture gives its dispatch: the ISA levels below its best, the CPU
 features the bf16 and int8 convolutions need, and the implementations that withholding them
-refuses (kernels/include/lasernet/kernels/isa.h and conv_implementations.cpp). The scripts take
+refuses (kernels/include/lasernet/kernels/isa.h and kernels/src/conv_implementation_list.cpp). The scripts take
 --arch from CMake (LASERNET_ARCH), since a cross build's tools run under an emulator on a host of
 another architecture."""
 
@@ -11,15 +11,15 @@ _NAMES = {
         "lower_isas": ("avx2", "scalar"),
         "bf16_feature": "avx512_bf16",
         "int8_feature": "avx512_vnni",
-        "bf16_implementation": "brgemm:avx512_bf16",
-        "int8_implementation": "brgemm:avx512_vnni",
+        "bf16_implementation": "brgemm_bf16_6x64_avx512_bf16",
+        "int8_implementation": "brgemm_u8s8_6x64_avx512_vnni",
     },
     "aarch64": {
         "lower_isas": ("scalar",),
         "bf16_feature": "bf16",
         "int8_feature": "dotprod",
-        "bf16_implementation": "brgemm:neon_bf16",
-        "int8_implementation": "brgemm:neon_dotprod",
+        "bf16_implementation": "brgemm_bf16_4x24_neon_bf16",
+        "int8_implementation": "brgemm_u8s8_4x16_neon_dotprod",
     },
 }
 

@@ -197,6 +197,8 @@ Report evaluate(const Options& o, const Sequence& s) {
         {"heading_right_share", any_match ? nlohmann::json(heading.right_share) : nlohmann::json()},
         {"median_heading_error_deg", any_match ? nlohmann::json(heading.median_error_deg) : nlohmann::json()},
         {"calibration_gap", cal.samples ? nlohmann::json(cal.gap) : nlohmann::json()},
+        {"calibration_curve",
+         cal.samples ? nlohmann::json{{"expected", cal.expected}, {"observed", cal.observed}} : nlohmann::json()},
         {"calibration_samples", cal.samples}};
     if (with_ceiling) r.summary["classes"][s.classes[c]]["true_box_ceiling"] = ceiling;
     if (pr.ground_truths > 0) {

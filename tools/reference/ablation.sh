@@ -7,8 +7,8 @@
 # evaluate each through the C++ pipeline. A step budget rather than a time budget keeps the runs
 # comparable when the machine is shared. TRAIN_ARGS are given to every run (default: the shipped
 # model's corner symmetry and class weights; TRAIN_ARGS="--corner-symmetry none" gives the
-# trainer's behaviour before they existed). On this 2-core machine: 49 minutes in all at 600
-# steps, with another job sharing the machine for 20 of them.
+# trainer's behaviour before they existed). Its time on this machine is in docs/log/results.md
+# ("The ablation (the paper's Table II)").
 # Needs a Release build in build/ (bash tools/scripts/run-main.sh builds it).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

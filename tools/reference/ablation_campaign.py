@@ -7,6 +7,8 @@ C++ pipeline, all of it kept in a ledger that is committed to the repository.
                            [--parallel N --threads T] [--rows R,...] [--seeds 1-3] [--steps 7200]
                            [--stop-at-step K]
   ablation_campaign.py status [--ledger DIR]
+  ablation_campaign.py rescore --bin BUILD/tools [--ledger DIR] [--work DIR]
+  ablation_campaign.py report [--ledger DIR] [--markdown FILE] [--figures DIR]
 
 run: takes the grid's runs in order (every row's seed 1, then every row's seed 2, ...), skips those
 the ledger has finished, resumes one the ledger holds a checkpoint of, and trains --parallel runs
@@ -20,6 +22,10 @@ simulated into --work when missing; both are deterministic, so every session sco
 choice of the campaign is made on the scoring set. The data row (kl-data) trains on label scales
 from the heuristic with its constants fitted to the training labels' errors (fit_label_anchors.py,
 run on the training data when missing; the fit is kept as LEDGER/data-row-anchors.json).
+
+rescore: adds what a newer lasernet-eval reports to finished runs' scores. report: the table (mean
++- sd per row, paired differences with 95% intervals) and a reliability diagram per row
+(ablation_report.py).
 """
 
 import argparse
@@ -30,6 +36,7 @@ import subprocess
 import sys
 import time
 
+import ablation_report
 from seed_ranges import seeds_of
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -141,6 +148,8 @@ def eval_figures(report):
                 for axis in ("all", "along", "across")
                 for k in ("gap", "coverage_50", "coverage_90", "median_scale", "mean_nll")
             },
+            # The reliability diagram of all corner coordinates (ablation_report.py draws it).
+            "calibration_curve": c.get("calibration_curve"),
         }
     return out
 
@@ -174,6 +183,11 @@ def score(args, name, model):
         check=True,
         stdout=subprocess.DEVNULL,
     )
+    return evaluate(args, work)
+
+
+def evaluate(args, work):
+    """lasernet-eval's figures of the detections score() left in WORK, against true boxes and labels."""
     merged = os.path.join(work, "merged")
     figures = {}
     for truth in ("true", "label"):
@@ -309,8 +323,7 @@ def collect(args, name, started):
         "options": RECIPE + ROWS[row],
         **score(args, name, model),
     }
-    json.dump(scores, open(os.path.join(kept, "scores.json.partial"), "w"), indent=1)
-    os.replace(os.path.join(kept, "scores.json.partial"), os.path.join(kept, "scores.json"))
+    write_scores(os.path.join(kept, "scores.json"), scores)
     os.replace(os.path.join(kept, "train.log.partial"), os.path.join(kept, "train.log"))
     for f in ("checkpoint.pt", "seconds.json"):
         if os.path.exists(os.path.join(kept, f)):
@@ -374,17 +387,79 @@ def command_status(args):
             print(f"{name}: in progress, step {checkpoint_step(os.path.join(path, 'checkpoint.pt'))}")
 
 
+def write_scores(path, scores):
+    json.dump(scores, open(path + ".partial", "w"), indent=1)
+    os.replace(path + ".partial", path)
+
+
+def command_rescore(args):
+    """Adds what a newer lasernet-eval reports (the reliability curve) to finished runs' scores: from
+    the detections their scoring left in --work where they are still there (their APs must come out
+    as recorded, or the evaluator changed and nothing is written), or by detecting again."""
+    for name in sorted(os.listdir(args.ledger)):
+        if not finished(args.ledger, name):
+            continue
+        path = os.path.join(args.ledger, name, "scores.json")
+        scores = json.load(open(path))
+        truth = scores["against_true_boxes"]["classes"]
+        if all(c.get("calibration_curve") is not None or c.get("all_gap") is None for c in truth.values()):
+            continue
+        work = os.path.join(args.work, "scores", name)
+        if os.path.isdir(os.path.join(work, "merged", "detections")):
+            figures = evaluate(args, work)
+            for part in figures:
+                if figures[part]["mean_average_precision"] != scores[part]["mean_average_precision"]:
+                    sys.exit(
+                        f"{name}: {part} mean AP {figures[part]['mean_average_precision']} from its kept detections, "
+                        f"{scores[part]['mean_average_precision']} recorded: the evaluator changed; nothing written"
+                    )
+            how = "its kept detections"
+        else:
+            figures = score(args, name, os.path.join(args.ledger, name, "model.lnw"))
+            how = "detecting again"
+        scores.update(figures)
+        write_scores(path, scores)
+        print(f"{name}: rescored from {how}", flush=True)
+
+
+def command_report(args):
+    runs = ablation_report.finished_runs(args.ledger)
+    rows = list(ROWS) + sorted(set(runs) - set(ROWS))
+    text = ablation_report.markdown(runs, rows)
+    if args.markdown:
+        open(args.markdown, "w").write(text)
+    else:
+        print(text, end="")
+    if args.figures:
+        os.makedirs(args.figures, exist_ok=True)
+        for row in rows:
+            if row in runs:
+                with open(os.path.join(args.figures, f"calibration-{row}.svg"), "w") as f:
+                    f.write(ablation_report.reliability_svg(row, runs[row]))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("run", "status"):
+    for name in ("run", "status", "rescore", "report"):
         p = sub.add_parser(name)
         p.add_argument("--ledger", default=os.path.join(ROOT, "docs", "results", "ablation"))
         if name == "status":
             p.set_defaults(run=command_status)
             continue
+        if name == "report":
+            p.add_argument("--markdown", help="write the table here (default: standard output)")
+            p.add_argument("--figures", help="write calibration-ROW.svg per row into this folder")
+            p.set_defaults(run=command_report)
+            continue
         p.add_argument("--bin", required=True)
         p.add_argument("--work", default=os.path.join(ROOT, "build", "ablation-campaign"))
+        if name == "rescore":
+            p.add_argument("--threads", type=int, default=2)
+            p.add_argument("--score-seeds", default=SCORE_SEEDS)
+            p.add_argument("--score-sweeps", type=int, default=SCORE_SWEEPS)
+            p.set_defaults(run=command_rescore)
+            continue
         p.add_argument("--minutes", type=float, default=60)
         p.add_argument("--parallel", type=int, default=1)
         p.add_argument("--threads", type=int, default=2)

@@ -6,9 +6,10 @@
 # Defaults: LaserNet's 64-channel 3x3 layer at 64 x 512, stride 1, 1 thread, 40 rounds. A is the
 # commit, B this tree. The commit's kernels are built in a git worktree under build/ab/, and this
 # tree's layer module is compiled against them, so the commit must have this tree's conv2d API.
-# Within one process the ratio is steady, but two files holding byte-identical kernels read up to
-# 1.08x apart, run after run: each file's pages sit at fixed physical addresses in the page cache,
-# and the cache sets they share with the data differ. So the driver runs AB_RUNS times (default 8),
+# Within one process the ratio is steady, but two files holding byte-identical kernels read apart,
+# run after run (docs/log/performance.md, "Figures moved from code comments"): each file's pages sit
+# at fixed physical addresses in the page cache, and the cache sets they share with the data
+# differ. So the driver runs AB_RUNS times (default 8),
 # each time on fresh copies of both modules, loading each first in turn; the last line is the
 # geometric mean of the runs' ratios.
 set -euo pipefail

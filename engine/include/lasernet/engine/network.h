@@ -126,8 +126,8 @@ class Network {
   MemoryReport memory() const;
   // One line per executed step, with the layout and element type it writes and, for a
   // convolution, the implementation chosen at load ("conv extract_1a.blocks.0.conv1+bn1+relu
-  // 64x64x512 nhwc f32 brgemm:avx512"), for --verbose. The implementations are chosen when the network is loaded,
-  // under the ISA limit in force then (kernels::set_isa_limit).
+  // 64x64x512 nhwc f32 brgemm_f32_6x64_avx512"), for --verbose. The implementations are chosen
+  // when the network is loaded, under the ISA limit in force then (kernels::set_isa_limit).
   std::vector<std::string> describe_steps() const;
   // Multiply-accumulates of one run at the prepared size.
   std::int64_t macs() const;

@@ -2,7 +2,8 @@
 // The implementations of a convolution layer, best first, the way oneDNN's implementation list
 // works: a caller (the engine, once per layer at load) takes the first whose requirements hold,
 // packs the layer's weights once in the layout that implementation reads, and runs it on every
-// inference. A new variant is one implementation plus one entry in the list.
+// inference. Each variant's file exports its descriptor, named by algorithm, activation type,
+// tile and ISA (brgemm_f32_6x64_avx512); kernels/src/conv_implementation_list.cpp orders them.
 
 #include <cstddef>
 #include <cstdint>

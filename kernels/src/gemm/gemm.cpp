@@ -2,12 +2,13 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 
+#include "cpu/require.h"
 #include "gemm_isa.h"
 #include "lasernet/kernels/isa.h"
-#include "require.h"
 
 namespace lasernet::kernels {
 namespace {
@@ -60,27 +61,35 @@ bool check_run(const GemmArgs& args, const float* workspace, std::size_t workspa
   return true;
 }
 
-struct IsaEntryPoints {
+// The GEMM micro-kernels, best first, each behind the CPU features it needs, as the convolution
+// list is: a call takes the first whose features are active.
+struct GemmKernel {
+  CpuFeatures features;
   void (*gemm)(const GemmArgs&, float*, int);
   void (*im2col_gemm)(const GemmArgs&, const detail::Im2colSource&, float*, int);
   void (*shifted_rows_gemm)(const GemmArgs&, const detail::ShiftedRowsSource&, float*, int);
 };
 
-IsaEntryPoints active_entry_points() {
-  switch (active_isa()) {
+#define LASERNET_GEMM_KERNEL(features, isa) \
+  GemmKernel { features, detail::isa::gemm, detail::isa::im2col_gemm, detail::isa::shifted_rows_gemm }
+
+const GemmKernel kGemmKernels[] = {
 #if defined(__aarch64__)
-    case Isa::kNeon:
-      return {detail::neon::gemm, detail::neon::im2col_gemm, detail::neon::shifted_rows_gemm};
+    LASERNET_GEMM_KERNEL(kNeonFeatures, neon),
 #else
-    case Isa::kAvx512:
-      return {detail::avx512::gemm, detail::avx512::im2col_gemm, detail::avx512::shifted_rows_gemm};
-    case Isa::kAvx2:
-      return {detail::avx2::gemm, detail::avx2::im2col_gemm, detail::avx2::shifted_rows_gemm};
+    LASERNET_GEMM_KERNEL(kAvx512Features, avx512),
+    LASERNET_GEMM_KERNEL(kAvx2Features, avx2),
 #endif
-    default:
-      break;
-  }
-  return {detail::scalar::gemm, detail::scalar::im2col_gemm, detail::scalar::shifted_rows_gemm};
+    LASERNET_GEMM_KERNEL(0, scalar),
+};
+
+#undef LASERNET_GEMM_KERNEL
+
+const GemmKernel& active_gemm_kernel() {
+  const CpuFeatures active = active_features();
+  for (const GemmKernel& kernel : kGemmKernels)
+    if ((active & kernel.features) == kernel.features) return kernel;
+  return kGemmKernels[std::size(kGemmKernels) - 1];
 }
 
 }  // namespace
@@ -89,7 +98,7 @@ void sgemm(const GemmArgs& args, float* workspace, std::size_t workspace_floats,
   validate_gemm_args(args);
   const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
   if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
-  active_entry_points().gemm(args, workspace, num_threads);
+  active_gemm_kernel().gemm(args, workspace, num_threads);
 }
 
 void detail::sgemm_im2col(const GemmArgs& args, const Im2colSource& b, float* workspace, std::size_t workspace_floats,
@@ -105,7 +114,7 @@ void detail::sgemm_im2col(const GemmArgs& args, const Im2colSource& b, float* wo
   validate_gemm_args(dense);
   const std::size_t needed = sgemm_workspace_floats(args.m, args.n, args.k, num_threads);
   if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
-  active_entry_points().im2col_gemm(args, b, workspace, num_threads);
+  active_gemm_kernel().im2col_gemm(args, b, workspace, num_threads);
 }
 
 std::size_t detail::shifted_rows_workspace_floats(std::int64_t m, std::int64_t virtual_columns, std::int64_t k,
@@ -140,7 +149,7 @@ void detail::sgemm_shifted_rows(const GemmArgs& args, const ShiftedRowsSource& b
   validate_gemm_args(dense);
   const std::size_t needed = shifted_rows_workspace_floats(args.m, b.virtual_columns(), args.k, num_threads);
   if (!check_run(args, workspace, workspace_floats, needed, num_threads)) return;
-  active_entry_points().shifted_rows_gemm(args, b, workspace, num_threads);
+  active_gemm_kernel().shifted_rows_gemm(args, b, workspace, num_threads);
 }
 
 }  // namespace lasernet::kernels

@@ -1,6 +1,6 @@
 #pragma once
 // The batch-reduce GEMM tile of AArch64's matrix-multiply-accumulate instructions, USMMLA (int8,
-// FEAT_I8MM; brgemm_conv_neon_i8mm.cpp) and BFMMLA (bf16, FEAT_BF16; brgemm_conv_neon_bf16.cpp).
+// FEAT_I8MM; brgemm_u8s8_4x24_neon_i8mm.cpp) and BFMMLA (bf16, FEAT_BF16; brgemm_bf16_4x24_neon_bf16.cpp).
 // Both multiply a 2 x 8-byte block of one register by the transpose of another's and add the
 // 2 x 2 product to four 32-bit accumulators: for USMMLA 2 x 8 u8 by 8 x 2 s8 (32 multiply-adds,
 // twice SDOT's 16), for BFMMLA 2 x 4 bf16 by 4 x 2 (16, twice BFDOT's 8), at the dot products'

@@ -1,8 +1,8 @@
 #pragma once
 // What every batch-reduce GEMM convolution shares whatever its element type and ISA: the packed
 // weight layout, the walk over output rows, phases, interior tiles and edge pixels, the column
-// strips, and the split over threads. A micro-kernel file (brgemm_conv_xsimd.cpp for fp32,
-// brgemm_conv_bf16.cpp for bf16, ...) supplies a Kernel:
+// strips, and the split over threads. A variant file (brgemm_f32_xsimd.cpp for fp32,
+// brgemm_bf16_6x64_avx512_bf16.cpp for bf16, ...) supplies a Kernel:
 //
 //   using Input = ...;                   activation element of the input and the residual
 //   kRows, kVecs, kLanes, kBlock         tile: kRows pixels x kVecs vectors of kLanes channels
@@ -19,7 +19,7 @@
 // Packed weights, in 4-byte units: per block of kBlock output channels, per tap, per unit of input
 // channels (then kTapExtraRows more), one row of `width` (the block's padded channels) units; then
 // the bias (and the scale), fp32, padded to whole vectors. The AArch64 MMLA tiles
-// (brgemm_neon_mmla.h) order a tap's rows otherwise, two rows per 8 bytes of input channels as
+// (neon_mmla_tile.h) order a tap's rows otherwise, two rows per 8 bytes of input channels as
 // [output channel][8 bytes]; the driver reads only where each tap starts.
 
 #include <algorithm>
@@ -29,8 +29,8 @@
 #include <utility>
 
 #include "brgemm_conv.h"
+#include "cpu/parallel.h"
 #include "lasernet/kernels/dtype.h"
-#include "parallel.h"
 
 namespace lasernet::kernels::detail::brgemm {
 
@@ -85,8 +85,8 @@ using TileFunction = void (*)(const Input* a_base, const Index* a_offset, const 
 // A kernel's TileFunction: its one-tile body Tile (inlined, but for the MMLA tiles) in a loop over
 // the groups. One call per run of tiles, as oneDNN's brgemm loops over its M blocks, rather than
 // one per tile: where the reduction is a few channels deep (the first layer and its 1x1
-// projection) the call, its prologue and the driver's step took as long as a fifth of the tile's
-// work.
+// projection) the call, its prologue and the driver's step cost a large share of the tile's work
+// (docs/performance.md, "Figures behind choices in the code").
 template <typename Input, int Rows, Index OutputBytes,
           void (*Tile)(const Input*, const Index*, const float* const*, int, Index, Index, void*, Index,
                        const TileEpilogue<Input>&)>
@@ -213,13 +213,26 @@ class RowRunner {
   static constexpr Index kBlock = Kernel::kBlock;
 
  public:
-  RowRunner(const BrgemmConvProblem& p, const BrgemmConvArgs& args)
+  // `thread`'s tap tables are its slice of args.tap_tables.
+  RowRunner(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int thread)
       : p_(p),
         args_(args),
         layout_{p},
         input_(static_cast<const Input*>(args.input)),
         residual_(static_cast<const Input*>(args.residual)),
-        output_bytes_(static_cast<Index>(dtype_bytes(args.output_dtype))) {}
+        output_bytes_(static_cast<Index>(dtype_bytes(args.output_dtype))) {
+    Index* tables = static_cast<Index*>(args.tap_tables) + thread * args.tap_table_entries;
+    const Index taps = p.kernel_h * p.kernel_w;
+    row_ky_ = tables;
+    row_iy_ = row_ky_ + p.kernel_h;
+    column_kx_ = row_iy_ + p.kernel_h;
+    column_offset_ = column_kx_ + p.kernel_w;
+    a_offset_ = column_offset_ + p.kernel_w;
+    edge_offset_ = a_offset_ + taps;
+    // Pointers are 8 bytes, as the entries are; nothing reads these entries as Index.
+    b_ = reinterpret_cast<const float**>(edge_offset_ + taps);
+    edge_b_ = b_ + taps;
+  }
 
   // Output row oy, channel block `block`, output columns [x_begin, x_end).
   void run(Index oy, Index block, Index x_begin, Index x_end) {
@@ -361,7 +374,8 @@ class RowRunner {
       }
     }
     // Only the pixels outside the interior: a loop over the whole strip that skipped the interior
-    // took a sixth of the 5-channel 1x1 layer's time, 2-3 cycles for each of its 512 pixels a row.
+    // cost the 5-channel 1x1 layer a visible share of its time (docs/performance.md, "Figures
+    // behind choices in the code").
     const Index left_end = std::min(std::max(interior_begin, strip_begin), strip_end);
     for (Index j = strip_begin; j < left_end; ++j) run_edge_pixel(oy, ph, j, kx_count);
     for (Index j = std::max(interior_end, left_end); j < strip_end; ++j) run_edge_pixel(oy, ph, j, kx_count);
@@ -370,8 +384,8 @@ class RowRunner {
   // A pixel some of whose taps fall in the padding: only the others are reduced.
   void run_edge_pixel(Index oy, const Phase& ph, Index j, Index kx_count) {
     const Index ps = args_.input_stride;
-    Index offsets[kBrgemmMaxTaps];
-    const float* b[kBrgemmMaxTaps];
+    Index* const offsets = edge_offset_;
+    const float** const b = edge_b_;
     int taps = 0;
     for (Index r = 0; r < rows_; ++r)
       for (Index t = 0; t < kx_count; ++t) {
@@ -396,10 +410,16 @@ class RowRunner {
   Index channel0_ = 0, tail_ = kLanes, x_begin_ = 0, x_end_ = 0;
   int vecs_ = Kernel::kVecs;
   Index rows_ = 0;
-  Index row_ky_[kBrgemmMaxTaps], row_iy_[kBrgemmMaxTaps];
-  Index column_kx_[kBrgemmMaxTaps], column_offset_[kBrgemmMaxTaps];
-  Index a_offset_[kBrgemmMaxTaps];
-  const float* b_[kBrgemmMaxTaps];
+  // The kernel rows and columns that reach the current output row and phase, and their taps (the
+  // interior's, then one edge pixel's).
+  Index* row_ky_;
+  Index* row_iy_;
+  Index* column_kx_;
+  Index* column_offset_;
+  Index* a_offset_;
+  Index* edge_offset_;
+  const float** b_;
+  const float** edge_b_;
 };
 
 // Output columns per strip: the input rows that one output row of a strip reads (kernel_h rows of
@@ -459,7 +479,7 @@ void run(const BrgemmConvProblem& problem, const BrgemmConvArgs& args, int threa
     return s * items_per_strip + ceil_div(column - s * strip * items_per_strip, width);
   };
   detail::parallel_region(threads, [&](int t, int nt) {
-    RowRunner<Kernel> runner(p, args);
+    RowRunner<Kernel> runner(p, args, t);
     const Index begin = t == 0 ? 0 : first_item_from(columns * t / nt);
     const Index end = t + 1 == nt ? items : first_item_from(columns * (t + 1) / nt);
     for (Index item = begin; item < end; ++item) {

@@ -1,6 +1,6 @@
 // The batch-reduce GEMM convolution over u8 NHWC activations with AArch64's FEAT_DotProd: SDOT
 // multiplies four s8 input channels by four s8 weights and adds the four products to an s32
-// accumulator, the work of vpdpbusd (brgemm_conv_int8.cpp) four lanes wide. The walk over rows,
+// accumulator, the work of vpdpbusd (brgemm_u8s8_6x64_avx512_vnni.cpp) four lanes wide. The walk over rows,
 // phases and taps is brgemm_driver.h's; this file has the tile. CMake compiles it with +dotprod;
 // the implementation list runs it only where the CPU reports dotprod.
 //
@@ -9,7 +9,7 @@
 // which the packing stores as one more row after each tap's weights. The tile cannot skip that
 // per tap: edge pixels reduce only the taps inside the input.
 //
-// Where the CPU has FEAT_I8MM, brgemm_conv_neon_i8mm.cpp's USMMLA tile runs instead: it takes the
+// Where the CPU has FEAT_I8MM, brgemm_u8s8_4x24_neon_i8mm.cpp's USMMLA tile runs instead: it takes the
 // u8 activations as they are, and does twice the multiply-accumulates per instruction.
 //
 // Channels 4i .. 4i + 3 of one pixel are one 32-bit lane, as the packed B holds weight quadruples:
@@ -18,7 +18,7 @@
 // with a partial quadruple whose missing bytes are zeros in the activations and in the weights.
 //
 // The reduction is exact (integers), so the only roundings are the epilogue's
-// (brgemm_neon_int8_epilogue.h).
+// (neon_int8_epilogue.h).
 
 #include <arm_neon.h>
 
@@ -28,7 +28,8 @@
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
-#include "brgemm_neon_int8_epilogue.h"
+#include "conv/conv_variant.h"
+#include "neon_int8_epilogue.h"
 
 namespace lasernet::kernels::detail::neon_dotprod {
 namespace {
@@ -241,3 +242,5 @@ void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int thr
 }
 
 }  // namespace lasernet::kernels::detail::neon_dotprod
+
+LASERNET_BRGEMM_VARIANT(brgemm_u8s8_4x16_neon_dotprod, DType::kU8, kNeonFeatures | kFeatureDotProd, neon_dotprod)

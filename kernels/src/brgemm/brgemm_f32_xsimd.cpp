@@ -16,12 +16,25 @@
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
+#include "conv/conv_variant.h"
 
 namespace lasernet::kernels::detail::LASERNET_GEMM_ISA {
 namespace {
 
 using brgemm::Index;
 using brgemm::TileEpilogue;
+
+// This ISA's descriptor: its name (the tile's widest shape) and the features it needs.
+#if defined(LASERNET_GEMM_AVX512)
+#define LASERNET_BRGEMM_F32_VARIANT brgemm_f32_6x64_avx512
+#define LASERNET_BRGEMM_F32_FEATURES kAvx512Features
+#elif defined(LASERNET_GEMM_AVX2)
+#define LASERNET_BRGEMM_F32_VARIANT brgemm_f32_3x32_avx2
+#define LASERNET_BRGEMM_F32_FEATURES kAvx2Features
+#elif defined(LASERNET_GEMM_NEON)
+#define LASERNET_BRGEMM_F32_VARIANT brgemm_f32_5x16_neon
+#define LASERNET_BRGEMM_F32_FEATURES kNeonFeatures
+#endif
 
 #if defined(LASERNET_GEMM_AVX512)
 using Arch = xsimd::avx512f;
@@ -360,3 +373,5 @@ void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int thr
 }
 
 }  // namespace lasernet::kernels::detail::LASERNET_GEMM_ISA
+
+LASERNET_BRGEMM_VARIANT(LASERNET_BRGEMM_F32_VARIANT, DType::kF32, LASERNET_BRGEMM_F32_FEATURES, LASERNET_GEMM_ISA)

@@ -1,6 +1,6 @@
 #pragma once
-// The epilogue of AArch64's int8 tiles (brgemm_conv_neon_dotprod.cpp's SDOT tile and
-// brgemm_conv_neon_i8mm.cpp's USMMLA tile), one pixel at a time once its s32 sums are exact. The
+// The epilogue of AArch64's int8 tiles (brgemm_u8s8_4x16_neon_dotprod.cpp's SDOT tile and
+// brgemm_u8s8_4x24_neon_i8mm.cpp's USMMLA tile), one pixel at a time once its s32 sums are exact. The
 // roundings are those of the x86 tile and reference::conv_nhwc_int8: the s32 sum to fp32, one FMA
 // with the channel's scale and the bias, one FMA with the residual, and the output's quantization.
 //

@@ -5,8 +5,8 @@
 #include <cstring>
 #include <utility>
 
+#include "cpu/parallel.h"
 #include "gemm_isa.h"
-#include "parallel.h"
 
 namespace lasernet::kernels::detail::scalar {
 namespace {

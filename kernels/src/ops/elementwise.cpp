@@ -5,8 +5,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "parallel.h"
-#include "require.h"
+#include "cpu/parallel.h"
+#include "cpu/require.h"
 
 namespace lasernet::kernels {
 

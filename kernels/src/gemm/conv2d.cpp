@@ -4,11 +4,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "cpu/parallel.h"
+#include "cpu/require.h"
 #include "im2col_gemm.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
-#include "parallel.h"
-#include "require.h"
 #include "shifted_rows_gemm.h"
 
 namespace lasernet::kernels {

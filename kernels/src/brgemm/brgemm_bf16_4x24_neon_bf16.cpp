@@ -1,6 +1,6 @@
 // The batch-reduce GEMM convolution over bf16 NHWC activations with AArch64's FEAT_BF16: BFMMLA,
 // 2 pixels x 4 channels against 2 output channels x 4 channels per instruction into a 2 x 2 block
-// of fp32 accumulators (brgemm_neon_mmla.h has the tile), 16 multiply-adds an instruction where
+// of fp32 accumulators (neon_mmla_tile.h has the tile), 16 multiply-adds an instruction where
 // BFDOT by element does 8, at BFDOT's issue rate on Neoverse N2. CMake compiles this file with
 // +bf16; the implementation list runs it only where the CPU reports bf16 (FEAT_BF16 has BFMMLA).
 //
@@ -16,7 +16,8 @@
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
-#include "brgemm_neon_mmla.h"
+#include "conv/conv_variant.h"
+#include "neon_mmla_tile.h"
 
 namespace lasernet::kernels::detail::neon_bf16 {
 namespace {
@@ -130,3 +131,5 @@ void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int thr
 }
 
 }  // namespace lasernet::kernels::detail::neon_bf16
+
+LASERNET_BRGEMM_VARIANT(brgemm_bf16_4x24_neon_bf16, DType::kBf16, kNeonFeatures | kFeatureBf16, neon_bf16)

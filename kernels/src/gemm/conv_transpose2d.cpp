@@ -4,10 +4,10 @@
 #include <stdexcept>
 #include <string>
 
+#include "cpu/parallel.h"
+#include "cpu/require.h"
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/gemm.h"
-#include "parallel.h"
-#include "require.h"
 
 namespace lasernet::kernels {
 namespace {

@@ -1,8 +1,7 @@
 #pragma once
 // Batch-reduce GEMM convolution over channels-last (NHWC) activations: the per-ISA entry points
-// (brgemm_conv_xsimd.cpp, compiled once per ISA; brgemm_conv_bf16.cpp and brgemm_conv_int8.cpp on
-// x86-64, brgemm_conv_neon_bf16.cpp, brgemm_conv_neon_dotprod.cpp and brgemm_conv_neon_i8mm.cpp
-// on AArch64) and the problem they share with the dispatcher.
+// of the variant files in this folder (brgemm_f32_xsimd.cpp, compiled once per ISA, and one file
+// per low-precision tile) and the problem they share with their descriptors (conv/conv_variant.h).
 
 #include <cstddef>
 #include <cstdint>
@@ -34,10 +33,11 @@ struct BrgemmConvArgs {
   DType output_dtype = DType::kF32;
   // int8 only: the residual's type, u8 or s8 (its scales, and the output's, are packed).
   DType residual_dtype = DType::kU8;
+  // The caller's workspace: per thread, tap_table_entries 8-byte entries of tap tables, so that a
+  // window of any size runs without allocating.
+  void* tap_tables = nullptr;
+  std::int64_t tap_table_entries = 0;
 };
-
-// The most taps (kernel_h * kernel_w) a problem may have: the tile's tap list lives on the stack.
-inline constexpr std::int64_t kBrgemmMaxTaps = 64;
 
 }  // namespace lasernet::kernels::detail
 

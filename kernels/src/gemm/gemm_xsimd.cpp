@@ -7,8 +7,8 @@
 #include <utility>
 #include <xsimd/xsimd.hpp>
 
+#include "cpu/parallel.h"
 #include "gemm_isa.h"
-#include "parallel.h"
 
 namespace lasernet::kernels::detail::LASERNET_GEMM_ISA {
 namespace {

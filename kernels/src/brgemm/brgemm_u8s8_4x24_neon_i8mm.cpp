@@ -1,11 +1,11 @@
 // The batch-reduce GEMM convolution over u8 NHWC activations with AArch64's FEAT_I8MM: USMMLA,
 // u8 activations by s8 weights, 2 pixels x 8 channels against 2 output channels x 8 channels per
-// instruction (brgemm_neon_mmla.h has the tile). Unlike SDOT (brgemm_conv_neon_dotprod.cpp) it
+// instruction (neon_mmla_tile.h has the tile). Unlike SDOT (brgemm_u8s8_4x16_neon_dotprod.cpp) it
 // takes the u8 activations as they are: nothing is flipped and no weight sums are packed. CMake
 // compiles this file with +i8mm; the implementation list runs it only where the CPU reports i8mm.
 //
 // The reduction is exact (integers), so the only roundings are the epilogue's
-// (brgemm_neon_int8_epilogue.h), bit for bit those of the reference twin.
+// (neon_int8_epilogue.h), bit for bit those of the reference twin.
 
 #include <arm_neon.h>
 
@@ -13,8 +13,9 @@
 
 #include "brgemm_conv.h"
 #include "brgemm_driver.h"
-#include "brgemm_neon_int8_epilogue.h"
-#include "brgemm_neon_mmla.h"
+#include "conv/conv_variant.h"
+#include "neon_int8_epilogue.h"
+#include "neon_mmla_tile.h"
 
 namespace lasernet::kernels::detail::neon_i8mm {
 namespace {
@@ -70,3 +71,6 @@ void brgemm_conv(const BrgemmConvProblem& p, const BrgemmConvArgs& args, int thr
 }
 
 }  // namespace lasernet::kernels::detail::neon_i8mm
+
+LASERNET_BRGEMM_VARIANT(brgemm_u8s8_4x24_neon_i8mm, DType::kU8, kNeonFeatures | kFeatureDotProd | kFeatureI8mm,
+                        neon_i8mm)

@@ -8,8 +8,8 @@
 #include <string>
 #include <type_traits>
 
-#include "parallel.h"
-#include "require.h"
+#include "cpu/parallel.h"
+#include "cpu/require.h"
 
 namespace lasernet::kernels {
 namespace {

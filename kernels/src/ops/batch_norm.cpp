@@ -4,8 +4,8 @@
 #include <stdexcept>
 #include <vector>
 
-#include "parallel.h"
-#include "require.h"
+#include "cpu/parallel.h"
+#include "cpu/require.h"
 
 namespace lasernet::kernels {
 namespace {
