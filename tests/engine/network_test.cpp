@@ -136,9 +136,10 @@ TEST(Network, EveryIsaGivesTheSameResultWithinRounding) {
     std::string step;
     const auto got = run_under_isa(isa, input, step);
     if (isa != kernels::Isa::kScalar) {
-      // The batch-reduce GEMM of that ISA: brgemm_f32_<tile>_<isa>.
-      EXPECT_THAT(step, ::testing::ContainsRegex(std::string(" nhwc f32 brgemm_f32_[0-9]+x[0-9]+_") +
-                                                 kernels::isa_name(isa) + "( |$)"));
+      // What the list gives that ISA (its batch-reduce GEMM, on this network's layers).
+      test::ScopedIsa cap(isa);
+      EXPECT_THAT(
+          step, HasSubstr(" nhwc f32 " + test::first_implementation(kernels::DType::kF32, kernels::active_features())));
     }
     for (std::size_t i = 0; i < got.size(); ++i)
       ASSERT_NEAR(got[i], scalar[i], tolerance) << kernels::isa_name(isa) << " " << i;

@@ -269,38 +269,62 @@ TEST(ConvImplementations, EveryEntryIsNamedByItsTypeTileAndIsa) {
   EXPECT_GE(names.size(), 3u);
 }
 
+// The list's order decides, and the ISA limit and feature mask decide what is in reach: under each
+// level the choice is the first entry whose features are all active, and it needs that level's
+// features (not a higher one's). Asked of the list rather than by name, so a new variant placed
+// first is what the CPU gets.
 TEST(ConvImplementations, TheBestUsableComesFirstAndTheIsaLimitSelectsTheOthers) {
   ConvLayer layer = conv_case(64, 64, 4, 16, 3, 1, false).layer;
+  const auto first_usable = [&](const Layout* layout) {
+    for (const ConvImplementation& impl : kernels::conv_implementations())
+      if (impl.activations == DType::kF32 && (layout == nullptr || impl.layout == *layout) &&
+          kernels::usable(impl, layer))
+        return std::string(impl.name);
+    return std::string("none");
+  };
+  const auto chosen = [&](const Layout* layout = nullptr) {
+    return kernels::choose_conv_implementation(layer, DType::kF32, layout);
+  };
+  const Layout nhwc = Layout::kNhwc, nchw = Layout::kNchw;
+  for (kernels::Isa isa : kernels::supported_isas()) {
+    test::ScopedIsa cap(isa);
+    for (const Layout* layout : {static_cast<const Layout*>(nullptr), &nhwc, &nchw}) {
+      EXPECT_EQ(chosen(layout).name, first_usable(layout)) << kernels::isa_name(isa);
+      EXPECT_EQ(chosen(layout).features & ~kernels::active_features(), 0u) << chosen(layout).name;
+    }
+  }
   {
+    // No SIMD level: the generic NCHW GEMM, and over NHWC the reference, both needing nothing.
     test::ScopedIsa cap(kernels::Isa::kScalar);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
-    const Layout nhwc = Layout::kNhwc;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nhwc).name, "reference_f32_nhwc");
+    EXPECT_EQ(chosen().features, 0u) << chosen().name;
+    EXPECT_EQ(chosen().layout, Layout::kNchw) << chosen().name;
+    EXPECT_STREQ(chosen(&nhwc).name, kernels::conv_implementations().back().name);
   }
 #if defined(__aarch64__)
-  // NEON is every AArch64 CPU's; withholding it leaves the NCHW GEMM.
-  EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_5x16_neon");
+  // NEON is every AArch64 CPU's; withholding it leaves what needs no feature.
+  EXPECT_NE(chosen().features & kernels::kFeatureAsimd, 0u) << chosen().name;
   {
     test::ScopedFeatureMask mask(kernels::kFeatureAsimd);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
+    EXPECT_EQ(chosen().features, 0u) << chosen().name;
   }
 #else
   if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
     test::ScopedIsa cap(kernels::Isa::kAvx2);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_3x32_avx2");
-    const Layout nchw = Layout::kNchw;
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer, DType::kF32, &nchw).name, "im2col_gemm_f32_nchw");
+    EXPECT_EQ(chosen().features, kernels::kAvx2Features) << chosen().name;
+    EXPECT_EQ(chosen(&nchw).layout, Layout::kNchw) << chosen(&nchw).name;
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx512) {
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "brgemm_f32_6x64_avx512");
+    EXPECT_EQ(chosen().features, kernels::kAvx512Features) << chosen().name;
   }
   if (kernels::detected_isa() >= kernels::Isa::kAvx2) {
     // Withholding one feature of a level withholds the implementations that need it.
     test::ScopedFeatureMask mask(kernels::kFeatureFma);
-    EXPECT_STREQ(kernels::choose_conv_implementation(layer).name, "im2col_gemm_f32_nchw");
+    EXPECT_EQ(chosen().features, 0u) << chosen().name;
   }
 #endif
-  EXPECT_STREQ(kernels::conv_implementations().back().name, "reference_f32_nhwc");
+  // The last entry takes any one-sample layer on any CPU.
+  EXPECT_EQ(kernels::conv_implementations().back().features, 0u);
+  EXPECT_EQ(kernels::conv_implementations().back().layout, Layout::kNhwc);
   layer.window.batch = 2;
   EXPECT_THROW(kernels::choose_conv_implementation(layer), std::invalid_argument);
 }
