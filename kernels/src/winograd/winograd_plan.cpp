@@ -1,0 +1,104 @@
+#include <algorithm>
+#include <string>
+
+#include "conv/conv_variant.h"
+#include "cpu/require.h"
+#include "winograd/winograd_f4x3.h"
+
+namespace lasernet::kernels::detail::winograd {
+namespace {
+
+Index round_up(Index a, Index b) { return (a + b - 1) / b * b; }
+
+// Whether Winograd is expected to beat the direct kernel on this layer: its GEMM does 36 / 144 of
+// the direct multiplications, but each tile's transforms cost work per input and per output
+// channel that the GEMM amortises only over enough channels of the other side.
+bool expected_faster(const ConvLayer& layer) {
+  const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
+  return std::min(in_c, out_c) >= kMinChannels;
+}
+
+}  // namespace
+
+Problem problem_of(const ConvLayer& layer) {
+  const ConvTranspose2dShape& w = layer.window;
+  Problem p;
+  p.in_c = w.in_channels, p.in_h = w.in_h, p.in_w = w.in_w;
+  p.out_c = w.out_channels, p.out_h = layer.out_h(), p.out_w = layer.out_w();
+  p.pad_h = w.pad_h, p.pad_w = w.pad_w;
+  return p;
+}
+
+bool applies(const ConvLayer& layer) {
+  const ConvTranspose2dShape& w = layer.window;
+  const bool shape = !layer.transposed && w.batch == 1 && w.kernel_h == 3 && w.kernel_w == 3 && w.stride_h == 1 &&
+                     w.stride_w == 1;
+  if (!shape) return false;
+  switch (conv_algorithm()) {
+    case ConvAlgorithm::kDirect:
+      return false;
+    case ConvAlgorithm::kWinograd:
+      return true;
+    case ConvAlgorithm::kAuto:
+      break;
+  }
+  return expected_faster(layer);
+}
+
+std::size_t packed_floats(const ConvLayer& layer, const Blocking& blocking) {
+  const Index out_padded = round_up(layer.window.out_channels, blocking.block);
+  return static_cast<std::size_t>(kPoints * layer.window.in_channels * out_padded + out_padded);
+}
+
+void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight, const float* bias, float* packed) {
+  const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
+  const Index out_padded = round_up(out_c, blocking.block), blocks = out_padded / blocking.block;
+  std::fill(packed, packed + packed_floats(layer, blocking), 0.0f);
+  for (Index co = 0; co < out_c; ++co) {
+    const Index block = co / blocking.block, lane = co % blocking.block;
+    for (Index ci = 0; ci < in_c; ++ci) {
+      const float* g = weight + (co * in_c + ci) * 9;
+      // G g G^T in double, rounded once.
+      double gg[6][3] = {};
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 3; ++j)
+          for (int k = 0; k < 3; ++k) gg[i][j] += kG[i][k] * g[k * 3 + j];
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) {
+          double u = 0;
+          for (int k = 0; k < 3; ++k) u += gg[i][k] * kG[j][k];
+          const Index point = i * 6 + j;
+          packed[((point * blocks + block) * in_c + ci) * blocking.block + lane] = static_cast<float>(u);
+        }
+    }
+  }
+  float* packed_bias = packed + kPoints * in_c * out_padded;
+  if (bias != nullptr) std::copy(bias, bias + out_c, packed_bias);
+}
+
+Index workspace_per_thread(const ConvLayer& layer, const Blocking& blocking) {
+  const Index in_padded = round_up(layer.window.in_channels, blocking.lanes);
+  const Index out_padded = round_up(layer.window.out_channels, blocking.block);
+  return round_up(kPoints * blocking.tiles_per_block * (in_padded + out_padded), 16);
+}
+
+std::size_t workspace_floats(const ConvLayer& layer, const Blocking& blocking, int num_threads) {
+  return static_cast<std::size_t>(workspace_per_thread(layer, blocking) * std::max(num_threads, 1));
+}
+
+bool prepare_run(const ConvLayer& layer, const Blocking& blocking, const float* packed, const ConvTensors& t,
+                 float* workspace, std::size_t workspace_floats_given, int num_threads, Args& args) {
+  if (!check_run(layer, t, DType::kF32, Layout::kNhwc, "winograd")) return false;
+  require(num_threads >= 1, "winograd", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
+  require_workspace(workspace, workspace_floats_given, workspace_floats(layer, blocking, num_threads), "winograd");
+  args.input = static_cast<const float*>(t.input), args.input_stride = t.input_stride;
+  args.packed = packed;
+  args.residual = static_cast<const float*>(t.residual), args.residual_stride = t.residual_stride;
+  args.relu = t.relu;
+  args.output = static_cast<float*>(t.output), args.output_stride = t.output_stride;
+  args.workspace = workspace;
+  args.workspace_per_thread = workspace_per_thread(layer, blocking);
+  return true;
+}
+
+}  // namespace lasernet::kernels::detail::winograd
