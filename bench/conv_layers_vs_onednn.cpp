@@ -1,8 +1,13 @@
 // Every distinct convolution of a LaserNet configuration, as the engine runs it (its chosen
 // implementation, weights packed once, fused epilogue), against oneDNN's convolution primitive on
 // the same shape, epilogue and threads, timed in alternating rounds in one process, beside the FMA
-// peak measured in the same run. oneDNN picks its own formats (memory format `any`), as its users
-// would; it is a benchmark-only peer and nothing of the library links it.
+// peak measured in the same run: its direct algorithm, and at fp32 on a 3x3 stride-1 layer its
+// Winograd where it has one (jit_wino_4x3 on AVX-512). oneDNN picks its own formats (memory format
+// `any`), as its users would; it is a benchmark-only peer and nothing of the library links it.
+// GFLOP/s are direct-equivalent (2 x the direct convolution's MACs / time) for every algorithm, and
+// "ours / best" compares with the faster of oneDNN's algorithms on the layer (the total likewise,
+// layer by layer). LASERNET_CONV=direct|winograd forces the engine's choice (see
+// conv_implementations.h).
 //
 //   conv_layers_vs_onednn [--config models/lasernet-64x512.json] [--threads 1,2] [--seconds 2]
 //                         [--precision fp32|bf16] [--layers SUBSTRING]
@@ -16,9 +21,11 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <oneapi/dnnl/dnnl.hpp>
 #include <random>
 #include <sstream>
@@ -60,6 +67,14 @@ void fill(float* p, std::size_t n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   for (std::size_t i = 0; i < n; ++i) p[i] = u(rng);
+}
+
+// `value` printed with `format`, or "-" where it is not positive (a side with no implementation).
+std::string positive_or_dash(double value, const char* format) {
+  if (!(value > 0.0) || !std::isfinite(value)) return "-";
+  char text[32];
+  std::snprintf(text, sizeof text, format, value);
+  return text;
 }
 
 // Seconds per call over a stretch of `budget` seconds (at least 2 calls, after one warm-up call).
@@ -125,7 +140,7 @@ struct OneDnn {
   std::unordered_map<int, dnnl::memory> args;
   std::string impl;
 
-  OneDnn(const ConvolutionStep& s, lasernet::kernels::DType dtype) {
+  OneDnn(const ConvolutionStep& s, lasernet::kernels::DType dtype, dnnl::algorithm algorithm) {
     using namespace dnnl;
     const auto& w = s.layer.window;
     const memory::data_type type = lasernet::bench::onednn_type(dtype);
@@ -133,7 +148,7 @@ struct OneDnn {
     const memory::desc dst({1, w.out_channels, s.layer.out_h(), s.layer.out_w()}, type, memory::format_tag::any);
     // The residual is the destination's contents, as in place in a network.
     const lasernet::bench::OneDnnConvolution c =
-        lasernet::bench::make_onednn_convolution(engine, s.layer, src, dst, s.residual, s.relu);
+        lasernet::bench::make_onednn_convolution(engine, s.layer, src, dst, s.residual, s.relu, algorithm);
     primitive = c.primitive;
     impl = c.impl;
     args = {{DNNL_ARG_SRC, memory(c.src, engine)},
@@ -205,44 +220,62 @@ int main(int argc, char** argv) {
       omp_set_num_threads(threads);
       const double peak_before = peak_now(threads);
       std::printf(
-          "\n%d thread(s)\n\n| layer | n | GMAC | ours | ms | GFLOP/s | of peak | oneDNN | ms | GFLOP/s | "
-          "ours / oneDNN |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+          "\n%d thread(s)\n\n| layer | n | GMAC | ours | ms | GFLOP/s | of peak | oneDNN direct | ms | GFLOP/s | "
+          "oneDNN Winograd | ms | GFLOP/s | ours / best |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+          "| --- | --- | --- | --- |\n",
           threads);
       double ours_total = 0.0, theirs_total = 0.0, macs_total = 0.0;
       struct Row {
-        std::string layer, ours, theirs;
+        std::string layer, ours, theirs, winograd;
         int count;
-        double macs, ours_s, theirs_s;
+        double macs, ours_s, theirs_s, winograd_s;  // winograd_s 0: oneDNN has none for the layer
       };
       std::vector<Row> rows;
       for (const ConvolutionStep& s : distinct) {
         const auto& w = s.layer.window;
         const double macs = static_cast<double>(w.in_channels) * w.out_channels * w.kernel_h * w.kernel_w *
                             (s.layer.transposed ? w.in_h * w.in_w : s.layer.out_h() * s.layer.out_w());
-        Ours ours(s, lasernet::engine::activation_dtype(o.precision), threads);
-        OneDnn theirs(s, lasernet::engine::activation_dtype(o.precision));
-        // Alternating rounds, so a drift of the shared machine lands on both sides alike.
+        const lasernet::kernels::DType dtype = lasernet::engine::activation_dtype(o.precision);
+        Ours ours(s, dtype, threads);
+        OneDnn theirs(s, dtype, dnnl::algorithm::convolution_direct);
+        std::optional<OneDnn> winograd;
+        if (!bf16 && lasernet::bench::winograd_shape(s.layer)) {
+          try {
+            winograd.emplace(s, dtype, dnnl::algorithm::convolution_winograd);
+          } catch (const dnnl::error&) {
+            // oneDNN has no Winograd implementation of this layer on this CPU: the row says so.
+          }
+        }
+        // Alternating rounds, so a drift of the shared machine lands on every side alike.
         constexpr int kRounds = 4;
-        std::vector<double> a, b;
+        std::vector<double> a, b, c;
         for (int r = 0; r < kRounds; ++r) {
           a.push_back(time_calls([&] { ours.run(threads); }, o.seconds / kRounds));
           b.push_back(time_calls([&] { theirs.run(); }, o.seconds / kRounds));
+          if (winograd) c.push_back(time_calls([&] { winograd->run(); }, o.seconds / kRounds));
         }
-        std::sort(a.begin(), a.end());
-        std::sort(b.begin(), b.end());
-        const double ta = (a[1] + a[2]) / 2, tb = (b[1] + b[2]) / 2;
+        const auto middle = [](std::vector<double>& v) {
+          if (v.empty()) return 0.0;
+          std::sort(v.begin(), v.end());
+          return (v[1] + v[2]) / 2;
+        };
+        const double ta = middle(a), tb = middle(b), tc = middle(c);
         const int n = count[key_of(s)];
-        ours_total += n * ta, theirs_total += n * tb, macs_total += n * macs;
-        rows.push_back({key_of(s), ours.impl.name, theirs.impl, n, macs, ta, tb});
+        ours_total += n * ta, theirs_total += n * (tc > 0.0 ? std::min(tb, tc) : tb), macs_total += n * macs;
+        rows.push_back({key_of(s), ours.impl.name, theirs.impl, winograd ? winograd->impl : "-", n, macs, ta, tb, tc});
       }
       const double peak = (peak_before + peak_now(threads)) / 2;
       for (const Row& r : rows) {
         const double ours_gflops = 2 * r.macs / r.ours_s * 1e-9;
-        std::printf("| %s | %d | %.3f | %s | %.3f | %.1f | %.0f%% | %s | %.3f | %.1f | %.3f |\n", r.layer.c_str(),
-                    r.count, r.macs * 1e-9, r.ours.c_str(), r.ours_s * 1e3, ours_gflops, 100.0 * ours_gflops / peak,
-                    r.theirs.c_str(), r.theirs_s * 1e3, 2 * r.macs / r.theirs_s * 1e-9, r.theirs_s / r.ours_s);
+        const double best = r.winograd_s > 0.0 ? std::min(r.theirs_s, r.winograd_s) : r.theirs_s;
+        const std::string winograd_ms = positive_or_dash(r.winograd_s * 1e3, "%.3f");
+        const std::string winograd_gflops = positive_or_dash(2 * r.macs / r.winograd_s * 1e-9, "%.1f");
+        std::printf("| %s | %d | %.3f | %s | %.3f | %.1f | %.0f%% | %s | %.3f | %.1f | %s | %s | %s | %.3f |\n",
+                    r.layer.c_str(), r.count, r.macs * 1e-9, r.ours.c_str(), r.ours_s * 1e3, ours_gflops,
+                    100.0 * ours_gflops / peak, r.theirs.c_str(), r.theirs_s * 1e3, 2 * r.macs / r.theirs_s * 1e-9,
+                    r.winograd.c_str(), winograd_ms.c_str(), winograd_gflops.c_str(), best / r.ours_s);
       }
-      std::printf("| %s %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | | %.1f | %.1f | %.3f |\n",
+      std::printf("| %s %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | best of both | %.1f | %.1f | | | | %.3f |\n",
                   o.layers.empty() ? "all" : "selected", selected, macs_total * 1e-9, ours_total * 1e3,
                   2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak,
                   theirs_total * 1e3, 2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);

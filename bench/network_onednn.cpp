@@ -4,6 +4,12 @@
 // oneDNN's concat and deconvolution primitives, the NCHW input and output reorders timed with the
 // rest. In the same process and on the same random weights, lasernet-cpu's engine runs the same
 // network; both are timed in alternating rounds beside the FMA peak, and their outputs compared.
+// At fp32 a second oneDNN network runs every 3x3 stride-1 convolution with oneDNN's Winograd where
+// oneDNN has one (jit_wino_4x3 on AVX-512, in its blocked nChw16c format), direct elsewhere; a
+// tensor is reordered between NHWC and the blocked format only where a primitive needs the other
+// (each conversion made once, and timed with the rest), and a residual block keeps its sum in
+// place where the skip already is in the destination's format. That is the composition a user
+// who knows oneDNN would write; LASERNET_CONV=direct|winograd forces the engine's own choice.
 // With --precision bf16 both sides run bf16 activations and weights with f32 bias and an f32 head
 // output (oneDNN's bf16 primitives, its reorders converting the input and the weights), beside
 // the vdpbf16ps peak.
@@ -17,6 +23,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <oneapi/dnnl/dnnl.hpp>
 #include <random>
 #include <string>
@@ -46,8 +53,9 @@ struct Tensor {
 class OneDnnNetwork {
  public:
   OneDnnNetwork(const lasernet::model_io::NetworkSpec& spec, const lasernet::model_io::WeightFile& weights,
-                std::int64_t height, std::int64_t width, dt activations)
-      : weights_(weights), eps_(static_cast<float>(spec.batch_norm_eps)), activations_(activations) {
+                std::int64_t height, std::int64_t width, dt activations, bool winograd)
+      : weights_(weights), eps_(static_cast<float>(spec.batch_norm_eps)), activations_(activations),
+        winograd_(winograd) {
     const memory::desc user_in({1, spec.input_channels, height, width}, dt::f32, tag::nchw);
     user_input_ = memory(user_in, engine_);
     Tensor x = make(spec.input_channels, height, width);
@@ -69,6 +77,8 @@ class OneDnnNetwork {
       outputs[m.name] = t;
     }
     const Tensor head = conv(spec.head, outputs.at(spec.modules.back().name), false, nullptr, dt::f32);
+    if (head.mem.get_desc() != nhwc_desc(head, dt::f32))
+      throw std::invalid_argument("the head's output is not NHWC, which the final reorder expects");
     user_output_ = memory(memory::desc({1, head.channels, height, width}, dt::f32, tag::nchw), engine_);
     add("reorder", reorder(head.mem, user_output_), {{DNNL_ARG_FROM, head.mem}, {DNNL_ARG_TO, user_output_}});
   }
@@ -94,10 +104,36 @@ class OneDnnNetwork {
     return seconds;
   }
 
+ int convolutions() const { return convolutions_; }
+  int winograd_convolutions() const { return winograd_convolutions_; }
+
  private:
   Tensor make(std::int64_t c, std::int64_t h, std::int64_t w) { return make(c, h, w, activations_); }
   Tensor make(std::int64_t c, std::int64_t h, std::int64_t w, dt type) {
     return {memory(memory::desc({1, c, h, w}, type, tag::nhwc), engine_), c, h, w};
+  }
+
+  static memory::desc nhwc_desc(const Tensor& t, dt type) {
+    return memory::desc({1, t.channels, t.height, t.width}, type, tag::nhwc);
+  }
+
+  // `t` in the format `desc`: itself, or its copy reordered once (a step of the run) and reused by
+  // every later primitive that needs it so.
+  Tensor in_format(const Tensor& t, const memory::desc& desc) {
+    if (t.mem.get_desc() == desc) return t;
+    for (const Conversion& c : conversions_)
+      if (c.source == t.mem.get_data_handle() && c.converted.mem.get_desc() == desc) return c.converted;
+    Tensor out{memory(desc, engine_), t.channels, t.height, t.width};
+    add("reorder", reorder(t.mem, out.mem), {{DNNL_ARG_FROM, t.mem}, {DNNL_ARG_TO, out.mem}});
+    conversions_.push_back({t.mem.get_data_handle(), out});
+    return out;
+  }
+
+  // A fresh copy of `t` in `desc`, for a sum post-op to write into without changing `t`.
+  Tensor copy_in_format(const Tensor& t, const memory::desc& desc) {
+    Tensor out{memory(desc, engine_), t.channels, t.height, t.width};
+    add("reorder", reorder(t.mem, out.mem), {{DNNL_ARG_FROM, t.mem}, {DNNL_ARG_TO, out.mem}});
+    return out;
   }
 
   void add(const std::string& kind, primitive p, std::unordered_map<int, memory> a) {
@@ -138,11 +174,38 @@ class OneDnnNetwork {
     window.stride_h = c.stride_h, window.stride_w = c.stride_w;
     window.pad_h = c.pad_h, window.pad_w = c.pad_w;
     window.output_pad_h = c.output_pad_h, window.output_pad_w = c.output_pad_w;
-    const Tensor out = residual != nullptr ? *residual
-                                           : make(c.out_channels, layer.out_h(), layer.out_w(),
-                                                  output == dt::undef ? activations_ : output);
-    const lasernet::bench::OneDnnConvolution conv = lasernet::bench::make_onednn_convolution(
-        engine_, layer, in.mem.get_desc(), out.mem.get_desc(), residual != nullptr, relu);
+    const dt out_type = output == dt::undef ? activations_ : output;
+    std::optional<lasernet::bench::OneDnnConvolution> winograd;
+    if (winograd_ && lasernet::bench::winograd_shape(layer)) {
+      const memory::desc src_any({1, c.in_channels, in.height, in.width}, activations_, tag::any);
+      const memory::desc dst_any({1, c.out_channels, layer.out_h(), layer.out_w()}, out_type, tag::any);
+      try {
+        winograd = lasernet::bench::make_onednn_convolution(engine_, layer, src_any, dst_any, residual != nullptr, relu,
+                                                            algorithm::convolution_winograd);
+      } catch (const dnnl::error&) {
+        // No Winograd implementation of this layer here: it runs direct.
+      }
+    }
+    Tensor source, out;
+    ++convolutions_;
+    if (winograd) {
+      ++winograd_convolutions_;
+      source = in_format(in, winograd->src);
+      if (residual == nullptr)
+        out = Tensor{memory(winograd->dst, engine_), c.out_channels, layer.out_h(), layer.out_w()};
+      else if (residual->mem.get_desc() == winograd->dst)
+        out = *residual;
+      else
+        out = copy_in_format(*residual, winograd->dst);
+    } else {
+      source = in_format(in, nhwc_desc(in, activations_));
+      out = residual != nullptr ? in_format(*residual, nhwc_desc(*residual, out_type))
+                                : make(c.out_channels, layer.out_h(), layer.out_w(), out_type);
+    }
+    const lasernet::bench::OneDnnConvolution conv =
+        winograd ? *winograd
+                 : lasernet::bench::make_onednn_convolution(engine_, layer, source.mem.get_desc(), out.mem.get_desc(),
+                                                            residual != nullptr, relu);
     const memory::dims wdims{c.out_channels, c.in_channels, c.kernel_h, c.kernel_w};
     // PyTorch's layouts: Conv2d [out, in, kh, kw], ConvTranspose2d [in, out, kh, kw].
     memory user_weights(memory::desc(wdims, dt::f32, c.transposed ? tag::iohw : tag::oihw), engine_, weight.data());
@@ -152,11 +215,18 @@ class OneDnnNetwork {
     std::copy(bias.begin(), bias.end(), static_cast<float*>(bias_mem.get_data_handle()));
     stream_.wait();
     add(std::string(c.transposed ? "deconvolution " : "convolution ") + conv.impl, conv.primitive,
-        {{DNNL_ARG_SRC, in.mem}, {DNNL_ARG_WEIGHTS, packed}, {DNNL_ARG_BIAS, bias_mem}, {DNNL_ARG_DST, out.mem}});
+        {{DNNL_ARG_SRC, source.mem}, {DNNL_ARG_WEIGHTS, packed}, {DNNL_ARG_BIAS, bias_mem}, {DNNL_ARG_DST, out.mem}});
+    // A sum in place changed the buffer: its earlier conversions hold what it was.
+    void* written = out.mem.get_data_handle();
+    conversions_.erase(std::remove_if(conversions_.begin(), conversions_.end(),
+                                      [&](const Conversion& c) { return c.source == written; }),
+                       conversions_.end());
     return out;
   }
 
-  Tensor concat(const Tensor& a, const Tensor& b) {
+  Tensor concat(const Tensor& a_any, const Tensor& b_any) {
+    const Tensor a = in_format(a_any, nhwc_desc(a_any, activations_));
+    const Tensor b = in_format(b_any, nhwc_desc(b_any, activations_));
     const Tensor out = make(a.channels + b.channels, a.height, a.width);
     const dnnl::concat::primitive_desc pd(out.mem.get_desc(), 1, {a.mem.get_desc(), b.mem.get_desc()}, engine_);
     add("concat", dnnl::concat(pd),
@@ -164,9 +234,17 @@ class OneDnnNetwork {
     return out;
   }
 
+  struct Conversion {
+    void* source;
+    Tensor converted;
+  };
+
   const lasernet::model_io::WeightFile& weights_;
   float eps_;
   dt activations_;
+  bool winograd_;
+  std::vector<Conversion> conversions_;
+  int convolutions_ = 0, winograd_convolutions_ = 0;
   dnnl::engine engine_{dnnl::engine::kind::cpu, 0};
   dnnl::stream stream_{engine_};
   memory user_input_, user_output_;
@@ -224,43 +302,75 @@ int main(int argc, char** argv) {
                 static_cast<long long>(w), config_path.c_str(), ours.macs() * 1e-9, lasernet::kernels::isa_name(isa),
                 lasernet::engine::precision_name(options.precision), dnnl_version()->major, dnnl_version()->minor);
     std::printf(
-        "| threads | lasernet-cpu ms | oneDNN primitives ms | oneDNN / ours | %s peak GFLOP/s | %s floor ms | "
-        "ours of floor | oneDNN of floor | max rel diff |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| threads | lasernet-cpu ms | oneDNN direct ms | oneDNN Winograd ms | best oneDNN / ours | %s peak GFLOP/s | "
+        "%s direct floor ms | ours of floor | oneDNN direct of floor | max rel diff (direct, Winograd) |\n"
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
         bf16 ? "vdpbf16ps" : "FMA", bf16 ? "BF16" : "FP32");
     const auto peak_now = [&](int threads) {
       return bf16 ? lasernet::bench::peak_bf16_gflops_now(threads) : lasernet::bench::peak_gflops_now(threads, isa);
     };
+    // The largest |ours - theirs| relative to the largest |ours|.
+    const auto relative_difference = [&](const std::vector<float>& ours_out, const std::vector<float>& theirs_out) {
+      float scale = 0.0f, diff = 0.0f;
+      for (std::size_t i = 0; i < out_floats; ++i) {
+        scale = std::max(scale, std::fabs(ours_out[i]));
+        diff = std::max(diff, std::fabs(ours_out[i] - theirs_out[i]));
+      }
+      return diff / scale;
+    };
     std::vector<std::string> breakdown;
+    const dt activations = lasernet::bench::onednn_type(lasernet::engine::activation_dtype(options.precision));
     for (int threads : thread_counts) {
       // oneDNN fixes a primitive's thread count when it is created.
       omp_set_num_threads(threads);
-      OneDnnNetwork theirs(lasernet::model_io::network_spec(config), weights, h, w,
-                           lasernet::bench::onednn_type(lasernet::engine::activation_dtype(options.precision)));
+      const auto spec = lasernet::model_io::network_spec(config);
+      OneDnnNetwork direct(spec, weights, h, w, activations, false);
+      // oneDNN's Winograd is fp32 only.
+      std::optional<OneDnnNetwork> winograd;
+      if (!bf16) winograd.emplace(spec, weights, h, w, activations, true);
+      std::vector<float> c(out_floats);
       ours.run(input.data(), a.data(), threads);
-      theirs.run(input.data(), b.data());
-      float scale = 0.0f, diff = 0.0f;
-      for (std::size_t i = 0; i < out_floats; ++i) {
-        scale = std::max(scale, std::fabs(a[i]));
-        diff = std::max(diff, std::fabs(a[i] - b[i]));
-      }
+      direct.run(input.data(), b.data());
+      if (winograd) winograd->run(input.data(), c.data());
+      const float diff_direct = relative_difference(a, b);
+      const float diff_winograd = winograd ? relative_difference(a, c) : 0.0f;
       const double peak_before = peak_now(threads);
-      std::vector<double> ta, tb;
+      std::vector<double> ta, tb, tc;
       for (int r = 0; r < runs; ++r) {
         double t0 = lasernet::bench::now_seconds();
         ours.run(input.data(), a.data(), threads);
         ta.push_back(lasernet::bench::now_seconds() - t0);
         t0 = lasernet::bench::now_seconds();
-        theirs.run(input.data(), b.data());
+        direct.run(input.data(), b.data());
         tb.push_back(lasernet::bench::now_seconds() - t0);
+        if (winograd) {
+          t0 = lasernet::bench::now_seconds();
+          winograd->run(input.data(), c.data());
+          tc.push_back(lasernet::bench::now_seconds() - t0);
+        }
       }
       const double peak = (peak_before + peak_now(threads)) / 2;
       const double floor_s = 2.0 * ours.macs() / (peak * 1e9);
-      const double ma = median(ta), mb = median(tb);
-      std::printf("| %d | %.1f | %.1f | %.2fx | %.1f | %.1f | %.0f%% | %.0f%% | %.1e |\n", threads, ma * 1e3, mb * 1e3,
-                  mb / ma, peak, floor_s * 1e3, 100 * floor_s / ma, 100 * floor_s / mb, diff / scale);
-      for (const auto& [kind, seconds] : theirs.time_by_kind(input.data(), b.data()))
-        breakdown.push_back(std::to_string(threads) + " thread(s): " + kind + " " + std::to_string(seconds * 1e3) +
-                            " ms");
+      const double ma = median(ta), mb = median(tb), mc = winograd ? median(tc) : 0.0;
+      const double best = winograd ? std::min(mb, mc) : mb;
+      char winograd_ms[32] = "-", winograd_diff[32] = "-";
+      if (winograd) {
+        std::snprintf(winograd_ms, sizeof winograd_ms, "%.1f", mc * 1e3);
+        std::snprintf(winograd_diff, sizeof winograd_diff, "%.1e", diff_winograd);
+      }
+      std::printf("| %d | %.1f | %.1f | %s | %.2fx | %.1f | %.1f | %.0f%% | %.0f%% | %.1e, %s |\n", threads, ma * 1e3,
+                  mb * 1e3, winograd_ms, best / ma, peak, floor_s * 1e3, 100 * floor_s / ma, 100 * floor_s / mb,
+                  diff_direct, winograd_diff);
+      for (const auto& [kind, seconds] : direct.time_by_kind(input.data(), b.data()))
+        breakdown.push_back(std::to_string(threads) + " thread(s), direct: " + kind + " " +
+                            std::to_string(seconds * 1e3) + " ms");
+      if (winograd && threads == thread_counts.front())
+        breakdown.push_back("oneDNN's Winograd network: " + std::to_string(winograd->winograd_convolutions()) + " of " +
+                            std::to_string(winograd->convolutions()) + " convolutions on Winograd");
+      if (winograd)
+        for (const auto& [kind, seconds] : winograd->time_by_kind(input.data(), c.data()))
+          breakdown.push_back(std::to_string(threads) + " thread(s), Winograd: " + kind + " " +
+                              std::to_string(seconds * 1e3) + " ms");
     }
     std::printf("\noneDNN's run by primitive kind, each step timed on its own:\n");
     for (const std::string& line : breakdown) std::printf("  %s\n", line.c_str());

@@ -52,6 +52,12 @@ inline std::string write_temporary_random_model(const std::string& config_json, 
   return path;
 }
 
+// Whether oneDNN's Winograd can take `layer`: its algorithm is a 3x3 stride-1 convolution's.
+inline bool winograd_shape(const kernels::ConvLayer& layer) {
+  const auto& w = layer.window;
+  return !layer.transposed && w.kernel_h == 3 && w.kernel_w == 3 && w.stride_h == 1 && w.stride_w == 1;
+}
+
 // A convolution or transposed convolution primitive for `layer` with bias, and the formats oneDNN
 // chose where `src` or `dst` say `any`; the weights' format is always oneDNN's choice.
 struct OneDnnConvolution {
@@ -62,9 +68,12 @@ struct OneDnnConvolution {
 
 // `sum` adds the destination's contents before the ReLU (a residual summed in place). The weights
 // take src's data type (bf16 for a bf16 primitive); the bias stays f32, as the engine's does.
+// `onednn_algorithm` is convolution_direct or convolution_winograd (a convolution's; a deconvolution is
+// always direct); oneDNN throws dnnl::error where it has no implementation of it for the layer.
 inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, const kernels::ConvLayer& layer,
                                                  const dnnl::memory::desc& src, const dnnl::memory::desc& dst, bool sum,
-                                                 bool relu) {
+                                                 bool relu,
+                                                 dnnl::algorithm onednn_algorithm = dnnl::algorithm::convolution_direct) {
   using namespace dnnl;
   const auto& w = layer.window;
   // oneDNN takes a deconvolution's weights as [out, in, kh, kw] too (it reorders them itself).
@@ -89,8 +98,8 @@ inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, con
     const deconvolution_forward::primitive_desc pd(d, attr, engine);
     return finish(pd, deconvolution_forward(pd));
   }
-  const convolution_forward::desc d(prop_kind::forward_inference, algorithm::convolution_direct, src, weights_any, bias,
-                                    dst, strides, pad_l, pad_r);
+  const convolution_forward::desc d(prop_kind::forward_inference, onednn_algorithm, src, weights_any, bias, dst, strides, pad_l,
+                                    pad_r);
   const convolution_forward::primitive_desc pd(d, attr, engine);
   return finish(pd, convolution_forward(pd));
 }

@@ -2,7 +2,8 @@
 # their ISA's flags; everything else with the architecture's baseline (x86-64, or armv8-a).
 # One folder per family (docs/architecture.md): cpu/ (features, threads, argument checks), conv/
 # (the implementation interface and what variants share), brgemm/ (batch-reduce GEMM over NHWC),
-# gemm/ (im2col + SGEMM over NCHW), ops/ (reorders, element-wise), reference/ (the plain twins).
+# gemm/ (im2col + SGEMM over NCHW), winograd/ (F(4x4, 3x3) over NHWC), ops/ (reorders, element-wise),
+# reference/ (the plain twins).
 add_library(lasernet_kernels STATIC
   src/conv_implementation_list.cpp
   src/cpu/isa.cpp
@@ -17,11 +18,13 @@ add_library(lasernet_kernels STATIC
   src/ops/reorder.cpp
   src/ops/batch_norm.cpp
   src/ops/elementwise.cpp
+  src/winograd/winograd_plan.cpp
   src/reference/gemm_reference.cpp
   src/reference/conv_reference.cpp
   src/reference/reference_f32_nhwc.cpp
+  src/reference/winograd_reference.cpp
 )
-# The xsimd GEMM and batch-reduce convolution sources, compiled once per vector ISA with that ISA's
+# The xsimd GEMM, batch-reduce and Winograd convolution sources, compiled once per vector ISA with that ISA's
 # flags (LASERNET_AVX2_FLAGS, ...); the dot-product tiles are intrinsics (xsimd 8 has no bf16 or
 # int8 dot products), one variant file per extension, each run only where its extension is active.
 set(LASERNET_GEMM_ISA_OBJECTS "")
@@ -33,7 +36,8 @@ function(lasernet_isa_object name flags)
   set(LASERNET_GEMM_ISA_OBJECTS ${LASERNET_GEMM_ISA_OBJECTS} $<TARGET_OBJECTS:${name}> PARENT_SCOPE)
 endfunction()
 if(LASERNET_ARCH STREQUAL "aarch64")
-  lasernet_isa_object(lasernet_gemm_neon "${LASERNET_NEON_FLAGS}" src/gemm/gemm_xsimd.cpp src/brgemm/brgemm_f32_xsimd.cpp)
+  lasernet_isa_object(lasernet_gemm_neon "${LASERNET_NEON_FLAGS}" src/gemm/gemm_xsimd.cpp src/brgemm/brgemm_f32_xsimd.cpp
+    src/winograd/winograd_f32_xsimd.cpp)
   target_compile_definitions(lasernet_gemm_neon PRIVATE LASERNET_GEMM_ISA=neon LASERNET_GEMM_NEON)
   lasernet_isa_object(lasernet_brgemm_neon_bf16 "${LASERNET_NEON_BF16_FLAGS}" src/brgemm/brgemm_bf16_4x24_neon_bf16.cpp)
   lasernet_isa_object(lasernet_brgemm_neon_dotprod "${LASERNET_NEON_DOTPROD_FLAGS}" src/brgemm/brgemm_u8s8_4x16_neon_dotprod.cpp)
@@ -41,7 +45,8 @@ if(LASERNET_ARCH STREQUAL "aarch64")
 else()
   foreach(isa IN ITEMS avx2 avx512)
     string(TOUPPER "${isa}" ISA)
-    lasernet_isa_object(lasernet_gemm_${isa} "${LASERNET_${ISA}_FLAGS}" src/gemm/gemm_xsimd.cpp src/brgemm/brgemm_f32_xsimd.cpp)
+    lasernet_isa_object(lasernet_gemm_${isa} "${LASERNET_${ISA}_FLAGS}" src/gemm/gemm_xsimd.cpp src/brgemm/brgemm_f32_xsimd.cpp
+      src/winograd/winograd_f32_xsimd.cpp)
     target_compile_definitions(lasernet_gemm_${isa} PRIVATE LASERNET_GEMM_ISA=${isa} LASERNET_GEMM_${ISA})
   endforeach()
   lasernet_isa_object(lasernet_brgemm_avx512_bf16 "${LASERNET_AVX512_BF16_FLAGS}" src/brgemm/brgemm_bf16_6x64_avx512_bf16.cpp)

@@ -57,6 +57,7 @@ add_executable(lasernet_kernel_tests
   kernels/isa_test.cpp
   kernels/conv_test.cpp
   kernels/conv_implementations_test.cpp
+  kernels/winograd_test.cpp
   kernels/batch_norm_test.cpp
   kernels/elementwise_test.cpp
 )

@@ -35,10 +35,15 @@ const std::vector<ConvImplementation>& conv_implementations() {
       LASERNET_AARCH64(brgemm_u8s8_4x24_neon_i8mm)
       LASERNET_AARCH64(brgemm_u8s8_4x16_neon_dotprod)
       LASERNET_AARCH64(brgemm_bf16_4x24_neon_bf16)
+      // Winograd first: it applies only where its cost model expects it to be faster (LASERNET_CONV
+      // forces either choice).
+      LASERNET_AARCH64(winograd_f32_4x4_neon)
       LASERNET_AARCH64(brgemm_f32_5x16_neon)
       LASERNET_X64(brgemm_u8s8_6x64_avx512_vnni)
       LASERNET_X64(brgemm_bf16_6x64_avx512_bf16)
+      LASERNET_X64(winograd_f32_4x4_avx512)
       LASERNET_X64(brgemm_f32_6x64_avx512)
+      LASERNET_X64(winograd_f32_4x4_avx2)
       LASERNET_X64(brgemm_f32_3x32_avx2)
       LASERNET_ANY(im2col_gemm_f32_nchw)
       LASERNET_ANY(reference_f32_nhwc)

@@ -202,10 +202,11 @@ std::vector<float> absolute(std::vector<float> v) {
   return v;
 }
 
-// Every implementation on every ISA that runs it, at 1 and 2 threads, against the NCHW reference:
-// the results may differ only by float rounding in another summation order, so each element is
-// held to the forward error bound of its dot product (in_c * taps products, plus bias and
-// residual) applied to the same computation on absolute values.
+// Every direct implementation on every ISA that runs it, at 1 and 2 threads, against the NCHW
+// reference: the results may differ only by float rounding in another summation order, so each
+// element is held to the forward error bound of its dot product (in_c * taps products, plus bias
+// and residual) applied to the same computation on absolute values. Winograd's transforms round
+// more, and winograd_test.cpp holds it to their bound.
 TEST(ConvImplementations, MatchTheReferenceOnEveryIsaAndThreadCount) {
   std::mt19937 rng(11);
   int checked = 0;
@@ -221,7 +222,7 @@ TEST(ConvImplementations, MatchTheReferenceOnEveryIsaAndThreadCount) {
         reference_output(c, absolute(x), absolute(weight), absolute(bias), absolute(res));
     const std::int64_t terms = s.in_channels * s.kernel_h * s.kernel_w;
     for (const ConvImplementation& impl : kernels::conv_implementations()) {
-      if (impl.activations != DType::kF32) continue;
+      if (impl.activations != DType::kF32 || test::is_winograd(impl)) continue;
       for (kernels::Isa isa : kernels::supported_isas()) {
         test::ScopedIsa cap(isa);
         if (!kernels::usable(impl, c.layer)) continue;
@@ -257,8 +258,9 @@ TEST(ConvImplementations, EveryEntryIsNamedByItsTypeTileAndIsa) {
     EXPECT_TRUE(names.insert(name).second) << name << " is listed twice";
     const std::string token = "_" + type_token.at(impl.activations) + "_";
     EXPECT_NE(name.find(token), std::string::npos) << name << " does not state " << token;
-    if (name.rfind("brgemm_", 0) == 0) {
-      // The ISA is what the tile needs: the name ends with the level its features reach.
+    if (name.rfind("brgemm_", 0) == 0 || test::is_winograd(impl)) {
+      // A tile (a batch-reduce GEMM's pixels x channels, Winograd's output tile) and the ISA it
+      // needs: the name ends with the level its features reach.
       EXPECT_THAT(name, ::testing::ContainsRegex("_[0-9]+x[0-9]+_[a-z0-9_]+$")) << name;
       EXPECT_NE(impl.features, 0u) << name;
     } else {
@@ -334,7 +336,7 @@ TEST(ConvImplementations, Bf16IsChosenOnlyWhereItsDotProductIsActiveAndOtherwise
   if ((kernels::detected_features() & kernels::kBf16DotFeature) != 0) {
     EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kBf16).name, test::bf16_implementation());
     // fp32 never picks a bf16 implementation, even where one is listed first.
-    EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kF32).name, test::best_f32_implementation());
+    EXPECT_EQ(kernels::choose_conv_implementation(layer, DType::kF32).name, test::best_f32_implementation(layer));
   }
   test::ScopedFeatureMask mask(kernels::kBf16DotFeature);
   try {

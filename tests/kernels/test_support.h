@@ -38,13 +38,27 @@ class ScopedFeatureMask {
   kernels::CpuFeatures previous_;
 };
 
+// A 1x1 convolution of 8 channels: a layer that only the direct algorithms take.
+inline kernels::ConvLayer direct_only_layer() {
+  kernels::ConvLayer layer;
+  layer.window.in_channels = layer.window.out_channels = 8;
+  layer.window.in_h = layer.window.in_w = 4;
+  return layer;
+}
+
 // The first implementation of `activations` in kernels::conv_implementations() that needs no
-// feature outside `features`: what a load picks on a CPU with those features. Tests ask the list
-// rather than keep its names, so a new variant changes no test's expectations.
-inline std::string first_implementation(kernels::DType activations, kernels::CpuFeatures features) {
+// feature outside `features` and takes `layer`: what a load picks for it on a CPU with those
+// features. Tests ask the list rather than keep its names, so a new variant changes no test's
+// expectations.
+inline std::string first_implementation(kernels::DType activations, kernels::CpuFeatures features,
+                                        const kernels::ConvLayer& layer = direct_only_layer()) {
   for (const kernels::ConvImplementation& impl : kernels::conv_implementations())
-    if (impl.activations == activations && (impl.features & ~features) == 0) return impl.name;
+    if (impl.activations == activations && (impl.features & ~features) == 0 && impl.applies(layer)) return impl.name;
   return "none";
+}
+
+inline bool is_winograd(const kernels::ConvImplementation& impl) {
+  return std::string(impl.name).rfind("winograd_", 0) == 0;
 }
 
 // The bf16 and int8 implementations an unrestricted load picks on a CPU with their dot products
@@ -56,9 +70,9 @@ inline std::string int8_implementation() {
   return first_implementation(kernels::DType::kU8, kernels::active_features() | kernels::kInt8DotFeature);
 }
 
-// The fp32 implementation an unrestricted load picks on this CPU.
-inline std::string best_f32_implementation() {
-  return first_implementation(kernels::DType::kF32, kernels::detected_features());
+// The fp32 implementation an unrestricted load picks for `layer` on this CPU.
+inline std::string best_f32_implementation(const kernels::ConvLayer& layer = direct_only_layer()) {
+  return first_implementation(kernels::DType::kF32, kernels::detected_features(), layer);
 }
 
 // "<implementation> needs <feature>", the refusal choose_conv_implementation gives when only that

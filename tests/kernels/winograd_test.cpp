@@ -117,7 +117,7 @@ TEST(Winograd, EveryImplementationIsWithinItsErrorBoundOnEveryIsa) {
     kernels::reference::conv_nhwc(c.layer, DType::kF32, weight.data(), bias_or_null, t);
     kernels::reference::winograd_f4x3_error_bound(c.layer, weight.data(), bias_or_null, t, bound.data());
     for (const ConvImplementation& impl : kernels::conv_implementations()) {
-      if (std::string(impl.name).rfind("winograd_", 0) != 0) continue;
+      if (!test::is_winograd(impl)) continue;
       for (kernels::Isa isa : kernels::supported_isas()) {
         test::ScopedIsa cap(isa);
         if (!kernels::usable(impl, c.layer)) continue;

@@ -8,6 +8,10 @@ Pass criterion: max |engine - reference| <= 1e-4 * max |reference| per case. The
 with a different summation order than PyTorch; over ~40 layers of K <= 1152 accumulations its
 relative error stays near 1e-6 (measured), so 1e-4 leaves a 100x margin while a wrong layer,
 a missed batch-norm fold or a misplaced channel slice moves the output by O(1) of its magnitude.
+Winograd F(4x4, 3x3) (LASERNET_CONV=winograd, and where the engine picks it by itself on the full
+LaserNet) rounds more per layer, in its transforms: its kernel tests hold each layer to the
+bound those imply; here the whole network is held to the same 1e-4, and each line prints the
+error measured.
 
 The bf16 cases (lasernet-infer --precision bf16) are held to an emulation of what the engine
 computes, written here in PyTorch from the model's own modules: batch norm folded in double,
@@ -167,6 +171,7 @@ class Harness:
         extra_args=(),
         isa=None,
         engine_precision="fp32",
+        conv=None,
     ):
         start = time.time()
         model = randomize(LaserNet(config), seed).eval()
@@ -211,7 +216,13 @@ class Harness:
         if converted.returncode != 0:
             self.check(False, f"{name}: lasernet-convert failed: {converted.stderr.strip()}")
             return
-        # LASERNET_ISA caps the kernels the engine chooses at load: each ISA's implementations in turn.
+        # LASERNET_ISA caps the kernels the engine chooses at load: each ISA's implementations in turn;
+        # LASERNET_CONV forces the 3x3 stride-1 convolutions' algorithm.
+        env = {}
+        if isa is not None:
+            env["LASERNET_ISA"] = isa
+        if conv is not None:
+            env["LASERNET_CONV"] = conv
         inferred = run(
             [
                 self.infer,
@@ -227,7 +238,7 @@ class Harness:
                 "--precision",
                 engine_precision,
             ],
-            env=None if isa is None else {"LASERNET_ISA": isa},
+            env=env or None,
         )
         if inferred.returncode != 0 and engine_precision == "bf16" and self.bf16_refusal in inferred.stderr:
             print(f"skip  {name}: {inferred.stderr.strip()}", flush=True)
@@ -376,6 +387,19 @@ def test_pytorch_parity(bin_dir, work, arch, emulated):
     h.parity(
         "odd-height-45x257", small_config(stride=(2, 2), kernel=(3, 4), height=45), 257, seed=8, dtype=torch.float64
     )
+    # Winograd on every 3x3 stride-1 layer, of each SIMD ISA (the scalar level has none), with
+    # partial tiles at the edges (45 rows, 257 and 333 columns).
+    for isa in [isa for isa in lower_isas if isa != "scalar"]:
+        h.parity(f"winograd-small-333-{isa}", small, 333, seed=15, isa=isa, conv="winograd")
+    h.parity("winograd-small-333", small, 333, seed=15, conv="winograd")
+    h.parity(
+        "winograd-odd-height-45x257",
+        small_config(stride=(2, 2), kernel=(3, 3), height=45),
+        257,
+        seed=16,
+        conv="winograd",
+        threads=1,
+    )
     h.parity("bf16-small-333", small, 333, seed=12, engine_precision="bf16")
     h.parity("bf16-small-batch2-threads1", small, 200, seed=13, batch=2, threads=1, engine_precision="bf16")
     h.parity(
@@ -387,8 +411,19 @@ def test_pytorch_parity(bin_dir, work, arch, emulated):
     )
     refusals(h, small)
     if not emulated:
+        # As the engine chooses (Winograd on the layers its cost model picks), and all direct.
         h.parity(
             "lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True, precision=torch.float32
+        )
+        h.parity(
+            "lasernet-full-64x512-direct",
+            full_config(),
+            512,
+            seed=9,
+            layout="state_dict",
+            embed=True,
+            precision=torch.float32,
+            conv="direct",
         )
         h.parity(
             "bf16-lasernet-full-64x512",

@@ -1,7 +1,9 @@
 #include "lasernet/kernels/conv_implementations.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -55,6 +57,41 @@ void quantize_conv_weights(const ConvLayer& layer, const float* weight, const fl
       for (Index tap = 0; tap < taps; ++tap)
         integers[at(co, ci, tap)] = quantize(scaled(co, ci, tap), inverse, DType::kS8);
   }
+}
+
+namespace {
+
+std::atomic<int>& algorithm_setting() {
+  static std::atomic<int> setting{[] {
+    const char* text = std::getenv("LASERNET_CONV");
+    return static_cast<int>(text != nullptr && *text != '\0' ? parse_conv_algorithm(text) : ConvAlgorithm::kAuto);
+  }()};
+  return setting;
+}
+
+}  // namespace
+
+ConvAlgorithm conv_algorithm() { return static_cast<ConvAlgorithm>(algorithm_setting().load()); }
+
+void set_conv_algorithm(ConvAlgorithm algorithm) { algorithm_setting().store(static_cast<int>(algorithm)); }
+
+ConvAlgorithm parse_conv_algorithm(const std::string& text) {
+  if (text == "auto") return ConvAlgorithm::kAuto;
+  if (text == "direct") return ConvAlgorithm::kDirect;
+  if (text == "winograd") return ConvAlgorithm::kWinograd;
+  throw std::invalid_argument("LASERNET_CONV: \"" + text + "\" is not auto, direct or winograd");
+}
+
+const char* conv_algorithm_name(ConvAlgorithm algorithm) {
+  switch (algorithm) {
+    case ConvAlgorithm::kDirect:
+      return "direct";
+    case ConvAlgorithm::kWinograd:
+      return "winograd";
+    case ConvAlgorithm::kAuto:
+      break;
+  }
+  return "auto";
 }
 
 bool usable(const ConvImplementation& impl, const ConvLayer& layer) {

@@ -1,63 +1,54 @@
-// Winograd F(4x4, 3x3) over fp32 NHWC activations for one ISA (winograd_f4x3.h has the algorithm).
-// CMake compiles this file once per ISA with that ISA's flags, beside brgemm_f32_xsimd.cpp.
+// Winograd F(4x4, 3x3) over fp32 NHWC activations for one ISA (winograd_f4x3.h has the algorithm
+// and the layout). CMake compiles this file once per ISA with that ISA's flags, beside
+// brgemm_f32_xsimd.cpp, whose register tile (brgemm_f32_tile.h) is the GEMM here too.
 //
-// Per thread, per block of kTilesPerBlock tiles (consecutive in row-major tile order, so that a
-// tile's block and its place in it do not depend on the thread count): the input transform writes
-// V[point][tile][channel] for the block, a GEMM per point multiplies V's rows by U's blocks of
-// output channels into M[point][tile][channel], and the output transform reads a tile's 36 points
-// per output-channel vector and stores its 4x4 pixels with the epilogue. V and M of one block stay
-// in the L2 cache; U streams through it once per block.
+// Per thread, per block of tiles (consecutive in row-major tile order, the same blocks for any
+// thread count, so a tile's arithmetic does not depend on it): the input transform writes V for
+// the block, then per block of output channels the tile multiplies V's rows at each of the 36
+// points by that point's U into M, and the output transform turns M into the block's 4x4 output
+// pixels with the epilogue. V and M stay in the L2 cache; U streams through it once per block of
+// tiles.
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <xsimd/xsimd.hpp>
 
+#include "brgemm/brgemm_f32_tile.h"
 #include "conv/conv_variant.h"
 #include "cpu/parallel.h"
 #include "winograd/winograd_f4x3.h"
 
-namespace lasernet::kernels::detail::LASERNET_GEMM_ISA::winograd_f4x3 {
+namespace lasernet::kernels::detail::LASERNET_GEMM_ISA {
 namespace {
 
-using detail::winograd::Args;
-using detail::winograd::Blocking;
-using detail::winograd::Index;
-using detail::winograd::kPoints;
-using detail::winograd::Problem;
+namespace wg = detail::winograd;
+using wg::kPoints;
 
 #if defined(LASERNET_GEMM_AVX512)
 #define LASERNET_WINOGRAD_VARIANT winograd_f32_4x4_avx512
 #define LASERNET_WINOGRAD_FEATURES kAvx512Features
-using Arch = xsimd::avx512f;
-// The GEMM's register tile: 6 tiles x 4 vectors (64 channels): 24 accumulators, the 6 broadcasts
-// and a weight vector of the 32 zmm registers.
-constexpr int kRows = 6;
 #elif defined(LASERNET_GEMM_AVX2)
 #define LASERNET_WINOGRAD_VARIANT winograd_f32_4x4_avx2
 #define LASERNET_WINOGRAD_FEATURES kAvx2Features
-using Arch = xsimd::fma3<xsimd::avx2>;
-// 3 tiles x 4 vectors (32 channels): 12 accumulators, 3 broadcasts and a weight vector of 16.
-constexpr int kRows = 3;
 #elif defined(LASERNET_GEMM_NEON)
 #define LASERNET_WINOGRAD_VARIANT winograd_f32_4x4_neon
 #define LASERNET_WINOGRAD_FEATURES kNeonFeatures
-using Arch = xsimd::neon64;
-// 5 tiles x 4 vectors (16 channels): 20 accumulators, 5 broadcasts and a weight vector of 32.
-constexpr int kRows = 5;
-#else
-#error "define LASERNET_GEMM_AVX512, LASERNET_GEMM_AVX2 or LASERNET_GEMM_NEON"
 #endif
 
-using Batch = xsimd::batch<float, Arch>;
-constexpr Index kLanes = static_cast<Index>(Batch::size);
-constexpr int kVecs = 4;
-constexpr Index kBlock = kVecs * kLanes;
-constexpr Index kTilesPerBlock = kRows * 8;
-constexpr Blocking kBlocking{kLanes, kBlock, kTilesPerBlock};
+// V and M of a thread's block of tiles take half of a 1 MiB L2 (Zen 4 and 5, Sapphire Rapids'
+// 2 MiB hold it twice), leaving the rest to the point's U as it streams past; AVX2 and NEON cores
+// have 256 KiB to 1 MiB.
+#if defined(LASERNET_GEMM_AVX512)
+constexpr Index kWorkingSetBytes = 512 * 1024;
+#else
+constexpr Index kWorkingSetBytes = 192 * 1024;
+#endif
 
-Index round_up(Index a, Index b) { return (a + b - 1) / b * b; }
+constexpr Index kBlock = kLanes * kVecs;
+constexpr wg::Blocking kBlocking{kLanes, kBlock, rows_for(kVecs), kWorkingSetBytes / 4};
 
-// `count` (<= kLanes) floats from `p` into a vector, the rest zero.
+// `count` (< kLanes) floats from `p` into a vector, the rest zero.
 inline Batch load_partial(const float* p, Index count) {
   alignas(64) float lanes[kLanes] = {};
   std::memcpy(lanes, p, static_cast<std::size_t>(count) * sizeof(float));
@@ -70,8 +61,8 @@ inline void store_partial(const Batch& v, float* p, Index count) {
   std::memcpy(p, lanes, static_cast<std::size_t>(count) * sizeof(float));
 }
 
-// B^T x of six vectors (Lavin and Gray's F(4, 3) input transform, its rows as sums).
-inline void input_rows(const Batch (&x)[6], Batch (&r)[6]) {
+// B^T x of six vectors: the rows of F(4, 3)'s B^T (winograd_f4x3.h) as sums.
+[[gnu::always_inline]] inline void input_rows(const Batch (&x)[6], Batch (&r)[6]) {
   const Batch four(4.0f), five(5.0f), two(2.0f);
   r[0] = xsimd::fma(four, x[0], xsimd::fnma(five, x[2], x[4]));
   r[1] = xsimd::fnma(four, x[1] + x[2], x[3] + x[4]);
@@ -81,8 +72,8 @@ inline void input_rows(const Batch (&x)[6], Batch (&r)[6]) {
   r[5] = xsimd::fma(four, x[1], xsimd::fnma(five, x[3], x[5]));
 }
 
-// A^T m of six vectors (the output transform's rows).
-inline void output_rows(const Batch (&m)[6], Batch (&o)[4]) {
+// A^T m of six vectors: the rows of F(4, 3)'s A^T as sums.
+[[gnu::always_inline]] inline void output_rows(const Batch (&m)[6], Batch (&o)[4]) {
   const Batch two(2.0f), four(4.0f), eight(8.0f);
   const Batch sum12 = m[1] + m[2], diff12 = m[1] - m[2];
   const Batch sum34 = m[3] + m[4], diff34 = m[3] - m[4];
@@ -94,132 +85,118 @@ inline void output_rows(const Batch (&m)[6], Batch (&o)[4]) {
 
 class BlockRunner {
  public:
-  BlockRunner(const Problem& p, const Args& args, int thread)
+  BlockRunner(const wg::Problem& p, const wg::Plan& plan, const wg::Args& args, int thread)
       : p_(p),
+        plan_(plan),
         args_(args),
-        in_padded_(round_up(p.in_c, kLanes)),
-        out_padded_(round_up(p.out_c, kBlock)),
-        v_(args.workspace + thread * args.workspace_per_thread),
-        m_(v_ + kPoints * kTilesPerBlock * in_padded_) {}
+        tiles_w_(p.tiles_w()),
+        v_(args.workspace + thread * plan.workspace_per_thread()),
+        m_(v_ + plan.v_floats()) {}
 
-  // Tiles [first, first + count), count <= kTilesPerBlock.
+  // Tiles [first, first + count), count <= plan.tiles_per_block.
   void run(Index first, Index count) {
     for (Index t = 0; t < count; ++t) transform_input(first + t, t);
-    const Index blocks = out_padded_ / kBlock;
-    for (Index point = 0; point < kPoints; ++point)
-      for (Index block = 0; block < blocks; ++block) multiply(point, block, count);
-    for (Index t = 0; t < count; ++t) transform_output(first + t, t);
+    for (Index b = 0; b < plan_.blocks(); ++b) {
+      multiply(b, count);
+      for (Index t = 0; t < count; ++t) transform_output(first + t, t, b);
+    }
   }
 
  private:
-  float* v_at(Index point, Index t) const { return v_ + (point * kTilesPerBlock + t) * in_padded_; }
-  float* m_at(Index point, Index t) const { return m_ + (point * kTilesPerBlock + t) * out_padded_; }
+  float* v_at(Index point, Index t) const { return v_ + (point * plan_.tiles_per_block + t) * plan_.in_padded; }
+  float* m_at(Index point, Index t) const { return m_ + (point * plan_.tiles_per_block + t) * kBlock; }
 
   void transform_input(Index tile, Index t) {
-    const Index ty = tile / p_.tiles_w(), tx = tile % p_.tiles_w();
-    const Index y0 = ty * 4 - p_.pad_h, x0 = tx * 4 - p_.pad_w;
-    for (Index c = 0; c < in_padded_; c += kLanes) {
+    const Index y0 = tile / tiles_w_ * 4 - p_.pad_h, x0 = tile % tiles_w_ * 4 - p_.pad_w;
+    if (y0 >= 0 && y0 + 6 <= p_.in_h && x0 >= 0 && x0 + 6 <= p_.in_w) {
+      transform_input<true>(y0, x0, t);
+    } else {
+      transform_input<false>(y0, x0, t);
+    }
+  }
+
+  // The input tile at (y0, x0), its pixels outside the input zero (padding) unless Interior.
+  template <bool Interior>
+  void transform_input(Index y0, Index x0, Index t) {
+    for (Index c = 0; c < p_.in_c; c += kLanes) {
       const Index width = std::min(kLanes, p_.in_c - c);
-      Batch d[6][6];
-      for (int i = 0; i < 6; ++i)
-        for (int j = 0; j < 6; ++j) {
-          const Index y = y0 + i, x = x0 + j;
-          if (y < 0 || y >= p_.in_h || x < 0 || x >= p_.in_w) {
-            d[i][j] = Batch(0.0f);
-            continue;
-          }
-          const float* pixel = args_.input + (y * p_.in_w + x) * args_.input_stride + c;
-          d[i][j] = width == kLanes ? Batch::load_unaligned(pixel) : load_partial(pixel, width);
-        }
+      const auto load = [&](int i, int j) {
+        const Index y = y0 + i, x = x0 + j;
+        if (!Interior && (y < 0 || y >= p_.in_h || x < 0 || x >= p_.in_w)) return Batch(0.0f);
+        const float* pixel = args_.input + (y * p_.in_w + x) * args_.input_stride + c;
+        return width == kLanes ? Batch::load_unaligned(pixel) : load_partial(pixel, width);
+      };
       // B^T d column by column, then (B^T d) B row by row.
       Batch rows[6][6];
+#pragma GCC unroll 6
       for (int j = 0; j < 6; ++j) {
-        const Batch column[6] = {d[0][j], d[1][j], d[2][j], d[3][j], d[4][j], d[5][j]};
+        const Batch column[6] = {load(0, j), load(1, j), load(2, j), load(3, j), load(4, j), load(5, j)};
         Batch out[6];
         input_rows(column, out);
+#pragma GCC unroll 6
         for (int i = 0; i < 6; ++i) rows[i][j] = out[i];
       }
+#pragma GCC unroll 6
       for (int i = 0; i < 6; ++i) {
         Batch out[6];
         input_rows(rows[i], out);
+#pragma GCC unroll 6
         for (int j = 0; j < 6; ++j) out[j].store_aligned(v_at(i * 6 + j, t) + c);
       }
     }
   }
 
-  // M[point][t][block] = V[point][t][:] U[point][:][block] for the block's tiles, kRows at a time.
-  void multiply(Index point, Index block, Index count) {
-    const float* u = args_.packed + (point * (out_padded_ / kBlock) + block) * p_.in_c * kBlock;
-    Index t = 0;
-    for (; t + kRows <= count; t += kRows) rows<kRows>(point, block, t, u);
-    switch (count - t) {
-#define LASERNET_WINOGRAD_REST(n) \
-  case n:                         \
-    if constexpr (n < kRows) rows<n>(point, block, t, u); \
-    break;
-      LASERNET_WINOGRAD_REST(1)
-      LASERNET_WINOGRAD_REST(2)
-      LASERNET_WINOGRAD_REST(3)
-      LASERNET_WINOGRAD_REST(4)
-      LASERNET_WINOGRAD_REST(5)
-#undef LASERNET_WINOGRAD_REST
-      default:
-        break;
+  // M[point][t][:width] = V[point][t][:] U[point][block b] for the block's tiles, every point.
+  void multiply(Index b, Index count) {
+    const Index width = plan_.block_width(b), vecs = width / kLanes;
+    const int rows = rows_for(static_cast<int>(vecs));
+    const Index groups = count / rows, rest = count % rows;
+    const TileFunction whole = tile_functions[vecs - 1][rows - 1];
+    const TileFunction partial = rest > 0 ? tile_functions[vecs - 1][rest - 1] : nullptr;
+    TileEpilogue<float> e{};
+    e.bias = args_.packed + plan_.zeros_offset();
+    e.tail = kLanes;
+    const Index a_offset[1] = {0};
+    for (Index point = 0; point < kPoints; ++point) {
+      const float* u[1] = {args_.packed + plan_.u_offset(point, b)};
+      const float* a = v_at(point, 0);
+      float* c = m_at(point, 0);
+      if (groups > 0) whole(a, a_offset, u, 1, p_.in_c, plan_.in_padded, c, kBlock, groups, e);
+      if (rest > 0)
+        partial(a + groups * rows * plan_.in_padded, a_offset, u, 1, p_.in_c, plan_.in_padded,
+                c + groups * rows * kBlock, kBlock, 1, e);
     }
   }
 
-  // Rows tiles: each of in_c steps broadcasts the Rows tiles' V first and streams the Vecs weight
-  // vectors past them, one accumulator per tile and vector (the same order for any Rows).
-  template <int Rows>
-  [[gnu::always_inline]] void rows(Index point, Index block, Index t, const float* u) {
-    Batch acc[Rows][kVecs];
-#pragma GCC unroll 8
-    for (int r = 0; r < Rows; ++r)
-#pragma GCC unroll 4
-      for (int v = 0; v < kVecs; ++v) acc[r][v] = Batch(0.0f);
-    const float* a[Rows];
-#pragma GCC unroll 8
-    for (int r = 0; r < Rows; ++r) a[r] = v_at(point, t + r);
-    for (Index ci = 0; ci < p_.in_c; ++ci) {
-      Batch broadcast[Rows];
-#pragma GCC unroll 8
-      for (int r = 0; r < Rows; ++r) broadcast[r] = Batch(a[r][ci]);
-#pragma GCC unroll 4
-      for (int v = 0; v < kVecs; ++v) {
-        const Batch w = Batch::load_aligned(u + ci * kBlock + v * kLanes);
-#pragma GCC unroll 8
-        for (int r = 0; r < Rows; ++r) acc[r][v] = xsimd::fma(broadcast[r], w, acc[r][v]);
-      }
-    }
-#pragma GCC unroll 8
-    for (int r = 0; r < Rows; ++r)
-#pragma GCC unroll 4
-      for (int v = 0; v < kVecs; ++v) acc[r][v].store_aligned(m_at(point, t + r) + block * kBlock + v * kLanes);
-  }
-
-  void transform_output(Index tile, Index t) {
-    const Index ty = tile / p_.tiles_w(), tx = tile % p_.tiles_w();
+  void transform_output(Index tile, Index t, Index b) {
+    const Index ty = tile / tiles_w_, tx = tile % tiles_w_;
     const Index rows_here = std::min<Index>(4, p_.out_h - ty * 4), cols_here = std::min<Index>(4, p_.out_w - tx * 4);
-    const float* bias = args_.packed + kPoints * p_.in_c * out_padded_;
+    const float* bias = args_.packed + plan_.bias_offset();
     const Batch zero(0.0f);
-    for (Index c = 0; c < p_.out_c; c += kLanes) {
+    const Index first_channel = b * kBlock, end_channel = std::min(p_.out_c, first_channel + kBlock);
+    for (Index c = first_channel; c < end_channel; c += kLanes) {
       const Index width = std::min(kLanes, p_.out_c - c);
+      const Index within = c - first_channel;
       // A^T M column by column, then (A^T M) A row by row.
       Batch half[4][6];
+#pragma GCC unroll 6
       for (int j = 0; j < 6; ++j) {
         Batch column[6];
-        for (int i = 0; i < 6; ++i) column[i] = Batch::load_aligned(m_at(i * 6 + j, t) + c);
+#pragma GCC unroll 6
+        for (int i = 0; i < 6; ++i) column[i] = Batch::load_aligned(m_at(i * 6 + j, t) + within);
         Batch out[4];
         output_rows(column, out);
+#pragma GCC unroll 4
         for (int i = 0; i < 4; ++i) half[i][j] = out[i];
       }
-      const Batch b = Batch::load_aligned(bias + c);
+      const Batch bias_vector = Batch::load_aligned(bias + c);
       for (Index i = 0; i < rows_here; ++i) {
         Batch y[4];
         output_rows(half[i], y);
+        const Index first_pixel = (ty * 4 + i) * p_.out_w + tx * 4;
         for (Index j = 0; j < cols_here; ++j) {
-          const Index pixel = (ty * 4 + i) * p_.out_w + tx * 4 + j;
-          Batch value = y[j] + b;
+          const Index pixel = first_pixel + j;
+          Batch value = y[j] + bias_vector;
           if (args_.residual != nullptr) {
             const float* res = args_.residual + pixel * args_.residual_stride + c;
             value += width == kLanes ? Batch::load_unaligned(res) : load_partial(res, width);
@@ -236,57 +213,63 @@ class BlockRunner {
     }
   }
 
-  const Problem& p_;
-  const Args& args_;
-  Index in_padded_, out_padded_;
+  const wg::Problem& p_;
+  const wg::Plan& plan_;
+  const wg::Args& args_;
+  Index tiles_w_;
   float* v_;
   float* m_;
 };
 
-void conv(const Problem& p, const Args& args, int threads) {
-  const Index tiles = p.tiles(), blocks = (tiles + kTilesPerBlock - 1) / kTilesPerBlock;
-  detail::parallel_region(threads, [&](int t, int nt) {
-    BlockRunner runner(p, args, t);
+void conv(const wg::Problem& p, const wg::Plan& plan, const wg::Args& args, int threads) {
+  const Index tiles = p.tiles(), blocks = (tiles + plan.tiles_per_block - 1) / plan.tiles_per_block;
+  parallel_region(threads, [&](int t, int nt) {
+    BlockRunner runner(p, plan, args, t);
     const Index begin = blocks * t / nt, end = blocks * (t + 1) / nt;
     for (Index block = begin; block < end; ++block) {
-      const Index first = block * kTilesPerBlock;
-      runner.run(first, std::min(kTilesPerBlock, tiles - first));
+      const Index first = block * plan.tiles_per_block;
+      runner.run(first, std::min(plan.tiles_per_block, tiles - first));
     }
   });
 }
 
-std::size_t packed_floats(const ConvLayer& layer) { return winograd::packed_floats(layer, kBlocking); }
-
-void pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
-  winograd::pack(layer, kBlocking, weight, bias, packed);
+std::size_t winograd_packed_floats(const ConvLayer& layer) {
+  return static_cast<std::size_t>(wg::plan_of(layer, kBlocking).packed_floats());
 }
 
-std::size_t workspace_floats(const ConvLayer& layer, int num_threads) {
-  return winograd::workspace_floats(layer, kBlocking, num_threads);
+void winograd_pack(const ConvLayer& layer, const float* weight, const float* bias, float* packed) {
+  wg::pack(layer, kBlocking, weight, bias, packed);
 }
 
-void run(const ConvLayer& layer, const float* packed, const ConvTensors& t, float* workspace,
-         std::size_t workspace_floats_given, int num_threads) {
-  Args args;
-  if (!winograd::prepare_run(layer, kBlocking, packed, t, workspace, workspace_floats_given, num_threads, args)) return;
-  conv(winograd::problem_of(layer), args, num_threads);
+std::size_t winograd_workspace_floats(const ConvLayer& layer, int num_threads) {
+  return wg::workspace_floats(layer, kBlocking, num_threads);
+}
+
+void winograd_run(const ConvLayer& layer, const float* packed, const ConvTensors& tensors, float* workspace,
+                  std::size_t workspace_floats, int num_threads) {
+  wg::Args args;
+  if (!wg::prepare_run(layer, kBlocking, packed, tensors, workspace, workspace_floats, num_threads, args)) return;
+  conv(wg::problem_of(layer), wg::plan_of(layer, kBlocking), args, num_threads);
 }
 
 }  // namespace
-}  // namespace lasernet::kernels::detail::LASERNET_GEMM_ISA::winograd_f4x3
+}  // namespace lasernet::kernels::detail::LASERNET_GEMM_ISA
 
-#define LASERNET_WINOGRAD_DESCRIPTOR(variant, features, isa)                                               \
-  namespace lasernet::kernels {                                                                             \
-  extern const ConvImplementation variant;                                                                  \
-  const ConvImplementation variant = {#variant,                                                             \
-                                      Layout::kNhwc,                                                        \
-                                      DType::kF32,                                                          \
-                                      features,                                                             \
-                                      detail::winograd::applies,                                            \
-                                      detail::isa::winograd_f4x3::packed_floats,                            \
-                                      detail::isa::winograd_f4x3::pack,                                     \
-                                      detail::isa::winograd_f4x3::workspace_floats,                         \
-                                      detail::isa::winograd_f4x3::run};                                     \
+// Defines kernels::VARIANT, the descriptor conv_implementation_list.cpp lists, from the entry
+// points of namespace kernels::detail::ISA. VARIANT may be a macro (expanded first).
+#define LASERNET_WINOGRAD_VARIANT_DESCRIPTOR(variant, features, isa) \
+  LASERNET_WINOGRAD_VARIANT_DESCRIPTOR_EXPANDED(variant, features, isa)
+#define LASERNET_WINOGRAD_VARIANT_DESCRIPTOR_EXPANDED(variant, features, isa)                              \
+  namespace lasernet::kernels {                                                                            \
+  extern const ConvImplementation variant;                                                                 \
+  const ConvImplementation variant = {#variant,                                                            \
+                                      Layout::kNhwc,                                                       \
+                                      DType::kF32,                                                         \
+                                      features,                                                            \
+                                      detail::winograd::applies,                                           \
+                                      detail::isa::winograd_packed_floats,                                 \
+                                      detail::isa::winograd_pack,                                          \
+                                      detail::isa::winograd_workspace_floats,                              \
+                                      detail::isa::winograd_run};                                          \
   }
-#define LASERNET_WINOGRAD_DESCRIPTOR_EXPANDED(variant, features, isa) LASERNET_WINOGRAD_DESCRIPTOR(variant, features, isa)
-LASERNET_WINOGRAD_DESCRIPTOR_EXPANDED(LASERNET_WINOGRAD_VARIANT, LASERNET_WINOGRAD_FEATURES, LASERNET_GEMM_ISA)
+LASERNET_WINOGRAD_VARIANT_DESCRIPTOR(LASERNET_WINOGRAD_VARIANT, LASERNET_WINOGRAD_FEATURES, LASERNET_GEMM_ISA)

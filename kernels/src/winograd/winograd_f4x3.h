@@ -3,11 +3,12 @@
 // Networks", 2016) over NHWC activations: a 6x6 tile of the input d gives a 4x4 tile of the output
 //   Y = A^T [ sum over input channels of (G g G^T) . (B^T d B) ] A
 // with 36 multiplications per input-output channel pair where a direct 3x3 convolution needs 144.
-// Per block of tiles, the input transform writes V[point][tile][in channel], a GEMM per point of
-// the 36 multiplies it by the weights transformed at load, U[point][in channel][out channel], into
-// M[point][tile][out channel], and the output transform writes Y with the epilogue (bias, residual,
-// ReLU) into the output's NHWC pixels. The per-ISA file (winograd_f32_xsimd.cpp) has the
-// transforms and the GEMM; this header the matrices, the problem and what the descriptor shares.
+// Per block of tiles, the input transform writes V[point][tile][in channel]; then per block of
+// output channels a GEMM per point of the 36 multiplies V by the weights transformed at load,
+// U[point][in channel][out channel], into M[point][tile][out channel], and the output transform
+// writes Y with the epilogue (bias, residual, ReLU) into the output's NHWC pixels. The per-ISA
+// file (winograd_f32_xsimd.cpp) has the transforms and runs the batch-reduce GEMM's fp32 tile
+// (brgemm_f32_tile.h) over V; this header has the matrices and the layout the ISAs share.
 
 #include <cstddef>
 #include <cstdint>
@@ -44,8 +45,9 @@ inline constexpr double kAt[4][6] = {
 };
 
 // Roundings on the longest path from an input or a weight to an output, besides the GEMM's one per
-// input channel: the input transform's two passes of up to 6 terms each (12), U rounded once to
-// float (1), the output transform's two passes (12), the bias and the residual (2). An fp32
+// input channel: the input transform's two passes, each a sum of up to 6 terms, one of them a
+// product, in any order (6 each), U rounded once to float (1), the output transform's two passes
+// (12), the bias and the residual (2). An fp32
 // implementation's error is then within gamma_(in_channels + kPathRoundings) times the same
 // computation on absolute values (Higham, "Accuracy and Stability of Numerical Algorithms",
 // section 3.5: the bound of a product composes its factors'), which the reference computes
@@ -67,39 +69,57 @@ struct Problem {
   Index tiles() const { return tiles_h() * tiles_w(); }
 };
 
+Problem problem_of(const ConvLayer& layer);
+
+// What an ISA's implementation blocks by: `lanes` floats a vector, `block` output channels per
+// GEMM tile (its widest), `rows` tiles per GEMM tile at that width, and the floats of V and M that
+// one thread's block of tiles may take (its share of the L2 cache).
+struct Blocking {
+  Index lanes = 0, block = 0, rows = 0, working_set_floats = 0;
+};
+
+// Where everything of one layer lives for one ISA.
+//   packed: U, per point, per block of output channels, [in_c][block width] (the last block is
+//     out_c rounded up to whole vectors, so a 48-channel layer multiplies no padding on AVX-512),
+//     then the bias padded to whole vectors, then `block` zeros (the GEMM tile's starting
+//     accumulators: the bias is added after the output transform).
+//   workspace, per thread: V [point][tile][in_c padded to whole vectors] for the block of tiles,
+//     then M [point][tile][block] for one block of output channels, each 64-byte aligned.
+struct Plan {
+  Index in_c = 0, out_c = 0, in_padded = 0, out_padded = 0, lanes = 0, block = 0, rows = 0;
+  Index tiles_per_block = 0;  // a multiple of rows, the same for any thread count
+
+  Index blocks() const { return (out_padded + block - 1) / block; }
+  Index block_width(Index b) const { return out_padded - b * block < block ? out_padded - b * block : block; }
+  Index u_offset(Index point, Index b) const { return point * in_c * out_padded + b * block * in_c; }
+  Index bias_offset() const { return kPoints * in_c * out_padded; }
+  Index zeros_offset() const { return bias_offset() + out_padded; }
+  Index packed_floats() const { return zeros_offset() + block; }
+  Index v_floats() const { return kPoints * tiles_per_block * in_padded; }
+  Index m_floats() const { return kPoints * tiles_per_block * block; }
+  Index workspace_per_thread() const { return (v_floats() + m_floats() + 15) / 16 * 16; }
+};
+
+Plan plan_of(const ConvLayer& layer, const Blocking& blocking);
+
 struct Args {
   const float* input = nullptr;
   Index input_stride = 0;
-  const float* packed = nullptr;  // U, then the bias padded to whole blocks
+  const float* packed = nullptr;
   const float* residual = nullptr;
   Index residual_stride = 0;
   bool relu = false;
   float* output = nullptr;
   Index output_stride = 0;
-  float* workspace = nullptr;  // per thread: workspace_per_thread floats, 64-byte aligned
-  Index workspace_per_thread = 0;
-};
-
-// What an ISA's GEMM blocks by: `rows` tiles by `block` (kVecs vectors) output channels, `lanes` a
-// vector's floats, and `tiles_per_block` tiles transformed at a time (a multiple of rows).
-struct Blocking {
-  Index lanes = 0, block = 0, tiles_per_block = 0;
+  float* workspace = nullptr;  // workspace_per_thread floats per thread
 };
 
 // Whether Winograd applies to the layer (3x3, stride 1, one sample, not transposed) and, under
 // ConvAlgorithm::kAuto, whether the cost model expects it to beat the direct kernel there.
 bool applies(const ConvLayer& layer);
 
-Problem problem_of(const ConvLayer& layer);
-
-// U per point, per block of `blocking.block` output channels, per input channel: [36][blocks][in_c]
-// [block] floats, then the bias padded to whole blocks.
-std::size_t packed_floats(const ConvLayer& layer, const Blocking& blocking);
 void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight, const float* bias, float* packed);
 
-// Per thread: V (36 x tiles_per_block x in_c, padded to lanes) and M (36 x tiles_per_block x the
-// padded out_c), 64-byte aligned.
-Index workspace_per_thread(const ConvLayer& layer, const Blocking& blocking);
 std::size_t workspace_floats(const ConvLayer& layer, const Blocking& blocking, int num_threads);
 
 // Checks a run (check_run's checks, the thread count and the workspace) and fills the arguments;

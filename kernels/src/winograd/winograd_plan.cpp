@@ -45,19 +45,25 @@ bool applies(const ConvLayer& layer) {
   return expected_faster(layer);
 }
 
-std::size_t packed_floats(const ConvLayer& layer, const Blocking& blocking) {
-  const Index out_padded = round_up(layer.window.out_channels, blocking.block);
-  return static_cast<std::size_t>(kPoints * layer.window.in_channels * out_padded + out_padded);
+Plan plan_of(const ConvLayer& layer, const Blocking& blocking) {
+  Plan plan;
+  plan.in_c = layer.window.in_channels, plan.out_c = layer.window.out_channels;
+  plan.in_padded = round_up(plan.in_c, blocking.lanes), plan.out_padded = round_up(plan.out_c, blocking.lanes);
+  plan.lanes = blocking.lanes, plan.block = blocking.block, plan.rows = blocking.rows;
+  // As many GEMM tiles of rows as V and M fit the working set, at least one; more than 8 would
+  // only lengthen the last block's imbalance between threads.
+  const Index per_group = kPoints * blocking.rows * (plan.in_padded + blocking.block);
+  plan.tiles_per_block = std::clamp<Index>(blocking.working_set_floats / per_group, 1, 8) * blocking.rows;
+  return plan;
 }
 
 void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight, const float* bias, float* packed) {
-  const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
-  const Index out_padded = round_up(out_c, blocking.block), blocks = out_padded / blocking.block;
-  std::fill(packed, packed + packed_floats(layer, blocking), 0.0f);
-  for (Index co = 0; co < out_c; ++co) {
-    const Index block = co / blocking.block, lane = co % blocking.block;
-    for (Index ci = 0; ci < in_c; ++ci) {
-      const float* g = weight + (co * in_c + ci) * 9;
+  const Plan plan = plan_of(layer, blocking);
+  std::fill(packed, packed + plan.packed_floats(), 0.0f);
+  for (Index co = 0; co < plan.out_c; ++co) {
+    const Index b = co / plan.block, lane = co % plan.block, width = plan.block_width(b);
+    for (Index ci = 0; ci < plan.in_c; ++ci) {
+      const float* g = weight + (co * plan.in_c + ci) * 9;
       // G g G^T in double, rounded once.
       double gg[6][3] = {};
       for (int i = 0; i < 6; ++i)
@@ -67,23 +73,15 @@ void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight,
         for (int j = 0; j < 6; ++j) {
           double u = 0;
           for (int k = 0; k < 3; ++k) u += gg[i][k] * kG[j][k];
-          const Index point = i * 6 + j;
-          packed[((point * blocks + block) * in_c + ci) * blocking.block + lane] = static_cast<float>(u);
+          packed[plan.u_offset(i * 6 + j, b) + ci * width + lane] = static_cast<float>(u);
         }
     }
   }
-  float* packed_bias = packed + kPoints * in_c * out_padded;
-  if (bias != nullptr) std::copy(bias, bias + out_c, packed_bias);
-}
-
-Index workspace_per_thread(const ConvLayer& layer, const Blocking& blocking) {
-  const Index in_padded = round_up(layer.window.in_channels, blocking.lanes);
-  const Index out_padded = round_up(layer.window.out_channels, blocking.block);
-  return round_up(kPoints * blocking.tiles_per_block * (in_padded + out_padded), 16);
+  if (bias != nullptr) std::copy(bias, bias + plan.out_c, packed + plan.bias_offset());
 }
 
 std::size_t workspace_floats(const ConvLayer& layer, const Blocking& blocking, int num_threads) {
-  return static_cast<std::size_t>(workspace_per_thread(layer, blocking) * std::max(num_threads, 1));
+  return static_cast<std::size_t>(plan_of(layer, blocking).workspace_per_thread() * std::max(num_threads, 1));
 }
 
 bool prepare_run(const ConvLayer& layer, const Blocking& blocking, const float* packed, const ConvTensors& t,
@@ -97,7 +95,6 @@ bool prepare_run(const ConvLayer& layer, const Blocking& blocking, const float* 
   args.relu = t.relu;
   args.output = static_cast<float*>(t.output), args.output_stride = t.output_stride;
   args.workspace = workspace;
-  args.workspace_per_thread = workspace_per_thread(layer, blocking);
   return true;
 }
 

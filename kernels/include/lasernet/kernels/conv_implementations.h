@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "lasernet/kernels/conv2d.h"
@@ -82,6 +83,20 @@ struct ConvImplementation {
   void (*run)(const ConvLayer& layer, const float* packed, const ConvTensors& tensors, float* workspace,
               std::size_t workspace_floats, int num_threads);
 };
+
+// Which algorithm 3x3 stride-1 convolutions take. kAuto: Winograd F(4x4, 3x3) where its cost model
+// (kernels/src/winograd/winograd_f4x3.h) expects it to beat the direct kernel on this CPU, the
+// direct kernel elsewhere; kDirect: never Winograd; kWinograd: wherever it applies. Read once from
+// LASERNET_CONV (auto, direct or winograd; anything else is refused by name, as std::
+// invalid_argument, at the first choice of an implementation); set_conv_algorithm overrides it.
+// The engine chooses when a network loads, so a change takes effect at the next load. Tests and
+// benchmarks force one; a user has no need to.
+enum class ConvAlgorithm { kAuto, kDirect, kWinograd };
+ConvAlgorithm conv_algorithm();
+void set_conv_algorithm(ConvAlgorithm algorithm);
+// "auto", "direct" or "winograd"; throws std::invalid_argument naming the text otherwise.
+ConvAlgorithm parse_conv_algorithm(const std::string& text);
+const char* conv_algorithm_name(ConvAlgorithm algorithm);
 
 // Every implementation, best first. The fp32 ones end with a plain-loop reference that applies to
 // everything; a bf16 one needs AVX512-BF16 and an int8 one AVX512-VNNI (there is no slow bf16 or

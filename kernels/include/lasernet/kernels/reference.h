@@ -33,6 +33,15 @@ void conv_transpose2d(const ConvTranspose2dShape& shape, const float* input, con
 void conv_nhwc(const ConvLayer& layer, DType activations, const float* weight, const float* bias,
                const ConvTensors& tensors);
 
+// Winograd F(4x4, 3x3) (kernels/src/winograd/winograd_f4x3.h) tile by tile in double: a 3x3
+// stride-1 convolution of fp32 NHWC tensors, the twin of the winograd_f32_4x4 implementations.
+void conv_winograd_f4x3(const ConvLayer& layer, const float* weight, const float* bias, const ConvTensors& tensors);
+
+// Per output element (laid out as tensors.output), the bound on an fp32 Winograd F(4x4, 3x3)'s
+// error from the exact result: gamma_(in_channels + 27) times the algorithm on absolute values.
+void winograd_f4x3_error_bound(const ConvLayer& layer, const float* weight, const float* bias,
+                               const ConvTensors& tensors, double* bound);
+
 // The int8 twin: u8 input, the residual u8 or s8 (tensors.residual_dtype), the output u8, s8 or
 // fp32. weight holds integers (quantize_conv_weights), channel_scale what one unit of a channel's
 // sum is worth; the residual and output scales are layer.quantization's, per output channel. The
