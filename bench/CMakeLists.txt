@@ -21,6 +21,10 @@ target_include_directories(lasernet_bench_sweep PRIVATE ${PROJECT_SOURCE_DIR}/te
 target_compile_definitions(lasernet_bench_sweep PRIVATE LASERNET_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 target_link_libraries(lasernet_bench_sweep PRIVATE lasernet_detector benchmark::benchmark_main)
 
+# The measurement behind the Winograd cost model: the engine's Winograd against its direct kernel.
+add_executable(lasernet_winograd_crossover winograd_crossover.cpp)
+target_link_libraries(lasernet_winograd_crossover PRIVATE lasernet_kernels OpenMP::OpenMP_CXX)
+
 add_executable(lasernet_soak soak_detector.cpp)
 target_include_directories(lasernet_soak PRIVATE ${PROJECT_SOURCE_DIR}/tests/detector)
 target_link_libraries(lasernet_soak PRIVATE lasernet_detector)

@@ -3,7 +3,7 @@
 same thread count), side by side in one run on this machine.
 
 usage: network_vs_pytorch.py --convert PATH --infer PATH [--config models/lasernet-64x512.json]
-                             [--width W] [--threads 1,2] [--precisions fp32,bf16,int8] [--repeat R]
+                             [--width W] [--threads 1,2] [--precisions fp32,fp32-direct,bf16,int8] [--repeat R]
                              [--work DIR] [--sweep models/sample/000000.bin]
 
 The input is a simulator sweep (--sweep, the shipped held-out one), projected by lasernet-project
@@ -13,7 +13,8 @@ Each row: the median of R timed runs after one warm-up, for lasernet-infer at ea
 own per-run timer around Network::run) and for torch: the torch.no_grad forward of the float32
 module, and the same under torch.autocast("cpu", dtype=torch.bfloat16), PyTorch's BF16 path.
 A precision the CPU cannot run (bf16 without avx512_bf16, int8 without avx512_vnni) is left out
-with the engine's message. The max rel diff columns compare each output with PyTorch's FP32 one,
+with the engine's message. fp32 is the engine as it chooses (Winograd on the 3x3 layers its cost
+model picks); fp32-direct the same precision with LASERNET_CONV=direct, every layer direct. The max rel diff columns compare each output with PyTorch's FP32 one,
 relative to its largest magnitude.
 """
 
@@ -43,7 +44,7 @@ def main():
     parser.add_argument("--config", default=os.path.join(ROOT, "models", "lasernet-64x512.json"))
     parser.add_argument("--width", type=int, default=0)
     parser.add_argument("--threads", default="1,2")
-    parser.add_argument("--precisions", default="fp32,bf16,int8")
+    parser.add_argument("--precisions", default="fp32,fp32-direct,bf16,int8")
     parser.add_argument("--sweep", default=os.path.join(ROOT, "models", "sample", "000000.bin"))
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--work")
@@ -110,6 +111,7 @@ def main():
     for threads in [int(t) for t in args.threads.split(",")]:
         engine = {}
         for precision in precisions:
+            engine_precision, _, algorithm = precision.partition("-")
             result = subprocess.run(
                 [
                     args.infer,
@@ -125,10 +127,11 @@ def main():
                     str(args.repeat + 1),
                     "--verbose",
                     "--precision",
-                    precision,
+                    engine_precision,
                 ],
                 capture_output=True,
                 text=True,
+                env={**os.environ, "LASERNET_CONV": algorithm or "auto"},
             )
             if result.returncode != 0:
                 skipped[precision] = result.stderr.strip()

@@ -6,11 +6,13 @@
 #include <cerrno>
 #include <cstdlib>
 #include <new>
+#include <string>
 
 #include "../detector/synthetic_sweep.h"
 #include "engine_test_support.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/engine/network.h"
+#include "lasernet/kernels/conv_implementations.h"
 
 // The replacements pair malloc with free on purpose; GCC cannot see that both sides are ours.
 #pragma GCC diagnostic ignored "-Wmismatched-new-delete"
@@ -91,7 +93,14 @@ int posix_memalign(void** out, std::size_t a, std::size_t n) {
 namespace lasernet::engine {
 namespace {
 
-TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
+// Under each algorithm of the 3x3 layers: Winograd's transforms work in the prepared workspace too.
+class RunAllocationByAlgorithm : public ::testing::TestWithParam<kernels::ConvAlgorithm> {
+ protected:
+  void SetUp() override { kernels::set_conv_algorithm(GetParam()); }
+  void TearDown() override { kernels::set_conv_algorithm(kernels::ConvAlgorithm::kAuto); }
+};
+
+TEST_P(RunAllocationByAlgorithm, RunAllocatesNothingAfterPrepare) {
   Network net = Network::from_weights(testing::random_weights(testing::small_config_json()));
   net.prepare(16, 37, 2);
   const auto input = testing::random_input(5 * 16 * 37);
@@ -107,6 +116,12 @@ TEST(RunAllocation, RunAllocatesNothingAfterPrepare) {
   counting = false;
   EXPECT_EQ(allocations.load(), 0);
 }
+
+INSTANTIATE_TEST_SUITE_P(Algorithms, RunAllocationByAlgorithm,
+                         ::testing::Values(kernels::ConvAlgorithm::kAuto, kernels::ConvAlgorithm::kWinograd),
+                         [](const ::testing::TestParamInfo<kernels::ConvAlgorithm>& info) {
+                           return std::string(kernels::conv_algorithm_name(info.param));
+                         });
 
 TEST(RunAllocation, DetectAllocatesNothingInSteadyState) {
   const std::string config =

@@ -45,6 +45,9 @@ constexpr Index kWorkingSetBytes = 512 * 1024;
 constexpr Index kWorkingSetBytes = 192 * 1024;
 #endif
 
+// The cost model (winograd_f4x3.h, applies): Winograd where both sides have this many channels.
+constexpr Index kMinChannels = 48;
+
 constexpr Index kBlock = kLanes * kVecs;
 constexpr wg::Blocking kBlocking{kLanes, kBlock, rows_for(kVecs), kWorkingSetBytes / 4};
 
@@ -109,15 +112,15 @@ class BlockRunner {
   void transform_input(Index tile, Index t) {
     const Index y0 = tile / tiles_w_ * 4 - p_.pad_h, x0 = tile % tiles_w_ * 4 - p_.pad_w;
     if (y0 >= 0 && y0 + 6 <= p_.in_h && x0 >= 0 && x0 + 6 <= p_.in_w) {
-      transform_input<true>(y0, x0, t);
+      transform_input_tile<true>(y0, x0, t);
     } else {
-      transform_input<false>(y0, x0, t);
+      transform_input_tile<false>(y0, x0, t);
     }
   }
 
   // The input tile at (y0, x0), its pixels outside the input zero (padding) unless Interior.
   template <bool Interior>
-  void transform_input(Index y0, Index x0, Index t) {
+  void transform_input_tile(Index y0, Index x0, Index t) {
     for (Index c = 0; c < p_.in_c; c += kLanes) {
       const Index width = std::min(kLanes, p_.in_c - c);
       const auto load = [&](int i, int j) {
@@ -233,6 +236,8 @@ void conv(const wg::Problem& p, const wg::Plan& plan, const wg::Args& args, int 
   });
 }
 
+bool winograd_applies(const ConvLayer& layer) { return wg::applies(layer, kMinChannels); }
+
 std::size_t winograd_packed_floats(const ConvLayer& layer) {
   return static_cast<std::size_t>(wg::plan_of(layer, kBlocking).packed_floats());
 }
@@ -266,7 +271,7 @@ void winograd_run(const ConvLayer& layer, const float* packed, const ConvTensors
                                       Layout::kNhwc,                                                       \
                                       DType::kF32,                                                         \
                                       features,                                                            \
-                                      detail::winograd::applies,                                           \
+                                      detail::isa::winograd_applies,                                       \
                                       detail::isa::winograd_packed_floats,                                 \
                                       detail::isa::winograd_pack,                                          \
                                       detail::isa::winograd_workspace_floats,                              \

@@ -54,11 +54,6 @@ inline constexpr double kAt[4][6] = {
 // (reference::winograd_f4x3_error_bound).
 inline constexpr int kPathRoundings = 27;
 
-// The cost model of ConvAlgorithm::kAuto: the fewest channels on either side of a layer for which
-// Winograd beats the direct kernel in this project's measurements (docs/performance.md,
-// "Winograd"): below, the transforms' work per channel is not paid back by the GEMM's savings.
-inline constexpr Index kMinChannels = 48;
-
 // One 3x3 stride-1 convolution of a one-sample NHWC input (pixel strides as ConvTensors').
 struct Problem {
   Index in_c = 0, in_h = 0, in_w = 0;
@@ -115,8 +110,11 @@ struct Args {
 };
 
 // Whether Winograd applies to the layer (3x3, stride 1, one sample, not transposed) and, under
-// ConvAlgorithm::kAuto, whether the cost model expects it to beat the direct kernel there.
-bool applies(const ConvLayer& layer);
+// ConvAlgorithm::kAuto, whether the cost model expects it to beat the direct kernel there: each
+// ISA's model is the fewest channels, on the narrower side of the layer, at which its Winograd
+// measured faster than its direct kernel (winograd_f32_xsimd.cpp says where): below, the
+// transforms' work per channel is not paid back by the GEMM's fewer multiplications.
+bool applies(const ConvLayer& layer, Index min_channels);
 
 void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight, const float* bias, float* packed);
 

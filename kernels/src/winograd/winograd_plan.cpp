@@ -10,14 +10,6 @@ namespace {
 
 Index round_up(Index a, Index b) { return (a + b - 1) / b * b; }
 
-// Whether Winograd is expected to beat the direct kernel on this layer: its GEMM does 36 / 144 of
-// the direct multiplications, but each tile's transforms cost work per input and per output
-// channel that the GEMM amortises only over enough channels of the other side.
-bool expected_faster(const ConvLayer& layer) {
-  const Index in_c = layer.window.in_channels, out_c = layer.window.out_channels;
-  return std::min(in_c, out_c) >= kMinChannels;
-}
-
 }  // namespace
 
 Problem problem_of(const ConvLayer& layer) {
@@ -29,7 +21,7 @@ Problem problem_of(const ConvLayer& layer) {
   return p;
 }
 
-bool applies(const ConvLayer& layer) {
+bool applies(const ConvLayer& layer, Index min_channels) {
   const ConvTranspose2dShape& w = layer.window;
   const bool shape = !layer.transposed && w.batch == 1 && w.kernel_h == 3 && w.kernel_w == 3 && w.stride_h == 1 &&
                      w.stride_w == 1;
@@ -42,7 +34,10 @@ bool applies(const ConvLayer& layer) {
     case ConvAlgorithm::kAuto:
       break;
   }
-  return expected_faster(layer);
+  // The GEMM does 36 / 144 of the direct multiplications, but each tile's transforms cost work per
+  // input and per output channel that the GEMM amortises only over enough channels of the other
+  // side.
+  return std::min(w.in_channels, w.out_channels) >= min_channels;
 }
 
 Plan plan_of(const ConvLayer& layer, const Blocking& blocking) {
