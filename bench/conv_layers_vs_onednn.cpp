@@ -25,8 +25,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
-#include <optional>
 #include <oneapi/dnnl/dnnl.hpp>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -275,10 +275,11 @@ int main(int argc, char** argv) {
                     100.0 * ours_gflops / peak, r.theirs.c_str(), r.theirs_s * 1e3, 2 * r.macs / r.theirs_s * 1e-9,
                     r.winograd.c_str(), winograd_ms.c_str(), winograd_gflops.c_str(), best / r.ours_s);
       }
-      std::printf("| %s %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | best of both | %.1f | %.1f | | | | %.3f |\n",
-                  o.layers.empty() ? "all" : "selected", selected, macs_total * 1e-9, ours_total * 1e3,
-                  2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak,
-                  theirs_total * 1e3, 2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);
+      std::printf(
+          "| %s %zu, weighted by count | | %.2f | | %.1f | %.1f | %.0f%% | best of both | %.1f | %.1f | | | | %.3f |\n",
+          o.layers.empty() ? "all" : "selected", selected, macs_total * 1e-9, ours_total * 1e3,
+          2 * macs_total / ours_total * 1e-9, 100.0 * 2 * macs_total / ours_total * 1e-9 / peak, theirs_total * 1e3,
+          2 * macs_total / theirs_total * 1e-9, theirs_total / ours_total);
       std::printf("\n%s peak (%s, %d thread(s)), mean of before and after: %.1f GFLOP/s\n", bf16 ? "vdpbf16ps" : "FMA",
                   lasernet::kernels::isa_name(isa), threads, peak);
     }

@@ -23,8 +23,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
-#include <optional>
 #include <oneapi/dnnl/dnnl.hpp>
+#include <optional>
 #include <random>
 #include <string>
 #include <unordered_map>
@@ -54,7 +54,9 @@ class OneDnnNetwork {
  public:
   OneDnnNetwork(const lasernet::model_io::NetworkSpec& spec, const lasernet::model_io::WeightFile& weights,
                 std::int64_t height, std::int64_t width, dt activations, bool winograd)
-      : weights_(weights), eps_(static_cast<float>(spec.batch_norm_eps)), activations_(activations),
+      : weights_(weights),
+        eps_(static_cast<float>(spec.batch_norm_eps)),
+        activations_(activations),
         winograd_(winograd) {
     const memory::desc user_in({1, spec.input_channels, height, width}, dt::f32, tag::nchw);
     user_input_ = memory(user_in, engine_);
@@ -104,7 +106,7 @@ class OneDnnNetwork {
     return seconds;
   }
 
- int convolutions() const { return convolutions_; }
+  int convolutions() const { return convolutions_; }
   int winograd_convolutions() const { return winograd_convolutions_; }
 
  private:

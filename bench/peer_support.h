@@ -70,10 +70,10 @@ struct OneDnnConvolution {
 // take src's data type (bf16 for a bf16 primitive); the bias stays f32, as the engine's does.
 // `onednn_algorithm` is convolution_direct or convolution_winograd (a convolution's; a deconvolution is
 // always direct); oneDNN throws dnnl::error where it has no implementation of it for the layer.
-inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, const kernels::ConvLayer& layer,
-                                                 const dnnl::memory::desc& src, const dnnl::memory::desc& dst, bool sum,
-                                                 bool relu,
-                                                 dnnl::algorithm onednn_algorithm = dnnl::algorithm::convolution_direct) {
+inline OneDnnConvolution make_onednn_convolution(
+    const dnnl::engine& engine, const kernels::ConvLayer& layer, const dnnl::memory::desc& src,
+    const dnnl::memory::desc& dst, bool sum, bool relu,
+    dnnl::algorithm onednn_algorithm = dnnl::algorithm::convolution_direct) {
   using namespace dnnl;
   const auto& w = layer.window;
   // oneDNN takes a deconvolution's weights as [out, in, kh, kw] too (it reorders them itself).
@@ -98,8 +98,8 @@ inline OneDnnConvolution make_onednn_convolution(const dnnl::engine& engine, con
     const deconvolution_forward::primitive_desc pd(d, attr, engine);
     return finish(pd, deconvolution_forward(pd));
   }
-  const convolution_forward::desc d(prop_kind::forward_inference, onednn_algorithm, src, weights_any, bias, dst, strides, pad_l,
-                                    pad_r);
+  const convolution_forward::desc d(prop_kind::forward_inference, onednn_algorithm, src, weights_any, bias, dst,
+                                    strides, pad_l, pad_r);
   const convolution_forward::primitive_desc pd(d, attr, engine);
   return finish(pd, convolution_forward(pd));
 }

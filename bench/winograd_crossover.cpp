@@ -60,7 +60,8 @@ std::vector<int> positive_integers(const std::string& flag, const std::string& t
     } catch (const std::exception&) {
       end = 0;
     }
-    if (end != item.size() || value < 1) throw std::invalid_argument(flag + ": '" + item + "' is not a positive integer");
+    if (end != item.size() || value < 1)
+      throw std::invalid_argument(flag + ": '" + item + "' is not a positive integer");
     out.push_back(value);
   }
   if (out.empty()) throw std::invalid_argument(flag + ": the list is empty");
@@ -167,9 +168,10 @@ int main(int argc, char** argv) {
       std::map<int, std::vector<double>> speedups;  // threads -> Winograd speed-up per channel count
       for (int threads : o.threads) {
         omp_set_num_threads(threads);
-        std::printf("\n%s, %d thread(s)\n\n| layer | direct | ms | Winograd | ms | Winograd speed-up |\n"
-                    "| --- | --- | --- | --- | --- | --- |\n",
-                    isa_text.c_str(), threads);
+        std::printf(
+            "\n%s, %d thread(s)\n\n| layer | direct | ms | Winograd | ms | Winograd speed-up |\n"
+            "| --- | --- | --- | --- | --- | --- |\n",
+            isa_text.c_str(), threads);
         for (int channels : o.channels) {
           const ConvLayer layer = layer_of(channels);
           Runner direct(layer, ConvAlgorithm::kDirect, threads), winograd(layer, ConvAlgorithm::kWinograd, threads);

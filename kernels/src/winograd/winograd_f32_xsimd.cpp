@@ -45,8 +45,19 @@ constexpr Index kWorkingSetBytes = 512 * 1024;
 constexpr Index kWorkingSetBytes = 192 * 1024;
 #endif
 
-// The cost model (winograd_f4x3.h, applies): Winograd where both sides have this many channels.
-constexpr Index kMinChannels = 48;
+// The cost model (winograd_f4x3.h, applies): Winograd where both sides have this many channels,
+// the fewest from which it measured faster than the direct kernel at every wider count, at 1 and 2
+// threads (bench/winograd_crossover.cpp; docs/performance.md, "Winograd"). On AVX-512 a
+// 24-channel layer pads its vectors of 16 to 32 and loses to the direct kernel on 2 threads. No
+// AArch64 machine here could measure NEON's, so it takes Winograd only from 64 channels, where
+// both x86 levels measured it more than twice as fast.
+#if defined(LASERNET_GEMM_AVX512)
+constexpr Index kMinChannels = 32;
+#elif defined(LASERNET_GEMM_AVX2)
+constexpr Index kMinChannels = 16;
+#else
+constexpr Index kMinChannels = 64;
+#endif
 
 constexpr Index kBlock = kLanes * kVecs;
 constexpr wg::Blocking kBlocking{kLanes, kBlock, rows_for(kVecs), kWorkingSetBytes / 4};
@@ -264,17 +275,17 @@ void winograd_run(const ConvLayer& layer, const float* packed, const ConvTensors
 // points of namespace kernels::detail::ISA. VARIANT may be a macro (expanded first).
 #define LASERNET_WINOGRAD_VARIANT_DESCRIPTOR(variant, features, isa) \
   LASERNET_WINOGRAD_VARIANT_DESCRIPTOR_EXPANDED(variant, features, isa)
-#define LASERNET_WINOGRAD_VARIANT_DESCRIPTOR_EXPANDED(variant, features, isa)                              \
-  namespace lasernet::kernels {                                                                            \
-  extern const ConvImplementation variant;                                                                 \
-  const ConvImplementation variant = {#variant,                                                            \
-                                      Layout::kNhwc,                                                       \
-                                      DType::kF32,                                                         \
-                                      features,                                                            \
-                                      detail::isa::winograd_applies,                                       \
-                                      detail::isa::winograd_packed_floats,                                 \
-                                      detail::isa::winograd_pack,                                          \
-                                      detail::isa::winograd_workspace_floats,                              \
-                                      detail::isa::winograd_run};                                          \
+#define LASERNET_WINOGRAD_VARIANT_DESCRIPTOR_EXPANDED(variant, features, isa) \
+  namespace lasernet::kernels {                                               \
+  extern const ConvImplementation variant;                                    \
+  const ConvImplementation variant = {#variant,                               \
+                                      Layout::kNhwc,                          \
+                                      DType::kF32,                            \
+                                      features,                               \
+                                      detail::isa::winograd_applies,          \
+                                      detail::isa::winograd_packed_floats,    \
+                                      detail::isa::winograd_pack,             \
+                                      detail::isa::winograd_workspace_floats, \
+                                      detail::isa::winograd_run};             \
   }
 LASERNET_WINOGRAD_VARIANT_DESCRIPTOR(LASERNET_WINOGRAD_VARIANT, LASERNET_WINOGRAD_FEATURES, LASERNET_GEMM_ISA)

@@ -23,8 +23,8 @@ Problem problem_of(const ConvLayer& layer) {
 
 bool applies(const ConvLayer& layer, Index min_channels) {
   const ConvTranspose2dShape& w = layer.window;
-  const bool shape = !layer.transposed && w.batch == 1 && w.kernel_h == 3 && w.kernel_w == 3 && w.stride_h == 1 &&
-                     w.stride_w == 1;
+  const bool shape =
+      !layer.transposed && w.batch == 1 && w.kernel_h == 3 && w.kernel_w == 3 && w.stride_h == 1 && w.stride_w == 1;
   if (!shape) return false;
   switch (conv_algorithm()) {
     case ConvAlgorithm::kDirect:
