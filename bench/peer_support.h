@@ -1,46 +1,20 @@
 #pragma once
-// What the two oneDNN peer programs share: the clock, the --threads list, a random-weight model of
-// a configuration written where the engine can load it, and a layer's oneDNN primitive.
+// What the two oneDNN peer programs share: a random-weight model of a configuration written where
+// the engine can load it, and a layer's oneDNN primitive (the clock and the --threads list are
+// timing_and_lists.h's).
 
 #include <unistd.h>
 
-#include <chrono>
 #include <filesystem>
 #include <oneapi/dnnl/dnnl.hpp>
 #include <random>
-#include <sstream>
-#include <stdexcept>
 #include <string>
-#include <vector>
 
 #include "lasernet/kernels/conv_implementations.h"
 #include "random_model.h"
+#include "timing_and_lists.h"
 
 namespace lasernet::bench {
-
-inline double now_seconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-// "1,2" -> {1, 2}; throws std::invalid_argument naming an item that is not a positive integer.
-inline std::vector<int> parse_thread_list(const std::string& text) {
-  std::vector<int> out;
-  std::stringstream ss(text);
-  for (std::string item; std::getline(ss, item, ',');) {
-    std::size_t end = 0;
-    int threads = 0;
-    try {
-      threads = std::stoi(item, &end);
-    } catch (const std::exception&) {
-      end = 0;
-    }
-    if (end != item.size() || threads < 1)
-      throw std::invalid_argument("--threads: '" + item + "' is not a positive integer");
-    out.push_back(threads);
-  }
-  if (out.empty()) throw std::invalid_argument("--threads: the list is empty");
-  return out;
-}
 
 // Writes a random-weight model of `config_json` to the temporary directory and returns its path;
 // the caller removes it once loaded.

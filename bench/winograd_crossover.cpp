@@ -10,7 +10,6 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -22,6 +21,7 @@
 #include "lasernet/kernels/aligned_buffer.h"
 #include "lasernet/kernels/conv_implementations.h"
 #include "lasernet/kernels/isa.h"
+#include "timing_and_lists.h"
 
 namespace {
 
@@ -37,34 +37,10 @@ struct Options {
   std::vector<std::string> isas = {"avx512", "avx2"};
 };
 
-double now_seconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
 std::vector<std::string> split(const std::string& text) {
   std::vector<std::string> out;
   std::stringstream ss(text);
   for (std::string item; std::getline(ss, item, ',');) out.push_back(item);
-  return out;
-}
-
-// "16,24" -> {16, 24}; throws std::invalid_argument naming `flag` and an item that is not a positive
-// integer.
-std::vector<int> positive_integers(const std::string& flag, const std::string& text) {
-  std::vector<int> out;
-  for (const std::string& item : split(text)) {
-    std::size_t end = 0;
-    int value = 0;
-    try {
-      value = std::stoi(item, &end);
-    } catch (const std::exception&) {
-      end = 0;
-    }
-    if (end != item.size() || value < 1)
-      throw std::invalid_argument(flag + ": '" + item + "' is not a positive integer");
-    out.push_back(value);
-  }
-  if (out.empty()) throw std::invalid_argument(flag + ": the list is empty");
   return out;
 }
 
@@ -74,9 +50,9 @@ Options parse(int argc, char** argv) {
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string name = argv[i], value = argv[i + 1];
     if (name == "--channels") {
-      o.channels = positive_integers(name, value);
+      o.channels = lasernet::bench::parse_positive_list(name, value);
     } else if (name == "--threads") {
-      o.threads = positive_integers(name, value);
+      o.threads = lasernet::bench::parse_positive_list(name, value);
     } else if (name == "--seconds") {
       o.seconds = std::stod(value);
     } else if (name == "--isas") {
@@ -142,12 +118,12 @@ template <typename F>
 double seconds_per_call(F&& f, double budget) {
   f();
   int calls = 0;
-  const double start = now_seconds();
+  const double start = lasernet::bench::now_seconds();
   double elapsed = 0.0;
   while (calls < 2 || elapsed < budget) {
     f();
     ++calls;
-    elapsed = now_seconds() - start;
+    elapsed = lasernet::bench::now_seconds() - start;
   }
   return elapsed / calls;
 }
