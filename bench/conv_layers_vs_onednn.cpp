@@ -77,21 +77,6 @@ std::string positive_or_dash(double value, const char* format) {
   return text;
 }
 
-// Seconds per call over a stretch of `budget` seconds (at least 2 calls, after one warm-up call).
-template <typename F>
-double time_calls(F&& f, double budget) {
-  f();
-  int calls = 0;
-  const double start = lasernet::bench::now_seconds();
-  double elapsed = 0.0;
-  while (calls < 2 || elapsed < budget) {
-    f();
-    ++calls;
-    elapsed = lasernet::bench::now_seconds() - start;
-  }
-  return elapsed / calls;
-}
-
 // `elements` random values of `dtype` in a buffer of 4-byte units.
 AlignedBuffer random_activations(std::size_t elements, lasernet::kernels::DType dtype, unsigned seed) {
   AlignedBuffer values(elements);
@@ -250,9 +235,9 @@ int main(int argc, char** argv) {
         constexpr int kRounds = 4;
         std::vector<double> a, b, c;
         for (int r = 0; r < kRounds; ++r) {
-          a.push_back(time_calls([&] { ours.run(threads); }, o.seconds / kRounds));
-          b.push_back(time_calls([&] { theirs.run(); }, o.seconds / kRounds));
-          if (winograd) c.push_back(time_calls([&] { winograd->run(); }, o.seconds / kRounds));
+          a.push_back(lasernet::bench::time_calls([&] { ours.run(threads); }, o.seconds / kRounds));
+          b.push_back(lasernet::bench::time_calls([&] { theirs.run(); }, o.seconds / kRounds));
+          if (winograd) c.push_back(lasernet::bench::time_calls([&] { winograd->run(); }, o.seconds / kRounds));
         }
         const auto middle = [](std::vector<double>& v) {
           if (v.empty()) return 0.0;

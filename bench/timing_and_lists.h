@@ -1,6 +1,6 @@
 #pragma once
-// What the benchmark programs without a Google Benchmark harness share: the clock and the
-// positive-integer lists of their flags (--threads 1,2, --channels 16,24).
+// What the benchmark programs without a Google Benchmark harness share: the clock, a timed
+// stretch of calls and the positive-integer lists of their flags (--threads 1,2, --channels 16,24).
 
 #include <chrono>
 #include <sstream>
@@ -12,6 +12,21 @@ namespace lasernet::bench {
 
 inline double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// Seconds per call over a stretch of `budget` seconds (at least 2 calls, after one warm-up call).
+template <typename F>
+double time_calls(F&& f, double budget) {
+  f();
+  int calls = 0;
+  const double start = now_seconds();
+  double elapsed = 0.0;
+  while (calls < 2 || elapsed < budget) {
+    f();
+    ++calls;
+    elapsed = now_seconds() - start;
+  }
+  return elapsed / calls;
 }
 
 // "1,2" -> {1, 2}; throws std::invalid_argument naming `flag` and an item that is not a positive

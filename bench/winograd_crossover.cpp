@@ -114,20 +114,6 @@ struct Runner {
   void run(int threads) { impl.run(layer, packed.data(), t, workspace.data(), workspace.size(), threads); }
 };
 
-template <typename F>
-double seconds_per_call(F&& f, double budget) {
-  f();
-  int calls = 0;
-  const double start = lasernet::bench::now_seconds();
-  double elapsed = 0.0;
-  while (calls < 2 || elapsed < budget) {
-    f();
-    ++calls;
-    elapsed = lasernet::bench::now_seconds() - start;
-  }
-  return elapsed / calls;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -154,8 +140,8 @@ int main(int argc, char** argv) {
           constexpr int kRounds = 4;
           std::vector<double> a, b;
           for (int r = 0; r < kRounds; ++r) {
-            a.push_back(seconds_per_call([&] { direct.run(threads); }, o.seconds / kRounds));
-            b.push_back(seconds_per_call([&] { winograd.run(threads); }, o.seconds / kRounds));
+            a.push_back(lasernet::bench::time_calls([&] { direct.run(threads); }, o.seconds / kRounds));
+            b.push_back(lasernet::bench::time_calls([&] { winograd.run(threads); }, o.seconds / kRounds));
           }
           std::sort(a.begin(), a.end());
           std::sort(b.begin(), b.end());
