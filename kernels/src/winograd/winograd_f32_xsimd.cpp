@@ -48,9 +48,9 @@ constexpr Index kWorkingSetBytes = 192 * 1024;
 // The cost model (winograd_f4x3.h, applies): Winograd where both sides have this many channels,
 // the fewest from which it measured faster than the direct kernel at every wider count, at 1 and 2
 // threads (bench/winograd_crossover.cpp; docs/performance.md, "Winograd"). On AVX-512 a
-// 24-channel layer pads its vectors of 16 to 32 and loses to the direct kernel on 2 threads. No
-// AArch64 machine here could measure NEON's, so it takes Winograd only from 64 channels, where
-// both x86 levels measured it more than twice as fast.
+// 24-channel layer pads its vectors of 16 to 32, which costs Winograd more than the direct kernel.
+// No AArch64 machine here could measure NEON's, so it takes Winograd only from 64 channels, where
+// both x86 levels gain the most.
 #if defined(LASERNET_GEMM_AVX512)
 constexpr Index kMinChannels = 32;
 #elif defined(LASERNET_GEMM_AVX2)
