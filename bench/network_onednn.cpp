@@ -125,8 +125,7 @@ class OneDnnNetwork {
     if (t.mem.get_desc() == desc) return t;
     for (const Conversion& c : conversions_)
       if (c.source == t.mem.get_data_handle() && c.converted.mem.get_desc() == desc) return c.converted;
-    Tensor out{memory(desc, engine_), t.channels, t.height, t.width};
-    add("reorder", reorder(t.mem, out.mem), {{DNNL_ARG_FROM, t.mem}, {DNNL_ARG_TO, out.mem}});
+    const Tensor out = copy_in_format(t, desc);
     conversions_.push_back({t.mem.get_data_handle(), out});
     return out;
   }

@@ -69,12 +69,6 @@ inline Batch load_partial(const float* p, Index count) {
   return Batch::load_aligned(lanes);
 }
 
-inline void store_partial(const Batch& v, float* p, Index count) {
-  alignas(64) float lanes[kLanes];
-  v.store_aligned(lanes);
-  std::memcpy(p, lanes, static_cast<std::size_t>(count) * sizeof(float));
-}
-
 // B^T x of six vectors: the rows of F(4, 3)'s B^T (winograd_f4x3.h) as sums.
 [[gnu::always_inline]] inline void input_rows(const Batch (&x)[6], Batch (&r)[6]) {
   const Batch four(4.0f), five(5.0f), two(2.0f);
@@ -186,7 +180,7 @@ class BlockRunner {
     const Index ty = tile / tiles_w_, tx = tile % tiles_w_;
     const Index rows_here = std::min<Index>(4, p_.out_h - ty * 4), cols_here = std::min<Index>(4, p_.out_w - tx * 4);
     const float* bias = args_.packed + plan_.bias_offset();
-    const Batch zero(0.0f);
+    const bool add_residual = args_.residual != nullptr;
     const Index first_channel = b * kBlock, end_channel = std::min(p_.out_c, first_channel + kBlock);
     for (Index c = first_channel; c < end_channel; c += kLanes) {
       const Index width = std::min(kLanes, p_.out_c - c);
@@ -204,24 +198,19 @@ class BlockRunner {
         for (int i = 0; i < 4; ++i) half[i][j] = out[i];
       }
       const Batch bias_vector = Batch::load_aligned(bias + c);
+      // The direct kernel's pixel epilogue: residual, ReLU and the store of `width` lanes.
+      TileEpilogue<float> e{};
+      e.relu = args_.relu;
+      e.tail = width;
       for (Index i = 0; i < rows_here; ++i) {
         Batch y[4];
         output_rows(half[i], y);
         const Index first_pixel = (ty * 4 + i) * p_.out_w + tx * 4;
         for (Index j = 0; j < cols_here; ++j) {
           const Index pixel = first_pixel + j;
-          Batch value = y[j] + bias_vector;
-          if (args_.residual != nullptr) {
-            const float* res = args_.residual + pixel * args_.residual_stride + c;
-            value += width == kLanes ? Batch::load_unaligned(res) : load_partial(res, width);
-          }
-          if (args_.relu) value = xsimd::select(value < zero, zero, value);  // NaN stays NaN, as in PyTorch
-          float* out = args_.output + pixel * args_.output_stride + c;
-          if (width == kLanes) {
-            value.store_unaligned(out);
-          } else {
-            store_partial(value, out, width);
-          }
+          const Batch value[1] = {y[j] + bias_vector};
+          store_pixel<1>(value, args_.output + pixel * args_.output_stride + c, add_residual,
+                         add_residual ? args_.residual + pixel * args_.residual_stride + c : nullptr, e);
         }
       }
     }
@@ -236,7 +225,7 @@ class BlockRunner {
 };
 
 void conv(const wg::Problem& p, const wg::Plan& plan, const wg::Args& args, int threads) {
-  const Index tiles = p.tiles(), blocks = (tiles + plan.tiles_per_block - 1) / plan.tiles_per_block;
+  const Index tiles = p.tiles(), blocks = brgemm::ceil_div(tiles, plan.tiles_per_block);
   parallel_region(threads, [&](int t, int nt) {
     BlockRunner runner(p, plan, args, t);
     const Index begin = blocks * t / nt, end = blocks * (t + 1) / nt;
@@ -263,9 +252,10 @@ std::size_t winograd_workspace_floats(const ConvLayer& layer, int num_threads) {
 
 void winograd_run(const ConvLayer& layer, const float* packed, const ConvTensors& tensors, float* workspace,
                   std::size_t workspace_floats, int num_threads) {
+  const wg::Plan plan = wg::plan_of(layer, kBlocking);
   wg::Args args;
-  if (!wg::prepare_run(layer, kBlocking, packed, tensors, workspace, workspace_floats, num_threads, args)) return;
-  conv(wg::problem_of(layer), wg::plan_of(layer, kBlocking), args, num_threads);
+  if (!wg::prepare_run(layer, plan, packed, tensors, workspace, workspace_floats, num_threads, args)) return;
+  conv(wg::problem_of(layer), plan, args, num_threads);
 }
 
 }  // namespace

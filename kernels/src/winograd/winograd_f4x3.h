@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "brgemm/brgemm_driver.h"
 #include "lasernet/kernels/conv_implementations.h"
 
 namespace lasernet::kernels::detail::winograd {
@@ -81,10 +82,10 @@ struct Blocking {
 //   workspace, per thread: V [point][tile][in_c padded to whole vectors] for the block of tiles,
 //     then M [point][tile][block] for one block of output channels, each 64-byte aligned.
 struct Plan {
-  Index in_c = 0, out_c = 0, in_padded = 0, out_padded = 0, lanes = 0, block = 0, rows = 0;
-  Index tiles_per_block = 0;  // a multiple of rows, the same for any thread count
+  Index in_c = 0, out_c = 0, in_padded = 0, out_padded = 0, block = 0;
+  Index tiles_per_block = 0;  // a multiple of Blocking::rows, the same for any thread count
 
-  Index blocks() const { return (out_padded + block - 1) / block; }
+  Index blocks() const { return brgemm::ceil_div(out_padded, block); }
   Index block_width(Index b) const { return out_padded - b * block < block ? out_padded - b * block : block; }
   Index u_offset(Index point, Index b) const { return point * in_c * out_padded + b * block * in_c; }
   Index bias_offset() const { return kPoints * in_c * out_padded; }
@@ -92,7 +93,10 @@ struct Plan {
   Index packed_floats() const { return zeros_offset() + block; }
   Index v_floats() const { return kPoints * tiles_per_block * in_padded; }
   Index m_floats() const { return kPoints * tiles_per_block * block; }
-  Index workspace_per_thread() const { return (v_floats() + m_floats() + 15) / 16 * 16; }
+  Index workspace_per_thread() const { return brgemm::round_up(v_floats() + m_floats(), 16); }
+  std::size_t workspace_floats(int num_threads) const {
+    return static_cast<std::size_t>(workspace_per_thread() * std::max(num_threads, 1));
+  }
 };
 
 Plan plan_of(const ConvLayer& layer, const Blocking& blocking);
@@ -120,9 +124,9 @@ void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight,
 
 std::size_t workspace_floats(const ConvLayer& layer, const Blocking& blocking, int num_threads);
 
-// Checks a run (check_run's checks, the thread count and the workspace) and fills the arguments;
-// false when the layer has nothing to compute.
-bool prepare_run(const ConvLayer& layer, const Blocking& blocking, const float* packed, const ConvTensors& tensors,
+// Checks a run (check_run's checks, the thread count and the workspace `plan` needs) and fills
+// the arguments; false when the layer has nothing to compute.
+bool prepare_run(const ConvLayer& layer, const Plan& plan, const float* packed, const ConvTensors& tensors,
                  float* workspace, std::size_t workspace_floats, int num_threads, Args& args);
 
 }  // namespace lasernet::kernels::detail::winograd

@@ -6,11 +6,8 @@
 #include "winograd/winograd_f4x3.h"
 
 namespace lasernet::kernels::detail::winograd {
-namespace {
 
-Index round_up(Index a, Index b) { return (a + b - 1) / b * b; }
-
-}  // namespace
+using brgemm::round_up;
 
 Problem problem_of(const ConvLayer& layer) {
   const ConvTranspose2dShape& w = layer.window;
@@ -44,7 +41,7 @@ Plan plan_of(const ConvLayer& layer, const Blocking& blocking) {
   Plan plan;
   plan.in_c = layer.window.in_channels, plan.out_c = layer.window.out_channels;
   plan.in_padded = round_up(plan.in_c, blocking.lanes), plan.out_padded = round_up(plan.out_c, blocking.lanes);
-  plan.lanes = blocking.lanes, plan.block = blocking.block, plan.rows = blocking.rows;
+  plan.block = blocking.block;
   // As many GEMM tiles of rows as V and M fit the working set, at least one; more than 8 would
   // only lengthen the last block's imbalance between threads.
   const Index per_group = kPoints * blocking.rows * (plan.in_padded + blocking.block);
@@ -76,14 +73,14 @@ void pack(const ConvLayer& layer, const Blocking& blocking, const float* weight,
 }
 
 std::size_t workspace_floats(const ConvLayer& layer, const Blocking& blocking, int num_threads) {
-  return static_cast<std::size_t>(plan_of(layer, blocking).workspace_per_thread() * std::max(num_threads, 1));
+  return plan_of(layer, blocking).workspace_floats(num_threads);
 }
 
-bool prepare_run(const ConvLayer& layer, const Blocking& blocking, const float* packed, const ConvTensors& t,
-                 float* workspace, std::size_t workspace_floats_given, int num_threads, Args& args) {
+bool prepare_run(const ConvLayer& layer, const Plan& plan, const float* packed, const ConvTensors& t, float* workspace,
+                 std::size_t workspace_floats_given, int num_threads, Args& args) {
   if (!check_run(layer, t, DType::kF32, Layout::kNhwc, "winograd")) return false;
   require(num_threads >= 1, "winograd", [&] { return "num_threads " + std::to_string(num_threads) + " < 1"; });
-  require_workspace(workspace, workspace_floats_given, workspace_floats(layer, blocking, num_threads), "winograd");
+  require_workspace(workspace, workspace_floats_given, plan.workspace_floats(num_threads), "winograd");
   args.input = static_cast<const float*>(t.input), args.input_stride = t.input_stride;
   args.packed = packed;
   args.residual = static_cast<const float*>(t.residual), args.residual_stride = t.residual_stride;
