@@ -352,3 +352,15 @@ if(NOT LASERNET_SANITIZE)
       ${lasernet_pytest_build} --work ${CMAKE_CURRENT_BINARY_DIR}/low-precision-accuracy)
   set_tests_properties(method.int8_accuracy PROPERTIES SKIP_RETURN_CODE 77 ${LASERNET_LONG_TEST_PROPERTIES})
 endif()
+
+# The slowest tests start first, slowest first as listed: ctest -j starts the costliest first, and
+# a fresh build has no timings of its own yet, so otherwise they start last, in the order above,
+# with the other core idle beside them once the short tests are done.
+set(slow_test_cost 1000)
+foreach(slow_test IN ITEMS parity.pytorch_reference parity.onnx_import tools.folder_run tools.hostile_inputs
+                           python.pip_install method.ablation_campaign tools.folder_full_disk)
+  if(TEST ${slow_test})
+    set_tests_properties(${slow_test} PROPERTIES COST ${slow_test_cost})
+  endif()
+  math(EXPR slow_test_cost "${slow_test_cost} - 1")
+endforeach()

@@ -3,6 +3,7 @@ with the reference's own forward pass, plus checkpoints that must be refused.
 
 usage: /usr/bin/python3 -m pytest tests/parity/parity_test.py --bin BUILD/tools [--work DIR] [--arch aarch64]
        [--emulated]   (a cross build's tools under qemu: the full-size LaserNet is left out)
+       [--sanitized]  (tools built with sanitizers: the full-size LaserNet once, as the engine plans it)
 
 Pass criterion: max |engine - reference| <= 1e-4 * max |reference| per case. The engine is fp32
 with a different summation order than PyTorch; over ~40 layers of K <= 1152 accumulations its
@@ -358,7 +359,7 @@ def refusals(h, config):
     h.refused("missing parameter", partial, "head.bias [44]", ["--config", h.path("small-512.json")])
 
 
-def test_pytorch_parity(bin_dir, work, arch, emulated):
+def test_pytorch_parity(bin_dir, work, arch, emulated, sanitized):
     assert arch in build_arch.ARCHES, f"--arch {arch}: not one of {build_arch.ARCHES}"
     torch.set_num_threads(2)
     os.makedirs(work, exist_ok=True)
@@ -411,10 +412,14 @@ def test_pytorch_parity(bin_dir, work, arch, emulated):
     )
     refusals(h, small)
     if not emulated:
-        # As the engine chooses (Winograd on the layers its cost model picks), and all direct.
+        # As the engine chooses (Winograd on the layers its cost model picks).
         h.parity(
             "lasernet-full-64x512", full_config(), 512, seed=9, layout="state_dict", embed=True, precision=torch.float32
         )
+    # All direct, and in bf16. Not under sanitizers: there the full size is by far the slowest
+    # case, and these two plans run no kernel that the kernel tests (every implementation, partial
+    # blocks of channels and pixels) and the small cases above do not run there.
+    if not emulated and not sanitized:
         h.parity(
             "lasernet-full-64x512-direct",
             full_config(),
