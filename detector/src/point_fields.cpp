@@ -2,6 +2,7 @@
 
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 namespace lasernet::detector {
 
@@ -74,6 +75,12 @@ double value_at(const unsigned char* record, const FieldRef& f) {
   }
 }
 
+Point point_at(const unsigned char* record, const PointRecordLayout& layout) {
+  return {static_cast<float>(value_at(record, layout.x)), static_cast<float>(value_at(record, layout.y)),
+          static_cast<float>(value_at(record, layout.z)),
+          layout.intensity ? static_cast<float>(value_at(record, *layout.intensity)) : 0.0f};
+}
+
 }  // namespace
 
 PointRecordLayout layout_from_fields(const std::vector<PointField>& fields, std::size_t stride) {
@@ -98,11 +105,30 @@ void points_from_records(const void* data, std::size_t count, const PointRecordL
                          std::vector<Point>& out) {
   out.resize(count);
   const auto* base = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < count; ++i) {
-    const unsigned char* record = base + i * layout.stride;
-    out[i] = {static_cast<float>(value_at(record, layout.x)), static_cast<float>(value_at(record, layout.y)),
-              static_cast<float>(value_at(record, layout.z)),
-              layout.intensity ? static_cast<float>(value_at(record, *layout.intensity)) : 0.0f};
+  for (std::size_t i = 0; i < count; ++i) out[i] = point_at(base + i * layout.stride, layout);
+}
+
+void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
+  if (cloud.is_bigendian) throw std::invalid_argument("the cloud is big-endian; only little-endian data is read");
+  const PointRecordLayout layout = layout_from_fields(cloud.fields, cloud.point_step);
+  // 64-bit products of 32-bit fields: no overflow.
+  const std::uint64_t row_bytes = std::uint64_t{cloud.width} * cloud.point_step;
+  if (cloud.row_step < row_bytes)
+    throw std::invalid_argument("row_step " + std::to_string(cloud.row_step) + " is less than width " +
+                                std::to_string(cloud.width) + " x point_step " + std::to_string(cloud.point_step) +
+                                " = " + std::to_string(row_bytes));
+  const std::uint64_t needed = std::uint64_t{cloud.height} * cloud.row_step;
+  if (cloud.data_size < needed)
+    throw std::invalid_argument("data has " + std::to_string(cloud.data_size) + " bytes; height " +
+                                std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step) +
+                                " needs " + std::to_string(needed));
+  if (needed > 0 && cloud.data == nullptr) throw std::invalid_argument("data is null");
+  out.resize(std::size_t{cloud.height} * cloud.width);
+  const auto* base = static_cast<const unsigned char*>(cloud.data);
+  std::size_t n = 0;
+  for (std::uint32_t r = 0; r < cloud.height; ++r) {
+    const unsigned char* row = base + std::size_t{r} * cloud.row_step;
+    for (std::uint32_t i = 0; i < cloud.width; ++i) out[n++] = point_at(row + std::size_t{i} * cloud.point_step, layout);
   }
 }
 

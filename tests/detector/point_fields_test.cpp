@@ -3,7 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -93,6 +95,74 @@ TEST(PointFields, BadLayoutsAreNamed) {
               HasSubstr("point field 'z' at offset 10 (8 bytes) does not fit in a 16-byte record"));
   EXPECT_THAT(error_of({x, y, {"z", 1u << 30, FieldType::kFloat32}}, 16), HasSubstr("does not fit"));
   EXPECT_EQ(error_of({x, y, z}, 12), "no error");
+}
+
+// An organized cloud (Ouster's: 2 rows) whose rows are padded past width * point_step, with a
+// missed return (NaN), is read row by row, skipping the padding, the NaN passed on.
+TEST(PointCloud2, OrganizedRowsArePaddedAndNaNsPassOn) {
+  PointCloud2View cloud;
+  cloud.height = 2, cloud.width = 3, cloud.point_step = 16, cloud.row_step = 3 * 16 + 8;
+  cloud.fields = {{"x", 0, FieldType::kFloat32},
+                  {"y", 4, FieldType::kFloat32},
+                  {"z", 8, FieldType::kFloat32},
+                  {"reflectivity", 12, FieldType::kUint16}};
+  std::vector<unsigned char> bytes(2 * cloud.row_step, 0xCD);
+  for (int r = 0; r < 2; ++r)
+    for (int i = 0; i < 3; ++i) {
+      const std::size_t at = r * cloud.row_step + i * 16;
+      put(bytes, at + 0, static_cast<float>(10 * r + i));
+      put(bytes, at + 4, 1.0f);
+      put(bytes, at + 8, -1.0f);
+      put(bytes, at + 12, std::uint16_t{65535});
+    }
+  put(bytes, 1 * cloud.row_step + 2 * 16 + 0, std::numeric_limits<float>::quiet_NaN());
+  cloud.data = bytes.data(), cloud.data_size = bytes.size();
+  std::vector<Point> points;
+  points_from_cloud2(cloud, points);
+  ASSERT_EQ(points.size(), 6u);
+  EXPECT_EQ(points[4].x, 11.0f);  // row 1, point 1: after row 0's padding
+  EXPECT_EQ(points[4].intensity, 1.0f);
+  EXPECT_TRUE(std::isnan(points[5].x));
+}
+
+std::string cloud_error(const PointCloud2View& cloud) {
+  std::vector<Point> points;
+  try {
+    points_from_cloud2(cloud, points);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+// What a malformed message gets: a reason naming the field and the numbers, nothing read.
+TEST(PointCloud2, MalformedCloudsAreRefusedByName) {
+  std::vector<unsigned char> bytes(4 * 16, 0);
+  PointCloud2View good;
+  good.width = 4, good.point_step = 16, good.row_step = 64;
+  good.fields = {{"x", 0, FieldType::kFloat32}, {"y", 4, FieldType::kFloat32}, {"z", 8, FieldType::kFloat32}};
+  good.data = bytes.data(), good.data_size = bytes.size();
+  EXPECT_EQ(cloud_error(good), "no error");
+  PointCloud2View c = good;
+  c.point_step = 10;
+  c.row_step = 40;
+  EXPECT_THAT(cloud_error(c), HasSubstr("point field 'z' at offset 8 (4 bytes) does not fit in a 10-byte record"));
+  c = good;
+  c.data_size = 63;
+  EXPECT_THAT(cloud_error(c), HasSubstr("data has 63 bytes; height 1 x row_step 64 needs 64"));
+  c = good;
+  c.row_step = 60;
+  EXPECT_THAT(cloud_error(c), HasSubstr("row_step 60 is less than width 4 x point_step 16 = 64"));
+  c = good;
+  c.fields.pop_back();
+  EXPECT_THAT(cloud_error(c), HasSubstr("points have no field 'z'"));
+  c = good;
+  c.is_bigendian = true;
+  EXPECT_THAT(cloud_error(c), HasSubstr("big-endian"));
+  // Sizes whose product overflows 32 bits are compared in 64.
+  c = good;
+  c.height = 1u << 20, c.width = 1u << 12, c.row_step = 1u << 16;
+  EXPECT_THAT(cloud_error(c), HasSubstr("needs 68719476736"));
 }
 
 }  // namespace

@@ -46,4 +46,23 @@ PointRecordLayout layout_from_fields(const std::vector<PointField>& fields, std:
 // count * layout.stride readable bytes.
 void points_from_records(const void* data, std::size_t count, const PointRecordLayout& layout, std::vector<Point>& out);
 
+// A sensor_msgs/PointCloud2 as its header fields describe it, without ROS: what the ROS node and
+// the bag reader hand over. `data_size` is the length of the message's data array.
+struct PointCloud2View {
+  std::uint32_t height = 1, width = 0;  // organized clouds have height > 1 rows of width points
+  std::vector<PointField> fields;
+  bool is_bigendian = false;
+  std::uint32_t point_step = 0, row_step = 0;
+  const void* data = nullptr;
+  std::size_t data_size = 0;
+};
+
+// The cloud's points (row by row, each row's width records; a row's padding past width *
+// point_step skipped), into `out`. Points that are NaN or infinite (an organized cloud's missed
+// returns) are passed on; the detector drops and counts them. Throws std::invalid_argument naming
+// the problem: big-endian data, a row_step below width * point_step, data shorter than height *
+// row_step, and layout_from_fields' (a missing field, a field of another type, or one that does
+// not fit in point_step bytes). Nothing is read from a cloud that fails a check.
+void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out);
+
 }  // namespace lasernet::detector
