@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <stdexcept>
+#include <string>
 
 namespace lasernet::detector {
 
@@ -100,6 +102,31 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
   d.score = static_cast<float>(score_sum / static_cast<double>(count));
   d.points = static_cast<std::int32_t>(count);
   return d;
+}
+
+double laplace_region_radius(double mass) {
+  if (!(mass > 0.0 && mass < 1.0)) throw std::invalid_argument("a region's mass must be in (0, 1), not " + std::to_string(mass));
+  // Newton on f(r) = 1 - e^-r (1 + r) - mass, f'(r) = r e^-r, from the right of the root (f is
+  // concave there), so the iterates fall monotonically onto it.
+  double r = 2.0 - std::log1p(-mass) * 2.0;
+  for (int i = 0; i < 100; ++i) {
+    const double f = -std::expm1(-r) - r * std::exp(-r) - mass, slope = r * std::exp(-r);
+    const double step = f / slope;
+    r -= step;
+    if (std::fabs(step) <= 1e-15 * r) break;
+  }
+  return r;
+}
+
+std::array<std::array<float, 2>, 4> corner_region(const Detection& d, int corner, double mass) {
+  const double r = laplace_region_radius(mass);
+  const double ux = std::cos(d.box.heading), uy = std::sin(d.box.heading);
+  const double x = d.corners[2 * corner], y = d.corners[2 * corner + 1];
+  const double along = r * d.corner_scales[2 * corner], across = r * d.corner_scales[2 * corner + 1];
+  return {{{static_cast<float>(x + along * ux), static_cast<float>(y + along * uy)},
+           {static_cast<float>(x - across * uy), static_cast<float>(y + across * ux)},
+           {static_cast<float>(x - along * ux), static_cast<float>(y - along * uy)},
+           {static_cast<float>(x + across * uy), static_cast<float>(y - across * ux)}}};
 }
 
 float adaptive_nms_threshold(const NmsConfig& config, const Detection& a, const Detection& b) {

@@ -65,6 +65,46 @@ double laplace_sample(std::mt19937_64& rng, double scale) {
   return (rng() & 1 ? 1 : -1) * exponential(rng);
 }
 
+TEST(CornerRegion, TheRadiusSolvesTheGammaTwoDistribution) {
+  for (double mass : {0.1, 0.5, 0.9, 0.99}) {
+    const double r = laplace_region_radius(mass);
+    // The defining equation, to double's rounding of terms of order 1.
+    EXPECT_NEAR(1 - std::exp(-r) * (1 + r), mass, 1e-14) << mass;
+  }
+  EXPECT_THROW(laplace_region_radius(1.0), std::invalid_argument);
+  EXPECT_THROW(laplace_region_radius(0.0), std::invalid_argument);
+}
+
+// Samples of a corner from its two Laplaces fall in its region as often as the region's mass says:
+// 200,000 samples give a binomial standard error of at most 0.0011, so 0.005 is 4.5 of them.
+TEST(CornerRegion, HoldsItsMassOfSampledCorners) {
+  Detection d;
+  d.box = {6, -2, 0.6f, 4, 2};
+  d.corners = box_corners(d.box);
+  d.corner_scales = {0.3f, 0.1f, 0.2f, 0.2f, 0.05f, 0.4f, 0.25f, 0.15f};
+  std::mt19937_64 rng(5);
+  const double ux = std::cos(0.6), uy = std::sin(0.6);
+  for (int corner = 0; corner < 4; ++corner)
+    for (double mass : {0.5, 0.9}) {
+      const auto rhombus = corner_region(d, corner, mass);
+      // The rhombus's vertices, in the corner's along/across frame, lie on the axes at the radius.
+      const double x = d.corners[2 * corner], y = d.corners[2 * corner + 1];
+      const double a0 = (rhombus[0][0] - x) * ux + (rhombus[0][1] - y) * uy;
+      const double c1 = -(rhombus[1][0] - x) * uy + (rhombus[1][1] - y) * ux;
+      EXPECT_NEAR(a0, laplace_region_radius(mass) * d.corner_scales[2 * corner], 1e-5);
+      EXPECT_NEAR(c1, laplace_region_radius(mass) * d.corner_scales[2 * corner + 1], 1e-5);
+      int inside = 0;
+      constexpr int kSamples = 200000;
+      for (int s = 0; s < kSamples; ++s) {
+        const double along = laplace_sample(rng, d.corner_scales[2 * corner]);
+        const double across = laplace_sample(rng, d.corner_scales[2 * corner + 1]);
+        // Inside the rhombus with those vertices: the diamond |along| / a + |across| / c <= 1.
+        inside += std::fabs(along) / a0 + std::fabs(across) / c1 <= 1.0;
+      }
+      EXPECT_NEAR(static_cast<double>(inside) / kSamples, mass, 0.005) << corner << " " << mass;
+    }
+}
+
 TEST(BoxCovariance, MatchesMonteCarloSamplingOfTheCornerLaplaces) {
   // A box heading 40 deg with a different scale on every corner coordinate, so every cross term
   // of the derivation is exercised.

@@ -48,6 +48,17 @@ void calibrate_detection(const ClassCalibration& calibration, Detection& detecti
 // heading, linearised at the mean.
 std::array<float, 25> box_covariance(const Corners& corners, const std::array<float, 8>& corner_scales);
 
+// The r at which the region |u| / b_u + |v| / b_v <= r holds `mass` (in (0, 1)) of two independent
+// Laplaces of scales b_u and b_v: |u| / b_u + |v| / b_v is the sum of two unit exponentials, a
+// Gamma(2, 1), so mass = 1 - e^-r (1 + r). 1.678 for 50%, 3.890 for 90%.
+double laplace_region_radius(double mass);
+
+// Corner c's region holding `mass` of its distribution (a rhombus, the level set of the two
+// Laplaces' density): its vertices r b_along ahead of the corner along the heading, r b_across to
+// its left, then behind and to its right, x and y in the sensor frame. What the viewer and RViz
+// draw.
+std::array<std::array<float, 2>, 4> corner_region(const Detection& detection, int corner, double mass);
+
 // The detection's pose covariance in the layout of ROS's geometry_msgs/PoseWithCovariance: 6 x 6,
 // row-major over (x, y, z, roll, pitch, yaw). A bird's-eye-view box states nothing of z, roll or
 // pitch: their rows and columns are 0 but for the diagonal, `unknown_variance`.
