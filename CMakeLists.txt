@@ -82,6 +82,31 @@ elseif(LASERNET_VIEWER STREQUAL "ON")
 endif()
 message(STATUS "lasernet-view: ${LASERNET_HAVE_VIEWER}")
 
+# The ROS 1 node (tools/ros) and lasernet-detect's bag input need Debian's roscpp and rosbag
+# (install-deps.sh installs them), and gencpp for the node's messages. A sanitizer or cross build
+# leaves them out (the ROS libraries are neither sanitized nor cross-built). AUTO builds them where
+# found.
+set(LASERNET_ROS AUTO CACHE STRING "The ROS 1 node and bag input: AUTO, ON or OFF")
+set(LASERNET_HAVE_ROS OFF)
+if(NOT LASERNET_ROS STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET_SANITIZE AND NOT LASERNET_FUZZ)
+  find_package(PkgConfig QUIET)
+  if(PkgConfig_FOUND)
+    pkg_check_modules(LASERNET_ROSCPP QUIET IMPORTED_TARGET roscpp)
+  endif()
+  find_library(LASERNET_ROSBAG_LIBRARY rosbag)
+  find_library(LASERNET_ROSBAG_STORAGE_LIBRARY rosbag_storage)
+  find_program(LASERNET_GENCPP gen_cpp.py PATHS /usr/lib/gencpp NO_DEFAULT_PATH)
+  if(LASERNET_ROSCPP_FOUND AND LASERNET_ROSBAG_LIBRARY AND LASERNET_ROSBAG_STORAGE_LIBRARY AND LASERNET_GENCPP
+     AND EXISTS /usr/share/std_msgs/msg/Header.msg AND EXISTS /usr/share/geometry_msgs/msg/PoseWithCovariance.msg)
+    set(LASERNET_HAVE_ROS ON)
+  endif()
+endif()
+if(LASERNET_ROS STREQUAL "ON" AND NOT LASERNET_HAVE_ROS)
+  message(FATAL_ERROR "LASERNET_ROS=ON, but roscpp, rosbag, gencpp or the std_msgs and geometry_msgs definitions are "
+                      "missing (tools/scripts/install-deps.sh installs them), or the build is sanitized or crossed")
+endif()
+message(STATUS "ROS 1 node and bag input: ${LASERNET_HAVE_ROS}")
+
 # Debian's xsimd target drags in an xtl link dependency that is only needed for xtl's complex
 # types; the kernels use xsimd as the header-only library it is.
 add_library(lasernet_xsimd INTERFACE)

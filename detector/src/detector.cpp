@@ -51,6 +51,7 @@ struct Detector::Impl {
         layout(config.components),
         image(config.projection),
         mean_shift(cells()) {
+    if (o.min_detection_score >= 0) config.postprocess.min_detection_score = o.min_detection_score;
     const std::size_t n = cells();
     head.resize(static_cast<std::size_t>(network.output_channels()) * n);
     proposals.resize(n);
@@ -159,6 +160,9 @@ Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOpti
   if (options.max_points < 1 || options.max_points > kMaxPointsLimit)
     throw std::invalid_argument("detector: max_points must be 1 to " + std::to_string(kMaxPointsLimit) + ", got " +
                                 std::to_string(options.max_points));
+  if (!(options.min_detection_score < 0 || options.min_detection_score <= 1))
+    throw std::invalid_argument("detector: min_detection_score must be a probability in [0, 1] (or negative: the "
+                                "model's), got " + std::to_string(options.min_detection_score));
   engine::GraphOptions network_options;
   network_options.precision = options.precision;
   return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights), network_options), options));

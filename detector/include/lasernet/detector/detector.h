@@ -30,6 +30,8 @@ struct DetectorOptions {
   // Whether detections go through the model's postprocess.calibration (range offset and scale
   // maps); false gives the fused boxes and scales as they are, which lasernet-calibrate fits on.
   bool calibrated = true;
+  // The least score a detection keeps, in [0, 1]; negative: the model's postprocess.min_detection_score.
+  double min_detection_score = -1;
 };
 
 // Milliseconds of each stage of the last detect().
