@@ -96,6 +96,16 @@ if(NOT LASERNET_ROS STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET
   find_library(LASERNET_ROSBAG_LIBRARY rosbag)
   find_library(LASERNET_ROSBAG_STORAGE_LIBRARY rosbag_storage)
   find_program(LASERNET_GENCPP gen_cpp.py PATHS /usr/lib/gencpp NO_DEFAULT_PATH)
+  # rosbag/bag.h includes Debian's pluginlib, which is ROS 2's and keeps its headers (and those of
+  # class_loader, ament_index_cpp, rcpputils and rcutils it includes) a folder deeper, and
+  # rosbag_storage.pc requires a pluginlib.pc that Debian does not ship: so rosbag is found by
+  # path.
+  set(LASERNET_ROSBAG_INCLUDE_DIRS "")
+  foreach(folder IN ITEMS pluginlib class_loader ament_index_cpp rcpputils rcutils)
+    if(EXISTS /usr/include/${folder}/${folder})
+      list(APPEND LASERNET_ROSBAG_INCLUDE_DIRS /usr/include/${folder})
+    endif()
+  endforeach()
   if(LASERNET_ROSCPP_FOUND AND LASERNET_ROSBAG_LIBRARY AND LASERNET_ROSBAG_STORAGE_LIBRARY AND LASERNET_GENCPP
      AND EXISTS /usr/share/std_msgs/msg/Header.msg AND EXISTS /usr/share/geometry_msgs/msg/PoseWithCovariance.msg)
     set(LASERNET_HAVE_ROS ON)

@@ -7,3 +7,13 @@ target_link_libraries(lasernet_folder_run PRIVATE lasernet_model_io nlohmann_jso
 add_executable(lasernet-detect lasernet_detect_main.cpp)
 target_link_libraries(lasernet-detect PRIVATE lasernet_kitti_labels lasernet_folder_run lasernet_detector
                                               nlohmann_json::nlohmann_json Threads::Threads)
+# With ROS, --input DRIVE.bag --topic T reads a bag (bag_input.cpp, librosbag).
+if(LASERNET_HAVE_ROS)
+  add_library(lasernet_bag_input STATIC bag_input.cpp)
+  target_include_directories(lasernet_bag_input PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(lasernet_bag_input PUBLIC lasernet_ros PRIVATE ${LASERNET_ROSBAG_LIBRARY}
+                                                                    ${LASERNET_ROSBAG_STORAGE_LIBRARY})
+  target_include_directories(lasernet_bag_input SYSTEM PRIVATE ${LASERNET_ROSBAG_INCLUDE_DIRS})
+  target_link_libraries(lasernet-detect PRIVATE lasernet_bag_input)
+  target_compile_definitions(lasernet-detect PRIVATE LASERNET_WITH_BAGS)
+endif()

@@ -1,0 +1,28 @@
+#pragma once
+// lasernet-detect's bag input (--input DRIVE.bag --topic T): every sensor_msgs/PointCloud2 of a
+// topic, in the bag's order, as the detector's points. Built only with ROS (LASERNET_ROS); the
+// PointCloud2 conversion is the node's (tools/ros/ros_messages.h).
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "lasernet/detector/range_image.h"
+
+namespace lasernet::tools {
+
+// One message of the topic: its header stamp as a file name ("SECONDS.NANOSECONDS", zero-padded
+// so names sort as stamps do), its frame, and its points.
+struct BagCloud {
+  std::string stamp_name, frame;
+  std::vector<detector::Point> points;
+};
+
+// Calls `each` for every PointCloud2 message on `topic`, in order. A message that cannot be read
+// as points (layout_from_fields' and points_from_cloud2's reasons) is passed to `skipped` with its
+// stamp and the reason, and the run goes on. Throws std::runtime_error naming the bag when it
+// cannot be opened or the topic has no PointCloud2 messages.
+void for_each_bag_cloud(const std::string& bag, const std::string& topic, const std::function<void(BagCloud&)>& each,
+                        const std::function<void(const std::string& stamp_name, const std::string& reason)>& skipped);
+
+}  // namespace lasernet::tools
