@@ -16,6 +16,7 @@ usage: /usr/bin/python3 -m pytest tests/ros/ros_node_test.py --bin BUILD/tools [
   centimetres at least).
 - Keeping up: the node's processing_time for each sweep below the 100 ms between 10 Hz sweeps on 2
   threads with the shipped model (the median and largest are printed).
+- `lasernet-detect --input BAG --topic /points` writes, per message stamp, the node's objects.
 - Malformed clouds (point_step smaller than its fields, data shorter than height x row_step, no z
   field) are skipped with their reason in the node's log, and a good cloud after them is answered.
 """
@@ -265,6 +266,35 @@ def test_ros_node(bin_dir, work):
                     detections = json.load(f)["detections"]
                 problems = objects_equal(message, detections)
                 checks(f"{layout} {name}: {len(detections)} objects as lasernet-detect's", not problems, problems[:3])
+            # lasernet-detect reading the same bag gives the node's objects, file by stamp.
+            from_bag = os.path.join(work, f"{layout}-from-bag")
+            subprocess.run(
+                [
+                    tool(bin_dir, "lasernet-detect"),
+                    "--model",
+                    SHIPPED_MODEL,
+                    "--input",
+                    bag_path,
+                    "--topic",
+                    "/points",
+                    "--output",
+                    from_bag,
+                    "--threads",
+                    "2",
+                ],
+                check=True,
+                capture_output=True,
+            )
+            for message in answered:
+                stamp = f"{message.header.stamp.secs:010d}.{message.header.stamp.nsecs:09d}"
+                path = os.path.join(from_bag, stamp + ".json")
+                detections = json.load(open(path))["detections"] if os.path.exists(path) else []
+                problems = objects_equal(message, detections) if os.path.exists(path) else [f"no {path}"]
+                checks(
+                    f"{layout} bag {stamp}: lasernet-detect --input BAG gives the node's objects",
+                    not problems,
+                    problems[:3],
+                )
             ms = sorted(t.data for t in times)
             if ms:
                 print(f"{layout}: processing {np.median(ms):.1f} ms median, {ms[-1]:.1f} ms largest per sweep")

@@ -7,12 +7,12 @@
 #include <cstdio>
 #include <stdexcept>
 
-#include "lasernet/detector/point_fields.h"
 #include "ros_messages.h"
 
 namespace lasernet::tools {
 
-void for_each_bag_cloud(const std::string& path, const std::string& topic, const std::function<void(BagCloud&)>& each,
+void for_each_bag_cloud(const std::string& path, const std::string& topic, double float_intensity_scale,
+                        const std::function<void(BagCloud&)>& each,
                         const std::function<void(const std::string&, const std::string&)>& skipped) {
   rosbag::Bag bag;
   try {
@@ -33,7 +33,7 @@ void for_each_bag_cloud(const std::string& path, const std::string& topic, const
     cloud.stamp_name = name;
     cloud.frame = message->header.frame_id;
     try {
-      detector::points_from_cloud2(ros_node::cloud_view(*message), cloud.points);
+      ros_node::points_of(*message, float_intensity_scale, cloud.points);
     } catch (const std::exception& e) {
       skipped(cloud.stamp_name, e.what());
       continue;

@@ -18,11 +18,13 @@ struct BagCloud {
   std::vector<detector::Point> points;
 };
 
-// Calls `each` for every PointCloud2 message on `topic`, in order. A message that cannot be read
+// Calls `each` for every PointCloud2 message on `topic`, in order, its float intensities divided by
+// `float_intensity_scale` as the node divides them. A message that cannot be read
 // as points (layout_from_fields' and points_from_cloud2's reasons) is passed to `skipped` with its
 // stamp and the reason, and the run goes on. Throws std::runtime_error naming the bag when it
 // cannot be opened or the topic has no PointCloud2 messages.
-void for_each_bag_cloud(const std::string& bag, const std::string& topic, const std::function<void(BagCloud&)>& each,
+void for_each_bag_cloud(const std::string& bag, const std::string& topic, double float_intensity_scale,
+                        const std::function<void(BagCloud&)>& each,
                         const std::function<void(const std::string& stamp_name, const std::string& reason)>& skipped);
 
 }  // namespace lasernet::tools

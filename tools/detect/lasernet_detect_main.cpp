@@ -22,6 +22,9 @@
 #include "argument_reader.h"
 #include "checked_output.h"
 #include "folder_run.h"
+#if defined(LASERNET_WITH_BAGS)
+#include "bag_input.h"
+#endif
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
@@ -35,6 +38,7 @@ constexpr const char* kUsage =
     "                       [--calib CALIB.txt [--image-size WxH] [--keep-outside-image]]\n"
     "                       [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
     "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR]\n"
+    "       lasernet-detect --model M.lnw --input DRIVE.bag --topic /points --output OUT_DIR [--format F]\n"
     "                       [--resume] [--shard I/N] [--jobs K] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
     "         a folder, every .bin and .pcd in it run through one loaded detector, the detections of\n"
@@ -43,6 +47,10 @@ constexpr const char* kUsage =
     "         output file appears whole or not at all (written aside, then renamed into place)\n"
     "  folder runs: a progress line on stderr when it is a terminal, a summary line at the end;\n"
     "         SIGINT or SIGTERM finish the sweeps in hand, print the summary and exit 130 or 143\n"
+    "  bags   every sensor_msgs/PointCloud2 of --topic in a ROS bag, in order, the detections of each in\n"
+    "         OUT_DIR/SECONDS.NANOSECONDS.json (kitti: .txt), named by the message's stamp; a cloud that\n"
+    "         cannot be read is named on stderr with the reason and skipped (exit status 1). Only in a\n"
+    "         build with ROS (-DLASERNET_ROS)\n"
     "  --resume  skip the sweeps whose outputs an earlier run already finished\n"
     "  --shard I/N  take only this share of the folder's sweeps (0 <= I < N, by a hash of the file\n"
     "         name): N processes with I = 0..N-1 (a Slurm array, a Kubernetes indexed Job) split the\n"
@@ -161,8 +169,8 @@ std::string kitti_text(const lasernet::detector::Detector& detector, double sens
 }
 
 struct Options {
-  std::string model, input, output, format = "json", calibration_path, proposals;
-  bool input_is_folder = false;
+  std::string model, input, output, format = "json", calibration_path, proposals, topic;
+  bool input_is_folder = false, input_is_bag = false;
   bool resume = false;
   lasernet::tools::Shard shard;
   bool sharded = false;
@@ -215,6 +223,8 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.keep_outside_image = true;
     } else if (arg.is("--profile")) {
       o.profile = true;
+    } else if (arg.is("--topic")) {
+      o.topic = arg.value();
     } else if (arg.is("--proposals")) {
       o.proposals = arg.value();
     } else if (arg.is("--uncalibrated")) {
@@ -239,6 +249,16 @@ bool parse_options(int argc, char** argv, Options& o) {
                                 " needs --calib: without a camera there is no image");
   std::error_code ec;
   o.input_is_folder = std::filesystem::is_directory(o.input, ec);
+  o.input_is_bag = !o.input_is_folder && std::filesystem::path(o.input).extension() == ".bag";
+  if (o.input_is_bag) {
+    if (o.topic.empty()) throw std::invalid_argument("--input " + o.input + " is a bag: name its PointCloud2 topic with --topic");
+    if (o.output.empty())
+      throw std::invalid_argument("--input " + o.input + " is a bag: name the folder for the detections with --output");
+    if (o.resume || o.sharded || o.jobs > 1 || !o.calibration_path.empty() || !o.proposals.empty())
+      throw std::invalid_argument("--resume, --shard, --jobs, --calib and --proposals take a folder or a sweep, not a bag");
+    return true;
+  }
+  if (!o.topic.empty()) throw std::invalid_argument("--topic needs a bag --input (FILE.bag)");
   if (o.input_is_folder) {
     if (o.output.empty())
       throw std::invalid_argument("--input " + o.input +
@@ -283,24 +303,33 @@ class SweepRunner {
   // where given); throws naming the problem.
   std::string detect(const std::string& sweep, const lasernet::tools::KittiCalibration* calibration) {
     const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(sweep, read_options_);
-    const lasernet::detector::Status status = detector_->detect(cloud.points.data(), cloud.points.size());
-    if (!status.ok) throw std::runtime_error(sweep + ": " + status.message);
+    return detect_points(cloud.points, sweep, cloud.without_intensity, calibration);
+  }
+
+  // The same for points already read (a bag's cloud); `what` names them in errors and profiles.
+  std::string detect_points(const std::vector<lasernet::detector::Point>& points, const std::string& what,
+                            std::size_t without_intensity = 0,
+                            const lasernet::tools::KittiCalibration* calibration = nullptr) {
+    const lasernet::detector::Status status = detector_->detect(points.data(), points.size());
+    if (!status.ok) throw std::runtime_error(what + ": " + status.message);
     if (options_.profile) {
       const auto& t = detector_->times();
       std::fprintf(stderr,
                    "%s%sprojection %.2f ms, network %.2f ms, decoding %.2f ms, clustering %.2f ms, nms %.2f ms, "
                    "total %.2f ms (%d thread(s))\n",
                    // A folder's profile lines say which sweep they time.
-                   options_.input_is_folder ? sweep.c_str() : "", options_.input_is_folder ? ": " : "", t.projection,
+                   options_.input_is_folder || options_.input_is_bag ? what.c_str() : "",
+                   options_.input_is_folder || options_.input_is_bag ? ": " : "", t.projection,
                    t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
     }
     if (options_.format == "json")
-      return json_text(*detector_, cloud.without_intensity,
+      return json_text(*detector_, without_intensity,
                        options_.calibrated && detector_->config().postprocess.has_calibration);
     return kitti_text(*detector_, options_.sensor_height, calibration, options_.image, options_.keep_outside_image);
   }
 
   std::string proposals() const { return proposals_text(*detector_); }
+  double float_intensity_scale() const { return read_options_.float_intensity_scale; }
 
  private:
   const Options& options_;
@@ -319,6 +348,37 @@ void detect_one(const Options& o) {
   else
     lasernet::tools::write_text_file(o.output, text);
   if (!o.proposals.empty()) lasernet::tools::write_text_file(o.proposals, runner.proposals());
+}
+
+// Every cloud of a bag's topic: its detections in --output, named by its stamp. Throws the message
+// to show; returns the exit status.
+int detect_bag(const Options& o) {
+#if defined(LASERNET_WITH_BAGS)
+  SweepRunner runner(o);
+  std::filesystem::create_directories(o.output);
+  const std::string extension = o.format == "json" ? ".json" : ".txt";
+  std::size_t written = 0, skipped = 0;
+  lasernet::tools::for_each_bag_cloud(
+      o.input, o.topic, runner.float_intensity_scale(),
+      [&](lasernet::tools::BagCloud& cloud) {
+        const std::string text = runner.detect_points(cloud.points, o.input + " " + cloud.stamp_name);
+        lasernet::tools::write_text_file((std::filesystem::path(o.output) / (cloud.stamp_name + extension)).string(),
+                                         text);
+        ++written;
+      },
+      [&](const std::string& stamp, const std::string& reason) {
+        std::fprintf(stderr, "lasernet-detect: %s: the cloud of %s skipped: %s\n", o.input.c_str(), stamp.c_str(),
+                     reason.c_str());
+        ++skipped;
+      });
+  std::fprintf(stderr, "lasernet-detect: %zu clouds of %s on %s: %zu written to %s, %zu skipped\n", written + skipped,
+               o.input.c_str(), o.topic.c_str(), written, o.output.c_str(), skipped);
+  return skipped > 0 ? 1 : 0;
+#else
+  throw std::runtime_error("--input " + o.input +
+                           ": this lasernet-detect reads no bags, it was built without ROS (-DLASERNET_ROS; "
+                           "tools/scripts/install-deps.sh installs roscpp and rosbag)");
+#endif
 }
 
 // The signal that asked a folder run to stop (0: none). Workers read it between sweeps; a second
@@ -512,6 +572,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (options.input_is_folder) return detect_folder(options);
+    if (options.input_is_bag) return detect_bag(options);
     detect_one(options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lasernet-detect: error: %s\n", e.what());

@@ -43,14 +43,12 @@ class Node {
   void on_cloud(const sensor_msgs::PointCloud2::ConstPtr& cloud) {
     const auto start = std::chrono::steady_clock::now();
     try {
-      lasernet::detector::points_from_cloud2(lasernet::ros_node::cloud_view(*cloud), points_);
+      lasernet::ros_node::points_of(*cloud, intensity_scale_, points_);
     } catch (const std::exception& e) {
       ROS_WARN("lasernet: skipped the cloud of %u.%09u (frame '%s'): %s", cloud->header.stamp.sec,
                cloud->header.stamp.nsec, cloud->header.frame_id.c_str(), e.what());
       return;
     }
-    if (intensity_scale_ != 1.0 && has_float_intensity(*cloud))
-      for (lasernet::detector::Point& p : points_) p.intensity = static_cast<float>(p.intensity / intensity_scale_);
     const lasernet::detector::Status status = detector_->detect(points_.data(), points_.size());
     if (!status.ok) {
       ROS_WARN("lasernet: skipped the cloud of %u.%09u: %s", cloud->header.stamp.sec, cloud->header.stamp.nsec,
@@ -66,14 +64,6 @@ class Node {
     const lasernet::detector::StageTimes& t = detector_->times();
     ROS_DEBUG("lasernet: %zu objects in %.2f ms (projection %.2f, network %.2f, decoding %.2f, clustering %.2f, nms %.2f)",
               detector_->detections().size(), ms, t.projection, t.network, t.decoding, t.clustering, t.nms);
-  }
-
-  static bool has_float_intensity(const sensor_msgs::PointCloud2& cloud) {
-    for (const char* name : {"intensity", "i", "reflectivity"})
-      for (const sensor_msgs::PointField& f : cloud.fields)
-        if (f.name == name)
-          return f.datatype == sensor_msgs::PointField::FLOAT32 || f.datatype == sensor_msgs::PointField::FLOAT64;
-    return false;
   }
 
   std::unique_ptr<lasernet::detector::Detector> detector_;

@@ -72,6 +72,20 @@ detector::PointCloud2View cloud_view(const sensor_msgs::PointCloud2& cloud) {
   return view;
 }
 
+void points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale,
+               std::vector<detector::Point>& out) {
+  detector::points_from_cloud2(cloud_view(cloud), out);
+  if (float_intensity_scale == 1.0) return;
+  // The field the detector read its intensities from (layout_from_fields' order of names).
+  for (const char* name : {"intensity", "i", "reflectivity"})
+    for (const sensor_msgs::PointField& f : cloud.fields)
+      if (f.name == name) {
+        if (f.datatype == sensor_msgs::PointField::FLOAT32 || f.datatype == sensor_msgs::PointField::FLOAT64)
+          for (detector::Point& p : out) p.intensity = static_cast<float>(p.intensity / float_intensity_scale);
+        return;
+      }
+}
+
 lasernet_ros::ObjectArray object_array(const detector::Detector& detector, const std_msgs::Header& header,
                                        float processing_ms) {
   lasernet_ros::ObjectArray out;
