@@ -280,6 +280,14 @@ if(LASERNET_HAVE_PYTHON)
       ${CMAKE_CURRENT_BINARY_DIR}/pip-install)
   set_tests_properties(python.pip_install PROPERTIES TIMEOUT 1200)
 endif()
+# The ROS node on its own roscore (tests/ros): bags played into it, its output recorded and compared
+# with lasernet-detect's; alone on the machine, since it checks that the node keeps up with 10 Hz.
+if(LASERNET_HAVE_ROS)
+  add_test(NAME ros.node
+    COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/ros/ros_node_test.py ${lasernet_pytest_build}
+      --work ${CMAKE_CURRENT_BINARY_DIR}/ros-node)
+  set_tests_properties(ros.node PROPERTIES LABELS ros RUN_SERIAL TRUE TIMEOUT 600)
+endif()
 add_test(NAME method.calibrate_on_sim
   COMMAND ${lasernet_pytest} ${CMAKE_CURRENT_SOURCE_DIR}/method/calibrate_on_sim_test.py ${lasernet_pytest_build}
     --work ${CMAKE_CURRENT_BINARY_DIR}/calibrate-on-sim)

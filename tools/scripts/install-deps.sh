@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs every Debian package that building, testing and benchmarking lasernet-cpu needs, and the
-# viewer's npm packages (tools/view/package-lock.json: three.js, puppeteer-core) with npm ci.
+# Installs every Debian package that building, testing and benchmarking lasernet-cpu needs (the ROS 1
+# node's: roscpp, rosbag, the message definitions and gencpp, and roscore and rosbag for its test),
+# and the viewer's npm packages (tools/view/package-lock.json: three.js, puppeteer-core) with npm ci.
 # Idempotent: packages already present are skipped, so CI and developers can call it every time.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -18,6 +19,9 @@ packages=(
   g++-aarch64-linux-gnu qemu-user googletest llvm-16
   pybind11-dev python3-dev python3-pytest python3-pip python3-setuptools
   chromium
+  libroscpp-dev librosbag-dev libsensor-msgs-dev libvisualization-msgs-dev libstd-msgs-dev libgeometry-msgs-dev
+  ros-std-msgs ros-geometry-msgs python3-genmsg python3-gencpp
+  ros-core python3-rosbag python3-rospy python3-rostopic python3-sensor-msgs python3-std-msgs
 )
 # Node.js and npm from Debian unless a node is already installed (some images carry their own).
 if ! command -v node > /dev/null; then packages+=(nodejs); fi
