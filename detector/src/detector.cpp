@@ -161,8 +161,10 @@ Detector Detector::from_weights(model_io::WeightFile weights, const DetectorOpti
     throw std::invalid_argument("detector: max_points must be 1 to " + std::to_string(kMaxPointsLimit) + ", got " +
                                 std::to_string(options.max_points));
   if (!(options.min_detection_score < 0 || options.min_detection_score <= 1))
-    throw std::invalid_argument("detector: min_detection_score must be a probability in [0, 1] (or negative: the "
-                                "model's), got " + std::to_string(options.min_detection_score));
+    throw std::invalid_argument(
+        "detector: min_detection_score must be a probability in [0, 1] (or negative: the "
+        "model's), got " +
+        std::to_string(options.min_detection_score));
   engine::GraphOptions network_options;
   network_options.precision = options.precision;
   return Detector(std::make_unique<Impl>(engine::Network::from_weights(std::move(weights), network_options), options));

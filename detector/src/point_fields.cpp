@@ -128,7 +128,8 @@ void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
   std::size_t n = 0;
   for (std::uint32_t r = 0; r < cloud.height; ++r) {
     const unsigned char* row = base + std::size_t{r} * cloud.row_step;
-    for (std::uint32_t i = 0; i < cloud.width; ++i) out[n++] = point_at(row + std::size_t{i} * cloud.point_step, layout);
+    for (std::uint32_t i = 0; i < cloud.width; ++i)
+      out[n++] = point_at(row + std::size_t{i} * cloud.point_step, layout);
   }
 }
 

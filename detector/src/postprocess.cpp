@@ -105,7 +105,8 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
 }
 
 double laplace_region_radius(double mass) {
-  if (!(mass > 0.0 && mass < 1.0)) throw std::invalid_argument("a region's mass must be in (0, 1), not " + std::to_string(mass));
+  if (!(mass > 0.0 && mass < 1.0))
+    throw std::invalid_argument("a region's mass must be in (0, 1), not " + std::to_string(mass));
   // Newton on f(r) = 1 - e^-r (1 + r) - mass, f'(r) = r e^-r, from the right of the root (f is
   // concave there), so the iterates fall monotonically onto it.
   double r = 2.0 - std::log1p(-mass) * 2.0;

@@ -251,11 +251,13 @@ bool parse_options(int argc, char** argv, Options& o) {
   o.input_is_folder = std::filesystem::is_directory(o.input, ec);
   o.input_is_bag = !o.input_is_folder && std::filesystem::path(o.input).extension() == ".bag";
   if (o.input_is_bag) {
-    if (o.topic.empty()) throw std::invalid_argument("--input " + o.input + " is a bag: name its PointCloud2 topic with --topic");
+    if (o.topic.empty())
+      throw std::invalid_argument("--input " + o.input + " is a bag: name its PointCloud2 topic with --topic");
     if (o.output.empty())
       throw std::invalid_argument("--input " + o.input + " is a bag: name the folder for the detections with --output");
     if (o.resume || o.sharded || o.jobs > 1 || !o.calibration_path.empty() || !o.proposals.empty())
-      throw std::invalid_argument("--resume, --shard, --jobs, --calib and --proposals take a folder or a sweep, not a bag");
+      throw std::invalid_argument(
+          "--resume, --shard, --jobs, --calib and --proposals take a folder or a sweep, not a bag");
     return true;
   }
   if (!o.topic.empty()) throw std::invalid_argument("--topic needs a bag --input (FILE.bag)");
@@ -319,8 +321,8 @@ class SweepRunner {
                    "total %.2f ms (%d thread(s))\n",
                    // A folder's profile lines say which sweep they time.
                    options_.input_is_folder || options_.input_is_bag ? what.c_str() : "",
-                   options_.input_is_folder || options_.input_is_bag ? ": " : "", t.projection,
-                   t.network, t.decoding, t.clustering, t.nms, t.total(), options_.threads);
+                   options_.input_is_folder || options_.input_is_bag ? ": " : "", t.projection, t.network, t.decoding,
+                   t.clustering, t.nms, t.total(), options_.threads);
     }
     if (options_.format == "json")
       return json_text(*detector_, without_intensity,

@@ -62,8 +62,15 @@ class Node {
     time.data = ms;
     processing_time_.publish(time);
     const lasernet::detector::StageTimes& t = detector_->times();
-    ROS_DEBUG("lasernet: %zu objects in %.2f ms (projection %.2f, network %.2f, decoding %.2f, clustering %.2f, nms %.2f)",
-              detector_->detections().size(), ms, t.projection, t.network, t.decoding, t.clustering, t.nms);
+    // Every sweep's stage times at debug level, and at info level every 10 s, which a 10 Hz
+    // stream would otherwise flood.
+    ROS_DEBUG(
+        "lasernet: %zu objects in %.2f ms (projection %.2f, network %.2f, decoding %.2f, clustering %.2f, nms %.2f)",
+        detector_->detections().size(), ms, t.projection, t.network, t.decoding, t.clustering, t.nms);
+    ROS_INFO_THROTTLE(10.0,
+                      "lasernet: %zu objects in %.2f ms (projection %.2f, network %.2f, decoding %.2f, clustering "
+                      "%.2f, nms %.2f)",
+                      detector_->detections().size(), ms, t.projection, t.network, t.decoding, t.clustering, t.nms);
   }
 
   std::unique_ptr<lasernet::detector::Detector> detector_;

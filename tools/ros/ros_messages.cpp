@@ -18,7 +18,8 @@ std_msgs::ColorRGBA class_colour(std::int32_t cls, float alpha) {
   static const std::array<std::array<float, 3>, 3> colours = {
       {{0.26f, 0.52f, 0.96f}, {1.0f, 0.6f, 0.1f}, {0.2f, 0.8f, 0.3f}}};
   std_msgs::ColorRGBA c;
-  const auto& rgb = cls >= 0 && cls < 3 ? colours[static_cast<std::size_t>(cls)] : std::array<float, 3>{0.7f, 0.7f, 0.7f};
+  const auto& rgb =
+      cls >= 0 && cls < 3 ? colours[static_cast<std::size_t>(cls)] : std::array<float, 3>{0.7f, 0.7f, 0.7f};
   c.r = rgb[0], c.g = rgb[1], c.b = rgb[2], c.a = alpha;
   return c;
 }
@@ -72,8 +73,7 @@ detector::PointCloud2View cloud_view(const sensor_msgs::PointCloud2& cloud) {
   return view;
 }
 
-void points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale,
-               std::vector<detector::Point>& out) {
+void points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale, std::vector<detector::Point>& out) {
   detector::points_from_cloud2(cloud_view(cloud), out);
   if (float_intensity_scale == 1.0) return;
   // The field the detector read its intensities from (layout_from_fields' order of names).
