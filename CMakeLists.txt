@@ -83,7 +83,7 @@ endif()
 message(STATUS "lasernet-view: ${LASERNET_HAVE_VIEWER}")
 
 # The ROS 1 node (tools/ros) and lasernet-detect's bag input need Debian's roscpp and rosbag
-# (install-deps.sh installs them), and gencpp for the node's messages. A sanitizer or cross build
+# (install-deps.sh installs them), and gencpp and genpy for the node's messages. A sanitizer or cross build
 # leaves them out (the ROS libraries are neither sanitized nor cross-built). AUTO builds them where
 # found.
 set(LASERNET_ROS AUTO CACHE STRING "The ROS 1 node and bag input: AUTO, ON or OFF")
@@ -96,6 +96,7 @@ if(NOT LASERNET_ROS STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET
   find_library(LASERNET_ROSBAG_LIBRARY rosbag)
   find_library(LASERNET_ROSBAG_STORAGE_LIBRARY rosbag_storage)
   find_program(LASERNET_GENCPP gen_cpp.py PATHS /usr/lib/gencpp NO_DEFAULT_PATH)
+  find_program(LASERNET_GENPY genmsg_py.py PATHS /usr/lib/genpy NO_DEFAULT_PATH)
   # rosbag/bag.h includes Debian's pluginlib, which is ROS 2's and keeps its headers (and those of
   # class_loader, ament_index_cpp, rcpputils and rcutils it includes) a folder deeper, and
   # rosbag_storage.pc requires a pluginlib.pc that Debian does not ship: so rosbag is found by
@@ -106,13 +107,13 @@ if(NOT LASERNET_ROS STREQUAL "OFF" AND NOT CMAKE_CROSSCOMPILING AND NOT LASERNET
       list(APPEND LASERNET_ROSBAG_INCLUDE_DIRS /usr/include/${folder})
     endif()
   endforeach()
-  if(LASERNET_ROSCPP_FOUND AND LASERNET_ROSBAG_LIBRARY AND LASERNET_ROSBAG_STORAGE_LIBRARY AND LASERNET_GENCPP
+  if(LASERNET_ROSCPP_FOUND AND LASERNET_ROSBAG_LIBRARY AND LASERNET_ROSBAG_STORAGE_LIBRARY AND LASERNET_GENCPP AND LASERNET_GENPY
      AND EXISTS /usr/share/std_msgs/msg/Header.msg AND EXISTS /usr/share/geometry_msgs/msg/PoseWithCovariance.msg)
     set(LASERNET_HAVE_ROS ON)
   endif()
 endif()
 if(LASERNET_ROS STREQUAL "ON" AND NOT LASERNET_HAVE_ROS)
-  message(FATAL_ERROR "LASERNET_ROS=ON, but roscpp, rosbag, gencpp or the std_msgs and geometry_msgs definitions are "
+  message(FATAL_ERROR "LASERNET_ROS=ON, but roscpp, rosbag, gencpp, genpy or the std_msgs and geometry_msgs definitions are "
                       "missing (tools/scripts/install-deps.sh installs them), or the build is sanitized or crossed")
 endif()
 message(STATUS "ROS 1 node and bag input: ${LASERNET_HAVE_ROS}")

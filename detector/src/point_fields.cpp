@@ -1,5 +1,7 @@
 #include "lasernet/detector/point_fields.h"
 
+#include <cstddef>
+#include <cstdint>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -108,7 +110,11 @@ void points_from_records(const void* data, std::size_t count, const PointRecordL
   for (std::size_t i = 0; i < count; ++i) out[i] = point_at(base + i * layout.stride, layout);
 }
 
-void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
+namespace {
+
+// The cloud's record layout, once its header is checked against its data (throws naming what is
+// wrong).
+PointRecordLayout checked_layout(const PointCloud2View& cloud) {
   if (cloud.is_bigendian) throw std::invalid_argument("the cloud is big-endian; only little-endian data is read");
   const PointRecordLayout layout = layout_from_fields(cloud.fields, cloud.point_step);
   // 64-bit products of 32-bit fields: no overflow.
@@ -123,6 +129,29 @@ void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
                                 std::to_string(cloud.height) + " x row_step " + std::to_string(cloud.row_step) +
                                 " needs " + std::to_string(needed));
   if (needed > 0 && cloud.data == nullptr) throw std::invalid_argument("data is null");
+  return layout;
+}
+
+bool is_float32_at(const FieldRef& field, std::size_t offset) {
+  return field.type == FieldType::kFloat32 && field.offset == offset;
+}
+
+}  // namespace
+
+const Point* points_in_place(const PointCloud2View& cloud) {
+  static_assert(sizeof(Point) == 16 && offsetof(Point, intensity) == 12, "Point is four packed floats");
+  const PointRecordLayout layout = checked_layout(cloud);
+  const bool records_are_points = cloud.point_step == sizeof(Point) && is_float32_at(layout.x, 0) &&
+                                  is_float32_at(layout.y, 4) && is_float32_at(layout.z, 8) && layout.intensity &&
+                                  is_float32_at(*layout.intensity, 12);
+  const bool rows_are_contiguous = cloud.height <= 1 || cloud.row_step == std::uint64_t{cloud.width} * sizeof(Point);
+  const bool aligned = reinterpret_cast<std::uintptr_t>(cloud.data) % alignof(Point) == 0;
+  if (!records_are_points || !rows_are_contiguous || !aligned) return nullptr;
+  return static_cast<const Point*>(cloud.data);
+}
+
+void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
+  const PointRecordLayout layout = checked_layout(cloud);
   out.resize(std::size_t{cloud.height} * cloud.width);
   const auto* base = static_cast<const unsigned char*>(cloud.data);
   std::size_t n = 0;
@@ -131,6 +160,21 @@ void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
     for (std::uint32_t i = 0; i < cloud.width; ++i)
       out[n++] = point_at(row + std::size_t{i} * cloud.point_step, layout);
   }
+}
+
+CloudPoints cloud2_points(const PointCloud2View& cloud, double float_intensity_scale, std::vector<Point>& storage) {
+  if (!(float_intensity_scale > 0.0))
+    throw std::invalid_argument("the float intensity scale is " + std::to_string(float_intensity_scale) +
+                                "; it must be positive");
+  if (float_intensity_scale == 1.0)
+    if (const Point* in_place = points_in_place(cloud)) return {in_place, std::size_t{cloud.height} * cloud.width};
+  points_from_cloud2(cloud, storage);
+  const PointRecordLayout layout = layout_from_fields(cloud.fields, cloud.point_step);
+  const bool float_intensity =
+      layout.intensity && (layout.intensity->type == FieldType::kFloat32 || layout.intensity->type == FieldType::kFloat64);
+  if (float_intensity && float_intensity_scale != 1.0)
+    for (Point& p : storage) p.intensity = static_cast<float>(p.intensity / float_intensity_scale);
+  return {storage.data(), storage.size()};
 }
 
 }  // namespace lasernet::detector

@@ -165,5 +165,74 @@ TEST(PointCloud2, MalformedCloudsAreRefusedByName) {
   EXPECT_THAT(cloud_error(c), HasSubstr("needs 68719476736"));
 }
 
+// Records that are the detector's points (x y z intensity float32, 16 bytes, rows unpadded) are
+// read where they lie; any other layout, a padded row or an unaligned buffer is converted, and the
+// two readings agree value for value.
+TEST(PointCloud2, RecordsThatArePointsAreReadInPlace) {
+  const std::vector<Point> points = {{1.5f, -2.0f, 0.25f, 0.75f}, {3.0f, 4.0f, -1.0f, 0.0f},
+                                     {-5.0f, 6.5f, 2.0f, 1.0f}, {7.0f, -8.0f, 0.5f, 0.5f}};
+  PointCloud2View cloud;
+  cloud.height = 2, cloud.width = 2, cloud.point_step = 16, cloud.row_step = 32;
+  cloud.fields = {{"x", 0, FieldType::kFloat32},
+                  {"y", 4, FieldType::kFloat32},
+                  {"z", 8, FieldType::kFloat32},
+                  {"intensity", 12, FieldType::kFloat32}};
+  cloud.data = points.data(), cloud.data_size = points.size() * sizeof(Point);
+  std::vector<Point> storage;
+  const CloudPoints read = cloud2_points(cloud, 1.0, storage);
+  EXPECT_EQ(read.data, points.data());
+  EXPECT_EQ(read.count, 4u);
+  EXPECT_TRUE(storage.empty());
+
+  const auto converted = [&](const PointCloud2View& c, double scale) {
+    const CloudPoints r = cloud2_points(c, scale, storage);
+    EXPECT_EQ(r.data, storage.data());
+    return std::vector<Point>(r.data, r.data + r.count);
+  };
+  // A scale other than 1 divides the intensities: a copy.
+  std::vector<Point> scaled = converted(cloud, 2.0);
+  ASSERT_EQ(scaled.size(), 4u);
+  EXPECT_EQ(scaled[2].x, -5.0f);
+  EXPECT_EQ(scaled[0].intensity, 0.375f);
+  // Intensity under another offset (y and intensity swapped): a copy with the fields where named.
+  PointCloud2View swapped = cloud;
+  swapped.fields[1].offset = 12, swapped.fields[3].offset = 4;
+  std::vector<Point> swapped_read = converted(swapped, 1.0);
+  EXPECT_EQ(swapped_read[0].y, 0.75f);
+  EXPECT_EQ(swapped_read[0].intensity, -2.0f);
+  // No intensity field: a copy, every intensity 0.
+  PointCloud2View no_intensity = cloud;
+  no_intensity.fields.pop_back();
+  EXPECT_EQ(converted(no_intensity, 1.0)[1].intensity, 0.0f);
+  // An integer intensity comes divided by its type's maximum, never by the float scale.
+  std::vector<unsigned char> integer_records(16, 0);
+  put(integer_records, 12, std::uint16_t{65535});
+  PointCloud2View integer = cloud;
+  integer.height = 1, integer.width = 1, integer.row_step = 16;
+  integer.fields[3].type = FieldType::kUint16;
+  integer.data = integer_records.data(), integer.data_size = integer_records.size();
+  EXPECT_EQ(converted(integer, 255.0)[0].intensity, 1.0f);
+  // Rows padded past their points: a copy that skips the padding.
+  std::vector<unsigned char> padded(2 * 40, 0);
+  std::memcpy(padded.data(), points.data(), 32);
+  std::memcpy(padded.data() + 40, points.data() + 2, 32);
+  PointCloud2View rows = cloud;
+  rows.row_step = 40, rows.data = padded.data(), rows.data_size = padded.size();
+  std::vector<Point> rows_read = converted(rows, 1.0);
+  EXPECT_EQ(rows_read[3].y, -8.0f);
+  // An unaligned buffer: a copy.
+  std::vector<unsigned char> shifted(1 + points.size() * sizeof(Point));
+  std::memcpy(shifted.data() + 1, points.data(), points.size() * sizeof(Point));
+  PointCloud2View unaligned = cloud;
+  unaligned.data = shifted.data() + 1;
+  std::vector<Point> unaligned_read = converted(unaligned, 1.0);
+  EXPECT_EQ(unaligned_read[3].intensity, 0.5f);
+  // A malformed cloud is refused, in place or not.
+  PointCloud2View short_data = cloud;
+  short_data.data_size -= 1;
+  EXPECT_THROW(cloud2_points(short_data, 1.0, storage), std::invalid_argument);
+  EXPECT_THROW(cloud2_points(cloud, 0.0, storage), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace lasernet::detector

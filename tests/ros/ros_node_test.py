@@ -7,18 +7,21 @@ usage: /usr/bin/python3 -m pytest tests/ros/ros_node_test.py --bin BUILD/tools [
 - Velodyne's layout (velodyne_pointcloud: x y z float32, intensity float32 at 16, ring uint16 at 20,
   time float32 at 24, 32-byte points, unorganized) and Ouster's (x y z float32, t uint32 at 16,
   reflectivity uint16 at 20, ring uint8 at 22, 32-byte points, organized as 2 rows, a NaN point
-  padding an odd count). Each bag's 20 sweeps at 10 Hz.
+  padding an odd count), and the detector's own records (x y z intensity float32, 16 bytes: read
+  in the message's buffer). Each bag's 20 sweeps at 10 Hz.
 - Every sweep answered: as many ObjectArray messages as clouds, each with its cloud's stamp and
   frame. Its objects equal lasernet-detect's JSON for the same points (the Ouster sweeps written
   with the intensity the node reads, reflectivity / 65535): same count and classes, every value
   within 1e-5 (both run the library's detector on the same floats; 1e-5 leaves room for the
   message's float32 and JSON's printed digits, while a wrong field, frame or sweep is off by
   centimetres at least).
-- Keeping up: the node's processing_time for each sweep below the 100 ms between 10 Hz sweeps on 2
-  threads with the shipped model (the median and largest are printed).
+- Keeping up: the node's processing_time for each sweep, and each sweep's latency (the cloud's
+  arrival at a listener to its answer's), below the 100 ms between 10 Hz sweeps on 2 threads with
+  the shipped model (the rate of answers, medians and largest are printed).
 - `lasernet-detect --input BAG --topic /points` writes, per message stamp, the node's objects.
 - Malformed clouds (point_step smaller than its fields, data shorter than height x row_step, no z
-  field) are skipped with their reason in the node's log, and a good cloud after them is answered.
+  field) are skipped with their reason in the node's log; a cloud with NaN points is answered with
+  the NaNs dropped and counted in the log, and a good cloud after them is answered.
 """
 
 import json
@@ -28,6 +31,7 @@ import signal
 import socket
 import struct
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -53,7 +57,13 @@ def free_port():
 def cloud(points, stamp, frame, layout):
     """A PointCloud2 of float32 [N, 4] points (x y z intensity) in a driver's layout."""
     n = len(points)
-    if layout == "velodyne":
+    if layout == "points":
+        # The detector's own records (x y z intensity float32): the node reads the message's buffer.
+        fields = [(name, 4 * k, PointField.FLOAT32) for k, name in enumerate(("x", "y", "z", "intensity"))]
+        record = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<f4")])
+        record["intensity"] = points[:, 3]
+        height, width = 1, n
+    elif layout == "velodyne":
         fields = [("x", 0, PointField.FLOAT32), ("y", 4, PointField.FLOAT32), ("z", 8, PointField.FLOAT32)]
         fields += [
             ("intensity", 16, PointField.FLOAT32),
@@ -115,17 +125,24 @@ def cloud(points, stamp, frame, layout):
     msg.point_step = record.dtype.itemsize
     msg.row_step = msg.point_step * width
     msg.data = record.tobytes()
-    msg.is_dense = layout == "velodyne"
+    msg.is_dense = layout != "ouster"
     return msg
 
 
 def as_read(points, layout):
     """The points the node reads from a layout: Ouster's intensity is its 16-bit reflectivity."""
-    if layout == "velodyne":
+    if layout != "ouster":
         return points
     read = points.copy()
     read[:, 3] = np.round(points[:, 3].clip(0, 1) * 65535).astype(np.uint16) / np.float32(65535)
     return read
+
+
+def header_stamp(raw):
+    """The stamp of a message received as rospy.AnyMsg (not deserialized: a listener that keeps up
+    with 10 Hz clouds) whose first field is a std_msgs/Header: seq, stamp seconds, nanoseconds."""
+    _, secs, nsecs = struct.unpack_from("<III", raw._buff)
+    return rospy.Time(secs, nsecs)
 
 
 def wait_for(condition, seconds, what):
@@ -167,6 +184,9 @@ def objects_equal(message, detections):
 
 def test_ros_node(bin_dir, work):
     checks = Checks()
+    python_messages = os.path.join(bin_dir, "ros", "python")
+    sys.path.insert(0, python_messages)
+    from lasernet_ros.msg import ObjectArray
     fresh_folder(work)
     port = free_port()
     env = {
@@ -210,7 +230,7 @@ def test_ros_node(bin_dir, work):
         processes.append(node)
         wait_for(lambda: subscribed(env, "/points"), 30, "the node to subscribe /points")
         rospy.init_node("lasernet_test", anonymous=True, disable_signals=True)
-        for layout, frame in (("velodyne", "velodyne"), ("ouster", "os_sensor")):
+        for layout, frame in (("velodyne", "velodyne"), ("ouster", "os_sensor"), ("points", "lidar")):
             bag_path = os.path.join(work, f"{layout}.bag")
             start = rospy.Time(1_700_000_000)
             stamps = [start + rospy.Duration(0.1 * i) for i in range(SWEEPS)]
@@ -249,8 +269,16 @@ def test_ros_node(bin_dir, work):
                 30,
                 "rosbag record to subscribe",
             )
+            # Arrival times of each stamp's cloud and answer, for the rate and the latency.
+            arrivals = {"/points": {}, "/objects": {}}
+            listeners = [
+                rospy.Subscriber(topic, rospy.AnyMsg, lambda raw, topic=topic: arrivals[topic].update({header_stamp(raw): time.monotonic()}))
+                for topic in arrivals
+            ]
             subprocess.run(["rosbag", "play", "--quiet", bag_path], env=env, check=True)
             time.sleep(2.0)
+            for listener in listeners:
+                listener.unregister()
             os.killpg(record.pid, signal.SIGINT)
             record.wait(timeout=30)
             processes.remove(record)
@@ -296,32 +324,55 @@ def test_ros_node(bin_dir, work):
                     problems[:3],
                 )
             ms = sorted(t.data for t in times)
-            if ms:
-                print(f"{layout}: processing {np.median(ms):.1f} ms median, {ms[-1]:.1f} ms largest per sweep")
+            latencies = sorted(
+                arrivals["/objects"][stamp] - arrived
+                for stamp, arrived in arrivals["/points"].items()
+                if stamp in arrivals["/objects"]
+            )
+            answers_at = sorted(arrivals["/objects"].values())
+            rate = (len(answers_at) - 1) / (answers_at[-1] - answers_at[0]) if len(answers_at) > 1 else 0.0
+            if ms and latencies:
+                print(
+                    f"{layout}: {rate:.2f} answers/s; processing {np.median(ms):.1f} ms median, {ms[-1]:.1f} ms"
+                    f" largest; latency (cloud in, objects out) {1000 * np.median(latencies):.1f} ms median,"
+                    f" {1000 * latencies[-1]:.1f} ms largest"
+                )
             checks(f"{layout}: keeps up with 10 Hz", bool(ms) and ms[-1] < 100.0, ms[-3:])
+            checks(
+                f"{layout}: answers within the 100 ms between sweeps",
+                len(latencies) == SWEEPS and latencies[-1] < 0.1,
+                latencies[-3:],
+            )
         # Malformed clouds, then a good one.
         publisher = rospy.Publisher("/points", PointCloud2, queue_size=10)
         answers = []
-
-        def answered_stamp(raw):
-            # No Python class of lasernet_ros/ObjectArray is generated: its header leads the
-            # serialized message (seq, stamp seconds, stamp nanoseconds).
-            _, secs, nsecs = struct.unpack_from("<III", raw._buff)
-            answers.append(rospy.Time(secs, nsecs))
-
-        subscriber = rospy.Subscriber("/objects", rospy.AnyMsg, answered_stamp)
+        subscriber = rospy.Subscriber("/objects", ObjectArray, lambda message: answers.append(message.header.stamp))
+        # rostopic reads the generated Python messages (the README's way to look at the output).
+        echo = subprocess.Popen(
+            ["rostopic", "echo", "-n", "1", "/objects"],
+            env={**env, "PYTHONPATH": python_messages + os.pathsep + env.get("PYTHONPATH", "")},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        processes.append(echo)
+        wait_for(lambda: subscribed(env, "/objects") and echo.poll() is None, 30, "rostopic echo to subscribe")
         wait_for(lambda: publisher.get_num_connections() > 0, 10, "the node to connect to the test's publisher")
         good = cloud(sweeps[0], rospy.Time(1_800_000_000), "velodyne", "velodyne")
+        with_nan = sweeps[0].copy()
+        with_nan[::50, 0] = np.nan
+        nan_points = cloud(with_nan, rospy.Time(1_800_000_004), "velodyne", "velodyne")
         short_step = cloud(sweeps[0], rospy.Time(1_800_000_001), "velodyne", "velodyne")
         short_step.point_step = 10
         short_data = cloud(sweeps[0], rospy.Time(1_800_000_002), "velodyne", "velodyne")
         short_data.data = short_data.data[:-1]
         no_z = cloud(sweeps[0], rospy.Time(1_800_000_003), "velodyne", "velodyne")
         no_z.fields = [f for f in no_z.fields if f.name != "z"]
-        for message in (short_step, short_data, no_z, good):
+        for message in (short_step, short_data, no_z, nan_points, good):
             publisher.publish(message)
             time.sleep(0.3)
-        wait_for(lambda: len(answers) >= 1, 10, "the node's answer to the good cloud")
+        wait_for(lambda: len(answers) >= 2, 10, "the node's answers to the good clouds")
         subscriber.unregister()
         node_log.flush()
         log = open(os.path.join(work, "node.log")).read()
@@ -331,8 +382,20 @@ def test_ros_node(bin_dir, work):
             ("no z field", "points have no field 'z'"),
         ):
             checks(f"malformed cloud ({what}) skipped with its reason", reason in log, log[-500:])
-        checks("the node answered the good cloud after them", answers == [good.header.stamp], answers)
+        nan_count = int(np.isnan(with_nan[:, 0]).sum())
+        checks(
+            "a cloud with NaN points answered, the NaNs dropped and said",
+            f"has {nan_count} NaN or infinite points of {len(with_nan)}" in log,
+            log[-500:],
+        )
+        checks(
+            "the node answered the good clouds after them",
+            answers == [nan_points.header.stamp, good.header.stamp],
+            answers,
+        )
         checks("the node is alive", node.poll() is None)
+        echoed, _ = echo.communicate(timeout=30)
+        checks("rostopic echo prints the objects", "corner_scales:" in echoed and "frame_id: \"velodyne\"" in echoed, echoed[-500:])
     finally:
         for p in reversed(processes):
             if p.poll() is None:

@@ -6,6 +6,7 @@
 
 #include <cstdio>
 #include <stdexcept>
+#include <vector>
 
 #include "ros_messages.h"
 
@@ -23,6 +24,7 @@ void for_each_bag_cloud(const std::string& path, const std::string& topic, doubl
   rosbag::View view(bag, rosbag::TopicQuery(topic));
   if (view.size() == 0) throw std::runtime_error(path + ": no messages on topic " + topic);
   BagCloud cloud;
+  std::vector<detector::Point> storage;
   for (const rosbag::MessageInstance& m : view) {
     const sensor_msgs::PointCloud2::ConstPtr message = m.instantiate<sensor_msgs::PointCloud2>();
     if (message == nullptr)
@@ -33,7 +35,7 @@ void for_each_bag_cloud(const std::string& path, const std::string& topic, doubl
     cloud.stamp_name = name;
     cloud.frame = message->header.frame_id;
     try {
-      ros_node::points_of(*message, float_intensity_scale, cloud.points);
+      cloud.points = ros_node::points_of(*message, float_intensity_scale, storage);
     } catch (const std::exception& e) {
       skipped(cloud.stamp_name, e.what());
       continue;

@@ -5,17 +5,16 @@
 
 #include <functional>
 #include <string>
-#include <vector>
 
-#include "lasernet/detector/range_image.h"
+#include "lasernet/detector/point_fields.h"
 
 namespace lasernet::tools {
 
 // One message of the topic: its header stamp as a file name ("SECONDS.NANOSECONDS", zero-padded
-// so names sort as stamps do), its frame, and its points.
+// so names sort as stamps do), its frame, and its points (valid during the call it is passed to).
 struct BagCloud {
   std::string stamp_name, frame;
-  std::vector<detector::Point> points;
+  detector::CloudPoints points;
 };
 
 // Calls `each` for every PointCloud2 message on `topic`, in order, its float intensities divided by

@@ -28,6 +28,7 @@
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
 #include "lasernet/detector/point_cloud_io.h"
+#include "lasernet/detector/point_fields.h"
 #include "lasernet/model_io/atomic_file.h"
 
 namespace {
@@ -305,14 +306,14 @@ class SweepRunner {
   // where given); throws naming the problem.
   std::string detect(const std::string& sweep, const lasernet::tools::KittiCalibration* calibration) {
     const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(sweep, read_options_);
-    return detect_points(cloud.points, sweep, cloud.without_intensity, calibration);
+    return detect_points({cloud.points.data(), cloud.points.size()}, sweep, cloud.without_intensity, calibration);
   }
 
   // The same for points already read (a bag's cloud); `what` names them in errors and profiles.
-  std::string detect_points(const std::vector<lasernet::detector::Point>& points, const std::string& what,
+  std::string detect_points(lasernet::detector::CloudPoints points, const std::string& what,
                             std::size_t without_intensity = 0,
                             const lasernet::tools::KittiCalibration* calibration = nullptr) {
-    const lasernet::detector::Status status = detector_->detect(points.data(), points.size());
+    const lasernet::detector::Status status = detector_->detect(points.data, points.count);
     if (!status.ok) throw std::runtime_error(what + ": " + status.message);
     if (options_.profile) {
       const auto& t = detector_->times();

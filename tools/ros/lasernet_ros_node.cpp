@@ -10,7 +10,8 @@
 //                       normally 1; 255 for drivers that publish 0-255 floats); integer fields
 //                       are divided by their type's maximum
 // A cloud that cannot be read (a field missing or of an unreadable type, point_step smaller than
-// its fields, data shorter than height x row_step) is logged with the reason and skipped.
+// its fields, data shorter than height x row_step) is logged with the reason and skipped; NaN points
+// are dropped (and, in an unorganized cloud, said in the log).
 #include <ros/ros.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <std_msgs/Float32.h>
@@ -42,14 +43,15 @@ class Node {
  private:
   void on_cloud(const sensor_msgs::PointCloud2::ConstPtr& cloud) {
     const auto start = std::chrono::steady_clock::now();
+    lasernet::detector::CloudPoints points;
     try {
-      lasernet::ros_node::points_of(*cloud, intensity_scale_, points_);
+      points = lasernet::ros_node::points_of(*cloud, intensity_scale_, storage_);
     } catch (const std::exception& e) {
       ROS_WARN("lasernet: skipped the cloud of %u.%09u (frame '%s'): %s", cloud->header.stamp.sec,
                cloud->header.stamp.nsec, cloud->header.frame_id.c_str(), e.what());
       return;
     }
-    const lasernet::detector::Status status = detector_->detect(points_.data(), points_.size());
+    const lasernet::detector::Status status = detector_->detect(points.data, points.count);
     if (!status.ok) {
       ROS_WARN("lasernet: skipped the cloud of %u.%09u: %s", cloud->header.stamp.sec, cloud->header.stamp.nsec,
                status.message.c_str());
@@ -61,6 +63,12 @@ class Node {
     std_msgs::Float32 time;
     time.data = ms;
     processing_time_.publish(time);
+    // An organized cloud marks its missed returns NaN; an unorganized one should hold none, so
+    // those the detector dropped are said (at most every 10 s).
+    const std::size_t not_finite = detector_->stats().dropped_not_finite;
+    if (cloud->height <= 1 && not_finite > 0)
+      ROS_WARN_THROTTLE(10.0, "lasernet: the cloud of %u.%09u has %zu NaN or infinite points of %zu; they were dropped",
+                        cloud->header.stamp.sec, cloud->header.stamp.nsec, not_finite, points.count);
     const lasernet::detector::StageTimes& t = detector_->times();
     // Every sweep's stage times at debug level, and at info level every 10 s, which a 10 Hz
     // stream would otherwise flood.
@@ -75,7 +83,7 @@ class Node {
 
   std::unique_ptr<lasernet::detector::Detector> detector_;
   double intensity_scale_;
-  std::vector<lasernet::detector::Point> points_;
+  std::vector<lasernet::detector::Point> storage_;  // a converted cloud's points
   ros::Publisher objects_, markers_, processing_time_;
   ros::Subscriber clouds_;
 };

@@ -73,17 +73,9 @@ detector::PointCloud2View cloud_view(const sensor_msgs::PointCloud2& cloud) {
   return view;
 }
 
-void points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale, std::vector<detector::Point>& out) {
-  detector::points_from_cloud2(cloud_view(cloud), out);
-  if (float_intensity_scale == 1.0) return;
-  // The field the detector read its intensities from (layout_from_fields' order of names).
-  for (const char* name : {"intensity", "i", "reflectivity"})
-    for (const sensor_msgs::PointField& f : cloud.fields)
-      if (f.name == name) {
-        if (f.datatype == sensor_msgs::PointField::FLOAT32 || f.datatype == sensor_msgs::PointField::FLOAT64)
-          for (detector::Point& p : out) p.intensity = static_cast<float>(p.intensity / float_intensity_scale);
-        return;
-      }
+detector::CloudPoints points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale,
+                                std::vector<detector::Point>& storage) {
+  return detector::cloud2_points(cloud_view(cloud), float_intensity_scale, storage);
 }
 
 lasernet_ros::ObjectArray object_array(const detector::Detector& detector, const std_msgs::Header& header,
@@ -104,7 +96,6 @@ lasernet_ros::ObjectArray object_array(const detector::Detector& detector, const
     for (std::size_t i = 0; i < pose.size(); ++i) o.pose.covariance[i] = pose[i];
     o.length = d.box.length;
     o.width = d.box.width;
-    o.direction_probability = d.direction_probability;
     for (int c = 0; c < 4; ++c) {
       o.corners[static_cast<std::size_t>(c)].x = d.corners[static_cast<std::size_t>(2 * c)];
       o.corners[static_cast<std::size_t>(c)].y = d.corners[static_cast<std::size_t>(2 * c + 1)];

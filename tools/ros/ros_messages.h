@@ -19,10 +19,11 @@ namespace lasernet::ros_node {
 // The message's header fields and its data, as the library reads them (no copy of the data).
 detector::PointCloud2View cloud_view(const sensor_msgs::PointCloud2& cloud);
 
-// The cloud's points as the detector reads them, float intensities divided by
-// `float_intensity_scale` (integer ones come divided by their type's maximum). Throws
+// The cloud's points as the detector reads them (detector::cloud2_points: the message's own
+// buffer where its records are the detector's points, else converted into `storage`). Throws
 // std::invalid_argument naming what is wrong with the cloud.
-void points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale, std::vector<detector::Point>& out);
+detector::CloudPoints points_of(const sensor_msgs::PointCloud2& cloud, double float_intensity_scale,
+                                std::vector<detector::Point>& storage);
 
 // The detector's last sweep as objects in the cloud's header (stamp and frame).
 lasernet_ros::ObjectArray object_array(const detector::Detector& detector, const std_msgs::Header& header,

@@ -9,7 +9,6 @@ float32 score         # the fused pixels' mean class probability
 geometry_msgs/PoseWithCovariance pose
 float32 length
 float32 width
-float32 direction_probability  # the share of the vote the heading won; 0: right only up to a half turn
 # The corners' means (z 0): front-left, front-right, rear-right, rear-left.
 geometry_msgs/Point32[4] corners
 # Corner c's Laplace scales along (2c) and across (2c + 1) the heading, metres.

@@ -65,4 +65,23 @@ struct PointCloud2View {
 // not fit in point_step bytes). Nothing is read from a cloud that fails a check.
 void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out);
 
+// The cloud's data itself as the detector's points where its records are exactly those (x, y, z
+// and intensity float32 at offsets 0, 4, 8 and 12 of 16-byte records, rows without padding, data
+// aligned for float), so that the detector reads the message's buffer without a copy; nullptr where
+// they are not (points_from_cloud2 converts those). Throws as points_from_cloud2 does for a cloud
+// that cannot be read.
+const Point* points_in_place(const PointCloud2View& cloud);
+
+// Points the detector reads, wherever they are.
+struct CloudPoints {
+  const Point* data = nullptr;
+  std::size_t count = 0;
+};
+
+// The cloud's points as the detector reads them, float intensities divided by
+// `float_intensity_scale` (a model's projection.intensity_scale; integer ones come divided by their
+// type's maximum): the cloud's own data where points_in_place takes it and the scale is 1, else
+// points_from_cloud2's conversion into `storage`. Throws as points_from_cloud2 does.
+CloudPoints cloud2_points(const PointCloud2View& cloud, double float_intensity_scale, std::vector<Point>& storage);
+
 }  // namespace lasernet::detector
