@@ -8,7 +8,7 @@ C++ pipeline, all of it kept in a ledger that is committed to the repository.
                            [--stop-at-step K]
   ablation_campaign.py status [--ledger DIR]
   ablation_campaign.py rescore --bin BUILD/tools [--ledger DIR] [--work DIR]
-  ablation_campaign.py report [--ledger DIR] [--markdown FILE] [--figures DIR]
+  ablation_campaign.py report [--ledger DIR] [--markdown FILE] [--figures DIR] [--seeds 1-3]
 
 run: takes the grid's runs in order (every row's seed 1, then every row's seed 2, ...), skips those
 the ledger has finished, resumes one the ledger holds a checkpoint of, and trains --parallel runs
@@ -424,6 +424,10 @@ def command_rescore(args):
 
 def command_report(args):
     runs = ablation_report.finished_runs(args.ledger)
+    if args.seeds:
+        wanted = set(seeds_of(args.seeds))
+        runs = {row: {k: v for k, v in seeds.items() if k in wanted} for row, seeds in runs.items()}
+        runs = {row: seeds for row, seeds in runs.items() if seeds}
     rows = list(ROWS) + sorted(set(runs) - set(ROWS))
     text = ablation_report.markdown(runs, rows)
     if args.markdown:
@@ -450,6 +454,7 @@ def main():
         if name == "report":
             p.add_argument("--markdown", help="write the table here (default: standard output)")
             p.add_argument("--figures", help="write calibration-ROW.svg per row into this folder")
+            p.add_argument("--seeds", help="only these training seeds (1-3, 1,4): phase 1 apart from what came after")
             p.set_defaults(run=command_report)
             continue
         p.add_argument("--bin", required=True)

@@ -14,7 +14,16 @@ CLASSES = ("vehicle", "bike", "pedestrian")
 TRUTHS = (("against_true_boxes", "true boxes"), ("against_labels", "labels"))
 # The comparisons the paper's claim rests on: its heuristic against NLL and against the best fixed
 # label scale, and the data row against the paper's heuristic.
-PAIRS = (("kl-heuristic", "nll"), ("kl-heuristic", "kl-0.01"), ("kl-data", "kl-heuristic"), ("kl-data", "nll"))
+# The two differences, the rest of the paper's order (heuristic > KL 0.01 > NLL > KL 0.5),
+# and the data row against the heuristic it refits and against NLL.
+PAIRS = (
+    ("kl-heuristic", "nll"),
+    ("kl-heuristic", "kl-0.01"),
+    ("kl-0.01", "nll"),
+    ("nll", "kl-0.50"),
+    ("kl-data", "kl-heuristic"),
+    ("kl-data", "nll"),
+)
 
 # Two-sided 95% quantiles of Student's t with 1-30 degrees of freedom.
 T_975 = (
