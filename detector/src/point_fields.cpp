@@ -170,8 +170,8 @@ CloudPoints cloud2_points(const PointCloud2View& cloud, double float_intensity_s
     if (const Point* in_place = points_in_place(cloud)) return {in_place, std::size_t{cloud.height} * cloud.width};
   points_from_cloud2(cloud, storage);
   const PointRecordLayout layout = layout_from_fields(cloud.fields, cloud.point_step);
-  const bool float_intensity =
-      layout.intensity && (layout.intensity->type == FieldType::kFloat32 || layout.intensity->type == FieldType::kFloat64);
+  const bool float_intensity = layout.intensity && (layout.intensity->type == FieldType::kFloat32 ||
+                                                    layout.intensity->type == FieldType::kFloat64);
   if (float_intensity && float_intensity_scale != 1.0)
     for (Point& p : storage) p.intensity = static_cast<float>(p.intensity / float_intensity_scale);
   return {storage.data(), storage.size()};

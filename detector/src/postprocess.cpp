@@ -107,16 +107,17 @@ Detection fuse_cluster(const Proposal* proposals, const std::int32_t* members, s
 double laplace_region_radius(double mass) {
   if (!(mass > 0.0 && mass < 1.0))
     throw std::invalid_argument("a region's mass must be in (0, 1), not " + std::to_string(mass));
-  // Newton on f(r) = 1 - e^-r (1 + r) - mass, f'(r) = r e^-r, from the right of the root (f is
-  // concave there), so the iterates fall monotonically onto it.
-  double r = 2.0 - std::log1p(-mass) * 2.0;
-  for (int i = 0; i < 100; ++i) {
-    const double f = -std::expm1(-r) - r * std::exp(-r) - mass, slope = r * std::exp(-r);
-    const double step = f / slope;
-    r -= step;
-    if (std::fabs(step) <= 1e-15 * r) break;
+  // F(r) = 1 - e^-r (1 + r) rises from 0 to 1, and -log(1 - mass) <= r (e^-r (1 + r) >= e^-r), so
+  // bisection from there: every step halves the bracket, down to adjacent doubles.
+  const auto held = [](double r) { return -std::expm1(-r) - r * std::exp(-r); };
+  double low = -std::log1p(-mass), high = 2.0 * low + 2.0;
+  while (held(high) < mass) high *= 2.0;
+  for (int i = 0; i < 200; ++i) {
+    const double middle = 0.5 * (low + high);
+    if (middle <= low || middle >= high) break;
+    (held(middle) < mass ? low : high) = middle;
   }
-  return r;
+  return 0.5 * (low + high);
 }
 
 std::array<std::array<float, 2>, 4> corner_region(const Detection& d, int corner, double mass) {

@@ -169,8 +169,8 @@ TEST(PointCloud2, MalformedCloudsAreRefusedByName) {
 // read where they lie; any other layout, a padded row or an unaligned buffer is converted, and the
 // two readings agree value for value.
 TEST(PointCloud2, RecordsThatArePointsAreReadInPlace) {
-  const std::vector<Point> points = {{1.5f, -2.0f, 0.25f, 0.75f}, {3.0f, 4.0f, -1.0f, 0.0f},
-                                     {-5.0f, 6.5f, 2.0f, 1.0f}, {7.0f, -8.0f, 0.5f, 0.5f}};
+  const std::vector<Point> points = {
+      {1.5f, -2.0f, 0.25f, 0.75f}, {3.0f, 4.0f, -1.0f, 0.0f}, {-5.0f, 6.5f, 2.0f, 1.0f}, {7.0f, -8.0f, 0.5f, 0.5f}};
   PointCloud2View cloud;
   cloud.height = 2, cloud.width = 2, cloud.point_step = 16, cloud.row_step = 32;
   cloud.fields = {{"x", 0, FieldType::kFloat32},

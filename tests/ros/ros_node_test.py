@@ -15,9 +15,10 @@ usage: /usr/bin/python3 -m pytest tests/ros/ros_node_test.py --bin BUILD/tools [
   within 1e-5 (both run the library's detector on the same floats; 1e-5 leaves room for the
   message's float32 and JSON's printed digits, while a wrong field, frame or sweep is off by
   centimetres at least).
-- Keeping up: the node's processing_time for each sweep, and each sweep's latency (the cloud's
-  arrival at a listener to its answer's), below the 100 ms between 10 Hz sweeps on 2 threads with
-  the shipped model (the rate of answers, medians and largest are printed).
+- Keeping up: the node's processing_time for each sweep, and each sweep's latency as a second
+  subscriber sees it (the cloud's arrival there to its answer's; the node may have had the cloud
+  earlier), below the 100 ms between 10 Hz sweeps on 2 threads with the shipped model (the rate of
+  answers, medians and largest are printed).
 - `lasernet-detect --input BAG --topic /points` writes, per message stamp, the node's objects.
 - Malformed clouds (point_step smaller than its fields, data shorter than height x row_step, no z
   field) are skipped with their reason in the node's log; a cloud with NaN points is answered with
@@ -187,6 +188,7 @@ def test_ros_node(bin_dir, work):
     python_messages = os.path.join(bin_dir, "ros", "python")
     sys.path.insert(0, python_messages)
     from lasernet_ros.msg import ObjectArray
+
     fresh_folder(work)
     port = free_port()
     env = {
@@ -272,7 +274,11 @@ def test_ros_node(bin_dir, work):
             # Arrival times of each stamp's cloud and answer, for the rate and the latency.
             arrivals = {"/points": {}, "/objects": {}}
             listeners = [
-                rospy.Subscriber(topic, rospy.AnyMsg, lambda raw, topic=topic: arrivals[topic].update({header_stamp(raw): time.monotonic()}))
+                rospy.Subscriber(
+                    topic,
+                    rospy.AnyMsg,
+                    lambda raw, topic=topic: arrivals[topic].update({header_stamp(raw): time.monotonic()}),
+                )
                 for topic in arrivals
             ]
             subprocess.run(["rosbag", "play", "--quiet", bag_path], env=env, check=True)
@@ -282,6 +288,9 @@ def test_ros_node(bin_dir, work):
             os.killpg(record.pid, signal.SIGINT)
             record.wait(timeout=30)
             processes.remove(record)
+            # rosbag's recorder, a child of the script, closes the bag (renames OUT.bag.active) after
+            # the script has returned.
+            wait_for(lambda: os.path.exists(out_bag) and not os.path.exists(out_bag + ".active"), 30, "the bag closed")
             answered, times = [], []
             with rosbag.Bag(out_bag) as bag:
                 for topic, message, _ in bag.read_messages():
@@ -334,7 +343,7 @@ def test_ros_node(bin_dir, work):
             if ms and latencies:
                 print(
                     f"{layout}: {rate:.2f} answers/s; processing {np.median(ms):.1f} ms median, {ms[-1]:.1f} ms"
-                    f" largest; latency (cloud in, objects out) {1000 * np.median(latencies):.1f} ms median,"
+                    f" largest; latency (a second subscriber: the cloud in to the objects out) {1000 * np.median(latencies):.1f} ms median,"
                     f" {1000 * latencies[-1]:.1f} ms largest"
                 )
             checks(f"{layout}: keeps up with 10 Hz", bool(ms) and ms[-1] < 100.0, ms[-3:])
@@ -395,7 +404,11 @@ def test_ros_node(bin_dir, work):
         )
         checks("the node is alive", node.poll() is None)
         echoed, _ = echo.communicate(timeout=30)
-        checks("rostopic echo prints the objects", "corner_scales:" in echoed and "frame_id: \"velodyne\"" in echoed, echoed[-500:])
+        checks(
+            "rostopic echo prints the objects",
+            "corner_scales:" in echoed and 'frame_id: "velodyne"' in echoed,
+            echoed[-500:],
+        )
     finally:
         for p in reversed(processes):
             if p.poll() is None:

@@ -22,7 +22,9 @@ from std_msgs.msg import Header
 def read_kitti_bin(path):
     size = os.path.getsize(path)
     if size % 16:
-        sys.exit(f"publish_sweep: {path}: {size} bytes is not a whole number of 16-byte points (x y z intensity float32)")
+        sys.exit(
+            f"publish_sweep: {path}: {size} bytes is not a whole number of 16-byte points (x y z intensity float32)"
+        )
     return np.fromfile(path, dtype="<f4").reshape(-1, 4)
 
 

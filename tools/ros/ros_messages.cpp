@@ -38,7 +38,7 @@ visualization_msgs::Marker marker(const std_msgs::Header& header, const char* ns
   m.type = type;
   m.action = visualization_msgs::Marker::ADD;
   m.pose.orientation.w = 1.0;
-  m.scale.x = 0.05;
+  m.scale.x = 0.12;
   return m;
 }
 
@@ -127,14 +127,14 @@ visualization_msgs::MarkerArray markers(const detector::Detector& detector, cons
     out.markers.push_back(box);
     // Each corner's 50% (opaque) and 90% (faint) region.
     visualization_msgs::Marker regions = marker(header, "corner_regions", id, visualization_msgs::Marker::LINE_LIST);
-    regions.scale.x = 0.02;
+    regions.scale.x = 0.04;
     regions.color = class_colour(d.cls, 0.9f);
     for (int c = 0; c < 4; ++c)
       for (double mass : {0.5, 0.9}) add_loop(regions, detector::corner_region(d, c, mass), -1.72);
     out.markers.push_back(regions);
     visualization_msgs::Marker label = marker(header, "labels", id, visualization_msgs::Marker::TEXT_VIEW_FACING);
     label.pose.position = point(d.box.center_x, d.box.center_y, 0.5);
-    label.scale.z = 0.6;
+    label.scale.z = 1.1;
     label.color = class_colour(d.cls, 1.0f);
     char text[96];
     std::snprintf(text, sizeof text, "%s %.2f", detector.class_name(d.cls).c_str(), d.score);

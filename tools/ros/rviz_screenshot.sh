@@ -28,16 +28,21 @@ cleanup() {
 trap cleanup EXIT
 Xvfb "$DISPLAY" -screen 0 1400x900x24 -nolisten tcp > "$scratch/xvfb.log" 2>&1 &
 pids+=($!)
+disown
 roscore -p "$port" > "$scratch/roscore.log" 2>&1 &
 pids+=($!)
+disown
 for _ in $(seq 100); do rostopic list > /dev/null 2>&1 && break; sleep 0.2; done
 rostopic list > /dev/null 2>&1 || { echo "rviz_screenshot: roscore did not start ($scratch/roscore.log)" >&2; exit 1; }
 "$build/tools/ros/lasernet_ros_node" "_model:=$model" _threads:=2 > "$scratch/node.log" 2>&1 &
 pids+=($!)
+disown
 rviz -d "$root/tools/ros/lasernet.rviz" > "$scratch/rviz.log" 2>&1 &
 pids+=($!)
+disown
 /usr/bin/python3 "$root/tools/ros/publish_sweep.py" "$sweep" --rate 2 > "$scratch/publish.log" 2>&1 &
 pids+=($!)
+disown
 # RViz starts, subscribes and draws within seconds on a software renderer; wait for the node's
 # first answer, then give RViz a few frames.
 for _ in $(seq 150); do grep -q "objects in" "$scratch/node.log" 2> /dev/null && break; sleep 0.2; done
