@@ -136,22 +136,19 @@ bool is_float32_at(const FieldRef& field, std::size_t offset) {
   return field.type == FieldType::kFloat32 && field.offset == offset;
 }
 
-}  // namespace
-
-const Point* points_in_place(const PointCloud2View& cloud) {
+// Whether a checked cloud's data can be read as the detector's points where it lies.
+bool readable_in_place(const PointCloud2View& cloud, const PointRecordLayout& layout) {
   static_assert(sizeof(Point) == 16 && offsetof(Point, intensity) == 12, "Point is four packed floats");
-  const PointRecordLayout layout = checked_layout(cloud);
   const bool records_are_points = cloud.point_step == sizeof(Point) && is_float32_at(layout.x, 0) &&
                                   is_float32_at(layout.y, 4) && is_float32_at(layout.z, 8) && layout.intensity &&
                                   is_float32_at(*layout.intensity, 12);
   const bool rows_are_contiguous = cloud.height <= 1 || cloud.row_step == std::uint64_t{cloud.width} * sizeof(Point);
   const bool aligned = reinterpret_cast<std::uintptr_t>(cloud.data) % alignof(Point) == 0;
-  if (!records_are_points || !rows_are_contiguous || !aligned) return nullptr;
-  return static_cast<const Point*>(cloud.data);
+  return records_are_points && rows_are_contiguous && aligned;
 }
 
-void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
-  const PointRecordLayout layout = checked_layout(cloud);
+// A checked cloud's points, row by row, converted into `out`.
+void convert_points(const PointCloud2View& cloud, const PointRecordLayout& layout, std::vector<Point>& out) {
   out.resize(std::size_t{cloud.height} * cloud.width);
   const auto* base = static_cast<const unsigned char*>(cloud.data);
   std::size_t n = 0;
@@ -162,14 +159,25 @@ void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
   }
 }
 
+}  // namespace
+
+const Point* points_in_place(const PointCloud2View& cloud) {
+  return readable_in_place(cloud, checked_layout(cloud)) ? static_cast<const Point*>(cloud.data) : nullptr;
+}
+
+void points_from_cloud2(const PointCloud2View& cloud, std::vector<Point>& out) {
+  convert_points(cloud, checked_layout(cloud), out);
+}
+
 CloudPoints cloud2_points(const PointCloud2View& cloud, double float_intensity_scale, std::vector<Point>& storage) {
   if (!(float_intensity_scale > 0.0))
     throw std::invalid_argument("the float intensity scale is " + std::to_string(float_intensity_scale) +
                                 "; it must be positive");
-  if (float_intensity_scale == 1.0)
-    if (const Point* in_place = points_in_place(cloud)) return {in_place, std::size_t{cloud.height} * cloud.width};
-  points_from_cloud2(cloud, storage);
-  const PointRecordLayout layout = layout_from_fields(cloud.fields, cloud.point_step);
+  // The header checked and the fields looked up once, whichever way the points are read.
+  const PointRecordLayout layout = checked_layout(cloud);
+  if (float_intensity_scale == 1.0 && readable_in_place(cloud, layout))
+    return {static_cast<const Point*>(cloud.data), std::size_t{cloud.height} * cloud.width};
+  convert_points(cloud, layout, storage);
   const bool float_intensity = layout.intensity && (layout.intensity->type == FieldType::kFloat32 ||
                                                     layout.intensity->type == FieldType::kFloat64);
   if (float_intensity && float_intensity_scale != 1.0)
