@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-project(lasernet_cpu VERSION 0.5.0 LANGUAGES C CXX)
+project(lasernet_cpu VERSION 0.6.0 LANGUAGES C CXX)
 include(GNUInstallDirs)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)

@@ -8,6 +8,7 @@ add_library(lasernet_detector STATIC
   src/head_decoder.cpp
   src/mean_shift.cpp
   src/postprocess.cpp
+  src/motion_direction.cpp
   src/detector.cpp
   src/point_cloud_io.cpp
   src/point_fields.cpp

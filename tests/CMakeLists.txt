@@ -196,6 +196,7 @@ add_executable(lasernet_detector_tests
   detector/lzf_test.cpp
   detector/range_image_test.cpp
   detector/postprocess_test.cpp
+  detector/motion_direction_test.cpp
   detector/mean_shift_test.cpp
   detector/head_decoder_test.cpp
   detector/detector_test.cpp

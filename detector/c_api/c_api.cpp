@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "lasernet/detector/detector.h"
+#include "lasernet/detector/motion_direction.h"
 #include "lasernet/lasernet.h"
 #include "lasernet/model_io/format_error.h"
 
@@ -17,6 +19,12 @@ struct lasernet_detector {
   std::vector<lasernet::detector::Point> points;
   std::vector<lasernet_detection> results;
   mutable std::string error;  // set by const calls too (lasernet_copy_detections)
+  bool oriented = false;      // lasernet_orient_by_motion ran on this sweep's results
+};
+
+struct lasernet_motion_direction {
+  lasernet::detector::MotionDirection motion;
+  std::vector<lasernet::detector::Detection> sweep;  // the sweep being oriented, its storage reused
 };
 
 namespace {
@@ -101,8 +109,26 @@ std::string point_layout_problem(const lasernet_point_cloud& cloud) {
   return "";
 }
 
+lasernet_detection to_c_detection(const lasernet::detector::Detection& det) {
+  lasernet_detection out;
+  out.class_index = det.cls;
+  out.score = det.score;
+  out.center_x = det.box.center_x;
+  out.center_y = det.box.center_y;
+  out.heading = det.box.heading;
+  out.length = det.box.length;
+  out.width = det.box.width;
+  std::memcpy(out.corners, det.corners.data(), sizeof(out.corners));
+  std::memcpy(out.corner_scales, det.corner_scales.data(), sizeof(out.corner_scales));
+  out.pixels = det.points;
+  std::memcpy(out.covariance, det.covariance.data(), sizeof(out.covariance));
+  out.direction_probability = det.direction_probability;
+  out.track = det.track;
+  return out;
+}
+
 lasernet_status finish_create(lasernet::detector::Detector detector, std::size_t max_points, lasernet_detector** out) {
-  auto* handle = new lasernet_detector{std::move(detector), {}, {}, {}};
+  auto* handle = new lasernet_detector{std::move(detector), {}, {}, {}, false};
   handle->points.resize(max_points);
   handle->results.reserve(static_cast<std::size_t>(handle->detector.config().postprocess.max_detections));
   *out = handle;
@@ -160,6 +186,7 @@ const char* lasernet_last_error(const lasernet_detector* detector) {
 lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud* cloud) {
   if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
   d->results.clear();
+  d->oriented = false;
   return guarded(d->error, [&] {
     if (cloud == nullptr) return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_detect: points is null");
     if (cloud->count > d->points.size())
@@ -181,21 +208,53 @@ lasernet_status lasernet_detect(lasernet_detector* d, const lasernet_point_cloud
     }
     const lasernet::detector::Status status = d->detector.detect(d->points.data(), cloud->count);
     if (!status.ok) return fail(d->error, LASERNET_ERROR_INTERNAL, status.message);
-    for (const auto& det : d->detector.detections()) {
-      lasernet_detection out;
-      out.class_index = det.cls;
-      out.score = det.score;
-      out.center_x = det.box.center_x;
-      out.center_y = det.box.center_y;
-      out.heading = det.box.heading;
-      out.length = det.box.length;
-      out.width = det.box.width;
-      std::memcpy(out.corners, det.corners.data(), sizeof(out.corners));
-      std::memcpy(out.corner_scales, det.corner_scales.data(), sizeof(out.corner_scales));
-      out.pixels = det.points;
-      std::memcpy(out.covariance, det.covariance.data(), sizeof(out.covariance));
-      d->results.push_back(out);
-    }
+    for (const auto& det : d->detector.detections()) d->results.push_back(to_c_detection(det));
+    d->error.clear();
+    return LASERNET_OK;
+  });
+}
+
+lasernet_status lasernet_motion_direction_create(const lasernet_detector* detector, lasernet_motion_direction** out) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(create_error, [&] {
+    if (detector == nullptr || out == nullptr)
+      return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT,
+                  "lasernet_motion_direction_create: detector and out must not be null");
+    lasernet::detector::MotionDirectionConfig config;
+    config.quarter_turn_classes = lasernet::detector::quarter_turn_classes_named(detector->detector.config().classes);
+    auto* handle = new lasernet_motion_direction{lasernet::detector::MotionDirection(config), {}};
+    handle->sweep.reserve(static_cast<std::size_t>(detector->detector.config().postprocess.max_detections));
+    *out = handle;
+    return LASERNET_OK;
+  });
+}
+
+void lasernet_motion_direction_destroy(lasernet_motion_direction* motion) { delete motion; }
+
+lasernet_status lasernet_orient_by_motion(lasernet_motion_direction* m, lasernet_detector* d, double sensor_x,
+                                          double sensor_y, double sensor_yaw, double time_seconds, size_t* turned) {
+  if (turned != nullptr) *turned = 0;
+  if (d == nullptr) return LASERNET_ERROR_INVALID_ARGUMENT;
+  return guarded(d->error, [&] {
+    if (m == nullptr)
+      return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT, "lasernet_orient_by_motion: motion is null");
+    if (!std::isfinite(sensor_x) || !std::isfinite(sensor_y) || !std::isfinite(sensor_yaw) ||
+        !std::isfinite(time_seconds))
+      return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT,
+                  "lasernet_orient_by_motion: the pose and time must be finite, found x " + std::to_string(sensor_x) +
+                      ", y " + std::to_string(sensor_y) + ", yaw " + std::to_string(sensor_yaw) + ", time " +
+                      std::to_string(time_seconds));
+    if (d->oriented)
+      return fail(d->error, LASERNET_ERROR_INVALID_ARGUMENT,
+                  "lasernet_orient_by_motion: this sweep's detections are already oriented (once per "
+                  "lasernet_detect)");
+    const auto& detections = d->detector.detections();
+    m->sweep.assign(detections.begin(), detections.end());
+    const std::size_t n = m->motion.apply(m->sweep, {sensor_x, sensor_y, sensor_yaw}, time_seconds);
+    d->results.clear();
+    for (const auto& det : m->sweep) d->results.push_back(to_c_detection(det));
+    d->oriented = true;
+    if (turned != nullptr) *turned = n;
     d->error.clear();
     return LASERNET_OK;
   });

@@ -10,6 +10,8 @@
 #include "../detector/synthetic_sweep.h"
 #include "../engine/engine_test_support.h"
 #include "../kernels/test_support.h"
+#include "lasernet/detector/detector.h"
+#include "lasernet/detector/motion_direction.h"
 #include "lasernet/detector/postprocess.h"
 #include "lasernet/lasernet.h"
 
@@ -203,6 +205,78 @@ TEST(CApi, EveryMisuseIsAStatusWithAMessage) {
   EXPECT_EQ(lasernet_stage_times_of(h.d, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
   EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("times is null"));
   lasernet_detector_destroy(nullptr);
+}
+
+// The same sweep eight times from a sensor driving along +x at 3 m/s, oriented through the C API
+// and, independently of it, by the library's MotionDirection on the C++ detector's detections of
+// the same model: every field of every detection equal (MotionDirection's own tests check what it
+// decides). Before the first orientation the fields read 0.5 and -1; once per sweep; bad
+// arguments named.
+TEST(CApi, OrientByMotionIsTheLibrarysMotionDirection) {
+  const auto bytes = model_bytes();
+  Handle h;
+  ASSERT_EQ(lasernet_detector_create_from_memory(bytes.data(), bytes.size(), nullptr, &h.d), LASERNET_OK)
+      << lasernet_last_create_error();
+  lasernet_motion_direction* motion = nullptr;
+  ASSERT_EQ(lasernet_motion_direction_create(h.d, &motion), LASERNET_OK) << lasernet_last_create_error();
+  lasernet::detector::Detector reference = lasernet::detector::Detector::from_weights(
+      lasernet::model_io::WeightFile::from_bytes(bytes.data(), bytes.size(), "model"), {});
+  lasernet::detector::MotionDirectionConfig config;
+  config.quarter_turn_classes = lasernet::detector::quarter_turn_classes_named(reference.config().classes);
+  lasernet::detector::MotionDirection library(config);
+
+  const auto sweep = lasernet::detector::testing::synthetic_sweep(800);
+  const lasernet_point_cloud packed = {sweep.data(), sweep.size(), 16, 0, 4, 8, 12};
+  std::size_t turned_in_all = 0, decided = 0;
+  for (int k = 0; k < 8; ++k) {
+    ASSERT_EQ(lasernet_detect(h.d, &packed), LASERNET_OK) << lasernet_last_error(h.d);
+    size_t n = 0;
+    const lasernet_detection* d = lasernet_detections(h.d, &n);
+    ASSERT_GT(n, 0u);
+    EXPECT_EQ(d[0].direction_probability, 0.5f);
+    EXPECT_EQ(d[0].track, -1);
+    size_t turned = 99;
+    ASSERT_EQ(lasernet_orient_by_motion(motion, h.d, 0.3 * k, 0.0, 0.0, 0.1 * k, &turned), LASERNET_OK)
+        << lasernet_last_error(h.d);
+    d = lasernet_detections(h.d, &n);
+
+    ASSERT_TRUE(reference.detect(sweep.data(), sweep.size()).ok);
+    std::vector<lasernet::detector::Detection> expected = reference.detections();
+    EXPECT_EQ(turned, library.apply(expected, {0.3 * k, 0.0, 0.0}, 0.1 * k)) << k;
+    ASSERT_EQ(n, expected.size()) << k;
+    for (size_t i = 0; i < n; ++i) {
+      const lasernet::detector::Detection& e = expected[i];
+      EXPECT_EQ(d[i].track, e.track) << k << " " << i;
+      EXPECT_EQ(d[i].direction_probability, e.direction_probability) << k << " " << i;
+      EXPECT_EQ(d[i].heading, e.box.heading) << k << " " << i;
+      EXPECT_EQ(d[i].length, e.box.length) << k << " " << i;
+      EXPECT_EQ(std::memcmp(d[i].corners, e.corners.data(), sizeof d[i].corners), 0) << k << " " << i;
+      EXPECT_EQ(std::memcmp(d[i].corner_scales, e.corner_scales.data(), sizeof d[i].corner_scales), 0);
+      EXPECT_EQ(std::memcmp(d[i].covariance, e.covariance.data(), sizeof d[i].covariance), 0);
+      decided += d[i].direction_probability > 0.5f;
+    }
+    turned_in_all += turned;
+    if (k > 0) {
+      EXPECT_EQ(lasernet_orient_by_motion(motion, h.d, 0.3 * k, 0.0, 0.0, 0.1 * k, nullptr),
+                LASERNET_ERROR_INVALID_ARGUMENT);
+      EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("already oriented"));
+    }
+  }
+  // The comparison covers turned boxes: the sensor's 2.1 m over the sequence moves every object
+  // in the fixed frame.
+  EXPECT_GT(decided, 0u);
+  EXPECT_GT(turned_in_all, 0u);
+  ASSERT_EQ(lasernet_detect(h.d, &packed), LASERNET_OK);
+  EXPECT_EQ(lasernet_orient_by_motion(motion, h.d, NAN, 0.0, 0.0, 0.9, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("must be finite, found x nan"));
+  EXPECT_EQ(lasernet_orient_by_motion(nullptr, h.d, 0, 0, 0, 0.9, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_error(h.d), HasSubstr("motion is null"));
+  EXPECT_EQ(lasernet_orient_by_motion(motion, nullptr, 0, 0, 0, 0.9, nullptr), LASERNET_ERROR_INVALID_ARGUMENT);
+  lasernet_motion_direction* none = nullptr;
+  EXPECT_EQ(lasernet_motion_direction_create(nullptr, &none), LASERNET_ERROR_INVALID_ARGUMENT);
+  EXPECT_THAT(lasernet_last_create_error(), HasSubstr("detector and out must not be null"));
+  lasernet_motion_direction_destroy(motion);
+  lasernet_motion_direction_destroy(nullptr);
 }
 
 // Source written for 0.2 initialised the two fields it had positionally; the appended ones are

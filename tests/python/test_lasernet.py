@@ -37,15 +37,21 @@ def detect_json(tool, sweep, threads=1, model=MODEL):
     return json.loads(out)
 
 
-@pytest.fixture(scope="module")
-def sim_sweeps(tool, work):
-    sequence = os.path.join(work, "sim")
+def simulated(tool, work, name, sweeps, seed):
+    """WORK/NAME, a simulator sequence of `sweeps` sweeps (made once)."""
+    sequence = os.path.join(work, name)
     if not os.path.exists(os.path.join(sequence, "sweeps")):
         subprocess.run(
-            [tool("lasernet-sim"), "--out", sequence, "--sweeps", "2", "--seed", "4242"],
+            [tool("lasernet-sim"), "--out", sequence, "--sweeps", str(sweeps), "--seed", str(seed)],
             check=True,
             capture_output=True,
         )
+    return sequence
+
+
+@pytest.fixture(scope="module")
+def sim_sweeps(tool, work):
+    sequence = simulated(tool, work, "sim", 2, 4242)
     return sorted(os.path.join(sequence, "sweeps", f) for f in os.listdir(os.path.join(sequence, "sweeps")))
 
 
@@ -95,7 +101,8 @@ def assert_same_as_json(found, expected):
         d = found[i]
         assert d["class"] == row["class"]
         assert d["pixels"] == row["pixels"]
-        for key in ("score", "heading", "length", "width"):
+        assert d["track"] == row["track"]
+        for key in ("score", "heading", "length", "width", "direction_probability"):
             assert d[key] == pytest.approx(row[key], rel=1e-6, abs=1e-6), key
         for key in ("center", "corners", "corner_scales", "covariance", "pose_covariance"):
             np.testing.assert_allclose(
@@ -119,6 +126,53 @@ def test_detections_equal_lasernet_detect_on_the_sample_and_simulator_sweeps(sim
         assert found.class_names == [d["class"] for d in found.to_dicts()]
         assert found.corners.shape == (len(found), 4, 2) and found.corners.dtype == np.float32
         assert found.pose_covariances.shape == (len(found), 6, 6)
+
+
+def test_detect_with_poses_orients_as_lasernet_detect_does(tool, work):
+    """detect(pose=, time=) follows the sweeps causally; lasernet-detect --poses runs the same pass
+    and then gives a track's earlier sweeps its later direction. So wherever the module's pass had
+    decided (probability above 0.5) the two agree to float rounding, and lasernet-detect is decided
+    at least there; the first sweep, with no motion seen yet, is undecided in the module."""
+    sequence = simulated(tool, work, "moving", 8, 4243)
+    out = os.path.join(work, "moving-detections")
+    subprocess.run(
+        [tool("lasernet-detect"), "--model", MODEL, "--input", os.path.join(sequence, "sweeps"), "--output", out,
+         "--poses", os.path.join(sequence, "poses.txt")],
+        check=True,
+        capture_output=True,
+    )  # fmt: skip
+    detector = lasernet.Detector(MODEL, threads=1)
+    poses = np.loadtxt(os.path.join(sequence, "poses.txt"), ndmin=2)
+    decided = 0
+    for index, x, y, yaw in poses:
+        stem = f"{int(index):06d}"
+        found = detector.detect(
+            lasernet.read_kitti_bin(os.path.join(sequence, "sweeps", stem + ".bin")), pose=(x, y, yaw), time=0.1 * index
+        )
+        with open(os.path.join(out, stem + ".json"), encoding="utf-8") as f:
+            rows = json.load(f)["detections"]
+        assert len(found) == len(rows)
+        assert (found.tracks >= 0).all()
+        if index == 0:
+            assert (found.direction_probabilities == 0.5).all()
+        for d, row in zip(found.to_dicts(), rows):
+            assert d["track"] == row["track"]
+            if d["direction_probability"] > 0.5:
+                decided += 1
+                assert row["direction_probability"] == pytest.approx(d["direction_probability"], rel=1e-6)
+                assert row["heading"] == pytest.approx(d["heading"], abs=1e-6)
+            else:
+                assert row["direction_probability"] >= 0.5
+    assert decided > 0
+    detector.reset_motion()
+    again = detector.detect(
+        lasernet.read_kitti_bin(os.path.join(sequence, "sweeps", "000007.bin")), pose=(0, 0, 0), time=0.0
+    )
+    assert (again.direction_probabilities == 0.5).all()
+    with pytest.raises(ValueError, match="pose and time go together"):
+        detector.detect(lasernet.read_kitti_bin(SAMPLE), pose=(0, 0, 0))
+    with pytest.raises(ValueError, match=r"pose is \(x, y, yaw\), found 2 values"):
+        detector.detect(lasernet.read_kitti_bin(SAMPLE), pose=(0, 0), time=1.0)
 
 
 def test_kitti_lines_equal_lasernet_detect(sim_sweeps, tool):

@@ -713,18 +713,22 @@ class Harness:
             "is the --model file itself",
         )
 
+    def fresh_sweep_folder(self, name, output):
+        """The valid tiny model, an empty folder `name` for sweeps, no `output` folder, and the
+        sample sweep's points to write sweeps from."""
+        self.convert_valid()
+        folder, out = self.path(name), self.path(output)
+        shutil.rmtree(folder, ignore_errors=True)
+        shutil.rmtree(out, ignore_errors=True)
+        os.makedirs(folder)
+        return self.path("valid.lnw"), folder, out, np.fromfile(SAMPLE_SWEEP, np.float32).reshape(-1, 4)
+
     def sweep_folders(self):
         """A folder --input runs every sweep through one detector: each output is byte for byte what
         the same sweep detected alone writes; a sweep that cannot be read is named, skipped and makes
         the exit status 1 while the others are written; a folder without --output, a folder with no
         sweeps and a --calib folder for one sweep are refused by name."""
-        self.convert_valid()
-        model = self.path("valid.lnw")
-        folder, out = self.path("sweeps"), self.path("detected")
-        shutil.rmtree(folder, ignore_errors=True)
-        shutil.rmtree(out, ignore_errors=True)
-        os.makedirs(folder)
-        points = np.fromfile(SAMPLE_SWEEP, np.float32).reshape(-1, 4)
+        model, folder, out, points = self.fresh_sweep_folder("sweeps", "detected")
         points[::2].tofile(os.path.join(folder, "000000.bin"))
         points[1::2].tofile(os.path.join(folder, "000001.bin"))
         with open(os.path.join(folder, "broken.bin"), "wb") as f:
@@ -838,6 +842,65 @@ class Harness:
             "which only a folder --input takes",
         )
 
+    def poses_files(self):
+        """--poses: bad pose files are named by file, line and field; a sweep without a pose, a
+        sweep not named by its index, a single sweep, --resume and --shard are refused by name, with
+        nothing written; a valid file gives every detection a track id."""
+        model, folder, out, points = self.fresh_sweep_folder("posed", "posed-detected")
+        points.tofile(os.path.join(folder, "000000.bin"))
+        points.tofile(os.path.join(folder, "000001.bin"))
+        detect = ["--model", model, "--input", folder, "--output", out, "--poses"]
+        for name, text, message in (
+            ("three fields", "0 0 0\n1 0 0 0\n", "poses.txt:1: expected INDEX X Y YAW [TIME], found 3 fields"),
+            ("a word", "0 0 0 0\n1 0 zero 0\n", "poses.txt:2: Y 'zero' is not a finite number"),
+            ("indices out of order", "1 0 0 0\n0 0 0 0\n", "poses.txt:2: index 0 after 1: indices must increase"),
+            ("a missing sweep", "0 0 0 0\n2 1 0 0\n", "poses.txt: no pose for sweep 1"),
+            ("no lines", "\n", "poses.txt: no poses"),
+        ):
+            poses = self.path("poses.txt")
+            with open(poses, "w", encoding="utf-8") as f:
+                f.write(text)
+            self.expect_error(f"detect --poses: {name}", "detect", detect + [poses], message)
+            self.check(f"detect --poses: {name}: nothing written", not os.listdir(out) if os.path.isdir(out) else True)
+        self.expect_error(
+            "detect --poses: a missing file", "detect", detect + [self.path("nowhere.txt")], "nowhere.txt"
+        )
+        with open(self.path("poses.txt"), "w", encoding="utf-8") as f:
+            f.write("0 0 0 0\n1 1.2 0 0.01\n")
+        for extra, message in (
+            (["--resume"], "--resume cannot go with --poses"),
+            (["--shard", "0/2"], "--shard cannot go with --poses"),
+            (["--sweep-period", "0"], "--sweep-period is in seconds, above 0"),
+        ):
+            self.expect_error(
+                f"detect --poses {extra[0]}", "detect", detect + [self.path("poses.txt"), *extra], message
+            )
+        self.expect_error(
+            "detect --poses on one sweep",
+            "detect",
+            ["--model", model, "--input", os.path.join(folder, "000000.bin"), "--poses", self.path("poses.txt")],
+            "--poses needs a folder --input",
+        )
+        self.expect_error(
+            "detect --sweep-period without --poses",
+            "detect",
+            ["--model", model, "--input", folder, "--output", out, "--sweep-period", "0.1"],
+            "--sweep-period needs --poses",
+        )
+        points.tofile(os.path.join(folder, "last.bin"))
+        self.expect_error(
+            "detect --poses: a sweep not named by its index", "detect", detect + [self.path("poses.txt")],
+            "last.bin: with --poses a sweep's file name is its index",
+        )  # fmt: skip
+        os.remove(os.path.join(folder, "last.bin"))
+        if self.expect_success("detect --poses: a valid file", "detect", detect + [self.path("poses.txt")]):
+            tracks = [
+                d["track"]
+                for stem in ("000000", "000001")
+                for d in json.load(open(os.path.join(out, stem + ".json"), encoding="utf-8"))["detections"]
+            ]
+            self.check("detect --poses: every detection has a track id", all(isinstance(t, int) for t in tracks))
+
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))
         for case in (
@@ -858,6 +921,7 @@ class Harness:
             self.quantization,
             self.reconfigured_model,
             self.sweep_folders,
+            self.poses_files,
         ):
             case()
         print(f"{self.passed} passed, {len(self.failures)} failed")

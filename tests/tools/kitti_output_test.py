@@ -7,7 +7,8 @@ Independently of the C++ (numpy, from the JSON's box and the calibration): each 
 cuboid (bottom 1.73 m below the LiDAR, the label's height) is cut at the camera's near plane and
 projected with P2; the detections with no part in the 1242 x 375 image must be left out, the rest
 written in order with that projection clipped to the image, and rotation_y must give back the
-JSON's heading, front included. --keep-outside-image keeps every detection. Values are printed
+JSON's heading, front included (the sweeps are run with their poses, so the headings are those the
+motion turned). --keep-outside-image keeps every detection. Values are printed
 to 0.01 (angles and pixels): a tolerance of 0.006 on each and 0.01 rad on the heading brought back
 through the calibration, whose camera axes tilt from the LiDAR's by 0.015 rad.
 
@@ -128,7 +129,10 @@ def test_kitti_output_is_clipped_leaves_out_what_the_camera_cannot_see_and_keeps
     )
     write_calibration(calib)
     sweeps = os.path.join(sequence, "sweeps")
+    # With the sequence's poses, so that the headings that travel through rotation_y are the ones
+    # the motion turned (front included), not only the network's.
     detect = [tool(bin_dir, "lasernet-detect"), "--model", SHIPPED_MODEL, "--input", sweeps]
+    detect += ["--poses", os.path.join(sequence, "poses.txt")]
     subprocess.run(detect + ["--output", os.path.join(work, "json")], check=True, capture_output=True)
     for folder, extra in (("kitti", []), ("kitti-all", ["--keep-outside-image"])):
         subprocess.run(
@@ -137,7 +141,7 @@ def test_kitti_output_is_clipped_leaves_out_what_the_camera_cannot_see_and_keeps
             capture_output=True,
         )
 
-    written = left_out = clipped = 0
+    written = left_out = clipped = oriented = 0
     for name in sorted(n[: -len(".bin")] for n in os.listdir(sweeps)):
         detections = json.load(open(os.path.join(work, "json", name + ".json")))["detections"]
         labels = read_kitti_labels(os.path.join(work, "kitti", name + ".txt"))
@@ -162,6 +166,7 @@ def test_kitti_output_is_clipped_leaves_out_what_the_camera_cannot_see_and_keeps
                 label["type"] == {"vehicle": "Car", "bike": "Cyclist", "pedestrian": "Pedestrian"}[detection["class"]]
             )
             assert abs(label["score"] - detection["score"]) <= 1e-4
+            oriented += detection["direction_probability"] > 0.5
             heading = heading_from_rotation_y(label["rotation_y"])
             assert (
                 angle_between(heading, detection["heading"]) <= 0.01
@@ -169,10 +174,13 @@ def test_kitti_output_is_clipped_leaves_out_what_the_camera_cannot_see_and_keeps
             location = to_camera(np.array([[*detection["center"], -SENSOR_HEIGHT]]))[0]
             assert np.allclose(label["location"], location, atol=PRINTED), f"{name}: {label['location']}, {location}"
         assert next(kept, None) is None, f"{name}: the label file has more lines than detections in view"
-    print(f"{written} detections written, {clipped} of them clipped at the image's edge, {left_out} left out")
+    print(
+        f"{written} detections written, {clipped} of them clipped at the image's edge, {left_out} left out, "
+        f"{oriented} of those written facing the way they move"
+    )
     # The simulated sweeps have objects beside the car, out of the camera's 81-degree view, and near
-    # ones reaching over the image's edges: both rules are exercised.
-    assert written > 0 and left_out > 0 and clipped > 0
+    # ones reaching over the image's edges: both rules are exercised; and moving objects in view.
+    assert written > 0 and left_out > 0 and clipped > 0 and oriented > 0
 
 
 def test_image_options_need_a_calibration(bin_dir, work):

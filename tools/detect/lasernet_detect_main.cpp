@@ -13,6 +13,7 @@
 #include <mutex>
 #include <new>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -27,6 +28,7 @@
 #endif
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
+#include "lasernet/detector/motion_direction.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/detector/point_fields.h"
 #include "lasernet/model_io/atomic_file.h"
@@ -39,6 +41,7 @@ constexpr const char* kUsage =
     "                       [--calib CALIB.txt [--image-size WxH] [--keep-outside-image]]\n"
     "                       [--intensity-scale S] [--uncalibrated] [--proposals FILE]\n"
     "       lasernet-detect --model M.lnw --input SWEEP_DIR --output OUT_DIR [--calib CALIB.txt|CALIB_DIR]\n"
+    "                       [--poses POSES.txt [--sweep-period S]]\n"
     "       lasernet-detect --model M.lnw --input DRIVE.bag --topic /points --output OUT_DIR [--format F]\n"
     "                       [--resume] [--shard I/N] [--jobs K] ...\n"
     "  --input  one sweep (KITTI .bin or PCD), its detections to standard output or --output FILE; or\n"
@@ -52,6 +55,16 @@ constexpr const char* kUsage =
     "         OUT_DIR/SECONDS.NANOSECONDS.json (kitti: .txt), named by the message's stamp; a cloud that\n"
     "         cannot be read is named on stderr with the reason and skipped (exit status 1). Only in a\n"
     "         build with ROS (-DLASERNET_ROS)\n"
+    "  --poses  a folder that is one sequence (a drive) and the sensor's pose for each sweep (lines\n"
+    "         INDEX X Y YAW [TIME] in a fixed frame, metres and radians; INDEX is the sweep's file name,\n"
+    "         000042.bin for 42; TIME in seconds, else INDEX * --sweep-period, default 0.1): every box\n"
+    "         faces the way its object moves. Detections are followed from sweep to sweep; once a\n"
+    "         track's motion is significant under the boxes' covariances, its boxes are turned to face\n"
+    "         along it (pedestrians by quarter turns, other classes by half turns), including its\n"
+    "         sweeps before the motion showed. Each detection gets its track's id and the\n"
+    "         probability that it faces the right way (0.5 where its track never moved measurably).\n"
+    "         The folder's detections are held until its last sweep is done; not with --resume or\n"
+    "         --shard, which split a sequence\n"
     "  --resume  skip the sweeps whose outputs an earlier run already finished\n"
     "  --shard I/N  take only this share of the folder's sweeps (0 <= I < N, by a hash of the file\n"
     "         name): N processes with I = 0..N-1 (a Slurm array, a Kubernetes indexed Job) split the\n"
@@ -60,7 +73,9 @@ constexpr const char* kUsage =
     "  json   one object per detection: class, score, centre, heading, length, width, the four corners\n"
     "         (means), each corner's Laplace scales along and across the heading, the 5 x 5 covariance\n"
     "         of (x, y, heading, length, width) and the 6 x 6 pose covariance in ROS's\n"
-    "         PoseWithCovariance layout (docs/uncertainty.md), plus the sweep's point counts\n"
+    "         PoseWithCovariance layout (docs/uncertainty.md), direction_probability (that the heading\n"
+    "         points to the front, not the back: 0.5 without --poses) and track (its id with --poses,\n"
+    "         else null), plus the sweep's point counts\n"
     "  --proposals  every pixel's proposal before fusion (class, score, pixel, corners, the network's\n"
     "         scale, the index of the detection it ended in or -1) as JSON to FILE, or in folder mode\n"
     "         to FILE/NAME.json: for diagnosing the post-processing\n"
@@ -92,10 +107,18 @@ int usage_error(const std::string& message) {
   return 2;
 }
 
-std::string json_text(const lasernet::detector::Detector& detector, std::size_t without_intensity, bool calibrated) {
+// One sweep's detections and the counts of its points, held apart from the detector so that a
+// sequence's detections can be oriented together before any is written (--poses).
+struct SweepResult {
+  std::vector<lasernet::detector::Detection> detections;
+  lasernet::detector::ProjectionStats stats;
+  std::size_t without_intensity = 0;
+};
+
+std::string json_text(const lasernet::detector::Detector& detector, const SweepResult& result, bool calibrated) {
   nlohmann::json out;
   out["detections"] = nlohmann::json::array();
-  for (const auto& d : detector.detections()) {
+  for (const auto& d : result.detections) {
     nlohmann::json j;
     j["class"] = detector.class_name(d.cls);
     j["score"] = d.score;
@@ -118,17 +141,19 @@ std::string json_text(const lasernet::detector::Detector& detector, std::size_t 
       j["covariance"].push_back(row);
     }
     j["pose_covariance"] = lasernet::detector::pose_covariance(d, lasernet::detector::kUnknownPoseVariance);
+    j["direction_probability"] = d.direction_probability;
+    j["track"] = d.track >= 0 ? nlohmann::json(d.track) : nlohmann::json();
     out["detections"].push_back(j);
   }
   out["calibrated"] = calibrated;
-  const auto& s = detector.stats();
+  const auto& s = result.stats;
   out["points"] = {{"total", s.points},
                    {"projected", s.projected},
                    {"cells_filled", s.cells_filled},
                    {"dropped_not_finite", s.dropped_not_finite},
                    {"dropped_range", s.dropped_range},
                    {"dropped_outside_view", s.dropped_outside_view},
-                   {"without_intensity", without_intensity}};
+                   {"without_intensity", result.without_intensity}};
   return out.dump(2) + "\n";
 }
 
@@ -154,11 +179,11 @@ std::string proposals_text(const lasernet::detector::Detector& detector) {
   return out.dump(1) + "\n";
 }
 
-std::string kitti_text(const lasernet::detector::Detector& detector, double sensor_height,
+std::string kitti_text(const lasernet::detector::Detector& detector, const SweepResult& result, double sensor_height,
                        const lasernet::tools::KittiCalibration* calibration, const lasernet::tools::KittiImage& image,
                        bool keep_outside_image) {
   std::string text;
-  for (const auto& d : detector.detections()) {
+  for (const auto& d : result.detections) {
     const std::string& name = detector.class_name(d.cls);
     if (calibration != nullptr && !keep_outside_image &&
         !lasernet::tools::kitti_image_box(d.box, sensor_height, lasernet::tools::kitti_object_height(name),
@@ -170,7 +195,9 @@ std::string kitti_text(const lasernet::detector::Detector& detector, double sens
 }
 
 struct Options {
-  std::string model, input, output, format = "json", calibration_path, proposals, topic;
+  std::string model, input, output, format = "json", calibration_path, proposals, topic, poses;
+  double sweep_period = 0.1;
+  bool sweep_period_given = false;
   bool input_is_folder = false, input_is_bag = false;
   bool resume = false;
   lasernet::tools::Shard shard;
@@ -224,6 +251,13 @@ bool parse_options(int argc, char** argv, Options& o) {
       o.keep_outside_image = true;
     } else if (arg.is("--profile")) {
       o.profile = true;
+    } else if (arg.is("--poses")) {
+      o.poses = arg.value();
+    } else if (arg.is("--sweep-period")) {
+      o.sweep_period = arg.as_double();
+      o.sweep_period_given = true;
+      if (!(o.sweep_period > 0.0 && o.sweep_period <= 3600.0))
+        throw std::invalid_argument("--sweep-period is in seconds, above 0 and at most 3600, found " + arg.value());
     } else if (arg.is("--topic")) {
       o.topic = arg.value();
     } else if (arg.is("--proposals")) {
@@ -248,8 +282,16 @@ bool parse_options(int argc, char** argv, Options& o) {
   if ((o.image_size_given || o.keep_outside_image) && o.calibration_path.empty())
     throw std::invalid_argument(std::string(o.image_size_given ? "--image-size" : "--keep-outside-image") +
                                 " needs --calib: without a camera there is no image");
+  if (o.sweep_period_given && o.poses.empty()) throw std::invalid_argument("--sweep-period needs --poses");
   std::error_code ec;
   o.input_is_folder = std::filesystem::is_directory(o.input, ec);
+  if (!o.poses.empty()) {
+    if (!o.input_is_folder)
+      throw std::invalid_argument("--poses needs a folder --input (one sequence's sweeps); " + o.input + " is not one");
+    if (o.resume || o.sharded)
+      throw std::invalid_argument(std::string(o.resume ? "--resume" : "--shard") +
+                                  " cannot go with --poses: a sequence's directions come from all of its sweeps");
+  }
   o.input_is_bag = !o.input_is_folder && std::filesystem::path(o.input).extension() == ".bag";
   if (o.input_is_bag) {
     if (o.topic.empty())
@@ -305,14 +347,18 @@ class SweepRunner {
   // The detections of one sweep as the chosen format's text (KITTI boxes placed by `calibration`
   // where given); throws naming the problem.
   std::string detect(const std::string& sweep, const lasernet::tools::KittiCalibration* calibration) {
+    return text(run(sweep), calibration);
+  }
+
+  // The detections of one sweep; throws naming the problem.
+  SweepResult run(const std::string& sweep) {
     const lasernet::detector::PointCloud cloud = lasernet::detector::read_point_cloud(sweep, read_options_);
-    return detect_points({cloud.points.data(), cloud.points.size()}, sweep, cloud.without_intensity, calibration);
+    return run_points({cloud.points.data(), cloud.points.size()}, sweep, cloud.without_intensity);
   }
 
   // The same for points already read (a bag's cloud); `what` names them in errors and profiles.
-  std::string detect_points(lasernet::detector::CloudPoints points, const std::string& what,
-                            std::size_t without_intensity = 0,
-                            const lasernet::tools::KittiCalibration* calibration = nullptr) {
+  SweepResult run_points(lasernet::detector::CloudPoints points, const std::string& what,
+                         std::size_t without_intensity = 0) {
     const lasernet::detector::Status status = detector_->detect(points.data, points.count);
     if (!status.ok) throw std::runtime_error(what + ": " + status.message);
     if (options_.profile) {
@@ -325,11 +371,18 @@ class SweepRunner {
                    options_.input_is_folder || options_.input_is_bag ? ": " : "", t.projection, t.network, t.decoding,
                    t.clustering, t.nms, t.total(), options_.threads);
     }
-    if (options_.format == "json")
-      return json_text(*detector_, without_intensity,
-                       options_.calibrated && detector_->config().postprocess.has_calibration);
-    return kitti_text(*detector_, options_.sensor_height, calibration, options_.image, options_.keep_outside_image);
+    return {detector_->detections(), detector_->stats(), without_intensity};
   }
+
+  // A sweep's detections as the chosen format's text.
+  std::string text(const SweepResult& result, const lasernet::tools::KittiCalibration* calibration) const {
+    if (options_.format == "json")
+      return json_text(*detector_, result, options_.calibrated && detector_->config().postprocess.has_calibration);
+    return kitti_text(*detector_, result, options_.sensor_height, calibration, options_.image,
+                      options_.keep_outside_image);
+  }
+
+  const std::vector<std::string>& class_names() const { return detector_->config().classes; }
 
   std::string proposals() const { return proposals_text(*detector_); }
   double float_intensity_scale() const { return read_options_.float_intensity_scale; }
@@ -364,7 +417,8 @@ int detect_bag(const Options& o) {
   lasernet::tools::for_each_bag_cloud(
       o.input, o.topic, runner.float_intensity_scale(),
       [&](lasernet::tools::BagCloud& cloud) {
-        const std::string text = runner.detect_points(cloud.points, o.input + " " + cloud.stamp_name);
+        const std::string text =
+            runner.text(runner.run_points(cloud.points, o.input + " " + cloud.stamp_name), nullptr);
         lasernet::tools::write_text_file((std::filesystem::path(o.output) / (cloud.stamp_name + extension)).string(),
                                          text);
         ++written;
@@ -402,7 +456,8 @@ void install_stop_handlers() {
 // One sweep of a folder run and where its outputs go.
 struct FolderItem {
   std::filesystem::path sweep;
-  std::string detections, proposals;  // proposals empty unless --proposals
+  std::string detections, proposals;    // proposals empty unless --proposals
+  lasernet::detector::PosedSweep pose;  // with --poses
 };
 
 // The outputs of a folder run on stderr: errors, the progress line (on a terminal, redrawn in
@@ -473,7 +528,7 @@ std::vector<FolderItem> folder_items(const Options& o, std::size_t& in_folder, s
   for (const auto& sweep : sweeps) {
     if (o.sharded && !lasernet::tools::in_shard(sweep.filename().string(), o.shard)) continue;
     const std::string stem = sweep.stem().string();
-    FolderItem item{sweep, (std::filesystem::path(o.output) / (stem + extension)).string(), ""};
+    FolderItem item{sweep, (std::filesystem::path(o.output) / (stem + extension)).string(), "", {}};
     if (!o.proposals.empty()) item.proposals = (std::filesystem::path(o.proposals) / (stem + ".json")).string();
     if (o.resume && lasernet::tools::output_is_complete(item.detections, o.format == "json") &&
         (item.proposals.empty() || lasernet::tools::output_is_complete(item.proposals, false))) {
@@ -488,9 +543,58 @@ std::vector<FolderItem> folder_items(const Options& o, std::size_t& in_folder, s
 // Every sweep of a folder (its shard, what --resume leaves) through --jobs detectors, each loaded and
 // planned once, which is most of a single sweep's time; a sweep that fails is reported and skipped.
 // Returns the exit status: 0, 1 when a sweep failed, 128 + the signal that stopped the run.
+// With --poses, each sweep's line of the poses file, by the index its file name gives; the items
+// in the order of their times. Throws naming a sweep the file has no pose for.
+void attach_poses(const Options& o, std::vector<FolderItem>& items) {
+  const std::vector<lasernet::detector::PosedSweep> poses =
+      lasernet::detector::read_sensor_poses(o.poses, o.sweep_period);
+  for (FolderItem& item : items) {
+    const std::string stem = item.sweep.stem().string();
+    const bool numeric =
+        !stem.empty() && stem.size() <= 15 && stem.find_first_not_of("0123456789") == std::string::npos;
+    if (!numeric)
+      throw std::runtime_error(item.sweep.string() +
+                               ": with --poses a sweep's file name is its index (000042.bin), not '" + stem + "'");
+    const std::int64_t index = std::stoll(stem);
+    const auto it =
+        std::lower_bound(poses.begin(), poses.end(), index,
+                         [](const lasernet::detector::PosedSweep& p, std::int64_t i) { return p.index < i; });
+    if (it == poses.end() || it->index != index)
+      throw std::runtime_error(o.poses + ": no pose for sweep " + std::to_string(index) + " (" + item.sweep.string() +
+                               ")");
+    item.pose = *it;
+  }
+  std::sort(items.begin(), items.end(),
+            [](const FolderItem& a, const FolderItem& b) { return a.pose.index < b.pose.index; });
+}
+
+// The sequence's detections turned to face the way their tracks move (--poses).
+void orient_by_motion(std::vector<std::optional<SweepResult>>& results, const std::vector<FolderItem>& items,
+                      const std::vector<std::string>& class_names) {
+  std::vector<std::vector<lasernet::detector::Detection>> sweeps;
+  std::vector<lasernet::detector::SensorPose> poses;
+  std::vector<double> times;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    if (!results[i]) continue;
+    sweeps.push_back(std::move(results[i]->detections));
+    poses.push_back(items[i].pose.pose);
+    times.push_back(items[i].pose.time);
+  }
+  lasernet::detector::MotionDirectionConfig config;
+  config.quarter_turn_classes = lasernet::detector::quarter_turn_classes_named(class_names);
+  lasernet::detector::orient_sequence(sweeps, poses, times, config);
+  std::size_t next = 0;
+  for (auto& result : results)
+    if (result) result->detections = std::move(sweeps[next++]);
+}
+
 int detect_folder(const Options& o) {
   std::size_t in_folder = 0, already_complete = 0;
-  const std::vector<FolderItem> items = folder_items(o, in_folder, already_complete);
+  std::vector<FolderItem> items = folder_items(o, in_folder, already_complete);
+  const bool by_motion = !o.poses.empty();
+  if (by_motion) attach_poses(o, items);
+  // With --poses, each sweep's detections until the sequence is done.
+  std::vector<std::optional<SweepResult>> held(by_motion ? items.size() : 0);
   std::filesystem::create_directories(o.output);
   if (!o.proposals.empty()) std::filesystem::create_directories(o.proposals);
   lasernet::model_io::remove_stale_temporary_files(o.output);
@@ -505,6 +609,16 @@ int detect_folder(const Options& o) {
       static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(o.jobs), std::max<std::size_t>(items.size(), 1)));
   for (int j = 0; j < jobs; ++j) runners.push_back(std::make_unique<SweepRunner>(o));
 
+  // The calibration a sweep's KITTI boxes are placed with: the shared one, its own, or none.
+  const auto calibration_of = [&](const FolderItem& item,
+                                  lasernet::tools::KittiCalibration& own) -> const lasernet::tools::KittiCalibration* {
+    if (o.calibration_path.empty()) return nullptr;
+    if (!calibration_per_sweep) return &shared_calibration;
+    own = lasernet::tools::read_kitti_calibration(
+        (std::filesystem::path(o.calibration_path) / (item.sweep.stem().string() + ".txt")).string());
+    return &own;
+  };
+
   install_stop_handlers();
   FolderReport report(items.size());
   std::atomic<std::size_t> next{0};
@@ -515,19 +629,16 @@ int detect_folder(const Options& o) {
       const FolderItem& item = items[i];
       try {
         lasernet::tools::KittiCalibration own_calibration;
-        const lasernet::tools::KittiCalibration* calibration =
-            o.calibration_path.empty() ? nullptr : &shared_calibration;
-        if (calibration_per_sweep) {
-          const std::filesystem::path own_path =
-              std::filesystem::path(o.calibration_path) / (item.sweep.stem().string() + ".txt");
-          own_calibration = lasernet::tools::read_kitti_calibration(own_path.string());
-          calibration = &own_calibration;
-        }
-        const std::string text = runner.detect(item.sweep.string(), calibration);
+        const lasernet::tools::KittiCalibration* calibration = calibration_of(item, own_calibration);
+        SweepResult result = runner.run(item.sweep.string());
         // Proposals first: a finished detections file then vouches for both (--resume).
         if (!item.proposals.empty()) lasernet::tools::write_text_file(item.proposals, runner.proposals());
-        lasernet::tools::write_text_file(item.detections, text);
-        report.finished(true);
+        if (by_motion) {
+          held[i] = std::move(result);
+        } else {
+          lasernet::tools::write_text_file(item.detections, runner.text(result, calibration));
+          report.finished(true);
+        }
       } catch (const std::exception& e) {
         report.error(e.what());
         report.finished(false);
@@ -538,6 +649,22 @@ int detect_folder(const Options& o) {
   for (int j = 1; j < jobs; ++j) others.emplace_back(work, std::ref(*runners[static_cast<std::size_t>(j)]));
   work(*runners[0]);
   for (auto& t : others) t.join();
+  if (by_motion) {
+    // The sweeps done so far (all of them unless a signal stopped the run), oriented together.
+    orient_by_motion(held, items, runners[0]->class_names());
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      if (!held[i]) continue;
+      try {
+        lasernet::tools::KittiCalibration own_calibration;
+        lasernet::tools::write_text_file(items[i].detections,
+                                         runners[0]->text(*held[i], calibration_of(items[i], own_calibration)));
+        report.finished(true);
+      } catch (const std::exception& e) {
+        report.error(e.what());
+        report.finished(false);
+      }
+    }
+  }
   report.close();
 
   const double seconds = report.elapsed();
@@ -552,8 +679,10 @@ int detect_folder(const Options& o) {
                seconds > 0.0 ? static_cast<double>(report.done()) / seconds : 0.0, jobs, o.threads,
                report.done() - report.failed(), o.output.c_str(), report.failed(), already_complete);
   if (stop_signal != 0) {
-    std::fprintf(stderr, "lasernet-detect: stopped by %s with %zu sweeps left; --resume finishes them\n",
-                 stop_signal == SIGINT ? "SIGINT" : "SIGTERM", items.size() - report.done());
+    std::fprintf(stderr, "lasernet-detect: stopped by %s with %zu sweeps left; %s\n",
+                 stop_signal == SIGINT ? "SIGINT" : "SIGTERM", items.size() - report.done(),
+                 by_motion ? "the written ones were oriented by the sweeps done; run the sequence again whole"
+                           : "--resume finishes them");
     return 128 + stop_signal;
   }
   if (report.failed() > 0) {

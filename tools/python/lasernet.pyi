@@ -22,6 +22,8 @@ class Detections:
     covariances: numpy.typing.NDArray[numpy.float32]  # (n, 5, 5) of (x, y, heading, length, width)
     pose_covariances: numpy.typing.NDArray[numpy.float64]  # (n, 6, 6) ROS PoseWithCovariance layout
     pixels: numpy.typing.NDArray[numpy.int32]  # (n,) range-image pixels fused into each
+    direction_probabilities: numpy.typing.NDArray[numpy.float32]  # (n,) heading points to the front; 0.5 without a pose
+    tracks: numpy.typing.NDArray[numpy.int64]  # (n,) track ids, -1 without a pose
     times: dict[str, float]  # milliseconds: projection, network, decoding, clustering, nms, total
     points: dict[str, int]  # total, projected, cells_filled, dropped_not_finite, dropped_range, dropped_outside_view
     def __len__(self) -> int: ...
@@ -40,10 +42,19 @@ class Detector:
         max_points: int = 1000000,
         calibrated: bool = True,
     ) -> None: ...
-    def detect(self, points: numpy.ndarray, drop_nonfinite: bool = False) -> Detections:
+    def detect(
+        self,
+        points: numpy.ndarray,
+        drop_nonfinite: bool = False,
+        pose: tuple[float, float, float] | None = None,
+        time: float | None = None,
+    ) -> Detections:
         """points: C-contiguous float32 (N, 4) x, y, z, intensity (read in place), or a structured
         array with fields x, y, z (float32/64) and intensity, i or reflectivity (float32/64, or
-        uint8/uint16 scaled to [0, 1])."""
+        uint8/uint16 scaled to [0, 1]). pose (the sensor's x, y, yaw in a fixed frame) with time
+        (the sweep's seconds): boxes face the way their tracks move."""
+    def reset_motion(self) -> None:
+        """Forgets the tracks of detect(pose=...): a new sequence."""
     @property
     def classes(self) -> list[str]: ...
     @property

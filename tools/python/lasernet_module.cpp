@@ -17,6 +17,7 @@
 
 #include "kitti_labels.h"
 #include "lasernet/detector/detector.h"
+#include "lasernet/detector/motion_direction.h"
 #include "lasernet/detector/point_cloud_io.h"
 #include "lasernet/detector/point_fields.h"
 #include "lasernet/detector/postprocess.h"
@@ -136,7 +137,9 @@ py::array_t<T> array_of(std::vector<py::ssize_t> shape) {
 struct Detections {
   py::array_t<std::int32_t> class_ids, pixels;
   std::vector<std::string> class_names;
-  py::array_t<float> scores, centers, headings, lengths, widths, corners, corner_scales, covariances;
+  py::array_t<float> scores, centers, headings, lengths, widths, corners, corner_scales, covariances,
+      direction_probabilities;
+  py::array_t<std::int64_t> tracks;
   py::array_t<double> pose_covariances;
   py::dict times, points;
   std::size_t size = 0;
@@ -161,12 +164,13 @@ struct Detections {
     d["covariance"] = row(covariances);
     d["pose_covariance"] = py::array(pose_covariances[py::int_(i)]).attr("copy")();
     d["pixels"] = pixels.at(index);
+    d["direction_probability"] = direction_probabilities.at(index);
+    d["track"] = tracks.at(index) >= 0 ? py::object(py::int_(tracks.at(index))) : py::object(py::none());
     return d;
   }
 };
 
-Detections detections_of(const det::Detector& detector) {
-  const std::vector<det::Detection>& found = detector.detections();
+Detections detections_of(const det::Detector& detector, const std::vector<det::Detection>& found) {
   const auto n = static_cast<py::ssize_t>(found.size());
   Detections out;
   out.size = found.size();
@@ -181,6 +185,8 @@ Detections detections_of(const det::Detector& detector) {
   out.corner_scales = array_of<float>({n, 4, 2});
   out.covariances = array_of<float>({n, 5, 5});
   out.pose_covariances = array_of<double>({n, 6, 6});
+  out.direction_probabilities = array_of<float>({n});
+  out.tracks = array_of<std::int64_t>({n});
   for (py::ssize_t i = 0; i < n; ++i) {
     const det::Detection& d = found[static_cast<std::size_t>(i)];
     out.class_ids.mutable_at(i) = d.cls;
@@ -197,6 +203,8 @@ Detections detections_of(const det::Detector& detector) {
     std::memcpy(out.covariances.mutable_data(i), d.covariance.data(), sizeof d.covariance);
     const std::array<double, 36> pose = det::pose_covariance(d, det::kUnknownPoseVariance);
     std::memcpy(out.pose_covariances.mutable_data(i), pose.data(), sizeof pose);
+    out.direction_probabilities.mutable_at(i) = d.direction_probability;
+    out.tracks.mutable_at(i) = d.track;
   }
   const det::StageTimes& t = detector.times();
   out.times["projection"] = t.projection;
@@ -226,9 +234,26 @@ class PyDetector {
     options.calibrated = calibrated;
     detector_ = std::make_unique<det::Detector>(det::Detector::load(model, options));
     max_points_ = max_points;
+    det::MotionDirectionConfig motion;
+    motion.quarter_turn_classes = det::quarter_turn_classes_named(detector_->config().classes);
+    motion_ = det::MotionDirection(motion);
   }
 
-  Detections detect(const py::array& points, bool drop_nonfinite) {
+  Detections detect(const py::array& points, bool drop_nonfinite, const py::object& pose, const py::object& time) {
+    if (pose.is_none() != time.is_none())
+      throw py::value_error("detect: pose and time go together (the sensor's (x, y, yaw) and the sweep's seconds)");
+    det::SensorPose sensor;
+    double seconds = 0;
+    if (!pose.is_none()) {
+      const auto values = pose.cast<std::vector<double>>();
+      if (values.size() != 3)
+        throw py::value_error("detect: pose is (x, y, yaw), found " + std::to_string(values.size()) + " values");
+      seconds = time.cast<double>();
+      if (!std::isfinite(values[0]) || !std::isfinite(values[1]) || !std::isfinite(values[2]) ||
+          !std::isfinite(seconds))
+        throw py::value_error("detect: pose and time must be finite");
+      sensor = {values[0], values[1], values[2]};
+    }
     PointBuffer buffer = point_buffer(points, drop_nonfinite);
     if (buffer.count > max_points_)
       throw py::value_error("points: the sweep has " + std::to_string(buffer.count) +
@@ -240,8 +265,13 @@ class PyDetector {
     }
     last_input_ = reinterpret_cast<std::uintptr_t>(buffer.points);
     if (!status.ok) throw std::runtime_error(status.message);
-    return detections_of(*detector_);
+    if (pose.is_none()) return detections_of(*detector_, detector_->detections());
+    oriented_.assign(detector_->detections().begin(), detector_->detections().end());
+    motion_.apply(oriented_, sensor, seconds);
+    return detections_of(*detector_, oriented_);
   }
+
+  void reset_motion() { motion_.reset(); }
 
   const det::DetectorConfig& config() const { return detector_->config(); }
   std::uintptr_t last_input_address() const { return last_input_; }
@@ -250,6 +280,8 @@ class PyDetector {
   std::unique_ptr<det::Detector> detector_;
   std::size_t max_points_ = 0;
   std::uintptr_t last_input_ = 0;
+  det::MotionDirection motion_;
+  std::vector<det::Detection> oriented_;
 };
 
 FloatArray points_array(const std::vector<det::Point>& points) {
@@ -350,6 +382,10 @@ PYBIND11_MODULE(lasernet, m) {
       .def_readonly("pose_covariances", &Detections::pose_covariances,
                     "float64 (n, 6, 6): ROS PoseWithCovariance layout (x, y, z, roll, pitch, yaw)")
       .def_readonly("pixels", &Detections::pixels, "int32 (n,): range-image pixels fused into each")
+      .def_readonly("direction_probabilities", &Detections::direction_probabilities,
+                    "float32 (n,): probability that each heading points to the front, not the back (0.5 "
+                    "unless detect() was given the sensor's pose and the sweep's time)")
+      .def_readonly("tracks", &Detections::tracks, "int64 (n,): each detection's track id, -1 without a pose")
       .def_readonly("times", &Detections::times, "milliseconds of each stage")
       .def_readonly("points", &Detections::points, "the sweep's point counts, as lasernet-detect's JSON gives them")
       .def("__len__", [](const Detections& d) { return d.size; })
@@ -387,9 +423,14 @@ PYBIND11_MODULE(lasernet, m) {
            "model: a .lnw file; precision: fp32, bf16 or int8; calibrated: apply the model's "
            "postprocess.calibration")
       .def("detect", &PyDetector::detect, py::arg("points"), py::arg("drop_nonfinite") = false,
+           py::arg("pose") = py::none(), py::arg("time") = py::none(),
            "points: a C-contiguous float32 (N, 4) array of x, y, z, intensity (read in place), or a "
            "structured array with fields x, y, z (float32/64) and intensity, i or reflectivity (float32/64, "
-           "or uint8/uint16 scaled to [0, 1]). Non-finite points raise ValueError unless drop_nonfinite.")
+           "or uint8/uint16 scaled to [0, 1]). Non-finite points raise ValueError unless drop_nonfinite. "
+           "pose (the sensor's x, y, yaw in a fixed frame) and time (the sweep's seconds, increasing): "
+           "the detections are followed across calls and each box faces the way its track moves, with "
+           "its track id and direction probability (lasernet_orient_by_motion in the C API)")
+      .def("reset_motion", &PyDetector::reset_motion, "forget the tracks of detect(pose=...): a new sequence")
       .def_property_readonly(
           "classes", [](const PyDetector& d) { return d.config().classes; }, "the model's class names")
       .def_property_readonly(

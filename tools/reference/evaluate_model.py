@@ -4,13 +4,14 @@ held-out simulator sequences, then lasernet-eval (AP per class, calibration) ove
 
 usage: evaluate_model.py --model M.lnw --bin BUILD/tools --work DIR [--seeds 101-103] [--sweeps 20]
                          [--data DIR] [--plots DIR] [--json FILE] [--precision fp32|bf16|int8] [--detect-only]
-                         [--truth label|true] [--uncalibrated] [--proposals]
+                         [--truth label|true] [--uncalibrated] [--proposals] [--poses]
 
 Without --data the held-out sequences are simulated here (lasernet-sim is deterministic for a
 seed, so the set is fixed). --detect-only stops before lasernet-eval, for a caller that scores the
 detections (in WORK/merged) at thresholds of its own. --uncalibrated gives the fused scales
 without the model's scale maps (what lasernet-calibrate fits on); --proposals also keeps every
-pixel's proposal in WORK/merged/proposals (calibration_diagnosis.py reads them).
+pixel's proposal in WORK/merged/proposals (calibration_diagnosis.py reads them). --poses runs each
+sequence with its poses.txt (lasernet-detect --poses): boxes face the way their tracks move.
 """
 
 import argparse
@@ -38,6 +39,7 @@ def main():
     parser.add_argument("--truth", default="label", choices=("label", "true"))
     parser.add_argument("--uncalibrated", action="store_true")
     parser.add_argument("--proposals", action="store_true")
+    parser.add_argument("--poses", action="store_true")
     args = parser.parse_args()
     try:
         seeds = seeds_of(args.seeds)
@@ -82,7 +84,8 @@ def main():
                 args.precision,
             ]
             + (["--uncalibrated"] if args.uncalibrated else [])
-            + (["--proposals", proposed] if args.proposals else []),
+            + (["--proposals", proposed] if args.proposals else [])
+            + (["--poses", os.path.join(sequence, "poses.txt")] if args.poses else []),
             check=True,
         )
         for label in sorted(glob.glob(os.path.join(sequence, "labels", "*.json"))):

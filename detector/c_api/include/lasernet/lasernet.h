@@ -91,6 +91,11 @@ typedef struct lasernet_detection {
    * and radians squared, as the corner distributions imply (docs/uncertainty.md). The struct grew:
    * code built against 0.4's header must be rebuilt before it indexes lasernet_detections(). */
   float covariance[25];
+  /* Since 0.6 (the struct grew again: rebuild code built against 0.5's header): the probability
+   * that the heading points to the object's front and not its back, and the id of the track the
+   * detection belongs to, both set by lasernet_orient_by_motion (0.5 and -1 until it runs). */
+  float direction_probability;
+  int64_t track;
 } lasernet_detection;
 
 typedef struct lasernet_stage_times {
@@ -121,6 +126,26 @@ lasernet_status lasernet_copy_detections(const lasernet_detector* detector, lase
  * box does not estimate, get variance 1e6 and no correlation. LASERNET_ERROR_INVALID_ARGUMENT for a
  * null argument. */
 lasernet_status lasernet_pose_covariance(const lasernet_detection* detection, double* out);
+/* Since 0.6: which way each box faces, from how it moves across sweeps. A box regressed from one
+ * sweep is right only up to a half turn (a quarter turn for pedestrians); a motion tracker in a fixed
+ * frame (the sensor's pose from odometry) follows the detections from sweep to sweep and, once a
+ * track's motion is significant under the boxes' covariances, turns its boxes to face along it
+ * (docs/uncertainty.md, "Direction"). One per sequence of sweeps; not thread-safe, like a detector.
+ * create takes the detector only for its class names (pedestrians get quarter turns); the detector
+ * may be destroyed first. */
+typedef struct lasernet_motion_direction lasernet_motion_direction;
+lasernet_status lasernet_motion_direction_create(const lasernet_detector* detector, lasernet_motion_direction** out);
+void lasernet_motion_direction_destroy(lasernet_motion_direction* motion); /* null is allowed */
+/* Orients the detector's detections of its last lasernet_detect in place (lasernet_detections sees
+ * them turned, with direction_probability and track set), given the sensor's pose in a fixed frame
+ * at that sweep (metres, radians: x, y, yaw) and the sweep's time in seconds, increasing from call
+ * to call (a time before the last starts the tracks over). Once per lasernet_detect: a second call
+ * for the same sweep is LASERNET_ERROR_INVALID_ARGUMENT, as are non-finite values. *turned (may be
+ * null) receives how many boxes were turned. Errors are lasernet_last_error(detector)'s. Allocates
+ * only while a sweep holds more detections or tracks than any before. */
+lasernet_status lasernet_orient_by_motion(lasernet_motion_direction* motion, lasernet_detector* detector,
+                                          double sensor_x, double sensor_y, double sensor_yaw, double time_seconds,
+                                          size_t* turned);
 size_t lasernet_class_count(const lasernet_detector* detector);
 const char* lasernet_class_name(const lasernet_detector* detector, int32_t class_index); /* null if out of range */
 lasernet_status lasernet_stage_times_of(const lasernet_detector* detector, lasernet_stage_times* times);

@@ -23,6 +23,11 @@ struct Detection {
   // Row-major 5 x 5 covariance of (centre x, centre y, heading, length, width) in the sensor frame:
   // metres and radians squared.
   std::array<float, 25> covariance{};
+  // Set across sweeps by MotionDirection (motion_direction.h): the probability that the box faces
+  // the right way (its front where the corners list it first), 0.5 where nothing has told front
+  // from back; and the id of the track it was associated with, -1 where no tracking ran.
+  float direction_probability = 0.5f;
+  std::int64_t track = -1;
 };
 
 // Indices into Detection::covariance's rows and columns.
