@@ -105,8 +105,8 @@ void MotionDirection::update(Track& t, const WorldCentre& w, double time) const 
   // only predicts where the track goes next.
   const Covariance displacement{t.xx + t.anchor_xx, t.xy + t.anchor_xy, t.yy + t.anchor_yy};
   const double dx = t.x - t.anchor_x, dy = t.y - t.anchor_y;
-  if (displacement.mahalanobis_squared(dx, dy) > config_.significance * config_.significance &&
-      std::isfinite(displacement.mahalanobis_squared(dx, dy))) {
+  const double score = displacement.mahalanobis_squared(dx, dy);
+  if (std::isfinite(score) && score > config_.significance * config_.significance) {
     const double n = std::hypot(dx, dy);
     t.forward_x = dx / n, t.forward_y = dy / n;
     t.motion_x = dx, t.motion_y = dy;
