@@ -220,9 +220,10 @@ lasernet_status lasernet_motion_direction_create(const lasernet_detector* detect
     if (detector == nullptr || out == nullptr)
       return fail(create_error, LASERNET_ERROR_INVALID_ARGUMENT,
                   "lasernet_motion_direction_create: detector and out must not be null");
-    lasernet::detector::MotionDirectionConfig config;
-    config.quarter_turn_classes = lasernet::detector::quarter_turn_classes_named(detector->detector.config().classes);
-    auto* handle = new lasernet_motion_direction{lasernet::detector::MotionDirection(config), {}};
+    auto* handle = new lasernet_motion_direction{
+        lasernet::detector::MotionDirection(
+            lasernet::detector::motion_direction_config(detector->detector.config().classes)),
+        {}};
     handle->sweep.reserve(static_cast<std::size_t>(detector->detector.config().postprocess.max_detections));
     *out = handle;
     return LASERNET_OK;

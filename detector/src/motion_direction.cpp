@@ -54,6 +54,12 @@ std::vector<std::int32_t> quarter_turn_classes_named(const std::vector<std::stri
   return classes;
 }
 
+MotionDirectionConfig motion_direction_config(const std::vector<std::string>& class_names) {
+  MotionDirectionConfig config;
+  config.quarter_turn_classes = quarter_turn_classes_named(class_names);
+  return config;
+}
+
 bool face_along(Detection& d, double forward_x, double forward_y, bool quarter_turns) {
   int best = 0;
   double best_alignment = -INFINITY;

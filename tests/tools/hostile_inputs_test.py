@@ -723,6 +723,19 @@ class Harness:
         os.makedirs(folder)
         return self.path("valid.lnw"), folder, out, np.fromfile(SAMPLE_SWEEP, np.float32).reshape(-1, 4)
 
+    def calibration_per_frame(self):
+        """KITTI's layout, a calib file per frame: two that differ in the camera's offset, so that a
+        folder run that took one file for both would write the other's boxes."""
+        calibrations = self.path("calib")
+        os.makedirs(calibrations, exist_ok=True)
+        for stem, offset in (("000000", 0.0), ("000001", 0.5)):
+            with open(os.path.join(calibrations, stem + ".txt"), "w", encoding="utf-8") as f:
+                f.write(
+                    "P2: 700 0 600 0 0 700 180 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n"
+                    f"Tr_velo_to_cam: 0 -1 0 {offset} 0 0 -1 0 1 0 0 0\n"
+                )
+        return calibrations
+
     def sweep_folders(self):
         """A folder --input runs every sweep through one detector: each output is byte for byte what
         the same sweep detected alone writes; a sweep that cannot be read is named, skipped and makes
@@ -776,16 +789,7 @@ class Harness:
             and os.path.exists(single)
             and open(single, encoding="utf-8").read() == alone.stdout,
         )
-        # KITTI's layout, a calib file per frame: two that differ in the camera's offset, so that a
-        # folder run that took one file for both would write the other's boxes.
-        calibrations = self.path("calib")
-        os.makedirs(calibrations, exist_ok=True)
-        for stem, offset in (("000000", 0.0), ("000001", 0.5)):
-            with open(os.path.join(calibrations, stem + ".txt"), "w", encoding="utf-8") as f:
-                f.write(
-                    "P2: 700 0 600 0 0 700 180 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n"
-                    f"Tr_velo_to_cam: 0 -1 0 {offset} 0 0 -1 0 1 0 0 0\n"
-                )
+        calibrations = self.calibration_per_frame()
         calibrated = self.path("detected-calib")
         shutil.rmtree(calibrated, ignore_errors=True)
         self.run(
@@ -845,7 +849,8 @@ class Harness:
     def poses_files(self):
         """--poses: bad pose files are named by file, line and field; a sweep without a pose, a
         sweep not named by its index, a single sweep, --resume and --shard are refused by name, with
-        nothing written; a valid file gives every detection a track id."""
+        nothing written; a valid file gives every detection a track id, and a calib folder places each
+        held sweep by its own file."""
         model, folder, out, points = self.fresh_sweep_folder("posed", "posed-detected")
         points.tofile(os.path.join(folder, "000000.bin"))
         points.tofile(os.path.join(folder, "000001.bin"))
@@ -900,6 +905,27 @@ class Harness:
                 for d in json.load(open(os.path.join(out, stem + ".json"), encoding="utf-8"))["detections"]
             ]
             self.check("detect --poses: every detection has a track id", all(isinstance(t, int) for t in tracks))
+        # The held sweeps are written with their own calib files: each label's location (which the
+        # turn leaves alone) is the one the same folder run without --poses writes.
+        kitti = ["--format", "kitti", "--calib", self.calibration_per_frame()]
+        placed = {}
+        for name, extra in (("posed-kitti", ["--poses", self.path("poses.txt")]), ("unposed-kitti", [])):
+            target = self.path(name)
+            shutil.rmtree(target, ignore_errors=True)
+            self.run("detect", "--model", model, "--input", folder, "--output", target, *kitti, *extra)
+            placed[name] = [
+                [line.split()[11:14] for line in open(os.path.join(target, stem + ".txt"), encoding="utf-8")]
+                if os.path.exists(os.path.join(target, stem + ".txt"))
+                else None
+                for stem in ("000000", "000001")
+            ]
+        self.check(
+            "detect --poses with a calib folder: each sweep placed by its own file",
+            placed["posed-kitti"] == placed["unposed-kitti"]
+            and all(placed["posed-kitti"])
+            and placed["posed-kitti"][0] != placed["posed-kitti"][1],
+            f"({placed})",
+        )
 
     def run_all(self):
         np.save(self.path("x.npy"), np.random.default_rng(1).standard_normal((5, 8, 32)).astype(np.float32))

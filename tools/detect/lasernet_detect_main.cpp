@@ -540,9 +540,6 @@ std::vector<FolderItem> folder_items(const Options& o, std::size_t& in_folder, s
   return items;
 }
 
-// Every sweep of a folder (its shard, what --resume leaves) through --jobs detectors, each loaded and
-// planned once, which is most of a single sweep's time; a sweep that fails is reported and skipped.
-// Returns the exit status: 0, 1 when a sweep failed, 128 + the signal that stopped the run.
 // With --poses, each sweep's line of the poses file, by the index its file name gives; the items
 // in the order of their times. Throws naming a sweep the file has no pose for.
 void attach_poses(const Options& o, std::vector<FolderItem>& items) {
@@ -580,14 +577,15 @@ void orient_by_motion(std::vector<std::optional<SweepResult>>& results, const st
     poses.push_back(items[i].pose.pose);
     times.push_back(items[i].pose.time);
   }
-  lasernet::detector::MotionDirectionConfig config;
-  config.quarter_turn_classes = lasernet::detector::quarter_turn_classes_named(class_names);
-  lasernet::detector::orient_sequence(sweeps, poses, times, config);
+  lasernet::detector::orient_sequence(sweeps, poses, times, lasernet::detector::motion_direction_config(class_names));
   std::size_t next = 0;
   for (auto& result : results)
     if (result) result->detections = std::move(sweeps[next++]);
 }
 
+// Every sweep of a folder (its shard, what --resume leaves) through --jobs detectors, each loaded and
+// planned once, which is most of a single sweep's time; a sweep that fails is reported and skipped.
+// Returns the exit status: 0, 1 when a sweep failed, 128 + the signal that stopped the run.
 int detect_folder(const Options& o) {
   std::size_t in_folder = 0, already_complete = 0;
   std::vector<FolderItem> items = folder_items(o, in_folder, already_complete);
@@ -609,15 +607,23 @@ int detect_folder(const Options& o) {
       static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(o.jobs), std::max<std::size_t>(items.size(), 1)));
   for (int j = 0; j < jobs; ++j) runners.push_back(std::make_unique<SweepRunner>(o));
 
-  // The calibration a sweep's KITTI boxes are placed with: the shared one, its own, or none.
-  const auto calibration_of = [&](const FolderItem& item,
-                                  lasernet::tools::KittiCalibration& own) -> const lasernet::tools::KittiCalibration* {
-    if (o.calibration_path.empty()) return nullptr;
-    if (!calibration_per_sweep) return &shared_calibration;
-    own = lasernet::tools::read_kitti_calibration(
-        (std::filesystem::path(o.calibration_path) / (item.sweep.stem().string() + ".txt")).string());
-    return &own;
+  // A sweep's own calibration file where --calib is a folder (read before the sweep is run, so that
+  // a bad one costs no detection), and what its KITTI boxes are placed with: none, the shared file
+  // or that own one.
+  const auto own_calibration_of = [&](const FolderItem& item) {
+    return calibration_per_sweep
+               ? lasernet::tools::read_kitti_calibration(
+                     (std::filesystem::path(o.calibration_path) / (item.sweep.stem().string() + ".txt")).string())
+               : lasernet::tools::KittiCalibration{};
   };
+  const auto placed_with =
+      [&](const lasernet::tools::KittiCalibration& own) -> const lasernet::tools::KittiCalibration* {
+    if (o.calibration_path.empty()) return nullptr;
+    return calibration_per_sweep ? &own : &shared_calibration;
+  };
+  // With --poses and a --calib folder, each held sweep's own calibration until it is written.
+  std::vector<lasernet::tools::KittiCalibration> held_calibrations(by_motion && calibration_per_sweep ? items.size()
+                                                                                                      : 0);
 
   install_stop_handlers();
   FolderReport report(items.size());
@@ -628,15 +634,15 @@ int detect_folder(const Options& o) {
       if (i >= items.size()) return;
       const FolderItem& item = items[i];
       try {
-        lasernet::tools::KittiCalibration own_calibration;
-        const lasernet::tools::KittiCalibration* calibration = calibration_of(item, own_calibration);
+        lasernet::tools::KittiCalibration own_calibration = own_calibration_of(item);
         SweepResult result = runner.run(item.sweep.string());
         // Proposals first: a finished detections file then vouches for both (--resume).
         if (!item.proposals.empty()) lasernet::tools::write_text_file(item.proposals, runner.proposals());
         if (by_motion) {
           held[i] = std::move(result);
+          if (calibration_per_sweep) held_calibrations[i] = std::move(own_calibration);
         } else {
-          lasernet::tools::write_text_file(item.detections, runner.text(result, calibration));
+          lasernet::tools::write_text_file(item.detections, runner.text(result, placed_with(own_calibration)));
           report.finished(true);
         }
       } catch (const std::exception& e) {
@@ -655,9 +661,9 @@ int detect_folder(const Options& o) {
     for (std::size_t i = 0; i < items.size(); ++i) {
       if (!held[i]) continue;
       try {
-        lasernet::tools::KittiCalibration own_calibration;
-        lasernet::tools::write_text_file(items[i].detections,
-                                         runners[0]->text(*held[i], calibration_of(items[i], own_calibration)));
+        const lasernet::tools::KittiCalibration* calibration =
+            placed_with(calibration_per_sweep ? held_calibrations[i] : shared_calibration);
+        lasernet::tools::write_text_file(items[i].detections, runners[0]->text(*held[i], calibration));
         report.finished(true);
       } catch (const std::exception& e) {
         report.error(e.what());

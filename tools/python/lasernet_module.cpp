@@ -234,9 +234,7 @@ class PyDetector {
     options.calibrated = calibrated;
     detector_ = std::make_unique<det::Detector>(det::Detector::load(model, options));
     max_points_ = max_points;
-    det::MotionDirectionConfig motion;
-    motion.quarter_turn_classes = det::quarter_turn_classes_named(detector_->config().classes);
-    motion_ = det::MotionDirection(motion);
+    motion_ = det::MotionDirection(det::motion_direction_config(detector_->config().classes));
   }
 
   Detections detect(const py::array& points, bool drop_nonfinite, const py::object& pose, const py::object& time) {

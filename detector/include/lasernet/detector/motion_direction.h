@@ -55,10 +55,13 @@ struct MotionDirectionConfig {
   std::vector<std::int32_t> quarter_turn_classes;
 };
 
-// The indices of the classes named "pedestrian" in `class_names` (what lasernet-detect and the
-// front ends pass as MotionDirectionConfig::quarter_turn_classes by default).
+// The indices of the classes in `class_names` that `names` lists.
 std::vector<std::int32_t> quarter_turn_classes_named(const std::vector<std::string>& class_names,
                                                      const std::vector<std::string>& names = {"pedestrian"});
+
+// What every front end orients a model's detections with: the defaults, with quarter turns for its
+// classes named "pedestrian".
+MotionDirectionConfig motion_direction_config(const std::vector<std::string>& class_names);
 
 class MotionDirection {
  public:
