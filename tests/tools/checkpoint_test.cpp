@@ -118,6 +118,45 @@ TEST(TorchCheckpoint, TakesAConfigurationStoredAsADict) {
   EXPECT_THAT(torch_error(tensor_in_config), HasSubstr("the stored configuration holds a tensor"));
 }
 
+// A pickle's strings are bytes unchecked by the format; the configuration is written as JSON. Each
+// case's verdict is checked against nlohmann::json's own writer, which throws on what it cannot write.
+TEST(TorchCheckpoint, RejectsAConfigurationStringOrKeyThatIsNotUtf8) {
+  const std::pair<std::string, bool> cases[] = {
+      {"plain", true},
+      {"\xc2\xb0 degrees", true},
+      {"\xf0\x9f\x9a\x97", true},
+      {"\x8b", false},             // a continuation byte alone
+      {"\xc0\x80", false},         // an overlong NUL
+      {"\xed\xa0\x80", false},     // a surrogate
+      {"\xe2\x82", false},         // truncated
+      {"\xf4\x90\x80\x80", false}  // above U+10FFFF
+  };
+  for (const auto& [text, valid] : cases) {
+    bool json_writes = true;
+    try {
+      (void)nlohmann::json(text).dump();
+    } catch (const nlohmann::json::type_error&) {
+      json_writes = false;
+    }
+    ASSERT_EQ(json_writes, valid) << ::testing::PrintToString(text);
+    const auto as_value =
+        keyed_checkpoint("state_dict", [&](PickleWriter& w) { w.op('}').str("name").str(text).op('s'); });
+    const auto as_key =
+        keyed_checkpoint("state_dict", [&](PickleWriter& w) { w.op('}').str(text).integer(1).op('s'); });
+    if (!valid) {
+      EXPECT_THAT(torch_error(as_value), HasSubstr("the stored configuration holds a string of " +
+                                                   std::to_string(text.size()) + " bytes that is not UTF-8"));
+      EXPECT_THAT(torch_error(as_key), HasSubstr("the stored configuration has a key of " +
+                                                 std::to_string(text.size()) + " bytes that is not UTF-8"));
+    } else {
+      EXPECT_EQ(nlohmann::json::parse(*read_torch_checkpoint(as_value.data(), as_value.size(), "m.pt").config_json),
+                nlohmann::json({{"name", text}}));
+      EXPECT_EQ(nlohmann::json::parse(*read_torch_checkpoint(as_key.data(), as_key.size(), "m.pt").config_json),
+                nlohmann::json({{text, 1}}));
+    }
+  }
+}
+
 std::vector<std::uint8_t> safetensors_bytes(const nlohmann::json& header, const std::vector<std::uint8_t>& data) {
   const std::string text = header.dump();
   std::string file(8, '\0');

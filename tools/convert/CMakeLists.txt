@@ -4,6 +4,7 @@ add_library(lasernet_convert STATIC
   src/zip_archive.cpp
   src/pickle_reader.cpp
   src/tensor_decode.cpp
+  src/utf8.cpp
   src/checkpoint.cpp
   src/converter.cpp
   $<IF:$<BOOL:${LASERNET_HAVE_ONNX}>,src/onnx_import.cpp,src/onnx_unavailable.cpp>

@@ -10,6 +10,7 @@
 #include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
 #include "tensor_decode.h"
+#include "utf8.h"
 
 namespace lasernet::convert {
 namespace {
@@ -73,6 +74,14 @@ const PickleValue* dict_get(const PickleValue& dict, const std::string& key) {
   return nullptr;
 }
 
+// A pickle's strings are whatever bytes the file holds; JSON's must be UTF-8. The bytes are not
+// quoted: an error message is text too (a Python exception decodes it as UTF-8).
+void require_utf8(const std::string& text, const char* what, const std::string& source) {
+  if (!valid_utf8(text))
+    throw FormatError(source + ": the stored configuration " + what + " of " + std::to_string(text.size()) +
+                      " bytes that is not UTF-8");
+}
+
 // A configuration the trainer stored as a dict rather than a JSON string. Depth is bounded: a
 // LaserNet configuration nests four levels, and a hostile one must not recurse without end.
 nlohmann::json to_json(const PickleValue& v, const std::string& source, int depth = 0) {
@@ -89,6 +98,7 @@ nlohmann::json to_json(const PickleValue& v, const std::string& source, int dept
     case Kind::kFloat:
       return v.real;
     case Kind::kString:
+      require_utf8(v.text, "holds a string", source);
       return v.text;
     case Kind::kTuple:
     case Kind::kList: {
@@ -102,6 +112,7 @@ nlohmann::json to_json(const PickleValue& v, const std::string& source, int dept
         if (key->kind != Kind::kString)
           throw FormatError(source + ": the stored configuration has a " + std::string(kind_name(key->kind)) +
                             " key; a configuration's keys are strings");
+        require_utf8(key->text, "has a key", source);
         object[key->text] = to_json(*value, source, depth + 1);
       }
       return object;

@@ -15,6 +15,7 @@
 
 #include "lasernet/model_io/file_bytes.h"
 #include "lasernet/model_io/format_error.h"
+#include "utf8.h"
 
 namespace lasernet::convert {
 namespace {
@@ -46,26 +47,6 @@ constexpr const char* kSupported =
     "the engine runs Conv, ConvTranspose, BatchNormalization, Relu, Add, Concat, Slice over height and width, and "
     "Identity, and evaluates Constant, Shape, Gather, Unsqueeze, Squeeze, Concat and Cast where they compute a Slice's "
     "bounds";
-
-// ONNX's protobuf is proto2, which does not check that strings are UTF-8; the names end up in the
-// configuration's JSON, which must be.
-bool valid_utf8(const std::string& s) {
-  for (std::size_t i = 0; i < s.size();) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    const std::size_t length = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
-    if (length == 0 || i + length > s.size()) return false;
-    std::uint32_t code = length == 1 ? c : c & (0x7F >> length);
-    for (std::size_t k = 1; k < length; ++k) {
-      const auto next = static_cast<unsigned char>(s[i + k]);
-      if ((next >> 6) != 0x2) return false;
-      code = (code << 6) | (next & 0x3F);
-    }
-    const std::uint32_t shortest[5] = {0, 0, 0x80, 0x800, 0x10000};
-    if (code < shortest[length] || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return false;
-    i += length;
-  }
-  return true;
-}
 
 std::string shape_text(const google::protobuf::RepeatedField<std::int64_t>& dims) {
   return model_io::shape_to_string({dims.begin(), dims.end()});
