@@ -180,6 +180,9 @@ def hostile_input_seeds(config, state):
         ),
         ("model-state-dict.pt", {"model_state_dict": small, "optimizer_state_dict": {}}),
         ("config-dict.pt", {"net": small, "config": config}),
+        # A lone surrogate, which pickle stores with surrogatepass: not UTF-8, so the configuration
+        # cannot be written as JSON (nlohmann threw from dump() before the reader checked).
+        ("regression-config-not-utf8.pt", {"net": small, "config": {"input": {"name": "\udc8b"}}}),
     ):
         buffer = io.BytesIO()
         torch.save(payload, buffer)
