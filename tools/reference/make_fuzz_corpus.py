@@ -35,7 +35,11 @@ def main():
     parser.add_argument("--convert", required=True)
     parser.add_argument("--quantize", required=True)
     args = parser.parse_args()
-    tmp = tempfile.mkdtemp()
+    with tempfile.TemporaryDirectory() as tmp:
+        write_seeds(args, tmp)
+
+
+def write_seeds(args, tmp):
     config = json.load(open(os.path.join(ROOT, "models", "lasernet-64x512.json")))
     for name in config["modules"]:
         config["modules"][name] = {"width": 2, "blocks": 1}
@@ -64,7 +68,14 @@ def main():
     )
     write("weight_file", "tiny-int8.lnw", open(os.path.join(tmp, "tiny-int8.lnw"), "rb").read())
 
-    small = {"w": torch.randn(2, 3), "h": torch.randn(4).half(), "t": torch.randn(3, 2).t(), "n": torch.tensor(5)}
+    # Seeded, so that a rerun rewrites the committed seeds byte for byte.
+    values = torch.Generator().manual_seed(0)
+    small = {
+        "w": torch.randn(2, 3, generator=values),
+        "h": torch.randn(4, generator=values).half(),
+        "t": torch.randn(3, 2, generator=values).t(),
+        "n": torch.tensor(5),
+    }
     buffer = io.BytesIO()
     torch.save(small, buffer)
     write("torch_checkpoint", "small.pt", buffer.getvalue())
@@ -78,7 +89,7 @@ def main():
         write("pickle", "state_dict.pkl", z.read([n for n in z.namelist() if n.endswith("data.pkl")][0]))
 
     save_safetensors(
-        {"w": torch.randn(2, 3), "b": torch.randn(3).bfloat16()},
+        {"w": torch.randn(2, 3, generator=values), "b": torch.randn(3, generator=values).bfloat16()},
         os.path.join(tmp, "s.safetensors"),
         {"lasernet_config": "{}"},
     )
@@ -118,7 +129,7 @@ def main():
     )
     points = np.array([[10, 0, -1, 0.5], [5, 3, 0, 0.1], [20, -5, -1.5, 0.9], [np.nan, 1, 1, 1]], dtype=np.float32)
     write("kitti_bin", "four.bin", points.tobytes())
-    hostile_input_seeds(config, state)
+    hostile_input_seeds(config, state, tmp)
     onnx_seeds(args.convert, config, tmp)
 
 
@@ -165,7 +176,7 @@ def onnx_seeds(convert, config, tmp):
     write("config", "tiny-graph.json", data[64 : 64 + config_bytes])
 
 
-def hostile_input_seeds(config, state):
+def hostile_input_seeds(config, state, tmp):
     """Issue 17's defects, one seed each, so every fuzz run starts from them."""
     # Deep nesting: 300,000 levels used to overflow the stack when freed (tests/tools/ has that case);
     # 20,000 here leads the fuzzer there without slowing every execution of the corpus tenfold.
@@ -213,7 +224,7 @@ def hostile_input_seeds(config, state):
     )
     write("pcd", "regression-negative-width", b"FIELDS x y z intensity\nWIDTH -5\nDATA ascii\n")
     tensors = {"a": torch.ones(4), "b": torch.ones(4)}
-    path = os.path.join(tempfile.mkdtemp(), "overlap.safetensors")
+    path = os.path.join(tmp, "overlap.safetensors")
     save_safetensors(tensors, path, {"lasernet_config": "{}"})
     blob = open(path, "rb").read()
     length = struct.unpack("<Q", blob[:8])[0]
