@@ -28,12 +28,18 @@ add_library(lasernet_kernels STATIC
 # flags (LASERNET_AVX2_FLAGS, ...); the dot-product tiles are intrinsics (xsimd 8 has no bf16 or
 # int8 dot products), one variant file per extension, each run only where its extension is active.
 set(LASERNET_GEMM_ISA_OBJECTS "")
+# Each ISA object with the namespace its code must stay in, for tests/kernels/isa_objects_keep_their_code.py:
+# the object library lasernet_gemm_avx2 (or lasernet_brgemm_avx2) holds lasernet::kernels::detail::avx2.
+set(LASERNET_ISA_OBJECT_NAMESPACES "")
 function(lasernet_isa_object name flags)
   add_library(${name} OBJECT ${ARGN})
   target_compile_options(${name} PRIVATE ${flags})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(${name} PRIVATE OpenMP::OpenMP_CXX lasernet_xsimd)
   set(LASERNET_GEMM_ISA_OBJECTS ${LASERNET_GEMM_ISA_OBJECTS} $<TARGET_OBJECTS:${name}> PARENT_SCOPE)
+  string(REGEX REPLACE "^lasernet_(br)?gemm_" "" namespace ${name})
+  set(LASERNET_ISA_OBJECT_NAMESPACES ${LASERNET_ISA_OBJECT_NAMESPACES} --isa ${namespace} $<TARGET_OBJECTS:${name}>
+      PARENT_SCOPE)
 endfunction()
 if(LASERNET_ARCH STREQUAL "aarch64")
   lasernet_isa_object(lasernet_gemm_neon "${LASERNET_NEON_FLAGS}" src/gemm/gemm_xsimd.cpp src/brgemm/brgemm_f32_xsimd.cpp
@@ -53,6 +59,7 @@ else()
   lasernet_isa_object(lasernet_brgemm_avx512_vnni "${LASERNET_AVX512_VNNI_FLAGS}" src/brgemm/brgemm_u8s8_6x64_avx512_vnni.cpp)
 endif()
 set(LASERNET_GEMM_ISA_OBJECTS "${LASERNET_GEMM_ISA_OBJECTS}" PARENT_SCOPE)
+set(LASERNET_ISA_OBJECT_NAMESPACES "${LASERNET_ISA_OBJECT_NAMESPACES}" PARENT_SCOPE)
 target_sources(lasernet_kernels PRIVATE ${LASERNET_GEMM_ISA_OBJECTS})
 target_include_directories(lasernet_kernels PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -63,6 +63,16 @@ add_executable(lasernet_kernel_tests
 )
 target_link_libraries(lasernet_kernel_tests PRIVATE lasernet_kernels GTest::gtest_main)
 gtest_discover_tests(lasernet_kernel_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS dispatch)
+# Release only, the build that is deployed: at -O3 the ISA objects' inline functions are all
+# inlined, and this test checks that they stay so. At -O0 or -O1 (Debug, the sanitizer build) the
+# compiler emits small helpers (std::array::operator[], one-line members) out of line in every
+# object, so those builds do not carry the guarantee (docs/architecture.md, "Run-time dispatch").
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  add_test(NAME kernels.isa_objects_keep_their_code
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/kernels/isa_objects_keep_their_code.py --nm ${CMAKE_NM}
+                   ${LASERNET_ISA_OBJECT_NAMESPACES}
+           COMMAND_EXPAND_LISTS)
+endif()
 
 add_executable(lasernet_model_io_tests
   model_io/crc32_test.cpp
