@@ -13,26 +13,21 @@ each object's own.
 usage: isa_objects_keep_their_code.py --nm NM --isa NAMESPACE OBJECT... [--isa NAMESPACE OBJECT...]
 """
 
+import argparse
 import subprocess
 import sys
 
 
-def parse(argv):
-    if len(argv) < 2 or argv[0] != "--nm":
-        sys.exit("usage: isa_objects_keep_their_code.py --nm NM --isa NAMESPACE OBJECT...")
-    nm, groups = argv[1], []
-    for arg in argv[2:]:
-        if arg == "--isa":
-            groups.append([None, []])
-        elif not groups:
-            sys.exit(f"isa_objects_keep_their_code.py: {arg!r} before the first --isa")
-        elif groups[-1][0] is None:
-            groups[-1][0] = arg
-        else:
-            groups[-1][1].append(arg)
-    if not groups or any(namespace is None or not objects for namespace, objects in groups):
-        sys.exit("isa_objects_keep_their_code.py: every --isa needs a namespace and at least one object")
-    return nm, groups
+def parse():
+    parser = argparse.ArgumentParser(description="ISA objects define no global function outside their ISA's namespace")
+    parser.add_argument("--nm", required=True)
+    parser.add_argument(
+        "--isa", action="append", nargs="+", required=True, help="NAMESPACE OBJECT...: an ISA and its objects"
+    )
+    args = parser.parse_args()
+    if any(len(group) < 2 for group in args.isa):
+        parser.error("every --isa needs a namespace and at least one object")
+    return args.nm, [(group[0], group[1:]) for group in args.isa]
 
 
 def global_symbols(nm, path):
@@ -49,7 +44,7 @@ def global_symbols(nm, path):
 
 
 def main():
-    nm, groups = parse(sys.argv[1:])
+    nm, groups = parse()
     escaped, checked = [], 0
     for namespace, objects in groups:
         own = f"lasernet::kernels::detail::{namespace}::"
